@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import collections
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -44,14 +43,8 @@ def main(argv=None) -> int:
     summary = []
     t_all = time.perf_counter()
     for b in batches:
-        t0 = time.perf_counter()
-        scene = runner.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
-        params = runner.draw_params(scene, b.specs, control.Gains.paper(), Randomization(), args.seed)
-        t1 = time.perf_counter()
-        compiled = runner._batch_fn(scene.static, cfg).lower(scene.mjx_model, scene.prisms, params, None).compile()
-        tc = time.perf_counter()
-        res, rec = runner.run_params(scene, params, cfg, progress=False, batch_fn=compiled)
-        t2 = time.perf_counter()
+        res, rec, times = runner.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
+                                           cfg, Physics(), Randomization(), args.seed)
         if b.experiment in args.npz:
             results.write_npz(out / f"{b.experiment}_{b.object}.npz", **{f"result_{k}": v for k, v in res.items()},
                               **{f"move_{k}": v for k, v in rec.items()})
@@ -67,8 +60,8 @@ def main(argv=None) -> int:
             acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
             bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
             print(f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  success {s['success_rate']*100:5.1f}%  {bad}", flush=True)
-        print(f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {t1-t0:.1f} s, compile {tc-t1:.1f} s, "
-              f"run {t2-tc:.1f} s", flush=True)
+        print(f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {times['setup_s']} s, "
+              f"compile {times['compile_s']} s, run {times['run_s']} s", flush=True)
         results.write_json(out / "summary.json", {"device": jax.devices()[0].device_kind, "max_moves": args.max_moves,
                                                    "cells": summary, "wall_s": round(time.perf_counter() - t_all, 1)})
     return 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import time
 from typing import Sequence
 
 import jax
@@ -70,6 +71,10 @@ def scene_options(physics: Physics) -> scene_builder.SceneOptions:
         ls_iterations=physics.ls_iterations,
         tip_solref=(physics.tip_timeconst_s, 1.0),
         cone=physics.cone,
+        tip_condim=physics.tip_condim,
+        tip_rolling_mm=physics.tip_rolling_mm,
+        support=physics.support,
+        support_points=physics.support_points,
     )
 
 
@@ -150,11 +155,24 @@ def _batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig):
 
 
 def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, chunk: int | None = None,
-               progress: bool = True, desc: str = "trials", batch_fn=None, extra=None):
-    """Run a batch of trials in chunks of ``chunk``; returns NumPy ``(results, records)`` dicts."""
+               progress: bool = True, desc: str = "trials", batch_fn=None, extra=None, shard: bool | None = None):
+    """Run a batch of trials in chunks of ``chunk``; returns NumPy ``(results, records)`` dicts.
+
+    ``shard``: split each chunk over every local device (:mod:`mjx_push.sharding`);
+    default: when more than one device is visible and ``batch_fn`` is not an
+    already compiled executable.
+    """
     n = int(params.T_start.shape[0])
     chunk = n if chunk is None else max(1, min(chunk, n))
     fn = batch_fn if batch_fn is not None else _batch_fn(scene.static, cfg)
+    # --- begin: sharding over local devices (mjx_push.sharding, issues #6 / #10) ---
+    if shard is None:
+        shard = jax.local_device_count() > 1 and not isinstance(fn, jax.stages.Compiled)
+    if shard:
+        from mjx_push import sharding
+
+        fn = sharding.cached_sharded_batch_fn(fn)
+    # --- end: sharding ---
     results, records = [], []
     n_chunks = math.ceil(n / chunk)
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
@@ -207,3 +225,20 @@ def trial_config(sc: Scenario, **overrides) -> trial.TrialConfig:
 def to_work_pose(T_w) -> np.ndarray:
     """Work-frame transforms (..., 4, 4) to poses (mm, deg), for reports."""
     return np.asarray(geometry.matrix_to_pose(jnp.asarray(T_w, jnp.float32)), np.float64)
+
+
+def run_timed(obj: scene_objects.ObjectSpec, specs, gains: control.Gains, cfg: trial.TrialConfig,
+              physics: Physics = Physics(), randomization: Randomization = Randomization(), seed: int = 0):
+    """Build, compile and run one batch, timing each phase: ``(results, records, {setup_s, compile_s, run_s})``.
+
+    For benchmarks and experiment scripts, which report compile and run time apart.
+    """
+    t0 = time.perf_counter()
+    scene = build_scene(obj, physics)
+    params = draw_params(scene, specs, gains, randomization, seed)
+    t1 = time.perf_counter()
+    fn = _batch_fn(scene.static, cfg).lower(scene.mjx_model, scene.prisms, params, None).compile()
+    t2 = time.perf_counter()
+    res, rec = run_params(scene, params, cfg, progress=False, batch_fn=fn)
+    t3 = time.perf_counter()
+    return res, rec, {"setup_s": round(t1 - t0, 1), "compile_s": round(t2 - t1, 1), "run_s": round(t3 - t2, 1)}

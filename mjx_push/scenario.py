@@ -80,6 +80,15 @@ class Physics:
     tip_timeconst_s: float = 0.045
     #: Friction cone. Pyramidal: MJX 3.17's elliptic cone gives NaN forward-mode tangents.
     cone: str = "pyramidal"
+    #: Tip-object contact dimensionality: 3 = point contact with sliding friction; 4 (default) adds the
+    #: skin patch's torsional friction (5 mm); 6 also rolling friction of ``tip_rolling_mm``, the patch
+    #: resisting the pushed face rolling about the tip (scenes/builder.py SceneOptions).
+    tip_condim: int = 4
+    tip_rolling_mm: float = 0.1
+    #: How the object rests on the foam: ``feet`` (``support_points`` equal-area support spheres, close to
+    #: the uniform pressure of a flat base) or ``mesh`` (MJX keeps only the footprint's 4 extreme corners).
+    support: str = "feet"
+    support_points: int = 9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,6 +170,16 @@ def _dataclass_from(cls, v, field):
             if x not in ("pyramidal", "elliptic"):
                 raise ScenarioError(f"{field}.cone: {x!r} is not one of ['pyramidal', 'elliptic']")
             out[k] = x
+        elif k == "support":
+            if x not in ("feet", "mesh"):
+                raise ScenarioError(f"{field}.support: {x!r} is not one of ['feet', 'mesh']")
+            out[k] = x
+        elif k == "support_points" and (isinstance(x, bool) or not isinstance(x, int) or not 3 <= x <= 32):
+            raise ScenarioError(f"{field}.support_points: expected an integer in [3, 32], got {x!r}")
+        elif k == "tip_condim":
+            if x not in (3, 4, 6) or isinstance(x, bool):
+                raise ScenarioError(f"{field}.tip_condim: {x!r} is not one of [3, 4, 6]")
+            out[k] = int(x)
         elif names[k].type in ("int", int):
             out[k] = _int(x, f"{field}.{k}", lo=1)
         else:

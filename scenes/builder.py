@@ -36,6 +36,7 @@ SOLVERS = ("Newton", "CG")
 CONES = ("pyramidal", "elliptic")
 INTEGRATORS = ("Euler", "implicitfast")
 CONDIMS = (1, 3, 4, 6)
+SUPPORTS = ("feet", "mesh")
 
 #: TacTip gel/skin contact softness (tip-object pairs, MuJoCo solref/solimp).
 #: Calibrated with ``python -m mjx_push.scenes.calibrate`` so that pushing the
@@ -71,7 +72,25 @@ class SceneOptions:
       solve once the tip penetrates the foam (measured: a far-away resting
       object was thrown 0.15 m up). Use :func:`surfaces.tip_clearance_mm_jnp`
       to detect the tip touching the foam.
-    * ``condim``: contact dimensionality of every pair (3 = sliding friction).
+    * ``condim``: contact dimensionality of the object-surface pairs (3 = sliding friction).
+    * ``support``/``support_points``/``foot_radius_mm``: how the object rests on
+      the foam. ``"feet"`` (default): ``support_points`` invisible spheres of
+      ``foot_radius_mm`` at equal-area points of the base
+      (:func:`objects.support_points_mm`), touching the surface level with the
+      base, carry the weight and the friction, approaching the uniform pressure
+      of a flat base on foam. ``"mesh"``: the prism meshes collide with the
+      hfield directly; MJX's hfield-mesh collider keeps 4 contacts, the
+      footprint's extreme corners, which nearly doubles the friction moment
+      against turning (80 mm square: lever arm 56.6 mm vs 30.5 mm) and makes
+      the pushed object turn too little. ``max_contact_points`` (an MJX custom
+      numeric) cuts the 4 candidate contacts of every sphere-hfield pair,
+      mostly duplicates, back (:func:`_max_contact_points`).
+    * ``tip_condim``/``tip_rolling_mm``: the tip-object pairs. The TacTip's gel skin
+      presses a patch (radius ~ sqrt(2 R d) ~ 10 mm at 2.5 mm depth), not a point,
+      onto the pushed face, so the face cannot roll about the tip until the moment
+      exceeds about normal force x patch size. ``tip_condim=6`` with a rolling
+      friction of ``tip_rolling_mm`` (a length: torque limit / normal force) models
+      that; condim 3 is a point contact.
     * ``include_visuals``: the visual-only housing, mount, notch, light, camera.
     """
 
@@ -88,6 +107,11 @@ class SceneOptions:
     include_tip_surface_contact: bool = False
     tip_surface_friction: float = 1.0
     condim: int = 3
+    tip_condim: int = 3
+    tip_rolling_mm: float = 0.1
+    support: str = "feet"
+    support_points: int = 9
+    foot_radius_mm: float = 5.0
     include_visuals: bool = True
 
     def __post_init__(self):
@@ -101,6 +125,16 @@ class SceneOptions:
             raise ValueError(f"SceneOptions.integrator: must be one of {INTEGRATORS}, got {self.integrator!r}")
         if self.condim not in CONDIMS:
             raise ValueError(f"SceneOptions.condim: must be one of {CONDIMS}, got {self.condim!r}")
+        if self.tip_condim not in CONDIMS:
+            raise ValueError(f"SceneOptions.tip_condim: must be one of {CONDIMS}, got {self.tip_condim!r}")
+        if self.support not in SUPPORTS:
+            raise ValueError(f"SceneOptions.support: must be one of {SUPPORTS}, got {self.support!r}")
+        if int(self.support_points) < 3:
+            raise ValueError(f"SceneOptions.support_points: must be >= 3, got {self.support_points!r}")
+        if not self.foot_radius_mm > 0:
+            raise ValueError(f"SceneOptions.foot_radius_mm: must be > 0, got {self.foot_radius_mm!r}")
+        if not self.tip_rolling_mm >= 0:
+            raise ValueError(f"SceneOptions.tip_rolling_mm: must be >= 0, got {self.tip_rolling_mm!r}")
         if self.cone == "elliptic" and self.condim == 1:
             raise ValueError("SceneOptions.condim: 1 is not allowed with cone='elliptic' in MJX; use 3, 4 or 6")
         if not self.impratio >= 1:
@@ -214,6 +248,30 @@ def default_object_pose_b(obj, surface, tip_radius_mm: float = 20.0) -> tuple[np
     return resting_pose_b(spec, surface, 0.0, tip_radius_mm - float(outline[:, 0].min()))
 
 
+def _max_contact_points(o: SceneOptions, n_parts: int) -> int:
+    """MJX's cap on contacts per condim group, for a scene resting on feet.
+
+    Each sphere-hfield pair emits 4 candidate contacts, nearly all duplicates;
+    the cap keeps the deepest. A foot has one contact on flat foam and rarely
+    two on a curve. When the tip pairs share the feet's condim they compete for
+    the same slots, so the cap then leaves room for every foot twice plus one
+    contact per part (sphere-mesh: one each), so the tip is never cut.
+    """
+    n = int(o.support_points)
+    if o.tip_condim == o.condim:
+        return 2 * n + n_parts + 3
+    return max(n + 3, n_parts)
+
+
+def _feet(spec, o: SceneOptions) -> np.ndarray:
+    """Support sphere centres ``(n, 3)`` in metres (object frame); empty unless ``o.support == "feet"``."""
+    if o.support != "feet":
+        return np.zeros((0, 3))
+    xy = objects_mod.support_points_mm(spec, int(o.support_points))
+    z = min(p.z_min_mm for p in spec.parts) + o.foot_radius_mm
+    return np.column_stack([xy, np.full(len(xy), z)]) / 1000.0
+
+
 def prism_mesh_vertices_m(part) -> np.ndarray:
     """Mesh vertices ``(2n, 3)`` in metres (object frame) of a prism: bottom ring, then top ring."""
     v = np.asarray(part.vertices_mm)
@@ -229,9 +287,9 @@ def _hfield_elevation_xml(surface: SurfaceSpec) -> str:
     return " ".join(f"{x:.6g}" for x in data.ravel())
 
 
-def _friction5(mu: float) -> str:
+def _friction5(mu: float, rolling_m: float = 0.0001) -> str:
     # sliding, sliding, torsional, rolling, rolling (only the first two matter at condim 3)
-    return _f([mu, mu, 0.005, 0.0001, 0.0001])
+    return _f([mu, mu, 0.005, rolling_m, rolling_m])
 
 
 # --- the builder ---------------------------------------------------------------
@@ -267,6 +325,8 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
         f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio:g}" integrator="{o.integrator}"/>'
     )
     a('  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>')
+    if o.support == "feet":
+        a(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, len(parts))}"/></custom>')
     a("  <default>")
     a('    <geom contype="0" conaffinity="0"/>')
     a('    <default class="visual"><geom group="1" mass="0" density="0"/></default>')
@@ -293,6 +353,10 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     )
     for name in parts:
         a(f'      <geom name="{name}" type="mesh" mesh="{name}" rgba="{_f(spec.rgba)}"/>')
+    feet = _feet(spec, o)
+    for i, p in enumerate(feet):
+        a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
+          f'pos="{_f(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>')
     if o.include_visuals:
         notch = objects_mod.object_notch_mm(spec) / 1000.0
         z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
@@ -315,12 +379,15 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     a("  </worldbody>")
     a("  <contact>")
     common = f'condim="{o.condim}" margin="0" gap="0"'
+    tip_common = f'condim="{o.tip_condim}" margin="0" gap="0"'
     for name in parts:
         a(
-            f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {common} friction="{_friction5(spec.tip_friction)}" '
+            f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
+            f'friction="{_friction5(spec.tip_friction, o.tip_rolling_mm / 1000.0)}" '
             f'solref="{_f(o.tip_solref)}" solimp="{_f(o.tip_solimp)}"/>'
         )
-    for name in parts:
+    support_geoms = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else parts
+    for name in support_geoms:
         a(
             f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} friction="{_friction5(spec.friction)}" '
             f'solref="{_f(s.solref)}" solimp="{_f(s.solimp)}"/>'
@@ -359,7 +426,8 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
     # list the pairs in part order.
     pairs = {frozenset((int(g1), int(g2))): i for i, (g1, g2) in enumerate(zip(model.pair_geom1, model.pair_geom2))}
     tip_obj = tuple(pairs[frozenset((tip, g))] for g in geoms if frozenset((tip, g)) in pairs)
-    obj_surf = tuple(pairs[frozenset((surface, g))] for g in geoms if frozenset((surface, g)) in pairs)
+    body_geoms = range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body])
+    obj_surf = tuple(pairs[frozenset((surface, g))] for g in body_geoms if frozenset((surface, g)) in pairs)
     tip_surf = [pairs[frozenset((tip, surface))]] if frozenset((tip, surface)) in pairs else []
     return SceneIndex(
         mocap_id=int(model.body_mocapid[sensor]),

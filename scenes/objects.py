@@ -337,6 +337,48 @@ def object_mass_properties(spec: ObjectSpec) -> MassProperties:
     )
 
 
+def _inside_convex(v: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Which of ``pts`` (k, 2) lie strictly inside the counter-clockwise convex polygon ``v``."""
+    e = np.roll(v, -1, axis=0) - v
+    rel = pts[:, None, :] - v[None]
+    return np.all(e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] > 1e-9, axis=1)
+
+
+def support_points_mm(spec: ObjectSpec, n: int = 9, iterations: int = 50) -> np.ndarray:
+    """``n`` points (object xy, mm) that share the object's weight evenly, as a foam bed carries a flat base.
+
+    The footprint of the parts resting on the surface (lowest ``z_min_mm``) is
+    sampled on a fine grid and split into ``n`` compact cells of about equal
+    area by k-means (deterministic: farthest-point start); the cell centroids
+    are the points. Each stands for an equal share of the footprint, so the
+    friction moment of the base approaches that of a uniform pressure (80 mm
+    square, 9 points: mean lever arm 28.6 mm vs 30.5 mm uniform; its 4 corners
+    alone, all that MJX's hfield-mesh collider keeps, give 56.6 mm).
+    """
+    if n < 3:
+        raise ValueError(f"n: must be >= 3, got {n!r}")
+    z0 = min(p.z_min_mm for p in spec.parts)
+    ground = [np.asarray(p.vertices_mm, np.float64) for p in spec.parts if p.z_min_mm == z0]
+    lo = np.min([v.min(0) for v in ground], axis=0)
+    hi = np.max([v.max(0) for v in ground], axis=0)
+    area = sum(polygon_area_mm2(v) for v in ground)
+    h = np.sqrt(area / 4000.0)
+    gx, gy = (np.arange(lo[i] + h / 2, hi[i], h) for i in range(2))
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+    pts = grid[np.any([_inside_convex(v, grid) for v in ground], axis=0)]
+    if len(pts) < n:
+        raise ValueError(f"{spec.name}: footprint too small for {n} support points")
+    cen = [pts[np.argmin(np.linalg.norm(pts - pts.mean(0), axis=1))]]
+    for _ in range(n - 1):
+        d = np.min(np.linalg.norm(pts[:, None] - np.asarray(cen)[None], axis=2), axis=1)
+        cen.append(pts[np.argmax(d)])
+    cen = np.asarray(cen)
+    for _ in range(iterations):
+        label = np.argmin(np.linalg.norm(pts[:, None] - cen[None], axis=2), axis=1)
+        cen = np.stack([pts[label == k].mean(0) for k in range(n)])
+    return cen
+
+
 def polygon_prism(
     name: str,
     vertices_mm,

@@ -210,15 +210,17 @@ def test_every_scene_builds_and_puts():
             m, idx = builder.build_model(name, kind)
             spec = BUILTIN_OBJECTS[name]
             assert len(idx.object_geom_ids) == len(spec.parts)
-            assert len(idx.tip_object_pair_ids) == len(spec.parts) == len(idx.object_surface_pair_ids)
+            assert len(idx.tip_object_pair_ids) == len(spec.parts)
+            assert len(idx.object_surface_pair_ids) == builder.SceneOptions().support_points
             assert idx.tip_surface_pair_id == -1
             assert m.body_mass[idx.object_body_id] == pytest.approx(spec.mass_kg)
             assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
             for p, g in zip(idx.tip_object_pair_ids, idx.object_geom_ids):
                 assert {m.pair_geom1[p], m.pair_geom2[p]} == {idx.tip_geom_id, g}
                 assert m.pair_friction[p, 0] == pytest.approx(spec.tip_friction)
-            for p, g in zip(idx.object_surface_pair_ids, idx.object_geom_ids):
-                assert {m.pair_geom1[p], m.pair_geom2[p]} == {idx.surface_geom_id, g}
+            for p in idx.object_surface_pair_ids:
+                g = ({m.pair_geom1[p], m.pair_geom2[p]} - {idx.surface_geom_id}).pop()
+                assert m.geom_bodyid[g] == idx.object_body_id and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
                 assert m.pair_friction[p, 0] == pytest.approx(spec.friction)
             assert m.geom_type[idx.tip_geom_id] == mujoco.mjtGeom.mjGEOM_SPHERE
             assert m.geom_size[idx.tip_geom_id, 0] == pytest.approx(0.020)

@@ -3,6 +3,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" solver="Newton" iterations="4" ls_iterations="6" cone="elliptic" impratio="1" integrator="Euler"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
+  <custom><numeric name="max_contact_points" data="22"/></custom>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="visual"><geom group="1" mass="0" density="0"/></default>
@@ -20,6 +21,15 @@
       <freejoint name="object"/>
       <inertial pos="-1.856738e-19 7.426951e-19 0.025" mass="0.122" fullinertia="7.297844e-05 7.297844e-05 9.512355e-05 -1.682368e-38 -9.860761e-38 3.944305e-37"/>
       <geom name="circle_part0" type="mesh" mesh="circle_part0" rgba="0.2 0.65 0.3 1"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="0.0003912863 -0.000162019 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.01923143 -0.02049251 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="-0.02048097 0.01918833 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="0.02080723 -0.01923312 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.01916805 0.02085722 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="0.02817156 0.001168214 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.001070694 -0.02833427 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.02796058 -0.0007455046 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.001146103 0.02821648 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.034 0 0.05" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.07" quat="0 -0.7071068 -0 -0.7071068">
@@ -32,6 +42,14 @@
   </worldbody>
   <contact>
     <pair name="tip_circle_part0" geom1="tip" geom2="circle_part0" condim="3" margin="0" gap="0" friction="1 1 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="circle_part0_surface" geom1="surface" geom2="circle_part0" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot0_surface" geom1="surface" geom2="foot0" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot1_surface" geom1="surface" geom2="foot1" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot2_surface" geom1="surface" geom2="foot2" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot3_surface" geom1="surface" geom2="foot3" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot4_surface" geom1="surface" geom2="foot4" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot5_surface" geom1="surface" geom2="foot5" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot6_surface" geom1="surface" geom2="foot6" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot7_surface" geom1="surface" geom2="foot7" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot8_surface" geom1="surface" geom2="foot8" condim="3" margin="0" gap="0" friction="0.5 0.5 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
   </contact>
 </mujoco>

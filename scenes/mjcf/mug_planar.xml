@@ -3,6 +3,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" solver="Newton" iterations="4" ls_iterations="6" cone="elliptic" impratio="1" integrator="Euler"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
+  <custom><numeric name="max_contact_points" data="23"/></custom>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="visual"><geom group="1" mass="0" density="0"/></default>
@@ -22,6 +23,15 @@
       <inertial pos="0.003115363 -7.430202e-19 0.0475" mass="0.35" fullinertia="0.0003912077 0.0004504308 0.0003306878 -6.507977e-21 -7.105427e-21 0"/>
       <geom name="mug_part0" type="mesh" mesh="mug_part0" rgba="0.92 0.92 0.88 1"/>
       <geom name="mug_part1" type="mesh" mesh="mug_part1" rgba="0.92 0.92 0.88 1"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="0.0004010685 -0.0001660695 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.01971221 -0.02100482 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="-0.020993 0.01966804 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="0.02132741 -0.01971395 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.01964725 0.02137865 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="0.02887585 0.001197419 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.001097461 -0.02904262 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.02865959 -0.0007641422 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.001174755 0.02892189 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.066 0 0.095" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.07" quat="0 -0.7071068 -0 -0.7071068">
@@ -35,7 +45,14 @@
   <contact>
     <pair name="tip_mug_part0" geom1="tip" geom2="mug_part0" condim="3" margin="0" gap="0" friction="0.9 0.9 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <pair name="tip_mug_part1" geom1="tip" geom2="mug_part1" condim="3" margin="0" gap="0" friction="0.9 0.9 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="mug_part0_surface" geom1="surface" geom2="mug_part0" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="mug_part1_surface" geom1="surface" geom2="mug_part1" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot0_surface" geom1="surface" geom2="foot0" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot1_surface" geom1="surface" geom2="foot1" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot2_surface" geom1="surface" geom2="foot2" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot3_surface" geom1="surface" geom2="foot3" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot4_surface" geom1="surface" geom2="foot4" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot5_surface" geom1="surface" geom2="foot5" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot6_surface" geom1="surface" geom2="foot6" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot7_surface" geom1="surface" geom2="foot7" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot8_surface" geom1="surface" geom2="foot8" condim="3" margin="0" gap="0" friction="0.55 0.55 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
   </contact>
 </mujoco>

@@ -3,6 +3,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" solver="Newton" iterations="4" ls_iterations="6" cone="elliptic" impratio="1" integrator="Euler"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
+  <custom><numeric name="max_contact_points" data="22"/></custom>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="visual"><geom group="1" mass="0" density="0"/></default>
@@ -20,6 +21,15 @@
       <freejoint name="object"/>
       <inertial pos="-1.492963e-18 -1.416967e-19 0.0285" mass="0.1" fullinertia="5.415e-05 5.415e-05 5.415e-05 -1.421085e-21 0 9.860761e-38"/>
       <geom name="rubiks_cube_part0" type="mesh" mesh="rubiks_cube_part0" rgba="0.9 0.9 0.9 1"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="-0.0001106523 -0.0001106523 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.01903688 -0.01903688 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="-0.01903688 0.01881558 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="0.01881558 -0.01903688 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.01881558 0.01881558 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="-0.01903688 -0.0001106523 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="-0.0001106523 -0.01903688 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.0001106523 0.01881558 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="0.01881558 -0.0001106523 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.0225 0 0.057" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.07" quat="0 -0.7071068 -0 -0.7071068">
@@ -32,6 +42,14 @@
   </worldbody>
   <contact>
     <pair name="tip_rubiks_cube_part0" geom1="tip" geom2="rubiks_cube_part0" condim="3" margin="0" gap="0" friction="0.9 0.9 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="rubiks_cube_part0_surface" geom1="surface" geom2="rubiks_cube_part0" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot0_surface" geom1="surface" geom2="foot0" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot1_surface" geom1="surface" geom2="foot1" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot2_surface" geom1="surface" geom2="foot2" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot3_surface" geom1="surface" geom2="foot3" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot4_surface" geom1="surface" geom2="foot4" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot5_surface" geom1="surface" geom2="foot5" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot6_surface" geom1="surface" geom2="foot6" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot7_surface" geom1="surface" geom2="foot7" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot8_surface" geom1="surface" geom2="foot8" condim="3" margin="0" gap="0" friction="0.45 0.45 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
   </contact>
 </mujoco>

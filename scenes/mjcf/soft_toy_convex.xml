@@ -3,6 +3,7 @@
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.005" solver="Newton" iterations="4" ls_iterations="6" cone="elliptic" impratio="1" integrator="Euler"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
+  <custom><numeric name="max_contact_points" data="23"/></custom>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="visual"><geom group="1" mass="0" density="0"/></default>
@@ -22,6 +23,15 @@
       <inertial pos="5.541898e-19 -8.239927e-19 0.04749564" mass="0.06" fullinertia="7.161151e-05 7.942885e-05 3.979995e-05 -1.176049e-21 1.063024e-21 -2.275424e-23"/>
       <geom name="soft_toy_part0" type="mesh" mesh="soft_toy_part0" rgba="0.85 0.55 0.3 1"/>
       <geom name="soft_toy_part1" type="mesh" mesh="soft_toy_part1" rgba="0.85 0.55 0.3 1"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="0.009777404 2.928044e-05 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.03239937 -0.006645917 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="0.03259896 -0.005539189 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="-0.02524397 0.01646991 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="-0.01192065 -0.02221322 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="0.01327688 -0.02198499 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.02447538 0.01690214 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.0003993089 0.02340532 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.01065016 0.0002198828 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.039 0 0.06" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.0952493" quat="0 -0.7071068 -0 -0.7071068">
@@ -35,7 +45,14 @@
   <contact>
     <pair name="tip_soft_toy_part0" geom1="tip" geom2="soft_toy_part0" condim="3" margin="0" gap="0" friction="1.2 1.2 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <pair name="tip_soft_toy_part1" geom1="tip" geom2="soft_toy_part1" condim="3" margin="0" gap="0" friction="1.2 1.2 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="soft_toy_part0_surface" geom1="surface" geom2="soft_toy_part0" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="soft_toy_part1_surface" geom1="surface" geom2="soft_toy_part1" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot0_surface" geom1="surface" geom2="foot0" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot1_surface" geom1="surface" geom2="foot1" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot2_surface" geom1="surface" geom2="foot2" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot3_surface" geom1="surface" geom2="foot3" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot4_surface" geom1="surface" geom2="foot4" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot5_surface" geom1="surface" geom2="foot5" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot6_surface" geom1="surface" geom2="foot6" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot7_surface" geom1="surface" geom2="foot7" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="foot8_surface" geom1="surface" geom2="foot8" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
   </contact>
 </mujoco>
