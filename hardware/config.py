@@ -210,3 +210,18 @@ def load_robot_config(path) -> RobotConfig:
 def save_robot_config(config: RobotConfig, path) -> None:
     """Write ``config`` as YAML (atomically)."""
     save_yaml_config(robot_config_to_dict(config), path)
+
+
+def parse_pose(text: str, what: str = "pose") -> tuple[float, ...]:
+    """A 6-number pose ``"x,y,z,alpha,beta,gamma"`` (mm, deg; commas and/or spaces) for command lines.
+
+    Raises :class:`ConfigError` naming ``what`` (e.g. ``--start``) and the expected form.
+    """
+    parts = [p for p in str(text).replace(",", " ").split() if p]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{what}: expected 6 finite numbers x,y,z,alpha,beta,gamma (mm, deg), got {text!r}")
+    return values

@@ -238,26 +238,35 @@ class SafeRobot(Robot):
 
         def check():
             check_motion(speed_mm_s, accel_mm_s2, self.limits)
-            T_goal = _valid_command(T_base_sensor_mm)
-            check_workspace(T_goal, self.limits, self.work_frame)
-            steps.extend(
-                interpolate_steps(
-                    T_cur,
-                    T_goal,
-                    APPROACH_MARGIN * self.limits.max_translation_per_move_mm,
-                    APPROACH_MARGIN * self.limits.max_rotation_per_move_deg,
-                )
-            )
-            prev = T_cur
-            for T in steps:
-                self._check_approach_step(prev, T)
-                prev = T
+            steps.extend(self.plan_approach(T_base_sensor_mm, T_from=T_cur))
 
         self._guard(check)
         for T in steps:
             T_now = self.inner.sensor_pose()
             self._guard(lambda: self._check_approach_step(T_now, T))
             self.inner.move_to(T, speed_mm_s=speed_mm_s, accel_mm_s2=accel_mm_s2)
+
+    def plan_approach(self, T_base_sensor_mm, T_from=None) -> list[np.ndarray]:
+        """The checked steps :meth:`approach` would send from ``T_from`` (default: the measured pose).
+
+        Moves nothing and stops nothing: raises :class:`SafetyViolation` for a
+        target outside the workspace or a step :meth:`approach` would refuse
+        (e.g. for a dry run).
+        """
+        T_cur = self.inner.sensor_pose() if T_from is None else T_from
+        T_goal = _valid_command(T_base_sensor_mm)
+        check_workspace(T_goal, self.limits, self.work_frame)
+        steps = interpolate_steps(
+            T_cur,
+            T_goal,
+            APPROACH_MARGIN * self.limits.max_translation_per_move_mm,
+            APPROACH_MARGIN * self.limits.max_rotation_per_move_deg,
+        )
+        prev = T_cur
+        for T in steps:
+            self._check_approach_step(prev, T)
+            prev = T
+        return steps
 
     def _check_approach_step(self, T_from, T_to) -> None:
         check_step(T_from, T_to, self.limits)

@@ -9,6 +9,8 @@ camera would deliver from the twin's actual contact geometry.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -55,22 +57,132 @@ class SimRobot(Robot):
         self.closed = True
 
 
-class SimTacTip:
-    """Tactile frames (uint8, 480 x 640) rendered from the twin's sensor and object poses."""
+@functools.lru_cache(maxsize=8)
+def _render_fn(cfg):
+    """Jitted ``render(cfg, T_OS, prisms, 0 shear, key)``, one per render config (prisms are an argument)."""
+    from mjx_push.tactile import render
 
-    def __init__(self, tw: twin.PushTwin, prisms, render_cfg=None, seed: int = 0):
+    return jax.jit(lambda T_OS, prisms, key: render.render(cfg, T_OS, prisms, jnp.zeros(2, jnp.float32), key))
+
+
+@functools.lru_cache(maxsize=1)
+def _contact_fn():
+    from mjx_push import contact
+
+    return jax.jit(lambda T_BS, T_BO, prisms: contact.contact_pose(T_BS, T_BO, prisms)[0])
+
+
+class TacTipRenderer:
+    """Simulated TacTip frames and the true contact pose from a sensor and an object pose (base frame, mm).
+
+    The frame (uint8, 480 x 640 gray) is what the camera inside the sensor
+    would see; ``true_contact`` is the contact pose ^F p_S the CNN is trained
+    to estimate (``(6,)``: x, y, z mm, alpha, beta, gamma deg; only z, alpha,
+    beta mean anything). Used by :class:`SimTacTip` and by the ur-sim twin's
+    frame server. The jitted functions are shared by every renderer of the
+    same config, so a new renderer does not recompile.
+    """
+
+    def __init__(self, prisms, render_cfg=None, seed: int = 0):
         from mjx_push.tactile import render
 
-        self.tw = tw
         self.prisms = prisms
         self.cfg = render_cfg or render.RenderConfig()
-        self._render = jax.jit(lambda T_OS, key: render.render(self.cfg, T_OS, prisms, jnp.zeros(2), key))
+        self._render = _render_fn(self.cfg)
+        self._contact = _contact_fn()
         self._key = jax.random.PRNGKey(seed)
+
+    def frame(self, T_base_sensor, T_base_object, index: int) -> np.ndarray:
+        """The frame for sensor ``^B T_S`` and object ``^B T_O`` (4x4, mm); ``index`` picks the nuisance draw."""
+        T_OS = geometry.compose(geometry.inverse(jnp.asarray(T_base_object, jnp.float32)),
+                                jnp.asarray(T_base_sensor, jnp.float32))
+        return np.asarray(self._render(T_OS, self.prisms, jax.random.fold_in(self._key, index)))
+
+    def true_contact(self, T_base_sensor, T_base_object) -> np.ndarray:
+        """The real contact pose ``(6,)`` (mm, deg) of the tip on the object."""
+        return np.asarray(self._contact(jnp.asarray(T_base_sensor, jnp.float32),
+                                        jnp.asarray(T_base_object, jnp.float32), self.prisms), np.float64)
+
+
+class SimTacTip:
+    """Tactile frames (uint8, 480 x 640) rendered from the twin's sensor and object poses.
+
+    :meth:`latest` gives it the frame-source interface of
+    :class:`hardware.camera.TacTipCamera` (``latest(timeout_s, newer_than) ->
+    (frame, t)``), so the deploy loop reads it like the real camera; after
+    each frame, ``last_info`` holds the simulation's ground truth (object
+    pose, true contact pose) for logs and the oracle perception.
+    """
+
+    def __init__(self, tw: twin.PushTwin, prisms, render_cfg=None, seed: int = 0):
+        self.tw = tw
+        self.prisms = prisms
+        self.renderer = TacTipRenderer(prisms, render_cfg, seed)
+        self.cfg = self.renderer.cfg
         self.frames = 0
+        self.last_info: dict | None = None
 
     def frame(self) -> np.ndarray:
         """The frame the TacTip's camera sees now."""
-        T_OS = geometry.compose(geometry.inverse(jnp.asarray(self.tw.object_matrix(), jnp.float32)),
-                                jnp.asarray(self.tw.T, jnp.float32))
         self.frames += 1
-        return np.asarray(self._render(T_OS, jax.random.fold_in(self._key, self.frames)))
+        return self.renderer.frame(self.tw.T, self.tw.object_matrix(), self.frames)
+
+    def latest(self, timeout_s: float = 1.0, newer_than: float | None = None) -> tuple[np.ndarray, float]:
+        """A frame rendered now and its ``time.monotonic()`` stamp (never stale: it is taken on request)."""
+        import time
+
+        t = time.monotonic()
+        T_BS, T_BO = self.tw.T.copy(), self.tw.object_matrix()
+        img = self.frame()
+        self.last_info = {"T_base_sensor": T_BS.tolist(), "T_base_object": T_BO.tolist(),
+                          "contact": self.renderer.true_contact(T_BS, T_BO).tolist()}
+        return img, t
+
+    def warm_up(self) -> None:
+        """Compile the renderer and the contact pose (seconds) so the first frame comes in time."""
+        T_BS, T_BO = self.tw.T, self.tw.object_matrix()
+        self.renderer.frame(T_BS, T_BO, 0)
+        self.renderer.true_contact(T_BS, T_BO)
+
+    def close(self) -> None:
+        """Nothing to release (the frame-source interface)."""
+
+
+def lifted(T_base_sensor, lift_mm: float, work_frame=None) -> np.ndarray:
+    """``T_base_sensor`` moved ``lift_mm`` up the work frame's x axis (the surface normal), orientation kept."""
+    from mjx_push import frames
+
+    W = np.asarray(frames.work_frame_matrix() if work_frame is None else work_frame, np.float64)
+    T = np.asarray(T_base_sensor, np.float64).copy()
+    T[:3, 3] += float(lift_mm) * W[:3, 0]
+    return T
+
+
+def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
+                    home_lift_mm: float = 40.0, trial_cfg=None, scene=None):
+    """The planar push scene in C MuJoCo with ``object_name`` placed in front of the tip at ``start_w``.
+
+    ``start_w``: the sensor's start pose in the paper's work frame (mm, deg);
+    ``placement``: a :class:`mjx_push.placement.Placement` (default: a face
+    centred on the tip). The tip itself is left ``home_lift_mm`` above the
+    start pose (a "home" from which the deploy loop approaches, as on the
+    robot). ``scene``: a ``runner.build_scene`` result of that object to reuse
+    (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
+    base frame).
+    """
+    from mjx_push import frames, runner, trial
+    from mjx_push import placement as placement_mod
+    from mjx_push.scenes import objects
+
+    spec = objects.get_object(object_name)
+    if scene is None:
+        scene = runner.build_scene(spec)
+    elif scene.object.name != spec.name:
+        raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {object_name!r}")
+    T_start = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(start_w, jnp.float32)), np.float64)
+    qpos, _ = placement_mod.place_object(T_start, spec, "planar", placement or placement_mod.Placement("face"),
+                                         scene.prisms)
+    tw = twin.PushTwin(scene.mj_model, scene.static, trial_cfg or trial.TrialConfig())
+    T_home = lifted(T_start, home_lift_mm)
+    tw.reset(qpos, T_home)
+    return tw, scene, T_start, T_home

@@ -22,6 +22,8 @@ ur_rtde calls used: ``RTDEControlInterface``: ``setTcp``, ``getTCPOffset``,
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from mjx_push import geometry
@@ -49,6 +51,9 @@ SAFETY_STOP_BITS = {
     9: "safety fault",
     10: "stopped due to safety",
 }
+
+#: How long a failed command waits for the robot state to explain it (s; RTDE streams at 125-500 Hz).
+FAILURE_SETTLE_S = 0.25
 
 #: Tolerance when checking the controller's TCP after ``setTcp`` (m, rad).
 TCP_CHECK_TOL = 1e-5
@@ -175,11 +180,21 @@ class UR5(Robot):
             self._raise_failure("moveL failed")
 
     def _raise_failure(self, what: str, cause: BaseException | None = None):
-        """Raise the most specific error for a failed command."""
-        try:
-            self._check_ready()
-        except RobotError as e:
-            raise type(e)(f"{what}: {e}") from cause
+        """Raise the most specific error for a failed command.
+
+        The RTDE state that explains a failure (a protective stop's safety bits)
+        can arrive a few cycles after the failed command returned, so the state
+        is polled for :data:`FAILURE_SETTLE_S` before the failure is called plain.
+        """
+        deadline = time.monotonic() + FAILURE_SETTLE_S
+        while True:
+            try:
+                self._check_ready()
+            except RobotError as e:
+                raise type(e)(f"{what}: {e}") from cause
+            if time.monotonic() >= deadline:
+                break
+            time.sleep(0.01)
         raise RobotError(what) from cause
 
     def sensor_pose(self) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import signal
 import socket
 import subprocess
@@ -23,6 +24,9 @@ from .controller import UrController
 from .dashboard import DASHBOARD_PORT, DashboardServer
 from .rtde_server import RTDE_PORT, RtdeServer
 from .script_server import SCRIPT_PORTS, ScriptServer
+
+#: Environment variable through which :class:`SubprocessServer` tells its child the parent's pid.
+PARENT_ENV = "MJX_PUSH_UR_SIM_PARENT"
 
 DEFAULT_PORTS = {"dashboard": DASHBOARD_PORT, "script": SCRIPT_PORTS, "rtde": RTDE_PORT}
 
@@ -113,32 +117,102 @@ def build_parser() -> argparse.ArgumentParser:
         "--unlock-delay", type=float, default=5.0, help="seconds before a protective stop may be unlocked (default 5)"
     )
     parser.add_argument("--verbose", action="store_true", help="log controller messages")
+    twin = parser.add_argument_group(
+        "MuJoCo twin (--twin OBJECT)",
+        "back the arm with the C MuJoCo push scene: the TacTip on the tool pushes OBJECT on planar foam, and the "
+        "simulated TacTip's frames are served on --tactip-port (see hardware/README.md)",
+    )
+    twin.add_argument("--twin", default=None, metavar="OBJECT",
+                      help="built-in object to push, e.g. blue_square (mjx_push.scenes.objects)")
+    twin.add_argument("--twin-start", default="0,0,0,0,0,0", metavar="POSE",
+                      help="work-frame start pose the object is placed in front of (mm, deg; default start 1). "
+                           "Pass the same --start to mjx-push deploy")
+    twin.add_argument("--twin-placement", default="face", choices=("face", "corner", "yaw"),
+                      help="which side of the object faces the tip (default face)")
+    twin.add_argument("--twin-offset-mm", type=float, default=0.0, help="contact offset along the face (mm)")
+    twin.add_argument("--twin-angle-deg", type=float, default=0.0, help="contact angle (deg)")
+    twin.add_argument("--twin-lift-mm", type=float, default=40.0,
+                      help="the arm starts with the sensor this far above the start pose (mm, default 40)")
+    twin.add_argument("--twin-mount-pose", default=None, metavar="POSE",
+                      help="physical sensor mount ^F p_S (mm, deg); default the robot config's assumed "
+                           "right-angle mount 0,-80,50,90,90,0")
+    twin.add_argument("--twin-max-force-n", type=float, default=40.0,
+                      help="tip-object force (N) that raises a protective stop (default 40)")
+    twin.add_argument("--twin-max-indent-mm", type=float, default=3.0,
+                      help="how far the tip may dip into the foam before a protective stop (mm, default 3)")
+    twin.add_argument("--tactip-port", type=int, default=None,
+                      help="port of the simulated TacTip frame server (default 30100)")
+    twin.add_argument("--seed", type=int, default=0, help="seed of the rendered frames' nuisance (default 0)")
     return parser
+
+
+def build_twin(args):
+    """``(arm, tactip_server)`` for ``--twin``: the push twin as the arm and its TacTip frame server (not started)."""
+    from mjx_push.hardware.config import parse_pose
+    from mjx_push.hardware.sim_robot import TacTipRenderer
+    from mjx_push.placement import Placement
+
+    from .tactip import TACTIP_PORT, TacTipServer
+    from .twin_arm import TwinLimits, build_twin_arm
+
+    arm, scene = build_twin_arm(
+        args.twin,
+        parse_pose(args.twin_start, "--twin-start"),
+        Placement(args.twin_placement, args.twin_offset_mm, args.twin_angle_deg),
+        args.twin_lift_mm,
+        None if args.twin_mount_pose is None else parse_pose(args.twin_mount_pose, "--twin-mount-pose"),
+        envelope=args.envelope,
+        limits=TwinLimits(args.twin_max_force_n, args.twin_max_indent_mm),
+    )
+    server = TacTipServer(arm, TacTipRenderer(scene.prisms, seed=args.seed), args.host,
+                          TACTIP_PORT if args.tactip_port is None else args.tactip_port)
+    server.warm_up()
+    return arm, server
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the simulator until interrupted (``mjx-push ur-sim`` / ``python -m mjx_push.hardware.ur_sim``)."""
+    _die_with_parent()
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(message)s")
+    tactip = None
+    if args.arm is not None and args.twin is not None:
+        parser.error("--arm and --twin are alternatives: pick one")
+    if args.twin is None and (args.tactip_port is not None):
+        parser.error("--tactip-port needs --twin OBJECT")
     if args.arm is not None:
         if args.envelope is not None:
-            parser.error("--envelope applies to the default kinematic arm only; configure your arm's own envelope")
+            parser.error("--envelope applies to the default kinematic arm and the twin only; "
+                         "configure your arm's own envelope")
         arm = load_arm_factory(args.arm)()
+    elif args.twin is not None:
+        from mjx_push.hardware.config import ConfigError
+
+        try:
+            arm, tactip = build_twin(args)
+        except (ConfigError, ValueError) as e:
+            parser.error(str(e))
     else:
         arm = KinematicArm(envelope=args.envelope)
     server = UrSimServer(args.host, arm=arm, frequency=args.frequency, unlock_delay_s=args.unlock_delay)
     done = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: done.set())
     try:
+        if tactip is not None:
+            tactip.start()  # before the dashboard answers: SubprocessServer waits for that
         with server:
-            print(f"ur_sim: UR5 controller stand-in on {args.host} (dashboard 29999, script 30002/30003, RTDE 30004)")
+            extra = f", TacTip frames {tactip.service.port}" if tactip is not None else ""
+            what = f"MuJoCo twin pushing {args.twin}" if tactip is not None else "UR5 controller stand-in"
+            print(f"ur_sim: {what} on {args.host} (dashboard 29999, script 30002/30003, RTDE 30004{extra})", flush=True)
             try:
                 while not done.wait(0.1):
                     pass
             except KeyboardInterrupt:
                 pass
     finally:
+        if tactip is not None:
+            tactip.stop()
         signal.signal(signal.SIGTERM, previous)
     return 0
 
@@ -167,7 +241,10 @@ class SubprocessServer:
 
     def start(self) -> "SubprocessServer":
         cmd = [sys.executable, "-m", "mjx_push.hardware.ur_sim", "--host", self.host, *self.args]
-        self.process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+        # No preexec_fn: running Python in a forked child of a multithreaded parent (JAX, ur_rtde) can
+        # deadlock; the child arms its own parent-death signal instead (see _die_with_parent).
+        env = dict(os.environ, **{PARENT_ENV: str(os.getpid())})
+        self.process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=env)
         deadline = time.monotonic() + self.startup_timeout
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
@@ -197,13 +274,22 @@ class SubprocessServer:
 
 
 def _die_with_parent() -> None:
-    """In the child: ask Linux to SIGTERM us when the parent dies, so no simulator is orphaned."""
+    """In a child of :class:`SubprocessServer`: ask Linux to SIGTERM us when the parent dies (no orphans).
+
+    Called by :func:`main` after exec when :data:`PARENT_ENV` names the parent; if the parent is
+    already gone by then, exit at once.
+    """
+    parent = os.environ.pop(PARENT_ENV, None)
+    if parent is None:
+        return
     try:
         import ctypes
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    if os.getppid() != int(parent):
+        sys.exit(0)
 
 
 def _dashboard_answers(host: str, port: int) -> bool:

@@ -440,6 +440,11 @@ def main(argv=None) -> dict:
             if len(splits[split]["images"]) < n[split]:
                 raise SystemExit(f"{path}: {len(splits[split]['images'])} images, fewer than --n-{split}={n[split]}")
             splits[split] = {k: (v[: n[split]] if isinstance(v, np.ndarray) else v) for k, v in splits[split].items()}
+            if "preprocess" in splits[split]["meta"]:  # e.g. collect-tactile's real images: record their preprocessing
+                pre_params = pre.PreprocessParams.from_dict(splits[split]["meta"]["preprocess"])
+                if pre_params.size != cfg.input_size:
+                    raise SystemExit(f"{path}: images preprocessed to {pre_params.size} px, but --config "
+                                     f"{args.config} takes {cfg.input_size} px")
             continue
         samples = ds.load_samples(args.samples, split) if args.samples else None
         splits[split] = ds.make_split(n[split], args.seed, split, render_cfg, pre_params, data_cfg, samples,
