@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from mjx_push.scenes import builder
+from mjx_push.scenes import objects as objects_mod
 from mjx_push.scenes.builder import SceneOptions
 
 
@@ -59,7 +60,8 @@ def _axis_b(model, idx) -> np.ndarray:
 
 def _contact_stats(m, d, idx):
     tip, surf = [], []
-    objg = set(idx.object_geom_ids)
+    b = idx.object_body_id
+    objg = set(range(m.body_geomadr[b], m.body_geomadr[b] + m.body_geomnum[b]))  # parts and support feet
     for i in range(d.ncon):
         c = d.contact[i]
         g = {int(c.geom1), int(c.geom2)}
@@ -119,6 +121,65 @@ def push_c(obj="blue_square", surface="planar", speed_mm_s=75.0, options=SceneOp
         depth.append(_contact_stats(m, d, idx)[0])
         vel.append(float(d.qvel[a : a + 3] @ axis))
     return _summarise_push(speed_mm_s, depth, vel, n_settle, n_push)
+
+
+@dataclass(frozen=True)
+class TurnResult:
+    offset_mm: float
+    advance_mm: float
+    yaw_deg: float
+    rate_deg_per_mm: float
+    theory_deg_per_mm: float
+
+
+def _yaw_deg(qpos, adr) -> float:
+    q = qpos[adr + 3 : adr + 7]
+    return float(np.degrees(2.0 * np.arctan2(q[3], q[0])))
+
+
+def friction_lever_mm(obj="blue_square", n: int = 200) -> float:
+    """Mean distance of the base from its centroid under a uniform pressure (mm): c in the limit-surface model."""
+    pts = objects_mod.footprint_samples_mm(builder._object(obj), n * n)
+    return float(np.linalg.norm(pts - pts.mean(0), axis=1).mean())
+
+
+def turn_c(obj="blue_square", offset_mm=10.0, options=SceneOptions(), speed_mm_s=67.0, push_s=0.6, settle_s=0.5,
+           surface="planar") -> TurnResult:
+    """How fast a pushed object turns when pushed ``offset_mm`` beside its centre, in C MuJoCo.
+
+    The tip pushes straight along its axis from the work origin with the object
+    shifted sideways (work -y) by ``offset_mm``; the yaw gained per mm of object
+    advance, over the first ``push_s`` after contact, is compared with the
+    quasi-static sticking-contact estimate ``offset / (c^2 + offset^2)`` (rad/mm)
+    with ``c`` the base's mean lever arm under uniform pressure
+    (:func:`friction_lever_mm`): the pushing mechanics the alignment loop steers by.
+    """
+    m, idx = builder.build_model(obj, surface, options)
+    d = mujoco.MjData(m)
+    d.qpos[idx.object_qpos_adr + 1] += offset_mm / 1000.0  # base +y = work -y
+    axis = _axis_b(m, idx)
+    start = m.body_pos[idx.sensor_body_id].copy()
+    dt = m.opt.timestep
+    n_settle = int(round(settle_s / dt))
+    for _ in range(n_settle):
+        mujoco.mj_step(m, d)
+    a = idx.object_qpos_adr
+    x0, yaw0, k, started = None, None, 0, False
+    while True:
+        d.mocap_pos[idx.mocap_id] = start + (k + 1) * dt * speed_mm_s / 1000.0 * axis
+        mujoco.mj_step(m, d)
+        k += 1
+        if not started and _contact_stats(m, d, idx)[0] > 0.0005:
+            started, k0 = True, k
+            x0, yaw0 = d.qpos[a : a + 3] @ axis, _yaw_deg(d.qpos, a)
+        if started and (k - k0) * dt >= push_s:
+            break
+        if k * dt > 5.0:
+            raise RuntimeError(f"turn_c: the tip never touched {obj!r}")
+    adv = float((d.qpos[a : a + 3] @ axis - x0) * 1000.0)
+    yaw = _yaw_deg(d.qpos, a) - yaw0
+    c = friction_lever_mm(obj)
+    return TurnResult(offset_mm, adv, yaw, yaw / adv, float(np.degrees(offset_mm / (c**2 + offset_mm**2))))
 
 
 def _mjx_rollout():

@@ -344,6 +344,18 @@ def _inside_convex(v: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return np.all(e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] > 1e-9, axis=1)
 
 
+def footprint_samples_mm(spec: ObjectSpec, n: int = 4000) -> np.ndarray:
+    """About ``n`` points on a uniform grid over the footprint of the parts resting on the surface (mm)."""
+    z0 = min(p.z_min_mm for p in spec.parts)
+    ground = [np.asarray(p.vertices_mm, np.float64) for p in spec.parts if p.z_min_mm == z0]
+    lo = np.min([v.min(0) for v in ground], axis=0)
+    hi = np.max([v.max(0) for v in ground], axis=0)
+    h = np.sqrt(sum(polygon_area_mm2(v) for v in ground) / n)
+    gx, gy = (np.arange(lo[i] + h / 2, hi[i], h) for i in range(2))
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
+    return grid[np.any([_inside_convex(v, grid) for v in ground], axis=0)]
+
+
 def support_points_mm(spec: ObjectSpec, n: int = 9, iterations: int = 50) -> np.ndarray:
     """``n`` points (object xy, mm) that share the object's weight evenly, as a foam bed carries a flat base.
 
@@ -357,15 +369,7 @@ def support_points_mm(spec: ObjectSpec, n: int = 9, iterations: int = 50) -> np.
     """
     if n < 3:
         raise ValueError(f"n: must be >= 3, got {n!r}")
-    z0 = min(p.z_min_mm for p in spec.parts)
-    ground = [np.asarray(p.vertices_mm, np.float64) for p in spec.parts if p.z_min_mm == z0]
-    lo = np.min([v.min(0) for v in ground], axis=0)
-    hi = np.max([v.max(0) for v in ground], axis=0)
-    area = sum(polygon_area_mm2(v) for v in ground)
-    h = np.sqrt(area / 4000.0)
-    gx, gy = (np.arange(lo[i] + h / 2, hi[i], h) for i in range(2))
-    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
-    pts = grid[np.any([_inside_convex(v, grid) for v in ground], axis=0)]
+    pts = footprint_samples_mm(spec)
     if len(pts) < n:
         raise ValueError(f"{spec.name}: footprint too small for {n} support points")
     cen = [pts[np.argmin(np.linalg.norm(pts - pts.mean(0), axis=1))]]

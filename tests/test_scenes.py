@@ -8,6 +8,7 @@ compile.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -384,3 +385,32 @@ def test_hfield_swap_equals_built_surface(runs):
     assert _run_mjx._cache_size() == n_compiled
     assert np.max(np.abs(q_swap[:, :3] - q_conv[:, :3])) * 1000 < SWAP_TOL_MM
     assert np.max(np.abs(dep_swap - dep_conv)) * 1000 < SWAP_TOL_MM
+
+
+#: A pushed prism must turn at the rate quasi-static pushing mechanics predicts for a flat base on foam
+#: (sticking point contact, uniform pressure): this is the plant the target-alignment loop steers.
+TURN_RATE_RATIO = (0.6, 1.2)
+
+
+@pytest.mark.parametrize("obj", ["blue_square", "red_square"])
+def test_pushed_object_turns_like_a_uniform_pressure_base(obj):
+    from mjx_push import runner
+    from mjx_push.scenario import Physics
+    from mjx_push.scenes import calibrate
+
+    feet = runner.scene_options(Physics())
+    for off in (10.0, 20.0):
+        r = calibrate.turn_c(obj, off, feet)
+        assert r.yaw_deg > 0 and r.advance_mm > 15
+        assert TURN_RATE_RATIO[0] <= r.rate_deg_per_mm / r.theory_deg_per_mm <= TURN_RATE_RATIO[1], r
+
+
+def test_corner_support_turns_the_large_square_too_slowly():
+    """The 80 mm square on MJX's 4 hfield-mesh corner contacts turns ~half as fast: why feet are the default."""
+    from mjx_push import runner
+    from mjx_push.scenario import Physics
+    from mjx_push.scenes import calibrate
+
+    feet = runner.scene_options(Physics())
+    mesh = calibrate.turn_c("blue_square", 10.0, dataclasses.replace(feet, support="mesh"))
+    assert mesh.rate_deg_per_mm < 0.7 * calibrate.turn_c("blue_square", 10.0, feet).rate_deg_per_mm
