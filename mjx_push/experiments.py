@@ -4,7 +4,9 @@ Experiment 1: blue square prism, planar, start 1, contact offsets
 (-30..30 mm) x angles (-20, 0, 20 deg) x 10 = 210 trials. Experiment 2: five
 prisms x three starts x three surfaces x 10, each with an external corner
 centred on the tip. Experiment 3: five irregular objects x 10 random
-orientations, start 2, planar.
+orientations, start 2, planar, with the paper's beta servo gains zeroed
+(:func:`gains_for`). Beyond the paper, :func:`robustness_map`: Experiment 1's
+set-up over a dense grid of contact offsets x angles, one trial per point.
 """
 
 from __future__ import annotations
@@ -13,8 +15,9 @@ import dataclasses
 
 import numpy as np
 
-from mjx_push import runner
+from mjx_push import control, runner
 from mjx_push.placement import Placement
+from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 
 TARGET_W = (0.0, 200.0, 400.0, 0.0, 0.0, 0.0)
@@ -47,22 +50,31 @@ class Batch:
     cells: tuple[dict, ...]
 
 
-def exp1(trials: int = 10) -> list[Batch]:
+#: The robustness map's grid spans Experiment 1's offsets and angles.
+MAP_OFFSET_RANGE_MM = (EXP1_OFFSETS_MM[0], EXP1_OFFSETS_MM[-1])
+MAP_ANGLE_RANGE_DEG = (EXP1_ANGLES_DEG[0], EXP1_ANGLES_DEG[-1])
+#: Experiment names, in run order.
+EXPERIMENTS = ("exp1", "exp2", "exp3", "map")
+
+
+def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> list[Batch]:
     specs, cells = [], []
-    for off in EXP1_OFFSETS_MM:
-        for ang in EXP1_ANGLES_DEG:
+    for off in offsets:
+        for ang in angles:
             for _ in range(trials):
                 specs.append(runner.TrialSpec("planar", STARTS_W["start1"], TARGET_W, Placement("face", off, ang)))
                 cells.append({"offset_mm": off, "angle_deg": ang})
     return [Batch("exp1", "blue_square", tuple(specs), tuple(cells))]
 
 
-def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACES) -> list[Batch]:
+def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACES,
+         starts=tuple(STARTS_W)) -> list[Batch]:
     out = []
     for name in objects:
         specs, cells = [], []
         for surface in surfaces:
-            for start, pose in STARTS_W.items():
+            for start in starts:
+                pose = STARTS_W[start]
                 for _ in range(trials):
                     specs.append(runner.TrialSpec(surface, pose, TARGET_W, Placement("corner")))
                     cells.append({"surface": surface, "start": start})
@@ -79,3 +91,36 @@ def exp3(trials: int = 10, seed: int = 3, objects=scene_objects.IRREGULAR_OBJECT
                       for y in yaws)
         out.append(Batch("exp3", name, specs, tuple({"yaw_deg": float(y)} for y in yaws)))
     return out
+
+
+def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_square", surface: str = "planar",
+                   start: str = "start1") -> list[Batch]:
+    """Experiment 1's push over an ``n_offsets x n_angles`` grid of contact offsets and angles, one trial a point."""
+    offsets = np.linspace(*MAP_OFFSET_RANGE_MM, n_offsets) if n_offsets > 1 else np.zeros(1)
+    angles = np.linspace(*MAP_ANGLE_RANGE_DEG, n_angles) if n_angles > 1 else np.zeros(1)
+    specs, cells = [], []
+    for off in offsets:
+        for ang in angles:
+            place = Placement("face", float(off), float(ang))
+            specs.append(runner.TrialSpec(surface, STARTS_W[start], TARGET_W, place))
+            cells.append({"offset_mm": float(off), "angle_deg": float(ang)})
+    return [Batch("map", object, tuple(specs), tuple(cells))]
+
+
+def gains_for(experiment: str) -> control.Gains:
+    """Table 1's gains; for Experiment 3 with the fifth diagonal elements of kp and ki (beta) zeroed.
+
+    The paper (Section III.E): for irregular objects, pitching was "prevented here by zeroing the
+    corresponding elements of the tactile servoing gains, i.e., the fifth diagonal elements of Kp and Ki".
+    """
+    g = control.Gains.paper()
+    if experiment == "exp3":
+        g = g.replace(kp=g.kp.at[4].set(0.0), ki=g.ki.at[4].set(0.0))
+    return g
+
+
+def randomization_for(experiment: str) -> Randomization:
+    """Default domain randomisation; the robustness map drops the offset/angle jitter (the grid is the variable)."""
+    if experiment == "map":
+        return dataclasses.replace(Randomization(), offset_jitter_mm=0.0, angle_jitter_deg=0.0)
+    return Randomization()

@@ -1,0 +1,728 @@
+"""``mjx-push reproduce``: the paper's Experiments 1-3 and a robustness map as vmapped MJX batches, with a report.
+
+    mjx-push reproduce [--experiment 1 2 3 map | all] [--perception oracle|cnn] [--trials N] [--quick]
+                       [--seed S] --out DIR
+
+Experiment 1: the blue square on planar foam from start 1, contact offsets
+(-30 .. 30 mm) x angles (-20, 0, 20 deg) x N trials. Experiment 2: five prisms x
+three starts x three surfaces x N, an external corner centred on the tip.
+Experiment 3: five irregular objects x N random orientations, start 2, planar,
+beta servo gains zeroed as in the paper. ``map``: Experiment 1's push over a
+dense grid of contact offsets x angles (41 x 41), one trial a point. The cells
+are :mod:`mjx_push.experiments`' lists.
+
+How it runs: every trial of every requested experiment is set up first (object
+placement on the host, in worker processes for big runs); then the trials are
+grouped by object, since the object fixes the compiled program (one
+:class:`~mjx_push.trial.TrialConfig`, so one compile per object: Experiment 1,
+the blue square of Experiment 2 and the map share one), and each group runs as
+one vmapped batch in fixed-size chunks with a progress bar. While a group runs,
+the next groups compile in background threads. Each finished (experiment,
+object) is saved at once under ``DIR/raw/``; the report (``report.md``,
+``results.json``, CSVs, PNGs; :mod:`mjx_push.report`, :mod:`mjx_push.figures`)
+is rendered from everything in ``DIR/raw/``, so runs of different experiments
+into one folder add up, and ``--report-only`` re-renders it.
+
+Seeds: ``--seed S`` draws Experiment 3's orientations from
+``numpy.random.default_rng(S)``, and every trial's randomisation (friction,
+mass, centre of mass, placement jitter, perception noise) in shards of
+:data:`SHARD_TRIALS` trials, shard ``k`` of (experiment, object) from
+``SeedSequence([S, crc32(experiment), crc32(object), k])``: results do not
+depend on the number of worker processes, chunks or devices.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import contextlib
+import dataclasses
+import functools
+import math
+import os
+import shlex
+import sys
+import tarfile
+import time
+import types
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from mjx_push import experiments as exps
+from mjx_push import report
+from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import surfaces as scene_surfaces
+
+EXPERIMENT_ARGS = {"1": "exp1", "2": "exp2", "3": "exp3", "map": "map"}
+PERCEPTIONS = ("oracle", "cnn")
+#: Trials per randomisation shard (the unit of parallel set-up and of seeding).
+SHARD_TRIALS = 64
+#: What ``--quick`` changes (each still overridable by its own flag): a CPU-sized run that writes every table
+#: and figure. Experiment 2 on the blue square only and Experiment 3 on the Rubik's cube only keep it to two
+#: compiled programs (the blue square's is shared with Experiment 1 and the map).
+QUICK = {"trials": 1, "exp3_trials": 3, "max_moves": 200, "exp2_objects": ("blue_square",),
+         "exp3_objects": ("rubiks_cube",), "map_grid": (5, 5)}
+FULL = {"trials": 10, "exp3_trials": None, "max_moves": 300, "exp2_objects": scene_objects.PRISM_OBJECTS,
+        "exp3_objects": scene_objects.IRREGULAR_OBJECTS, "map_grid": (41, 41)}
+#: Limits of Experiment 1's placements: the blue square's face is 80 mm wide (the tip must meet it).
+EXP1_MAX_OFFSET_MM = 35.0
+EXP1_MAX_ANGLE_DEG = 45.0
+#: Set-up runs in worker processes from this many trials up (each worker pays a few seconds of imports).
+PARALLEL_SETUP_MIN_TRIALS = 300
+
+
+class ReproduceError(ValueError):
+    """Invalid ``mjx-push reproduce`` settings; the message names the option and the allowed values."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ReproduceConfig:
+    """Everything one ``mjx-push reproduce`` call does (validated on construction)."""
+
+    out: Path
+    experiments: tuple[str, ...] = exps.EXPERIMENTS
+    perception: str = "oracle"
+    trials: int = FULL["trials"]
+    #: Random orientations per Experiment 3 object (``None``: ``trials``).
+    exp3_trials: int | None = None
+    quick: bool = False
+    seed: int = 0
+    max_moves: int = FULL["max_moves"]
+    #: Experiment 1's contact offsets (mm) and angles (deg).
+    exp1_offsets: tuple[float, ...] = exps.EXP1_OFFSETS_MM
+    exp1_angles: tuple[float, ...] = exps.EXP1_ANGLES_DEG
+    exp2_objects: tuple[str, ...] = FULL["exp2_objects"]
+    exp3_objects: tuple[str, ...] = FULL["exp3_objects"]
+    map_grid: tuple[int, int] = FULL["map_grid"]
+    #: The map pushes Experiment 1's blue square (its 80 mm face takes the +-30 mm offsets) on this surface.
+    map_surface: str = "planar"
+    #: Trials per jitted call (``None``: balanced chunks of at most 32 on a CPU, 4096 on an accelerator).
+    chunk: int | None = None
+    #: Set-up worker processes (``None``: 1 below :data:`PARALLEL_SETUP_MIN_TRIALS` trials, else the CPUs, at most 16).
+    workers: int | None = None
+    #: Background threads compiling the next objects' programs (0: compile on first call, sharing jit's cache;
+    #: ``None``: :func:`default_compile_workers`).
+    compile_workers: int | None = None
+    #: Stop starting new object batches after this many seconds (the report lists what was skipped).
+    time_limit_s: float | None = None
+    archive: Path | None = None
+    report_only: bool = False
+    fresh: bool = False
+    notes: Path | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "out", Path(self.out))
+        allowed = list(exps.EXPERIMENTS)
+        if not self.experiments or any(e not in allowed for e in self.experiments):
+            raise ReproduceError(f"experiment: {list(self.experiments)!r} must be a non-empty subset of {allowed}")
+        if self.perception not in PERCEPTIONS:
+            raise ReproduceError(f"perception: {self.perception!r} is not one of {list(PERCEPTIONS)}")
+        _int_in("trials", self.trials, 1, 100_000)
+        if self.exp3_trials is not None:
+            _int_in("exp3_trials", self.exp3_trials, 1, 100_000)
+        _int_in("seed", self.seed, 0, 2**32 - 1)
+        _int_in("max_moves", self.max_moves, 1, 100_000)
+        for field, lim in (("exp1_offsets", EXP1_MAX_OFFSET_MM), ("exp1_angles", EXP1_MAX_ANGLE_DEG)):
+            vals = getattr(self, field)
+            bad = [v for v in vals if isinstance(v, bool) or not isinstance(v, (int, float)) or not abs(v) <= lim]
+            if not vals or bad:
+                raise ReproduceError(f"{field}: expected one or more numbers in [-{lim:g}, {lim:g}], "
+                                     f"got {list(vals)!r}")
+        if len(self.map_grid) != 2:
+            raise ReproduceError(f"map_grid: expected (n_offsets, n_angles), got {self.map_grid!r}")
+        for v in self.map_grid:
+            _int_in("map_grid", v, 1, 201)
+        if self.map_surface not in scene_surfaces.SURFACE_KINDS:
+            raise ReproduceError(f"map_surface: {self.map_surface!r} is not one of "
+                                 f"{list(scene_surfaces.SURFACE_KINDS)}")
+        for field, allowed_objs, e in (("exp2_objects", scene_objects.PRISM_OBJECTS, "exp2"),
+                                       ("exp3_objects", scene_objects.IRREGULAR_OBJECTS, "exp3")):
+            objs = getattr(self, field)
+            bad = [o for o in objs if o not in allowed_objs]
+            if bad:
+                raise ReproduceError(f"{field}: {bad} not allowed; allowed: {list(allowed_objs)}")
+            if e in self.experiments and not objs:
+                raise ReproduceError(f"objects: none of the chosen objects is in {EXPERIMENT_NAMES[e]}; "
+                                     f"its objects: {list(allowed_objs)}")
+        if self.chunk is not None:
+            _int_in("chunk", self.chunk, 1, 1_000_000)
+        if self.workers is not None:
+            _int_in("workers", self.workers, 1, 1024)
+        if self.compile_workers is not None:
+            _int_in("compile_workers", self.compile_workers, 0, 64)
+        t = self.time_limit_s
+        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0):
+            raise ReproduceError(f"time_limit_s: must be a number > 0, got {self.time_limit_s!r}")
+        if self.archive is not None and not str(self.archive).endswith((".tar.gz", ".tgz")):
+            raise ReproduceError(f"archive: must end in .tar.gz or .tgz, got {str(self.archive)!r}")
+        if self.notes is not None and not Path(self.notes).is_file():
+            raise ReproduceError(f"notes: file not found: {self.notes}")
+        if self.out.exists() and not self.out.is_dir():
+            raise ReproduceError(f"out: {self.out} exists and is not a folder")
+        if self.report_only and not list((self.out / "raw").glob("*.npz")):
+            raise ReproduceError(f"report_only: no saved results in {self.out / 'raw'}; run the experiments first")
+
+    @property
+    def raw_dir(self) -> Path:
+        return self.out / "raw"
+
+
+EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Experiment 3", "map": "the robustness map"}
+
+
+def _int_in(field, v, lo, hi):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise ReproduceError(f"{field}: expected an integer, got {v!r}")
+    if not lo <= v <= hi:
+        raise ReproduceError(f"{field}: must be in [{lo}, {hi}], got {v}")
+
+
+# --- command line ---------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="mjx-push reproduce",
+        description="Reproduce the paper's Experiments 1-3 (and a robustness map) as vmapped MJX batches; "
+                    "write DIR/report.md, results.json, CSVs and figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder (earlier results of other experiments in it are kept)")
+    p.add_argument("--experiment", nargs="+", default=["all"], choices=[*EXPERIMENT_ARGS, "all"],
+                   help="which experiments (default: all = 1 2 3 map)")
+    p.add_argument("--perception", default="oracle", choices=PERCEPTIONS,
+                   help="oracle: true contact pose + the paper's CNN error; cnn: rendered image -> shipped CNN")
+    p.add_argument("--trials", type=int, default=None, help=f"trials per cell (default {FULL['trials']}; "
+                   f"quick {QUICK['trials']}); the map has one trial per grid point")
+    p.add_argument("--quick", action="store_true",
+                   help="CPU-sized run: 1 trial per cell (3 orientations in Experiment 3), 200 moves, Experiment 2 on "
+                        "the blue square, Experiment 3 on the Rubik's cube, a 5 x 5 map; every table and figure is "
+                        "still written")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--max-moves", type=int, default=None,
+                   help=f"move budget of every trial (default {FULL['max_moves']}; quick {QUICK['max_moves']})")
+    p.add_argument("--offsets", nargs="+", type=float, default=None, metavar="MM",
+                   help="Experiment 1's contact offsets (default -30 -20 -10 0 10 20 30)")
+    p.add_argument("--angles", nargs="+", type=float, default=None, metavar="DEG",
+                   help="Experiment 1's contact angles (default -20 0 20)")
+    p.add_argument("--objects", nargs="+", default=None,
+                   help="restrict Experiments 2 and 3 to these objects (prisms for 2, irregular objects for 3)")
+    p.add_argument("--map-grid", default=None,
+                   help="robustness map points: N or NxM (offsets x angles; default 41x41, quick 5x5)")
+    p.add_argument("--map-surface", default="planar",
+                   help="robustness map surface (default planar; the object is Experiment 1's blue square)")
+    p.add_argument("--chunk", type=int, default=None,
+                   help="exactly this many trials per jitted call (default: balanced, <= 32 on CPU, <= 4096 on GPU)")
+    p.add_argument("--workers", type=int, default=None, help="set-up worker processes (default: auto)")
+    p.add_argument("--compile-workers", type=int, default=None,
+                   help="threads compiling the next objects while one runs (default: 1 on CPU, 4 on one GPU, 0 on "
+                        "several; 0: compile on first call)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="start no new object batch after this many seconds; the report lists what was skipped")
+    p.add_argument("--archive", default=None, help="also pack DIR into this .tar.gz at the end (for $OUT)")
+    p.add_argument("--report-only", action="store_true", help="re-render the report from DIR/raw, simulate nothing")
+    p.add_argument("--fresh", action="store_true", help="delete earlier results in DIR/raw first")
+    p.add_argument("--notes", default=None, help="hand-written analysis to include (default: DIR/notes.md if present)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def parse_map_grid(s: str) -> tuple[int, int]:
+    parts = str(s).lower().split("x")
+    try:
+        vals = [int(v) for v in parts]
+    except ValueError:
+        raise ReproduceError(f"map_grid: expected N or NxM (integers), got {s!r}") from None
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2:
+        raise ReproduceError(f"map_grid: expected N or NxM, got {s!r}")
+    return vals[0], vals[1]
+
+
+def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
+    """Resolve the defaults (full or ``--quick``) and validate."""
+    base = QUICK if args.quick else FULL
+    chosen = list(exps.EXPERIMENTS) if "all" in args.experiment else \
+        [e for e in exps.EXPERIMENTS if e in {EXPERIMENT_ARGS[a] for a in args.experiment}]
+    exp2_objects, exp3_objects = base["exp2_objects"], base["exp3_objects"]
+    if args.objects is not None:
+        known = set(scene_objects.PRISM_OBJECTS) | set(scene_objects.IRREGULAR_OBJECTS)
+        bad = [o for o in args.objects if o not in known]
+        if bad:
+            raise ReproduceError(f"objects: {bad} not allowed; allowed: prisms {list(scene_objects.PRISM_OBJECTS)}, "
+                                 f"irregular objects {list(scene_objects.IRREGULAR_OBJECTS)}")
+        exp2_objects = tuple(o for o in args.objects if o in scene_objects.PRISM_OBJECTS)
+        exp3_objects = tuple(o for o in args.objects if o in scene_objects.IRREGULAR_OBJECTS)
+    notes = args.notes
+    if notes is None and (Path(args.out) / "notes.md").is_file():
+        notes = Path(args.out) / "notes.md"
+    return ReproduceConfig(
+        out=Path(args.out),
+        experiments=tuple(chosen),
+        perception=args.perception,
+        trials=base["trials"] if args.trials is None else args.trials,
+        exp3_trials=base["exp3_trials"] if args.trials is None else None,
+        quick=bool(args.quick),
+        seed=args.seed,
+        max_moves=base["max_moves"] if args.max_moves is None else args.max_moves,
+        exp1_offsets=exps.EXP1_OFFSETS_MM if args.offsets is None else tuple(args.offsets),
+        exp1_angles=exps.EXP1_ANGLES_DEG if args.angles is None else tuple(args.angles),
+        exp2_objects=exp2_objects,
+        exp3_objects=exp3_objects,
+        map_grid=base["map_grid"] if args.map_grid is None else parse_map_grid(args.map_grid),
+        map_surface=args.map_surface,
+        chunk=args.chunk,
+        workers=args.workers,
+        compile_workers=args.compile_workers,
+        time_limit_s=args.time_limit,
+        archive=None if args.archive is None else Path(args.archive),
+        report_only=bool(args.report_only),
+        fresh=bool(args.fresh),
+        notes=None if notes is None else Path(notes),
+        progress=not args.no_progress,
+    )
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(argv)
+    try:
+        cfg = config_from_args(args)
+    except ReproduceError as e:
+        parser.error(str(e))
+    run(cfg, command="mjx-push reproduce " + shlex.join(argv))
+    return 0
+
+
+# --- the plan -------------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class UnitPlan:
+    """One (experiment, object): its trial specs and cells (an :class:`exps.Batch`)."""
+
+    batch: exps.Batch
+
+    @property
+    def experiment(self) -> str:
+        return self.batch.experiment
+
+    @property
+    def object(self) -> str:
+        return self.batch.object
+
+    def __len__(self) -> int:
+        return len(self.batch.specs)
+
+
+def plan_units(cfg: ReproduceConfig) -> list[UnitPlan]:
+    batches: list[exps.Batch] = []
+    for e in cfg.experiments:
+        if e == "exp1":
+            batches += exps.exp1(cfg.trials, offsets=cfg.exp1_offsets, angles=cfg.exp1_angles)
+        elif e == "exp2":
+            batches += exps.exp2(cfg.trials, objects=cfg.exp2_objects)
+        elif e == "exp3":
+            batches += exps.exp3(cfg.exp3_trials or cfg.trials, seed=cfg.seed, objects=cfg.exp3_objects)
+        elif e == "map":
+            batches += exps.robustness_map(*cfg.map_grid, surface=cfg.map_surface)
+    return [UnitPlan(b) for b in batches]
+
+
+def group_by_object(units: list[UnitPlan]) -> dict[str, list[UnitPlan]]:
+    groups: dict[str, list[UnitPlan]] = {}
+    for u in units:
+        groups.setdefault(u.object, []).append(u)
+    return groups
+
+
+def _start_name(start_w) -> str:
+    for name, pose in exps.STARTS_W.items():
+        if tuple(float(v) for v in start_w) == tuple(float(v) for v in pose):
+            return name
+    return "custom"
+
+
+def trial_columns(plan: UnitPlan, perception: str) -> dict:
+    """The nominal set-up of every trial of ``plan`` (before jitter) as report columns."""
+    specs = plan.batch.specs
+    yaw = [s.placement.mode == "yaw" for s in specs]
+    return {
+        "experiment": np.array([plan.experiment] * len(specs)),
+        "perception": np.array([perception] * len(specs)),
+        "object": np.array([plan.object] * len(specs)),
+        "surface": np.array([s.surface for s in specs]),
+        "start": np.array([_start_name(s.start_w) for s in specs]),
+        "placement": np.array([s.placement.mode for s in specs]),
+        "offset_mm": np.array([s.placement.offset_mm for s in specs], np.float64),
+        "angle_deg": np.array([0.0 if y else s.placement.angle_deg for s, y in zip(specs, yaw)], np.float64),
+        "yaw_deg": np.array([s.placement.angle_deg if y else np.nan for s, y in zip(specs, yaw)], np.float64),
+        "trial": np.arange(len(specs)),
+    }
+
+
+# --- set-up: placement and randomisation ----------------------------------------------------------------------
+
+
+def shard_seed(seed: int, experiment: str, obj: str, shard: int) -> int:
+    """The seed of shard ``shard`` of (experiment, object)."""
+    ss = np.random.SeedSequence([seed, zlib.crc32(experiment.encode()), zlib.crc32(obj.encode()), shard])
+    return int(ss.generate_state(1)[0])
+
+
+def setup_tasks(plan: UnitPlan, seed: int) -> list[tuple]:
+    """Picklable draw tasks ``(object, specs, gains dict, randomization, seed)``, one per shard of ``plan``."""
+    gains = exps.gains_for(plan.experiment).to_dict()
+    rand = exps.randomization_for(plan.experiment)
+    specs = plan.batch.specs
+    return [(plan.object, specs[k:k + SHARD_TRIALS], gains, rand, shard_seed(seed, plan.experiment, plan.object, i))
+            for i, k in enumerate(range(0, len(specs), SHARD_TRIALS))]
+
+
+@functools.lru_cache(maxsize=None)
+def _placement_scene(name: str):
+    """What :func:`runner.draw_params` needs of a scene (the object and its prism set): no MJCF, no device model."""
+    from mjx_push import contact
+
+    obj = scene_objects.BUILTIN_OBJECTS[name]
+    return types.SimpleNamespace(object=obj, prisms=contact.prism_set(obj.parts))
+
+
+def draw_task(task):
+    """One shard's :class:`trial.TrialParams`, as NumPy arrays (on the CPU, wherever it runs)."""
+    import jax
+
+    from mjx_push import control, runner
+
+    name, specs, gains, rand, seed = task
+    with _on_cpu():
+        p = runner.draw_params(_placement_scene(name), specs, control.Gains.from_dict(gains), rand, seed)
+        return jax.tree.map(np.asarray, p)
+
+
+@contextlib.contextmanager
+def _on_cpu():
+    """Run eager set-up JAX ops on the host CPU (an accelerator would pay a dispatch per tiny op)."""
+    import jax
+
+    try:
+        dev = jax.devices("cpu")[0]
+    except RuntimeError:
+        dev = None
+    if dev is None:
+        yield
+    else:
+        with jax.default_device(dev):
+            yield
+
+
+def _worker_init():
+    import logging
+
+    import jax
+
+    jax.config.update("jax_platforms", "cpu")
+    logging.getLogger("absl").setLevel(logging.ERROR)
+
+
+def draw_all(tasks: list, workers: int, progress: bool) -> list:
+    """Run the draw ``tasks`` in order, in ``workers`` processes (1: here)."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=sum(len(t[1]) for t in tasks), desc="set-up", unit="trial", disable=not progress, leave=False)
+    out = []
+    if workers <= 1:
+        for t in tasks:
+            out.append(draw_task(t))
+            bar.update(len(t[1]))
+    else:
+        import multiprocessing as mp
+
+        old = os.environ.get("JAX_PLATFORMS")
+        os.environ["JAX_PLATFORMS"] = "cpu"  # the spawned workers must not claim the accelerator
+        try:
+            with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
+                for t, p in zip(tasks, pool.imap(draw_task, tasks)):
+                    out.append(p)
+                    bar.update(len(t[1]))
+        finally:
+            if old is None:
+                os.environ.pop("JAX_PLATFORMS", None)
+            else:
+                os.environ["JAX_PLATFORMS"] = old
+    bar.close()
+    return out
+
+
+def _concat(trees):
+    import jax
+
+    return jax.tree.map(lambda *xs: np.concatenate(xs, 0), *trees)
+
+
+def _take(tree, idx):
+    import jax
+
+    return jax.tree.map(lambda x: np.asarray(x)[idx], tree)
+
+
+# --- compiled programs ----------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=None)
+def _scene(name: str):
+    from mjx_push import runner
+    from mjx_push.scenario import Physics
+
+    return runner.build_scene(scene_objects.BUILTIN_OBJECTS[name], Physics())
+
+
+@functools.lru_cache(maxsize=1)
+def _cnn():
+    """The shipped CNN's estimator (static) and weights (passed to the batch function)."""
+    from mjx_push.tactile import pipeline
+
+    graphdef, state, meta = pipeline.load_default()
+    return pipeline.make_estimator(graphdef, meta), state
+
+
+@functools.lru_cache(maxsize=None)
+def _cnn_batch_fn(static, tcfg):
+    from mjx_push import perception, trial
+
+    return trial.make_batch_fn(static, tcfg, perception.cnn_factory(_cnn()[0]))
+
+
+def batch_fn(scene, tcfg, perception: str):
+    """``(jitted batch function, extra)`` for ``perception``; cached, so each (object, config) compiles once."""
+    from mjx_push import runner
+
+    if perception == "cnn":
+        return _cnn_batch_fn(scene.static, tcfg), _cnn()[1]
+    return runner._batch_fn(scene.static, tcfg), None
+
+
+def _compile(fn, scene, params_chunk, extra):
+    t0 = time.perf_counter()
+    compiled = fn.lower(scene.mjx_model, scene.prisms, params_chunk, extra).compile()
+    return compiled, time.perf_counter() - t0
+
+
+def default_compile_workers(backend: str) -> int:
+    """Compile threads: 1 on a CPU (its cores run the trials); 4 on one accelerator (the host's cores are idle);
+    0 with several devices, so :func:`runner.run_params` can shard each chunk over them (it shards only jitted
+    functions, not AOT-compiled ones)."""
+    import jax
+
+    if jax.local_device_count() > 1:
+        return 0
+    return 1 if backend == "cpu" else 4
+
+
+def chunk_size(n: int, requested: int | None, backend: str) -> int:
+    """Trials per call: exactly ``requested``, else balanced chunks of at most 32 (CPU) or 4096 (accelerator)."""
+    if requested is not None:
+        return requested
+    cap = 32 if backend == "cpu" else 4096
+    return math.ceil(n / math.ceil(n / cap))
+
+
+# --- running --------------------------------------------------------------------------------------------------
+
+
+def _log(msg: str) -> None:
+    print(f"[reproduce] {msg}", flush=True)
+
+
+def _device_meta() -> dict:
+    import jax
+
+    d = jax.devices()[0]
+    return {"device": str(d.device_kind), "backend": jax.default_backend(), "jax": jax.__version__}
+
+
+def finished_unit(plan: UnitPlan, cfg: ReproduceConfig, res: dict, rec: dict, meta: dict) -> report.Unit:
+    """Per-trial columns, diagnostics and (except for the map) trimmed move records of one finished plan."""
+    cols = trial_columns(plan, cfg.perception)
+    cols.update({
+        "status": np.asarray(res["status"], np.int64),
+        "y_targ_mm": np.asarray(res["y_targ_mm"], np.float64),
+        "distance_end_mm": np.asarray(res["distance_mm"], np.float64),
+        "moves": np.asarray(res["moves"], np.int64),
+        "T_sensor_w": np.asarray(res["T_sensor_w"], np.float32),
+        "T_object_w": np.asarray(res["T_object_w"], np.float32),
+    })
+    cols.update(report.trial_diagnostics(res, rec))
+    records = {} if plan.experiment == "map" else {k: np.asarray(rec[k]) for k in report.RECORD_FIELDS}
+    return report.Unit(meta, cols, records)
+
+
+def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
+    """Simulate what ``cfg`` asks for, save it under ``cfg.out/raw`` and render the report; returns results.json."""
+    t_start = time.perf_counter()
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    cfg.raw_dir.mkdir(exist_ok=True)
+    skipped: list[str] = []
+    if cfg.fresh and not cfg.report_only:
+        for p in cfg.raw_dir.glob("*.npz"):
+            p.unlink()
+    if not cfg.report_only:
+        skipped = simulate(cfg, t_start)
+    units = report.load_units(cfg.raw_dir)
+    notes = Path(cfg.notes).read_text() if cfg.notes else None
+    doc = report.write_report(cfg.out, units, notes_text=notes, command=command, skipped=skipped)
+    _log(f"wrote {cfg.out}/report.md, results.json, cells.csv, aggregates.csv, trials.csv, "
+         f"{', '.join(doc['figures'].values()) or 'no figures'} ({len(units)} result sets)")
+    for a in doc["aggregates"]:
+        if a["level"] != "object_surface":
+            paper = f" (paper {report.fmt_mm(a['paper_y_targ_mean_mm'], a['paper_y_targ_sd_mm'])})" \
+                if a["paper_y_targ_mean_mm"] else ""
+            _log(f"  {a['perception']} {a['experiment']} {a['group']}: {a['reached']}/{a['trials']} reached, "
+                 f"y_targ {report.fmt_mm(a['y_targ_mean_mm'], a['y_targ_sd_mm'])} mm{paper}")
+    if cfg.archive is not None:
+        write_archive(cfg.out, cfg.archive)
+        _log(f"packed {cfg.out} into {cfg.archive}")
+    _log(f"total wall time {time.perf_counter() - t_start:.1f} s")
+    return doc
+
+
+@dataclasses.dataclass
+class Group:
+    """All trials of one object, across experiments: one compiled program, one vmapped batch."""
+
+    name: str
+    plans: list
+    scene: object
+    params: object  # TrialParams (NumPy), padded to a multiple of ``chunk`` by repeating the last trial
+    n: int
+    chunk: int
+    fn: object
+    extra: object
+
+
+def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
+    """Every trial's randomised inputs, per plan (``id(plan) -> TrialParams``), and the process count used."""
+    n_total = sum(len(p) for p in plans)
+    workers = cfg.workers or (1 if n_total < PARALLEL_SETUP_MIN_TRIALS else max(1, min(16, (os.cpu_count() or 2) - 1)))
+    tasks, owners = [], []
+    for p in plans:
+        for t in setup_tasks(p, cfg.seed):
+            tasks.append(t)
+            owners.append(p)
+    shards = draw_all(tasks, workers, progress)
+    return {id(p): _concat([s for s, o in zip(shards, owners) if o is p]) for p in plans}, workers
+
+
+def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tcfg, backend: str) -> list[Group]:
+    groups = []
+    for name, ps in group_by_object(plans).items():
+        scene = _scene(name)
+        params = _concat([params_of[id(p)] for p in ps])
+        n = sum(len(p) for p in ps)
+        chunk = chunk_size(n, cfg.chunk, backend)
+        padded = _take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))  # one shape: one compile
+        fn, extra = batch_fn(scene, tcfg, cfg.perception)
+        groups.append(Group(name, ps, scene, padded, n, chunk, fn, extra))
+    return groups
+
+
+def save_group(cfg: ReproduceConfig, g: Group, res: dict, rec: dict, meta: dict) -> None:
+    """Split a finished group into its (experiment, object) units and save each under ``cfg.raw_dir``."""
+    start = 0
+    for p in g.plans:
+        idx = np.arange(start, start + len(p))
+        start += len(p)
+        m = {
+            "experiment": p.experiment, "object": g.name, "perception": cfg.perception, "seed": cfg.seed,
+            "trials_per_cell": {"map": 1, "exp3": cfg.exp3_trials or cfg.trials}.get(p.experiment, cfg.trials),
+            "max_moves": cfg.max_moves, "quick": cfg.quick, "n_trials": len(p), **meta,
+            "gains": exps.gains_for(p.experiment).to_dict(),
+            "randomization": dataclasses.asdict(exps.randomization_for(p.experiment)),
+            "map_grid": list(cfg.map_grid) if p.experiment == "map" else None,
+        }
+        unit = finished_unit(p, cfg, _take(res, idx), _take(rec, idx), m)
+        report.save_unit(cfg.raw_dir / f"{unit.key}.npz", unit)
+        row = report.summarize(unit.trials)
+        _log(f"    {p.experiment}: {row['reached']}/{row['trials']} reached, y_targ "
+             f"{report.fmt_mm(row['y_targ_mean_mm'], row['y_targ_sd_mm'])} mm; {report.status_text(row)}")
+
+
+def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
+    """Set up, compile and run every object's batch, saving each as it finishes; returns the skipped units."""
+    import jax
+
+    from mjx_push import runner, trial
+
+    plans = plan_units(cfg)
+    n_total = sum(len(p) for p in plans)
+    dev = _device_meta()
+    _log(f"device {dev['device']} ({dev['backend']}), jax {dev['jax']}; perception {cfg.perception}; "
+         f"seed {cfg.seed}; {'quick' if cfg.quick else 'full'} run: {cfg.trials} trial(s) per cell, "
+         f"max {cfg.max_moves} moves")
+    for name, ps in group_by_object(plans).items():
+        _log(f"  {name}: " + ", ".join(f"{p.experiment} {len(p)}" for p in ps) + " trials")
+    t0 = time.perf_counter()
+    params_of, workers = set_up(cfg, plans, cfg.progress)
+    t_setup = time.perf_counter() - t0
+    _log(f"set-up of {n_total} trials: {t_setup:.1f} s ({workers} process(es))")
+
+    tcfg = dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves)
+    backend = jax.default_backend()
+    groups = make_groups(cfg, plans, params_of, tcfg, backend)
+    n_threads = default_compile_workers(backend) if cfg.compile_workers is None else cfg.compile_workers
+    pool = cf.ThreadPoolExecutor(n_threads) if n_threads > 0 else None
+    futures: dict[str, cf.Future] = {}
+    skipped: list[str] = []
+    try:
+        for k, g in enumerate(groups):
+            elapsed = time.perf_counter() - t_start
+            if cfg.time_limit_s is not None and elapsed > cfg.time_limit_s:
+                skipped += [f"{cfg.perception} {p.experiment} {h.name}" for h in groups[k:] for p in h.plans]
+                _log(f"time limit: {elapsed:.0f} s > {cfg.time_limit_s:.0f} s; skipping "
+                     + ", ".join(h.name for h in groups[k:]))
+                break
+            # Keep this group and the next ``n_threads`` compiling: a window, so few compiles outlive a time limit.
+            for h in groups[k:k + n_threads + 1] if pool is not None else ():
+                if h.name not in futures:
+                    futures[h.name] = pool.submit(_compile, h.fn, h.scene, _take(h.params, np.arange(h.chunk)), h.extra)
+            t_w = time.perf_counter()
+            compiled, t_compile = futures[g.name].result() if g.name in futures else (g.fn, None)
+            wait = time.perf_counter() - t_w
+            t_r = time.perf_counter()
+            label = f"[{k + 1}/{len(groups)}] {g.name}"
+            res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress, desc=label,
+                                         batch_fn=compiled, extra=g.extra)
+            t_run = time.perf_counter() - t_r
+            _log(f"{label}: {g.n} trials in chunks of {g.chunk}, "
+                 + (f"compile {t_compile:.1f} s (waited {wait:.1f} s), run {t_run:.1f} s" if t_compile is not None
+                    else f"run {t_run:.1f} s (incl. compile)"))
+            keep = np.arange(g.n)
+            meta = {**dev, "wall_s": {"setup": round(t_setup * g.n / n_total, 2),
+                                      "compile": None if t_compile is None else round(t_compile, 2),
+                                      "run": round(t_run, 2)},
+                    "batch_trials": g.n, "chunk": g.chunk, "trial_config": dataclasses.asdict(tcfg)}
+            save_group(cfg, g, _take(res, keep), _take(rec, keep), meta)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+    return skipped
+
+
+def write_archive(out_dir, archive) -> None:
+    """Pack ``out_dir``'s contents (paths relative to it, so several archives extract into one folder)."""
+    archive = Path(archive)
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    tmp = archive.with_name(archive.name + ".tmp")
+    with tarfile.open(tmp, "w:gz") as tar:
+        for p in sorted(Path(out_dir).rglob("*")):
+            if p.is_file() and not p.name.endswith(".tmp") and p.resolve() != archive.resolve():
+                tar.add(p, arcname=str(p.relative_to(out_dir)))
+    os.replace(tmp, archive)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

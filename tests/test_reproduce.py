@@ -1,0 +1,275 @@
+"""``mjx-push reproduce``: option validation, the report's numbers on synthetic trials, and one tiny real run.
+
+The tiny run uses the blue square with conftest's trial configuration and 4-trial batches
+(``--max-moves 80 --chunk 4 --compile-workers 0``), so in a whole-suite session it reuses the
+batch function test_trial.py compiled.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import SMALL_BATCH, SMALL_MAX_MOVES
+from mjx_push import experiments, report, reproduce, trial
+from mjx_push.placement import Placement
+
+R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LEFT_SURFACE, trial.DIVERGED
+
+
+# --- options --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--trials", "0"], "trials: must be in [1, 100000], got 0"),
+    (["--max-moves", "-5"], "max_moves: must be in [1, 100000]"),
+    (["--seed", "-1"], "seed: must be in [0,"),
+    (["--experiment", "2", "--objects", "mug"], "objects: none of the chosen objects is in Experiment 2"),
+    (["--objects", "teapot"], "objects: ['teapot'] not allowed; allowed: prisms"),
+    (["--map-grid", "3x"], "map_grid: expected N or NxM"),
+    (["--map-grid", "0"], "map_grid: must be in [1, 201], got 0"),
+    (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
+    (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
+    (["--chunk", "0"], "chunk: must be in [1,"),
+    (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
+    (["--time-limit", "0"], "time_limit_s: must be a number > 0"),
+    (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
+    (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
+    (["--report-only"], "report_only: no saved results in"),
+    (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
+    (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
+])
+def test_invalid_options_name_the_field(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as e:
+        reproduce.main(["--out", str(tmp_path / "out"), *argv])
+    assert e.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_out_is_required(capsys):
+    with pytest.raises(SystemExit):
+        reproduce.main(["--quick"])
+    assert "--out" in capsys.readouterr().err
+
+
+def test_config_errors_without_the_cli(tmp_path):
+    with pytest.raises(reproduce.ReproduceError, match=r"perception: 'camera' is not one of \['oracle', 'cnn'\]"):
+        reproduce.ReproduceConfig(out=tmp_path, perception="camera")
+    with pytest.raises(reproduce.ReproduceError, match=r"experiment: \['exp4'\] must be a non-empty subset"):
+        reproduce.ReproduceConfig(out=tmp_path, experiments=("exp4",))
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(reproduce.ReproduceError, match="out: .* is not a folder"):
+        reproduce.ReproduceConfig(out=tmp_path / "file")
+
+
+def _config(tmp_path, *argv):
+    return reproduce.config_from_args(reproduce.build_parser().parse_args(["--out", str(tmp_path), *argv]))
+
+
+def test_quick_and_full_plans(tmp_path):
+    quick = reproduce.plan_units(_config(tmp_path, "--quick"))
+    sizes = {(u.experiment, u.object): len(u) for u in quick}
+    assert sizes == {("exp1", "blue_square"): 21, ("exp2", "blue_square"): 9, ("exp3", "rubiks_cube"): 3,
+                     ("map", "blue_square"): 25}
+    assert list(reproduce.group_by_object(quick)) == ["blue_square", "rubiks_cube"], "two compiled programs"
+    full = reproduce.plan_units(_config(tmp_path))
+    n = {e: sum(len(u) for u in full if u.experiment == e) for e in experiments.EXPERIMENTS}
+    assert n == {"exp1": 210, "exp2": 450, "exp3": 50, "map": 41 * 41}
+    cfg = _config(tmp_path, "--quick", "--trials", "2", "--experiment", "3", "--objects", "mug", "blue_square")
+    assert cfg.exp3_objects == ("mug",) and cfg.exp2_objects == ("blue_square",)
+    assert [len(u) for u in reproduce.plan_units(cfg)] == [2], "--trials overrides quick's 3 orientations"
+
+
+def test_seeds_per_shard_do_not_depend_on_anything_else():
+    a = reproduce.shard_seed(0, "exp1", "blue_square", 0)
+    assert a == reproduce.shard_seed(0, "exp1", "blue_square", 0)
+    others = [(1, "exp1", "blue_square", 0), (0, "exp2", "blue_square", 0), (0, "exp1", "red_square", 0),
+              (0, "exp1", "blue_square", 1)]
+    assert len({a, *(reproduce.shard_seed(*o) for o in others)}) == 5
+    plan = reproduce.plan_units(reproduce.ReproduceConfig(out="x", experiments=("map",), map_grid=(10, 10)))[0]
+    tasks = reproduce.setup_tasks(plan, seed=3)
+    assert [len(t[1]) for t in tasks] == [64, 36]
+    assert tasks[0][3].offset_jitter_mm == 0 and tasks[0][3].angle_jitter_deg == 0, "the map's grid is exact"
+
+
+def test_exp3_zeroes_the_beta_servo_gains():
+    g = experiments.gains_for("exp3")
+    np.testing.assert_allclose(g.kp, [0, 0, 0.9, 0.9, 0, 0])
+    np.testing.assert_allclose(g.ki, [0, 0, 0.1, 0.1, 0, 0])
+    np.testing.assert_allclose(experiments.gains_for("exp1").kp, [0, 0, 0.9, 0.9, 0.9, 0])
+
+
+# --- numbers on synthetic trials ------------------------------------------------------------------------------
+
+
+def test_success_thresholds_on_synthetic_trials():
+    status = np.array([R, MM, MM, LC, LS, DV, MM, MM])
+    dist = np.array([15.0, 35.0, 45.0, 10.0, 5.0, np.nan, 60.0, 40.0])
+    rates = report.success_rates(status, dist)
+    # 20 mm: the reached trial; 40 mm: + 35 and exactly 40 (inclusive); 50 mm: + 45. Failed pushes never count,
+    # however close the tip ended.
+    assert rates == {20.0: 1 / 8, 40.0: 3 / 8, 50.0: 4 / 8}
+    np.testing.assert_array_equal(report.success_mask(status, dist, 20.0), status == R)
+    assert np.isnan(report.success_rates(np.array([], int), np.array([]))[20.0])
+
+
+def _columns(status, y, dist, **extra):
+    n = len(status)
+    t = {"status": np.asarray(status), "y_targ_mm": np.asarray(y, float), "distance_end_mm": np.asarray(dist, float),
+         "moves": np.arange(n) + 100, "toppled": np.zeros(n, bool), "min_distance_mm": np.asarray(dist, float),
+         "mean_depth_mm": np.full(n, 2.5), "alpha_flip_frac": np.full(n, 0.25)}
+    t.update(extra)
+    return t
+
+
+def test_summary_averages_reached_trials_only():
+    s = report.summarize(_columns([R, R, MM, LC], [1.0, 3.0, 99.0, 99.0], [10, 12, 30, 5]))
+    assert s["trials"] == 4 and s["reached"] == 2
+    assert s["y_targ_mean_mm"] == pytest.approx(2.0) and s["y_targ_sd_mm"] == pytest.approx(np.sqrt(2.0))
+    assert s["moves_mean"] == pytest.approx(100.5)
+    assert (s["n_reached"], s["n_max_moves"], s["n_lost_contact"], s["n_diverged"]) == (2, 1, 1, 0)
+    assert s["success_20mm"] == 0.5 and s["success_40mm"] == 0.75
+    one = report.summarize(_columns([R, MM], [4.0, 1.0], [10, 80]))
+    assert one["y_targ_mean_mm"] == 4.0 and one["y_targ_sd_mm"] is None
+    none = report.summarize(_columns([MM], [1.0], [80]))
+    assert none["y_targ_mean_mm"] is None and none["moves_mean"] is None
+
+
+def test_trial_diagnostics_from_records():
+    n, m = 2, 6
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]  # object z = work x (upright)
+    T[1, :3, 2] = [np.cos(np.deg2rad(70)), 0, np.sin(np.deg2rad(70))]  # up axis tilted 70 deg from vertical
+    T[:, 1:3, 3] = [[200, 400], [100, 400]]
+    active = np.array([[1, 1, 1, 1, 0, 0], [1, 1, 1, 1, 1, 1]], bool)
+    dist = np.array([[100, 50, 30, 19, 0, 0], [100, 90, 80, 70, 60, 55.0]])
+    contact = np.zeros((n, m, 3))
+    contact[0, :, 0] = [2, 2, 0, 2, -1, -1]  # one observation out of contact among 4 active
+    contact[0, :, 1] = [5, -5, 5, 0.5, 9, -9]  # alpha: flips 5 -> -5 -> 5, then below 1 deg; inactive ignored
+    contact[1, :, 1] = 3.0
+    y = np.arange(n * m, dtype=float).reshape(n, m)
+    d = report.trial_diagnostics({"status": np.array([R, MM]), "T_object_w": T, "y_targ_mm": np.array([10.0, 100.0]),
+                                  "distance_mm": np.array([20.0, 55.0])},
+                                 {"active": active, "distance_mm": dist, "contact_true": contact, "y_targ_mm": y,
+                                  "contact_perceived": contact + [0.1, -0.5, 0.0]})
+    np.testing.assert_allclose(d["min_distance_mm"], [19, 55])
+    np.testing.assert_allclose(d["mean_depth_mm"], [1.5, 0.0])
+    np.testing.assert_allclose(d["out_of_contact_frac"], [0.25, 1.0])
+    np.testing.assert_allclose(d["alpha_flip_frac"], [2 / 3, 0.0])
+    np.testing.assert_allclose(d["zone_entry_y_targ_mm"], [y[0, 1], y[1, 5]]), "first move inside 60 mm"
+    np.testing.assert_allclose(d["zone_entry_bearing_deg"], np.rad2deg(np.arcsin([1 / 50, 11 / 55])))
+    np.testing.assert_allclose(d["final_bearing_deg"], [30.0, 90.0]), "asin(y_targ / distance), clipped"
+    np.testing.assert_allclose(d["final_tilt_deg"], [0, 70], atol=1e-6)
+    np.testing.assert_array_equal(d["toppled"], [False, True])
+    np.testing.assert_allclose(d["object_target_mm"], [0, 100])
+    np.testing.assert_allclose([d[k][0] for k in report.PERCEPTION_ERRORS], [0.1, 0.5, 0.0], atol=1e-12)
+
+
+def _synthetic_unit(plan, seed, moves=24, perception="oracle"):
+    """Finished trials with made-up outcomes and straight-ish paths towards the target."""
+    rng = np.random.default_rng(seed)
+    n = len(plan)
+    status = np.array([R, MM, LC, R, LS, R, R][:n] * (n // 7 + 1))[:n]
+    act = np.zeros((n, moves), bool)
+    used = rng.integers(5, moves, n)
+    for i in range(n):
+        act[i, :used[i]] = True
+    frac = np.linspace(0, 1, moves)[None, :, None]
+    sensor = frac * np.array([0, 200, 400.0]) + rng.normal(0, 3, (n, moves, 3))
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+    T[:, 1:3, 3] = [190, 430]
+    res = {"status": status, "y_targ_mm": rng.uniform(0, 10, n), "moves": used, "T_object_w": T, "T_sensor_w": T,
+           "distance_mm": np.where(status == R, 15.0, 45.0)}
+    contact = rng.normal(2, 1, (n, moves, 3))
+    rec = {"active": act, "sensor_pos_w": sensor, "object_pos_w": sensor + [0, 0, 45.0],
+           "contact_perceived": contact + rng.normal(0, 0.3, contact.shape),
+           "object_heading_deg": rng.normal(0, 10, (n, moves)), "contact_true": contact,
+           "distance_mm": np.linalg.norm(sensor[..., 1:] - [200, 400.0], axis=-1),
+           "y_targ_mm": rng.uniform(0, 9, (n, moves))}
+    meta = {"experiment": plan.experiment, "object": plan.object, "perception": perception, "seed": 0,
+            "trials_per_cell": 1, "max_moves": moves, "quick": True, "device": "synthetic",
+            "wall_s": {"setup": 1.0, "compile": 2.0, "run": 3.0}}
+    cfg = reproduce.ReproduceConfig(out="unused", perception=perception)
+    return reproduce.finished_unit(plan, cfg, res, rec, meta)
+
+
+def _agree(csv_rows, json_rows):
+    assert len(csv_rows) == len(json_rows)
+    for c, j in zip(csv_rows, json_rows):
+        assert c.keys() == j.keys()
+        for k in c:
+            if isinstance(j[k], float):
+                assert c[k] == pytest.approx(j[k], rel=1e-12), k
+            else:
+                assert c[k] == j[k], (k, c[k], j[k])
+
+
+def test_report_from_synthetic_units(tmp_path):
+    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=1, exp2_objects=("blue_square", "circle"),
+                                    exp3_objects=("mug", "rubiks_cube"), exp3_trials=2, map_grid=(4, 3))
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    for i, plan in enumerate(reproduce.plan_units(cfg)):
+        u = _synthetic_unit(plan, i)
+        report.save_unit(raw / f"{u.key}.npz", u)
+    (tmp_path / "notes.md").write_text("The lead's reading of these numbers.")
+    assert reproduce.main(["--out", str(tmp_path), "--report-only", "--no-progress"]) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    for f in ("fig9_exp1_oracle.png", "fig10_exp2_oracle.png", "fig11_exp3_oracle.png", "map_oracle.png"):
+        assert (tmp_path / f).stat().st_size > 20_000, f
+    _agree(report.read_csv(tmp_path / "cells.csv"), doc["cells"])
+    _agree(report.read_csv(tmp_path / "aggregates.csv"), doc["aggregates"])
+    _agree(report.read_csv(tmp_path / "trials.csv"), doc["trials"])
+    assert len(doc["trials"]) == 21 + 18 + 4 + 12
+    cells = {(c["experiment"], c["object"], c["surface"], c["start"], c["offset_mm"], c["angle_deg"]): c
+             for c in doc["cells"]}
+    assert len([k for k in cells if k[0] == "exp2"]) == 18 and len([k for k in cells if k[0] == "map"]) == 12
+    exp1 = next(a for a in doc["aggregates"] if a["experiment"] == "exp1")
+    assert (exp1["paper_y_targ_mean_mm"], exp1["paper_y_targ_sd_mm"]) == experiments.PAPER["exp1"]
+    trials1 = [t for t in doc["trials"] if t["experiment"] == "exp1"]
+    assert exp1["reached"] == sum(t["status"] == "reached" for t in trials1)
+    assert all((t["y_targ_mm"] is None) == (t["status"] != "reached") for t in doc["trials"])
+    md = (tmp_path / "report.md").read_text()
+    n_mm = sum(t["status"] == "max_moves" for t in trials1)
+    assert f"Of the {n_mm} max_moves trials" in md, "the gap text is generated from the counts"
+    assert "curved" in md.lower() and "**mug**" in md and "The lead's reading of these numbers." in md
+    for f in doc["figures"].values():
+        assert f"]({f})" in md
+
+
+# --- one tiny real run ----------------------------------------------------------------------------------------
+
+
+def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
+    """Experiment 1 at one cell (2 trials) and a 1 x 2 map: one batch of 4 on the blue square."""
+    out = tmp_path / "rep"
+    argv = ["--out", str(out), "--experiment", "1", "map", "--offsets", "0", "--angles", "0", "--trials", "2",
+            "--map-grid", "2x1", "--max-moves", str(SMALL_MAX_MOVES), "--chunk", str(SMALL_BATCH),
+            "--compile-workers", "0", "--no-progress", "--archive", str(tmp_path / "rep.tar.gz")]
+    assert reproduce.main(argv) == 0
+    for f in ("report.md", "results.json", "cells.csv", "aggregates.csv", "trials.csv", "fig9_exp1_oracle.png",
+              "map_oracle.png", "raw/oracle_exp1_blue_square.npz", "raw/oracle_map_blue_square.npz"):
+        assert (out / f).is_file(), f
+    doc = json.loads((out / "results.json").read_text())
+    assert [t["experiment"] for t in doc["trials"]] == ["exp1", "exp1", "map", "map"]
+    assert all(t["status"] in trial.STATUS_NAMES[1:] for t in doc["trials"])
+    assert all(t["moves"] <= SMALL_MAX_MOVES for t in doc["trials"])
+    assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, -30.0, 30.0]
+    _agree(report.read_csv(out / "cells.csv"), doc["cells"])
+    _agree(report.read_csv(out / "trials.csv"), doc["trials"])
+    assert {r["max_moves"] for r in doc["runs"]} == {SMALL_MAX_MOVES}
+    assert "Experiment 1" in (out / "report.md").read_text()
+    import tarfile
+
+    with tarfile.open(tmp_path / "rep.tar.gz") as tar:
+        assert {"report.md", "results.json", "raw/oracle_exp1_blue_square.npz"} <= set(tar.getnames())
+
+
+def test_trial_columns_name_starts_and_yaws():
+    plan = reproduce.UnitPlan(experiments.Batch("exp3", "mug", (
+        experiments.runner.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
+                                     Placement("yaw", 0.0, 33.0)),), ({"yaw_deg": 33.0},)))
+    cols = reproduce.trial_columns(plan, "cnn")
+    assert cols["start"].tolist() == ["start2"] and cols["yaw_deg"].tolist() == [33.0]
+    assert cols["angle_deg"].tolist() == [0.0] and cols["perception"].tolist() == ["cnn"]
