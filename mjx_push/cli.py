@@ -54,12 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from mjx_push import compile_cache
+
+    compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     _quiet_imports()
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in PASSTHROUGH:
         import importlib
 
-        return int(importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:]) or 0)
+        rc = importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:])
+        return rc if isinstance(rc, int) else 0
     args = build_parser().parse_args(argv)
     from mjx_push.scenario import ScenarioError
 

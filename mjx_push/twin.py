@@ -13,28 +13,7 @@ import mujoco
 import numpy as np
 
 from mjx_push import trial
-
-
-def _quat(R) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).reshape(9))
-    return q
-
-
-def _profile(n) -> np.ndarray:
-    t = np.arange(1, n + 1) / n
-    return 0.5 - 0.5 * np.cos(np.pi * t)
-
-
-def waypoints(T0, T1, n):
-    """NumPy twin of ``trial._waypoints``: mocap positions (m) and quaternions from T0 to T1 (mm)."""
-    s = _profile(n)[:, None]
-    p0, p1 = T0[:3, 3] / 1000.0, T1[:3, 3] / 1000.0
-    q0, q1 = _quat(T0[:3, :3]), _quat(T1[:3, :3])
-    if q0 @ q1 < 0:
-        q1 = -q1
-    q = (1 - s) * q0 + s * q1
-    return (1 - s) * p0 + s * p1, q / np.linalg.norm(q, axis=1, keepdims=True)
+from mjx_push.motion import waypoints
 
 
 class PushTwin:

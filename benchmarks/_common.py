@@ -1,0 +1,205 @@
+"""Shared pieces of the benchmark scripts: device facts, time budgets, timing, trial sets and JSON output.
+
+The scripts run from the repository root (``python benchmarks/X.py``), which
+puts this folder on ``sys.path``; each enables the persistent compilation
+cache (``mjx_push.compile_cache``) before anything compiles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+from mjx_push import compile_cache
+
+CACHE_DIR = compile_cache.enable()
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def device_info() -> dict:
+    import mujoco
+
+    devs = jax.devices()
+    return {
+        "device": str(devs[0].device_kind),
+        "backend": jax.default_backend(),
+        "device_count": len(devs),
+        "local_device_count": jax.local_device_count(),
+        "process_count": jax.process_count(),
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "cpu_count": os.cpu_count(),
+        "host": platform.node(),
+        "python": platform.python_version(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "compile_cache": str(CACHE_DIR) if CACHE_DIR else None,
+        "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "argv": sys.argv,
+    }
+
+
+def print_device(info: dict) -> None:
+    print(f"device: {info['device']} ({info['backend']}) x{info['device_count']}, jax {info['jax']}, "
+          f"mujoco {info['mujoco']}, {info['cpu_count']} CPU cores, compile cache {info['compile_cache']}", flush=True)
+
+
+class Budget:
+    """Wall-clock budget of a script: later items are skipped (and listed) once it runs out."""
+
+    def __init__(self, seconds: float | None):
+        self.t0 = time.perf_counter()
+        self.seconds = seconds
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def left(self) -> float:
+        return float("inf") if self.seconds is None else self.seconds - self.elapsed()
+
+    def allows(self, estimate_s: float) -> bool:
+        return estimate_s <= self.left()
+
+
+def block(x):
+    return jax.block_until_ready(x)
+
+
+def timed(fn, *args, reps: int = 1):
+    """``(first_s, best_s, out)``: the first call's time, the best of ``reps`` further calls (or the first if 0)."""
+    t = time.perf_counter()
+    out = block(fn(*args))
+    first = time.perf_counter() - t
+    best = first
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        out = block(fn(*args))
+        times.append(time.perf_counter() - t)
+    if times:
+        best = min(times)
+    return first, best, out
+
+
+def compile_timed(jitted, *args):
+    """``(compiled, lower_s, compile_s)`` of a jitted function for these arguments."""
+    t = time.perf_counter()
+    lowered = jitted.lower(*args)
+    t1 = time.perf_counter()
+    compiled = lowered.compile()
+    return compiled, t1 - t, time.perf_counter() - t1
+
+
+def is_oom(e: BaseException) -> bool:
+    s = f"{type(e).__name__} {e}"
+    return "RESOURCE_EXHAUSTED" in s or "Out of memory" in s or "out of memory" in s or "OOM" in s
+
+
+# --- trial sets ------------------------------------------------------------------------------------
+
+
+def exp1_specs(n: int):
+    """``n`` Experiment 1 trials (blue square, planar, start 1): the 21 offset x angle cells in turn."""
+    from mjx_push import experiments, runner
+    from mjx_push.placement import Placement
+
+    cells = [(o, a) for o in experiments.EXP1_OFFSETS_MM for a in experiments.EXP1_ANGLES_DEG]
+    return [runner.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
+                             Placement("face", *cells[i % len(cells)])) for i in range(n)]
+
+
+def blue_scene(physics=None):
+    from mjx_push import runner
+    from mjx_push.scenario import Physics
+    from mjx_push.scenes import objects
+
+    return runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
+
+
+def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
+    """TrialParams for ``n`` Experiment 1 trials; with ``distinct``, only that many are drawn and tiled to ``n``.
+
+    Object placement runs on the host (~0.1-0.2 s a trial), so large batches
+    repeat a few drawn trials (their randomised physics and noise keys too).
+    """
+    from mjx_push import control, runner, sharding
+    from mjx_push.scenario import Randomization
+
+    k = n if distinct is None else max(1, min(n, distinct))
+    params = runner.draw_params(scene, exp1_specs(k), control.Gains.paper(), Randomization(), seed)
+    return params if k == n else sharding.tile(params, n)
+
+
+def scene_info(scene) -> dict:
+    """The scene's physics settings and sizes, for the record (the scene builder keeps changing)."""
+    from mujoco import mjx
+
+    from mjx_push.scenario import Physics
+
+    m = scene.mj_model
+    d = mjx.make_data(scene.mjx_model)
+    impl = getattr(d, "_impl", d)
+    return {"physics": dataclasses.asdict(Physics()), "timestep_s": float(m.opt.timestep), "nv": int(m.nv),
+            "npair": int(m.npair), "ngeom": int(m.ngeom), "mjx_ncon": int(getattr(impl, "ncon", -1)),
+            "mjx_nefc": int(impl.efc_J.shape[0]) if hasattr(impl, "efc_J") else None,
+            "solver": int(m.opt.solver), "iterations": int(m.opt.iterations), "ls_iterations": int(m.opt.ls_iterations)}
+
+
+def trial_cfg(max_moves: int, **kw):
+    from mjx_push import trial
+
+    return dataclasses.replace(trial.TrialConfig(), max_moves=max_moves, **kw)
+
+
+def steps_per_trial(cfg) -> int:
+    """Physics steps one MJX trial always runs (it plays every move, frozen once ended)."""
+    return cfg.initial_settle_substeps + cfg.max_moves * steps_per_move(cfg)
+
+
+def steps_per_move(cfg) -> int:
+    return cfg.move_substeps + cfg.tap_substeps + cfg.settle_substeps + cfg.back_substeps
+
+
+# --- output ----------------------------------------------------------------------------------------
+
+
+def _clean(x):
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        x = float(x)
+        return x if np.isfinite(x) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    return x
+
+
+def write_json(path, obj) -> None:
+    """Write atomically (scripts rewrite their JSON after every item, so a killed run keeps what it measured)."""
+    if path is None:
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_clean(obj), indent=1) + "\n")
+    tmp.replace(path)
+
+
+def base_args(ap, default_budget=None):
+    ap.add_argument("--out", default=None, help="JSON file to write")
+    ap.add_argument("--quick", action="store_true", help="tiny sizes (CPU smoke run, ~1-2 min)")
+    ap.add_argument("--budget-s", type=float, default=default_budget,
+                    help="wall-clock budget: items that would not fit are skipped and listed")
+    ap.add_argument("--seed", type=int, default=0)
+    return ap

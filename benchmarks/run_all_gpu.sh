@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# The GPU benchmark set in one call, inside a time limit, writing into $OUT:
+#   bench_results.json (every script's JSON combined, plus the derived ratios), log.txt,
+#   throughput.png, trials.png, memory.png, speed_tuning.png (those whose data exist).
+#
+#   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|all]
+#
+# main   (default, ~8 min on an H100): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
+#        the C MuJoCo + NumPy baseline on every core with the MJX accuracy run, memory per trial.
+# tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
+# extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
+#        largest-batch bisection on the card, one XLA-flags variant.
+# all    everything, for a call with ~24 min (TOTAL_S=1400).
+# Every script has a budget (it skips what would not fit and says so); TOTAL_S caps the whole call.
+# QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
+set -u
+PART=${1:-main}
+OUT=${OUT:-/tmp/bench_out}
+TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1400 || echo 440)}
+mkdir -p "$OUT"
+W=/tmp/bench_work
+mkdir -p "$W"
+export MJX_PUSH_CACHE_DIR=${MJX_PUSH_CACHE_DIR:-/tmp/mjx_push_cache}
+export PYTHONUNBUFFERED=1
+LOG="$OUT/log.txt"
+T0=$(date +%s)
+left() { echo $(( TOTAL_S - ($(date +%s) - T0) )); }
+# run NAME BUDGET_S CMD...: the script gets min(BUDGET_S, what is left - 25 s) as --budget-s and a hard stop 40 s later.
+run() {
+  local name=$1 want=$2; shift 2
+  local l; l=$(left)
+  local b=$(( want < l - 25 ? want : l - 25 ))
+  if [ "$b" -lt 20 ]; then echo "== $name: skipped, $l s left" | tee -a "$LOG"; return; fi
+  echo "== $name (budget ${b} s, $(left) s left in the call): $*" | tee -a "$LOG"
+  timeout -k 5 $(( b + 40 )) "$@" --budget-s "$b" ${QUICK:+--quick} 2>&1 | grep -v -E "Failed to import (warp|mujoco_warp)" | tee -a "$LOG"
+  echo "== $name: rc ${PIPESTATUS[0]}, $(( $(date +%s) - T0 )) s into the call" | tee -a "$LOG"
+}
+{ echo "== run_all_gpu.sh $PART, $(date -Is)"; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null;
+  nproc; python -c "import jax; print('jax', jax.__version__, jax.devices())"; } 2>&1 | tee -a "$LOG"
+
+if [ "$PART" = main ] || [ "$PART" = all ]; then
+  run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
+      --out "$W/step.json"
+  run closed_loop 170 python benchmarks/closed_loop.py --sizes 16384 65536 4096 1024 --cnn-sizes 4096 16384 \
+      --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" --out "$W/closed.json"
+  run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
+  # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled
+  run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"
+fi
+if [ "$PART" = tuning ] || [ "$PART" = all ]; then
+  run speed_tuning 420 python benchmarks/speed_tuning.py --n 64 --max-moves 150 \
+      --settings reference default newton_4_6 dt_10ms cg_10_10 support_points_5 newton_6_6 sparse_jacobian \
+      --out "$W/tuning.json"
+fi
+if [ "$PART" = extra ] || [ "$PART" = all ]; then
+  # Cold and warm `mjx-push run` (fresh cache folder, then the same command again).
+  if [ "$(left)" -gt 150 ]; then
+    for k in cold warm; do
+      [ $k = cold ] && rm -rf /tmp/mjx_push_cache_cli
+      s=$(date +%s.%N)
+      MJX_PUSH_CACHE_DIR=/tmp/mjx_push_cache_cli timeout 200 python -m mjx_push.cli run scenes/examples/quick_push.yaml \
+        --out "$W/cli_$k" --no-progress 2>&1 | grep -v -E "Failed to import" | tail -2 | tee -a "$LOG"
+      e=$(date +%s.%N)
+      echo "== mjx-push run scenes/examples/quick_push.yaml: $k cache, wall $(python -c "print(round($e-$s,1))") s" | tee -a "$LOG"
+      python -c "import json; d=json.load(open('$W/cli_$k/results.json'))['summary']; json.dump({'benchmark':'cli_run_$k','cache':'$k','wall_s':round($e-$s,1),'summary_wall':d.get('wall_time_s')}, open('$W/cli_$k.json','w'))" 2>/dev/null
+    done
+  else
+    echo "== mjx-push cold/warm: skipped, $(left) s left" | tee -a "$LOG"
+  fi
+  run memory_bisect 180 python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
+      --max-probes 3 --out "$W/memory.json"
+  # One XLA-flags variant of the default setting (accuracy and speed against the default itself).
+  run xla_flags 400 python benchmarks/speed_tuning.py --n 64 --max-moves 150 --settings default \
+      --xla-flags=--xla_gpu_triton_gemm_any=True --out "$W/tuning_xla.json"
+fi
+
+python benchmarks/plot_results.py "$W"/step.json "$W"/closed.json "$W"/cbase.json "$W"/memory.json "$W"/tuning.json \
+  "$W"/tuning_xla.json "$W"/cli_cold.json "$W"/cli_warm.json \
+  --combined "$OUT/bench_results.json" --png-dir "$OUT" 2>&1 | tee -a "$LOG"
+echo "== done in $(( $(date +%s) - T0 )) s; files in $OUT:" | tee -a "$LOG"; ls -la "$OUT" | tee -a "$LOG"

@@ -1,0 +1,95 @@
+"""JAX's persistent compilation cache, on by default for the ``mjx-push`` command and the benchmarks.
+
+Compiling one closed-loop trial batch takes tens of seconds (three copies of
+``mjx.step`` inside the trial's scans); the cache stores the compiled
+executables on disk, keyed by the program, its shapes, the device and the
+jax/XLA versions, so a second run of the same command skips compilation.
+
+Location: ``$MJX_PUSH_CACHE_DIR`` if set, else ``~/.cache/mjx_push/jax``;
+``MJX_PUSH_CACHE_DIR=off`` (or ``0``, ``false``, ``none``, empty) disables it.
+Call :func:`enable` before the first compilation.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ENV = "MJX_PUSH_CACHE_DIR"
+DEFAULT_DIR = Path("~/.cache/mjx_push/jax")
+_OFF = {"off", "0", "false", "no", "none", ""}
+
+
+def cache_dir(path=None) -> Path | None:
+    """Where the cache goes: ``path``, else ``$MJX_PUSH_CACHE_DIR``, else the default; ``None`` when disabled."""
+    if path is None:
+        env = os.environ.get(ENV)
+        if env is not None:
+            if env.strip().lower() in _OFF:
+                return None
+            path = env
+        else:
+            path = DEFAULT_DIR
+    elif str(path).strip().lower() in _OFF:
+        return None
+    return Path(path).expanduser()
+
+
+def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
+    """Turn the persistent cache on at ``cache_dir(path)``; returns the folder (``None``: disabled, nothing changed).
+
+    Only programs that took at least ``min_compile_time_s`` to compile are
+    stored. If jax is not imported yet, this only sets the ``JAX_*``
+    environment variables jax reads at import (so commands that never use
+    jax do not pay for importing it); otherwise it updates ``jax.config``.
+    With neither ``path`` nor ``$MJX_PUSH_CACHE_DIR`` given, a
+    ``$JAX_COMPILATION_CACHE_DIR`` set by the user is kept. A folder that
+    cannot be created disables the cache with a warning instead of failing.
+    """
+    if path is None and ENV not in os.environ and os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        path = os.environ["JAX_COMPILATION_CACHE_DIR"]
+    d = cache_dir(path)
+    if d is None:
+        return None
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        import warnings
+
+        warnings.warn(f"mjx_push.compile_cache: cannot create {d} ({e}); running without the compilation cache")
+        return None
+    settings = {
+        "jax_enable_compilation_cache": True,
+        "jax_compilation_cache_dir": str(d),
+        "jax_persistent_cache_min_compile_time_secs": float(min_compile_time_s),
+        "jax_persistent_cache_min_entry_size_bytes": 0,
+    }
+    if "jax" not in sys.modules:
+        for k, v in settings.items():
+            os.environ[k.upper()] = str(v).lower() if isinstance(v, bool) else str(v)
+        return d
+    import jax
+
+    for k, v in settings.items():
+        jax.config.update(k, v)
+    try:  # an earlier compilation may have initialised the cache without a folder
+        from jax.experimental.compilation_cache import compilation_cache as _cc
+
+        _cc.reset_cache()
+    except Exception:  # noqa: BLE001 - private API; the config update alone works before the first compile
+        pass
+    return d
+
+
+def disable() -> None:
+    """Turn the persistent cache off for the rest of the process."""
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", None)
+    try:
+        from jax.experimental.compilation_cache import compilation_cache as _cc
+
+        _cc.reset_cache()
+    except Exception:  # noqa: BLE001
+        pass

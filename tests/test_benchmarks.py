@@ -1,0 +1,165 @@
+"""The benchmarks' library pieces: the NumPy/C MuJoCo baseline against the JAX code, the plots, a C-only smoke run.
+
+The MJX benchmark scripts are not run here: each compiles MJX programs
+(20-60 s apiece on a 2-core CPU); run them with ``--quick`` by hand.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import np_push  # noqa: E402
+
+from mjx_push import contact, control, geometry, trial  # noqa: E402
+from mjx_push.scenes import objects  # noqa: E402
+
+#: float32 JAX vs float64 NumPy on poses of a few hundred mm.
+ATOL_MM = 2e-3
+ATOL_DEG = 2e-3
+
+
+def _random_gains(rng):
+    d = control.Gains.paper().to_dict()
+    for f in ("kp", "ki", "kd"):
+        d[f] = rng.uniform(0, 1.0, 6).tolist()
+    d["int_clip"] = rng.uniform(1, 30, 6).tolist()
+    for f in ("align_kp", "align_ki", "align_kd"):
+        d[f] = float(rng.uniform(0, 1))
+    d["align_clip"] = float(rng.uniform(1, 10))
+    d["approach_radius"] = float(rng.uniform(0, 400))
+    d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
+    return control.Gains.from_dict(d)
+
+
+def _random_pose(rng, t=300.0, a=180.0):
+    return np.concatenate([rng.uniform(-t, t, 3), rng.uniform(-a, a, 3)])
+
+
+def test_status_codes_match_the_trial():
+    assert np_push.STATUS_NAMES == trial.STATUS_NAMES
+    assert (np_push.REACHED, np_push.DIVERGED) == (trial.REACHED, trial.DIVERGED)
+
+
+def test_numpy_controller_matches_control_step():
+    rng = np.random.default_rng(0)
+    step = jax.jit(control.step)
+    for i in range(40):
+        g = _random_gains(rng)
+        T_BS = np.asarray(geometry.pose_to_matrix(jnp.asarray(_random_pose(rng), jnp.float32)), np.float64)
+        T_BT = np.asarray(geometry.pose_to_matrix(jnp.asarray(_random_pose(rng), jnp.float32)), np.float64)
+        c = np.array([0, 0, rng.uniform(-1, 5), rng.uniform(-30, 30), rng.uniform(-30, 30), 0], np.float32)
+        started = bool(i % 3)
+        st = control.ControllerState(
+            jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32), jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32),
+            jnp.asarray(rng.uniform(-50, 50), jnp.float32), jnp.asarray(rng.uniform(-50, 50), jnp.float32),
+            jnp.asarray(started))
+        new_j, out_j = step(g, st, jnp.asarray(T_BS, jnp.float32), jnp.asarray(c), jnp.asarray(T_BT, jnp.float32))
+        st_np = {"integral": np.asarray(st.integral, np.float64), "e_prev": np.asarray(st.e_prev, np.float64),
+                 "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started}
+        new_n, out_n = np_push.control_step(np_push.gains_from(g), st_np, T_BS, c.astype(np.float64), T_BT)
+        np.testing.assert_allclose(out_n["matrix"], np.asarray(out_j.matrix), atol=ATOL_MM)
+        np.testing.assert_allclose(out_n["error"], np.asarray(out_j.error), atol=ATOL_DEG)
+        np.testing.assert_allclose(out_n["servo"], np.asarray(out_j.servo), atol=ATOL_DEG)
+        np.testing.assert_allclose(out_n["bearing"], float(out_j.bearing), atol=5e-3)
+        np.testing.assert_allclose(out_n["distance"], float(out_j.distance), rtol=1e-5, atol=ATOL_MM)
+        np.testing.assert_allclose(out_n["align"], float(out_j.align), atol=2e-3)
+        assert out_n["aligning"] == bool(out_j.aligning)
+        np.testing.assert_allclose(new_n["integral"], np.asarray(new_j.integral), atol=ATOL_DEG)
+        np.testing.assert_allclose(new_n["align_integral"], float(new_j.align_integral), atol=5e-3)
+        d_n = np_push.target_offset(T_BS, T_BT)
+        d_j = control.target_offset(jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BT, jnp.float32))
+        np.testing.assert_allclose(d_n, np.asarray(d_j, np.float64), rtol=1e-5, atol=ATOL_MM)
+
+
+@pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "mug", "mustard_bottle"])
+def test_numpy_contact_pose_matches_contact(name):
+    if name not in objects.BUILTIN_OBJECTS:
+        pytest.skip(f"no built-in {name}")
+    obj = objects.BUILTIN_OBJECTS[name]
+    prisms = contact.prism_set(obj.parts)
+    prisms_np = {k: np.asarray(getattr(prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    rng = np.random.default_rng(1)
+    fn = jax.jit(lambda T_BS, T_BO: contact.contact_pose(T_BS, T_BO, prisms)[0])
+    for _ in range(40):
+        T_BO = np.asarray(geometry.pose_to_matrix(jnp.asarray(
+            np.concatenate([rng.uniform(-50, 50, 3), [0, 0], rng.uniform(-180, 180, 1)]), jnp.float32)), np.float64)
+        T_BS = np.asarray(geometry.pose_to_matrix(jnp.asarray(
+            np.concatenate([T_BO[:3, 3] + rng.uniform(-80, 80, 3), rng.uniform(-180, 180, 3)]), jnp.float32)), np.float64)
+        j = np.asarray(fn(jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BO, jnp.float32)), np.float64)
+        n = np_push.contact_pose(T_BS, T_BO, prisms_np, 20.0)
+        np.testing.assert_allclose(n[2], j[2], atol=5e-3)
+        if abs(j[2] - 20.0) > 1.0:  # angles are ill-defined with the tip centre on the surface
+            np.testing.assert_allclose(n[3:5], j[3:5], atol=0.05)
+
+
+def test_c_trial_runs_the_mjx_move(blue_scene):
+    """A few closed-loop moves in C MuJoCo with the NumPy controller: pushes towards the target, undoes randomisation."""
+    import dataclasses
+
+    from mjx_push import frames, runner
+    from mjx_push.placement import Placement
+    from mjx_push.scenario import Randomization
+
+    cfg = dataclasses.replace(trial.TrialConfig(), max_moves=6)
+    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
+    params = runner.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(), 0)
+    p = jax.tree.map(lambda x: np.asarray(x[0]), params)
+    job = {"gains": {f: np.asarray(getattr(p.gains, f)) for f in np_push.GAIN_FIELDS}, "T_start": p.T_start,
+           "T_target": p.T_target, "object_qpos": p.object_qpos, "tip_friction": p.tip_friction,
+           "surface_friction": p.surface_friction, "mass_scale": p.mass_scale, "com_offset_mm": p.com_offset_mm,
+           "hfield_data": p.hfield_data}
+    prisms = {k: np.asarray(getattr(blue_scene.prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    ct = np_push.CTrial(blue_scene.mj_model, dataclasses.asdict(blue_scene.static), dataclasses.asdict(cfg),
+                        np.asarray(frames.work_frame_matrix(), np.float64), prisms)
+    mass0 = float(blue_scene.mj_model.body_mass[blue_scene.static.object_body_id])
+    r = ct.run(job, np.zeros((cfg.max_moves, 3)))
+    assert r["status"] == np_push.MAX_MOVES and r["moves"] == 6
+    assert 380.0 < r["distance_mm"] < 447.0, "six ~5 mm moves towards the target, 447 mm away at the start"
+    assert r["physics_steps"] == cfg.initial_settle_substeps + 6 * 52
+    ct._apply({**job, "mass_scale": 1.0, "com_offset_mm": np.zeros(3)})
+    assert float(blue_scene.mj_model.body_mass[blue_scene.static.object_body_id]) == pytest.approx(mass0)
+
+
+def test_plot_results_writes_pngs(tmp_path):
+    import plot_results
+
+    step = {"benchmark": "step_throughput", "info": {"device": "cpu"}, "moves": 3, "rows": [
+        {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1}, {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2}]}
+    closed = {"benchmark": "closed_loop", "info": {"device": "cpu"}, "ref_moves": 300, "max_moves": 3, "rows": [
+        {"perception": "oracle", "batch": 1, "steps_per_s": 5e2, "trials_per_s_ref": 0.03, "compile_s": 1, "run_s": 1},
+        {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1}]}
+    cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"}, "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
+    paths = []
+    for name, d in (("step", step), ("closed", closed), ("cbase", cbase)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(d))
+        paths.append(str(tmp_path / f"{name}.json"))
+    combined = tmp_path / "all.json"
+    assert plot_results.main(paths + ["--combined", str(combined), "--png-dir", str(tmp_path / "png")]) == 0
+    pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
+    assert pngs and len(pngs) <= 4, pngs
+    all_ = json.loads(combined.read_text())
+    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline"}
+    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5)
+    assert all_["derived"]["oracle_ceiling_fraction"]["best"] == pytest.approx(5e2 / 1e3)
+
+
+def test_c_mujoco_baseline_quick_smoke(tmp_path):
+    """The C MuJoCo side of the baseline script end to end (worker processes included), without MJX."""
+    out = tmp_path / "c.json"
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "c_mujoco_baseline.py"), "--quick", "--no-mjx",
+                        "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    d = json.loads(out.read_text())
+    assert d["c_mujoco"]["trials_per_s"] > 0 and d["c_mujoco"]["summary"]["trials"] == 2
+    assert "C MuJoCo" in r.stdout
