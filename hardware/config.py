@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from mjx_push import frames
+from mjx_push.yamlio import read_yaml
 from mjx_push.hardware.robot import pose_to_matrix_np
 
 #: ASSUMPTION -- measure it on your rig. Pose of the sensor frame S (tip centre,
@@ -182,12 +183,7 @@ def robot_config_to_dict(config: RobotConfig) -> dict:
 def load_yaml_config(path, from_dict, what: str):
     """Read YAML at ``path`` and build it with ``from_dict``; errors name the file (``what``: for messages)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{what} not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    data = read_yaml(path, ConfigError, what, missing=FileNotFoundError)
     try:
         return from_dict(data)
     except ConfigError as e:

@@ -32,11 +32,11 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from mjx_push import placement as placement_mod
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
+from mjx_push.yamlio import read_yaml
 
 PERCEPTIONS = ("oracle", "cnn")
 
@@ -282,11 +282,5 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
 
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file."""
-    path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"scenario file not found: {path}")
-    try:
-        d = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{path}: not valid YAML: {e}") from None
-    return parse_scenario(d, base_dir=path.parent)
+    d = read_yaml(path, ScenarioError, "scenario file")
+    return parse_scenario(d, base_dir=Path(path).parent)

@@ -229,8 +229,15 @@ def run_trial(
     p: TrialParams,
     cfg: TrialConfig,
     perceive: PerceiveFn | None = None,
+    step_fn: Callable | None = None,
 ):
-    """Run one push sequence; returns ``(TrialResult, MoveRecord)`` with records stacked over moves."""
+    """Run one push sequence; returns ``(TrialResult, MoveRecord)`` with records stacked over moves.
+
+    ``step_fn(gains, state, T_BS, contact, T_BT) -> (state, ControlOutput)`` replaces
+    ``control.step`` (e.g. ``mjx_push.tuning.schedule.scheduled_step``, whose
+    ``p.gains`` is a ``ScheduledGains``; it must expose ``stop_radius``).
+    """
+    step_fn = control.step if step_fn is None else step_fn
     model = trial_model(model, scene, p)
     T_BW = frames.work_frame_matrix().astype(p.T_start.dtype)
     T_WB = geometry.inverse(T_BW)
@@ -277,7 +284,7 @@ def run_trial(
         T_BO = object_matrix(data, scene)
 
         distance, y_targ = control.target_offset(T_back, p.T_target)
-        ctrl, out = control.step(p.gains, c.ctrl, T_back, c_seen, p.T_target)
+        ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
 
         # Termination tests, in order of precedence.
         a = scene.object_qvel_adr
@@ -333,7 +340,7 @@ def run_trial(
     return result, records
 
 
-def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None):
+def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None, step_fn=None):
     """A jitted ``(model, prisms, batched params, extra) -> (results, records)`` over a leading trial axis.
 
     ``perceive_factory(extra, params, prisms) -> PerceiveFn`` lets other
@@ -343,7 +350,7 @@ def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None):
 
     def one(model, prisms, p, extra):
         perceive = None if perceive_factory is None else perceive_factory(extra, p, prisms)
-        return run_trial(model, scene, prisms, p, cfg, perceive)
+        return run_trial(model, scene, prisms, p, cfg, perceive, step_fn)
 
     batched = jax.vmap(one, in_axes=(None, None, 0, None))
     return jax.jit(batched)

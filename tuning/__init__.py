@@ -1,1 +1,13 @@
-"""mjx_push.tuning (lives in tuning/ at the repository top level)."""
+"""mjx_push.tuning (lives in tuning/ at the repository top level): gradient-based gain tuning.
+
+``mjx-push tune SPEC.yaml --out DIR [--resume]`` (:mod:`.cli`); docs/tuning.md describes the job.
+
+* :mod:`.spec` -- the tuning spec (YAML), validated;
+* :mod:`.params` -- ``theta`` -> controller gains (free entries, transforms, per-surface sets);
+* :mod:`.schedule` -- gain scheduling (near/far gain sets blended by the distance to target);
+* :mod:`.loss` -- the smooth per-trial loss;
+* :mod:`.problem` -- trial pools and batched evaluation (MJX, and an analytic stand-in);
+* :mod:`.estimators` -- pathwise (forward mode), smoothed (antithetic) and finite-difference gradients;
+* :mod:`.check` -- the estimator check against central differences;
+* :mod:`.tuner` -- the optimisation loop with Orbax checkpoints; :mod:`.report` -- report.md.
+"""

@@ -1,0 +1,104 @@
+"""Tuning on the real MJX closed loop: a tiny batch (2 trials x 8 moves), one compiled forward-mode function.
+
+Every test here uses the same trial configuration and ``fast_compile`` with
+``primal_via_jvp``, so the session compiles the trial once (the cache in
+``tuning.problem.compiled_fns``), shared with the CLI run.
+"""
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from mjx_push import cli, control, scenario
+from mjx_push.tuning import estimators, problem, schedule, spec, tuner
+
+TARGET = [0, 30, 400, 0, 0, 0]  # nearly straight ahead: the alignment PID does not saturate in 8 moves
+TINY = {
+    "name": "tiny", "seed": 1, "max_moves": 8,
+    "train": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [-10, 10], "target": TARGET},
+    "heldout": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [0, 5], "target": TARGET},
+    "free": {"align_kp": True, "align_kd": True},
+    "estimator": {"name": "auto", "sigma": 0.1, "pairs": 1},
+    "check": {"settings": 2, "trials": 1, "pairs": 2},
+    "optimizer": {"learning_rate": 0.1, "schedule": "constant"},
+    "batch_size": 2, "steps": 2, "chunk": 4, "fast_compile": True, "primal_via_jvp": True,
+}
+
+
+class Kill(Exception):
+    pass
+
+
+def test_pathwise_matches_central_fd_through_mjx_when_the_servo_is_off(tmp_path):
+    """With the tactile servo off the sensor path is kinematic in the alignment gains: a smooth objective.
+
+    The loss still runs through the whole MJX trial (contacts, pushes, the loss's soft
+    minimum over moves), so this checks the plumbing gains -> trial -> loss -> tangents.
+    """
+    d = control.Gains.paper().to_dict()
+    d.update(kp=[0] * 6, ki=[0] * 6)
+    control.save_gains(control.Gains.from_dict(d), tmp_path / "servo_off.json")
+    pr = problem.MJXProblem(spec.parse_spec({**copy.deepcopy(TINY), "base_gains": str(tmp_path / "servo_off.json")}),
+                            log=lambda m: None)
+    rows = pr.check_rows(2)
+    assert rows.n == 2
+    theta = np.zeros(pr.param.d)
+    pw = estimators.estimate(pr, "pathwise", theta, rows)
+    fd = estimators.estimate(pr, "fd", theta, rows, sigma=0.01, primal_via_jvp=True)
+    assert pw.n_bad == 0 and np.all(np.abs(pw.grad) > 0), pw.grad
+    assert estimators.cosine(pw.grad, fd.grad) > 0.999, (pw.grad, fd.grad)
+    assert estimators.rel_error(pw.grad, fd.grad) < 0.05, (pw.grad, fd.grad)
+
+
+def test_tuning_job_killed_mid_step_resumes_through_the_cli(tmp_path):
+    """Check, steps, a kill mid-step, ``mjx-push tune --resume``, the report and loadable gains files."""
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "out"
+
+    def fault(phase, step):
+        if phase == "evaluated" and step == 1:
+            raise Kill
+
+    with pytest.raises(Kill):
+        tuner.tune(spec.load_spec(path), out, progress=False, echo=False, fault=fault)
+    assert cli.main(["tune", str(path), "--out", str(out), "--resume", "--no-progress", "--quiet"]) == 0
+    log = (out / "log.txt").read_text()
+    assert "resumed from the checkpoint of step 1" in log and "check: loaded from check.json" in log
+
+    chk = json.loads((out / "check.json").read_text())
+    assert chk["chosen"] in ("pathwise", "smoothed") and len(chk["settings"]) == 2
+    for e in chk["settings"]:
+        for name in ("pathwise", "smoothed"):
+            assert np.isfinite(e[name]["cosine"]) and np.isfinite(e[name]["rel_error"]) and e[name]["n_bad"] == 0
+    final = json.loads((out / "final.json").read_text())
+    hist = json.loads((out / "history.json").read_text())
+    assert final["steps_done"] == 2 and len(hist["train_value"]) == 2 and np.all(np.isfinite(hist["heldout_value"]))
+    assert len(final["heldout"]["paper"]["loss"]) == 2 and final["table"][-1]["surface"] == "all"
+    report = (out / "report.md").read_text()
+    assert "## Estimator check" in report and "paper gains vs tuned" in report
+    assert (out / "curves.png").stat().st_size > 5000
+
+    g = control.load_gains(out / "tuned_gains.json")
+    assert float(g.align_kp) == pytest.approx(final["values"]["all"]["align_kp"], rel=1e-5)
+    sc = scenario.parse_scenario({"object": "blue_square", "gains": "out/tuned_gains.json"}, base_dir=tmp_path)
+    assert control.load_gains(sc.gains).align_kd == g.align_kd
+
+
+@pytest.mark.skipif(not schedule.trial_supports_step_fn(), reason="needs the trial hook trial.run_trial(step_fn=...)")
+def test_scheduled_gains_run_through_the_trial():
+    """A schedule with near = far = paper scores like the paper's gains; its blend radius has a finite tangent."""
+    sp = spec.parse_spec({**copy.deepcopy(TINY), "schedule": {"blend_radius_mm": 300, "blend_width_mm": 20}})
+    pr = problem.MJXProblem(sp, log=lambda m: None)
+    assert pr.param.names()[-2:] == ["blend_radius_mm", "blend_width_mm"]
+    rows = pr.rows(np.r_[pr.train_ids, pr.heldout_ids])
+    plain = problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
+    np.testing.assert_allclose(pr.evaluate_gains(control.Gains.paper(), rows).loss,
+                               plain.evaluate_gains(control.Gains.paper(), rows).loss, rtol=1e-5)
+    tan = np.zeros((rows.n, pr.param.d))
+    tan[:, pr.param.names().index("blend_radius_mm")] = 1.0
+    ev, dcomps = pr.evaluate_jvp(np.zeros((rows.n, pr.param.d)), tan, rows)
+    assert np.all(np.isfinite(ev.loss)) and np.all(np.isfinite(dcomps))

@@ -1,0 +1,177 @@
+"""Tuning specs, the theta -> gains parametrisation, gain scheduling and gains files (no MJX compile)."""
+
+import copy
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+from mjx_push import control, scenario
+from mjx_push.tuning import params, schedule, spec, tuner
+
+EXAMPLES = Path(spec.__file__).parent / "examples"
+
+BASE = {
+    "name": "t",
+    "train": {"objects": ["blue_square"], "surfaces": ["planar", "convex"], "starts": ["start1"],
+              "contact_offset_mm": [-10, 10], "trials": 1},
+    "heldout": {"objects": ["blue_square"], "surfaces": ["planar"], "starts": ["start2"], "trials": 1},
+    "free": {"kp": ["z", "alpha"], "align_kd": True},
+}
+
+
+def _with(path: str, value):
+    d = copy.deepcopy(BASE)
+    *head, last = path.split(".")
+    node = d
+    for k in head:
+        node = node.setdefault(k, {})
+    node[last] = value
+    return d
+
+
+def test_defaults_and_resolution():
+    s = spec.parse_spec(copy.deepcopy(BASE))
+    assert s.precision == "float32" and s.estimator.name == "auto" and s.optimizer.name == "adam"
+    assert s.physics.cone == "pyramidal" and s.max_moves == 250 and s.schedule is None
+    assert len(s.train_cells()) == 4 and len(s.heldout_cells()) == 1
+    assert s.train_surfaces() == ("planar", "convex")
+    p = params.Parametrization.from_spec(s)
+    assert p.names() == ["kp.z", "kp.alpha", "align_kd"] and p.d == 3
+
+
+@pytest.mark.parametrize("d, match", [
+    ({**BASE, "bogus": 1}, r"spec: unknown key\(s\) \['bogus'\]; allowed"),
+    (_with("estimator", {"name": "adjoint"}), r"estimator.name: 'adjoint' is not one of \['auto', 'pathwise'"),
+    (_with("optimizer", {"learning_rate": -1}), r"optimizer.learning_rate: must be > 0.0"),
+    (_with("optimizer", {"schedule": "step"}), r"optimizer.schedule: 'step' is not one of \['constant'"),
+    (_with("check", {"min_cos": 0.5}), r"check: unknown key\(s\) \['min_cos'\]; allowed"),
+    (_with("train.surfaces", ["planar", "wavy"]), r"train.surfaces\[1\]: 'wavy' is not one of \['planar'"),
+    (_with("train.starts", ["start9"]), r"train.starts\[0\]: 'start9' is not one of \['start1'"),
+    (_with("train.objects", ["teapot"]), r"train.objects\[0\]: object: unknown built-in 'teapot'"),
+    (_with("free", {"kp": ["z", "twist"]}), r"free.kp.channels\[1\]: 'twist' is not one of \['x', 'y', 'z'"),
+    (_with("free", {"kd": ["z"]}), r"free.kd: kd.z starts at 0; a log gain must start > 0"),
+    (_with("free", {"align_kp": {"transform": "bounded"}}), r"free.align_kp.bounds: required for transform"),
+    (_with("free", {"align_kp": {"transform": "cubic"}}), r"free.align_kp.transform: 'cubic' is not one of"),
+    (_with("free", {"stop_radius": True}), r"free.stop_radius: stop_radius defines reaching"),
+    (_with("free", {"align_kp": {"bounds": [1, 2]}}), r"free.align_kp: align_kp starts at 0.2, outside its bounds"),
+    (_with("free", {}), r"free: at least one gain must be free"),
+    (_with("physics", {"cone": "elliptic"}), r"physics.cone: 'pyramidal' is required"),
+    (_with("precision", "float16"), r"precision: 'float16' is not one of \['float32', 'float64'\]"),
+    (_with("heldout", {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [10]}),
+     r"heldout: must be disjoint from train, but these cells are in both: blue_square/planar/start1/face offset 10"),
+    (_with("heldout.seed", 0), r"heldout.seed: 0 is also a train group's seed"),
+    ({**_with("per_surface", True), "heldout": {"surfaces": ["concave"], "starts": ["start2"]}},
+     r"heldout.surfaces: 'concave' has no training trials"),
+])
+def test_bad_specs_name_the_field(d, match):
+    with pytest.raises(spec.SpecError, match=match):
+        spec.parse_spec(d)
+
+
+def test_schedule_needs_the_trial_hook_or_parses():
+    d = {**copy.deepcopy(BASE), "schedule": {"blend_radius_mm": 50}}
+    if not schedule.trial_supports_step_fn():
+        with pytest.raises(spec.SpecError, match=r"schedule: needs the trial's controller hook"):
+            spec.parse_spec(d)
+    else:
+        p = params.Parametrization.from_spec(spec.parse_spec(d))
+        assert p.scheduled and p.names()[-2:] == ["blend_radius_mm", "blend_width_mm"]
+
+
+def test_example_specs_parse():
+    for f in sorted(EXAMPLES.glob("*.yaml")):
+        d = yaml.safe_load(f.read_text())
+        if d.get("schedule") and not schedule.trial_supports_step_fn():
+            continue
+        s = spec.load_spec(f)
+        assert s.steps >= 1 and params.Parametrization.from_spec(s).d >= 1, f
+
+
+def test_transforms_start_at_base_and_respect_bounds():
+    d = _with("free", {
+        "kp": {"channels": ["z"], "transform": "log", "bounds": [0.5, 1.5]},
+        "ki": {"channels": ["alpha"], "transform": "softplus"},
+        "align_kp": {"transform": "bounded", "bounds": [0.0, 1.0]},
+        "kd": {"channels": ["beta"], "transform": "identity", "scale": 0.2, "bounds": [0.0, 2.0]},
+    })
+    p = params.Parametrization.from_spec(spec.parse_spec(d))
+    paper = control.Gains.paper()
+    g0 = p.gains_for_set(np.zeros(p.d), 0)
+    for f in control.VECTOR_FIELDS + control.SCALAR_FIELDS:
+        np.testing.assert_allclose(np.asarray(getattr(g0, f)), np.asarray(getattr(paper, f)), rtol=1e-6, atol=1e-7)
+    big = np.asarray(p.project(jnp.full(p.d, 50.0)))
+    vals = p.values(big)[0]
+    assert vals[0] == pytest.approx(1.5, rel=1e-5)  # log, clipped by the projection
+    assert vals[1] > 1.0  # softplus: unbounded above, positive
+    assert 0.99 < vals[2] <= 1.0  # bounded: the sigmoid saturates inside
+    assert vals[3] == pytest.approx(2.0, rel=1e-5)  # identity, clipped
+    small = p.values(np.asarray(p.project(jnp.full(p.d, -50.0))))[0]
+    assert small[0] == pytest.approx(0.5, rel=1e-5) and 0 < small[1] < 1e-6 and 0 <= small[2] < 0.01
+    assert small[3] == pytest.approx(0.0, abs=1e-6)
+    # Differentiable: a tangent in theta moves the gains.
+    fn = p.gains_fn()
+    _, t = jax.jvp(lambda th: fn(p.arrays(), th, 0), (jnp.zeros(p.d),), (jnp.ones(p.d),))
+    assert float(t.kp[2]) == pytest.approx(0.9, rel=1e-5)  # d(g0 e^t)/dt = g0
+
+
+def test_per_surface_blocks():
+    p = params.Parametrization.from_spec(spec.parse_spec(_with("per_surface", True)))
+    assert p.sets == ("planar", "convex") and p.d == 6
+    th = np.zeros(6)
+    th[3] = 0.5  # convex kp.z
+    assert float(p.gains_for_set(th, 0).kp[2]) == pytest.approx(0.9)
+    assert float(p.gains_for_set(th, 1).kp[2]) == pytest.approx(0.9 * np.exp(0.5), rel=1e-5)
+    np.testing.assert_array_equal(p.affects([1, 0]), [[0, 0, 0, 1, 1, 1], [1, 1, 1, 0, 0, 0]])
+
+
+def test_scheduled_step_blends_and_reduces_to_control_step():
+    paper = control.Gains.paper()
+    far = paper.replace(align_kp=jnp.array(0.4))
+    T_BS = jnp.eye(4)
+    T_BT = jnp.eye(4).at[:3, 3].set(jnp.array([0.0, 100.0, 200.0]))
+    contact = jnp.array([0, 0, 2.5, 3.0, -2.0, 0])
+
+    @jax.jit
+    def run(sg_same, sg):
+        s0 = control.init_state()
+        _, ref = control.step(paper, s0, T_BS, contact, T_BT)
+        _, same = schedule.scheduled_step(sg_same, s0, T_BS, contact, T_BT)
+        return (ref.matrix, same.matrix, schedule.blend_weight(sg, control.target_offset(T_BS, T_BT)[0]),
+                schedule.blended_gains(sg, 60.0).align_kp, schedule.blended_gains(sg, 0.0).align_kp)
+
+    sg = schedule.ScheduledGains(paper, far, jnp.array(60.0), jnp.array(5.0))
+    ref, same, lam, mid, near = run(schedule.ScheduledGains.constant(paper), sg)
+    np.testing.assert_allclose(np.asarray(ref), np.asarray(same), rtol=1e-6, atol=1e-6)
+    assert float(lam) > 0.999  # ~224 mm from the target: the far set
+    assert float(mid) == pytest.approx(0.3) and float(near) == pytest.approx(0.2, abs=1e-4)
+    assert float(sg.stop_radius) == 20.0
+
+
+def test_tuned_gains_files_load(tmp_path):
+    """The tuner's gains files load with control.load_gains and as a scenario's ``gains: path``."""
+    s = spec.parse_spec(_with("per_surface", True))
+    p = params.Parametrization.from_spec(s)
+    th = np.linspace(-0.3, 0.3, p.d)
+    files = tuner.write_gains_files(p, th, tmp_path, s, 3)
+    assert files == ["tuned_gains_planar.json", "tuned_gains_convex.json"]
+    g = control.load_gains(tmp_path / files[1])
+    assert float(g.kp[2]) == pytest.approx(0.9 * np.exp(th[3]), rel=1e-5)
+    assert json.loads((tmp_path / files[1]).read_text())["tuning"]["surface"] == "convex"
+    sc = scenario.parse_scenario({"object": "blue_square", "surface": "convex", "gains": files[1]},
+                                 base_dir=tmp_path)
+    assert Path(sc.gains) == tmp_path / files[1]
+
+
+def test_schedule_file_round_trip(tmp_path):
+    sg = schedule.ScheduledGains(control.Gains.paper(), control.Gains.paper().replace(align_kp=jnp.array(0.3)),
+                                 jnp.array(55.0), jnp.array(8.0))
+    schedule.save_scheduled_gains(sg, tmp_path / "s.json", {"spec": "x"})
+    back = schedule.load_scheduled_gains(tmp_path / "s.json")
+    assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
+    with pytest.raises(ValueError, match="unknown field"):
+        control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file

@@ -1,0 +1,82 @@
+"""The tuning loop on the analytic problem: it descends, checkpoints every step, and resumes after a kill."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mjx_push.tuning import problem, spec, tuner
+
+D = {
+    "name": "toy", "seed": 3,
+    "train": {"starts": ["start1"]}, "heldout": {"starts": ["start2"]}, "free": {"align_kp": True},
+    "estimator": {"name": "auto", "sigma": 0.1, "pairs": 4},
+    "check": {"settings": 2, "trials": 8, "pairs": 8},
+    "optimizer": {"learning_rate": 0.1, "schedule": "cosine"},
+    "batch_size": 8, "steps": 6,
+}
+
+
+class Kill(Exception):
+    pass
+
+
+def _spec(**kw):
+    return spec.parse_spec({**D, **kw}, source="test")
+
+
+def _run(out, sp, **kw):
+    return tuner.tune(sp, out, problem=problem.ToyProblem(d=3, wobble=0.1), progress=False, echo=False, **kw)
+
+
+@pytest.mark.parametrize("estimator", ["smoothed", "pathwise"])
+def test_tuner_descends_and_writes_outputs(tmp_path, estimator):
+    final = _run(tmp_path, _spec(estimator={"name": estimator, "sigma": 0.1, "pairs": 4}))
+    hist = json.loads((tmp_path / "history.json").read_text())
+    assert final["steps_done"] == 6 and final["estimator"] == estimator
+    assert hist["heldout_value"][-1] < hist["heldout_value"][0]
+    allrow = final["table"][-1]
+    assert allrow["loss_diff_mean"] < 0 and allrow["loss_diff_ci95_t"][1] < 0
+    for f in ("report.md", "curves.png", "check.json", "final.json", "tuned_gains.json", "log.txt"):
+        assert (tmp_path / f).stat().st_size > 0, f
+    assert "## Estimator check" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize("phase, at", [("evaluated", 2), ("saved", 3)])
+def test_killed_job_resumes_from_its_last_checkpoint(tmp_path, phase, at):
+    sp = _spec(estimator={"name": "smoothed", "sigma": 0.1, "pairs": 4})
+    ref = _run(tmp_path / "ref", sp)
+
+    def fault(ph, step):
+        if ph == phase and step == at:
+            raise Kill
+
+    with pytest.raises(Kill):
+        _run(tmp_path / "job", sp, fault=fault)
+    with pytest.raises(FileExistsError, match="--resume"):
+        _run(tmp_path / "job", sp)
+    done = at + (1 if phase == "saved" else 0)  # steps whose checkpoint was committed
+    resumed = _run(tmp_path / "job", sp, resume=True)
+    log = (tmp_path / "job" / "log.txt").read_text()
+    assert f"resumed from the checkpoint of step {done}" in log
+    assert "check: loaded from check.json" in log
+    np.testing.assert_array_equal(resumed["theta"], ref["theta"])
+    h1 = json.loads((tmp_path / "job" / "history.json").read_text())
+    h0 = json.loads((tmp_path / "ref" / "history.json").read_text())
+    assert h1["train_value"] == h0["train_value"] and h1["heldout_value"] == h0["heldout_value"]
+    kept = sorted(p.name for p in (tmp_path / "job" / "checkpoints").iterdir() if p.name.isdigit())
+    assert kept == ["5", "6"]
+
+
+def test_resume_refuses_a_different_spec(tmp_path):
+    _run(tmp_path, _spec(steps=2))
+    with pytest.raises(tuner.TuneError, match=r"spec differs .* \['batch_size'\]"):
+        _run(tmp_path, _spec(steps=2, batch_size=4), resume=True)
+
+
+def test_time_budget_stops_training_early(tmp_path):
+    pr = problem.ToyProblem(d=3, eval_delay_s=0.3)
+    sp = _spec(steps=50, time_budget_s=4.0, check={"enabled": False})
+    final = tuner.tune(sp, tmp_path, problem=pr, progress=False, echo=False)
+    assert final["stopped_by_time_budget"] and 1 <= final["steps_done"] < 50
+    assert final["wall_s"] < 8.0

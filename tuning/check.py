@@ -1,0 +1,144 @@
+"""The estimator check: are the gradient estimators right on *this* objective, before training trusts them?
+
+At several gain settings (``theta = 0`` and random points at distance
+``check.radius``), on a fixed batch of training trials with common random
+numbers, each estimator is compared with central finite differences of the
+batch-mean objective at step ``fd_step`` (the reference; by default the
+smoothing scale ``estimator.sigma``, the scale of an optimiser step): cosine
+similarity and relative error ``|g - g_fd| / |g_fd|``, plus each one's cost in
+trial evaluations and wall time. FD at a smaller step ``fd_step_small`` is
+compared with the reference too: when the two disagree the objective is not
+smooth at that scale (contact events, status changes), which is when pathwise
+derivatives cannot be trusted.
+
+Decision (``estimator: auto``): pathwise if at *every* setting its cosine is
+``>= min_cosine`` and its relative error ``<= max_rel_error``; otherwise the
+smoothed estimator (whose target, the gradient of the Gaussian-smoothed
+objective, is well defined for any objective). The report flags the smoothed
+estimator when its cosine falls below ``smoothed_min_cosine``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mjx_push import trial
+
+from . import estimators as est
+from .problem import execute
+
+
+def _settings(problem, spec, rng):
+    d = problem.param.d
+    out = [np.zeros(d)]
+    for _ in range(spec.check.settings - 1):
+        th = spec.check.radius * rng.standard_normal(d)
+        out.append(np.asarray(problem.param.project(np.asarray(th, np.float32)), np.float64))
+    return out
+
+
+def run_check(problem, spec, log=print) -> dict:
+    """Run the check; returns a JSON-ready dict with per-setting metrics, costs and the chosen estimator."""
+    cs, es = spec.check, spec.estimator
+    h = cs.fd_step or es.sigma
+    h_small = cs.fd_step_small or h / 4
+    rows = problem.check_rows(cs.trials)
+    rng = np.random.default_rng([spec.seed, 11])
+    settings = _settings(problem, spec, rng)
+    fd_plans = [p for th in settings for p in (est.fd_plan(problem, th, rows, h),
+                                               est.fd_plan(problem, th, rows, h_small), est.value_plan(th, rows))]
+    sm_plans = [est.smoothed_plan(problem, th, rows, es.sigma, cs.pairs, rng) for th in settings]
+    # The plain rows of FD and smoothed share one batched call; forward-mode rows another.
+    t0 = time.perf_counter()
+    out = execute(problem, fd_plans + sm_plans, spec.primal_via_jvp)
+    t_plain = time.perf_counter() - t0
+    res = {"fd": out[: len(fd_plans)], "smoothed": out[len(fd_plans):]}
+    n_fd, n_sm = sum(p.rows.n for p in fd_plans), sum(p.rows.n for p in sm_plans)
+    wall = {"fd": t_plain * n_fd / (n_fd + n_sm), "smoothed": t_plain * n_sm / (n_fd + n_sm)}
+    log(f"check: FD and smoothed at {len(settings)} setting(s): {n_fd} + {n_sm} rows, {t_plain:.1f} s")
+    if problem.has_jvp:
+        pw_plans = [est.pathwise_plan(problem, th, rows) for th in settings]
+        t0 = time.perf_counter()
+        res["pathwise"] = execute(problem, pw_plans, spec.primal_via_jvp)
+        wall["pathwise"] = time.perf_counter() - t0
+        log(f"check: pathwise at {len(settings)} setting(s): {sum(p.rows.n for p in pw_plans)} forward-mode rows, "
+            f"{wall['pathwise']:.1f} s")
+    per = []
+    for k, th in enumerate(settings):
+        fd, fd_s, value = res["fd"][3 * k], res["fd"][3 * k + 1], res["fd"][3 * k + 2]
+        entry = {
+            "theta": th.tolist(),
+            "objective": float(np.mean(value.loss)),
+            "reached": float(np.mean(value.metrics["status"] == trial.REACHED)),
+            "fd_grad": fd.grad.tolist(),
+            "fd_se": fd.se.tolist(),
+            "fd_small_grad": fd_s.grad.tolist(),
+            "fd_small_cosine": est.cosine(fd_s.grad, fd.grad),
+            "fd_small_rel_error": est.rel_error(fd_s.grad, fd.grad),
+        }
+        for name in ("smoothed", "pathwise"):
+            if name not in res:
+                continue
+            g = res[name][k]
+            entry[name] = {"grad": g.grad.tolist(), "se": g.se.tolist(), "cosine": est.cosine(g.grad, fd.grad),
+                           "rel_error": est.rel_error(g.grad, fd.grad), "n_bad": g.n_bad}
+        per.append(entry)
+    n_set = len(settings)
+    cost = {
+        "fd": {"rows_per_gradient": res["fd"][0].rows, "wall_s_per_gradient": wall["fd"] / (2 * n_set)},
+        "smoothed": {"rows_per_gradient": res["smoothed"][0].rows, "wall_s_per_gradient": wall["smoothed"] / n_set},
+    }
+    if "pathwise" in res:
+        cost["pathwise"] = {"jvp_rows_per_gradient": res["pathwise"][0].jvp_rows,
+                            "wall_s_per_gradient": wall["pathwise"] / n_set}
+    pw_ok = "pathwise" in res and all(
+        e["pathwise"]["cosine"] >= cs.min_cosine and e["pathwise"]["rel_error"] <= cs.max_rel_error for e in per)
+    sm_ok = all(e["smoothed"]["cosine"] >= cs.smoothed_min_cosine for e in per)
+    if es.name == "auto":
+        chosen = "pathwise" if pw_ok else "smoothed"
+        sm_note = "passes" if sm_ok else "is below smoothed_min_cosine (used anyway: its target is well defined)"
+        why = ("pathwise agrees with central differences at every setting" if pw_ok else
+               ("pathwise fails the check" if "pathwise" in res else "no forward mode") + f"; smoothed {sm_note}")
+    else:
+        chosen = es.name
+        ok = {"pathwise": pw_ok, "smoothed": sm_ok, "fd": True}[chosen]
+        why = f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
+    out = {
+        "trials": rows.n,
+        "fd_step": h,
+        "fd_step_small": h_small,
+        "sigma": es.sigma,
+        "pairs": cs.pairs,
+        "min_cosine": cs.min_cosine,
+        "max_rel_error": cs.max_rel_error,
+        "settings": per,
+        "cost": cost,
+        "pathwise_passes": bool(pw_ok),
+        "smoothed_passes": bool(sm_ok),
+        "chosen": chosen,
+        "reason": why,
+        "coordinates": problem.param.names(),
+    }
+    log(f"check: {format_check(out)}")
+    return out
+
+
+def format_check(c: dict) -> str:
+    parts = []
+    for k, e in enumerate(c["settings"]):
+        s = f"setting {k}: F={e['objective']:.3g}"
+        for name in ("pathwise", "smoothed"):
+            if name in e:
+                s += f", {name} cos {e[name]['cosine']:.2f} rel {e[name]['rel_error']:.2f}"
+        s += f", fd(h/4) cos {e['fd_small_cosine']:.2f}"
+        parts.append(s)
+    return "; ".join(parts) + f" -> {c['chosen']} ({c['reason']})"
+
+
+def unchecked(spec) -> dict:
+    """The decision without a check (``check.enabled: false``): ``auto`` means smoothed."""
+    chosen = "smoothed" if spec.estimator.name == "auto" else spec.estimator.name
+    return {"settings": [], "chosen": chosen, "reason": "check disabled in the spec", "cost": {},
+            "pathwise_passes": None, "smoothed_passes": None, "coordinates": []}

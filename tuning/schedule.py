@@ -1,0 +1,164 @@
+"""Gain scheduling: controller gains that vary smoothly with the distance to the target.
+
+The paper switches its target alignment off inside a 60 mm *approach zone*
+(``Gains.approach_radius``) because the alignment loop destabilises the push
+close to the target, and names "more sophisticated gain-scheduling methods"
+as the way to dispense with the zone (Section V). A :class:`ScheduledGains`
+holds two complete gain sets, ``near`` (at the target) and ``far``, and a
+sigmoid blend in the distance ``d`` from the sensor to the target::
+
+    lam(d) = sigmoid((d - blend_radius) / blend_width)
+    gains(d) = near + lam(d) * (far - near)          (every Gains field)
+
+so at ``d >> blend_radius`` the controller runs ``far`` and near the target
+``near``; with ``approach_radius = 0`` in both sets the hard zone is gone and
+the tuner can shape the transition. :func:`scheduled_step` computes the blended
+:class:`~mjx_push.control.Gains` and calls :func:`mjx_push.control.step`
+unchanged, so the controller itself is not edited. ``near == far`` reproduces
+``control.step`` exactly (the blend adds ``lam * 0``).
+
+``stop_radius`` (when a push sequence ends) is taken from ``near``: it is the
+radius at which the trial stops, not a gain that varies along the way.
+
+The trial calls the controller through ``trial.run_trial(..., step_fn=...)``
+(:func:`trial_supports_step_fn` says whether this ``mjx_push`` has that hook).
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import json
+import os
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from mjx_push import control
+
+#: Gains fields in their flat layout (see :func:`gains_to_flat`): 5 x (6,) then 6 scalars.
+FIELDS = control.VECTOR_FIELDS + control.SCALAR_FIELDS
+FLAT_SIZE = 6 * len(control.VECTOR_FIELDS) + len(control.SCALAR_FIELDS)  # 36
+CHANNELS = ("x", "y", "z", "alpha", "beta", "gamma")
+
+
+def field_offset(field: str) -> int:
+    """Index of ``field``'s first entry in the flat layout."""
+    if field in control.VECTOR_FIELDS:
+        return 6 * control.VECTOR_FIELDS.index(field)
+    return 6 * len(control.VECTOR_FIELDS) + control.SCALAR_FIELDS.index(field)
+
+
+def gains_to_flat(g: control.Gains) -> jax.Array:
+    """``(36,)`` vector of every field, vector fields first (``control.VECTOR_FIELDS`` order)."""
+    parts = [jnp.reshape(getattr(g, f), (-1,)) for f in FIELDS]
+    return jnp.concatenate(parts)
+
+
+def flat_to_gains(v: jax.Array) -> control.Gains:
+    """Inverse of :func:`gains_to_flat` (pure, differentiable)."""
+    out = {}
+    for f in FIELDS:
+        o = field_offset(f)
+        out[f] = v[o : o + 6] if f in control.VECTOR_FIELDS else v[o]
+    return control.Gains(**out)
+
+
+@struct.dataclass
+class ScheduledGains:
+    """Two gain sets blended by a sigmoid in the distance to the target (mm)."""
+
+    near: control.Gains
+    far: control.Gains
+    blend_radius: jax.Array  # () mm: lam = 1/2 here
+    blend_width: jax.Array  # () mm: the sigmoid's scale (10-90 % over ~4.4 widths)
+
+    @property
+    def stop_radius(self) -> jax.Array:
+        return self.near.stop_radius
+
+    @classmethod
+    def constant(cls, g: control.Gains, blend_radius=60.0, blend_width=10.0) -> "ScheduledGains":
+        """``g`` everywhere (``near == far``): behaves exactly like ``control.step`` with ``g``."""
+        dt = g.kp.dtype
+        return cls(g, g, jnp.asarray(blend_radius, dt), jnp.asarray(blend_width, dt))
+
+    def to_dict(self) -> dict:
+        return {
+            "near": self.near.to_dict(),
+            "far": self.far.to_dict(),
+            "blend_radius_mm": float(self.blend_radius),
+            "blend_width_mm": float(self.blend_width),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, dtype=jnp.float32) -> "ScheduledGains":
+        allowed = {"near", "far", "blend_radius_mm", "blend_width_mm"}
+        if not isinstance(d, dict):
+            raise ValueError("schedule: expected a mapping with near, far, blend_radius_mm, blend_width_mm")
+        unknown = sorted(set(d) - allowed)
+        missing = sorted(allowed - set(d))
+        if unknown or missing:
+            raise ValueError(f"schedule: unknown {unknown} / missing {missing} key(s); allowed: {sorted(allowed)}")
+        r, w = float(d["blend_radius_mm"]), float(d["blend_width_mm"])
+        if not (r >= 0 and w > 0):
+            raise ValueError(f"schedule: blend_radius_mm must be >= 0 and blend_width_mm > 0, got {r}, {w}")
+        return cls(
+            control.Gains.from_dict(d["near"], dtype),
+            control.Gains.from_dict(d["far"], dtype),
+            jnp.asarray(r, dtype),
+            jnp.asarray(w, dtype),
+        )
+
+
+def blend_weight(sg: ScheduledGains, distance) -> jax.Array:
+    """``lam(d)`` in (0, 1): 0 near the target (``near`` gains), 1 far away."""
+    return jax.nn.sigmoid((distance - sg.blend_radius) / sg.blend_width)
+
+
+def blended_gains(sg: ScheduledGains, distance) -> control.Gains:
+    """The gains at distance ``distance`` (mm) from the target."""
+    lam = blend_weight(sg, distance)
+    return jax.tree.map(lambda n, f: n + lam.astype(n.dtype) * (f - n), sg.near, sg.far)
+
+
+def scheduled_step(sg: ScheduledGains, state: control.ControllerState, sensor_pose, contact_pose, target_pose):
+    """:func:`mjx_push.control.step` with the gains blended at the current distance to the target.
+
+    Same signature and outputs as ``control.step`` (``sg`` in place of the gains);
+    the distance is the sensor origin's to the target (``control.target_offset``).
+    """
+    distance, _ = control.target_offset(sensor_pose, target_pose)
+    return control.step(blended_gains(sg, distance), state, sensor_pose, contact_pose, target_pose)
+
+
+@functools.lru_cache(maxsize=1)
+def trial_supports_step_fn() -> bool:
+    """Whether ``mjx_push.trial.run_trial`` takes the ``step_fn`` controller hook."""
+    from mjx_push import trial
+
+    return "step_fn" in inspect.signature(trial.run_trial).parameters
+
+
+def save_scheduled_gains(sg: ScheduledGains, path, meta: dict | None = None) -> None:
+    """Write a schedule file (JSON) atomically: ``{"schedule": {...}, "tuning": meta}``."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    body = {"schedule": sg.to_dict()}
+    if meta:
+        body["tuning"] = meta
+    tmp.write_text(json.dumps(body, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def load_scheduled_gains(path, dtype=jnp.float32) -> ScheduledGains:
+    """Read a file written by :func:`save_scheduled_gains`."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"schedule file not found: {path}")
+    d = json.loads(path.read_text())
+    if not isinstance(d, dict) or "schedule" not in d:
+        raise ValueError(f"{path}: not a schedule file (no 'schedule' key)")
+    return ScheduledGains.from_dict(d["schedule"], dtype)
