@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -27,6 +29,16 @@ HOST = "127.0.0.21"
 #: pass the 0.5 s default meant for a real camera.
 LENIENT = ["--frame-timeout-s", "10", "--max-frame-age-s", "5"]
 CONFIG = os.path.join(os.path.dirname(deploy.__file__), "configs", "ur_sim_tactip.yaml")
+#: ur_rtde's C++ client calls std::terminate on some network timeouts; run it in a child process, as a user
+#: does in a second terminal, so that an abort fails one test instead of the whole session.
+DEPLOY_TIMEOUT_S = 600
+
+
+def run_deploy(argv):
+    """``mjx-push deploy ARGV`` in a child process: (exit code, stderr)."""
+    p = subprocess.run([sys.executable, "-m", "mjx_push.cli", "deploy", *argv], capture_output=True, text=True,
+                       timeout=DEPLOY_TIMEOUT_S)
+    return p.returncode, p.stderr
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +67,7 @@ def test_deploy_over_ur_rtde_pushes_toward_the_target_and_replays(twin_server, t
     log = tmp_path / "run"
     argv = ["--robot", HOST, "--camera", "sim", "--config", CONFIG, "--max-moves", "6", "--log", str(log), "--quiet",
             *LENIENT]
-    code = deploy.main(argv)
-    err = capsys.readouterr().err
+    code, err = run_deploy(argv)
     assert code == 1 and "stopped after 6 moves" in err, err
     run = read_run(log)
     assert len(run.moves) == 6 and run.meta["robot"] == HOST and run.meta["perception"]["kind"] == "cnn"
@@ -69,14 +80,13 @@ def test_deploy_over_ur_rtde_pushes_toward_the_target_and_replays(twin_server, t
     assert "6 commands reproduced" in capsys.readouterr().out
 
 
-def test_protective_stop_surfaces_as_the_deploy_safety_stop(twin_server, tmp_path, capsys):
+def test_protective_stop_surfaces_as_the_deploy_safety_stop(twin_server, tmp_path):
     # A start pose 9.5 mm below start 1: the safety layer allows it (in the workspace box), but the tip
     # dips into the foam on the way down and the twin's controller raises a protective stop.
     log = tmp_path / "run"
     argv = ["--robot", HOST, "--camera", "sim", "--config", CONFIG, "--perception", "oracle",
             "--start=-9.5,0,0,0,0,0", "--max-moves", "3", "--log", str(log), "--quiet", *LENIENT]
-    code = deploy.main(argv)
-    err = capsys.readouterr().err
+    code, err = run_deploy(argv)
     assert code == 6, err
     assert "SAFETY STOP: protective stop" in err
     summary = json.loads((log / "summary.json").read_text())
