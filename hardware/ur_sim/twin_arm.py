@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from mjx_push import twin as twin_mod
+from mjx_push.motion import quat_from_matrix
 
 from . import kinematics as kin
 from .arm import BoxEnvelope, KinematicArm
@@ -136,7 +137,7 @@ class TwinArm(KinematicArm):
         if self._acc < h - 1e-12:
             return
         T = self.sensor_matrix()
-        q = twin_mod._quat(T[:3, :3])
+        q = quat_from_matrix(T[:3, :3])
         with self.state_lock:
             m = self.tw.static.mocap_id
             while self._acc >= h - 1e-12:
