@@ -12,6 +12,9 @@ import time
 import numpy as np
 import pytest
 
+#: The real ur_rtde client has fixed network timeouts: these tests need the CPU to themselves.
+pytestmark = pytest.mark.realtime
+
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")

@@ -15,6 +15,9 @@ import sys
 import numpy as np
 import pytest
 
+#: The real ur_rtde client has fixed network timeouts: these tests need the CPU to themselves.
+pytestmark = pytest.mark.realtime
+
 pytest.importorskip("rtde_control")
 pytest.importorskip("rtde_receive")
 
