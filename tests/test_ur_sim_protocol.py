@@ -17,6 +17,9 @@ from mjx_push.hardware.ur_sim.control_script import RtdeControlProgram, parse_mo
 from mjx_push.hardware.ur_sim.dashboard import DashboardHandler
 from mjx_push.hardware.ur_sim.script_server import ScriptParser
 
+#: Real sockets against a server process with timeouts: run apart from the parallel workers.
+pytestmark = pytest.mark.realtime
+
 RAW_HOST = "127.0.0.21"
 HOME_POSE = kin.matrix_to_pose(kin.forward_kinematics(kin.UR5_HOME_Q))
 
