@@ -265,17 +265,18 @@ class RtdeServer:
                     client.sock.sendall(frames)
             except socket.timeout:
                 log.warning("rtde: client %s stopped reading, dropping it", client.peer)
-                client.alive = False
-                try:
-                    client.sock.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
+                _drop(client)
             except OSError:
                 log.debug("rtde: client %s went away", client.peer)
-                client.alive = False
-                try:
-                    client.sock.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
+                _drop(client)
             finally:
                 client.send_lock.release()
+
+
+def _drop(client) -> None:
+    """Mark a streaming client dead and shut its socket (its own loop then closes it)."""
+    client.alive = False
+    try:
+        client.sock.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass
