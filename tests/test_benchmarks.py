@@ -163,3 +163,18 @@ def test_c_mujoco_baseline_quick_smoke(tmp_path):
     d = json.loads(out.read_text())
     assert d["c_mujoco"]["trials_per_s"] > 0 and d["c_mujoco"]["summary"]["trials"] == 2
     assert "C MuJoCo" in r.stdout
+
+
+def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
+    """tip_creep.py: the contact phases add up, and the pyramidal cone's soft friction creeps more than the elliptic's."""
+    import tip_creep
+
+    pyr = tip_creep.probe(elliptic=False, moves=(20, 30))
+    ell = tip_creep.probe(elliptic=True, moves=(20, 30))
+    for r in (pyr, ell):
+        assert len(r["rows"]) == 10
+        for row in r["rows"]:
+            parts = row["lateral_tap_mm"] + row["lateral_settle_mm"] + row["lateral_back_mm"]
+            assert parts == pytest.approx(row["lateral_contact_mm"], abs=1e-9)
+            assert row["creep_mm"] == pytest.approx(row["lateral_contact_mm"] - row["rolling_mm"], abs=1e-9)
+    assert pyr["mean_abs"]["creep_mm"] > 2 * ell["mean_abs"]["creep_mm"]
