@@ -43,7 +43,7 @@ def _lateral_in_object(tr, T_BS_mm) -> tuple[float, float]:
     return float(L[1, 3]), math.degrees(math.atan2(T_BO[1, 0], T_BO[0, 0]))
 
 
-def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0) -> dict:
+def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
     import jax
 
     import np_push
@@ -59,6 +59,8 @@ def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0) -
         m.opt.cone = 1
     if tip_srf is not None:
         m.pair_solreffriction[list(scene.static.tip_object_pair_ids)] = tip_srf
+    if tip_solimp is not None:
+        m.pair_solimp[list(scene.static.tip_object_pair_ids)] = tip_solimp
     n_moves = moves[1] + 1
     cfg = dataclasses.replace(runner.trial.TrialConfig(), max_moves=n_moves)
     quiet = Randomization(friction_rel_sd=0, mass_rel_sd=0, com_offset_sd_mm=0, offset_jitter_mm=0,
@@ -113,7 +115,7 @@ def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0) -
          ("v_cmd_mm", "lateral_move_mm", "lateral_contact_mm", "rolling_mm", "creep_mm")}
     signed = {key: float(np.mean([r[key] for r in rows])) for key in
               ("lateral_tap_mm", "lateral_settle_mm", "lateral_back_mm")}
-    return {"elliptic": elliptic, "tip_solreffriction": tip_srf, "moves": list(moves), "status": int(res["status"]),
+    return {"elliptic": elliptic, "tip_solreffriction": tip_srf, "tip_solimp": tip_solimp, "moves": list(moves), "status": int(res["status"]),
             "trial_moves": int(res["moves"]), "y_targ_mm": float(res["y_targ_mm"]), "mean_abs": a,
             "mean_signed_by_phase": signed, "rows": rows}
 
@@ -122,13 +124,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--elliptic", action="store_true")
     ap.add_argument("--tip-solreffriction", type=float, nargs=2, default=None)
+    ap.add_argument("--tip-solimp", type=float, nargs=5, default=None)
     ap.add_argument("--from", dest="first", type=int, default=20)
     ap.add_argument("--to", dest="last", type=int, default=60)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    r = probe(a.elliptic, a.tip_solreffriction, (a.first, a.last))
+    r = probe(a.elliptic, a.tip_solreffriction, (a.first, a.last), tip_solimp=a.tip_solimp)
     m = r["mean_abs"]
-    print(f"cone {'elliptic' if a.elliptic else 'pyramidal'}, tip solreffriction {a.tip_solreffriction}: "
+    print(f"cone {'elliptic' if a.elliptic else 'pyramidal'}, tip solreffriction {a.tip_solreffriction}, tip solimp {a.tip_solimp}: "
           f"moves {a.first}-{a.last} of a {r['trial_moves']}-move trial (y_targ {r['y_targ_mm']:.2f} mm)")
     print(f"  mean |v| commanded {m['v_cmd_mm']:.2f} mm, lateral change in the move {m['lateral_move_mm']:.2f} mm, "
           f"in contact {m['lateral_contact_mm']:.2f} mm (rolling {m['rolling_mm']:.2f}, creep {m['creep_mm']:.2f})")
