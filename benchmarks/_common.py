@@ -149,7 +149,7 @@ def scene_info(scene) -> dict:
     return {"physics": dataclasses.asdict(Physics()), "timestep_s": float(m.opt.timestep), "nv": int(m.nv),
             "npair": int(m.npair), "ngeom": int(m.ngeom), "mjx_ncon": int(getattr(impl, "ncon", -1)),
             "mjx_nefc": int(impl.efc_J.shape[0]) if hasattr(impl, "efc_J") else None,
-            "solver": int(m.opt.solver), "iterations": int(m.opt.iterations), "ls_iterations": int(m.opt.ls_iterations)}
+            "cone": ("pyramidal", "elliptic")[int(m.opt.cone)], "solver": int(m.opt.solver), "iterations": int(m.opt.iterations), "ls_iterations": int(m.opt.ls_iterations)}
 
 
 def trial_cfg(max_moves: int, **kw):

@@ -75,8 +75,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--no-mjx", action="store_true", help="C MuJoCo only")
-    ap.add_argument("--elliptic", action="store_true",
-                    help="C MuJoCo with the elliptic friction cone (less creep than the pyramidal default; see tip_creep.py)")
+    ap.add_argument("--cone", choices=("pyramidal", "elliptic"), default=None,
+                    help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)")
     a = ap.parse_args(argv)
     if a.quick:
         a.n, a.max_moves, a.workers = 2, 3, min(2, a.workers)
@@ -97,9 +97,9 @@ def main(argv=None) -> int:
     C.print_device(info)
     cfg = C.trial_cfg(a.max_moves)
     t = time.perf_counter()
-    scene = C.blue_scene()
-    if a.elliptic:
-        scene.mj_model.opt.cone = 1  # mjCONE_ELLIPTIC, C side only
+    from mjx_push.scenario import Physics
+
+    scene = C.blue_scene(Physics() if a.cone is None else Physics(cone=a.cone))
     params = C.draw(scene, n, a.seed)
     noise = oracle_noise(params, a.max_moves)
     params_np = jax.tree.map(np.asarray, params)

@@ -135,9 +135,7 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
 def target_offset(T_BS, T_BT):
     """``(distance, y_targ)`` (mm), as ``control.target_offset``."""
     d = T_BT[:3, 3] - T_BS[:3, 3]
-    z = T_BS[:3, 2]
-    perp = d - (d @ z) * z
-    return math.sqrt(float(d @ d) + _TINY), math.sqrt(float(perp @ perp) + _TINY)
+    return math.sqrt(float(d @ d) + _TINY), abs(float(d @ T_BS[:3, 1]))
 
 
 # --- contact geometry, as mjx_push.contact -------------------------------------------------------

@@ -12,10 +12,11 @@ move phase, the change during contact (tap + settle + back), the part of that
 explained by rolling of the face on the 20 mm sphere (R x yaw change), and
 the remainder: creep of the soft contact.
 
-    python benchmarks/tip_creep.py                        # the scene as built (pyramidal cone)
-    python benchmarks/tip_creep.py --elliptic --tip-solreffriction 0.01 1
+    python benchmarks/tip_creep.py --cone pyramidal
+    python benchmarks/tip_creep.py --cone elliptic --tip-solreffriction 0.01 1
 
-``--elliptic`` and ``--tip-solreffriction`` edit the C model only (MuJoCo uses
+``--cone`` builds the scene with ``Physics(cone=...)`` (default: ``Physics()``'s);
+``--tip-solreffriction`` and ``--tip-solimp`` edit the C model only (MuJoCo uses
 ``solreffriction`` for elliptic cones; under the pyramidal cone friction shares
 the normal's softness). Writes JSON with ``--out``.
 """
@@ -43,7 +44,7 @@ def _lateral_in_object(tr, T_BS_mm) -> tuple[float, float]:
     return float(L[1, 3]), math.degrees(math.atan2(T_BO[1, 0], T_BO[0, 0]))
 
 
-def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
+def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
     import jax
 
     import np_push
@@ -53,10 +54,9 @@ def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0, t
     from mjx_push.scenario import Physics, Randomization
     from mjx_push.scenes import objects
 
-    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics())
+    physics = Physics() if cone is None else Physics(cone=cone)
+    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics)
     m = scene.mj_model
-    if elliptic:
-        m.opt.cone = 1
     if tip_srf is not None:
         m.pair_solreffriction[list(scene.static.tip_object_pair_ids)] = tip_srf
     if tip_solimp is not None:
@@ -115,23 +115,23 @@ def probe(elliptic: bool = False, tip_srf=None, moves=(20, 60), seed: int = 0, t
          ("v_cmd_mm", "lateral_move_mm", "lateral_contact_mm", "rolling_mm", "creep_mm")}
     signed = {key: float(np.mean([r[key] for r in rows])) for key in
               ("lateral_tap_mm", "lateral_settle_mm", "lateral_back_mm")}
-    return {"elliptic": elliptic, "tip_solreffriction": tip_srf, "tip_solimp": tip_solimp, "moves": list(moves), "status": int(res["status"]),
+    return {"cone": physics.cone, "tip_solreffriction": tip_srf, "tip_solimp": tip_solimp, "moves": list(moves), "status": int(res["status"]),
             "trial_moves": int(res["moves"]), "y_targ_mm": float(res["y_targ_mm"]), "mean_abs": a,
             "mean_signed_by_phase": signed, "rows": rows}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--elliptic", action="store_true")
+    ap.add_argument("--cone", choices=("pyramidal", "elliptic"), default=None, help="default: Physics()'s")
     ap.add_argument("--tip-solreffriction", type=float, nargs=2, default=None)
     ap.add_argument("--tip-solimp", type=float, nargs=5, default=None)
     ap.add_argument("--from", dest="first", type=int, default=20)
     ap.add_argument("--to", dest="last", type=int, default=60)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    r = probe(a.elliptic, a.tip_solreffriction, (a.first, a.last), tip_solimp=a.tip_solimp)
+    r = probe(a.cone, a.tip_solreffriction, (a.first, a.last), tip_solimp=a.tip_solimp)
     m = r["mean_abs"]
-    print(f"cone {'elliptic' if a.elliptic else 'pyramidal'}, tip solreffriction {a.tip_solreffriction}, tip solimp {a.tip_solimp}: "
+    print(f"cone {r['cone']}, tip solreffriction {a.tip_solreffriction}, tip solimp {a.tip_solimp}: "
           f"moves {a.first}-{a.last} of a {r['trial_moves']}-move trial (y_targ {r['y_targ_mm']:.2f} mm)")
     print(f"  mean |v| commanded {m['v_cmd_mm']:.2f} mm, lateral change in the move {m['lateral_move_mm']:.2f} mm, "
           f"in contact {m['lateral_contact_mm']:.2f} mm (rolling {m['rolling_mm']:.2f}, creep {m['creep_mm']:.2f})")

@@ -242,16 +242,20 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
 
 
 def target_offset(sensor_pose, target_pose):
-    """``(distance, y_targ)`` in mm: sensor origin to target, and target to the sensor's central (z) axis.
+    """``(distance, y_targ)`` in mm: sensor origin to target, and the target's lateral offset from the central axis.
 
-    ``y_targ`` is the paper's accuracy measure; a push sequence ends when
-    ``distance < stop_radius``.
+    ``y_targ`` is the paper's accuracy measure: the target's distance from the
+    sensor's central (z) axis within the pushing plane, i.e. ``|^S p_T^(y)|``,
+    the y component of the target in the sensor frame (S's x axis is normal to
+    the surface; the bearing lives in S's yz-plane too). It leaves out the
+    target's height above or below the tip centre (S's x component), which the
+    surface-parallel pushing never controls: the tip descends a few mm over a
+    400 mm push as the beta servo settles. A push sequence ends when
+    ``distance < stop_radius`` (3D distance to the tip centre).
     """
     T_BS = as_matrix(sensor_pose)
     T_BT = as_matrix(target_pose)
     d = T_BT[..., :3, 3] - T_BS[..., :3, 3]
-    z = T_BS[..., :3, 2]
-    along = jnp.sum(d * z, -1, keepdims=True)
-    perp = d - along * z
+    y_axis = T_BS[..., :3, 1]
     tiny = jnp.finfo(d.dtype).tiny
-    return jnp.sqrt(jnp.sum(d * d, -1) + tiny), jnp.sqrt(jnp.sum(perp * perp, -1) + tiny)
+    return jnp.sqrt(jnp.sum(d * d, -1) + tiny), jnp.abs(jnp.sum(d * y_axis, -1))

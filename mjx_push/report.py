@@ -5,8 +5,9 @@ re-rendered from the saved raw results (``DIR/raw/*.npz``) at any time.
 
 Definitions (also written into every report):
 
-* ``y_targ``: the distance from the sensor's central axis to the target when
-  the trial ends (the paper's accuracy measure); mean and sd (``ddof=1``, so
+* ``y_targ``: the target's lateral distance from the sensor's central axis in
+  the pushing plane when the trial ends, ``|y|`` of the target in the sensor
+  frame (the paper's accuracy measure); mean and sd (``ddof=1``, so
   ``None`` below 2 trials) over **reached** trials only.
 * ``distance_end_mm``: the distance from the tip centre to the target after
   the trial's last move, the quantity the 20 mm stop rule tests.
@@ -654,8 +655,9 @@ def notes_section(notes_text: str | None) -> str:
 
 
 DEFINITIONS = f"""\
-- **y_targ**: distance from the sensor's central axis to the target when the trial ends (the paper's
-  accuracy measure). Mean ± sd (ddof = 1) over *reached* trials only; failed trials are counted, never averaged in.
+- **y_targ**: the target's lateral distance from the sensor's central axis in the pushing plane when the
+  trial ends, i.e. |y| of the target in the sensor frame (the paper's accuracy measure; the target's height
+  above or below the tip centre is not part of it). Mean ± sd (ddof = 1) over *reached* trials only; failed trials are counted, never averaged in.
 - **reached**: the tip centre came within 20 mm of the target (the paper's stop rule); other outcomes:
   `max_moves` (move budget spent), `lost_contact` ({trial.TrialConfig().lost_contact_moves} observations in a row
   without contact), `left_surface` (object off the foam, lifted, or toppled past {TOPPLED_DEG:.0f} deg), `diverged`.
@@ -740,7 +742,8 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
         "generated": generated,
         "command": command,
         "definitions": {
-            "y_targ_mm": "distance from the sensor's central axis to the target at the end; "
+            "y_targ_mm": "lateral distance of the target from the sensor's central axis in the pushing plane "
+                         "(|y| of the target in the sensor frame) at the end; "
                          "statistics over reached trials",
             "distance_end_mm": "distance from the tip centre to the target after the last move",
             "success_rmm": "fraction of trials ending reached or max_moves with distance_end_mm <= r",

@@ -20,7 +20,7 @@ Experiment 1 set-up)::
     max_moves: 250
     randomization: {friction_rel_sd: 0.1, mass_rel_sd: 0.1, com_offset_sd_mm: 2.0,
                     offset_jitter_mm: 1.0, angle_jitter_deg: 1.0, perception_noise_scale: 1.0}
-    physics: {timestep_s: 0.005, iterations: 10, ls_iterations: 10, tip_timeconst_s: 0.045, cone: pyramidal}
+    physics: {timestep_s: 0.005, iterations: 10, ls_iterations: 10, tip_timeconst_s: 0.045, cone: elliptic}
 
 On a curved surface the start height (work x) is raised by the surface's
 height at the start, as the paper did.
@@ -78,8 +78,12 @@ class Physics:
     #: gave a mean depth of 2.67 mm at the observation and no lost contact; 0.0175 s gave 0.11 mm and
     #: lost contact in 15 % of trials.
     tip_timeconst_s: float = 0.045
-    #: Friction cone. Pyramidal: MJX 3.17's elliptic cone gives NaN forward-mode tangents.
-    cone: str = "pyramidal"
+    #: Friction cone. ``elliptic`` (default): under the pyramidal cone MuJoCo's friction shares the soft
+    #: TacTip contact's normal softness and the pushed face creeps back under the tip by ~2/3 of every
+    #: target-alignment move (``benchmarks/tip_creep.py``: 0.66 of 1.04 mm a move; elliptic 0.12 mm).
+    #: ``pyramidal`` is the one with finite forward-mode tangents in MJX 3.17 (``jax.jvp`` through a
+    #: trial, the tuner's pathwise estimator); the elliptic cone's tangents are NaN.
+    cone: str = "elliptic"
     #: Tip-object contact dimensionality: 3 = point contact with sliding friction; 4 (default) adds the
     #: skin patch's torsional friction (5 mm); 6 also rolling friction of ``tip_rolling_mm``, the patch
     #: resisting the pushed face rolling about the tip (scenes/builder.py SceneOptions).

@@ -169,8 +169,8 @@ def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
     """tip_creep.py: the contact phases add up, and the pyramidal cone's soft friction creeps more than the elliptic's."""
     import tip_creep
 
-    pyr = tip_creep.probe(elliptic=False, moves=(20, 30))
-    ell = tip_creep.probe(elliptic=True, moves=(20, 30))
+    pyr = tip_creep.probe("pyramidal", moves=(20, 30))
+    ell = tip_creep.probe("elliptic", moves=(20, 30))
     for r in (pyr, ell):
         assert len(r["rows"]) == 10
         for row in r["rows"]:

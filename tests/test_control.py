@@ -194,6 +194,15 @@ def test_target_offset():
     d, y = control.target_offset(T, tgt)
     assert float(d) == pytest.approx(np.hypot(3, 15), abs=1e-3)
     assert float(y) == pytest.approx(3.0, abs=1e-3)
+    # y_targ is the lateral offset in the pushing plane: a target 4 mm above the tip centre (work x,
+    # the surface normal) adds to the distance but not to y_targ; the sensor's own turn does count.
+    above = W @ g.pose_to_matrix(jnp.array([4, -3, 15, 0, 0, 0.0]))
+    d, y = control.target_offset(T, above)
+    assert float(d) == pytest.approx(np.sqrt(4**2 + 3**2 + 15**2), abs=1e-3)
+    assert float(y) == pytest.approx(3.0, abs=1e-3)
+    turned = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 90, 0, 0.0]))  # central axis along work -y
+    d, y = control.target_offset(turned, tgt)
+    assert float(y) == pytest.approx(15.0, abs=1e-3)
 
 
 def test_gains_validation_and_file_round_trip(tmp_path):

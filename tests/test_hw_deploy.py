@@ -61,7 +61,7 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
     d_obj = [obj_dist(r) for r in run.moves]
     d_tip = [r["distance_mm"] for r in run.moves]
     assert d_obj[0] - d_obj[-1] > 25.0, d_obj  # ~3.5 mm a move toward the target
-    assert d_tip[0] - d_tip[-1] > 20.0, d_tip
+    assert d_tip[0] - d_tip[-1] > 12.0, d_tip  # the first moves go mostly sideways (alignment clipped at 5 mm)
     for k, r in enumerate(run.moves):
         assert r["move"] == k and r["event"] is None
         assert (tmp_path / "run" / r["frame"]).is_file() and run.processed(k).shape == (128, 128)

@@ -95,13 +95,18 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
     assert rec["object_pos_w"][0, -1, 2] - rec["object_pos_w"][0, 0, 2] > 5.0, "the taps must push the object"
 
 
-def test_jvp_wrt_gains_runs_through_a_trial(blue_scene):
+def test_jvp_wrt_gains_runs_through_a_trial():
+    """Forward mode through a whole trial: finite tangents on the pyramidal cone (MJX 3.17's elliptic gives NaN)."""
+    from mjx_push.scenario import Physics
+    from mjx_push.scenes import objects
+
+    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=2, initial_settle_substeps=4)
     spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 5.0))
-    p = jax.tree.map(lambda x: x[0], _params(blue_scene, [spec]))
+    p = jax.tree.map(lambda x: x[0], _params(scene, [spec]))
 
     def final_x(gains):
-        r, _ = trial.run_trial(blue_scene.mjx_model, blue_scene.static, blue_scene.prisms, p.replace(gains=gains), cfg)
+        r, _ = trial.run_trial(scene.mjx_model, scene.static, scene.prisms, p.replace(gains=gains), cfg)
         return r.T_sensor_w[:3, 3]
 
     tangent_dir = jax.tree.map(jnp.zeros_like, p.gains).replace(kp=jnp.array([0, 0, 1.0, 0, 0, 0]))

@@ -25,6 +25,7 @@ TINY = {
     "check": {"settings": 2, "trials": 1, "pairs": 2},
     "optimizer": {"learning_rate": 0.1, "schedule": "constant"},
     "batch_size": 2, "steps": 2, "chunk": 4, "fast_compile": True, "primal_via_jvp": True,
+    "physics": {"cone": "pyramidal"},  # forward mode (pathwise, primal_via_jvp) needs the pyramidal cone
 }
 
 
@@ -51,6 +52,15 @@ def test_pathwise_matches_central_fd_through_mjx_when_the_servo_is_off(tmp_path)
     assert pw.n_bad == 0 and np.all(np.abs(pw.grad) > 0), pw.grad
     assert estimators.cosine(pw.grad, fd.grad) > 0.999, (pw.grad, fd.grad)
     assert estimators.rel_error(pw.grad, fd.grad) < 0.05, (pw.grad, fd.grad)
+
+
+def test_elliptic_cone_problem_has_no_forward_mode():
+    """The default (elliptic) cone's tangents are NaN in MJX 3.17: the problem says so, so ``auto`` skips pathwise."""
+    d = copy.deepcopy(TINY)
+    d.pop("physics")
+    pr = problem.MJXProblem(spec.parse_spec(d), log=lambda m: None)
+    assert pr.spec.physics.cone == "elliptic" and not pr.has_jvp
+    assert problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None).has_jvp
 
 
 def test_tuning_job_killed_mid_step_resumes_through_the_cli(tmp_path):

@@ -37,7 +37,7 @@ def _with(path: str, value):
 def test_defaults_and_resolution():
     s = spec.parse_spec(copy.deepcopy(BASE))
     assert s.precision == "float32" and s.estimator.name == "auto" and s.optimizer.name == "adam"
-    assert s.physics.cone == "pyramidal" and s.max_moves == 250 and s.schedule is None
+    assert s.physics.cone == "elliptic" and s.max_moves == 250 and s.schedule is None
     assert len(s.train_cells()) == 4 and len(s.heldout_cells()) == 1
     assert s.train_surfaces() == ("planar", "convex")
     p = params.Parametrization.from_spec(s)
@@ -60,7 +60,7 @@ def test_defaults_and_resolution():
     (_with("free", {"stop_radius": True}), r"free.stop_radius: stop_radius defines reaching"),
     (_with("free", {"align_kp": {"bounds": [1, 2]}}), r"free.align_kp: align_kp starts at 0.2, outside its bounds"),
     (_with("free", {}), r"free: at least one gain must be free"),
-    (_with("physics", {"cone": "elliptic"}), r"physics.cone: 'pyramidal' is required"),
+    (_with("estimator", {"name": "pathwise"}), r"estimator.name: 'pathwise' needs physics.cone 'pyramidal'"),
     (_with("precision", "float16"), r"precision: 'float16' is not one of \['float32', 'float64'\]"),
     (_with("heldout", {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [10]}),
      r"heldout: must be disjoint from train, but these cells are in both: blue_square/planar/start1/face offset 10"),

@@ -31,7 +31,8 @@ def _run(out, sp, **kw):
 
 @pytest.mark.parametrize("estimator", ["smoothed", "pathwise"])
 def test_tuner_descends_and_writes_outputs(tmp_path, estimator):
-    final = _run(tmp_path, _spec(estimator={"name": estimator, "sigma": 0.1, "pairs": 4}))
+    # a pathwise spec names the pyramidal cone (the default elliptic one has no MJX forward mode)
+    final = _run(tmp_path, _spec(estimator={"name": estimator, "sigma": 0.1, "pairs": 4}, physics={"cone": "pyramidal"}))
     hist = json.loads((tmp_path / "history.json").read_text())
     assert final["steps_done"] == 6 and final["estimator"] == estimator
     assert hist["heldout_value"][-1] < hist["heldout_value"][0]

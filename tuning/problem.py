@@ -255,6 +255,8 @@ class MJXProblem(Problem):
         self.chunk = spec.chunk
         self.jvp_chunk = spec.jvp_chunk
         self.primal_via_jvp = spec.primal_via_jvp
+        #: MJX 3.17's elliptic cone gives NaN forward-mode tangents: pathwise only on the pyramidal cone.
+        self.has_jvp = spec.physics.cone == "pyramidal"
         self.objects = spec.objects()
         self.scenes = [_scene(o, spec.physics, self.x64) for o in self.objects]
         self.lp = loss_mod.LossParams.from_spec(spec.loss, self.dtype)

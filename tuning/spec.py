@@ -10,7 +10,7 @@ values::
     seed: 0                       # master seed: trial pools, per-step batches, perturbations
     precision: float32            # float32 | float64 (jax_enable_x64 for the whole job)
     max_moves: 250                # moves per trial (static: one compile)
-    physics: {}                   # scenario.Physics keys (timestep_s, iterations, ...)
+    physics: {}                   # scenario.Physics keys (timestep_s, iterations, cone, ...); pathwise needs cone: pyramidal
     base_gains: paper             # paper | path to a gains file: the starting point (theta = 0)
 
     train:                        # a scenario group, or a list of them
@@ -645,9 +645,6 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
         physics = scenario_mod._dataclass_from(Physics, d.get("physics"), "physics")
     except scenario_mod.ScenarioError as e:
         raise SpecError(str(e)) from None
-    if physics.cone != "pyramidal":
-        raise SpecError("physics.cone: 'pyramidal' is required for tuning (MJX 3.17's elliptic cone gives NaN "
-                        "forward-mode tangents); allowed: ['pyramidal']")
     base = d.get("base_gains", "paper")
     if not isinstance(base, str):
         raise SpecError(f"base_gains: expected 'paper' or a path to a gains file, got {base!r}")
@@ -672,6 +669,10 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
             where = f"heldout[{i}]" if isinstance(d.get("heldout"), list) else "heldout"
             raise SpecError(f"{where}.seed: {g.seed} is also a train group's seed; held-out draws must differ")
     est = _simple(EstimatorSpec, d.get("estimator"), "estimator")
+    if est.name == "pathwise" and physics.cone != "pyramidal":
+        raise SpecError(f"estimator.name: 'pathwise' needs physics.cone 'pyramidal' (MJX 3.17's elliptic cone gives "
+                        f"NaN forward-mode tangents), got cone {physics.cone!r}; allowed with it: "
+                        f"{[e for e in ESTIMATORS if e != 'pathwise']}")
     chk = _simple(CheckSpec, d.get("check"), "check")
     steps = _int(d.get("steps", 20), "steps", lo=0, hi=1_000_000)
     opt = _simple(OptimizerSpec, d.get("optimizer"), "optimizer")
