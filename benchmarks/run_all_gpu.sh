@@ -41,7 +41,7 @@ run() {
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
       --out "$W/step.json"
-  run closed_loop 170 python benchmarks/closed_loop.py --sizes 16384 65536 4096 1024 --cnn-sizes 4096 16384 \
+  run closed_loop 170 python benchmarks/closed_loop.py --sizes 16384 65536 4096 1024 --cnn-sizes 512 1024 \
       --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" --out "$W/closed.json"
   run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
   # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled

@@ -98,7 +98,8 @@ class ReproduceConfig:
     map_grid: tuple[int, int] = FULL["map_grid"]
     #: The map pushes Experiment 1's blue square (its 80 mm face takes the +-30 mm offsets) on this surface.
     map_surface: str = "planar"
-    #: Trials per jitted call (``None``: balanced chunks of at most 32 on a CPU, 4096 on an accelerator).
+    #: Trials per jitted call (``None``: balanced chunks of at most 32 on a CPU, 4096 on an accelerator,
+    #: 512 there with the CNN in the loop).
     chunk: int | None = None
     #: Set-up worker processes (``None``: 1 below :data:`PARALLEL_SETUP_MIN_TRIALS` trials, else the CPUs, at most 16).
     workers: int | None = None
@@ -523,11 +524,18 @@ def default_compile_workers(backend: str) -> int:
     return 1 if backend == "cpu" else 4
 
 
-def chunk_size(n: int, requested: int | None, backend: str) -> int:
-    """Trials per call: exactly ``requested``, else balanced chunks of at most 32 (CPU) or 4096 (accelerator)."""
+#: Largest default chunk with the CNN in the loop on an accelerator: the Table 2 network's first
+#: convolutions hold (batch, 128, 128, 248) float32 activations, 66.5 GB at 4096 trials (an H100 ran out
+#: of memory there, 2026-12-14, benchmarks/RESULTS.md); 512 keeps each under 8.4 GB.
+CNN_ACCELERATOR_CHUNK = 512
+
+
+def chunk_size(n: int, requested: int | None, backend: str, perception: str = "oracle") -> int:
+    """Trials per call: exactly ``requested``, else balanced chunks of at most 32 (CPU) or 4096 (accelerator;
+    :data:`CNN_ACCELERATOR_CHUNK` with the CNN in the loop)."""
     if requested is not None:
         return requested
-    cap = 32 if backend == "cpu" else 4096
+    cap = 32 if backend == "cpu" else (CNN_ACCELERATOR_CHUNK if perception == "cnn" else 4096)
     return math.ceil(n / math.ceil(n / cap))
 
 
@@ -623,7 +631,7 @@ def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tc
         scene = _scene(name)
         params = _concat([params_of[id(p)] for p in ps])
         n = sum(len(p) for p in ps)
-        chunk = chunk_size(n, cfg.chunk, backend)
+        chunk = chunk_size(n, cfg.chunk, backend, cfg.perception)
         padded = _take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))  # one shape: one compile
         fn, extra = batch_fn(scene, tcfg, cfg.perception)
         groups.append(Group(name, ps, scene, padded, n, chunk, fn, extra))

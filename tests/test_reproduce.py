@@ -273,3 +273,13 @@ def test_trial_columns_name_starts_and_yaws():
     cols = reproduce.trial_columns(plan, "cnn")
     assert cols["start"].tolist() == ["start2"] and cols["yaw_deg"].tolist() == [33.0]
     assert cols["angle_deg"].tolist() == [0.0] and cols["perception"].tolist() == ["cnn"]
+
+
+def test_default_chunks_bound_the_cnn_batch_on_an_accelerator():
+    from mjx_push.reproduce import CNN_ACCELERATOR_CHUNK, chunk_size
+
+    assert chunk_size(210, None, "cpu") == 30 and chunk_size(210, None, "cpu", "cnn") == 30
+    assert chunk_size(2341, None, "gpu") == 2341
+    c = chunk_size(2341, None, "gpu", "cnn")
+    assert c <= CNN_ACCELERATOR_CHUNK and c * -(-2341 // c) - 2341 < -(-2341 // c)  # balanced: < one pad a chunk
+    assert chunk_size(2341, 100, "gpu", "cnn") == 100
