@@ -116,7 +116,7 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     U1 = pose_to_matrix(u)
     p_T = (inverse(U1) @ inverse(T_BS) @ T_BT)[:3, 3]
     bearing = math.degrees(_atan2(p_T[1], p_T[2]))
-    distance = math.sqrt(float(p_T @ p_T) + _TINY)
+    distance = math.sqrt(float(p_T[1] ** 2 + p_T[2] ** 2) + _TINY)
     eps = 0.0 - bearing
     align_integral = state["align_integral"] + eps
     deps = eps - state["eps_prev"] if state["started"] else 0.0
@@ -135,7 +135,8 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
 def target_offset(T_BS, T_BT):
     """``(distance, y_targ)`` (mm), as ``control.target_offset``."""
     d = T_BT[:3, 3] - T_BS[:3, 3]
-    return math.sqrt(float(d @ d) + _TINY), abs(float(d @ T_BS[:3, 1]))
+    dy, dz = float(d @ T_BS[:3, 1]), float(d @ T_BS[:3, 2])
+    return math.sqrt(dy * dy + dz * dz + _TINY), abs(dy)
 
 
 # --- contact geometry, as mjx_push.contact -------------------------------------------------------

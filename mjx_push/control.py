@@ -13,7 +13,7 @@ Tactile servoing (6-channel PID on the SE(3) error)::
 Target alignment (scalar PID on the bearing of the target in S'')::
 
     ^S''p_T = t2e(U1^-1 . (^B P_S)^-1 . ^B P_T)
-    theta = atan2(p_y, p_z) [deg]      r = |p_xyz|
+    theta = atan2(p_y, p_z) [deg]      r = |p_yz|  (both in the pushing plane)
     eps = 0 - theta    J <- J + eps    deps = eps - eps_prev  (0 at the first move)
     v = clip(kp*eps + ki*J + kd*deps, +-align_clip), and v = 0 when r < approach_radius
     ^B P_S''' = ^B P_S . U1 . e2t((0, v, 0, 0, 0, 0))
@@ -211,7 +211,10 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     # (c) Target bearing and distance in the servo-correction frame S''.
     p_T = geometry.compose(geometry.inverse(U1), geometry.inverse(T_BS), T_BT)[:3, 3]
     bearing = jnp.rad2deg(geometry.safe_atan2(p_T[1], p_T[2]))
-    distance = jnp.sqrt(jnp.sum(p_T * p_T) + jnp.finfo(dtype).tiny)
+    # r in the pushing plane (S'' yz), like the bearing: on a curved surface the target's height off the
+    # tip centre (S'' x) would otherwise keep r above the stop radius (a concave trial's tip ends ~30 mm
+    # below a work-frame target at x = 0).
+    distance = jnp.sqrt(p_T[1] * p_T[1] + p_T[2] * p_T[2] + jnp.finfo(dtype).tiny)
 
     # (d) Scalar alignment PID, disengaged inside the approach zone.
     eps = 0.0 - bearing
@@ -242,20 +245,21 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
 
 
 def target_offset(sensor_pose, target_pose):
-    """``(distance, y_targ)`` in mm: sensor origin to target, and the target's lateral offset from the central axis.
+    """``(distance, y_targ)`` in mm, both in the pushing plane (the sensor's yz-plane).
 
-    ``y_targ`` is the paper's accuracy measure: the target's distance from the
-    sensor's central (z) axis within the pushing plane, i.e. ``|^S p_T^(y)|``,
-    the y component of the target in the sensor frame (S's x axis is normal to
-    the surface; the bearing lives in S's yz-plane too). It leaves out the
-    target's height above or below the tip centre (S's x component), which the
-    surface-parallel pushing never controls: the tip descends a few mm over a
-    400 mm push as the beta servo settles. A push sequence ends when
-    ``distance < stop_radius`` (3D distance to the tip centre).
+    ``distance``: from the tip centre to the target, the quantity the 20 mm stop
+    rule tests (``distance < stop_radius``); ``y_targ``: the paper's accuracy
+    measure, the target's lateral distance from the sensor's central (z) axis,
+    ``|^S p_T^(y)|``. S's x axis is normal to the surface; the target's height
+    above or below the tip centre (S's x component) is left out of both, as it
+    is of the bearing: the surface-parallel push never controls it (the tip
+    descends a few mm over a 400 mm push as the beta servo settles, and on a
+    curved surface it rides tens of mm off a work-frame target at x = 0).
     """
     T_BS = as_matrix(sensor_pose)
     T_BT = as_matrix(target_pose)
     d = T_BT[..., :3, 3] - T_BS[..., :3, 3]
-    y_axis = T_BS[..., :3, 1]
+    dy = jnp.sum(d * T_BS[..., :3, 1], -1)
+    dz = jnp.sum(d * T_BS[..., :3, 2], -1)
     tiny = jnp.finfo(d.dtype).tiny
-    return jnp.sqrt(jnp.sum(d * d, -1) + tiny), jnp.abs(jnp.sum(d * y_axis, -1))
+    return jnp.sqrt(dy * dy + dz * dz + tiny), jnp.abs(dy)

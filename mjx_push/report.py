@@ -9,7 +9,7 @@ Definitions (also written into every report):
   the pushing plane when the trial ends, ``|y|`` of the target in the sensor
   frame (the paper's accuracy measure); mean and sd (``ddof=1``, so
   ``None`` below 2 trials) over **reached** trials only.
-* ``distance_end_mm``: the distance from the tip centre to the target after
+* ``distance_end_mm``: the distance (in the pushing plane) from the tip centre to the target after
   the trial's last move, the quantity the 20 mm stop rule tests.
 * success at ``r`` mm (``success_20mm`` ...): the fraction of a cell's trials
   that ended with the tip still pushing the object (status ``reached`` or
@@ -658,7 +658,7 @@ DEFINITIONS = f"""\
 - **y_targ**: the target's lateral distance from the sensor's central axis in the pushing plane when the
   trial ends, i.e. |y| of the target in the sensor frame (the paper's accuracy measure; the target's height
   above or below the tip centre is not part of it). Mean ± sd (ddof = 1) over *reached* trials only; failed trials are counted, never averaged in.
-- **reached**: the tip centre came within 20 mm of the target (the paper's stop rule); other outcomes:
+- **reached**: the tip centre came within 20 mm of the target in the pushing plane (the paper's stop rule); other outcomes:
   `max_moves` (move budget spent), `lost_contact` ({trial.TrialConfig().lost_contact_moves} observations in a row
   without contact), `left_surface` (object off the foam, lifted, or toppled past {TOPPLED_DEG:.0f} deg), `diverged`.
 - **success at r mm** (20 / 40 mm: Hermans et al.; 50 mm: Krivic et al.): fraction of trials that ended still
@@ -745,7 +745,7 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
             "y_targ_mm": "lateral distance of the target from the sensor's central axis in the pushing plane "
                          "(|y| of the target in the sensor frame) at the end; "
                          "statistics over reached trials",
-            "distance_end_mm": "distance from the tip centre to the target after the last move",
+            "distance_end_mm": "distance from the tip centre to the target in the pushing plane after the last move",
             "success_rmm": "fraction of trials ending reached or max_moves with distance_end_mm <= r",
             "thresholds_mm": list(THRESHOLDS_MM),
             "y_targ_sd": "ddof=1; null below 2 reached trials",

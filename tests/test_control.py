@@ -48,7 +48,7 @@ class RefController:
         U1 = e2t(u)
         p = t2e(np.linalg.inv(U1) @ np.linalg.inv(T_BS) @ T_BT)
         theta = np.rad2deg(np.arctan2(p[1], p[2]))
-        r = np.linalg.norm(p[:3])
+        r = np.linalg.norm(p[1:3])  # in the pushing plane (S'' yz), like the bearing
         eps = -theta
         self.J += eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
@@ -194,11 +194,11 @@ def test_target_offset():
     d, y = control.target_offset(T, tgt)
     assert float(d) == pytest.approx(np.hypot(3, 15), abs=1e-3)
     assert float(y) == pytest.approx(3.0, abs=1e-3)
-    # y_targ is the lateral offset in the pushing plane: a target 4 mm above the tip centre (work x,
-    # the surface normal) adds to the distance but not to y_targ; the sensor's own turn does count.
+    # Both live in the pushing plane: a target 4 mm above the tip centre (work x, the surface normal)
+    # changes neither the distance nor y_targ; the sensor's own turn does count.
     above = W @ g.pose_to_matrix(jnp.array([4, -3, 15, 0, 0, 0.0]))
     d, y = control.target_offset(T, above)
-    assert float(d) == pytest.approx(np.sqrt(4**2 + 3**2 + 15**2), abs=1e-3)
+    assert float(d) == pytest.approx(np.hypot(3, 15), abs=1e-3)
     assert float(y) == pytest.approx(3.0, abs=1e-3)
     turned = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 90, 0, 0.0]))  # central axis along work -y
     d, y = control.target_offset(turned, tgt)
