@@ -99,7 +99,7 @@ def main(argv=None) -> int:
     t = time.perf_counter()
     from mjx_push.scenario import Physics
 
-    scene = C.blue_scene(Physics() if a.cone is None else Physics(cone=a.cone))
+    scene = C.blue_scene(Physics(cone=a.cone) if a.cone else None)
     params = C.draw(scene, n, a.seed)
     noise = oracle_noise(params, a.max_moves)
     params_np = jax.tree.map(np.asarray, params)
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     # --- C MuJoCo + NumPy on every core ---
     static = dataclasses.asdict(scene.static)
     cfg_d = dataclasses.asdict(cfg)
-    prisms = {k: np.asarray(getattr(scene.prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    prisms = np_push.prism_arrays(scene.prisms)
     T_BW = np.asarray(frames.work_frame_matrix(), np.float64)
     for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[k] = "1"  # one core a worker process

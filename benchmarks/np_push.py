@@ -21,7 +21,7 @@ import time
 import mujoco
 import numpy as np
 
-from mjx_push.motion import waypoints
+from mjx_push.motion import free_body_matrix_mm, waypoints
 
 #: Same order as ``mjx_push.trial.STATUS_NAMES`` (checked by a test).
 STATUS_NAMES = ("running", "reached", "max_moves", "lost_contact", "left_surface", "diverged")
@@ -214,6 +214,11 @@ def oracle(contact_true, eps3) -> np.ndarray:
 # --- the C MuJoCo closed loop --------------------------------------------------------------------
 
 
+def prism_arrays(prisms) -> dict:
+    """``contact.PrismSet`` as the plain NumPy dict :class:`CTrial` and :func:`contact_pose` take."""
+    return {k: np.asarray(getattr(prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+
+
 class CTrial:
     """One scene in C MuJoCo playing ``trial.run_trial`` with the NumPy controller.
 
@@ -258,13 +263,7 @@ class CTrial:
         self.physics_s += time.perf_counter() - t
 
     def _object_matrix(self):
-        a = self.st["object_qpos_adr"]
-        T = np.eye(4)
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, self.d.qpos[a + 3 : a + 7])
-        T[:3, :3] = R.reshape(3, 3)
-        T[:3, 3] = self.d.qpos[a : a + 3] * 1000.0
-        return T
+        return free_body_matrix_mm(self.d.qpos, self.st["object_qpos_adr"])
 
     def run(self, p: dict, noise, record: bool = False) -> dict:
         """One closed-loop trial; ``p``: one trial's TrialParams as NumPy; ``noise``: (max_moves, 3) oracle draws.

@@ -69,7 +69,7 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
     params = runner.draw_params(scene, [spec], control.Gains.paper(), quiet, seed)
     noise = oracle_noise(params, n_moves)
     job = _per_trial_numpy(jax.tree.map(np.asarray, params), 0)
-    prisms = {k: np.asarray(getattr(scene.prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    prisms = np_push.prism_arrays(scene.prisms)
     tr = np_push.CTrial(m, dataclasses.asdict(scene.static), dataclasses.asdict(cfg),
                         np.asarray(frames.work_frame_matrix(), np.float64), prisms)
     after = {}  # (move, phase) -> (lateral mm, yaw deg)

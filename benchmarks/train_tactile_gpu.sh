@@ -8,8 +8,6 @@
 # 2000 val, 2000 test poses, written on a machine with SciPy by
 #   python -c "from mjx_push.tactile import dataset as ds; ds.save_samples('.tactile_run/samples8k.npz', {'train': 8000, 'val': 2000, 'test': 2000}, 0)"
 # (the val and test splits are the ones the shipped checkpoint was scored on).
-# Before training it runs `mjx-push reproduce --experiment 1 --perception oracle` (REPRO_S seconds, default 0: off;
-# a positive value runs it) into $OUT/reproduce_exp1.tar.gz.
 # Writes to $OUT: log.txt, summary.json (every variant's validation and test figures) and best.tgz
 # (the chosen run: weights.npz, config.json). Finish it here with
 #   python -c "from mjx_push.tactile import train; train.finalize('DIR')"
@@ -27,13 +25,6 @@ run() {  # run NAME N_TRAIN TIME_LIMIT_S EXTRA...
     | grep -v -E "Failed to import (warp|mujoco_warp)" | tail -n 8 | tee -a "$LOG"
 }
 { date -Is; nvidia-smi --query-gpu=name --format=csv,noheader; } 2>&1 | tee -a "$LOG"
-# First, in the same call: Experiment 1 with oracle perception on this commit's physics (REPRO_S=0 skips it).
-if [ "${REPRO_S:-0}" -gt 0 ]; then
-  echo "== reproduce --experiment 1 --perception oracle (time limit ${REPRO_S:-0} s)" | tee -a "$LOG"
-  ( cd /tmp && timeout $(( ${REPRO_S:-0} + 40 )) python -m mjx_push.cli reproduce --experiment 1 --perception oracle \
-      --out /tmp/reproduce_exp1 --time-limit "${REPRO_S:-0}" --no-progress --archive "$OUT/reproduce_exp1.tar.gz" ) 2>&1 \
-    | grep -v -E "Failed to import (warp|mujoco_warp)" | tail -n 15 | tee -a "$LOG"
-fi
 run n2000_p30 2000 90 --patience 30
 run n8000_p20 8000 170 --patience 20
 python - "$W" "$OUT" <<'PY' 2>&1 | tee -a "$LOG"

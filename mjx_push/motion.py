@@ -13,6 +13,16 @@ import mujoco
 import numpy as np
 
 
+def free_body_matrix_mm(qpos, adr: int) -> np.ndarray:
+    """^B T (4, 4), translation in mm, of the free joint whose qpos starts at ``adr`` (position m, quat w x y z)."""
+    T = np.eye(4)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(qpos[adr + 3 : adr + 7], np.float64))
+    T[:3, :3] = R.reshape(3, 3)
+    T[:3, 3] = np.asarray(qpos[adr : adr + 3]) * 1000.0
+    return T
+
+
 def quat_from_matrix(R) -> np.ndarray:
     """Rotation matrix (3, 3) -> unit quaternion (w, x, y, z)."""
     q = np.zeros(4)

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from mjx_push import trial
-from mjx_push.motion import waypoints
+from mjx_push.motion import free_body_matrix_mm, waypoints
 
 
 class PushTwin:
@@ -78,13 +78,7 @@ class PushTwin:
 
     def object_matrix(self) -> np.ndarray:
         """^B T_O (mm) from the free joint."""
-        a = self.static.object_qpos_adr
-        T = np.eye(4)
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, self.data.qpos[a + 3 : a + 7])
-        T[:3, :3] = R.reshape(3, 3)
-        T[:3, 3] = self.data.qpos[a : a + 3] * 1000.0
-        return T
+        return free_body_matrix_mm(self.data.qpos, self.static.object_qpos_adr)
 
     def object_speed_m_s(self) -> float:
         a = self.static.object_qvel_adr

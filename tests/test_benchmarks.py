@@ -87,7 +87,7 @@ def test_numpy_contact_pose_matches_contact(name):
         pytest.skip(f"no built-in {name}")
     obj = objects.BUILTIN_OBJECTS[name]
     prisms = contact.prism_set(obj.parts)
-    prisms_np = {k: np.asarray(getattr(prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    prisms_np = np_push.prism_arrays(prisms)
     rng = np.random.default_rng(1)
     fn = jax.jit(lambda T_BS, T_BO: contact.contact_pose(T_BS, T_BO, prisms)[0])
     for _ in range(40):
@@ -118,7 +118,7 @@ def test_c_trial_runs_the_mjx_move(blue_scene):
            "T_target": p.T_target, "object_qpos": p.object_qpos, "tip_friction": p.tip_friction,
            "surface_friction": p.surface_friction, "mass_scale": p.mass_scale, "com_offset_mm": p.com_offset_mm,
            "hfield_data": p.hfield_data}
-    prisms = {k: np.asarray(getattr(blue_scene.prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    prisms = np_push.prism_arrays(blue_scene.prisms)
     ct = np_push.CTrial(blue_scene.mj_model, dataclasses.asdict(blue_scene.static), dataclasses.asdict(cfg),
                         np.asarray(frames.work_frame_matrix(), np.float64), prisms)
     mass0 = float(blue_scene.mj_model.body_mass[blue_scene.static.object_body_id])
