@@ -8,6 +8,7 @@
 # 2000 val, 2000 test poses, written on a machine with SciPy by
 #   python -c "from mjx_push.tactile import dataset as ds; ds.save_samples('.tactile_run/samples8k.npz', {'train': 8000, 'val': 2000, 'test': 2000}, 0)"
 # (the val and test splits are the ones the shipped checkpoint was scored on).
+# DRY=1 CONFIG=small runs the plumbing on a CPU in a minute.
 # Writes to $OUT: log.txt, summary.json (every variant's validation and test figures) and best.tgz
 # (the chosen run: weights.npz, config.json). Finish it here with
 #   python -c "from mjx_push.tactile import train; train.finalize('DIR')"
@@ -20,13 +21,17 @@ S=.tactile_run/samples8k.npz
 run() {  # run NAME N_TRAIN TIME_LIMIT_S EXTRA...
   local name=$1 n=$2 tl=$3; shift 3
   echo "== $name: n_train $n, time limit $tl s, $*" | tee -a "$LOG"
-  python -m mjx_push.tactile.train --out "$W/$name" --config default --n-train "$n" --n-val 2000 --n-test 2000 \
+  python -m mjx_push.tactile.train --out "$W/$name" --config "${CONFIG:-default}" --n-train "$n" --n-val ${N_EVAL:-2000} --n-test ${N_EVAL:-2000} \
     --epochs 100 --seed 0 --samples "$S" --time-limit-s "$tl" --no-orbax --no-save-data --no-progress "$@" 2>&1 \
     | grep -v -E "Failed to import (warp|mujoco_warp)" | tail -n 8 | tee -a "$LOG"
 }
 { date -Is; nvidia-smi --query-gpu=name --format=csv,noheader; } 2>&1 | tee -a "$LOG"
-run n2000_p30 2000 90 --patience 30
-run n8000_p20 8000 170 --patience 20
+if [ -n "${DRY:-}" ]; then  # plumbing check on a CPU: the small net, a few images, seconds of training
+  run dry_a 64 5 --patience 3; run dry_b 128 5 --patience 3
+else
+  run n2000_p30 2000 90 --patience 30
+  run n8000_p20 8000 170 --patience 20
+fi
 python - "$W" "$OUT" <<'PY' 2>&1 | tee -a "$LOG"
 import json, os, sys, tarfile
 w, out = sys.argv[1:]

@@ -1,0 +1,101 @@
+#!/usr/bin/env bash
+# One GPU lease for the long jobs, run as detached lanes that outlive a single 10-minute device call:
+#
+#   . benchmarks/device_env.sh || exit 1; bash benchmarks/device_pipeline.sh start; bash benchmarks/device_pipeline.sh collect 560
+#   . benchmarks/device_env.sh || exit 1; bash benchmarks/device_pipeline.sh collect 560     # the next call(s)
+#
+# Lanes (each a `setsid` process, so it survives the call that started it while the machine stays held):
+#   cnn    train the pose CNN variants (train_tactile_gpu.sh), install the better of the new best and the
+#          shipped checkpoint (lower validation MSE) into the copied package, then
+#          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials)
+#   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
+#   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials)
+# A dry run of the plumbing on a CPU (a few minutes; what each lane runs shrinks to a few trials):
+#   DRY=1 CONFIG=small N_EVAL=64 TUNE_SPEC=tuning/examples/quick_cpu.yaml TUNE_S=60 \
+#   REPRO_ARGS="--quick --experiment 1 --offsets 0 --angles 0 --max-moves 3" bash benchmarks/device_pipeline.sh start
+# The lanes share the GPU and the CPUs, so their wall times are those of concurrent jobs (logged per step).
+# `collect S` waits until every lane has ended or S seconds have passed, then packs each lane's folder into
+# $OUT/<lane>.tgz (logs, reports, archives, checkpoints) and prints the lanes' states.
+set -u
+ROOT=/tmp/pipe
+COL=$ROOT/col
+LANES="cnn tune oracle"
+mode=${1:?usage: device_pipeline.sh start [LANES...] | collect WAIT_S}
+shift
+
+stamp() { echo "== $(date -Is) $*"; }
+
+lane_cnn() {
+  cd "$ROOT/src" || return 1
+  OUT=$COL/cnn/train bash "$ROOT/src/benchmarks/train_tactile_gpu.sh" || return 1
+  stamp "install checkpoint"
+  python - "$COL/cnn/train" /tmp/pkg/mjx_push/tactile/checkpoints/default <<'PY' || return 1
+import json, os, shutil, sys, tarfile
+train, dest = sys.argv[1:]
+summary = json.load(open(os.path.join(train, "summary.json")))
+new = summary["variants"][summary["chosen"]]["val_mse_at_best"]
+meta = json.load(open(os.path.join(dest, "config.json")))["training"]
+old = meta["history"]["val_mse"][meta["best_epoch"] - 1]
+print(f"validation MSE: new {summary['chosen']} {new:.5f}, shipped {old:.5f}")
+if new < old:
+    with tarfile.open(os.path.join(train, "best.tgz")) as tf:
+        tf.extractall(os.path.join(train, "best"))
+    src = os.path.join(train, "best", summary["chosen"])
+    shutil.rmtree(dest)
+    shutil.copytree(src, dest)
+    print("installed the new checkpoint for the CNN runs")
+else:
+    print("kept the shipped checkpoint for the CNN runs")
+PY
+  cd /tmp || return 1
+  stamp "reproduce cnn start"
+  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception cnn --out "$COL/cnn/repro" --no-progress \
+    --compile-workers 2 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  stamp "reproduce cnn end"
+}
+
+lane_tune() {
+  cd /tmp || return 1
+  stamp "tune start"
+  python -m mjx_push.cli tune "$ROOT/src/${TUNE_SPEC:-tuning/examples/gpu_h100.yaml}" --out "$COL/tune/job" --no-progress \
+    --time-budget "${TUNE_S:-700}" 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  stamp "tune end"
+}
+
+lane_oracle() {
+  cd /tmp || return 1
+  stamp "reproduce oracle start"
+  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception oracle --out "$COL/oracle/repro" --no-progress \
+    --compile-workers 2 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  stamp "reproduce oracle end"
+}
+
+case "$mode" in
+  start)
+    rm -rf "$ROOT" && mkdir -p "$ROOT/src" "$COL" || exit 1
+    cp -r benchmarks tuning .tactile_run "$ROOT/src/" || exit 1
+    export DRY CONFIG N_EVAL REPRO_ARGS TUNE_SPEC TUNE_S
+    { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
+    for lane in ${*:-$LANES}; do
+      mkdir -p "$COL/$lane"
+      (export -f stamp "lane_$lane"; export ROOT COL;
+       setsid bash -c "{ stamp 'lane $lane start'; lane_$lane; echo \$? > '$COL/$lane/rc'; stamp 'lane $lane end'; } \
+         > '$COL/$lane/lane.log' 2>&1" < /dev/null &)
+    done
+    sleep 2; echo "started: $(ls "$COL")";;
+  collect)
+    wait_s=${1:?collect WAIT_S}; t0=$(date +%s)
+    while [ $(( $(date +%s) - t0 )) -lt "$wait_s" ]; do
+      open=0; for d in "$COL"/*/; do [ -f "$d/rc" ] || open=1; done
+      [ $open = 0 ] && break
+      sleep 5
+    done
+    cat "$COL/device.txt"
+    for d in "$COL"/*/; do
+      lane=$(basename "$d")
+      echo "== lane $lane: rc $(cat "$d/rc" 2>/dev/null || echo running)"; tail -n 4 "$d/lane.log"
+      tar czf "${OUT:-/tmp}/$lane.tgz" -C "$COL" --exclude "$lane/cnn_work" "$lane" 2>/dev/null
+    done
+    ls -la "${OUT:-/tmp}";;
+  *) echo "unknown mode $mode (start | collect)"; exit 2;;
+esac
