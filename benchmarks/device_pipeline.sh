@@ -50,7 +50,7 @@ PY
   cd /tmp || return 1
   stamp "reproduce cnn start"
   python -m mjx_push.cli reproduce --experiment 1 2 3 --perception cnn --out "$COL/cnn/repro" --no-progress \
-    --compile-workers 2 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+    --compile-workers 3 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
   stamp "reproduce cnn end"
 }
 
@@ -74,7 +74,7 @@ case "$mode" in
   start)
     rm -rf "$ROOT" && mkdir -p "$ROOT/src" "$COL" || exit 1
     cp -r benchmarks tuning .tactile_run "$ROOT/src/" || exit 1
-    export DRY CONFIG N_EVAL REPRO_ARGS TUNE_SPEC TUNE_S
+    export DRY CONFIG N_EVAL VARIANTS REPRO_ARGS TUNE_SPEC TUNE_S
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"

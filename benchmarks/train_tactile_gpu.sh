@@ -26,12 +26,12 @@ run() {  # run NAME N_TRAIN TIME_LIMIT_S EXTRA...
     | grep -v -E "Failed to import (warp|mujoco_warp)" | tail -n 8 | tee -a "$LOG"
 }
 { date -Is; nvidia-smi --query-gpu=name --format=csv,noheader; } 2>&1 | tee -a "$LOG"
-if [ -n "${DRY:-}" ]; then  # plumbing check on a CPU: the small net, a few images, seconds of training
-  run dry_a 64 5 --patience 3; run dry_b 128 5 --patience 3
-else
-  run n2000_p30 2000 90 --patience 30
-  run n8000_p20 8000 170 --patience 20
-fi
+# VARIANTS: NAME:N_TRAIN:TIME_LIMIT_S:PATIENCE ... (DRY=1: a plumbing check on a CPU, seconds of training)
+if [ -n "${DRY:-}" ]; then VARIANTS=${VARIANTS:-"dry_a:64:5:3 dry_b:128:5:3"}; fi
+for v in ${VARIANTS:-n2000_p30:2000:90:30 n8000_p20:8000:170:20}; do
+  IFS=: read -r name n tl pat <<< "$v"
+  run "$name" "$n" "$tl" --patience "$pat"
+done
 python - "$W" "$OUT" <<'PY' 2>&1 | tee -a "$LOG"
 import json, os, sys, tarfile
 w, out = sys.argv[1:]
