@@ -95,6 +95,8 @@ class ReproduceConfig:
     exp1_angles: tuple[float, ...] = exps.EXP1_ANGLES_DEG
     exp2_objects: tuple[str, ...] = FULL["exp2_objects"]
     exp3_objects: tuple[str, ...] = FULL["exp3_objects"]
+    #: Experiment 2's surfaces (a subset of planar, convex, concave).
+    exp2_surfaces: tuple[str, ...] = exps.SURFACES
     map_grid: tuple[int, int] = FULL["map_grid"]
     #: The map pushes Experiment 1's blue square (its 80 mm face takes the +-30 mm offsets) on this surface.
     map_surface: str = "planar"
@@ -148,6 +150,9 @@ class ReproduceConfig:
             if e in self.experiments and not objs:
                 raise ReproduceError(f"objects: none of the chosen objects is in {EXPERIMENT_NAMES[e]}; "
                                      f"its objects: {list(allowed_objs)}")
+        if not self.exp2_surfaces or any(v not in exps.SURFACES for v in self.exp2_surfaces):
+            raise ReproduceError(f"surfaces: {list(self.exp2_surfaces)!r} must be a non-empty subset of "
+                                 f"{list(exps.SURFACES)}")
         if self.chunk is not None:
             _int_in("chunk", self.chunk, 1, 1_000_000)
         if self.workers is not None:
@@ -210,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Experiment 1's contact angles (default -20 0 20)")
     p.add_argument("--objects", nargs="+", default=None,
                    help="restrict Experiments 2 and 3 to these objects (prisms for 2, irregular objects for 3)")
+    p.add_argument("--surfaces", nargs="+", default=None,
+                   help=f"restrict Experiment 2 to these surfaces (default all: {' '.join(exps.SURFACES)})")
     p.add_argument("--map-grid", default=None,
                    help="robustness map points: N or NxM (offsets x angles; default 41x41, quick 5x5)")
     p.add_argument("--map-surface", default="planar",
@@ -273,6 +280,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         exp1_angles=exps.EXP1_ANGLES_DEG if args.angles is None else tuple(args.angles),
         exp2_objects=exp2_objects,
         exp3_objects=exp3_objects,
+        exp2_surfaces=exps.SURFACES if args.surfaces is None else tuple(args.surfaces),
         map_grid=base["map_grid"] if args.map_grid is None else parse_map_grid(args.map_grid),
         map_surface=args.map_surface,
         chunk=args.chunk,
@@ -326,7 +334,7 @@ def plan_units(cfg: ReproduceConfig) -> list[UnitPlan]:
         if e == "exp1":
             batches += exps.exp1(cfg.trials, offsets=cfg.exp1_offsets, angles=cfg.exp1_angles)
         elif e == "exp2":
-            batches += exps.exp2(cfg.trials, objects=cfg.exp2_objects)
+            batches += exps.exp2(cfg.trials, objects=cfg.exp2_objects, surfaces=cfg.exp2_surfaces)
         elif e == "exp3":
             batches += exps.exp3(cfg.exp3_trials or cfg.trials, seed=cfg.seed, objects=cfg.exp3_objects)
         elif e == "map":

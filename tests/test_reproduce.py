@@ -29,6 +29,7 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--map-grid", "3x"], "map_grid: expected N or NxM"),
     (["--map-grid", "0"], "map_grid: must be in [1, 201], got 0"),
     (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
+    (["--surfaces", "convex", "wavy"], "surfaces: ['convex', 'wavy'] must be a non-empty subset of ['planar', "),
     (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
     (["--chunk", "0"], "chunk: must be in [1,"),
     (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
@@ -78,6 +79,9 @@ def test_quick_and_full_plans(tmp_path):
     cfg = _config(tmp_path, "--quick", "--trials", "2", "--experiment", "3", "--objects", "mug", "blue_square")
     assert cfg.exp3_objects == ("mug",) and cfg.exp2_objects == ("blue_square",)
     assert [len(u) for u in reproduce.plan_units(cfg)] == [2], "--trials overrides quick's 3 orientations"
+    cfg = _config(tmp_path, "--trials", "2", "--experiment", "2", "--objects", "red_square", "--surfaces", "convex")
+    (unit,) = reproduce.plan_units(cfg)
+    assert len(unit) == 6 and {c["surface"] for c in unit.batch.cells} == {"convex"}, "3 starts x 2 trials, convex only"
 
 
 def test_seeds_per_shard_do_not_depend_on_anything_else():

@@ -125,8 +125,8 @@ def test_estimator_pipeline_under_vmap():
 
 # The shipped checkpoint must still read the current renderer's images: on a few
 # held-back-test-style flat contacts (CPU-rendered) its MAE stays near the trained
-# figures (z 0.057 mm, alpha 0.42 deg, beta 0.53 deg on 2000 GPU-rendered images).
-SHIPPED_MAE_BOUND = (0.25, 1.5, 1.5)  # z mm, alpha deg, beta deg, on 8 images
+# figures (z 0.030 mm, alpha 0.23 deg, beta 0.30 deg on 2000 GPU-rendered images).
+SHIPPED_MAE_BOUND = (0.1, 0.8, 0.8)  # z mm, alpha deg, beta deg, on 8 images
 
 
 def test_shipped_checkpoint_reads_rendered_contacts():
