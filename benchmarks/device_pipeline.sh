@@ -6,7 +6,7 @@
 #
 # Lanes (each a `setsid` process, so it survives the call that started it while the machine stays held):
 #   cnn    train the pose CNN variants (train_tactile_gpu.sh), install the better of the new best and the
-#          shipped checkpoint (lower validation MSE) into the copied package, then
+#          shipped checkpoint (lower validation MSE) into the copied package (SKIP_TRAIN=1: keep the shipped), then
 #          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials)
 #   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
 #   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials)
@@ -15,7 +15,7 @@
 #   REPRO_ARGS="--quick --experiment 1 --offsets 0 --angles 0 --max-moves 3" bash benchmarks/device_pipeline.sh start
 # The lanes share the GPU and the CPUs, so their wall times are those of concurrent jobs (logged per step).
 # `collect S` waits until every lane has ended or S seconds have passed, then packs each lane's folder into
-# $OUT/<lane>.tgz (logs, reports, archives, checkpoints) and prints the lanes' states.
+# $OUT/<lane>.tgz (logs, reports, checkpoints; the CNN weights as $OUT/cnn_best.tgz) and prints the lanes' states.
 set -u
 ROOT=/tmp/pipe
 COL=$ROOT/col
@@ -25,11 +25,11 @@ shift
 
 stamp() { echo "== $(date -Is) $*"; }
 
-lane_cnn() {
+train_and_install() {
   cd "$ROOT/src" || return 1
   OUT=$COL/cnn/train bash "$ROOT/src/benchmarks/train_tactile_gpu.sh" || return 1
   stamp "install checkpoint"
-  python - "$COL/cnn/train" /tmp/pkg/mjx_push/tactile/checkpoints/default <<'PY' || return 1
+  python - "$COL/cnn/train" /tmp/pkg/mjx_push/tactile/checkpoints/default <<'PY'
 import json, os, shutil, sys, tarfile
 train, dest = sys.argv[1:]
 summary = json.load(open(os.path.join(train, "summary.json")))
@@ -47,6 +47,10 @@ if new < old:
 else:
     print("kept the shipped checkpoint for the CNN runs")
 PY
+}
+
+lane_cnn() {
+  [ -n "${SKIP_TRAIN:-}" ] || train_and_install || return 1
   cd /tmp || return 1
   stamp "reproduce cnn start"
   python -m mjx_push.cli reproduce --experiment 1 2 3 --perception cnn --out "$COL/cnn/repro" --no-progress \
@@ -74,11 +78,11 @@ case "$mode" in
   start)
     rm -rf "$ROOT" && mkdir -p "$ROOT/src" "$COL" || exit 1
     cp -r benchmarks tuning .tactile_run "$ROOT/src/" || exit 1
-    export DRY CONFIG N_EVAL VARIANTS REPRO_ARGS TUNE_SPEC TUNE_S
+    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS TUNE_SPEC TUNE_S
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
-      (export -f stamp "lane_$lane"; export ROOT COL;
+      (export -f stamp train_and_install "lane_$lane"; export ROOT COL;
        setsid bash -c "{ stamp 'lane $lane start'; lane_$lane; echo \$? > '$COL/$lane/rc'; stamp 'lane $lane end'; } \
          > '$COL/$lane/lane.log' 2>&1" < /dev/null &)
     done
@@ -94,7 +98,9 @@ case "$mode" in
     for d in "$COL"/*/; do
       lane=$(basename "$d")
       echo "== lane $lane: rc $(cat "$d/rc" 2>/dev/null || echo running)"; tail -n 4 "$d/lane.log"
-      tar czf "${OUT:-/tmp}/$lane.tgz" -C "$COL" --exclude "$lane/cnn_work" "$lane" 2>/dev/null
+      # the device returns files of <= 16 MiB: the CNN weights (best.tgz, 13 MB) travel on their own
+      tar czf "${OUT:-/tmp}/$lane.tgz" -C "$COL" --exclude "$lane/train/best" --exclude "*.tgz" "$lane" 2>/dev/null
+      [ -f "$d/train/best.tgz" ] && cp "$d/train/best.tgz" "${OUT:-/tmp}/${lane}_best.tgz"
     done
     ls -la "${OUT:-/tmp}";;
   *) echo "unknown mode $mode (start | collect)"; exit 2;;

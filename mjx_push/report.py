@@ -554,6 +554,22 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
     return [head, out]
 
 
+#: A part whose longest edge is under this fraction of its perimeter stands for a round section (the circle's
+#: 16-gon, a bottle's body; not a rounded rectangle, whose flat faces dominate).
+ROUND_MAX_EDGE_FRACTION = 0.125
+
+
+def round_sides(spec) -> int:
+    """Sides of the object's round-section part (0 if none): see :data:`ROUND_MAX_EDGE_FRACTION`."""
+    best = 0
+    for p in spec.parts:
+        v = np.asarray(p.vertices_mm, np.float64)
+        edges = np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1)
+        if edges.max() < ROUND_MAX_EDGE_FRACTION * edges.sum():
+            best = max(best, len(v))
+    return best
+
+
 def _by(t, col, mask=None):
     v = np.asarray(t[col])
     m = np.ones(len(v), bool) if mask is None else mask
@@ -603,6 +619,36 @@ def explain_curved(t: dict) -> list:
                     "meets every controller goal once the centre of friction is off the axis): "
                     + "; ".join(parts) + ".", []])
     return out
+
+
+def explain_facets(t: dict) -> list:
+    """Round shapes modelled as polygons against the rest: zig-zag and reach rate, as ``[headline, [details]]``.
+
+    MJX has no cylinder-mesh collider, so round sections are many-sided polygons
+    (:func:`round_sides`). The tip jumps across their vertices, and the alpha servo
+    turns the sensor with each jump.
+    """
+    obj = np.asarray(t["object"])
+    names = list(dict.fromkeys(obj.tolist()))
+    sides = {o: round_sides(scene_objects.BUILTIN_OBJECTS[o]) for o in names if o in scene_objects.BUILTIN_OBJECTS}
+    round_ = [o for o, n in sides.items() if n]
+    other = [o for o, n in sides.items() if not n]
+    if not round_ or not other:
+        return []
+    flips = np.asarray(t["alpha_flip_frac"], np.float64)
+    reached = np.asarray(t["status"]) == trial.REACHED
+    groups = {k: np.isin(obj, v) for k, v in (("round", round_), ("other", other))}
+    z = {k: _nanmean(flips[m]) for k, m in groups.items()}
+    r = {k: float(reached[m].mean()) for k, m in groups.items()}
+    head = (f"**Faceted round shapes** ({', '.join(f'{o} ({sides[o]}-gon)' for o in round_)}): zig-zag in "
+            f"{pct(z['round'])} of moves, {pct(r['round'])} reached; the other objects ({', '.join(other)}): "
+            f"{pct(z['other'])}, {pct(r['other'])} reached")
+    detail = ("MJX has no cylinder-mesh collider, so round sections are polygons. At each vertex the perceived "
+              "contact angle jumps by the polygon's exterior angle, and the alpha servo (Kp 0.9) turns the sensor "
+              "by most of that jump, onto the neighbouring face. The result is a move-by-move oscillation that "
+              "target alignment amplifies. A real cylinder's angle changes smoothly. `benchmarks/gain_sweep.py` "
+              "measures the effect of the alpha gains (docs/reproduce.md, *Known gaps*).")
+    return [[head + ".", [detail]]]
 
 
 def explain_irregular(t: dict) -> list:
@@ -821,10 +867,12 @@ def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, g
                 curved = explain_curved(sub)
                 if curved:
                     gaps += ["Curved surfaces against the planar one (Experiment 2):", *curved]
+                gaps += explain_facets(sub)
             elif e == "exp3":
                 L += [_cell_table(ecells, ["object"]), ""]
                 gaps += ["Experiment 3:", explain(eaggs[0], sub, max_moves, "Experiment 3")]
                 gaps += ["Irregular objects, one by one (Experiment 3):", *explain_irregular(sub)]
+                gaps += explain_facets(sub)
             elif e == "map":
                 L += [f"- {x}" for x in explain_map(sub)] + [""]
         if gaps:

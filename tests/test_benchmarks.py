@@ -178,3 +178,20 @@ def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
             assert parts == pytest.approx(row["lateral_contact_mm"], abs=1e-9)
             assert row["creep_mm"] == pytest.approx(row["lateral_contact_mm"] - row["rolling_mm"], abs=1e-9)
     assert pyr["mean_abs"]["creep_mm"] > 2 * ell["mean_abs"]["creep_mm"]
+
+
+def test_gain_sweep_variants_override_the_paper_gains():
+    import gain_sweep
+
+    name, g = gain_sweep.parse_variant("alpha_half:kp.3=0.45,ki.3=0.05,align_kd=0")
+    want = control.Gains.paper().to_dict()
+    want["kp"][3], want["ki"][3], want["align_kd"] = 0.45, 0.05, 0.0
+    got = g.to_dict()
+    assert name == "alpha_half" and got.keys() == want.keys()
+    for k in want:
+        np.testing.assert_allclose(got[k], want[k], rtol=1e-6, err_msg=k)
+    assert gain_sweep.parse_variant("paper:")[1].to_dict() == control.Gains.paper().to_dict()
+    for bad, msg in (("x:kp=1", "kp is a 6-vector"), ("x:kp.6=1", "kp is a 6-vector"), ("x:tau=1", "unknown gain"),
+                     ("x:align_kp.1=1", "is a scalar"), ("x:align_kp=fast", "is not a number"), (":kp.0=1", "NAME")):
+        with pytest.raises(SystemExit, match=msg):
+            gain_sweep.parse_variant(bad)

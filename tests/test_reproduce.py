@@ -287,3 +287,17 @@ def test_default_chunks_bound_the_cnn_batch_on_an_accelerator():
     c = chunk_size(2341, None, "gpu", "cnn")
     assert c <= CNN_ACCELERATOR_CHUNK and c * -(-2341 // c) - 2341 < -(-2341 // c)  # balanced: < one pad a chunk
     assert chunk_size(2341, 100, "gpu", "cnn") == 100
+
+
+def test_faceted_round_shapes_are_told_apart_and_compared():
+    from mjx_push.scenes import objects as scene_objects
+    sides = {o: report.round_sides(scene_objects.BUILTIN_OBJECTS[o])
+             for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug")}
+    assert sides == {"circle": 16, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 16}
+    t = {"object": np.array(["circle", "circle", "blue_square", "blue_square"]),
+         "status": np.array([R, MM, R, R]),
+         "alpha_flip_frac": np.array([0.5, 0.6, 0.1, 0.0])}
+    ((head, details),) = report.explain_facets(t)
+    assert "circle (16-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
+    assert "(blue_square): 5 %, 100 % reached" in head and "gain_sweep.py" in details[0]
+    assert report.explain_facets({k: v[2:] for k, v in t.items()}) == [], "no round shape, no line"
