@@ -8,7 +8,8 @@ Each ``--variant NAME:field=value,...`` overrides fields of ``Gains.paper()`` (`
 paper's gains). Gains are inputs of the compiled trial, so every variant reuses one program per object.
 All variants run the same trials with the same seed and randomisation. Prints, per variant, object and
 surface, the reached count, mean +- sd y_targ over reached trials, status counts and the fraction of moves
-where the contact angle alpha changed sign (the report's zig-zag); writes DIR/gain_sweep.json.
+where the contact angle alpha changed sign (the report's zig-zag) and the wall time (an object's first
+variant includes its compile); writes DIR/gain_sweep.json.
 """
 
 from __future__ import annotations
@@ -101,7 +102,7 @@ def main(argv=None) -> int:
                 acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
                 bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
                 print(f"{name:12s} {b.object:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
-                      f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s with compile)", flush=True)
+                      f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)", flush=True)
             results.write_json(out / "gain_sweep.json", {**info, "experiment": args.experiment,
                                                          "trials_per_cell": args.trials, "max_moves": args.max_moves,
                                                          "seed": args.seed, "rows": rows})
