@@ -557,6 +557,9 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
 #: A part whose longest edge is under this fraction of its perimeter stands for a round section (the circle's
 #: 16-gon, a bottle's body; not a rounded rectangle, whose flat faces dominate).
 ROUND_MAX_EDGE_FRACTION = 0.125
+#: The facet explanation applies when round shapes zig-zag this many times as often as the rest, and in at
+#: least this fraction of moves.
+ROUND_ZIGZAG_RATIO, ROUND_ZIGZAG_MIN = 1.5, 0.1
 
 
 def round_sides(spec) -> int:
@@ -643,6 +646,10 @@ def explain_facets(t: dict) -> list:
     head = (f"**Faceted round shapes** ({', '.join(f'{o} ({sides[o]}-gon)' for o in round_)}): zig-zag in "
             f"{pct(z['round'])} of moves, {pct(r['round'])} reached; the other objects ({', '.join(other)}): "
             f"{pct(z['other'])}, {pct(r['other'])} reached")
+    if not z["round"] > max(ROUND_ZIGZAG_RATIO * z["other"], ROUND_ZIGZAG_MIN):
+        return [[head + ".", ["Here the round shapes zig-zag no more than the others: the perceived angle does not "
+                              "jump at their vertices (the CNN reads a gel-smoothed image of each vertex; the oracle "
+                              "reports the facet's normal, which jumps)."]]]
     kp_alpha = float(experiments.gains_for("exp2").kp[3])
     detail = ("MJX has no cylinder-mesh collider, so round sections are polygons. At each vertex the perceived "
               f"contact angle jumps by the polygon's exterior angle, and the alpha servo (Kp {kp_alpha:g}) turns "

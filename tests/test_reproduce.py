@@ -301,3 +301,6 @@ def test_faceted_round_shapes_are_told_apart_and_compared():
     assert "circle (16-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
     assert "(blue_square): 5 %, 100 % reached" in head and "gain_sweep.py" in details[0]
     assert report.explain_facets({k: v[2:] for k, v in t.items()}) == [], "no round shape, no line"
+    t["alpha_flip_frac"] = np.array([0.06, 0.06, 0.05, 0.07])
+    ((head, details),) = report.explain_facets(t)
+    assert "zig-zag no more than the others" in details[0], "no facet story where round shapes do not zig-zag"
