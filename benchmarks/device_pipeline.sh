@@ -31,11 +31,11 @@ train_and_install() {
   stamp "install checkpoint"
   python - "$COL/cnn/train" /tmp/pkg/mjx_push/tactile/checkpoints/default <<'PY'
 import json, os, shutil, sys, tarfile
+from mjx_push.tactile.train import best_val_mse
 train, dest = sys.argv[1:]
 summary = json.load(open(os.path.join(train, "summary.json")))
 new = summary["variants"][summary["chosen"]]["val_mse_at_best"]
-meta = json.load(open(os.path.join(dest, "config.json")))["training"]
-old = meta["history"]["val_mse"][meta["best_epoch"] - 1]
+old = best_val_mse(json.load(open(os.path.join(dest, "config.json"))))
 print(f"validation MSE: new {summary['chosen']} {new:.5f}, shipped {old:.5f}")
 if new < old:
     with tarfile.open(os.path.join(train, "best.tgz")) as tf:
@@ -49,13 +49,17 @@ else:
 PY
 }
 
+reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 into $COL/PERCEPTION/repro
+  cd /tmp || return 1
+  stamp "reproduce $1 start"
+  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$COL/$1/repro" --no-progress \
+    --compile-workers "$2" ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  stamp "reproduce $1 end"
+}
+
 lane_cnn() {
   [ -n "${SKIP_TRAIN:-}" ] || train_and_install || return 1
-  cd /tmp || return 1
-  stamp "reproduce cnn start"
-  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception cnn --out "$COL/cnn/repro" --no-progress \
-    --compile-workers 3 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
-  stamp "reproduce cnn end"
+  reproduce_all cnn 3
 }
 
 lane_tune() {
@@ -66,13 +70,7 @@ lane_tune() {
   stamp "tune end"
 }
 
-lane_oracle() {
-  cd /tmp || return 1
-  stamp "reproduce oracle start"
-  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception oracle --out "$COL/oracle/repro" --no-progress \
-    --compile-workers 2 ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
-  stamp "reproduce oracle end"
-}
+lane_oracle() { reproduce_all oracle 2; }
 
 case "$mode" in
   start)
@@ -82,7 +80,7 @@ case "$mode" in
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
-      (export -f stamp train_and_install "lane_$lane"; export ROOT COL;
+      (export -f stamp train_and_install reproduce_all "lane_$lane"; export ROOT COL;
        setsid bash -c "{ stamp 'lane $lane start'; lane_$lane; echo \$? > '$COL/$lane/rc'; stamp 'lane $lane end'; } \
          > '$COL/$lane/lane.log' 2>&1" < /dev/null &)
     done

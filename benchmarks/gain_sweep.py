@@ -26,6 +26,7 @@ from mjx_push import control, experiments, report, results, runner
 from mjx_push.scenario import Physics, Randomization
 from mjx_push.scenes import objects as scene_objects
 
+
 def parse_variant(text: str) -> tuple[str, control.Gains]:
     """``name:field=value,field.i=value,...`` -> (name, ``Gains.paper()`` with those values replaced)."""
     name, _, body = text.partition(":")

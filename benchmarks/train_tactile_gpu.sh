@@ -34,6 +34,7 @@ for v in ${VARIANTS:-n2000_p30:2000:90:30 n8000_p20:8000:170:20}; do
 done
 python - "$W" "$OUT" <<'PY' 2>&1 | tee -a "$LOG"
 import json, os, sys, tarfile
+from mjx_push.tactile.train import best_val_mse
 w, out = sys.argv[1:]
 rows = {}
 for name in sorted(os.listdir(w)):
@@ -43,7 +44,7 @@ for name in sorted(os.listdir(w)):
     m = json.load(open(p))
     t = m["training"]
     rows[name] = {"best_epoch": t["best_epoch"], "epochs_run": t["epochs_run"], "stopped": t["stopped"],
-                  "val_mse_at_best": t["history"]["val_mse"][t["best_epoch"] - 1] if t["best_epoch"] >= 1 else None,
+                  "val_mse_at_best": best_val_mse(m),
                   "train_s": t["train_s"], "test_mae": m["test"]["mae"], "n_train": t["n_train"]}
     print(name, rows[name])
 best = min((r["val_mse_at_best"], n) for n, r in rows.items() if r["val_mse_at_best"] is not None)[1]

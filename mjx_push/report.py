@@ -653,8 +653,8 @@ def explain_facets(t: dict) -> list:
     kp_alpha = float(experiments.gains_for("exp2").kp[3])
     detail = ("MJX has no cylinder-mesh collider, so round sections are polygons. At each vertex the perceived "
               f"contact angle jumps by the polygon's exterior angle, and the alpha servo (Kp {kp_alpha:g}) turns "
-              "the sensor by most of that jump, onto the neighbouring face. The result is a move-by-move oscillation that "
-              "target alignment amplifies. A real cylinder's angle changes smoothly. `benchmarks/gain_sweep.py` "
+              "the sensor by most of that jump, onto the neighbouring face. The result is a move-by-move "
+              "oscillation that target alignment amplifies. A real cylinder's angle changes smoothly. `benchmarks/gain_sweep.py` "
               "measures the effect of the alpha gains (docs/reproduce.md, *Known gaps*).")
     return [[head + ".", [detail]]]
 

@@ -138,3 +138,11 @@ def test_shipped_checkpoint_reads_rendered_contacts():
     pred = np.asarray(cnn.predict(graphdef, state, jnp.asarray(d["images"], jnp.float32) / 255.0))
     mae = np.abs(pred - d["labels"]).mean(0)
     assert (mae < np.array(SHIPPED_MAE_BOUND)).all(), mae
+
+
+def test_best_val_mse_reads_the_best_epoch():
+    from mjx_push.tactile import train
+
+    meta = {"training": {"best_epoch": 2, "history": {"val_mse": [0.5, 0.25, 0.4]}}}
+    assert train.best_val_mse(meta) == 0.25
+    assert train.best_val_mse({"training": {"best_epoch": 0, "history": {"val_mse": []}}}) is None

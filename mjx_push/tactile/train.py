@@ -380,6 +380,12 @@ def write_report(path: str, meta: dict) -> None:
         f.write("\n".join(lines))
 
 
+def best_val_mse(meta: dict) -> float | None:
+    """Validation MSE at the best epoch of a checkpoint's ``config.json`` (``None`` before any epoch)."""
+    t = meta["training"]
+    return t["history"]["val_mse"][t["best_epoch"] - 1] if t["best_epoch"] >= 1 else None
+
+
 def finalize(directory: str) -> None:
     """Complete a run directory written elsewhere: Orbax ``state/`` from ``weights.npz`` if missing, curves, report."""
     with open(os.path.join(directory, "config.json")) as f:
