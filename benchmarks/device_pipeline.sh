@@ -11,7 +11,8 @@
 #   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
 #   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials)
 #   bench  waits until the other lanes of the same `start` have ended (the GPU and CPUs are then quiet), then
-#          `run_all_gpu.sh $BENCH_PART` (default all) with TOTAL_S=$BENCH_S (default 900) into $COL/bench
+#          `run_all_gpu.sh $BENCH_PART` (default all) with TOTAL_S=$BENCH_S (default 900) into $COL/bench;
+#          BENCH_UNTIL=S instead ends it S seconds after `start` (what is left of a lease's device time)
 # A dry run of the plumbing on a CPU (a few minutes; what each lane runs shrinks to a few trials):
 #   DRY=1 CONFIG=small N_EVAL=64 TUNE_SPEC=tuning/examples/quick_cpu.yaml TUNE_S=60 \
 #   REPRO_ARGS="--quick --experiment 1 --offsets 0 --angles 0 --max-moves 3" bash benchmarks/device_pipeline.sh start
@@ -79,9 +80,11 @@ lane_bench() {  # after the other lanes: timings of a quiet machine, not of conc
   for l in $BENCH_AFTER; do
     while [ ! -f "$COL/$l/rc" ]; do sleep 5; done
   done
-  stamp "bench start (after: ${BENCH_AFTER:-none})"
+  local total=${BENCH_S:-900}
+  [ -n "${BENCH_UNTIL:-}" ] && total=$(( T_START + BENCH_UNTIL - $(date +%s) ))
+  stamp "bench start (after: ${BENCH_AFTER:-none}; ${total} s)"
   cd "$ROOT/src" || return 1
-  OUT=$COL/bench TOTAL_S=${BENCH_S:-900} bash benchmarks/run_all_gpu.sh "${BENCH_PART:-all}"
+  OUT=$COL/bench TOTAL_S=$total bash benchmarks/run_all_gpu.sh "${BENCH_PART:-all}"
   stamp "bench end"
 }
 
@@ -90,7 +93,8 @@ case "$mode" in
     rm -rf "$ROOT" && mkdir -p "$ROOT/src" "$COL" || exit 1
     cp -r benchmarks tuning scenes .tactile_run "$ROOT/src/" || exit 1
     BENCH_AFTER=$(for l in ${*:-$LANES}; do [ "$l" = bench ] || printf '%s ' "$l"; done)
-    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S QUICK BENCH_AFTER
+    T_START=$(date +%s)
+    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
