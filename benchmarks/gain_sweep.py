@@ -86,9 +86,11 @@ def main(argv=None) -> int:
     for b in batches:
         scene = runner.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
         surfaces = np.array([c.get("surface", "planar") for c in b.cells])
+        # placements and physics draws do not depend on the gains: drawn once, shared by every variant
+        base = runner.draw_params(scene, b.specs, variants[0][1], Randomization(), args.seed)
         for name, gains in variants:
             t0 = time.perf_counter()
-            params = runner.draw_params(scene, b.specs, gains, Randomization(), args.seed)
+            params = base.replace(gains=runner.batch_gains(gains, len(b.specs)))
             res, rec = runner.run_params(scene, params, cfg, progress=False)
             wall = time.perf_counter() - t0
             for surface in dict.fromkeys(surfaces):

@@ -102,6 +102,11 @@ class TrialSpec:
     placement: placement_mod.Placement
 
 
+def batch_gains(gains: control.Gains, n: int) -> control.Gains:
+    """One gain set repeated for ``n`` trials (the leading batch axis of :class:`trial.TrialParams`)."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), gains)
+
+
 def draw_params(
     scene: Scene,
     specs: Sequence[TrialSpec],
@@ -135,7 +140,7 @@ def draw_params(
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
     f32 = lambda x: jnp.asarray(np.asarray(x), jnp.float32)  # noqa: E731
     return trial.TrialParams(
-        gains=jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), gains),
+        gains=batch_gains(gains, n),
         T_start=f32(T_start),
         T_target=f32(T_target),
         object_qpos=f32(qpos),

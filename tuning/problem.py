@@ -372,7 +372,7 @@ class MJXProblem(Problem):
         th = jnp.asarray(np.broadcast_to(np.asarray(theta), (n, self.param.d)), self.dtype)
         g1 = self._gains_rows(self.arrays, th, jnp.asarray(rows.set_idx, jnp.int32))
         g2 = self.param.paper_like(jax.tree.map(lambda x: jnp.asarray(x, self.dtype), gains))
-        g2 = jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), g2)
+        g2 = runner.batch_gains(g2, n)
         g = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), g1, g2)
         ev = self._run(g, Rows.concat([rows, rows]))
         return ev.take(slice(0, n)), ev.take(slice(n, 2 * n))
