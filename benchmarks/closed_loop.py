@@ -16,6 +16,9 @@ With ``--step-json`` (from ``step_throughput.py``) each row gets
 ``ceiling_fraction``: closed-loop physics steps/s over raw ``mjx.step``
 steps/s at the same batch size. ``--devices N`` splits each batch over the
 first N local devices (``mjx_push.sharding``), for scaling runs.
+``--cnn-chunk N`` runs the CNN N images at a time across the batch
+(``pipeline.chunked_predict``), so CNN batches can exceed what the network's
+activations alone would allow on the card.
 """
 
 from __future__ import annotations
@@ -32,11 +35,11 @@ import numpy as np
 from mjx_push import run_job, sharding, trial
 
 
-def batch_fn(scene, cfg, perception: str):
+def batch_fn(scene, cfg, perception: str, cnn_chunk: int | None = None):
     if perception == "oracle":
         return trial.make_batch_fn(scene.static, cfg), None
     if perception == "cnn":
-        return run_job.cnn_batch_fn(scene, cfg)
+        return run_job.cnn_batch_fn(scene, cfg, cnn_chunk)
     raise ValueError(f"perception: oracle or cnn, got {perception!r}")
 
 
@@ -74,9 +77,9 @@ def ceilings(path, moves: int) -> dict:
     return {r["batch"]: r["steps_per_s"] for r in d.get("rows", []) if r.get("steps_per_s")}
 
 
-def run_one(scene, cfg, perception, base, B, devices, reps):
+def run_one(scene, cfg, perception, base, B, devices, reps, cnn_chunk=None):
     """Compile and time one batch size; returns the row (raises on out-of-memory)."""
-    fn, extra = batch_fn(scene, cfg, perception)
+    fn, extra = batch_fn(scene, cfg, perception, cnn_chunk)
     p = sharding.tile(base, B)
     model, prisms = scene.mjx_model, scene.prisms
     if devices > 1:
@@ -93,6 +96,7 @@ def run_one(scene, cfg, perception, base, B, devices, reps):
     steps = C.steps_per_trial(cfg)
     return {
         "perception": perception, "batch": B, "devices": devices, "max_moves": cfg.max_moves,
+        "cnn_chunk": cnn_chunk if perception == "cnn" else None,
         "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s, "run_s": best_s,
         "trials_per_s": B / best_s, "moves_per_s": B * cfg.max_moves / best_s,
         "steps_per_s": B * steps / best_s, "physics_steps_per_trial": steps,
@@ -107,6 +111,8 @@ def main(argv=None) -> int:
                     help="batch sizes, run in this order (important ones first when on a budget)")
     ap.add_argument("--perception", nargs="+", default=["oracle"], choices=["oracle", "cnn"])
     ap.add_argument("--cnn-sizes", type=int, nargs="+", default=None, help="batch sizes for cnn (default: --sizes)")
+    ap.add_argument("--cnn-chunk", type=int, default=None,
+                    help="run the CNN this many images at a time across the batch (bounded CNN memory; default: all)")
     ap.add_argument("--max-moves", type=int, default=5)
     ap.add_argument("--ref-moves", type=int, default=300, help="trial length for trials_per_s_ref (paper_experiments: 300)")
     ap.add_argument("--reps", type=int, default=1, help="timed runs after the first (best is reported)")
@@ -114,6 +120,8 @@ def main(argv=None) -> int:
     ap.add_argument("--devices", type=int, default=1, help="split each batch over this many local devices")
     ap.add_argument("--step-json", default=None, help="step_throughput.py output, for ceiling_fraction")
     a = ap.parse_args(argv)
+    if a.cnn_chunk is not None and a.cnn_chunk < 1:
+        ap.error(f"--cnn-chunk {a.cnn_chunk}: must be >= 1 (images per CNN call)")
     if a.quick:
         a.sizes, a.max_moves, a.reps, a.distinct = [2], 2, 1, 2
         a.cnn_sizes = [2]
@@ -150,7 +158,7 @@ def main(argv=None) -> int:
             continue
         t_item = time.perf_counter()
         try:
-            row = run_one(scene, cfg, perception, base, B, a.devices, a.reps)
+            row = run_one(scene, cfg, perception, base, B, a.devices, a.reps, a.cnn_chunk)
         except Exception as e:  # noqa: BLE001
             oom = C.is_oom(e)
             if not oom and perception == "oracle":

@@ -5,18 +5,18 @@
 #
 #   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|all]
 #
-# main   (default, ~8 min on an H100): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
+# main   (default, ~8.5 min on an H100, TOTAL_S=500): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
 #        the C MuJoCo + NumPy baseline on every core with the MJX accuracy run, memory per trial.
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
-# all    everything, for a call with ~24 min (TOTAL_S=1400).
+# all    everything, for a call with ~24 min (TOTAL_S=1460).
 # Every script has a budget (it skips what would not fit and says so); TOTAL_S caps the whole call.
 # QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
 set -u
 PART=${1:-main}
 OUT=${OUT:-/tmp/bench_out}
-TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1400 || echo 440)}
+TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1460 || echo 500)}
 mkdir -p "$OUT"
 W=/tmp/bench_work
 mkdir -p "$W"
@@ -41,8 +41,11 @@ run() {
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
       --out "$W/step.json"
-  run closed_loop 170 python benchmarks/closed_loop.py --sizes 16384 65536 4096 1024 --cnn-sizes 512 1024 \
-      --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" --out "$W/closed.json"
+  # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
+  # oracle and CNN at the same sizes, so the CNN's own cost is the difference.
+  run closed_loop 220 python benchmarks/closed_loop.py --sizes 16384 4096 1024 65536 --cnn-sizes 16384 1024 4096 \
+      --cnn-chunk 1024 --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" \
+      --out "$W/closed.json"
   run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
   # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"

@@ -52,12 +52,17 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     return summary
 
 
-def cnn_batch_fn(scene, cfg):
-    """The batch function with the shipped tactile CNN in the loop, and its weights (passed, not baked in)."""
+def cnn_batch_fn(scene, cfg, cnn_chunk: int | None = None):
+    """The batch function with the shipped tactile CNN in the loop, and its weights (passed, not baked in).
+
+    ``cnn_chunk``: run the CNN this many images at a time across the batch
+    (``pipeline.chunked_predict``: bounded CNN memory at any batch size).
+    """
     from mjx_push.tactile import pipeline
 
     graphdef, state, meta = pipeline.load_default()
-    fn = trial.make_batch_fn(scene.static, cfg, perception.cnn_factory(pipeline.make_estimator(graphdef, meta)))
+    est = pipeline.make_estimator(graphdef, meta, cnn_chunk=cnn_chunk)
+    fn = trial.make_batch_fn(scene.static, cfg, perception.cnn_factory(est))
     return fn, state
 
 

@@ -123,6 +123,46 @@ def test_estimator_pipeline_under_vmap():
     assert out.shape == (2, 3) and np.isfinite(np.asarray(out)).all()
 
 
+# Chunked and plain vmaps of the CNN differ only in float32 summation order.
+CHUNK_ATOL = 1e-5
+
+
+def test_chunked_predict_matches_vmap_with_less_memory():
+    graphdef, state = nnx.split(cnn.create(SMALL, seed=1))
+    imgs = jax.random.uniform(jax.random.key(0), (37, 64, 64))  # 37: chunks of 8 leave a remainder
+    plain = jax.jit(jax.vmap(lambda x: cnn.predict(graphdef, state, x)))
+    chunked = jax.jit(jax.vmap(pipeline.chunked_predict(graphdef, 8), in_axes=(None, 0)))
+    ref = np.asarray(plain(imgs))
+    np.testing.assert_allclose(np.asarray(chunked(state, imgs)), ref, atol=CHUNK_ATOL)
+    mem = lambda f, *a: f.lower(*a).compile().memory_analysis().temp_size_in_bytes  # noqa: E731
+    assert mem(chunked, state, imgs) < 0.6 * mem(plain, imgs)
+    # forward mode through the chunked vmap, nested vmaps, and per-trial weights
+    p = pipeline.chunked_predict(graphdef, 8)
+    t = jax.random.normal(jax.random.key(1), imgs.shape)
+    _, d_ref = jax.jvp(jax.vmap(lambda x: cnn.predict(graphdef, state, x)), (imgs,), (t,))
+    _, d = jax.jvp(lambda x: jax.vmap(p, in_axes=(None, 0))(state, x), (imgs,), (t,))
+    np.testing.assert_allclose(np.asarray(d), np.asarray(d_ref), atol=CHUNK_ATOL)
+    nested = jax.vmap(jax.vmap(p, in_axes=(None, 0)), in_axes=(None, 0))(state, imgs[:36].reshape(4, 9, 64, 64))
+    np.testing.assert_allclose(np.asarray(nested).reshape(36, 3), ref[:36], atol=CHUNK_ATOL)
+    stacked = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (37,) + x.shape), state)
+    np.testing.assert_allclose(np.asarray(jax.vmap(p)(stacked, imgs)), ref, atol=CHUNK_ATOL)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="cnn_chunk"):
+            pipeline.chunked_predict(graphdef, bad)
+
+
+def test_estimator_with_cnn_chunk_matches_unchunked():
+    graphdef, state = nnx.split(cnn.create(SMALL, seed=0))
+    pp = pre.PreprocessParams(size=64)
+    labels = jnp.stack([jnp.linspace(1, 5, 5), jnp.linspace(-15, 15, 5), jnp.linspace(10, -10, 5)], -1)
+    T = ds.flat_contact_transform(labels)
+    keys = jax.random.split(jax.random.key(0), 5)
+    args = (state, T, ds.flat_surface(), jnp.zeros((5, 2)), keys)
+    run = lambda est: np.asarray(jax.jit(jax.vmap(est, in_axes=(None, 0, None, 0, 0)))(*args))  # noqa: E731
+    np.testing.assert_allclose(run(pipeline.make_estimator(graphdef, pre_params=pp, cnn_chunk=2)),
+                               run(pipeline.make_estimator(graphdef, pre_params=pp)), atol=CHUNK_ATOL)
+
+
 # The shipped checkpoint must still read the current renderer's images: on a few
 # held-back-test-style flat contacts (CPU-rendered) its MAE stays near the trained
 # figures (z 0.030 mm, alpha 0.23 deg, beta 0.30 deg on 2000 GPU-rendered images).
