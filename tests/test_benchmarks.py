@@ -195,3 +195,20 @@ def test_gain_sweep_variants_override_the_paper_gains():
                      ("x:align_kp.1=1", "is a scalar"), ("x:align_kp=fast", "is not a number"), (":kp.0=1", "NAME")):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_variant(bad)
+
+
+def test_gain_sweep_schedule_variants():
+    import gain_sweep
+    from mjx_push.tuning import schedule
+
+    name, sg = gain_sweep.parse_variant("nz:approach_radius=0,near.align_kp=0.05,near.kp.3=0.5,blend_radius=40")
+    assert name == "nz" and isinstance(sg, schedule.ScheduledGains)
+    far, near = sg.far.to_dict(), sg.near.to_dict()
+    assert far["approach_radius"] == near["approach_radius"] == 0.0  # plain keys set both sets
+    np.testing.assert_allclose([near["align_kp"], far["align_kp"]], [0.05, 0.2], rtol=1e-6)
+    np.testing.assert_allclose([near["kp"][3], far["kp"][3]], [0.5, 0.9], rtol=1e-6)
+    np.testing.assert_allclose([float(sg.blend_radius), float(sg.blend_width)], [40.0, 10.0])
+    for bad, msg in (("x:near.tau=1", "unknown gain"), ("x:blend_width=0", "blend_width_mm"),
+                     ("x:blend_radius=far", "is not a number"), ("x:near.kp=1", "kp is a 6-vector")):
+        with pytest.raises(SystemExit, match=msg):
+            gain_sweep.parse_variant(bad)
