@@ -18,6 +18,15 @@ Target alignment (scalar PID on the bearing of the target in S'')::
     v = clip(kp*eps + ki*J + kd*deps, +-align_clip), and v = 0 when r < approach_radius
     ^B P_S''' = ^B P_S . U1 . e2t((0, v, 0, 0, 0, 0))
 
+Bearing hold inside the approach zone (an extension; off in the paper's gains, ``hold_kp = 0``)::
+
+    theta_hold = theta at the first move inside the zone
+    v = clip(hold_kp * (theta_hold - theta), +-align_clip)  when r < approach_radius
+
+The paper disengages alignment in the zone because driving the bearing to zero there needs ever larger
+perimeter moves (its Figure 4b). Holding the bearing the push had on entry needs none at entry and
+only corrects the drift the object's turning causes inside the zone.
+
 The bearing uses (y, z): the sensor's z axis is its central axis, and the
 paper's text and Figure 3 put the bearing in the yz-plane of S'' (its printed
 formula says x; see ``shared/paper/NOTES.md``). Units: mm and degrees
@@ -40,7 +49,9 @@ from flax import struct
 from mjx_push import geometry
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
-SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius")
+SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp")
+#: Fields a gains mapping may leave out, with the value that keeps the paper's controller.
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0}
 
 
 @struct.dataclass
@@ -51,7 +62,8 @@ class Gains:
     ``(x, y, z [mm], alpha, beta, gamma [deg])``; ``int_clip``: (6,) symmetric
     integral clip; ``align_*``: the target-alignment PID (output in mm);
     ``approach_radius``/``stop_radius`` (mm); ``reference_contact``: (6,)
-    reference pose ^F p_S' (mm, deg).
+    reference pose ^F p_S' (mm, deg); ``hold_kp``: the bearing hold inside the
+    approach zone (mm per deg; 0 = the paper's disengaged alignment).
     """
 
     kp: jax.Array
@@ -65,6 +77,7 @@ class Gains:
     approach_radius: jax.Array
     stop_radius: jax.Array
     reference_contact: jax.Array
+    hold_kp: jax.Array
 
     @classmethod
     def paper(cls, dtype=jnp.float32) -> "Gains":
@@ -82,17 +95,23 @@ class Gains:
                 "approach_radius": 60.0,
                 "stop_radius": 20.0,
                 "reference_contact": [0, 0, 2, 0, 0, 0],
+                "hold_kp": 0.0,
             },
             dtype=dtype,
         )
 
     @classmethod
     def from_dict(cls, d: dict, dtype=jnp.float32) -> "Gains":
-        """Build from a mapping of field -> number or 6-list; every field is required, unknown keys are refused."""
+        """Build from a mapping of field -> number or 6-list.
+
+        Every field is required except those in :data:`OPTIONAL_DEFAULTS` (files written before they
+        existed still load, as the paper's controller); unknown keys are refused.
+        """
         fields = VECTOR_FIELDS + SCALAR_FIELDS
         unknown = sorted(set(d) - set(fields))
         if unknown:
             raise ValueError(f"gains: unknown field(s) {unknown}; allowed: {list(fields)}")
+        d = {**OPTIONAL_DEFAULTS, **d}
         missing = [f for f in fields if f not in d]
         if missing:
             raise ValueError(f"gains: missing field(s) {missing}")
@@ -146,13 +165,15 @@ def load_gains(path, dtype=jnp.float32) -> Gains:
 
 @struct.dataclass
 class ControllerState:
-    """PID memories: servo integral and previous error, alignment integral and previous error."""
+    """PID memories: servo integral and previous error, alignment integral and previous error, the bearing hold."""
 
     integral: jax.Array  # (6,)
     e_prev: jax.Array  # (6,)
     align_integral: jax.Array  # ()
     eps_prev: jax.Array  # ()
     started: jax.Array  # () bool: False before the first move (derivatives are 0 then)
+    hold_bearing: jax.Array | None = None  # () deg: the bearing on entering the approach zone (None: 0)
+    was_aligning: jax.Array | None = None  # () bool: outside the zone at the previous move (None: True)
 
 
 @struct.dataclass
@@ -173,7 +194,7 @@ def init_state(dtype=jnp.float32) -> ControllerState:
     """Zeroed controller memories for the start of a push sequence."""
     z6 = jnp.zeros(6, dtype)
     z = jnp.zeros((), dtype)
-    return ControllerState(z6, z6, z, z, jnp.array(False))
+    return ControllerState(z6, z6, z, z, jnp.array(False), z, jnp.array(True))
 
 
 def as_matrix(p):
@@ -223,14 +244,19 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps
     v_clipped = jnp.clip(v_raw, -gains.align_clip, gains.align_clip)
     aligning = distance >= gains.approach_radius
-    v = jnp.where(aligning, v_clipped, 0.0)
+    # Inside the zone: hold the bearing of the first move there (0 output with hold_kp = 0, as in the paper).
+    hold_prev = jnp.zeros((), dtype) if state.hold_bearing is None else state.hold_bearing
+    was_aligning = jnp.array(True) if state.was_aligning is None else state.was_aligning
+    hold_bearing = jnp.where(was_aligning & ~aligning, bearing, hold_prev)
+    v_hold = jnp.clip(gains.hold_kp * (hold_bearing - bearing), -gains.align_clip, gains.align_clip)
+    v = jnp.where(aligning, v_clipped, v_hold)
 
     # (e) Compose both corrections onto the current sensor pose.
     zero = jnp.zeros((), dtype)
     U2 = geometry.pose_to_matrix(jnp.stack([zero, v, zero, zero, zero, zero]))
     T_cmd = geometry.compose(T_BS, U1, U2)
 
-    new_state = ControllerState(integral, e, align_integral, eps, jnp.array(True))
+    new_state = ControllerState(integral, e, align_integral, eps, jnp.array(True), hold_bearing, aligning)
     out = ControlOutput(
         matrix=T_cmd,
         pose=geometry.matrix_to_pose(T_cmd),

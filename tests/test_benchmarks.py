@@ -37,6 +37,7 @@ def _random_gains(rng):
         d[f] = float(rng.uniform(0, 1))
     d["align_clip"] = float(rng.uniform(1, 10))
     d["approach_radius"] = float(rng.uniform(0, 400))
+    d["hold_kp"] = float(rng.uniform(0, 1))
     d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
     return control.Gains.from_dict(d)
 
@@ -62,10 +63,11 @@ def test_numpy_controller_matches_control_step():
         st = control.ControllerState(
             jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32), jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32),
             jnp.asarray(rng.uniform(-50, 50), jnp.float32), jnp.asarray(rng.uniform(-50, 50), jnp.float32),
-            jnp.asarray(started))
+            jnp.asarray(started), jnp.asarray(rng.uniform(-40, 40), jnp.float32), jnp.asarray(bool(i % 2)))
         new_j, out_j = step(g, st, jnp.asarray(T_BS, jnp.float32), jnp.asarray(c), jnp.asarray(T_BT, jnp.float32))
         st_np = {"integral": np.asarray(st.integral, np.float64), "e_prev": np.asarray(st.e_prev, np.float64),
-                 "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started}
+                 "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started,
+                 "hold_bearing": float(st.hold_bearing), "was_aligning": bool(st.was_aligning)}
         new_n, out_n = np_push.control_step(np_push.gains_from(g), st_np, T_BS, c.astype(np.float64), T_BT)
         np.testing.assert_allclose(out_n["matrix"], np.asarray(out_j.matrix), atol=ATOL_MM)
         np.testing.assert_allclose(out_n["error"], np.asarray(out_j.error), atol=ATOL_DEG)

@@ -37,6 +37,8 @@ class RefController:
         self.e_prev = None
         self.J = 0.0
         self.eps_prev = None
+        self.hold = 0.0  # bearing on entering the approach zone
+        self.was_aligning = True
 
     def step(self, T_BS, contact, T_BT):
         g = self.g
@@ -54,8 +56,11 @@ class RefController:
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
         v = np.clip(g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps, -g["align_clip"], g["align_clip"])
-        if r < g["approach_radius"]:
-            v = 0.0
+        if r < g["approach_radius"]:  # inside the zone: hold the entry bearing (hold_kp = 0: the paper's v = 0)
+            if self.was_aligning:
+                self.hold = theta
+            v = np.clip(g["hold_kp"] * (self.hold - theta), -g["align_clip"], g["align_clip"])
+        self.was_aligning = r >= g["approach_radius"]
         return T_BS @ U1 @ e2t(np.array([0, v, 0, 0, 0, 0])), theta, r
 
 
@@ -84,6 +89,7 @@ def _random_gains(rng):
     d["ki"] = list(rng.uniform(0, 0.3, 6))
     d["kd"] = list(rng.uniform(0, 0.3, 6))
     d["align_ki"] = float(rng.uniform(0, 0.05))
+    d["hold_kp"] = float(rng.uniform(0.05, 0.5))
     return control.Gains.from_dict(d)
 
 
@@ -217,3 +223,28 @@ def test_gains_validation_and_file_round_trip(tmp_path):
     back = control.load_gains(p)
     for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(control.Gains.paper())):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_bearing_hold_inside_the_approach_zone():
+    """hold_kp = 0 is the paper (v = 0 in the zone); otherwise v holds the bearing of the first move inside."""
+    W = frames.work_frame_matrix()
+    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
+    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
+    targets = [W @ g.pose_to_matrix(jnp.array([0, y, z, 0, 0, 0.0])) for y, z in ((200, 400), (10, 40), (14, 38))]
+    d = control.Gains.paper().to_dict()
+    assert d["hold_kp"] == 0.0
+    d.pop("hold_kp")  # a gains file from before the field existed loads as the paper's controller
+    assert float(control.Gains.from_dict(d).hold_kp) == 0.0
+    for kp in (0.0, 0.3):
+        gains = control.Gains.from_dict({**d, "hold_kp": kp})
+        st = control.init_state()
+        st, out = control.step(gains, st, T, contact, targets[0])  # outside: alignment
+        assert bool(out.aligning)
+        st, out = control.step(gains, st, T, contact, targets[1])  # entering: bearing held, no correction yet
+        assert not bool(out.aligning) and float(out.align) == pytest.approx(0.0, abs=1e-5)
+        assert float(st.hold_bearing) == pytest.approx(float(out.bearing), abs=1e-5)
+        entry = float(out.bearing)
+        st, out = control.step(gains, st, T, contact, targets[2])  # inside: the bearing drifted
+        assert float(st.hold_bearing) == pytest.approx(entry, abs=1e-5)
+        want = np.clip(kp * (entry - float(out.bearing)), -5, 5)
+        assert float(out.align) == pytest.approx(want, abs=1e-4) and (kp == 0) == (abs(want) < 1e-6)
