@@ -134,7 +134,9 @@ class TrialResult:
 
 
 @struct.dataclass
-class _Carry:
+class TrialState:
+    """A running trial between moves: physics, controller memories, robot pose and status."""
+
     data: mjx.Data
     ctrl: control.ControllerState
     T_robot: jax.Array
@@ -222,6 +224,129 @@ def initial_data(model: mjx.Model, scene: SceneStatic, p: TrialParams, cfg: Tria
     return _simulate(model, data, scene.mocap_id, pos, quat)
 
 
+def default_perceive(p: TrialParams) -> PerceiveFn:
+    """The oracle with this trial's noise: what a trial perceives unless told otherwise."""
+    return lambda c, T_BS, T_BO, key: oracle_perception(c, T_BS, T_BO, key, p.noise)  # noqa: E731
+
+
+def init_carry(model: mjx.Model, scene: SceneStatic, p: TrialParams, cfg: TrialConfig) -> TrialState:
+    """The state before the first move; ``model`` is the trial's (:func:`trial_model`)."""
+    dtype = p.T_start.dtype
+    return TrialState(
+        data=initial_data(model, scene, p, cfg),
+        ctrl=control.init_state(dtype),
+        T_robot=p.T_start,
+        T_cmd=p.T_start,
+        status=jnp.array(RUNNING, jnp.int32),
+        moves=jnp.array(0, jnp.int32),
+        lost=jnp.array(0, jnp.int32),
+        y_targ=jnp.array(jnp.inf, dtype),
+        distance=jnp.array(jnp.inf, dtype),
+    )
+
+
+def move(
+    model: mjx.Model,
+    scene: SceneStatic,
+    prisms: contact.PrismSet,
+    p: TrialParams,
+    cfg: TrialConfig,
+    perceive: PerceiveFn,
+    step_fn: Callable,
+    c: TrialState,
+) -> tuple[TrialState, MoveRecord]:
+    """One push move of a trial (``model`` is the trial's): tap, observe, back off, control, test for the end.
+
+    A trial that has ended passes through frozen (its record marked inactive).
+    The perception key of a move is ``fold_in(p.key, moves so far)``, so a trial
+    sees the same noise however it is scheduled (:mod:`mjx_push.pool`).
+    """
+    T_BW = frames.work_frame_matrix().astype(p.T_start.dtype)
+    T_WB = geometry.inverse(T_BW)
+    dtype = p.T_start.dtype
+    n_in = cfg.move_substeps + cfg.tap_substeps + cfg.settle_substeps
+    x_w = T_BW[:3, 0]  # work x (surface normal, up) in base coordinates
+    bx0, bx1, by0, by1 = scene.surface_bounds_mm
+    margin = cfg.left_surface_margin_mm
+    cos_tilt = jnp.cos(jnp.deg2rad(cfg.max_tilt_deg))
+
+    T_fwd = _translate_z(c.T_cmd, jnp.asarray(cfg.tap_forward_mm, dtype))
+    T_back = _translate_z(T_fwd, jnp.asarray(-cfg.tap_back_mm, dtype))
+    pa, qa = _waypoints(c.T_robot, c.T_cmd, cfg.move_substeps)
+    pt, qt = _waypoints(c.T_cmd, T_fwd, cfg.tap_substeps)
+    ps, qs = _waypoints(T_fwd, T_fwd, cfg.settle_substeps)
+    pos = jnp.concatenate([pa, pt, ps])
+    quat = jnp.concatenate([qa, qt, qs])
+    assert pos.shape[0] == n_in
+    data = _simulate(model, c.data, scene.mocap_id, pos, quat)
+
+    # Observation at the deepest point of the tap.
+    T_BO = object_matrix(data, scene)
+    c_true, _ = contact.contact_pose(T_fwd, T_BO, prisms, scene.tip_radius_mm)
+    c_seen = perceive(c_true, T_fwd, T_BO, jax.random.fold_in(p.key, c.moves))
+
+    pb, qb = _waypoints(T_fwd, T_back, cfg.back_substeps)
+    data = _simulate(model, data, scene.mocap_id, pb, qb)
+    T_BO = object_matrix(data, scene)
+
+    distance, y_targ = control.target_offset(T_back, p.T_target)
+    ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
+
+    # Termination tests, in order of precedence.
+    a = scene.object_qvel_adr
+    speed = jnp.linalg.norm(data.qvel[a : a + 3])
+    finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(out.matrix)) & jnp.all(jnp.isfinite(c_seen))
+    step_mm = jnp.linalg.norm(out.matrix[:3, 3] - T_back[:3, 3])
+    diverged = (~finite) | (speed > cfg.diverged_speed_m_s) | (step_mm > cfg.diverged_step_mm)
+    o = T_BO[:3, 3]
+    outside = (o[0] < bx0 - margin) | (o[0] > bx1 + margin) | (o[1] < by0 - margin) | (o[1] > by1 + margin)
+    too_high = o[2] > scene.surface_level_mm + scene.surface_relief_mm + margin
+    fell = o[2] < scene.surface_level_mm - margin
+    toppled = T_BO[:3, 2] @ x_w < cos_tilt
+    left = outside | too_high | fell | toppled
+    lost = jnp.where(c_true[2] < cfg.lost_contact_depth_mm, c.lost + 1, 0)
+    reached = distance < p.gains.stop_radius
+    moves = c.moves + 1
+    status = jnp.select(
+        [diverged, reached, left, lost >= cfg.lost_contact_moves, moves >= cfg.max_moves],
+        [DIVERGED, REACHED, LEFT_SURFACE, LOST_CONTACT, MAX_MOVES],
+        RUNNING,
+    ).astype(jnp.int32)
+
+    new = TrialState(data, ctrl, T_back, out.matrix, status, moves, lost, y_targ, distance)
+    done = c.status != RUNNING
+    new = jax.tree.map(lambda old, nw: jnp.where(done, old, nw), c, new)
+
+    T_Ow = geometry.compose(T_WB, T_BO)
+    heading = jnp.rad2deg(geometry.safe_atan2(T_Ow[2, 0], T_Ow[1, 0]))
+    T_Sw = geometry.compose(T_WB, T_back)
+    rec = MoveRecord(
+        sensor_pos_w=T_Sw[:3, 3],
+        sensor_axis_w=T_Sw[:3, 2],
+        object_pos_w=T_Ow[:3, 3],
+        object_heading_deg=heading,
+        contact_true=c_true[2:5],
+        contact_perceived=c_seen[2:5],
+        distance_mm=distance,
+        y_targ_mm=y_targ,
+        active=~done,
+    )
+    return new, rec
+
+
+def trial_result(c: TrialState, scene: SceneStatic) -> TrialResult:
+    """What a trial reports from its state (final once ``c.status`` is not running)."""
+    T_WB = geometry.inverse(frames.work_frame_matrix().astype(c.T_robot.dtype))
+    return TrialResult(
+        status=c.status,
+        moves=c.moves,
+        y_targ_mm=c.y_targ,
+        distance_mm=c.distance,
+        T_sensor_w=geometry.compose(T_WB, c.T_robot),
+        T_object_w=geometry.compose(T_WB, object_matrix(c.data, scene)),
+    )
+
+
 def run_trial(
     model: mjx.Model,
     scene: SceneStatic,
@@ -238,106 +363,15 @@ def run_trial(
     ``p.gains`` is a ``ScheduledGains``; it must expose ``stop_radius``).
     """
     step_fn = control.step if step_fn is None else step_fn
+    perceive = default_perceive(p) if perceive is None else perceive
     model = trial_model(model, scene, p)
-    T_BW = frames.work_frame_matrix().astype(p.T_start.dtype)
-    T_WB = geometry.inverse(T_BW)
-    dtype = p.T_start.dtype
-    if perceive is None:
-        perceive = lambda c, T_BS, T_BO, key: oracle_perception(c, T_BS, T_BO, key, p.noise)  # noqa: E731
+    carry0 = init_carry(model, scene, p, cfg)
 
-    data0 = initial_data(model, scene, p, cfg)
-    carry0 = _Carry(
-        data=data0,
-        ctrl=control.init_state(dtype),
-        T_robot=p.T_start,
-        T_cmd=p.T_start,
-        status=jnp.array(RUNNING, jnp.int32),
-        moves=jnp.array(0, jnp.int32),
-        lost=jnp.array(0, jnp.int32),
-        y_targ=jnp.array(jnp.inf, dtype),
-        distance=jnp.array(jnp.inf, dtype),
-    )
-    n_in = cfg.move_substeps + cfg.tap_substeps + cfg.settle_substeps
-    x_w = T_BW[:3, 0]  # work x (surface normal, up) in base coordinates
-    bx0, bx1, by0, by1 = scene.surface_bounds_mm
-    margin = cfg.left_surface_margin_mm
-    cos_tilt = jnp.cos(jnp.deg2rad(cfg.max_tilt_deg))
+    def one_move(c: TrialState, _):
+        return move(model, scene, prisms, p, cfg, perceive, step_fn, c)
 
-    def one_move(c: _Carry, k):
-        T_fwd = _translate_z(c.T_cmd, jnp.asarray(cfg.tap_forward_mm, dtype))
-        T_back = _translate_z(T_fwd, jnp.asarray(-cfg.tap_back_mm, dtype))
-        pa, qa = _waypoints(c.T_robot, c.T_cmd, cfg.move_substeps)
-        pt, qt = _waypoints(c.T_cmd, T_fwd, cfg.tap_substeps)
-        ps, qs = _waypoints(T_fwd, T_fwd, cfg.settle_substeps)
-        pos = jnp.concatenate([pa, pt, ps])
-        quat = jnp.concatenate([qa, qt, qs])
-        assert pos.shape[0] == n_in
-        data = _simulate(model, c.data, scene.mocap_id, pos, quat)
-
-        # Observation at the deepest point of the tap.
-        T_BO = object_matrix(data, scene)
-        c_true, _ = contact.contact_pose(T_fwd, T_BO, prisms, scene.tip_radius_mm)
-        c_seen = perceive(c_true, T_fwd, T_BO, jax.random.fold_in(p.key, k))
-
-        pb, qb = _waypoints(T_fwd, T_back, cfg.back_substeps)
-        data = _simulate(model, data, scene.mocap_id, pb, qb)
-        T_BO = object_matrix(data, scene)
-
-        distance, y_targ = control.target_offset(T_back, p.T_target)
-        ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
-
-        # Termination tests, in order of precedence.
-        a = scene.object_qvel_adr
-        speed = jnp.linalg.norm(data.qvel[a : a + 3])
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(out.matrix)) & jnp.all(jnp.isfinite(c_seen))
-        step_mm = jnp.linalg.norm(out.matrix[:3, 3] - T_back[:3, 3])
-        diverged = (~finite) | (speed > cfg.diverged_speed_m_s) | (step_mm > cfg.diverged_step_mm)
-        o = T_BO[:3, 3]
-        outside = (o[0] < bx0 - margin) | (o[0] > bx1 + margin) | (o[1] < by0 - margin) | (o[1] > by1 + margin)
-        too_high = o[2] > scene.surface_level_mm + scene.surface_relief_mm + margin
-        fell = o[2] < scene.surface_level_mm - margin
-        toppled = T_BO[:3, 2] @ x_w < cos_tilt
-        left = outside | too_high | fell | toppled
-        lost = jnp.where(c_true[2] < cfg.lost_contact_depth_mm, c.lost + 1, 0)
-        reached = distance < p.gains.stop_radius
-        moves = c.moves + 1
-        status = jnp.select(
-            [diverged, reached, left, lost >= cfg.lost_contact_moves, moves >= cfg.max_moves],
-            [DIVERGED, REACHED, LEFT_SURFACE, LOST_CONTACT, MAX_MOVES],
-            RUNNING,
-        ).astype(jnp.int32)
-
-        new = _Carry(data, ctrl, T_back, out.matrix, status, moves, lost, y_targ, distance)
-        done = c.status != RUNNING
-        new = jax.tree.map(lambda old, nw: jnp.where(done, old, nw), c, new)
-
-        T_Ow = geometry.compose(T_WB, T_BO)
-        heading = jnp.rad2deg(geometry.safe_atan2(T_Ow[2, 0], T_Ow[1, 0]))
-        T_Sw = geometry.compose(T_WB, T_back)
-        rec = MoveRecord(
-            sensor_pos_w=T_Sw[:3, 3],
-            sensor_axis_w=T_Sw[:3, 2],
-            object_pos_w=T_Ow[:3, 3],
-            object_heading_deg=heading,
-            contact_true=c_true[2:5],
-            contact_perceived=c_seen[2:5],
-            distance_mm=distance,
-            y_targ_mm=y_targ,
-            active=~done,
-        )
-        return new, rec
-
-    final, records = jax.lax.scan(one_move, carry0, jnp.arange(cfg.max_moves))
-    T_Ow = geometry.compose(T_WB, object_matrix(final.data, scene))
-    result = TrialResult(
-        status=final.status,
-        moves=final.moves,
-        y_targ_mm=final.y_targ,
-        distance_mm=final.distance,
-        T_sensor_w=geometry.compose(T_WB, final.T_robot),
-        T_object_w=T_Ow,
-    )
-    return result, records
+    final, records = jax.lax.scan(one_move, carry0, None, length=cfg.max_moves)
+    return trial_result(final, scene), records
 
 
 def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None, step_fn=None):

@@ -1,0 +1,108 @@
+"""Real push trials per second: a fixed batch (every trial plays max_moves) against a refilling pool (``mjx_push.pool``).
+
+    python benchmarks/pool_throughput.py --n 64 --width 16 --max-moves 300 --out pool.json
+    python benchmarks/pool_throughput.py --quick --out /tmp/pool.json        # CPU smoke run
+
+The same Experiment 1 trials (blue square, planar foam, start 1, randomised,
+``--seed``) run twice at the same parallel width W (``--width``): as the
+fixed batch ``reproduce`` and ``run`` use (chunks of W trials, each chunk
+playing all ``max_moves`` moves), and as a pool of W slots that starts the
+next trial in a slot as soon as its trial ends. Compile and run times are
+reported apart, with trials/s of real trials, the slot utilisation (moves that
+advanced a running trial / slot-moves played) and both sides' y_targ and
+status counts (the same trials; contact physics is chaotic in the last float
+bits, so single trials can differ, the statistics should not).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import _common as C
+
+
+def run_batch(scene, params, cfg, width):
+    from mjx_push import runner
+
+    fn = runner._batch_fn(scene.static, cfg)
+    sub = C.jax.tree.map(lambda x: x[:width], params)
+    compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, sub, None)
+    t = time.perf_counter()
+    res, _ = runner.run_params(scene, params, cfg, chunk=width, progress=False, batch_fn=compiled)
+    run_s = time.perf_counter() - t
+    return res, {"lower_s": lower_s, "compile_s": compile_s, "run_s": run_s}
+
+
+def run_pool(scene, params, cfg, width, chunk_moves):
+    from mjx_push import pool
+
+    p = pool.Pool(scene.static, cfg, slots=width, chunk_moves=chunk_moves, keep_records=False)
+    t = time.perf_counter()
+    compiled = p.compile(scene.mjx_model, scene.prisms, params)
+    compile_s = time.perf_counter() - t
+    t = time.perf_counter()
+    res, _, stats = pool.run(compiled, scene.mjx_model, scene.prisms, params, progress=False)
+    run_s = time.perf_counter() - t
+    return res, {"compile_s": compile_s, "run_s": run_s, **stats}
+
+
+def side(res, timing, n, steps_per_move):
+    from mjx_push import runner
+
+    s = runner.summarize(res)
+    trial_moves = int(C.np.asarray(res["moves"]).sum())
+    return {**timing, "trials_per_s": n / timing["run_s"], "trial_moves": trial_moves,
+            "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": s}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    C.base_args(ap)
+    ap.add_argument("--n", type=int, default=64, help="trials (default 64)")
+    ap.add_argument("--width", type=int, default=16, help="trials side by side: batch chunk = pool slots (default 16)")
+    ap.add_argument("--max-moves", type=int, default=300)
+    ap.add_argument("--chunk-moves", type=int, default=25, help="pool iterations per jitted call (default 25)")
+    a = ap.parse_args(argv)
+    budget = C.Budget(a.budget_s)
+    if a.quick:
+        a.n, a.width, a.max_moves = 4, 2, 12
+    for name in ("n", "width", "max_moves", "chunk_moves"):
+        if getattr(a, name) < 1:
+            ap.error(f"--{name.replace('_', '-')}: must be >= 1, got {getattr(a, name)}")
+    info = C.device_info()
+    C.print_device(info)
+    scene = C.blue_scene()
+    params = C.draw(scene, a.n, a.seed)
+    cfg = C.trial_cfg(a.max_moves)
+    spm = C.steps_per_move(cfg)
+    out = {"info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "max_moves": a.max_moves,
+           "chunk_moves": a.chunk_moves, "seed": a.seed}
+    res_b, t_b = run_batch(scene, params, cfg, a.width)
+    out["batch"] = side(res_b, t_b, a.n, spm)
+    print(f"batch: compile {t_b['compile_s']:.1f} s, run {t_b['run_s']:.1f} s, "
+          f"{out['batch']['trials_per_s']:.3f} trials/s", flush=True)
+    C.write_json(a.out, out)
+    if not budget.allows(t_b["compile_s"] + t_b["run_s"]):
+        print(f"budget: {budget.left():.0f} s left, too little for the pool side; skipped", flush=True)
+        out["skipped"] = ["pool"]
+        C.write_json(a.out, out)
+        return 0
+    res_p, t_p = run_pool(scene, params, cfg, a.width, a.chunk_moves)
+    out["pool"] = side(res_p, t_p, a.n, spm)
+    out["speedup"] = out["pool"]["trials_per_s"] / out["batch"]["trials_per_s"]
+    print(f"pool: compile {t_p['compile_s']:.1f} s, run {t_p['run_s']:.1f} s, "
+          f"{out['pool']['trials_per_s']:.3f} trials/s, utilisation {t_p['utilisation']:.2f} "
+          f"({t_p['iterations']} iterations x {a.width} slots)", flush=True)
+    for k in ("batch", "pool"):
+        s = out[k]["summary"]
+        ym = "n/a" if s["y_targ_mean_mm"] is None else f"{s['y_targ_mean_mm']:.2f} mm"
+        print(f"  {k}: {s['reached']}/{s['trials']} reached, y_targ {ym}, {s['status_counts']}")
+    print(f"pool / batch trials/s: {out['speedup']:.2f}x")
+    C.write_json(a.out, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,243 @@
+"""Continuous batching of push trials: a fixed number of slots, each refilled with the next trial as its trial ends.
+
+A batch of :func:`trial.run_trial` plays every trial for ``max_moves`` moves (an
+ended trial is frozen, not skipped), so a batch costs ``batch x max_moves``
+moves however early its trials stop. Most trials reach the target in well under
+the budget (Experiment 1: ~125 of 300 moves), so most of that work is spent on
+frozen trials. A pool instead runs ``slots`` trials side by side, one
+:func:`trial.move` per slot per iteration, and hands a slot whose trial has just
+ended the next unstarted trial. Its cost is the moves the trials actually take,
+plus a tail while the last trials finish.
+
+The pool is the same physics and controller as the batch: each trial's result,
+and each of its active move records, equals what :func:`trial.run_trial` gives
+(``tests/test_pool.py``), whatever the number of slots. Records of moves after
+a trial ended are zero with ``active`` False (a batch repeats the frozen state
+there); every consumer masks them by ``active``.
+
+The loop is jitted ``lax.scan`` chunks of ``chunk_moves`` iterations; the host
+checks one flag between chunks (all trials done) and draws the progress bar.
+Everything stays on one device.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from mujoco import mjx
+from tqdm.auto import tqdm
+
+from mjx_push import contact, control, trial
+
+#: Iterations per jitted chunk: a host check (and progress) every this many moves.
+DEFAULT_CHUNK_MOVES = 25
+
+
+@struct.dataclass
+class PoolState:
+    """The pool between chunks: the slots' trials, the unstarted trials' initial states, and the finished results."""
+
+    carry: trial.TrialState  # (slots, ...) the trial running in each slot
+    params: trial.TrialParams  # (slots, ...) its inputs
+    slot_trial: jax.Array  # (slots,) int32 index of each slot's trial; n_trials for an empty slot
+    next_trial: jax.Array  # () int32 the next trial to start
+    pending: trial.TrialState  # (n_trials, ...) every trial's state before its first move
+    results: trial.TrialResult  # (n_trials, ...) valid where ``done``
+    records: trial.MoveRecord | None  # (n_trials, max_moves, ...), or None when not kept
+    done: jax.Array  # (n_trials,) bool
+    iterations: jax.Array  # () int32 pool iterations played (each is one move of every slot)
+
+
+def _where_rows(mask, new, old):
+    """``new`` where ``mask`` (one bool per leading row), else ``old``, leaf by leaf."""
+    return jax.tree.map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b), new, old)
+
+
+@dataclasses.dataclass(frozen=True)
+class Pool:
+    """A compiled-on-first-use pool for one scene and trial config.
+
+    ``perceive_factory(extra, params, prisms)`` and ``step_fn`` are those of
+    :func:`trial.make_batch_fn` (the CNN in the loop, gain schedules).
+    """
+
+    scene: trial.SceneStatic
+    cfg: trial.TrialConfig
+    slots: int
+    chunk_moves: int = DEFAULT_CHUNK_MOVES
+    keep_records: bool = True
+    perceive_factory: Callable | None = None
+    step_fn: Callable | None = None
+
+    def __post_init__(self):
+        if not (isinstance(self.slots, int) and self.slots >= 1):
+            raise ValueError(f"Pool.slots: must be an integer >= 1, got {self.slots!r}")
+        if not (isinstance(self.chunk_moves, int) and self.chunk_moves >= 1):
+            raise ValueError(f"Pool.chunk_moves: must be an integer >= 1, got {self.chunk_moves!r}")
+
+    # --- one trial in one slot ------------------------------------------------------------------------------
+
+    def _slot_move(self, model, prisms, extra, p, c):
+        mp = trial.trial_model(model, self.scene, p)
+        perceive = trial.default_perceive(p) if self.perceive_factory is None else self.perceive_factory(extra, p, prisms)
+        step_fn = control.step if self.step_fn is None else self.step_fn
+        return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, step_fn, c)
+
+    def _init_one(self, model, p):
+        return trial.init_carry(trial.trial_model(model, self.scene, p), self.scene, p, self.cfg)
+
+    # --- the pool -------------------------------------------------------------------------------------------
+
+    def _init(self, model: mjx.Model, prisms: contact.PrismSet, params: trial.TrialParams, extra) -> PoolState:
+        n = params.T_start.shape[0]
+        s = self.slots
+        pending = jax.vmap(self._init_one, in_axes=(None, 0))(model, params)
+        first = jnp.minimum(jnp.arange(s), n - 1)
+        take = lambda x: x[first]  # noqa: E731
+        carry = jax.tree.map(take, pending)
+        empty = jnp.arange(s) >= n
+        carry = carry.replace(status=jnp.where(empty, trial.MAX_MOVES, carry.status))
+        def one_iteration_shapes():
+            c, r = jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(
+                model, prisms, extra, jax.tree.map(take, params), carry)
+            return r, jax.vmap(lambda x: trial.trial_result(x, self.scene))(c)
+
+        rec_shape, res_shape = jax.eval_shape(one_iteration_shapes)
+        zeros = lambda lead, sd: jnp.zeros(lead + sd.shape[1:], sd.dtype)  # noqa: E731
+        records = (jax.tree.map(lambda sd: zeros((n, self.cfg.max_moves), sd), rec_shape)
+                   if self.keep_records else None)
+        return PoolState(
+            carry=carry,
+            params=jax.tree.map(take, params),
+            slot_trial=jnp.where(empty, n, jnp.arange(s)).astype(jnp.int32),
+            next_trial=jnp.array(min(s, n), jnp.int32),
+            pending=pending,
+            results=jax.tree.map(lambda sd: zeros((n,), sd), res_shape),
+            records=records,
+            done=jnp.zeros(n, bool),
+            iterations=jnp.array(0, jnp.int32),
+        )
+
+    def _iterate(self, model, prisms, params, extra, st: PoolState) -> PoolState:
+        n = st.done.shape[0]
+        new, rec = jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(model, prisms, extra, st.params, st.carry)
+        active = rec.active
+        records = st.records
+        if records is not None:
+            tid = jnp.where(active, st.slot_trial, n)
+            k = st.carry.moves
+            records = jax.tree.map(lambda buf, r: buf.at[tid, k].set(r, mode="drop"), records, rec)
+        ended = active & (new.status != trial.RUNNING)
+        eid = jnp.where(ended, st.slot_trial, n)
+        res = jax.vmap(lambda c: trial.trial_result(c, self.scene))(new)
+        results = jax.tree.map(lambda buf, r: buf.at[eid].set(r, mode="drop"), st.results, res)
+        # Refill the slots whose trial just ended with the next trials, in slot order.
+        nid = st.next_trial + jnp.cumsum(ended) - 1
+        start = ended & (nid < n)
+        take = jnp.clip(nid, 0, n - 1)
+        gather = lambda x: x[take]  # noqa: E731
+        return PoolState(
+            carry=_where_rows(start, jax.tree.map(gather, st.pending), new),
+            params=_where_rows(start, jax.tree.map(gather, params), st.params),
+            slot_trial=jnp.where(ended, jnp.where(start, nid, n), st.slot_trial).astype(jnp.int32),
+            next_trial=jnp.minimum(st.next_trial + ended.sum(), n).astype(jnp.int32),
+            pending=st.pending,
+            results=results,
+            records=records,
+            done=st.done.at[eid].set(True, mode="drop"),
+            iterations=st.iterations + 1,
+        )
+
+    def _advance(self, model, prisms, params, extra, st: PoolState) -> PoolState:
+        def body(s, _):
+            return self._iterate(model, prisms, params, extra, s), None
+
+        st, _ = jax.lax.scan(body, st, None, length=self.chunk_moves)
+        return st
+
+    @property
+    def init_fn(self):
+        return _jitted(self, "_init")
+
+    @property
+    def advance_fn(self):
+        return _jitted(self, "_advance")
+
+    def max_iterations(self, n_trials: int) -> int:
+        """An upper bound on the iterations ``n_trials`` need (each slot plays at most ``max_moves`` per trial)."""
+        return math.ceil(n_trials / self.slots) * self.cfg.max_moves + self.cfg.max_moves
+
+    def compile(self, model, prisms, params, extra=None) -> "CompiledPool":
+        """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs)."""
+        init = self.init_fn.lower(model, prisms, params, extra).compile()
+        st = jax.eval_shape(self._init, model, prisms, params, extra)
+        adv = self.advance_fn.lower(model, prisms, params, extra, st).compile()
+        return CompiledPool(self, init, adv)
+
+
+_JIT_CACHE: dict = {}
+
+
+def _jitted(pool: Pool, name: str):
+    key = (pool, name)
+    if key not in _JIT_CACHE:
+        # The state is donated to the next chunk where the backend can reuse buffers (not on a CPU).
+        donate = (4,) if name == "_advance" and jax.default_backend() != "cpu" else ()
+        _JIT_CACHE[key] = jax.jit(getattr(pool, name), donate_argnums=donate)
+    return _JIT_CACHE[key]
+
+
+@dataclasses.dataclass(frozen=True)
+class CompiledPool:
+    """A :class:`Pool` compiled for one set of shapes (:meth:`Pool.compile`)."""
+
+    pool: Pool
+    init_fn: Callable
+    advance_fn: Callable
+
+    def max_iterations(self, n_trials: int) -> int:
+        return self.pool.max_iterations(n_trials)
+
+
+def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, extra=None, progress: bool = True,
+        desc: str = "trials"):
+    """Run every trial of ``params`` through ``pool``; returns NumPy ``(results, records, stats)`` dicts.
+
+    ``records`` is empty when the pool keeps none. ``stats``: ``iterations`` (pool moves played),
+    ``slot_moves`` (iterations x slots), ``trial_moves`` (moves the trials took) and ``utilisation``
+    (their ratio: the share of slot-moves that advanced a running trial).
+    """
+    n = int(params.T_start.shape[0])
+    if n < 1:
+        raise ValueError("pool.run: params holds no trials")
+    st = pool.init_fn(model, prisms, params, extra)
+    limit = pool.max_iterations(n) + (pool.pool if isinstance(pool, CompiledPool) else pool).chunk_moves
+    bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
+    finished = 0
+    iterations = 0
+    while True:
+        st = pool.advance_fn(model, prisms, params, extra, st)
+        done = np.asarray(st.done)
+        iterations = int(st.iterations)
+        bar.update(int(done.sum()) - finished)
+        finished = int(done.sum())
+        if finished == n:
+            break
+        if iterations > limit:
+            bar.close()
+            raise RuntimeError(f"pool: {n - finished} of {n} trials unfinished after {iterations} iterations "
+                               f"(bound {limit}); a trial cannot run past max_moves, so this is a bug")
+    bar.close()
+    results = dataclasses.asdict(jax.tree.map(np.asarray, st.results))
+    records = {} if st.records is None else dataclasses.asdict(jax.tree.map(np.asarray, st.records))
+    slots = pool.pool.slots if isinstance(pool, CompiledPool) else pool.slots
+    trial_moves = int(np.asarray(results["moves"]).sum())
+    stats = {"iterations": iterations, "slots": slots, "slot_moves": iterations * slots, "trial_moves": trial_moves,
+             "utilisation": trial_moves / max(1, iterations * slots)}
+    return results, records, stats
