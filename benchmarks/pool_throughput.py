@@ -12,6 +12,11 @@ reported apart, with trials/s of real trials, the slot utilisation (moves that
 advanced a running trial / slot-moves played) and both sides' y_targ and
 status counts (the same trials; contact physics is chaotic in the last float
 bits, so single trials can differ, the statistics should not).
+
+``--batch-moves K`` times the fixed batch on K moves only and scales its run
+time to ``max_moves`` by physics steps (exact for the batch, whose every trial
+plays every move; its accuracy is then not reported): a GPU run can then spend
+its time on the pool side.
 """
 
 from __future__ import annotations
@@ -23,16 +28,22 @@ import time
 import _common as C
 
 
-def run_batch(scene, params, cfg, width):
+def run_batch(scene, params, cfg, width, moves):
+    """The fixed batch on ``moves`` moves; ``run_s`` scaled to ``cfg.max_moves`` by physics steps."""
+    import dataclasses
+
     from mjx_push import runner
 
-    fn = runner._batch_fn(scene.static, cfg)
+    short = dataclasses.replace(cfg, max_moves=moves)
+    fn = runner._batch_fn(scene.static, short)
     sub = C.jax.tree.map(lambda x: x[:width], params)
     compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, sub, None)
     t = time.perf_counter()
-    res, _ = runner.run_params(scene, params, cfg, chunk=width, progress=False, batch_fn=compiled)
-    run_s = time.perf_counter() - t
-    return res, {"lower_s": lower_s, "compile_s": compile_s, "run_s": run_s}
+    res, _ = runner.run_params(scene, params, short, chunk=width, progress=False, batch_fn=compiled)
+    measured = time.perf_counter() - t
+    scale = C.steps_per_trial(cfg) / C.steps_per_trial(short)
+    return res, {"lower_s": lower_s, "compile_s": compile_s, "run_s": measured * scale, "measured_run_s": measured,
+                 "measured_moves": moves, "scaled_by": scale}
 
 
 def run_pool(scene, params, cfg, width, chunk_moves):
@@ -48,10 +59,12 @@ def run_pool(scene, params, cfg, width, chunk_moves):
     return res, {"compile_s": compile_s, "run_s": run_s, **stats}
 
 
-def side(res, timing, n, steps_per_move):
+def side(res, timing, n, steps_per_move, full=True):
     from mjx_push import runner
 
-    s = runner.summarize(res)
+    s = runner.summarize(res) if full else None
+    if not full:
+        return {**timing, "trials_per_s": n / timing["run_s"], "summary": None}
     trial_moves = int(C.np.asarray(res["moves"]).sum())
     return {**timing, "trials_per_s": n / timing["run_s"], "trial_moves": trial_moves,
             "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": s}
@@ -64,11 +77,14 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=int, default=16, help="trials side by side: batch chunk = pool slots (default 16)")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--chunk-moves", type=int, default=25, help="pool iterations per jitted call (default 25)")
+    ap.add_argument("--batch-moves", type=int, default=None,
+                    help="time the fixed batch on this many moves and scale to --max-moves (default: run it in full)")
     a = ap.parse_args(argv)
     budget = C.Budget(a.budget_s)
     if a.quick:
         a.n, a.width, a.max_moves = 4, 2, 12
-    for name in ("n", "width", "max_moves", "chunk_moves"):
+    a.batch_moves = a.max_moves if a.batch_moves is None else min(a.batch_moves, a.max_moves)
+    for name in ("n", "width", "max_moves", "chunk_moves", "batch_moves"):
         if getattr(a, name) < 1:
             ap.error(f"--{name.replace('_', '-')}: must be >= 1, got {getattr(a, name)}")
     info = C.device_info()
@@ -79,9 +95,11 @@ def main(argv=None) -> int:
     spm = C.steps_per_move(cfg)
     out = {"info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "max_moves": a.max_moves,
            "chunk_moves": a.chunk_moves, "seed": a.seed}
-    res_b, t_b = run_batch(scene, params, cfg, a.width)
-    out["batch"] = side(res_b, t_b, a.n, spm)
-    print(f"batch: compile {t_b['compile_s']:.1f} s, run {t_b['run_s']:.1f} s, "
+    full = a.batch_moves == a.max_moves
+    res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)
+    out["batch"] = side(res_b, t_b, a.n, spm, full)
+    scaled = "" if full else f" (scaled from {t_b['measured_run_s']:.2f} s for {a.batch_moves} moves)"
+    print(f"batch: compile {t_b['compile_s']:.1f} s, run {t_b['run_s']:.1f} s{scaled}, "
           f"{out['batch']['trials_per_s']:.3f} trials/s", flush=True)
     C.write_json(a.out, out)
     if not budget.allows(t_b["compile_s"] + t_b["run_s"]):
@@ -95,7 +113,7 @@ def main(argv=None) -> int:
     print(f"pool: compile {t_p['compile_s']:.1f} s, run {t_p['run_s']:.1f} s, "
           f"{out['pool']['trials_per_s']:.3f} trials/s, utilisation {t_p['utilisation']:.2f} "
           f"({t_p['iterations']} iterations x {a.width} slots)", flush=True)
-    for k in ("batch", "pool"):
+    for k in ("batch", "pool") if full else ("pool",):
         s = out[k]["summary"]
         ym = "n/a" if s["y_targ_mean_mm"] is None else f"{s['y_targ_mean_mm']:.2f} mm"
         print(f"  {k}: {s['reached']}/{s['trials']} reached, y_targ {ym}, {s['status_counts']}")

@@ -20,7 +20,18 @@ def _cmd_run(args) -> int:
         import dataclasses
 
         sc = dataclasses.replace(sc, trials=args.trials)
-    summary = run_job.run_scenario(sc, args.out, chunk=args.chunk, progress=not args.no_progress)
+    if args.pool_slots is not None and args.pool_slots < 0:
+        print(f"mjx-push run: error: --pool-slots: must be >= 0 (0: fixed batches), got {args.pool_slots}",
+              file=sys.stderr)
+        return 2
+    if args.chunk is not None and args.chunk < 1:
+        print(f"mjx-push run: error: --chunk: must be >= 1, got {args.chunk}", file=sys.stderr)
+        return 2
+    if args.chunk is not None and args.pool_slots:
+        print("mjx-push run: error: --chunk sets fixed batches; it cannot go with --pool-slots > 0", file=sys.stderr)
+        return 2
+    summary = run_job.run_scenario(sc, args.out, chunk=args.chunk, progress=not args.no_progress,
+                                   pool_slots=args.pool_slots)
     print(f"{sc.name}: {run_job.format_summary(summary)}")
     print(f"wrote {args.out}/results.json, trajectories.npz, trajectories.png")
     return 0
@@ -46,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--trials", type=int, default=None, help="override the trials per cell")
     r.add_argument("--chunk", type=int, default=None, help="trials per jitted call (default: 32 on CPU, 4096 on GPU)")
+    r.add_argument("--pool-slots", type=int, default=None, metavar="N",
+                   help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
+                        "batches; default: a pool on CPU, and on GPU where the trials exceed one batch)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
     for name, (_, text) in PASSTHROUGH.items():

@@ -103,22 +103,15 @@ class Pool:
         carry = jax.tree.map(take, pending)
         empty = jnp.arange(s) >= n
         carry = carry.replace(status=jnp.where(empty, trial.MAX_MOVES, carry.status))
-        def one_iteration_shapes():
-            c, r = jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(
-                model, prisms, extra, jax.tree.map(take, params), carry)
-            return r, jax.vmap(lambda x: trial.trial_result(x, self.scene))(c)
-
-        rec_shape, res_shape = jax.eval_shape(one_iteration_shapes)
-        zeros = lambda lead, sd: jnp.zeros(lead + sd.shape[1:], sd.dtype)  # noqa: E731
-        records = (jax.tree.map(lambda sd: zeros((n, self.cfg.max_moves), sd), rec_shape)
-                   if self.keep_records else None)
+        dtype = params.T_start.dtype
+        records = trial.MoveRecord.zeros((n, self.cfg.max_moves), dtype) if self.keep_records else None
         return PoolState(
             carry=carry,
             params=jax.tree.map(take, params),
             slot_trial=jnp.where(empty, n, jnp.arange(s)).astype(jnp.int32),
             next_trial=jnp.array(min(s, n), jnp.int32),
             pending=pending,
-            results=jax.tree.map(lambda sd: zeros((n,), sd), res_shape),
+            results=trial.TrialResult.zeros((n,), dtype),
             records=records,
             done=jnp.zeros(n, bool),
             iterations=jnp.array(0, jnp.int32),
@@ -175,10 +168,23 @@ class Pool:
 
     def compile(self, model, prisms, params, extra=None) -> "CompiledPool":
         """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs)."""
-        init = self.init_fn.lower(model, prisms, params, extra).compile()
-        st = jax.eval_shape(self._init, model, prisms, params, extra)
-        adv = self.advance_fn.lower(model, prisms, params, extra, st).compile()
+        lowered = self.init_fn.lower(model, prisms, params, extra)
+        adv = self.advance_fn.lower(model, prisms, params, extra, lowered.out_info).compile()
+        init = lowered.compile()
         return CompiledPool(self, init, adv)
+
+
+def default_slots(n: int, backend: str, accelerator_batch: int) -> int:
+    """Slots for ``n`` trials, 0 where a fixed batch does as well.
+
+    On a CPU every slot-move costs the cores, so a pool always pays: a quarter as many slots as trials, at
+    most 32 (each slot runs about four trials, the tail of the last ones stays short). On an accelerator
+    the cost of a move is flat up to thousands of trials side by side, so a pool pays only where the trials
+    exceed one batch of ``accelerator_batch``; then that many slots.
+    """
+    if backend == "cpu":
+        return max(1, min(32, math.ceil(n / 4)))
+    return accelerator_batch if n > accelerator_batch else 0
 
 
 _JIT_CACHE: dict = {}

@@ -741,9 +741,18 @@ def _runs_table(units) -> str:
                      m.get("max_moves", ""), m.get("seed", ""), m.get("device", ""),
                      " / ".join(f"{w[k]:.0f}" if isinstance(w.get(k), (int, float)) else "-"
                                 for k in ("setup", "compile", "run")),
-                     "quick" if m.get("quick") else "full"])
+                     "quick" if m.get("quick") else "full", _schedule(m)])
     return md_table(["perception", "experiment", "object", "trials", "per cell", "max moves", "seed", "device",
-                     "batch setup / compile / run (s)", "mode"], rows)
+                     "batch setup / compile / run (s)", "mode", "schedule"], rows)
+
+
+def _schedule(meta: dict) -> str:
+    """How a batch ran: fixed chunks, or a refilling pool and its use of the slot-moves."""
+    if meta.get("pool_slots"):
+        st = meta.get("pool_stats") or {}
+        use = f", {st['utilisation'] * 100:.0f} % used" if "utilisation" in st else ""
+        return f"pool of {meta['pool_slots']}{use}"
+    return f"chunks of {meta['chunk']}" if meta.get("chunk") else "-"
 
 
 def _summary_table(aggs) -> str:
@@ -836,7 +845,8 @@ def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, g
     if skipped:
         L += ["> **Not run** (time limit): " + ", ".join(skipped) + ".", ""]
     L += ["## Runs", "", "One row per (perception, experiment, object); each object's trials of all experiments ran as "
-          "one vmapped batch (compile and run times are the batch's).", "", _runs_table(units), ""]
+          "one vmapped batch (compile and run times are the batch's), in fixed chunks or through a pool of slots that "
+          "starts the next trial as one ends (*schedule*; `mjx_push.pool`).", "", _runs_table(units), ""]
     L += ["## Summary beside the paper", "", _summary_table(aggs), ""]
     L += ["## Definitions", "", DEFINITIONS]
     percs = [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]

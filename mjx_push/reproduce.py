@@ -16,7 +16,9 @@ placement on the host, in worker processes for big runs); then the trials are
 grouped by object, since the object fixes the compiled program (one
 :class:`~mjx_push.trial.TrialConfig`, so one compile per object: Experiment 1,
 the blue square of Experiment 2 and the map share one), and each group runs as
-one vmapped batch in fixed-size chunks with a progress bar. While a group runs,
+one vmapped batch in fixed-size chunks, or, where its trials do not all fit side by side, through a pool of
+slots that starts the next trial as soon as one ends (:mod:`mjx_push.pool`; ``--pool-slots``), with a
+progress bar. While a group runs,
 the next groups compile in background threads. Each finished (experiment,
 object) is saved at once under ``DIR/raw/``; the report (``report.md``,
 ``results.json``, CSVs, PNGs; :mod:`mjx_push.report`, :mod:`mjx_push.figures`)
@@ -103,6 +105,9 @@ class ReproduceConfig:
     #: Trials per jitted call (``None``: balanced chunks of at most 32 on a CPU, 4096 on an accelerator,
     #: 512 there with the CNN in the loop).
     chunk: int | None = None
+    #: Slots of the refilling trial pool (:mod:`mjx_push.pool`): 0 runs fixed batches of ``chunk`` trials,
+    #: ``None`` chooses per object (:func:`pool_slots`).
+    pool_slots: int | None = None
     #: Set-up worker processes (``None``: 1 below :data:`PARALLEL_SETUP_MIN_TRIALS` trials, else the CPUs, at most 16).
     workers: int | None = None
     #: Background threads compiling the next objects' programs (0: compile on first call, sharing jit's cache;
@@ -155,6 +160,11 @@ class ReproduceConfig:
                                  f"{list(exps.SURFACES)}")
         if self.chunk is not None:
             _int_in("chunk", self.chunk, 1, 1_000_000)
+        if self.pool_slots is not None:
+            _int_in("pool_slots", self.pool_slots, 0, 1_000_000)
+        if self.chunk is not None and self.pool_slots:
+            raise ReproduceError(f"chunk: sets fixed batches and cannot go with pool_slots={self.pool_slots}; "
+                                 "give one of them (pool_slots 0 for fixed batches)")
         if self.workers is not None:
             _int_in("workers", self.workers, 1, 1024)
         if self.compile_workers is not None:
@@ -223,6 +233,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="robustness map surface (default planar; the object is Experiment 1's blue square)")
     p.add_argument("--chunk", type=int, default=None,
                    help="exactly this many trials per jitted call (default: balanced, <= 32 on CPU, <= 4096 on GPU)")
+    p.add_argument("--pool-slots", type=int, default=None, metavar="N",
+                   help="run each object's trials through a pool of N slots that refills a slot when its trial "
+                        "ends (0: fixed batches; default: a pool on CPU, and on GPU where the trials exceed one "
+                        "batch)")
     p.add_argument("--workers", type=int, default=None, help="set-up worker processes (default: auto)")
     p.add_argument("--compile-workers", type=int, default=None,
                    help="threads compiling the next objects while one runs (default: 1 on CPU, 4 on one GPU, 0 on "
@@ -284,6 +298,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         map_grid=base["map_grid"] if args.map_grid is None else parse_map_grid(args.map_grid),
         map_surface=args.map_surface,
         chunk=args.chunk,
+        pool_slots=args.pool_slots,
         workers=args.workers,
         compile_workers=args.compile_workers,
         time_limit_s=args.time_limit,
@@ -515,9 +530,30 @@ def batch_fn(scene, tcfg, perception: str):
     return runner._batch_fn(scene.static, tcfg), None
 
 
+@functools.lru_cache(maxsize=None)
+def _cnn_factory():
+    from mjx_push import perception
+
+    return perception.cnn_factory(_cnn()[0])
+
+
+def trial_pool(scene, tcfg, perception: str, slots: int):
+    """``(Pool, extra)`` for ``perception`` (the pool's jitted programs are cached per pool)."""
+    from mjx_push import pool
+
+    factory, extra = (_cnn_factory(), _cnn()[1]) if perception == "cnn" else (None, None)
+    return pool.Pool(scene.static, tcfg, slots=slots, perceive_factory=factory), extra
+
+
 def _compile(fn, scene, params_chunk, extra):
+    """AOT-compile a group's program: a batch function for ``params_chunk``'s shape, or a pool for its trials."""
+    from mjx_push import pool
+
     t0 = time.perf_counter()
-    compiled = fn.lower(scene.mjx_model, scene.prisms, params_chunk, extra).compile()
+    if isinstance(fn, pool.Pool):
+        compiled = fn.compile(scene.mjx_model, scene.prisms, params_chunk, extra)
+    else:
+        compiled = fn.lower(scene.mjx_model, scene.prisms, params_chunk, extra).compile()
     return compiled, time.perf_counter() - t0
 
 
@@ -545,6 +581,18 @@ def chunk_size(n: int, requested: int | None, backend: str, perception: str = "o
         return requested
     cap = 32 if backend == "cpu" else (CNN_ACCELERATOR_CHUNK if perception == "cnn" else 4096)
     return math.ceil(n / math.ceil(n / cap))
+
+
+def pool_slots(n: int, requested: int | None, chunk: int | None, backend: str, perception: str = "oracle") -> int:
+    """Slots of the trial pool for an object's ``n`` trials, 0 for fixed batches: ``requested``, else none where
+    ``chunk`` asks for fixed batches, else :func:`mjx_push.pool.default_slots` with :func:`chunk_size`'s cap."""
+    from mjx_push import pool
+
+    if requested is not None:
+        return min(requested, n)
+    if chunk is not None:
+        return 0
+    return pool.default_slots(n, backend, CNN_ACCELERATOR_CHUNK if perception == "cnn" else 4096)
 
 
 # --- running --------------------------------------------------------------------------------------------------
@@ -613,11 +661,16 @@ class Group:
     name: str
     plans: list
     scene: object
-    params: object  # TrialParams (NumPy), padded to a multiple of ``chunk`` by repeating the last trial
+    params: object  # TrialParams (NumPy); for fixed batches padded to a multiple of ``chunk`` (last trial repeated)
     n: int
-    chunk: int
-    fn: object
+    chunk: int  # trials side by side: the batch chunk, or the pool's slots
+    fn: object  # the jitted batch function, or a ``pool.Pool`` when ``pooled``
     extra: object
+    pooled: bool = False
+
+    def compile_args(self):
+        """The params the program compiles for: one chunk of a batch, every trial of a pool."""
+        return self.params if self.pooled else _take(self.params, np.arange(self.chunk))
 
 
 def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
@@ -639,6 +692,11 @@ def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tc
         scene = _scene(name)
         params = _concat([params_of[id(p)] for p in ps])
         n = sum(len(p) for p in ps)
+        slots = pool_slots(n, cfg.pool_slots, cfg.chunk, backend, cfg.perception)
+        if slots:
+            fn, extra = trial_pool(scene, tcfg, cfg.perception, slots)
+            groups.append(Group(name, ps, scene, params, n, slots, fn, extra, pooled=True))
+            continue
         chunk = chunk_size(n, cfg.chunk, backend, cfg.perception)
         padded = _take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))  # one shape: one compile
         fn, extra = batch_fn(scene, tcfg, cfg.perception)
@@ -671,6 +729,7 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
     """Set up, compile and run every object's batch, saving each as it finishes; returns the skipped units."""
     import jax
 
+    from mjx_push import pool as trial_pool_mod
     from mjx_push import runner, trial
 
     plans = plan_units(cfg)
@@ -704,23 +763,32 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
             # Keep this group and the next ``n_threads`` compiling: a window, so few compiles outlive a time limit.
             for h in groups[k:k + n_threads + 1] if pool is not None else ():
                 if h.name not in futures:
-                    futures[h.name] = pool.submit(_compile, h.fn, h.scene, _take(h.params, np.arange(h.chunk)), h.extra)
+                    futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra)
             t_w = time.perf_counter()
             compiled, t_compile = futures[g.name].result() if g.name in futures else (g.fn, None)
             wait = time.perf_counter() - t_w
             t_r = time.perf_counter()
             label = f"[{k + 1}/{len(groups)}] {g.name}"
-            res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress, desc=label,
-                                         batch_fn=compiled, extra=g.extra)
+            if g.pooled:
+                res, rec, stats = trial_pool_mod.run(compiled, g.scene.mjx_model, g.scene.prisms, g.params, g.extra,
+                                                     progress=cfg.progress, desc=label)
+                how = (f"through a pool of {g.chunk} slots ({stats['iterations']} moves, "
+                       f"{stats['utilisation'] * 100:.0f} % of slot-moves used)")
+            else:
+                res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress,
+                                             desc=label, batch_fn=compiled, extra=g.extra)
+                stats, how = None, f"in chunks of {g.chunk}"
             t_run = time.perf_counter() - t_r
-            _log(f"{label}: {g.n} trials in chunks of {g.chunk}, "
+            _log(f"{label}: {g.n} trials {how}, "
                  + (f"compile {t_compile:.1f} s (waited {wait:.1f} s), run {t_run:.1f} s" if t_compile is not None
                     else f"run {t_run:.1f} s (incl. compile)"))
             keep = np.arange(g.n)
             meta = {**dev, "wall_s": {"setup": round(t_setup * g.n / n_total, 2),
                                       "compile": None if t_compile is None else round(t_compile, 2),
                                       "run": round(t_run, 2)},
-                    "batch_trials": g.n, "chunk": g.chunk, "trial_config": dataclasses.asdict(tcfg)}
+                    "batch_trials": g.n, "chunk": None if g.pooled else g.chunk,
+                    "pool_slots": g.chunk if g.pooled else 0, "pool_stats": stats,
+                    "trial_config": dataclasses.asdict(tcfg)}
             save_group(cfg, g, _take(res, keep), _take(rec, keep), meta)
     finally:
         if pool is not None:

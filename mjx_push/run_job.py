@@ -17,8 +17,22 @@ def default_chunk() -> int:
     return 32 if jax.default_backend() == "cpu" else 4096
 
 
-def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool = True, cfg_overrides=None) -> dict:
-    """Simulate every trial of ``sc`` and write the outputs into ``out_dir``; returns the summary."""
+def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool = True, cfg_overrides=None,
+                 pool_slots: int | None = None) -> dict:
+    """Simulate every trial of ``sc`` and write the outputs into ``out_dir``; returns the summary.
+
+    ``pool_slots``: run the trials through a refilling pool of that many slots (:mod:`mjx_push.pool`), 0 for
+    fixed batches of ``chunk``; ``None``: fixed batches if ``chunk`` is given, else
+    :func:`mjx_push.pool.default_slots`.
+    """
+    from mjx_push import pool
+
+    if pool_slots is not None and (isinstance(pool_slots, bool) or not isinstance(pool_slots, int) or pool_slots < 0):
+        raise ValueError(f"pool_slots: must be an integer >= 0 (0: fixed batches), got {pool_slots!r}")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
+    if chunk is not None and pool_slots:
+        raise ValueError(f"chunk: sets fixed batches and cannot go with pool_slots={pool_slots}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -27,13 +41,24 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     params = runner.draw_params(scene, specs, runner.load_scenario_gains(sc), sc.randomization, sc.seed)
     cfg = runner.trial_config(sc, **(cfg_overrides or {}))
     t_setup = time.perf_counter() - t0
-    batch_fn, extra = cnn_batch_fn(scene, cfg) if sc.perception == "cnn" else (None, None)
-    res, rec = runner.run_params(scene, params, cfg, chunk=chunk or default_chunk(), progress=progress, desc=sc.name,
-                                 batch_fn=batch_fn, extra=extra)
+    n = int(params.T_start.shape[0])
+    if pool_slots is None:
+        pool_slots = 0 if chunk is not None else pool.default_slots(n, jax.default_backend(), default_chunk())
+    if pool_slots:
+        factory, extra = cnn_factory() if sc.perception == "cnn" else (None, None)
+        p = pool.Pool(scene.static, cfg, slots=min(pool_slots, n), perceive_factory=factory)
+        res, rec, stats = pool.run(p, scene.mjx_model, scene.prisms, params, extra, progress=progress, desc=sc.name)
+    else:
+        batch_fn, extra = cnn_batch_fn(scene, cfg) if sc.perception == "cnn" else (None, None)
+        res, rec = runner.run_params(scene, params, cfg, chunk=chunk or default_chunk(), progress=progress,
+                                     desc=sc.name, batch_fn=batch_fn, extra=extra)
+        stats = None
     t_run = time.perf_counter() - t0 - t_setup
     summary = runner.summarize(res)
     summary["wall_time_s"] = {"setup": round(t_setup, 3), "simulate_incl_compile": round(t_run, 3)}
     summary["device"] = str(jax.devices()[0].device_kind)
+    summary["schedule"] = {"pool_slots": pool_slots, "pool_stats": stats, "chunk": None if pool_slots else (
+        chunk or default_chunk())}
     cells = sc.cells()
     results.write_json(out / "results.json", {
         "scenario": sc.name,
@@ -52,18 +77,22 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     return summary
 
 
+def cnn_factory(cnn_chunk: int | None = None):
+    """The perception factory with the shipped tactile CNN in the loop, and its weights (passed, not baked in)."""
+    from mjx_push.tactile import pipeline
+
+    graphdef, state, meta = pipeline.load_default()
+    return perception.cnn_factory(pipeline.make_estimator(graphdef, meta, cnn_chunk=cnn_chunk)), state
+
+
 def cnn_batch_fn(scene, cfg, cnn_chunk: int | None = None):
     """The batch function with the shipped tactile CNN in the loop, and its weights (passed, not baked in).
 
     ``cnn_chunk``: run the CNN this many images at a time across the batch
     (``pipeline.chunked_predict``: bounded CNN memory at any batch size).
     """
-    from mjx_push.tactile import pipeline
-
-    graphdef, state, meta = pipeline.load_default()
-    est = pipeline.make_estimator(graphdef, meta, cnn_chunk=cnn_chunk)
-    fn = trial.make_batch_fn(scene.static, cfg, perception.cnn_factory(est))
-    return fn, state
+    factory, state = cnn_factory(cnn_chunk)
+    return trial.make_batch_fn(scene.static, cfg, factory), state
 
 
 def format_summary(summary: dict) -> str:

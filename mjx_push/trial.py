@@ -122,6 +122,12 @@ class MoveRecord:
     y_targ_mm: jax.Array
     active: jax.Array  # bool: the trial was still running during this move
 
+    @classmethod
+    def zeros(cls, lead: tuple[int, ...], dtype) -> "MoveRecord":
+        """Records of shape ``lead`` (e.g. trials x moves), zero and inactive."""
+        z = lambda *s: jnp.zeros(lead + s, dtype)  # noqa: E731
+        return cls(z(3), z(3), z(3), z(), z(3), z(3), z(), z(), jnp.zeros(lead, bool))
+
 
 @struct.dataclass
 class TrialResult:
@@ -131,6 +137,13 @@ class TrialResult:
     distance_mm: jax.Array
     T_sensor_w: jax.Array  # (4, 4) final sensor pose, work frame (mm)
     T_object_w: jax.Array  # (4, 4) final object pose, work frame (mm)
+
+    @classmethod
+    def zeros(cls, lead: tuple[int, ...], dtype) -> "TrialResult":
+        """Results of shape ``lead``, zero (status ``running``)."""
+        i = jnp.zeros(lead, jnp.int32)
+        return cls(i, i, jnp.zeros(lead, dtype), jnp.zeros(lead, dtype), jnp.zeros(lead + (4, 4), dtype),
+                   jnp.zeros(lead + (4, 4), dtype))
 
 
 @struct.dataclass

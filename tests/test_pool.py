@@ -9,6 +9,7 @@ moves), so positions are compared with a tolerance.
 """
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -81,3 +82,22 @@ def test_bad_input(blue_scene, small_cfg):
         pool.Pool(blue_scene.static, small_cfg, slots=0)
     with pytest.raises(ValueError, match="Pool.chunk_moves"):
         pool.Pool(blue_scene.static, small_cfg, slots=2, chunk_moves=0)
+
+
+def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
+    from mjx_push import cli
+
+    scenario = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "quick_push.yaml"
+    base = ["run", str(scenario), "--out", str(tmp_path / "out"), "--no-progress"]
+    assert cli.main([*base, "--pool-slots", "-1"]) == 2
+    assert "--pool-slots: must be >= 0" in capsys.readouterr().err
+    assert cli.main([*base, "--pool-slots", "2", "--chunk", "4"]) == 2
+    assert "--chunk sets fixed batches" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_default_slots():
+    from mjx_push import pool
+
+    assert pool.default_slots(6, "cpu", 4096) == 2 and pool.default_slots(1000, "cpu", 4096) == 32
+    assert pool.default_slots(300, "gpu", 4096) == 0 and pool.default_slots(5000, "gpu", 4096) == 4096

@@ -33,6 +33,8 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
     (["--chunk", "0"], "chunk: must be in [1,"),
     (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
+    (["--pool-slots", "-1"], "pool_slots: must be in [0, 1000000], got -1"),
+    (["--pool-slots", "2", "--chunk", "4"], "chunk: sets fixed batches and cannot go with pool_slots=2"),
     (["--time-limit", "0"], "time_limit_s: must be a number > 0"),
     (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
     (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
@@ -268,6 +270,32 @@ def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
 
     with tarfile.open(tmp_path / "rep.tar.gz") as tar:
         assert {"report.md", "results.json", "raw/oracle_exp1_blue_square.npz"} <= set(tar.getnames())
+
+
+def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
+    """The same kind of tiny run through a pool of 2 slots: every trial ends, the report names the schedule."""
+    out = tmp_path / "rep"
+    argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
+            "--max-moves", "5", "--pool-slots", "2", "--compile-workers", "0", "--no-progress"]
+    assert reproduce.main(argv) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, 10.0, 10.0]
+    assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 5 for t in doc["trials"])
+    unit = report.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
+    assert unit.meta["pool_slots"] == 2 and unit.meta["pool_stats"]["trial_moves"] == sum(unit.trials["moves"])
+    act = unit.records["active"]
+    assert act.shape == (4, 5) and (act.sum(1) == unit.trials["moves"]).all()
+    assert "pool of 2" in (out / "report.md").read_text()
+
+
+def test_pool_slots_by_backend_and_size():
+    from mjx_push.reproduce import CNN_ACCELERATOR_CHUNK, pool_slots
+
+    assert pool_slots(210, None, None, "cpu") == 32 and pool_slots(6, None, None, "cpu") == 2
+    assert pool_slots(210, None, 30, "cpu") == 0  # an explicit chunk means fixed batches
+    assert pool_slots(300, None, None, "gpu") == 0 and pool_slots(5000, None, None, "gpu") == 4096
+    assert pool_slots(710, None, None, "gpu", "cnn") == CNN_ACCELERATOR_CHUNK
+    assert pool_slots(10, 64, None, "gpu") == 10 and pool_slots(10, 0, None, "cpu") == 0
 
 
 def test_trial_columns_name_starts_and_yaws():
