@@ -55,6 +55,16 @@ def derive(b: dict) -> dict:
             d.update(c_trials_per_s=c_tps, c_workers=base.get("workers"), speedup=best["trials_per_s_ref"] / c_tps)
             d["target_met"] = d["speedup"] >= d["target"]
         out[f"{perc}_vs_c"] = d
+    pool = b.get("pool_throughput", {}).get("pool", {})
+    if pool.get("trials_per_s"):
+        # real trials on both sides: a pool's trials, like C MuJoCo's, cost the moves they take
+        d = {"width": b["pool_throughput"].get("width"), "pool_trials_per_s": pool["trials_per_s"],
+             "utilisation": pool.get("utilisation"), "pool_vs_batch": b["pool_throughput"].get("speedup"),
+             "target": TARGETS["oracle_vs_c"]}
+        if c_tps:
+            d.update(c_trials_per_s=c_tps, speedup=pool["trials_per_s"] / c_tps)
+            d["target_met"] = d["speedup"] >= d["target"]
+        out["oracle_pool_vs_c"] = d
     st = b.get("step_throughput", {})
     same_moves = st.get("moves") is not None and st.get("moves") == b.get("closed_loop", {}).get("max_moves")
     steps = {r["batch"]: r["steps_per_s"] for r in st.get("rows", []) if r.get("steps_per_s")} if same_moves else {}

@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     params = C.draw(scene, a.n, a.seed)
     cfg = C.trial_cfg(a.max_moves)
     spm = C.steps_per_move(cfg)
-    out = {"info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "max_moves": a.max_moves,
+    out = {"benchmark": "pool_throughput", "info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "max_moves": a.max_moves,
            "chunk_moves": a.chunk_moves, "seed": a.seed}
     full = a.batch_moves == a.max_moves
     res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)
@@ -102,7 +102,8 @@ def main(argv=None) -> int:
     print(f"batch: compile {t_b['compile_s']:.1f} s, run {t_b['run_s']:.1f} s{scaled}, "
           f"{out['batch']['trials_per_s']:.3f} trials/s", flush=True)
     C.write_json(a.out, out)
-    if not budget.allows(t_b["compile_s"] + t_b["run_s"]):
+    # the pool should take at most ~0.6 of the batch's run (Experiment 1 trials end near move 125 of 300)
+    if not budget.allows(1.5 * t_b["compile_s"] + 0.6 * t_b["run_s"]):
         print(f"budget: {budget.left():.0f} s left, too little for the pool side; skipped", flush=True)
         out["skipped"] = ["pool"]
         C.write_json(a.out, out)

@@ -5,8 +5,9 @@
 #
 #   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|all]
 #
-# main   (default, ~8.5 min on an H100, TOTAL_S=500): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
-#        the C MuJoCo + NumPy baseline on every core with the MJX accuracy run, memory per trial.
+# main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
+#        the C MuJoCo + NumPy baseline on every core with the MJX accuracy run, memory per trial, and real trials/s
+#        of the refilling pool against the fixed batch (pool_throughput.py; what is left of the call).
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
@@ -16,7 +17,7 @@
 set -u
 PART=${1:-main}
 OUT=${OUT:-/tmp/bench_out}
-TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1460 || echo 500)}
+TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1530 || echo 570)}
 mkdir -p "$OUT"
 W=/tmp/bench_work
 mkdir -p "$W"
@@ -49,6 +50,9 @@ if [ "$PART" = main ] || [ "$PART" = all ]; then
   run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
   # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"
+  # Real trials/s: 16384 Experiment 1 trials through 2048 slots, against the fixed batch of 2048 (timed on 5 moves).
+  run pool_throughput 200 python benchmarks/pool_throughput.py --n 16384 --width 2048 --max-moves 300 --batch-moves 5 \
+      --out "$W/pool.json"
 fi
 if [ "$PART" = tuning ] || [ "$PART" = all ]; then
   run speed_tuning 420 python benchmarks/speed_tuning.py --n 64 --max-moves 150 \
@@ -78,6 +82,6 @@ if [ "$PART" = extra ] || [ "$PART" = all ]; then
 fi
 
 python benchmarks/plot_results.py "$W"/step.json "$W"/closed.json "$W"/cbase.json "$W"/memory.json "$W"/tuning.json \
-  "$W"/tuning_xla.json "$W"/cli_cold.json "$W"/cli_warm.json \
+  "$W"/tuning_xla.json "$W"/pool.json "$W"/cli_cold.json "$W"/cli_warm.json \
   --combined "$OUT/bench_results.json" --png-dir "$OUT" 2>&1 | tee -a "$LOG"
 echo "== done in $(( $(date +%s) - T0 )) s; files in $OUT:" | tee -a "$LOG"; ls -la "$OUT" | tee -a "$LOG"

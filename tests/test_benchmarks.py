@@ -141,8 +141,10 @@ def test_plot_results_writes_pngs(tmp_path):
         {"perception": "oracle", "batch": 1, "steps_per_s": 5e2, "trials_per_s_ref": 0.03, "compile_s": 1, "run_s": 1},
         {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1}]}
     cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"}, "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
+    pool = {"benchmark": "pool_throughput", "info": {"device": "cpu"}, "width": 8, "speedup": 2.0,
+            "pool": {"trials_per_s": 0.26, "utilisation": 0.9}}
     paths = []
-    for name, d in (("step", step), ("closed", closed), ("cbase", cbase)):
+    for name, d in (("step", step), ("closed", closed), ("cbase", cbase), ("pool", pool)):
         (tmp_path / f"{name}.json").write_text(json.dumps(d))
         paths.append(str(tmp_path / f"{name}.json"))
     combined = tmp_path / "all.json"
@@ -150,8 +152,9 @@ def test_plot_results_writes_pngs(tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
     assert pngs and len(pngs) <= 4, pngs
     all_ = json.loads(combined.read_text())
-    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline"}
+    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline", "pool_throughput"}
     assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5)
+    assert all_["derived"]["oracle_pool_vs_c"]["speedup"] == pytest.approx(0.26 / 0.5)
     assert all_["derived"]["oracle_ceiling_fraction"]["best"] == pytest.approx(5e2 / 1e3)
 
 
@@ -165,6 +168,13 @@ def test_c_mujoco_baseline_quick_smoke(tmp_path):
     d = json.loads(out.read_text())
     assert d["c_mujoco"]["trials_per_s"] > 0 and d["c_mujoco"]["summary"]["trials"] == 2
     assert "C MuJoCo" in r.stdout
+
+
+def test_pool_throughput_rejects_bad_sizes():
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--width", "0"], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--width: must be >= 1, got 0" in r.stderr
 
 
 def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
