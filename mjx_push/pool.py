@@ -15,7 +15,8 @@ and each of its active move records, equals what :func:`trial.run_trial` gives
 a trial ended are zero with ``active`` False (a batch repeats the frozen state
 there); every consumer masks them by ``active``.
 
-The loop is jitted ``lax.scan`` chunks of ``chunk_moves`` iterations; the host
+The loop is jitted ``lax.scan`` chunks of ``chunk_moves`` iterations (the first chunk settles every
+trial first, so one program holds the settle and the move, as a batch's does); the host
 checks one flag between chunks (all trials done) and draws the progress bar.
 Everything stays on one device.
 """
@@ -89,33 +90,47 @@ class Pool:
         step_fn = control.step if self.step_fn is None else self.step_fn
         return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, step_fn, c)
 
-    def _init_one(self, model, p):
-        return trial.init_carry(trial.trial_model(model, self.scene, p), self.scene, p, self.cfg)
+    def _settled(self, model, p, c):
+        """A trial's state before its first move: the object placed and the physics settled."""
+        return c.replace(data=trial.initial_data(trial.trial_model(model, self.scene, p), self.scene, p, self.cfg))
 
     # --- the pool -------------------------------------------------------------------------------------------
 
     def _init(self, model: mjx.Model, prisms: contact.PrismSet, params: trial.TrialParams, extra) -> PoolState:
+        """The state before the first chunk, without physics (the first chunk settles every trial: one program
+        holds the settle and the move, as a batch's does, so the pool compiles no more than a batch)."""
         n = params.T_start.shape[0]
         s = self.slots
-        pending = jax.vmap(self._init_one, in_axes=(None, 0))(model, params)
+        dtype = params.T_start.dtype
+        data = mjx.make_data(model)
+        unsettled = jax.vmap(lambda p: trial.TrialState(
+            data=data, ctrl=control.init_state(dtype), T_robot=p.T_start, T_cmd=p.T_start,
+            status=jnp.array(trial.RUNNING, jnp.int32), moves=jnp.array(0, jnp.int32), lost=jnp.array(0, jnp.int32),
+            y_targ=jnp.array(jnp.inf, dtype), distance=jnp.array(jnp.inf, dtype)))(params)
         first = jnp.minimum(jnp.arange(s), n - 1)
         take = lambda x: x[first]  # noqa: E731
-        carry = jax.tree.map(take, pending)
         empty = jnp.arange(s) >= n
-        carry = carry.replace(status=jnp.where(empty, trial.MAX_MOVES, carry.status))
-        dtype = params.T_start.dtype
         records = trial.MoveRecord.zeros((n, self.cfg.max_moves), dtype) if self.keep_records else None
         return PoolState(
-            carry=carry,
+            carry=jax.tree.map(take, unsettled),
             params=jax.tree.map(take, params),
             slot_trial=jnp.where(empty, n, jnp.arange(s)).astype(jnp.int32),
             next_trial=jnp.array(min(s, n), jnp.int32),
-            pending=pending,
+            pending=unsettled,
             results=trial.TrialResult.zeros((n,), dtype),
             records=records,
             done=jnp.zeros(n, bool),
             iterations=jnp.array(0, jnp.int32),
         )
+
+    def _start(self, model, params, st: PoolState) -> PoolState:
+        """Settle every trial and put the first ones into the slots (empty slots: ended, so they stay frozen)."""
+        n = st.done.shape[0]
+        pending = jax.vmap(self._settled, in_axes=(None, 0, 0))(model, params, st.pending)
+        first = jnp.minimum(jnp.arange(self.slots), n - 1)
+        carry = jax.tree.map(lambda x: x[first], pending)
+        carry = carry.replace(status=jnp.where(st.slot_trial >= n, trial.MAX_MOVES, carry.status))
+        return st.replace(carry=carry, pending=pending)
 
     def _iterate(self, model, prisms, params, extra, st: PoolState) -> PoolState:
         n = st.done.shape[0]
@@ -148,6 +163,8 @@ class Pool:
         )
 
     def _advance(self, model, prisms, params, extra, st: PoolState) -> PoolState:
+        st = jax.lax.cond(st.iterations == 0, lambda s: self._start(model, params, s), lambda s: s, st)
+
         def body(s, _):
             return self._iterate(model, prisms, params, extra, s), None
 
