@@ -197,8 +197,11 @@ def default_slots(n: int, backend: str, accelerator_batch: int) -> int:
     On a CPU every slot-move costs the cores, so a pool always pays: a quarter as many slots as trials, at
     most 32 (each slot runs about four trials, the tail of the last ones stays short). On an accelerator
     the cost of a move is flat up to thousands of trials side by side, so a pool pays only where the trials
-    exceed one batch of ``accelerator_batch``; then that many slots.
+    exceed one batch of ``accelerator_batch``; then that many slots. With several local devices, none: the
+    fixed batches shard over all of them (:mod:`mjx_push.sharding`), a pool runs on one.
     """
+    if jax.local_device_count() > 1:
+        return 0
     if backend == "cpu":
         return max(1, min(32, math.ceil(n / 4)))
     return accelerator_batch if n > accelerator_batch else 0

@@ -96,8 +96,12 @@ def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_default_slots():
+def test_default_slots(monkeypatch):
+    import jax
+
     from mjx_push import pool
 
     assert pool.default_slots(6, "cpu", 4096) == 2 and pool.default_slots(1000, "cpu", 4096) == 32
     assert pool.default_slots(300, "gpu", 4096) == 0 and pool.default_slots(5000, "gpu", 4096) == 4096
+    monkeypatch.setattr(jax, "local_device_count", lambda: 2)  # several devices: sharded fixed batches instead
+    assert pool.default_slots(1000, "cpu", 4096) == 0
