@@ -242,6 +242,7 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     n = int(params.T_start.shape[0])
     if n < 1:
         raise ValueError("pool.run: params holds no trials")
+    params = jax.device_put(params)  # once, not with every chunk's call
     st = pool.init_fn(model, prisms, params, extra)
     limit = pool.max_iterations(n) + (pool.pool if isinstance(pool, CompiledPool) else pool).chunk_moves
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
