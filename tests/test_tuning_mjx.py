@@ -112,3 +112,28 @@ def test_scheduled_gains_run_through_the_trial():
     tan[:, pr.param.names().index("blend_radius_mm")] = 1.0
     ev, dcomps = pr.evaluate_jvp(np.zeros((rows.n, pr.param.d)), tan, rows)
     assert np.all(np.isfinite(ev.loss)) and np.all(np.isfinite(dcomps))
+
+
+def test_pooled_plain_objective_matches_the_batch():
+    """``pool_slots``: the held-out objective through a refilling pool gives the batch's outcomes and loss."""
+    base = problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
+    d = copy.deepcopy(TINY)
+    d.update(primal_via_jvp=False, pool_slots=2)
+    pooled = problem.MJXProblem(spec.parse_spec(d), log=lambda m: None)
+    rows = pooled.rows(pooled.heldout_ids)
+    gains = control.Gains.paper()
+    a, b = base.evaluate_gains(gains, rows), pooled.evaluate_gains(gains, rows)
+    np.testing.assert_array_equal(b.metrics["status"], a.metrics["status"])
+    np.testing.assert_array_equal(b.metrics["moves"], a.metrics["moves"])
+    # 8 moves of contact physics: the two programs round differently in the last bits (see tests/test_pool.py)
+    np.testing.assert_allclose(b.loss, a.loss, rtol=0.05, atol=0.05)
+
+
+@pytest.mark.parametrize("extra, message", [
+    ({"pool_slots": 2}, "pool_slots: plain objectives go either through the pool or through the jvp function"),
+    ({"pool_slots": 5, "primal_via_jvp": False}, "pool_slots: at most chunk (4) slots"),
+    ({"pool_slots": -1, "primal_via_jvp": False}, "pool_slots: must be in [0, 1000000], got -1"),
+])
+def test_pool_slots_spec_errors(extra, message):
+    with pytest.raises(spec.SpecError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+        spec.parse_spec({**copy.deepcopy(TINY), **extra})

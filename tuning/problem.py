@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_push import pool as trial_pool
 from mjx_push import runner, trial
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -229,6 +230,20 @@ def compiled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: b
 
 
 @functools.lru_cache(maxsize=16)
+def pooled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: bool, slots: int, x64: bool):
+    """A trial pool of ``slots`` slots for plain objectives, and the jitted per-trial loss of its records.
+
+    The loss reads only ``active`` records (:func:`loss.components`), so a pool's records, zero after a
+    trial's end, give the batch's loss. Cached like :func:`compiled_fns`.
+    """
+    del x64
+    p = trial_pool.Pool(static, cfg, slots=slots, step_fn=schedule_mod.scheduled_step if scheduled else None)
+    comps = jax.jit(jax.vmap(lambda d, y, a, r, lp: loss_mod.components(d, y, a, r, cfg.max_moves, lp),
+                             in_axes=(0, 0, 0, 0, None)))
+    return p, comps
+
+
+@functools.lru_cache(maxsize=16)
 def _scene(obj, physics, x64: bool):
     del x64  # the MJX model's dtype follows jax_enable_x64 at build time
     return runner.build_scene(obj, physics)
@@ -255,6 +270,7 @@ class MJXProblem(Problem):
         self.chunk = spec.chunk
         self.jvp_chunk = spec.jvp_chunk
         self.primal_via_jvp = spec.primal_via_jvp
+        self.pool_slots = spec.pool_slots
         #: MJX 3.17's elliptic cone gives NaN forward-mode tangents: pathwise only on the pyramidal cone.
         self.has_jvp = spec.physics.cone == "pyramidal"
         self.objects = spec.objects()
@@ -328,7 +344,9 @@ class MJXProblem(Problem):
                 g = jax.tree.map(lambda x: x[pad], gains_rows)
                 p = p.replace(gains=g, key=jnp.asarray(rows.key[pad], jnp.uint32))
                 scene = self.scenes[oi]
-                if tangents is None:
+                if tangents is None and self.pool_slots:
+                    res = self._run_pool(oi, p)
+                elif tangents is None:
                     res = self.fns[oi][0](scene.mjx_model, scene.prisms, p, self.lp)
                 else:
                     gt = jax.tree.map(lambda x: x[pad], tangents)
@@ -348,6 +366,16 @@ class MJXProblem(Problem):
         met["moves"] = met["moves"].astype(int)
         ev = Eval(comps, comps @ self.weights, met)
         return (ev, dcomps) if want_tangents else ev
+
+    def _run_pool(self, oi: int, p: trial.TrialParams):
+        """One chunk's plain objective through the trial pool: ``(components, metrics)`` like the batch's."""
+        scene = self.scenes[oi]
+        pool, comps_fn = pooled_fns(scene.static, self.cfg, self.param.scheduled, min(self.pool_slots, self.chunk),
+                                    self.x64)
+        res, rec, _ = trial_pool.run(pool, scene.mjx_model, scene.prisms, p, progress=False)
+        comps = comps_fn(rec["distance_mm"], rec["y_targ_mm"], rec["active"], p.gains.stop_radius, self.lp)
+        met = {k: res[k] for k in ("status", "moves", "y_targ_mm", "distance_mm")}
+        return comps, met
 
     def evaluate(self, theta_rows, rows: Rows) -> Eval:
         th = jnp.asarray(np.asarray(theta_rows), self.dtype)

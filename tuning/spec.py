@@ -55,6 +55,8 @@ values::
     chunk: 8                      # trials per jitted call (pad to it: one compile); GPU: ~1024-4096
     jvp_chunk: null               # trials per forward-mode call (default: chunk)
     primal_via_jvp: false         # evaluate plain objectives with the jvp function (one compile, slower runs)
+    pool_slots: 0                 # > 0: plain objectives run each chunk through this many refilling slots
+                                  #   (mjx_push.pool: trials cost the moves they take; ~2.3x on a CPU)
     fast_compile: false           # CPU: cheaper XLA optimisation (~3x quicker compile, ~1.5x slower runs)
     time_budget_s: null           # stop training early so that the whole job ends within this wall time
 
@@ -398,6 +400,8 @@ class TuneSpec:
     fast_compile: bool
     time_budget_s: float | None
     source: str | None = None
+    #: Plain objectives through a refilling trial pool of this many slots a chunk (0: fixed batches).
+    pool_slots: int = 0
 
     def train_cells(self) -> list[Cell]:
         return [c for g in self.train for c in g.cells()]
@@ -429,7 +433,7 @@ class TuneSpec:
 _TOP_KEYS = {
     "name", "seed", "precision", "max_moves", "physics", "base_gains", "train", "heldout", "free", "per_surface",
     "schedule", "loss", "optimizer", "estimator", "check", "batch_size", "steps", "eval_every", "chunk",
-    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk",
+    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk", "pool_slots",
 }
 _GROUP_KEYS = {"objects", "surfaces", "starts", "target", "placement", "contact_offset_mm", "contact_angle_deg",
                "trials", "randomization", "seed"}
@@ -703,10 +707,17 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
         jvp_chunk=_int(d["jvp_chunk"], "jvp_chunk", lo=1, hi=1_000_000) if d.get("jvp_chunk") is not None
         else _int(d.get("chunk", 8), "chunk", lo=1, hi=1_000_000),
         primal_via_jvp=_bool(d.get("primal_via_jvp", False), "primal_via_jvp"),
+        pool_slots=_int(d.get("pool_slots", 0), "pool_slots", lo=0, hi=1_000_000),
         fast_compile=_bool(d.get("fast_compile", False), "fast_compile"),
         time_budget_s=budget,
         source=source,
     )
+    if spec.pool_slots and spec.primal_via_jvp:
+        raise SpecError("pool_slots: plain objectives go either through the pool or through the jvp function "
+                        "(primal_via_jvp: true); set one of them")
+    if spec.pool_slots > spec.chunk:
+        raise SpecError(f"pool_slots: at most chunk ({spec.chunk}) slots, since each chunk of trials runs "
+                        f"through its own pool; got {spec.pool_slots}")
     check_disjoint(spec.train_cells(), spec.heldout_cells())
     if spec.per_surface:
         ts = set(spec.train_surfaces())
