@@ -103,10 +103,7 @@ class Pool:
         s = self.slots
         dtype = params.T_start.dtype
         data = mjx.make_data(model)
-        unsettled = jax.vmap(lambda p: trial.TrialState(
-            data=data, ctrl=control.init_state(dtype), T_robot=p.T_start, T_cmd=p.T_start,
-            status=jnp.array(trial.RUNNING, jnp.int32), moves=jnp.array(0, jnp.int32), lost=jnp.array(0, jnp.int32),
-            y_targ=jnp.array(jnp.inf, dtype), distance=jnp.array(jnp.inf, dtype)))(params)
+        unsettled = jax.vmap(lambda p: trial.start_state(data, p))(params)
         first = jnp.minimum(jnp.arange(s), n - 1)
         take = lambda x: x[first]  # noqa: E731
         empty = jnp.arange(s) >= n
@@ -127,8 +124,7 @@ class Pool:
         """Settle every trial and put the first ones into the slots (empty slots: ended, so they stay frozen)."""
         n = st.done.shape[0]
         pending = jax.vmap(self._settled, in_axes=(None, 0, 0))(model, params, st.pending)
-        first = jnp.minimum(jnp.arange(self.slots), n - 1)
-        carry = jax.tree.map(lambda x: x[first], pending)
+        carry = jax.tree.map(lambda x: x[jnp.minimum(st.slot_trial, n - 1)], pending)
         carry = carry.replace(status=jnp.where(st.slot_trial >= n, trial.MAX_MOVES, carry.status))
         return st.replace(carry=carry, pending=pending)
 
@@ -227,9 +223,6 @@ class CompiledPool:
     init_fn: Callable
     advance_fn: Callable
 
-    def max_iterations(self, n_trials: int) -> int:
-        return self.pool.max_iterations(n_trials)
-
 
 def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, extra=None, progress: bool = True,
         desc: str = "trials"):
@@ -243,17 +236,18 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     if n < 1:
         raise ValueError("pool.run: params holds no trials")
     params = jax.device_put(params)  # once, not with every chunk's call
+    base = pool.pool if isinstance(pool, CompiledPool) else pool
     st = pool.init_fn(model, prisms, params, extra)
-    limit = pool.max_iterations(n) + (pool.pool if isinstance(pool, CompiledPool) else pool).chunk_moves
+    limit = base.max_iterations(n) + base.chunk_moves
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     finished = 0
     iterations = 0
     while True:
         st = pool.advance_fn(model, prisms, params, extra, st)
-        done = np.asarray(st.done)
         iterations = int(st.iterations)
-        bar.update(int(done.sum()) - finished)
-        finished = int(done.sum())
+        now = int(np.asarray(st.done).sum())
+        bar.update(now - finished)
+        finished = now
         if finished == n:
             break
         if iterations > limit:
@@ -263,8 +257,8 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     bar.close()
     results = dataclasses.asdict(jax.tree.map(np.asarray, st.results))
     records = {} if st.records is None else dataclasses.asdict(jax.tree.map(np.asarray, st.records))
-    slots = pool.pool.slots if isinstance(pool, CompiledPool) else pool.slots
     trial_moves = int(np.asarray(results["moves"]).sum())
-    stats = {"iterations": iterations, "slots": slots, "slot_moves": iterations * slots, "trial_moves": trial_moves,
-             "utilisation": trial_moves / max(1, iterations * slots)}
+    slot_moves = iterations * base.slots
+    stats = {"iterations": iterations, "slots": base.slots, "slot_moves": slot_moves, "trial_moves": trial_moves,
+             "utilisation": trial_moves / max(1, slot_moves)}
     return results, records, stats

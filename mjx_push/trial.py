@@ -242,11 +242,11 @@ def default_perceive(p: TrialParams) -> PerceiveFn:
     return lambda c, T_BS, T_BO, key: oracle_perception(c, T_BS, T_BO, key, p.noise)  # noqa: E731
 
 
-def init_carry(model: mjx.Model, scene: SceneStatic, p: TrialParams, cfg: TrialConfig) -> TrialState:
-    """The state before the first move; ``model`` is the trial's (:func:`trial_model`)."""
+def start_state(data: mjx.Data, p: TrialParams) -> TrialState:
+    """A trial's state before its first move, around ``data`` (the pool fills in the settled physics later)."""
     dtype = p.T_start.dtype
     return TrialState(
-        data=initial_data(model, scene, p, cfg),
+        data=data,
         ctrl=control.init_state(dtype),
         T_robot=p.T_start,
         T_cmd=p.T_start,
@@ -256,6 +256,11 @@ def init_carry(model: mjx.Model, scene: SceneStatic, p: TrialParams, cfg: TrialC
         y_targ=jnp.array(jnp.inf, dtype),
         distance=jnp.array(jnp.inf, dtype),
     )
+
+
+def init_carry(model: mjx.Model, scene: SceneStatic, p: TrialParams, cfg: TrialConfig) -> TrialState:
+    """The state before the first move, physics settled; ``model`` is the trial's (:func:`trial_model`)."""
+    return start_state(initial_data(model, scene, p, cfg), p)
 
 
 def move(

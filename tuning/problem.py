@@ -370,8 +370,8 @@ class MJXProblem(Problem):
     def _run_pool(self, oi: int, p: trial.TrialParams):
         """One chunk's plain objective through the trial pool: ``(components, metrics)`` like the batch's."""
         scene = self.scenes[oi]
-        pool, comps_fn = pooled_fns(scene.static, self.cfg, self.param.scheduled, min(self.pool_slots, self.chunk),
-                                    self.x64)
+        # the spec keeps pool_slots <= chunk: each chunk of trials is one pool run
+        pool, comps_fn = pooled_fns(scene.static, self.cfg, self.param.scheduled, self.pool_slots, self.x64)
         res, rec, _ = trial_pool.run(pool, scene.mjx_model, scene.prisms, p, progress=False)
         comps = comps_fn(rec["distance_mm"], rec["y_targ_mm"], rec["active"], p.gains.stop_radius, self.lp)
         met = {k: res[k] for k in ("status", "moves", "y_targ_mm", "distance_mm")}
