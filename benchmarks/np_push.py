@@ -176,8 +176,12 @@ def _polygon_sdf(verts, nv, p2):
     return d, n_out
 
 
-def _prism_sdf(verts, nv, zr, p):
-    d2, n2 = _polygon_sdf(verts, nv, p[:2])
+def _prism_sdf(verts, nv, zr, circle, p):
+    if circle[2] > 0:  # a cylinder part: (cx, cy, radius)
+        v = p[:2] - circle[:2]
+        d2, n2 = math.hypot(v[0], v[1]) - circle[2], _normalize(v)
+    else:
+        d2, n2 = _polygon_sdf(verts, nv, p[:2])
     z0, z1 = zr
     above = p[2] > 0.5 * (z0 + z1)
     dz = p[2] - z1 if above else z0 - p[2]
@@ -190,11 +194,13 @@ def _prism_sdf(verts, nv, zr, p):
 
 
 def contact_pose(T_BS, T_BO, prisms: dict, tip_radius_mm: float = 20.0) -> np.ndarray:
-    """True ``^F p_S`` (6,) = ``(0, 0, depth, alpha, beta, 0)``; ``prisms``: ``verts_mm``, ``nverts``, ``z_range_mm``."""
+    """True ``^F p_S`` (6,) = ``(0, 0, depth, alpha, beta, 0)``; ``prisms``: ``verts_mm``, ``nverts``, ``z_range_mm``,
+    ``circle_mm``."""
     c_obj = (inverse(T_BO) @ np.append(T_BS[:3, 3], 1.0))[:3]
     best = None
-    for verts, nv, zr in zip(prisms["verts_mm"], prisms["nverts"], prisms["z_range_mm"]):
-        d, n = _prism_sdf(np.asarray(verts, np.float64), int(nv), np.asarray(zr, np.float64), c_obj)
+    for verts, nv, zr, circ in zip(prisms["verts_mm"], prisms["nverts"], prisms["z_range_mm"], prisms["circle_mm"]):
+        d, n = _prism_sdf(np.asarray(verts, np.float64), int(nv), np.asarray(zr, np.float64),
+                          np.asarray(circ, np.float64), c_obj)
         if best is None or d < best[0]:
             best = (d, n)
     dist, n_obj = best
@@ -222,7 +228,7 @@ def oracle(contact_true, eps3) -> np.ndarray:
 
 def prism_arrays(prisms) -> dict:
     """``contact.PrismSet`` as the plain NumPy dict :class:`CTrial` and :func:`contact_pose` take."""
-    return {k: np.asarray(getattr(prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm")}
+    return {k: np.asarray(getattr(prisms, k)) for k in ("verts_mm", "nverts", "z_range_mm", "circle_mm")}
 
 
 class CTrial:

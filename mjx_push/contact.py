@@ -1,9 +1,9 @@
 """Contact geometry between the TacTip and an object, in JAX.
 
-Objects are unions of vertical convex polygon prisms (``scenes.objects``).
-Here they become a padded :class:`PrismSet` pytree so that one jitted function
-serves every object, with exact signed distances (a polygon extrusion has a
-closed-form SDF), closest points and outward normals. On top of that sits the
+Objects are unions of vertical convex polygon prisms and circular cylinders
+(``scenes.objects``). Here they become a padded :class:`PrismSet` pytree so
+that one jitted function serves every object, with exact signed distances (a
+polygon or circle extrusion has a closed-form SDF) and outward normals. On top of that sits the
 *true contact pose* ``^F p_S`` the paper's CNN estimates: the depth the
 undeformed 20 mm hemisphere would reach into the object and the two contact
 angles of the sensor axis against the surface normal.
@@ -29,30 +29,41 @@ from mjx_push import geometry
 
 @struct.dataclass
 class PrismSet:
-    """Padded prisms in the object frame (mm): ``verts_mm (P, V, 2)``, ``nverts (P,)``, ``z_range_mm (P, 2)``.
+    """Padded parts in the object frame (mm): ``verts_mm (P, V, 2)``, ``nverts (P,)``, ``z_range_mm (P, 2)``,
+    ``circle_mm (P, 3)``.
 
     Polygons are convex and counter-clockwise; a polygon with fewer than V
-    vertices repeats its last vertex (zero-length edges are ignored).
+    vertices repeats its last vertex (zero-length edges are ignored). A row of
+    ``circle_mm`` is ``(cx, cy, radius)`` for a cylinder part (its polygon is
+    then a stand-in triangle that the SDF ignores) and zeros for a prism.
     """
 
     verts_mm: jax.Array
     nverts: jax.Array
     z_range_mm: jax.Array
+    circle_mm: jax.Array
+
+
+def _radius(part) -> float:
+    return float(getattr(part, "radius_mm", 0.0) or 0.0)
 
 
 def prism_set(parts: Sequence, max_verts: int | None = None) -> PrismSet:
-    """Pack parts (objects with ``vertices_mm``, ``z_min_mm``, ``z_max_mm``) into a :class:`PrismSet`."""
-    n = [len(p.vertices_mm) for p in parts]
+    """Pack parts (``vertices_mm``, ``z_min_mm``, ``z_max_mm``; ``centre_mm`` and ``radius_mm`` for a
+    cylinder) into a :class:`PrismSet`."""
+    polys = [np.asarray(p.vertices_mm, np.float32)[:3] if _radius(p) else np.asarray(p.vertices_mm, np.float32)
+             for p in parts]
+    n = [len(v) for v in polys]
     V = max(n) if max_verts is None else max_verts
     if V < max(n):
         raise ValueError(f"max_verts={V} is smaller than the largest part ({max(n)} vertices)")
     verts = np.zeros((len(parts), V, 2), np.float32)
-    for i, p in enumerate(parts):
-        v = np.asarray(p.vertices_mm, np.float32)
+    for i, v in enumerate(polys):
         verts[i, : len(v)] = v
         verts[i, len(v) :] = v[-1]
     z = np.array([[p.z_min_mm, p.z_max_mm] for p in parts], np.float32)
-    return PrismSet(jnp.asarray(verts), jnp.asarray(n, jnp.int32), jnp.asarray(z))
+    circ = np.array([[*p.centre_mm, _radius(p)] if _radius(p) else [0.0, 0.0, 0.0] for p in parts], np.float32)
+    return PrismSet(jnp.asarray(verts), jnp.asarray(n, jnp.int32), jnp.asarray(z), jnp.asarray(circ))
 
 
 def _safe_norm(v, axis=-1, keepdims=False):
@@ -88,9 +99,19 @@ def _polygon_sdf(verts, nv, p2):
     return d, c[i], n_out
 
 
-def _prism_sdf(verts, nv, zr, p):
-    """Exact SDF of one vertical polygon extrusion, with the outward normal at the closest point."""
-    d2, _, n2 = _polygon_sdf(verts, nv, p[:2])
+def _circle_sdf(circle, p2):
+    """Signed 2D distance and outward normal of the disc ``circle = (cx, cy, r)``."""
+    v = p2 - circle[:2]
+    return _safe_norm(v) - circle[2], _normalize(v)
+
+
+def _prism_sdf(verts, nv, zr, circle, p):
+    """Exact SDF of one vertical polygon or circle extrusion, with the outward normal at the closest point."""
+    d_poly, _, n_poly = _polygon_sdf(verts, nv, p[:2])
+    d_circ, n_circ = _circle_sdf(circle, p[:2])
+    is_circle = circle[2] > 0
+    d2 = jnp.where(is_circle, d_circ, d_poly)
+    n2 = jnp.where(is_circle, n_circ, n_poly)
     z0, z1 = zr[0], zr[1]
     above = p[2] > 0.5 * (z0 + z1)
     dz = jnp.where(above, p[2] - z1, z0 - p[2])
@@ -106,12 +127,13 @@ def _prism_sdf(verts, nv, zr, p):
 
 
 def sdf(prisms: PrismSet, p_obj_mm):
-    """Signed distance (mm) and outward unit normal of the prism union at object-frame points ``(..., 3)``."""
+    """Signed distance (mm) and outward unit normal of the part union at object-frame points ``(..., 3)``."""
     p = jnp.asarray(p_obj_mm, prisms.verts_mm.dtype)
     flat = p.reshape(-1, 3)
 
     def one(q):
-        d, n = jax.vmap(_prism_sdf, in_axes=(0, 0, 0, None))(prisms.verts_mm, prisms.nverts, prisms.z_range_mm, q)
+        d, n = jax.vmap(_prism_sdf, in_axes=(0, 0, 0, 0, None))(
+            prisms.verts_mm, prisms.nverts, prisms.z_range_mm, prisms.circle_mm, q)
         k = jnp.argmin(d)
         return d[k], n[k]
 

@@ -5,9 +5,10 @@ Experiment 1 set-up)::
 
     name: my_push
     surface: planar                 # planar | convex | concave
-    object: blue_square             # a built-in name, or a custom prism:
+    object: blue_square             # a built-in name, or a custom prism or cylinder:
     #  object: {name: wedge, vertices_mm: [[-30,-20],[30,-20],[0,40]], height_mm: 50,
     #           mass_kg: 0.15, friction: 0.5, tip_friction: 1.0}
+    #  object: {name: can, radius_mm: 33, height_mm: 120, mass_kg: 0.2, friction: 0.4}
     start: [0, 0, 0, 0, 0, 0]       # sensor start, work frame (mm, deg)
     target: [0, 200, 400, 0, 0, 0]  # work frame (mm, deg)
     placement: face                 # face | corner | yaw
@@ -129,7 +130,7 @@ _TOP_KEYS = {
     "name", "surface", "object", "start", "target", "placement", "contact_offset_mm", "contact_angle_deg",
     "trials", "seed", "perception", "gains", "max_moves", "randomization", "physics",
 }
-_CUSTOM_OBJECT_KEYS = {"name", "vertices_mm", "height_mm", "mass_kg", "friction", "tip_friction", "rgba"}
+_CUSTOM_OBJECT_KEYS = {"name", "vertices_mm", "radius_mm", "height_mm", "mass_kg", "friction", "tip_friction", "rgba"}
 
 
 def _number(v, field):
@@ -209,11 +210,18 @@ def _object(v):
     unknown = sorted(set(v) - _CUSTOM_OBJECT_KEYS)
     if unknown:
         raise ScenarioError(f"object: unknown key(s) {unknown}; allowed: {sorted(_CUSTOM_OBJECT_KEYS)}")
-    for k in ("vertices_mm", "height_mm", "mass_kg", "friction"):
+    if ("vertices_mm" in v) == ("radius_mm" in v):
+        raise ScenarioError("object: a custom object needs exactly one of vertices_mm (a prism) or radius_mm (a cylinder)")
+    for k in ("height_mm", "mass_kg", "friction"):
         if k not in v:
-            raise ScenarioError(f"object.{k}: required for a custom prism")
+            raise ScenarioError(f"object.{k}: required for a custom object")
     kw = {k: v[k] for k in ("tip_friction", "rgba") if k in v}
     try:
+        if "radius_mm" in v:
+            return scene_objects.cylinder_object(
+                str(v.get("name", "custom")), _number(v["radius_mm"], "object.radius_mm"),
+                _number(v["height_mm"], "object.height_mm"), _number(v["mass_kg"], "object.mass_kg"),
+                _number(v["friction"], "object.friction"), **kw)
         return scene_objects.polygon_prism(
             str(v.get("name", "custom")),
             [tuple(_number(c, f"object.vertices_mm[{i}]") for c in p) for i, p in enumerate(v["vertices_mm"])],

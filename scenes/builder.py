@@ -280,6 +280,14 @@ def prism_mesh_vertices_m(part) -> np.ndarray:
     return np.concatenate([bottom, top]) / 1000.0
 
 
+def _part_geom(name: str, part) -> str:
+    """The geom attributes of one part: a mesh for a prism, a cylinder geom (metres) for a cylinder."""
+    if isinstance(part, objects_mod.Cylinder):
+        centre_m = np.array([*part.centre_mm, 0.5 * (part.z_min_mm + part.z_max_mm)]) / 1000.0
+        return f'type="cylinder" size="{_f([part.radius_mm / 1000.0, part.height_mm / 2000.0])}" pos="{_f(centre_m)}"'
+    return f'type="mesh" mesh="{name}"'
+
+
 def _hfield_elevation_xml(surface: SurfaceSpec) -> str:
     """The hfield data as an MJCF ``elevation`` list: top row (local +y) first, as MuJoCo reads it."""
     e = surfaces_mod.surface_extent()
@@ -337,7 +345,8 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
         f'elevation="{_hfield_elevation_xml(s)}"/>'
     )
     for name, part in zip(parts, spec.parts):
-        a(f'    <mesh name="{name}" vertex="{_f(prism_mesh_vertices_m(part))}"/>')
+        if not isinstance(part, objects_mod.Cylinder):
+            a(f'    <mesh name="{name}" vertex="{_f(prism_mesh_vertices_m(part))}"/>')
     a('    <material name="foam" rgba="0.78 0.8 0.82 1"/>')
     a("  </asset>")
     a("  <worldbody>")
@@ -351,8 +360,8 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
         f'      <inertial pos="{_f(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
         f'fullinertia="{_f([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
     )
-    for name in parts:
-        a(f'      <geom name="{name}" type="mesh" mesh="{name}" rgba="{_f(spec.rgba)}"/>')
+    for name, part in zip(parts, spec.parts):
+        a(f'      <geom name="{name}" {_part_geom(name, part)} rgba="{_f(spec.rgba)}"/>')
     feet = _feet(spec, o)
     for i, p in enumerate(feet):
         a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
@@ -386,6 +395,9 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
             f'friction="{_friction5(spec.tip_friction, o.tip_rolling_mm / 1000.0)}" '
             f'solref="{_f(o.tip_solref)}" solimp="{_f(o.tip_solimp)}"/>'
         )
+    if o.support != "feet" and any(isinstance(p, objects_mod.Cylinder) for p in spec.parts):
+        raise ValueError(f"SceneOptions.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
+                         f"collider; use support='feet' (allowed: {SUPPORTS})")
     support_geoms = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else parts
     for name in support_geoms:
         a(

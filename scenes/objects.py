@@ -1,18 +1,20 @@
-"""Pushed objects as unions of vertical convex polygon prisms.
+"""Pushed objects as unions of vertical convex prisms and round cylinders.
 
 Every object is a rigid body built from one or more *parts*; each part is a
 convex polygon in the object frame's xy-plane extruded along the object's z
-axis. The object frame has z up (the supporting surface's normal), and its
+axis (:class:`Prism`), or a vertical circular cylinder (:class:`Cylinder`). The object frame has z up (the supporting surface's normal), and its
 origin sits on the supporting surface at the area centroid of the object's
 footprint (the parts that reach ``z = 0``). With uniform pressure that is the
 centre of friction (CoF) the paper's controller steers through.
 
-Why prisms only: MJX (JAX backend) collides meshes, boxes and spheres with a
-heightfield but has no cylinder- or ellipsoid-versus-mesh/box/hfield collider,
-and a prism's convex hull is small (2n vertices, faces of at most n <= 20
-vertices), which keeps every sphere-mesh and hfield-mesh test cheap. Round
-objects are therefore many-sided polygons, and non-convex objects (a mug with
-its handle) are several convex parts.
+Why these two: a prism's convex hull is small (2n vertices, faces of at most
+n <= 20 vertices), which keeps every sphere-mesh test cheap, and non-convex
+objects (a mug with its handle) are several convex parts. Round bodies are
+true cylinders: MJX collides the sphere tip with a cylinder geom, so the
+contact normal turns smoothly around them, as on the real objects (a polygon
+turns it in steps of its exterior angle, which the contact-angle servo chases).
+MJX has no cylinder-heightfield collider, so objects with a :class:`Cylinder`
+part rest on support feet (the builder's default), never on their meshes.
 
 Polygons given clockwise are reversed to counter-clockwise (documented
 convenience for scenario files); anything non-convex, degenerate or with more
@@ -149,8 +151,29 @@ def _check_convex_ccw(verts: np.ndarray, where: str) -> np.ndarray:
 # --- dataclasses ---------------------------------------------------------------
 
 
+class _Extrusion:
+    """What every part shares: a vertical extent ``[z_min_mm, z_max_mm]`` over a cross-section of ``area_mm2``."""
+
+    def _set_z(self) -> None:
+        zmin, zmax = float(self.z_min_mm), float(self.z_max_mm)
+        if not zmin >= 0:
+            raise ValueError(f"z_min_mm: must be >= 0 (the object frame's z = 0 is the supporting surface), got {zmin}")
+        if not zmax > zmin:
+            raise ValueError(f"z_max_mm: must be > z_min_mm = {zmin}, got {zmax}")
+        object.__setattr__(self, "z_min_mm", zmin)
+        object.__setattr__(self, "z_max_mm", zmax)
+
+    @property
+    def height_mm(self) -> float:
+        return self.z_max_mm - self.z_min_mm
+
+    @property
+    def volume_mm3(self) -> float:
+        return self.area_mm2 * self.height_mm
+
+
 @dataclass(frozen=True)
-class Prism:
+class Prism(_Extrusion):
     """A vertical convex prism: polygon ``vertices_mm`` (object xy) extruded over ``[z_min_mm, z_max_mm]``.
 
     Clockwise polygons are reversed to counter-clockwise on construction;
@@ -170,26 +193,74 @@ class Prism:
             raise ValueError(f"vertices_mm: must be a sequence of (x, y) pairs, got shape {v.shape}")
         v = _check_convex_ccw(v, "vertices_mm")
         object.__setattr__(self, "vertices_mm", tuple((float(x), float(y)) for x, y in v))
-        zmin, zmax = float(self.z_min_mm), float(self.z_max_mm)
-        if not zmin >= 0:
-            raise ValueError(f"z_min_mm: must be >= 0 (the object frame's z = 0 is the supporting surface), got {zmin}")
-        if not zmax > zmin:
-            raise ValueError(f"z_max_mm: must be > z_min_mm = {zmin}, got {zmax}")
-        object.__setattr__(self, "z_min_mm", zmin)
-        object.__setattr__(self, "z_max_mm", zmax)
+        self._set_z()
 
     @property
-    def height_mm(self) -> float:
-        return self.z_max_mm - self.z_min_mm
+    def area_mm2(self) -> float:
+        return polygon_area_mm2(self.vertices_mm)
 
     @property
-    def volume_mm3(self) -> float:
-        return polygon_area_mm2(self.vertices_mm) * self.height_mm
+    def centroid_mm(self) -> np.ndarray:
+        return polygon_centroid_mm(self.vertices_mm)
+
+    def shifted(self, dx_mm: float, dy_mm: float) -> "Prism":
+        return Prism(tuple((x + dx_mm, y + dy_mm) for x, y in self.vertices_mm), self.z_min_mm, self.z_max_mm)
+
+
+#: Vertices of the polygon inscribed in a :class:`Cylinder` where a polygon
+#: stands in for it (outlines, footprint sampling, placement, figures); the
+#: physics, the mass properties and the contact geometry use the exact circle.
+CYLINDER_OUTLINE_VERTICES = MAX_VERTICES_PER_PART
+
+
+@dataclass(frozen=True)
+class Cylinder(_Extrusion):
+    """A vertical circular cylinder: radius ``radius_mm`` about ``centre_mm`` (object xy), over ``[z_min_mm, z_max_mm]``."""
+
+    centre_mm: tuple[float, float]
+    radius_mm: float
+    z_min_mm: float
+    z_max_mm: float
+
+    def __post_init__(self):
+        try:
+            c = np.asarray(self.centre_mm, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"centre_mm: must be an (x, y) pair ({e})") from None
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(f"centre_mm: must be a finite (x, y) pair, got {self.centre_mm!r}")
+        r = self.radius_mm
+        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
+            raise ValueError(f"radius_mm: must be a finite number > 0, got {r!r}")
+        object.__setattr__(self, "centre_mm", (float(c[0]), float(c[1])))
+        object.__setattr__(self, "radius_mm", float(r))
+        self._set_z()
+
+    @property
+    def area_mm2(self) -> float:
+        return math.pi * self.radius_mm**2
+
+    @property
+    def centroid_mm(self) -> np.ndarray:
+        return np.asarray(self.centre_mm, np.float64)
+
+    @property
+    def vertices_mm(self) -> tuple[tuple[float, float], ...]:
+        """The inscribed :data:`CYLINDER_OUTLINE_VERTICES`-gon (counter-clockwise), for outlines and sampling."""
+        cx, cy = self.centre_mm
+        return tuple((cx + x, cy + y) for x, y in regular_polygon(CYLINDER_OUTLINE_VERTICES, self.radius_mm))
+
+    def shifted(self, dx_mm: float, dy_mm: float) -> "Cylinder":
+        return Cylinder((self.centre_mm[0] + dx_mm, self.centre_mm[1] + dy_mm), self.radius_mm, self.z_min_mm, self.z_max_mm)
+
+
+#: The part types an object is made of.
+PART_TYPES = (Prism, Cylinder)
 
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """A pushed object: a union of vertical convex prisms with uniform density.
+    """A pushed object: a union of vertical convex prisms and cylinders with uniform density.
 
     ``friction`` is the object's sliding coefficient on the polyethylene foam
     (the same foam sheet forms every surface), ``tip_friction`` the TacTip
@@ -217,10 +288,10 @@ def validate_object(spec: ObjectSpec) -> None:
     if not isinstance(spec.name, str) or not _NAME_RE.match(spec.name):
         raise ValueError(f"{who}: name: must match [A-Za-z][A-Za-z0-9_]* (it names MJCF elements)")
     if len(spec.parts) == 0:
-        raise ValueError(f"{who}: parts: needs at least one Prism")
+        raise ValueError(f"{who}: parts: needs at least one Prism or Cylinder")
     for i, p in enumerate(spec.parts):
-        if not isinstance(p, Prism):
-            raise ValueError(f"{who}: parts[{i}]: must be a Prism, got {type(p).__name__}")
+        if not isinstance(p, PART_TYPES):
+            raise ValueError(f"{who}: parts[{i}]: must be a Prism or a Cylinder, got {type(p).__name__}")
     if not any(p.z_min_mm == 0.0 for p in spec.parts):
         raise ValueError(f"{who}: parts: at least one part must have z_min_mm == 0 (rest on the surface)")
     for fname in ("mass_kg", "friction", "tip_friction"):
@@ -237,17 +308,15 @@ def validate_object(spec: ObjectSpec) -> None:
 def footprint_centroid_mm(parts) -> np.ndarray:
     """Area centroid ``(2,)`` of the parts that reach ``z = 0`` (the footprint on the surface)."""
     base = [p for p in parts if p.z_min_mm == 0.0]
-    areas = np.array([polygon_area_mm2(p.vertices_mm) for p in base])
-    cents = np.array([polygon_centroid_mm(p.vertices_mm) for p in base])
+    areas = np.array([p.area_mm2 for p in base])
+    cents = np.array([p.centroid_mm for p in base])
     return (areas[:, None] * cents).sum(0) / areas.sum()
 
 
 def recentre_parts(parts, xy_offset_mm=None) -> tuple[Prism, ...]:
     """Shift parts so that the footprint centroid is at the object origin (or by ``-xy_offset_mm``)."""
     off = footprint_centroid_mm(parts) if xy_offset_mm is None else np.asarray(xy_offset_mm, dtype=np.float64)
-    return tuple(
-        Prism(tuple((x - off[0], y - off[1]) for x, y in p.vertices_mm), p.z_min_mm, p.z_max_mm) for p in parts
-    )
+    return tuple(p.shifted(-float(off[0]), -float(off[1])) for p in parts)
 
 
 def object_outline_mm(spec: ObjectSpec) -> np.ndarray:
@@ -303,6 +372,15 @@ def _polygon_moments(v: np.ndarray):
     return a, sx, sy, sxx, syy, sxy
 
 
+def _part_moments(p):
+    """Area integrals of 1, x, y, x^2, y^2, xy over a part's cross-section (exact for both part types)."""
+    if isinstance(p, Cylinder):
+        (cx, cy), a = p.centre_mm, p.area_mm2
+        q = a * p.radius_mm**2 / 4.0  # integral of x'^2 (or y'^2) over a disc about its centre
+        return a, a * cx, a * cy, a * cx * cx + q, a * cy * cy + q, a * cx * cy
+    return _polygon_moments(np.asarray(p.vertices_mm))
+
+
 def object_mass_properties(spec: ObjectSpec) -> MassProperties:
     """Mass, COM and inertia of the union of parts at uniform density (``mass_kg`` split by volume).
 
@@ -313,7 +391,7 @@ def object_mass_properties(spec: ObjectSpec) -> MassProperties:
     m1 = np.zeros(3)  # first moments
     m2 = np.zeros((3, 3))  # second moments  integral r r^T dm
     for p in spec.parts:
-        a, sx, sy, sxx, syy, sxy = _polygon_moments(np.asarray(p.vertices_mm))
+        a, sx, sy, sxx, syy, sxy = _part_moments(p)
         z0, z1 = p.z_min_mm, p.z_max_mm
         h = z1 - z0
         sz1 = (z1**2 - z0**2) / 2
@@ -344,16 +422,31 @@ def _inside_convex(v: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return np.all(e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] > 1e-9, axis=1)
 
 
+def _inside_part(p, pts: np.ndarray) -> np.ndarray:
+    """Which of ``pts`` (k, 2) lie strictly inside a part's cross-section."""
+    if isinstance(p, Cylinder):
+        return np.linalg.norm(pts - p.centroid_mm, axis=1) < p.radius_mm
+    return _inside_convex(np.asarray(p.vertices_mm, np.float64), pts)
+
+
+def _part_bounds(p) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(p, Cylinder):
+        return p.centroid_mm - p.radius_mm, p.centroid_mm + p.radius_mm
+    v = np.asarray(p.vertices_mm, np.float64)
+    return v.min(0), v.max(0)
+
+
 def footprint_samples_mm(spec: ObjectSpec, n: int = 4000) -> np.ndarray:
     """About ``n`` points on a uniform grid over the footprint of the parts resting on the surface (mm)."""
     z0 = min(p.z_min_mm for p in spec.parts)
-    ground = [np.asarray(p.vertices_mm, np.float64) for p in spec.parts if p.z_min_mm == z0]
-    lo = np.min([v.min(0) for v in ground], axis=0)
-    hi = np.max([v.max(0) for v in ground], axis=0)
-    h = np.sqrt(sum(polygon_area_mm2(v) for v in ground) / n)
+    ground = [p for p in spec.parts if p.z_min_mm == z0]
+    bounds = [_part_bounds(p) for p in ground]
+    lo = np.min([b[0] for b in bounds], axis=0)
+    hi = np.max([b[1] for b in bounds], axis=0)
+    h = np.sqrt(sum(p.area_mm2 for p in ground) / n)
     gx, gy = (np.arange(lo[i] + h / 2, hi[i], h) for i in range(2))
     grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
-    return grid[np.any([_inside_convex(v, grid) for v in ground], axis=0)]
+    return grid[np.any([_inside_part(p, grid) for p in ground], axis=0)]
 
 
 def support_points_mm(spec: ObjectSpec, n: int = 9, iterations: int = 50) -> np.ndarray:
@@ -403,6 +496,23 @@ def polygon_prism(
     return ObjectSpec(name, parts, mass_kg, friction, tip_friction, tuple(rgba), source)
 
 
+def cylinder_object(
+    name: str,
+    radius_mm: float,
+    height_mm: float,
+    mass_kg: float,
+    friction: float,
+    tip_friction: float = 1.0,
+    rgba=(0.6, 0.6, 0.6, 1.0),
+    source: str = "custom cylinder (scenario file)",
+) -> ObjectSpec:
+    """A one-part round object: a cylinder of ``radius_mm`` centred on the object origin."""
+    if not (isinstance(height_mm, (int, float)) and height_mm > 0):
+        raise ValueError(f"height_mm: must be > 0, got {height_mm!r}")
+    part = Cylinder((0.0, 0.0), radius_mm, 0.0, float(height_mm))
+    return ObjectSpec(name, (part,), mass_kg, friction, tip_friction, tuple(rgba), source)
+
+
 # --- built-in objects ----------------------------------------------------------
 
 #: Prism height (mm): assumed; the paper shows ~50 mm tall plastic prisms (Figure 6).
@@ -417,7 +527,11 @@ SKIN_ON_PLASTIC_FRICTION = 1.0
 
 
 def _prism_object(name, vertices, rgba, source) -> ObjectSpec:
-    part = Prism(vertices, 0.0, PRISM_HEIGHT_MM)
+    """A built-in prism of Experiments 1-2 from its polygon, or a :class:`Cylinder` when ``vertices`` is a radius."""
+    if isinstance(vertices, (int, float)):
+        part = Cylinder((0.0, 0.0), float(vertices), 0.0, PRISM_HEIGHT_MM)
+    else:
+        part = Prism(vertices, 0.0, PRISM_HEIGHT_MM)
     mass = round(part.volume_mm3 * PRISM_DENSITY_KG_PER_MM3, 3)
     return ObjectSpec(
         name,
@@ -458,9 +572,9 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
     )
     objs["circle"] = _prism_object(
         "circle",
-        regular_polygon(16, 40.0, 0.0),
+        40.0,
         (0.2, 0.65, 0.3, 1.0),
-        _PRISM_NOTE.format(dims="80 mm diameter disc as a 16-gon (vertices on the circle; MJX has no cylinder-mesh collider)"),
+        _PRISM_NOTE.format(dims="80 mm diameter cylinder"),
     )
     objs["hexagon"] = _prism_object(
         "hexagon",
@@ -486,7 +600,7 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         "150 mm tall + 34 mm cap to 190 mm, YCB mass 0.603 kg, uniform density; foam friction 0.45, skin 0.9",
     )
     spray = (
-        Prism(regular_polygon(16, 36.0, 0.0), 0.0, 170.0),
+        Cylinder((0.0, 0.0), 36.0, 0.0, 170.0),
         Prism(((-20.0, -15.0), (40.0, -15.0), (40.0, 15.0), (-20.0, 15.0)), 170.0, 230.0),
     )
     objs["spray_bottle"] = ObjectSpec(
@@ -496,11 +610,11 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         0.4,
         0.8,
         (0.75, 0.85, 0.95, 0.6),
-        "paper: transparent spray bottle (Fig. 7b); assumed: 72 mm round body (16-gon) 170 mm tall, "
+        "paper: transparent spray bottle (Fig. 7b); assumed: 72 mm round body (a cylinder) 170 mm tall, "
         "60 x 30 mm trigger head to 230 mm pointing +x, 0.25 kg (part-filled), PET on foam 0.4, skin 0.8",
     )
     mug = (
-        Prism(regular_polygon(16, 41.0, 0.0), 0.0, 95.0),
+        Cylinder((0.0, 0.0), 41.0, 0.0, 95.0),
         Prism(((40.5, -7.0), (72.0, -7.0), (72.0, 7.0), (40.5, 7.0)), 15.0, 80.0),
     )
     objs["mug"] = ObjectSpec(
@@ -510,13 +624,13 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         0.55,
         0.9,
         (0.92, 0.92, 0.88, 1.0),
-        "paper: ceramic mug (Fig. 7c); assumed: 82 mm round body (16-gon) 95 mm tall + solid 14 mm wide "
+        "paper: ceramic mug (Fig. 7c); assumed: 82 mm round body (a cylinder) 95 mm tall + solid 14 mm wide "
         "handle block (its convex hull) reaching 72 mm from the axis at z 15-80 mm on +x, 0.35 kg, "
         "foam friction 0.55, skin 0.9; solid (not hollow) inertia",
     )
     toy = (
         Prism(tuple((45.0 * math.cos(2 * math.pi * k / 12), 35.0 * math.sin(2 * math.pi * k / 12)) for k in range(12)), 0.0, 60.0),
-        Prism(regular_polygon(10, 30.0, 0.0), 60.0, 110.0),
+        Cylinder((0.0, 0.0), 30.0, 60.0, 110.0),
     )
     objs["soft_toy"] = ObjectSpec(
         "soft_toy",
@@ -526,7 +640,7 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         1.2,
         (0.85, 0.55, 0.3, 1.0),
         "paper: foam soft toy (Fig. 7d); assumed: 90 x 70 mm elliptical body (12-gon) 60 mm tall + 60 mm head "
-        "(10-gon) to 110 mm, 0.06 kg; rigid here (its compliance is not modelled), foam friction 0.6, skin 1.2",
+        "(a 60 mm cylinder) to 110 mm, 0.06 kg; rigid here (its compliance is not modelled), foam friction 0.6, skin 1.2",
     )
     objs["rubiks_cube"] = ObjectSpec(
         "rubiks_cube",

@@ -83,7 +83,7 @@ def test_numpy_controller_matches_control_step():
         np.testing.assert_allclose(d_n, np.asarray(d_j, np.float64), rtol=1e-5, atol=ATOL_MM)
 
 
-@pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "mug", "mustard_bottle"])
+@pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "circle", "mug", "mustard_bottle"])
 def test_numpy_contact_pose_matches_contact(name):
     if name not in objects.BUILTIN_OBJECTS:
         pytest.skip(f"no built-in {name}")

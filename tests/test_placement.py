@@ -73,3 +73,28 @@ def test_offset_too_large_is_refused():
     spec = objects.BUILTIN_OBJECTS["red_square"]
     with pytest.raises(ValueError, match="does not cross the sensor axis"):
         placement.place_object(_start(), spec, "planar", placement.Placement("face", 200.0))
+
+
+SDF_TOL_MM = 1e-3
+
+
+def test_cylinder_sdf_is_the_exact_circle():
+    """The contact geometry of a cylinder part: distance |p - c| - r and the radial normal, against the formula."""
+    cyl = objects.Cylinder((5.0, -3.0), 30.0, 0.0, 50.0)
+    box = objects.Prism(((60.0, -10.0), (90.0, -10.0), (90.0, 10.0), (60.0, 10.0)), 0.0, 20.0)
+    ps = contact.prism_set([cyl, box])
+    rng = np.random.default_rng(0)
+    ang = rng.uniform(-np.pi, np.pi, 64)
+    rad = rng.uniform(10.0, 50.0, 64)
+    pts = np.column_stack([5.0 + rad * np.cos(ang), -3.0 + rad * np.sin(ang), rng.uniform(5.0, 45.0, 64)])
+    pts = pts[pts[:, 0] < 5.0]  # the half away from the box
+    d, n = contact.sdf(ps, jnp.asarray(pts, jnp.float32))
+    r = np.hypot(pts[:, 0] - 5.0, pts[:, 1] + 3.0)
+    inside_cap = (r < 30.0) & (np.minimum(pts[:, 2], 50.0 - pts[:, 2]) < 30.0 - r)
+    side = ~inside_cap
+    np.testing.assert_allclose(np.asarray(d)[side], (r - 30.0)[side], atol=SDF_TOL_MM)
+    radial = np.column_stack([(pts[:, 0] - 5.0) / r, (pts[:, 1] + 3.0) / r, np.zeros(len(r))])
+    np.testing.assert_allclose(np.asarray(n)[side], radial[side], atol=1e-5)
+    # The box part still answers for points near it.
+    d_box, _ = contact.sdf(ps, jnp.asarray([[95.0, 0.0, 10.0]], jnp.float32))
+    assert float(d_box[0]) == pytest.approx(5.0, abs=SDF_TOL_MM)

@@ -5,6 +5,7 @@ import yaml
 
 from mjx_push import scenario
 from mjx_push.scenario import ScenarioError, load_scenario, parse_scenario
+from mjx_push.scenes import objects
 from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
@@ -49,6 +50,10 @@ def test_exp1_grid_is_210_trials():
                      "friction": 0.5}}, r"object: .*convex"),
         ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": -1, "friction": 0.5}},
          r"object: .*mass"),
+        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "radius_mm": 30, "height_mm": 50, "mass_kg": 0.1,
+                     "friction": 0.5}}, r"object: .*exactly one of vertices_mm .* or radius_mm"),
+        ({"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object: radius_mm"),
+        ({"object": {"radius_mm": "big", "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm"),
     ],
 )
 def test_bad_values_name_the_field(patch, match):
@@ -75,6 +80,12 @@ def test_gains_file_relative_to_scenario(tmp_path):
     (tmp_path / "s.yaml").write_text(yaml.safe_dump({"object": "red_square", "gains": "g.json"}))
     sc = load_scenario(tmp_path / "s.yaml")
     assert Path(sc.gains) == tmp_path / "g.json"
+
+
+def test_custom_cylinder_object():
+    sc = parse_scenario({"object": {"name": "can", "radius_mm": 33, "height_mm": 120, "mass_kg": 0.2, "friction": 0.4}})
+    (part,) = sc.object.parts
+    assert isinstance(part, objects.Cylinder) and part.radius_mm == 33.0 and part.z_max_mm == 120.0
 
 
 def test_custom_prism_object():

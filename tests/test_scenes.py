@@ -56,7 +56,7 @@ def test_builtin_object_names():
         "blue_square", "red_square", "yellow_triangle", "circle", "hexagon",
         "mustard_bottle", "spray_bottle", "mug", "soft_toy", "rubiks_cube",
     }
-    assert len(BUILTIN_OBJECTS["circle"].parts[0].vertices_mm) == 16
+    assert isinstance(BUILTIN_OBJECTS["circle"].parts[0], objects.Cylinder)
     assert len(BUILTIN_OBJECTS["mug"].parts) == 2
     for name in objects.PRISM_OBJECTS:
         spec = BUILTIN_OBJECTS[name]
@@ -86,6 +86,39 @@ def test_prism_too_many_vertices_and_clockwise():
         Prism(tuple((math.cos(a), math.sin(a)) for a in np.linspace(0, 2 * math.pi, 22)[:-1]), 0, 1)
     cw = Prism(((0, 0), (0, 10), (10, 10), (10, 0)), 0, 5)
     assert objects.polygon_area_mm2(cw.vertices_mm) > 0  # reordered counter-clockwise
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(centre_mm=(0.0,)), "centre_mm"),
+        (dict(centre_mm=(0.0, float("nan"))), "centre_mm"),
+        (dict(radius_mm=0.0), "radius_mm"),
+        (dict(radius_mm="40"), "radius_mm"),
+        (dict(z_min_mm=-1.0), "z_min_mm"),
+        (dict(z_max_mm=0.0), "z_max_mm"),
+    ],
+)
+def test_cylinder_validation_names_field(kwargs, field):
+    args = dict(centre_mm=(0.0, 0.0), radius_mm=40.0, z_min_mm=0.0, z_max_mm=50.0)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=field):
+        objects.Cylinder(**args)
+
+
+def test_cylinder_geometry_and_recentring():
+    """Exact disc area and centroid; the stand-in polygon is inscribed; recentring moves the centre."""
+    c = objects.Cylinder((10.0, -5.0), 30.0, 0.0, 20.0)
+    assert c.volume_mm3 == pytest.approx(math.pi * 900.0 * 20.0)
+    assert np.allclose(np.linalg.norm(np.asarray(c.vertices_mm) - (10.0, -5.0), axis=1), 30.0)
+    assert len(c.vertices_mm) == objects.CYLINDER_OUTLINE_VERTICES
+    off = objects.recentre_parts((c, Prism(((40.0, -5.0), (60.0, -5.0), (60.0, 5.0), (40.0, 5.0)), 0.0, 20.0)))
+    assert np.allclose(objects.footprint_centroid_mm(off), 0.0, atol=1e-9)
+    assert isinstance(off[0], objects.Cylinder) and off[0].radius_mm == 30.0
+    pts = objects.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
+    assert np.linalg.norm(pts, axis=1).max() < 30.0 and len(pts) == pytest.approx(4000, rel=0.05)
+    with pytest.raises(ValueError, match="support"):
+        builder.build_mjcf("circle", "planar", builder.SceneOptions(support="mesh"))
 
 
 @pytest.mark.parametrize(
@@ -127,16 +160,17 @@ def test_outline_and_notch():
     assert mug_outline[:, 0].max() == pytest.approx(72.0)  # the handle (the body is centred on the origin)
 
 
-@pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "mug", "mustard_bottle"])
+@pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "circle", "mug", "mustard_bottle", "soft_toy"])
 def test_mass_properties_match_mujoco(name):
-    """Explicit inertial == what MuJoCo computes from the same meshes at uniform density."""
+    """Explicit inertial == what MuJoCo computes from the same meshes and cylinder geoms at uniform density."""
     spec = BUILTIN_OBJECTS[name]
     mp = objects.object_mass_properties(spec)
     rho = spec.mass_kg / sum(p.volume_mm3 for p in spec.parts) * 1e9  # kg/m^3
     meshes = "".join(
         f'<mesh name="p{i}" vertex="{builder._f(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
+        if isinstance(p, objects.Prism)
     )
-    geoms = "".join(f'<geom type="mesh" mesh="p{i}" density="{rho}"/>' for i in range(len(spec.parts)))
+    geoms = "".join(f'<geom {builder._part_geom(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
     xml = f'<mujoco><asset>{meshes}</asset><worldbody><body><freejoint/>{geoms}</body></worldbody></mujoco>'
     m = mujoco.MjModel.from_xml_string(xml)
     assert m.body_mass[1] == pytest.approx(spec.mass_kg, rel=1e-6)
@@ -145,7 +179,7 @@ def test_mass_properties_match_mujoco(name):
     mujoco.mju_quat2Mat(R, m.body_iquat[1])
     R = R.reshape(3, 3)
     I_mj = R @ np.diag(m.body_inertia[1]) @ R.T
-    assert np.allclose(I_mj, mp.inertia_com_kg_mm2 * 1e-6, rtol=1e-5, atol=1e-12)
+    assert np.allclose(I_mj, mp.inertia_com_kg_mm2 * 1e-6, rtol=1e-5, atol=1e-10)  # ~3e-7 of the diagonal
 
 
 # --- surfaces --------------------------------------------------------------------
@@ -326,9 +360,10 @@ def _mjx_traj(m, idx, traj, hfield=None, qpos0=None):
     return np.asarray(q), np.asarray(dep)
 
 
-#: The three blue_square scenes share one compile; the mug's body is the same
-#: 16-gon prism as the circle (plus a second, handle part), so it stands in for
-#: the circle too and keeps the file's compile time to two objects.
+#: The three blue_square scenes share one compile; the mug's body is a
+#: cylinder like the circle (plus a second, handle part), so it stands in for
+#: the circle too (MJX's sphere-cylinder collider against C MuJoCo's) and keeps
+#: the file's compile time to two objects.
 COMPARE_CASES = [
     ("blue_square", "planar"),
     ("blue_square", "convex"),

@@ -10,7 +10,6 @@
   </default>
   <asset>
     <hfield name="surface" nrow="3" ncol="65" size="0.4 0.4 0.045 0.02" elevation="0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0"/>
-    <mesh name="circle_part0" vertex="0.04 -7.426951e-19 0 0.03695518 0.01530734 0 0.02828427 0.02828427 0 0.01530734 0.03695518 0 2.696859e-18 0.04 0 -0.01530734 0.03695518 0 -0.02828427 0.02828427 0 -0.03695518 0.01530734 0 -0.04 4.155892e-18 0 -0.03695518 -0.01530734 0 -0.02828427 -0.02828427 0 -0.01530734 -0.03695518 0 -7.100316e-18 -0.04 0 0.01530734 -0.03695518 0 0.02828427 -0.02828427 0 0.03695518 -0.01530734 0 0.04 -7.426951e-19 0.05 0.03695518 0.01530734 0.05 0.02828427 0.02828427 0.05 0.01530734 0.03695518 0.05 2.696859e-18 0.04 0.05 -0.01530734 0.03695518 0.05 -0.02828427 0.02828427 0.05 -0.03695518 0.01530734 0.05 -0.04 4.155892e-18 0.05 -0.03695518 -0.01530734 0.05 -0.02828427 -0.02828427 0.05 -0.01530734 -0.03695518 0.05 -7.100316e-18 -0.04 0.05 0.01530734 -0.03695518 0.05 0.02828427 -0.02828427 0.05 0.03695518 -0.01530734 0.05"/>
     <material name="foam" rgba="0.78 0.8 0.82 1"/>
   </asset>
   <worldbody>
@@ -19,17 +18,17 @@
     <geom name="surface" type="hfield" hfield="surface" pos="0.115 -0.43 0.04500001" material="foam"/>
     <body name="object" pos="-0.025 -0.33 0.045" quat="1 0 0 0">
       <freejoint name="object"/>
-      <inertial pos="-1.856738e-19 7.426951e-19 0.025" mass="0.122" fullinertia="7.297844e-05 7.297844e-05 9.512355e-05 -1.682368e-38 -9.860761e-38 3.944305e-37"/>
-      <geom name="circle_part0" type="mesh" mesh="circle_part0" rgba="0.2 0.65 0.3 1"/>
-      <geom name="foot0" type="sphere" group="3" size="0.005" pos="0.0003912863 -0.000162019 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.01923143 -0.02049251 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot2" type="sphere" group="3" size="0.005" pos="-0.02048097 0.01918833 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot3" type="sphere" group="3" size="0.005" pos="0.02080723 -0.01923312 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.01916805 0.02085722 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot5" type="sphere" group="3" size="0.005" pos="0.02817156 0.001168214 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.001070694 -0.02833427 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.02796058 -0.0007455046 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.001146103 0.02821648 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <inertial pos="0 0 0.025" mass="0.126" fullinertia="7.665e-05 7.665e-05 0.0001008 0 0 0"/>
+      <geom name="circle_part0" type="cylinder" size="0.04 0.025" pos="0 0 0.025" rgba="0.2 0.65 0.3 1"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="-8.415885e-05 -0.0001090699 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="0.01206503 0.0260348 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="0.02595036 -0.01183747 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="-0.02578012 0.01260947 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.009675509 -0.02692763 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="-0.0270209 -0.009123585 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.02654298 0.01014512 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.00944628 0.02668897 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.01251246 -0.02575409 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.034 0 0.05" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.07" quat="0 -0.7071068 -0 -0.7071068">

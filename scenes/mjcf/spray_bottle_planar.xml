@@ -10,7 +10,6 @@
   </default>
   <asset>
     <hfield name="surface" nrow="3" ncol="65" size="0.4 0.4 0.045 0.02" elevation="0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0"/>
-    <mesh name="spray_bottle_part0" vertex="0.036 2.292269e-19 0 0.03325966 0.0137766 0 0.02545584 0.02545584 0 0.0137766 0.03325966 0 2.892045e-18 0.036 0 -0.0137766 0.03325966 0 -0.02545584 0.02545584 0 -0.03325966 0.0137766 0 -0.036 4.637955e-18 0 -0.03325966 -0.0137766 0 -0.02545584 -0.02545584 0 -0.0137766 -0.03325966 0 -5.925412e-18 -0.036 0 0.0137766 -0.03325966 0 0.02545584 -0.02545584 0 0.03325966 -0.0137766 0 0.036 2.292269e-19 0.17 0.03325966 0.0137766 0.17 0.02545584 0.02545584 0.17 0.0137766 0.03325966 0.17 2.892045e-18 0.036 0.17 -0.0137766 0.03325966 0.17 -0.02545584 0.02545584 0.17 -0.03325966 0.0137766 0.17 -0.036 4.637955e-18 0.17 -0.03325966 -0.0137766 0.17 -0.02545584 -0.02545584 0.17 -0.0137766 -0.03325966 0.17 -5.925412e-18 -0.036 0.17 0.0137766 -0.03325966 0.17 0.02545584 -0.02545584 0.17 0.03325966 -0.0137766 0.17"/>
     <mesh name="spray_bottle_part1" vertex="-0.02 -0.015 0.17 0.04 -0.015 0.17 0.04 0.015 0.17 -0.02 0.015 0.17 -0.02 -0.015 0.23 0.04 -0.015 0.23 0.04 0.015 0.23 -0.02 0.015 0.23"/>
     <material name="foam" rgba="0.78 0.8 0.82 1"/>
   </asset>
@@ -20,18 +19,18 @@
     <geom name="surface" type="hfield" hfield="surface" pos="0.115 -0.43 0.04500001" material="foam"/>
     <body name="object" pos="-0.029 -0.33 0.045" quat="1 0 0 0">
       <freejoint name="object"/>
-      <inertial pos="0.001380187 -1.317262e-19 0.1008722" mass="0.25" fullinertia="0.0009933158 0.001004054 0.0001520113 -4.54517e-23 -3.420375e-05 -5.226945e-22"/>
-      <geom name="spray_bottle_part0" type="mesh" mesh="spray_bottle_part0" rgba="0.75 0.85 0.95 0.6"/>
+      <inertial pos="0.001349737 0 0.100522" mass="0.25" fullinertia="0.0009895628 0.001000074 0.0001557069 0 -3.35673e-05 0"/>
+      <geom name="spray_bottle_part0" type="cylinder" size="0.036 0.085" pos="0 0 0.085" rgba="0.75 0.85 0.95 0.6"/>
       <geom name="spray_bottle_part1" type="mesh" mesh="spray_bottle_part1" rgba="0.75 0.85 0.95 0.6"/>
-      <geom name="foot0" type="sphere" group="3" size="0.005" pos="0.0003521577 -0.0001458171 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot1" type="sphere" group="3" size="0.005" pos="-0.01730828 -0.01844326 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot2" type="sphere" group="3" size="0.005" pos="-0.01843288 0.0172695 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot3" type="sphere" group="3" size="0.005" pos="0.0187265 -0.01730981 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.01725125 0.0187715 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot5" type="sphere" group="3" size="0.005" pos="0.0253544 0.001051392 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.0009636244 -0.02550084 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.02516452 -0.0006709541 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
-      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.001031492 0.02539483 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot0" type="sphere" group="3" size="0.005" pos="-7.574296e-05 -9.816293e-05 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot1" type="sphere" group="3" size="0.005" pos="0.01085853 0.02343132 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot2" type="sphere" group="3" size="0.005" pos="0.02335533 -0.01065372 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot3" type="sphere" group="3" size="0.005" pos="-0.02320211 0.01134852 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot4" type="sphere" group="3" size="0.005" pos="0.008707958 -0.02423487 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot5" type="sphere" group="3" size="0.005" pos="-0.02431881 -0.008211227 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot6" type="sphere" group="3" size="0.005" pos="0.02388868 0.009130607 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot7" type="sphere" group="3" size="0.005" pos="-0.008501652 0.02402007 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
+      <geom name="foot8" type="sphere" group="3" size="0.005" pos="-0.01126121 -0.02317868 0.005" mass="0" rgba="0.9 0.2 0.2 0.5"/>
       <geom name="notch" class="visual" type="box" pos="0.034 0 0.17" size="0.006 0.0015 0.0005" rgba="0.05 0.05 0.05 1"/>
     </body>
     <body name="sensor" mocap="true" pos="-0.085 -0.33 0.07" quat="0 -0.7071068 -0 -0.7071068">
