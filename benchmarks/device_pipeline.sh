@@ -7,9 +7,10 @@
 # Lanes (each a `setsid` process, so it survives the call that started it while the machine stays held):
 #   cnn    train the pose CNN variants (train_tactile_gpu.sh), install the better of the new best and the
 #          shipped checkpoint (lower validation MSE) into the copied package (SKIP_TRAIN=1: keep the shipped), then
-#          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials)
+#          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials; one process per object, SPLIT,
+#          merged into one report; REPRO_ARGS set: one process with those arguments)
 #   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
-#   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials)
+#   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials, split as for cnn)
 #   bench  waits until the other lanes of the same `start` have ended (the GPU and CPUs are then quiet), then
 #          `run_all_gpu.sh $BENCH_PART` (default all) with TOTAL_S=$BENCH_S (default 900) into $COL/bench;
 #          BENCH_UNTIL=S instead ends it S seconds after `start` (what is left of a lease's device time)
@@ -52,11 +53,33 @@ else:
 PY
 }
 
+# The paper's 710 trials as one process per object (Exp. 3's five objects share one): at these batch sizes a GPU
+# run is latency-bound, so processes side by side fill the card that one process leaves idle. Trial seeds depend
+# only on (seed, experiment, object), so the merged report is the one a single process would write.
+# SPLIT_ARGS: extra arguments for every part (a dry run: "--quick --max-moves 3").
+SPLIT=${SPLIT:-"1 2:blue_square|2:red_square|2:yellow_triangle|2:circle|2:hexagon|3:mustard_bottle spray_bottle mug soft_toy rubiks_cube"}
+
 reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 into $COL/PERCEPTION/repro
   cd /tmp || return 1
+  local out=$COL/$1/repro
   stamp "reproduce $1 start"
-  python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$COL/$1/repro" --no-progress \
-    --compile-workers "$2" ${REPRO_ARGS:-} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  if [ -n "${REPRO_ARGS:-}" ]; then  # a custom (e.g. dry) run: one process
+    python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$out" --no-progress \
+      --compile-workers "$2" ${REPRO_ARGS} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  else
+    local k=0 part
+    IFS='|' read -ra parts <<< "$SPLIT"
+    for part in "${parts[@]}"; do
+      k=$((k + 1))
+      python -m mjx_push.cli reproduce --experiment ${part%%:*} --objects ${part#*:} --perception "$1" \
+        --out "$COL/$1/part$k" --no-progress --compile-workers 1 ${SPLIT_ARGS:-} > "$COL/$1/part$k.log" 2>&1 &
+    done
+    wait
+    grep -h -v -E "Failed to import (warp|mujoco_warp)" "$COL/$1"/part*.log
+    mkdir -p "$out/raw" && cp "$COL/$1"/part*/raw/*.npz "$out/raw/"
+    python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$out" --report-only --no-progress \
+      2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
+  fi
   stamp "reproduce $1 end"
 }
 
@@ -94,7 +117,7 @@ case "$mode" in
     cp -r benchmarks tuning scenes .tactile_run "$ROOT/src/" || exit 1
     BENCH_AFTER=$(for l in ${*:-$LANES}; do [ "$l" = bench ] || printf '%s ' "$l"; done)
     T_START=$(date +%s)
-    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
+    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS SPLIT SPLIT_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
