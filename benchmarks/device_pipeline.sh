@@ -76,7 +76,7 @@ reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 i
     done
     wait
     grep -h -v -E "Failed to import (warp|mujoco_warp)" "$COL/$1"/part*.log
-    mkdir -p "$out/raw" && cp "$COL/$1"/part*/raw/*.npz "$out/raw/"
+    mkdir -p "$out/raw" && cp "$COL/$1"/part*/raw/*.npz "$out/raw/" && rm -rf "$COL/$1"/part*/  # logs stay
     python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$out" --report-only --no-progress \
       2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
   fi
