@@ -554,8 +554,8 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
     return [head, out]
 
 
-#: A part whose longest edge is under this fraction of its perimeter stands for a round section (the circle's
-#: 16-gon, a bottle's body; not a rounded rectangle, whose flat faces dominate).
+#: A polygon part whose longest edge is under this fraction of its perimeter stands for a round section (the soft
+#: toy's 12-gon body; not a rounded rectangle, whose flat faces dominate). Cylinder parts are smooth, never faceted.
 ROUND_MAX_EDGE_FRACTION = 0.125
 #: The facet explanation applies when round shapes zig-zag this many times as often as the rest, and in at
 #: least this fraction of moves.
@@ -563,9 +563,11 @@ ROUND_ZIGZAG_RATIO, ROUND_ZIGZAG_MIN = 1.5, 0.1
 
 
 def round_sides(spec) -> int:
-    """Sides of the object's round-section part (0 if none): see :data:`ROUND_MAX_EDGE_FRACTION`."""
+    """Sides of the object's faceted round-section part (0 if none): see :data:`ROUND_MAX_EDGE_FRACTION`."""
     best = 0
     for p in spec.parts:
+        if isinstance(p, scene_objects.Cylinder):
+            continue
         v = np.asarray(p.vertices_mm, np.float64)
         edges = np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1)
         if edges.max() < ROUND_MAX_EDGE_FRACTION * edges.sum():
@@ -627,9 +629,9 @@ def explain_curved(t: dict) -> list:
 def explain_facets(t: dict) -> list:
     """Round shapes modelled as polygons against the rest: zig-zag and reach rate, as ``[headline, [details]]``.
 
-    MJX has no cylinder-mesh collider, so round sections are many-sided polygons
-    (:func:`round_sides`). The tip jumps across their vertices, and the alpha servo
-    turns the sensor with each jump.
+    A round section given as a many-sided polygon (:func:`round_sides`; a
+    ``Cylinder`` part is smooth instead) makes the tip jump across its vertices,
+    and the alpha servo turns the sensor with each jump.
     """
     obj = np.asarray(t["object"])
     names = list(dict.fromkeys(obj.tolist()))
@@ -651,7 +653,7 @@ def explain_facets(t: dict) -> list:
                               "jump at their vertices (the CNN reads a gel-smoothed image of each vertex; the oracle "
                               "reports the facet's normal, which jumps)."]]]
     kp_alpha = float(experiments.gains_for("exp2").kp[3])
-    detail = ("MJX has no cylinder-mesh collider, so round sections are polygons. At each vertex the perceived "
+    detail = ("These round sections are polygons (a cylinder part would be smooth). At each vertex the perceived "
               f"contact angle jumps by the polygon's exterior angle, and the alpha servo (Kp {kp_alpha:g}) turns "
               "the sensor by most of that jump, onto the neighbouring face. The result is a move-by-move "
               "oscillation that target alignment amplifies. A real cylinder's angle changes smoothly. `benchmarks/gain_sweep.py` "

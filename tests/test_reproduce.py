@@ -320,13 +320,14 @@ def test_default_chunks_bound_the_cnn_batch_on_an_accelerator():
 def test_faceted_round_shapes_are_told_apart_and_compared():
     from mjx_push.scenes import objects as scene_objects
     sides = {o: report.round_sides(scene_objects.BUILTIN_OBJECTS[o])
-             for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug")}
-    assert sides == {"circle": 16, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 16}
-    t = {"object": np.array(["circle", "circle", "blue_square", "blue_square"]),
+             for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug", "soft_toy")}
+    # the circle and the mug's body are smooth cylinders; the soft toy's elliptical body is a 12-gon
+    assert sides == {"circle": 0, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 0, "soft_toy": 12}
+    t = {"object": np.array(["soft_toy", "soft_toy", "blue_square", "blue_square"]),
          "status": np.array([R, MM, R, R]),
          "alpha_flip_frac": np.array([0.5, 0.6, 0.1, 0.0])}
     ((head, details),) = report.explain_facets(t)
-    assert "circle (16-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
+    assert "soft_toy (12-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
     assert "(blue_square): 5 %, 100 % reached" in head and "gain_sweep.py" in details[0]
     assert report.explain_facets({k: v[2:] for k, v in t.items()}) == [], "no round shape, no line"
     t["alpha_flip_frac"] = np.array([0.06, 0.06, 0.05, 0.07])
