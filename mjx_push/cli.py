@@ -20,15 +20,10 @@ def _cmd_run(args) -> int:
         import dataclasses
 
         sc = dataclasses.replace(sc, trials=args.trials)
-    if args.pool_slots is not None and args.pool_slots < 0:
-        print(f"mjx-push run: error: --pool-slots: must be >= 0 (0: fixed batches), got {args.pool_slots}",
-              file=sys.stderr)
-        return 2
-    if args.chunk is not None and args.chunk < 1:
-        print(f"mjx-push run: error: --chunk: must be >= 1, got {args.chunk}", file=sys.stderr)
-        return 2
-    if args.chunk is not None and args.pool_slots:
-        print("mjx-push run: error: --chunk sets fixed batches; it cannot go with --pool-slots > 0", file=sys.stderr)
+    try:
+        run_job.check_schedule(args.chunk, args.pool_slots)
+    except ValueError as e:  # --chunk / --pool-slots, named as run_scenario's fields
+        print(f"mjx-push run: error: {e}", file=sys.stderr)
         return 2
     summary = run_job.run_scenario(sc, args.out, chunk=args.chunk, progress=not args.no_progress,
                                    pool_slots=args.pool_slots)

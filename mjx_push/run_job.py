@@ -17,6 +17,16 @@ def default_chunk() -> int:
     return 32 if jax.default_backend() == "cpu" else 4096
 
 
+def check_schedule(chunk: int | None, pool_slots: int | None) -> None:
+    """Raise ``ValueError`` naming the field unless ``chunk`` / ``pool_slots`` are a valid pair (see run_scenario)."""
+    if pool_slots is not None and (isinstance(pool_slots, bool) or not isinstance(pool_slots, int) or pool_slots < 0):
+        raise ValueError(f"pool_slots: must be an integer >= 0 (0: fixed batches), got {pool_slots!r}")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
+    if chunk is not None and pool_slots:
+        raise ValueError(f"chunk: sets fixed batches and cannot go with pool_slots={pool_slots}")
+
+
 def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool = True, cfg_overrides=None,
                  pool_slots: int | None = None) -> dict:
     """Simulate every trial of ``sc`` and write the outputs into ``out_dir``; returns the summary.
@@ -27,12 +37,7 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     """
     from mjx_push import pool
 
-    if pool_slots is not None and (isinstance(pool_slots, bool) or not isinstance(pool_slots, int) or pool_slots < 0):
-        raise ValueError(f"pool_slots: must be an integer >= 0 (0: fixed batches), got {pool_slots!r}")
-    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
-        raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
-    if chunk is not None and pool_slots:
-        raise ValueError(f"chunk: sets fixed batches and cannot go with pool_slots={pool_slots}")
+    check_schedule(chunk, pool_slots)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

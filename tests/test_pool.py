@@ -90,9 +90,9 @@ def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
     scenario = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "quick_push.yaml"
     base = ["run", str(scenario), "--out", str(tmp_path / "out"), "--no-progress"]
     assert cli.main([*base, "--pool-slots", "-1"]) == 2
-    assert "--pool-slots: must be >= 0" in capsys.readouterr().err
+    assert "pool_slots: must be an integer >= 0" in capsys.readouterr().err
     assert cli.main([*base, "--pool-slots", "2", "--chunk", "4"]) == 2
-    assert "--chunk sets fixed batches" in capsys.readouterr().err
+    assert "chunk: sets fixed batches and cannot go with pool_slots=2" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
