@@ -16,7 +16,10 @@ bits, so single trials can differ, the statistics should not).
 ``--batch-moves K`` times the fixed batch on K moves only and scales its run
 time to ``max_moves`` by physics steps (exact for the batch, whose every trial
 plays every move; its accuracy is then not reported): a GPU run can then spend
-its time on the pool side.
+its time on the pool side. ``--distinct D`` draws D trials and tiles them to
+``--n`` (placing objects runs on the host, ~0.1-0.2 s a trial: 16384 distinct
+trials would take longer than a device call); the statistics are then of D
+trials, each played n / D times.
 """
 
 from __future__ import annotations
@@ -75,6 +78,8 @@ def main(argv=None) -> int:
     C.base_args(ap)
     ap.add_argument("--n", type=int, default=64, help="trials (default 64)")
     ap.add_argument("--width", type=int, default=16, help="trials side by side: batch chunk = pool slots (default 16)")
+    ap.add_argument("--distinct", type=int, default=256,
+                    help="trials drawn and tiled to --n (placement runs on the host at ~0.1-0.2 s a trial; default 256)")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--chunk-moves", type=int, default=25, help="pool iterations per jitted call (default 25)")
     ap.add_argument("--batch-moves", type=int, default=None,
@@ -84,16 +89,18 @@ def main(argv=None) -> int:
     if a.quick:
         a.n, a.width, a.max_moves = 4, 2, 12
     a.batch_moves = a.max_moves if a.batch_moves is None else min(a.batch_moves, a.max_moves)
-    for name in ("n", "width", "max_moves", "chunk_moves", "batch_moves"):
+    for name in ("n", "width", "distinct", "max_moves", "chunk_moves", "batch_moves"):
         if getattr(a, name) < 1:
             ap.error(f"--{name.replace('_', '-')}: must be >= 1, got {getattr(a, name)}")
     info = C.device_info()
     C.print_device(info)
     scene = C.blue_scene()
-    params = C.draw(scene, a.n, a.seed)
+    t0 = time.perf_counter()
+    params = C.draw(scene, a.n, a.seed, distinct=a.distinct)
+    print(f"set-up: {min(a.n, a.distinct)} distinct trials tiled to {a.n} in {time.perf_counter() - t0:.1f} s", flush=True)
     cfg = C.trial_cfg(a.max_moves)
     spm = C.steps_per_move(cfg)
-    out = {"benchmark": "pool_throughput", "info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "max_moves": a.max_moves,
+    out = {"benchmark": "pool_throughput", "info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "distinct": min(a.n, a.distinct), "max_moves": a.max_moves,
            "chunk_moves": a.chunk_moves, "seed": a.seed}
     full = a.batch_moves == a.max_moves
     res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)

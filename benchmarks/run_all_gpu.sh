@@ -5,9 +5,9 @@
 #
 #   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|all]
 #
-# main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, closed loop (oracle and CNN) vs batch,
-#        the C MuJoCo + NumPy baseline on every core with the MJX accuracy run, memory per trial, and real trials/s
-#        of the refilling pool against the fixed batch (pool_throughput.py; what is left of the call).
+# main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, the C MuJoCo + NumPy baseline on every
+#        core with the MJX accuracy run, real trials/s of the refilling pool against the fixed batch
+#        (pool_throughput.py), closed loop (oracle and CNN) vs batch, memory per trial (what is left of the call).
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
@@ -42,17 +42,18 @@ run() {
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
       --out "$W/step.json"
+  # The C MuJoCo baseline, then real trials/s of the pool against it: 8192 Experiment 1 trials (256 drawn, tiled)
+  # through 2048 slots, against the fixed batch of 2048 (timed on 5 moves); both before the longer closed-loop sweep.
+  run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
+  run pool_throughput 200 python benchmarks/pool_throughput.py --n 8192 --distinct 256 --width 2048 --max-moves 300 \
+      --batch-moves 5 --out "$W/pool.json"
   # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
   # oracle and CNN at the same sizes, so the CNN's own cost is the difference.
   run closed_loop 220 python benchmarks/closed_loop.py --sizes 16384 4096 1024 65536 --cnn-sizes 16384 1024 4096 \
       --cnn-chunk 1024 --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" \
       --out "$W/closed.json"
-  run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
   # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"
-  # Real trials/s: 16384 Experiment 1 trials through 2048 slots, against the fixed batch of 2048 (timed on 5 moves).
-  run pool_throughput 200 python benchmarks/pool_throughput.py --n 16384 --width 2048 --max-moves 300 --batch-moves 5 \
-      --out "$W/pool.json"
 fi
 if [ "$PART" = tuning ] || [ "$PART" = all ]; then
   run speed_tuning 420 python benchmarks/speed_tuning.py --n 64 --max-moves 150 \

@@ -175,6 +175,9 @@ def test_pool_throughput_rejects_bad_sizes():
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--width", "0"], cwd=ROOT,
                        env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--width: must be >= 1, got 0" in r.stderr
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--distinct", "0"], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--distinct: must be >= 1, got 0" in r.stderr
 
 
 def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
