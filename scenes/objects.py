@@ -230,7 +230,7 @@ class Cylinder(_Extrusion):
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ValueError(f"centre_mm: must be a finite (x, y) pair, got {self.centre_mm!r}")
         r = self.radius_mm
-        if not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
+        if isinstance(r, bool) or not (isinstance(r, (int, float)) and math.isfinite(r) and r > 0):
             raise ValueError(f"radius_mm: must be a finite number > 0, got {r!r}")
         object.__setattr__(self, "centre_mm", (float(c[0]), float(c[1])))
         object.__setattr__(self, "radius_mm", float(r))
@@ -269,7 +269,7 @@ class ObjectSpec:
     """
 
     name: str
-    parts: tuple[Prism, ...]
+    parts: tuple[Prism | Cylinder, ...]
     mass_kg: float
     friction: float
     tip_friction: float = 1.0

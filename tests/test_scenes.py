@@ -95,6 +95,7 @@ def test_prism_too_many_vertices_and_clockwise():
         (dict(centre_mm=(0.0, float("nan"))), "centre_mm"),
         (dict(radius_mm=0.0), "radius_mm"),
         (dict(radius_mm="40"), "radius_mm"),
+        (dict(radius_mm=True), "radius_mm"),
         (dict(z_min_mm=-1.0), "z_min_mm"),
         (dict(z_max_mm=0.0), "z_max_mm"),
     ],
