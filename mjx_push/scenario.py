@@ -273,10 +273,15 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
     name = d.get("name", "scenario")
     if not isinstance(name, str) or not name:
         raise ScenarioError(f"name: expected a non-empty string, got {name!r}")
+    obj = _object(d["object"])
+    physics = _dataclass_from(Physics, d.get("physics"), "physics")
+    if physics.support == "mesh" and any(isinstance(p, scene_objects.Cylinder) for p in obj.parts):
+        raise ScenarioError(f"physics.support: 'mesh' cannot carry {obj.name!r}, which has a cylinder part (MJX has no "
+                            "cylinder-heightfield collider); use 'feet'")
     return Scenario(
         name=name,
         surface=surface,
-        object=_object(d["object"]),
+        object=obj,
         start=_pose(d.get("start", [0, 0, 0, 0, 0, 0]), "start"),
         target=_pose(d.get("target", [0, 200, 400, 0, 0, 0]), "target"),
         placement=placement,
@@ -288,7 +293,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         gains=gains,
         max_moves=_int(d.get("max_moves", 250), "max_moves", lo=1, hi=100_000),
         randomization=_dataclass_from(Randomization, d.get("randomization"), "randomization"),
-        physics=_dataclass_from(Physics, d.get("physics"), "physics"),
+        physics=physics,
     )
 
 

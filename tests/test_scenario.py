@@ -53,6 +53,7 @@ def test_exp1_grid_is_210_trials():
         ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "radius_mm": 30, "height_mm": 50, "mass_kg": 0.1,
                      "friction": 0.5}}, r"object: .*exactly one of vertices_mm .* or radius_mm"),
         ({"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object: radius_mm"),
+        ({"object": "circle", "physics": {"support": "mesh"}}, r"physics.support: 'mesh' cannot carry 'circle'"),
         ({"object": {"radius_mm": "big", "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm"),
     ],
 )
