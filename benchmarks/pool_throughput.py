@@ -65,12 +65,11 @@ def run_pool(scene, params, cfg, width, chunk_moves):
 def side(res, timing, n, steps_per_move, full=True):
     from mjx_push import runner
 
-    s = runner.summarize(res) if full else None
     if not full:
         return {**timing, "trials_per_s": n / timing["run_s"], "summary": None}
     trial_moves = int(C.np.asarray(res["moves"]).sum())
     return {**timing, "trials_per_s": n / timing["run_s"], "trial_moves": trial_moves,
-            "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": s}
+            "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": runner.summarize(res)}
 
 
 def main(argv=None) -> int:

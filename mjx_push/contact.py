@@ -44,15 +44,11 @@ class PrismSet:
     circle_mm: jax.Array
 
 
-def _radius(part) -> float:
-    return float(getattr(part, "radius_mm", 0.0) or 0.0)
-
-
 def prism_set(parts: Sequence, max_verts: int | None = None) -> PrismSet:
     """Pack parts (``vertices_mm``, ``z_min_mm``, ``z_max_mm``; ``centre_mm`` and ``radius_mm`` for a
     cylinder) into a :class:`PrismSet`."""
-    polys = [np.asarray(p.vertices_mm, np.float32)[:3] if _radius(p) else np.asarray(p.vertices_mm, np.float32)
-             for p in parts]
+    radii = [float(getattr(p, "radius_mm", 0.0) or 0.0) for p in parts]
+    polys = [np.asarray(p.vertices_mm, np.float32)[: 3 if r else None] for p, r in zip(parts, radii)]
     n = [len(v) for v in polys]
     V = max(n) if max_verts is None else max_verts
     if V < max(n):
@@ -62,7 +58,7 @@ def prism_set(parts: Sequence, max_verts: int | None = None) -> PrismSet:
         verts[i, : len(v)] = v
         verts[i, len(v) :] = v[-1]
     z = np.array([[p.z_min_mm, p.z_max_mm] for p in parts], np.float32)
-    circ = np.array([[*p.centre_mm, _radius(p)] if _radius(p) else [0.0, 0.0, 0.0] for p in parts], np.float32)
+    circ = np.array([[*p.centre_mm, r] if r else [0.0, 0.0, 0.0] for p, r in zip(parts, radii)], np.float32)
     return PrismSet(jnp.asarray(verts), jnp.asarray(n, jnp.int32), jnp.asarray(z), jnp.asarray(circ))
 
 

@@ -275,7 +275,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         raise ScenarioError(f"name: expected a non-empty string, got {name!r}")
     obj = _object(d["object"])
     physics = _dataclass_from(Physics, d.get("physics"), "physics")
-    if physics.support == "mesh" and any(isinstance(p, scene_objects.Cylinder) for p in obj.parts):
+    if physics.support == "mesh" and scene_objects.has_cylinder(obj):
         raise ScenarioError(f"physics.support: 'mesh' cannot carry {obj.name!r}, which has a cylinder part (MJX has no "
                             "cylinder-heightfield collider); use 'feet'")
     return Scenario(

@@ -313,6 +313,9 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     spec = _object(obj)
     s = surfaces_mod.surface_spec(surface)
     o = options
+    if o.support != "feet" and objects_mod.has_cylinder(spec):
+        raise ValueError(f"SceneOptions.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
+                         f"collider; use support='feet' (allowed: {SUPPORTS})")
     ext = surfaces_mod.surface_extent()
     mp = objects_mod.object_mass_properties(spec)
     I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
@@ -395,9 +398,6 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
             f'friction="{_friction5(spec.tip_friction, o.tip_rolling_mm / 1000.0)}" '
             f'solref="{_f(o.tip_solref)}" solimp="{_f(o.tip_solimp)}"/>'
         )
-    if o.support != "feet" and any(isinstance(p, objects_mod.Cylinder) for p in spec.parts):
-        raise ValueError(f"SceneOptions.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
-                         f"collider; use support='feet' (allowed: {SUPPORTS})")
     support_geoms = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else parts
     for name in support_geoms:
         a(

@@ -151,6 +151,14 @@ def _check_convex_ccw(verts: np.ndarray, where: str) -> np.ndarray:
 # --- dataclasses ---------------------------------------------------------------
 
 
+def _float_array(value, field: str, what: str) -> np.ndarray:
+    """``value`` as a float64 array, or ``ValueError`` naming ``field`` and what it must be."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{field}: must be {what} ({e})") from None
+
+
 class _Extrusion:
     """What every part shares: a vertical extent ``[z_min_mm, z_max_mm]`` over a cross-section of ``area_mm2``."""
 
@@ -185,10 +193,7 @@ class Prism(_Extrusion):
     z_max_mm: float
 
     def __post_init__(self):
-        try:
-            v = np.asarray(self.vertices_mm, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"vertices_mm: must be a sequence of (x, y) pairs ({e})") from None
+        v = _float_array(self.vertices_mm, "vertices_mm", "a sequence of (x, y) pairs")
         if v.ndim != 2 or v.shape[1] != 2:
             raise ValueError(f"vertices_mm: must be a sequence of (x, y) pairs, got shape {v.shape}")
         v = _check_convex_ccw(v, "vertices_mm")
@@ -223,10 +228,7 @@ class Cylinder(_Extrusion):
     z_max_mm: float
 
     def __post_init__(self):
-        try:
-            c = np.asarray(self.centre_mm, dtype=np.float64)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"centre_mm: must be an (x, y) pair ({e})") from None
+        c = _float_array(self.centre_mm, "centre_mm", "an (x, y) pair")
         if c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ValueError(f"centre_mm: must be a finite (x, y) pair, got {self.centre_mm!r}")
         r = self.radius_mm
@@ -256,6 +258,11 @@ class Cylinder(_Extrusion):
 
 #: The part types an object is made of.
 PART_TYPES = (Prism, Cylinder)
+
+
+def has_cylinder(spec) -> bool:
+    """Whether any part of ``spec`` is a :class:`Cylinder` (it then needs support feet: no cylinder-hfield collider)."""
+    return any(isinstance(p, Cylinder) for p in spec.parts)
 
 
 @dataclass(frozen=True)
