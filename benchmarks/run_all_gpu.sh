@@ -3,7 +3,7 @@
 #   bench_results.json (every script's JSON combined, plus the derived ratios), log.txt,
 #   throughput.png, trials.png, memory.png, speed_tuning.png (those whose data exist).
 #
-#   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|all]
+#   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|pool|all]
 #
 # main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, the C MuJoCo + NumPy baseline on every
 #        core with the MJX accuracy run, real trials/s of the refilling pool against the fixed batch
@@ -11,6 +11,7 @@
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
+# pool   (~6 min) the C MuJoCo baseline and the pool against it alone (main's second and third steps).
 # all    everything, for a call with ~24 min (TOTAL_S=1460).
 # Every script has a budget (it skips what would not fit and says so); TOTAL_S caps the whole call.
 # QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
@@ -42,11 +43,19 @@ run() {
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
       --out "$W/step.json"
-  # The C MuJoCo baseline, then real trials/s of the pool against it: 8192 Experiment 1 trials (256 drawn, tiled)
-  # through 2048 slots, against the fixed batch of 2048 (timed on 5 moves); both before the longer closed-loop sweep.
+fi
+if [ "$PART" = main ] || [ "$PART" = all ] || [ "$PART" = pool ]; then
+  # The C MuJoCo baseline, then real trials/s of the pool against it: POOL_N Experiment 1 trials (256 drawn, tiled)
+  # through POOL_WIDTH slots, against the fixed batch of POOL_WIDTH (timed on 5 moves); both before the longer
+  # closed-loop sweep. main: 8192 trials through 2048 slots; pool: 49152 through 16384 (the closed loop's largest batch).
+  POOL_WIDTH=${POOL_WIDTH:-$([ "$PART" = pool ] && echo 16384 || echo 2048)}
+  POOL_N=${POOL_N:-$((POOL_WIDTH * $([ "$PART" = pool ] && echo 3 || echo 4)))}
   run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
-  run pool_throughput 200 python benchmarks/pool_throughput.py --n 8192 --distinct 256 --width 2048 --max-moves 300 \
+  run pool_throughput "$([ "$PART" = pool ] && echo 380 || echo 200)" python benchmarks/pool_throughput.py --n "$POOL_N" \
+      --distinct 256 --width "$POOL_WIDTH" --max-moves 300 \
       --batch-moves 5 --out "$W/pool.json"
+fi
+if [ "$PART" = main ] || [ "$PART" = all ]; then
   # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
   # oracle and CNN at the same sizes, so the CNN's own cost is the difference.
   run closed_loop 220 python benchmarks/closed_loop.py --sizes 16384 4096 1024 65536 --cnn-sizes 16384 1024 4096 \
