@@ -53,11 +53,12 @@ else:
 PY
 }
 
-# The paper's 710 trials as one process per object (Exp. 3's five objects share one): at these batch sizes a GPU
+# The paper's 710 trials as one process per object (Exp. 1 with Exp. 2's blue square): at these batch sizes a GPU
 # run is latency-bound, so processes side by side fill the card that one process leaves idle. Trial seeds depend
-# only on (seed, experiment, object) and each object's trials form the same batch, so the report has the same trials.
+# only on (seed, experiment, object), Exp. 3's orientations do not depend on which objects run with it, and each
+# object's trials form the same batch, so the report has the same trials.
 # SPLIT_ARGS: extra arguments for every part (a dry run: "--quick --max-moves 3").
-SPLIT=${SPLIT:-"1 2:blue_square|2:red_square|2:yellow_triangle|2:circle|2:hexagon|3:mustard_bottle spray_bottle mug soft_toy rubiks_cube"}
+SPLIT=${SPLIT:-"1 2:blue_square|2:red_square|2:yellow_triangle|2:circle|2:hexagon|3:mustard_bottle|3:spray_bottle|3:mug|3:soft_toy|3:rubiks_cube"}
 
 reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 into $COL/PERCEPTION/repro
   cd /tmp || return 1

@@ -83,10 +83,14 @@ def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACE
 
 
 def exp3(trials: int = 10, seed: int = 3, objects=scene_objects.IRREGULAR_OBJECTS) -> list[Batch]:
+    # Orientations are drawn for the built-in objects in their fixed order (then any others), so a run of a
+    # subset (e.g. one process per object) gets the same orientations for each object as the full run.
     rng = np.random.default_rng(seed)
+    order = list(scene_objects.IRREGULAR_OBJECTS) + [n for n in objects if n not in scene_objects.IRREGULAR_OBJECTS]
+    yaws_of = {name: rng.uniform(-180.0, 180.0, trials) for name in order}
     out = []
     for name in objects:
-        yaws = rng.uniform(-180.0, 180.0, trials)
+        yaws = yaws_of[name]
         specs = tuple(runner.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
                       for y in yaws)
         out.append(Batch("exp3", name, specs, tuple({"yaw_deg": float(y)} for y in yaws)))

@@ -98,6 +98,14 @@ def test_seeds_per_shard_do_not_depend_on_anything_else():
     assert tasks[0][3].offset_jitter_mm == 0 and tasks[0][3].angle_jitter_deg == 0, "the map's grid is exact"
 
 
+def test_exp3_orientations_do_not_depend_on_the_objects_run_with_it():
+    full = {b.object: [c["yaw_deg"] for c in b.cells] for b in experiments.exp3(trials=4, seed=5)}
+    for name in ("mug", "rubiks_cube"):
+        (one,) = experiments.exp3(trials=4, seed=5, objects=(name,))
+        assert [c["yaw_deg"] for c in one.cells] == full[name], f"{name} alone must get the full run's yaws"
+    assert len({tuple(v) for v in full.values()}) == len(full), "each object its own orientations"
+
+
 def test_exp3_zeroes_the_beta_servo_gains():
     g = experiments.gains_for("exp3")
     np.testing.assert_allclose(g.kp, [0, 0, 0.9, 0.9, 0, 0])
