@@ -111,13 +111,13 @@ def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_
     return [Batch("map", object, tuple(specs), tuple(cells))]
 
 
-def gains_for(experiment: str) -> control.Gains:
-    """Table 1's gains; for Experiment 3 with the fifth diagonal elements of kp and ki (beta) zeroed.
+def gains_for(experiment: str, base: control.Gains | None = None) -> control.Gains:
+    """Table 1's gains (or ``base``); for Experiment 3 with the fifth diagonal elements of kp and ki (beta) zeroed.
 
     The paper (Section III.E): for irregular objects, pitching was "prevented here by zeroing the
     corresponding elements of the tactile servoing gains, i.e., the fifth diagonal elements of Kp and Ki".
     """
-    g = control.Gains.paper()
+    g = control.Gains.paper() if base is None else base
     if experiment == "exp3":
         g = g.replace(kp=g.kp.at[4].set(0.0), ki=g.ki.at[4].set(0.0))
     return g

@@ -120,9 +120,23 @@ class ReproduceConfig:
     fresh: bool = False
     notes: Path | None = None
     progress: bool = True
+    #: Gains files instead of ``Gains.paper()``: ``(key, path)`` pairs, key ``all`` or a surface (a surface's
+    #: own file wins over ``all``); Experiment 3 still zeroes the beta servo's kp and ki, as the paper does.
+    gains: tuple[tuple[str, Path], ...] = ()
+
+    def _check_gains(self):
+        object.__setattr__(self, "gains", tuple((k, Path(v)) for k, v in self.gains))
+        _check_gains_files(self.gains)
+
+    def gains_for(self, experiment: str, surface: str):
+        """The gains of one trial: the surface's file, else the ``all`` file, else Table 1's (per experiment)."""
+        files = dict(self.gains)
+        path = files.get(surface, files.get("all"))
+        return exps.gains_for(experiment, None if path is None else _check_gains_files([("all", path)])["all"])
 
     def __post_init__(self):
         object.__setattr__(self, "out", Path(self.out))
+        self._check_gains()
         allowed = list(exps.EXPERIMENTS)
         if not self.experiments or any(e not in allowed for e in self.experiments):
             raise ReproduceError(f"experiment: {list(self.experiments)!r} must be a non-empty subset of {allowed}")
@@ -189,6 +203,35 @@ class ReproduceConfig:
 EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Experiment 3", "map": "the robustness map"}
 
 
+def _check_gains_files(pairs) -> dict:
+    """``{key: Gains}`` of the ``gains`` pairs; a ReproduceError names the key, the file and what is wrong."""
+    from mjx_push import control
+
+    allowed = ("all",) + exps.SURFACES
+    keys = [key for key, _ in pairs]
+    for i, key in enumerate(keys):
+        if key not in allowed:
+            raise ReproduceError(f"gains: key {key!r} is not one of {list(allowed)} (use FILE or SURFACE=FILE)")
+        if key in keys[:i]:
+            raise ReproduceError(f"gains: {key!r} given twice")
+    out = {}
+    for key, path in pairs:
+        try:
+            out[key] = control.load_gains(path)
+        except (OSError, ValueError, TypeError) as e:
+            raise ReproduceError(f"gains: {key}={path}: {e}") from None
+    return out
+
+
+def parse_gains_args(values) -> tuple[tuple[str, Path], ...]:
+    """``--gains FILE`` or ``--gains SURFACE=FILE ...`` as ``(key, path)`` pairs (``FILE`` alone: key ``all``)."""
+    pairs = []
+    for v in values or ():
+        key, sep, path = str(v).partition("=")
+        pairs.append((key, Path(path)) if sep else ("all", Path(v)))
+    return tuple(pairs)
+
+
 def _int_in(field, v, lo, hi):
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
         raise ReproduceError(f"{field}: expected an integer, got {v!r}")
@@ -247,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report-only", action="store_true", help="re-render the report from DIR/raw, simulate nothing")
     p.add_argument("--fresh", action="store_true", help="delete earlier results in DIR/raw first")
     p.add_argument("--notes", default=None, help="hand-written analysis to include (default: DIR/notes.md if present)")
+    p.add_argument("--gains", nargs="+", default=None, metavar="[SURFACE=]FILE",
+                   help="gains files instead of Table 1's: FILE for every surface, or SURFACE=FILE (planar, convex, "
+                        "concave) per surface, e.g. from `mjx-push tune`; Experiment 3 still zeroes the beta servo")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -307,6 +353,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         fresh=bool(args.fresh),
         notes=None if notes is None else Path(notes),
         progress=not args.no_progress,
+        gains=parse_gains_args(args.gains),
     )
 
 
@@ -398,9 +445,17 @@ def shard_seed(seed: int, experiment: str, obj: str, shard: int) -> int:
     return int(ss.generate_state(1)[0])
 
 
-def setup_tasks(plan: UnitPlan, seed: int) -> list[tuple]:
-    """Picklable draw tasks ``(object, specs, gains dict, randomization, seed)``, one per shard of ``plan``."""
-    gains = exps.gains_for(plan.experiment).to_dict()
+def unit_gains(plan: UnitPlan, cfg: "ReproduceConfig | None" = None) -> dict:
+    """``{surface: gains dict}`` for the surfaces of ``plan``'s trials (``cfg`` None: Table 1's gains)."""
+    surfaces = sorted({s.surface for s in plan.batch.specs})
+    if cfg is None:
+        return {s: exps.gains_for(plan.experiment).to_dict() for s in surfaces}
+    return {s: cfg.gains_for(plan.experiment, s).to_dict() for s in surfaces}
+
+
+def setup_tasks(plan: UnitPlan, seed: int, cfg: "ReproduceConfig | None" = None) -> list[tuple]:
+    """Picklable draw tasks ``(object, specs, {surface: gains dict}, randomization, seed)``, one per shard of ``plan``."""
+    gains = unit_gains(plan, cfg)
     rand = exps.randomization_for(plan.experiment)
     specs = plan.batch.specs
     return [(plan.object, specs[k:k + SHARD_TRIALS], gains, rand, shard_seed(seed, plan.experiment, plan.object, i))
@@ -424,7 +479,10 @@ def draw_task(task):
 
     name, specs, gains, rand, seed = task
     with _on_cpu():
-        p = runner.draw_params(_placement_scene(name), specs, control.Gains.from_dict(gains), rand, seed)
+        by_surface = {s: control.Gains.from_dict(g) for s, g in gains.items()}
+        p = runner.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed)
+        if len(by_surface) > 1:  # a gain set per surface: each trial's own row
+            p = p.replace(gains=jax.tree.map(lambda *xs: jax.numpy.stack(xs), *[by_surface[s.surface] for s in specs]))
         return jax.tree.map(np.asarray, p)
 
 
@@ -679,7 +737,7 @@ def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
     workers = cfg.workers or (1 if n_total < PARALLEL_SETUP_MIN_TRIALS else max(1, min(16, (os.cpu_count() or 2) - 1)))
     tasks, owners = [], []
     for p in plans:
-        for t in setup_tasks(p, cfg.seed):
+        for t in setup_tasks(p, cfg.seed, cfg):
             tasks.append(t)
             owners.append(p)
     shards = draw_all(tasks, workers, progress)
@@ -704,6 +762,12 @@ def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tc
     return groups
 
 
+def _meta_gains(by_surface: dict) -> dict:
+    """A unit's gains for its metadata: the one gain set, or ``{surface: gains}`` where they differ."""
+    sets = list(by_surface.values())
+    return sets[0] if all(g == sets[0] for g in sets) else by_surface
+
+
 def save_group(cfg: ReproduceConfig, g: Group, res: dict, rec: dict, meta: dict) -> None:
     """Split a finished group into its (experiment, object) units and save each under ``cfg.raw_dir``."""
     start = 0
@@ -714,7 +778,7 @@ def save_group(cfg: ReproduceConfig, g: Group, res: dict, rec: dict, meta: dict)
             "experiment": p.experiment, "object": g.name, "perception": cfg.perception, "seed": cfg.seed,
             "trials_per_cell": {"map": 1, "exp3": cfg.exp3_trials or cfg.trials}.get(p.experiment, cfg.trials),
             "max_moves": cfg.max_moves, "quick": cfg.quick, "n_trials": len(p), **meta,
-            "gains": exps.gains_for(p.experiment).to_dict(),
+            "gains": _meta_gains(unit_gains(p, cfg)),
             "randomization": dataclasses.asdict(exps.randomization_for(p.experiment)),
             "map_grid": list(cfg.map_grid) if p.experiment == "map" else None,
         }

@@ -39,6 +39,8 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
     (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
     (["--report-only"], "report_only: no saved results in"),
+    (["--gains", "/nonexistent/g.json"], "gains: all=/nonexistent/g.json: gains file not found"),
+    (["--gains", "wavy=/nonexistent/g.json"], "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']"),
     (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
     (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
 ])
@@ -104,6 +106,35 @@ def test_exp3_orientations_do_not_depend_on_the_objects_run_with_it():
         (one,) = experiments.exp3(trials=4, seed=5, objects=(name,))
         assert [c["yaw_deg"] for c in one.cells] == full[name], f"{name} alone must get the full run's yaws"
     assert len({tuple(v) for v in full.values()}) == len(full), "each object its own orientations"
+
+
+def test_gains_files_per_surface_reach_each_trial(tmp_path):
+    from mjx_push import control
+
+    planar = control.Gains.paper().replace(align_kp=control.Gains.paper().align_kp * 0 + 0.1)
+    control.save_gains(planar, tmp_path / "planar.json")
+    control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tmp_path / "all.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**planar.to_dict(), "align_clip": -1.0}))
+    with pytest.raises(reproduce.ReproduceError, match="gains: convex=.*bad.json: gains.align_clip: must be >= 0"):
+        _config(tmp_path, "--gains", f"convex={bad}")
+    with pytest.raises(reproduce.ReproduceError, match="gains: 'planar' given twice"):
+        _config(tmp_path, "--gains", f"planar={bad}", f"planar={bad}")
+    cfg = _config(tmp_path, "--experiment", "2", "3", "--objects", "blue_square", "mug", "--trials", "1",
+                  "--gains", str(tmp_path / "all.json"), f"planar={tmp_path / 'planar.json'}")
+    exp2, exp3 = reproduce.plan_units(cfg)
+    (task,) = reproduce.setup_tasks(exp2, cfg.seed, cfg)
+    p = reproduce.draw_task(task)
+    want = {"planar": 0.1, "convex": 0.3, "concave": 0.3}
+    np.testing.assert_allclose(p.gains.align_kp, [want[s.surface] for s in exp2.batch.specs], rtol=1e-6)
+    np.testing.assert_allclose(p.gains.kp[:, 4], 0.9, err_msg="Experiment 2 keeps the beta servo")
+    (task3,) = reproduce.setup_tasks(exp3, cfg.seed, cfg)
+    p3 = reproduce.draw_task(task3)
+    np.testing.assert_allclose(p3.gains.align_kp, 0.1, rtol=1e-6, err_msg="Experiment 3 is planar")
+    np.testing.assert_allclose(p3.gains.kp[:, 4], 0.0, err_msg="Experiment 3 zeroes the beta servo on any gains")
+    default = reproduce.draw_task(reproduce.setup_tasks(exp2, cfg.seed)[0])
+    np.testing.assert_allclose(default.gains.align_kp, control.Gains.paper().align_kp, rtol=1e-6)
+    np.testing.assert_array_equal(default.object_qpos, p.object_qpos, err_msg="gains change nothing else")
 
 
 def test_exp3_zeroes_the_beta_servo_gains():
