@@ -832,6 +832,41 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
     return doc
 
 
+def _gain_changes(experiment: str, gains: dict) -> list[str]:
+    """``field=value (Table 1: value)`` for every gain that differs from the experiment's Table 1 set."""
+    ref = experiments.gains_for(experiment).to_dict()
+    out = []
+    for f, v in gains.items():
+        a, b = np.asarray(v, np.float64), np.asarray(ref.get(f, np.nan), np.float64)
+        if a.shape != b.shape or not np.allclose(a, b, rtol=1e-5, atol=1e-7):
+            fmt = lambda x: np.array2string(np.asarray(x), precision=3, separator=", ")  # noqa: E731
+            out.append(f"{f}={fmt(a)} (Table 1: {fmt(b)})")
+    return out
+
+
+def gains_note(units) -> list[str]:
+    """Report lines saying whose gains the trials ran with: Table 1's, or which units and surfaces differ and how."""
+    lines, known = [], 0
+    for u in units:
+        g = u.meta.get("gains")
+        if not g:
+            continue
+        known += 1
+        by_surface = g if all(isinstance(v, dict) for v in g.values()) else {"all surfaces": g}
+        for surface, gs in by_surface.items():
+            changes = _gain_changes(u.meta["experiment"], gs)
+            if changes:
+                lines.append(f"> - {u.meta['perception']}, {EXPERIMENT_TITLES.get(u.meta['experiment'], u.meta['experiment'])}, "
+                             f"{u.meta['object']}, {surface}: " + "; ".join(changes))
+    if not known:
+        return []
+    if not lines:
+        return ["Gains: Table 1's (`Gains.paper()`) for every trial, Experiment 3's with the beta servo's kp and ki "
+                "zeroed as in the paper.", ""]
+    return ["> **Gains other than Table 1's** (`--gains`): the paper's figures beside ours came from its own gains.",
+            *lines, ""]
+
+
 def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, generated) -> str:
     quick = any(u.meta.get("quick") for u in units)
     modes = {bool(u.meta.get("quick")) for u in units}
@@ -846,6 +881,7 @@ def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, g
         L += ["> **Mixed runs**: this folder holds quick and full results (see *Runs*); compare rows with care.", ""]
     if skipped:
         L += ["> **Not run** (time limit): " + ", ".join(skipped) + ".", ""]
+    L += gains_note(units)
     L += ["## Runs", "", "One row per (perception, experiment, object); each object's trials of all experiments ran as "
           "one vmapped batch (compile and run times are the batch's), in fixed chunks or through a pool of slots that "
           "starts the next trial as one ends (*schedule*; `mjx_push.pool`).", "", _runs_table(units), ""]

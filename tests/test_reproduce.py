@@ -137,6 +137,21 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     np.testing.assert_array_equal(default.object_qpos, p.object_qpos, err_msg="gains change nothing else")
 
 
+def test_report_says_whose_gains_ran():
+    import types
+
+    paper1, paper3 = (experiments.gains_for(e).to_dict() for e in ("exp1", "exp3"))
+    unit = lambda e, g: types.SimpleNamespace(meta={"experiment": e, "object": "blue_square",  # noqa: E731
+                                                    "perception": "oracle", "gains": g})
+    assert "Table 1's (`Gains.paper()`) for every trial" in report.gains_note([unit("exp1", paper1),
+                                                                             unit("exp3", paper3)])[0]
+    assert report.gains_note([types.SimpleNamespace(meta={"experiment": "exp1"})]) == [], "no metadata: no claim"
+    tuned = {**paper1, "align_kp": 0.1}
+    lines = report.gains_note([unit("exp1", paper1), unit("exp2", {"planar": tuned, "convex": paper1})])
+    assert lines[0].startswith("> **Gains other than Table 1's**") and len(lines) == 3
+    assert "blue_square, planar: align_kp=0.1 (Table 1: 0.2)" in lines[1]
+
+
 def test_exp3_zeroes_the_beta_servo_gains():
     g = experiments.gains_for("exp3")
     np.testing.assert_allclose(g.kp, [0, 0, 0.9, 0.9, 0, 0])
