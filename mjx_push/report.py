@@ -856,8 +856,9 @@ def gains_note(units) -> list[str]:
         for surface, gs in by_surface.items():
             changes = _gain_changes(u.meta["experiment"], gs)
             if changes:
-                lines.append(f"> - {u.meta['perception']}, {EXPERIMENT_TITLES.get(u.meta['experiment'], u.meta['experiment'])}, "
-                             f"{u.meta['object']}, {surface}: " + "; ".join(changes))
+                e = u.meta["experiment"]
+                label = f"Exp. {e[3:]}" if e.startswith("exp") else e
+                lines.append(f"> - {u.meta['perception']}, {label}, {u.meta['object']}, {surface}: " + "; ".join(changes))
     if not known:
         return []
     if not lines:
