@@ -7,7 +7,7 @@
 # Lanes (each a `setsid` process, so it survives the call that started it while the machine stays held):
 #   cnn    train the pose CNN variants (train_tactile_gpu.sh), install the better of the new best and the
 #          shipped checkpoint (lower validation MSE) into the copied package (SKIP_TRAIN=1: keep the shipped), then
-#          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials; one process per object, SPLIT,
+#          `mjx-push reproduce --experiment 1 2 3 --perception cnn` (all 710 trials; a few processes, SPLIT,
 #          merged into one report; REPRO_ARGS set: one process with those arguments)
 #   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
 #   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials, split as for cnn)
@@ -53,12 +53,16 @@ else:
 PY
 }
 
-# The paper's 710 trials as one process per object (Exp. 1 with Exp. 2's blue square): at these batch sizes a GPU
-# run is latency-bound, so processes side by side fill the card that one process leaves idle. Trial seeds depend
+# The paper's 710 trials as a few processes side by side (SPLIT: '|' between processes, 'EXPERIMENTS:OBJECTS' each;
+# Exp. 1 with Exp. 2's blue square): at these batch sizes a GPU run is latency-bound, so one process leaves the card
+# idle between its small kernels, and too many time-share it (measured below). Trial seeds depend
 # only on (seed, experiment, object), Exp. 3's orientations do not depend on which objects run with it, and each
 # object's trials form the same batch, so the report has the same trials.
 # SPLIT_ARGS: extra arguments for every part (a dry run: "--quick --max-moves 3").
-SPLIT=${SPLIT:-"1 2:blue_square|2:red_square|2:yellow_triangle|2:circle|2:hexagon|3:mustard_bottle|3:spray_bottle|3:mug|3:soft_toy|3:rubiks_cube"}
+# Measured on an H100 (benchmarks/RESULTS.md, 2026-12-14 18:06): 10 processes a lane, 20 on the card, time-share it
+# (each ran 650-800 s, even 10 trials) and the CNN's 300-trial blue-square batch ran out of memory compiling beside
+# the others; hence 4 processes a lane, each running its objects one after the other.
+SPLIT=${SPLIT:-"1 2:blue_square|2:red_square yellow_triangle|2:circle hexagon|3:mustard_bottle spray_bottle mug soft_toy rubiks_cube"}
 
 reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 into $COL/PERCEPTION/repro
   cd /tmp || return 1
