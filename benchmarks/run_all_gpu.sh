@@ -11,7 +11,7 @@
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
-# pool   (~6 min) the C MuJoCo baseline and the pool against it alone (main's second and third steps).
+# pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
 # all    everything, for a call with ~24 min (TOTAL_S=1460).
 # Every script has a budget (it skips what would not fit and says so); TOTAL_S caps the whole call.
 # QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
@@ -44,16 +44,21 @@ if [ "$PART" = main ] || [ "$PART" = all ]; then
   run step_throughput 100 python benchmarks/step_throughput.py --sizes 16384 65536 4096 256 1 1024 16 --moves 3 --reps 2 \
       --out "$W/step.json"
 fi
-if [ "$PART" = main ] || [ "$PART" = all ] || [ "$PART" = pool ]; then
-  # The C MuJoCo baseline, then real trials/s of the pool against it: POOL_N Experiment 1 trials (256 drawn, tiled)
-  # through POOL_WIDTH slots, against the fixed batch of POOL_WIDTH (timed on 5 moves); both before the longer
-  # closed-loop sweep. main: 8192 trials through 2048 slots; pool: 49152 through 16384 (the closed loop's largest batch).
-  POOL_WIDTH=${POOL_WIDTH:-$([ "$PART" = pool ] && echo 16384 || echo 2048)}
-  POOL_N=${POOL_N:-$((POOL_WIDTH * $([ "$PART" = pool ] && echo 3 || echo 4)))}
+if [ "$PART" = main ] || [ "$PART" = all ]; then
+  # The C MuJoCo baseline (with MJX's accuracy on the same 64 trials), then real trials/s of the pool against it:
+  # 8192 Experiment 1 trials (256 drawn, tiled) through 2048 slots, against the fixed batch of 2048 (timed on 5
+  # moves); both before the longer closed-loop sweep.
   run c_mujoco_baseline 120 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --out "$W/cbase.json"
-  run pool_throughput "$([ "$PART" = pool ] && echo 380 || echo 200)" python benchmarks/pool_throughput.py --n "$POOL_N" \
-      --distinct 256 --width "$POOL_WIDTH" --max-moves 300 \
-      --batch-moves 5 --out "$W/pool.json"
+  run pool_throughput 200 python benchmarks/pool_throughput.py --n "${POOL_N:-8192}" --distinct 256 \
+      --width "${POOL_WIDTH:-2048}" --max-moves 300 --batch-moves 5 --out "$W/pool.json"
+fi
+if [ "$PART" = pool ]; then
+  # The pool first, at the closed loop's largest batch: 32768 trials (64 drawn, tiled: set-up ~13 s) through 16384
+  # slots against the fixed batch of 16384. On an H100 (2026-12-14) the fixed side took 20 s to compile and 7 s for
+  # its 5 moves (372 s scaled to 300), so the pool side needs ~250 s; then C MuJoCo alone (--no-mjx, ~30 s).
+  run pool_throughput 420 python benchmarks/pool_throughput.py --n "${POOL_N:-32768}" --distinct 64 \
+      --width "${POOL_WIDTH:-16384}" --max-moves 300 --batch-moves 5 --out "$W/pool.json"
+  run c_mujoco_baseline 90 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --no-mjx --out "$W/cbase.json"
 fi
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
