@@ -125,7 +125,10 @@ class ReproduceConfig:
     gains: tuple[tuple[str, Path], ...] = ()
 
     def _check_gains(self):
-        object.__setattr__(self, "gains", tuple((k, Path(v)) for k, v in self.gains))
+        pairs = []
+        for k, v in self.gains:
+            pairs += tuned_gains_in(Path(v), k) if Path(v).is_dir() else [(k, Path(v))]
+        object.__setattr__(self, "gains", tuple(pairs))
         _check_gains_files(self.gains)
 
     def gains_for(self, experiment: str, surface: str):
@@ -223,6 +226,20 @@ def _check_gains_files(pairs) -> dict:
     return out
 
 
+def tuned_gains_in(folder: Path, key: str = "all") -> list[tuple[str, Path]]:
+    """The gains files of a ``mjx-push tune`` output folder: ``tuned_gains.json`` (every surface) and
+    ``tuned_gains_<surface>.json`` (one gain set per surface), as ``(key, path)`` pairs."""
+    if key != "all":
+        raise ReproduceError(f"gains: {key}={folder} is a folder; a folder gives every surface, so pass it alone")
+    found = [("all", folder / "tuned_gains.json")] if (folder / "tuned_gains.json").is_file() else []
+    found += [(s, folder / f"tuned_gains_{s}.json") for s in exps.SURFACES if (folder / f"tuned_gains_{s}.json").is_file()]
+    if not found:
+        extra = " (it holds a gain schedule, which reproduce does not run)" if any(folder.glob("tuned_schedule*.json")) else ""
+        raise ReproduceError(f"gains: folder {folder} has no tuned_gains.json or tuned_gains_<surface>.json "
+                             f"(surfaces {list(exps.SURFACES)}){extra}")
+    return found
+
+
 def parse_gains_args(values) -> tuple[tuple[str, Path], ...]:
     """``--gains FILE`` or ``--gains SURFACE=FILE ...`` as ``(key, path)`` pairs (``FILE`` alone: key ``all``)."""
     pairs = []
@@ -291,8 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fresh", action="store_true", help="delete earlier results in DIR/raw first")
     p.add_argument("--notes", default=None, help="hand-written analysis to include (default: DIR/notes.md if present)")
     p.add_argument("--gains", nargs="+", default=None, metavar="[SURFACE=]FILE",
-                   help="gains files instead of Table 1's: FILE for every surface, or SURFACE=FILE (planar, convex, "
-                        "concave) per surface, e.g. from `mjx-push tune`; Experiment 3 still zeroes the beta servo")
+                   help="gains files instead of Table 1's: FILE for every surface, SURFACE=FILE (planar, convex, "
+                        "concave) per surface, or a `mjx-push tune` output folder (its tuned_gains*.json); "
+                        "Experiment 3 still zeroes the beta servo")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 

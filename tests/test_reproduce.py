@@ -132,6 +132,18 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     p3 = reproduce.draw_task(task3)
     np.testing.assert_allclose(p3.gains.align_kp, 0.1, rtol=1e-6, err_msg="Experiment 3 is planar")
     np.testing.assert_allclose(p3.gains.kp[:, 4], 0.0, err_msg="Experiment 3 zeroes the beta servo on any gains")
+    tuned = tmp_path / "tune_out"
+    tuned.mkdir()
+    with pytest.raises(reproduce.ReproduceError, match="has no tuned_gains.json or tuned_gains_<surface>.json"):
+        _config(tmp_path, "--gains", str(tuned))
+    control.save_gains(planar, tuned / "tuned_gains_planar.json")
+    control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tuned / "tuned_gains_convex.json")
+    from_folder = _config(tmp_path, "--gains", str(tuned))
+    assert dict(from_folder.gains) == {"planar": tuned / "tuned_gains_planar.json",
+                                       "convex": tuned / "tuned_gains_convex.json"}
+    assert float(from_folder.gains_for("exp2", "concave").align_kp) == pytest.approx(0.2), "no file: Table 1's"
+    with pytest.raises(reproduce.ReproduceError, match="is a folder; a folder gives every surface"):
+        _config(tmp_path, "--gains", f"planar={tuned}")
     default = reproduce.draw_task(reproduce.setup_tasks(exp2, cfg.seed)[0])
     np.testing.assert_allclose(default.gains.align_kp, control.Gains.paper().align_kp, rtol=1e-6)
     np.testing.assert_array_equal(default.object_qpos, p.object_qpos, err_msg="gains change nothing else")
