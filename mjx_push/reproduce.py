@@ -129,13 +129,12 @@ class ReproduceConfig:
         for k, v in self.gains:
             pairs += tuned_gains_in(Path(v), k) if Path(v).is_dir() else [(k, Path(v))]
         object.__setattr__(self, "gains", tuple(pairs))
-        _check_gains_files(self.gains)
+        object.__setattr__(self, "_gain_sets", _check_gains_files(self.gains))  # loaded once, not a field
 
     def gains_for(self, experiment: str, surface: str):
         """The gains of one trial: the surface's file, else the ``all`` file, else Table 1's (per experiment)."""
-        files = dict(self.gains)
-        path = files.get(surface, files.get("all"))
-        return exps.gains_for(experiment, None if path is None else _check_gains_files([("all", path)])["all"])
+        sets = self._gain_sets
+        return exps.gains_for(experiment, sets.get(surface, sets.get("all")))
 
     def __post_init__(self):
         object.__setattr__(self, "out", Path(self.out))
