@@ -498,7 +498,8 @@ def draw_task(task):
     with _on_cpu():
         by_surface = {s: control.Gains.from_dict(g) for s, g in gains.items()}
         p = runner.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed)
-        if len(by_surface) > 1:  # a gain set per surface: each trial's own row
+        first = next(iter(gains.values()))
+        if any(g != first for g in gains.values()):  # the surfaces' gain sets differ: each trial's own row
             p = p.replace(gains=jax.tree.map(lambda *xs: jax.numpy.stack(xs), *[by_surface[s.surface] for s in specs]))
         return jax.tree.map(np.asarray, p)
 
