@@ -11,6 +11,12 @@ gain schedule (``mjx_push.tuning.schedule.ScheduledGains``): the plain keys set 
 ``nozone:approach_radius=0,near.align_kp=0.05,blend_radius=40,blend_width=10`` replaces the approach
 zone with an alignment that fades near the target (default blend 60 mm, width 10 mm).
 Gains are inputs of the compiled trial, so every variant reuses one program per object (two with schedules).
+``--grid field=v1,v2,...`` (repeatable, same keys as ``--variant``) adds the cross product of its values as
+variants (named ``field=v,...``); with two grid fields each surface gets a heat map, DIR/gain_grid_<surface>.png,
+of the mean y_targ over all objects. ``--together`` runs every variant of an object in one batch (a GPU runs
+a batch of a few hundred trials in about the time of one: the loop is latency-bound); its variants must be
+all plain or all schedules. ``--merge A/gain_sweep.json B/gain_sweep.json ...`` simulates nothing: it joins the
+rows of runs of the same grid (e.g. one process an object) into DIR/gain_sweep.json and draws their heat maps.
 All variants run the same trials with the same seed and randomisation. Prints, per variant, object and
 surface, the reached count, mean +- sd y_targ over reached trials, status counts and the fraction of moves
 where the contact angle alpha changed sign (the report's zig-zag) and the wall time (an object's first
@@ -20,6 +26,7 @@ variant includes its compile); writes DIR/gain_sweep.json.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -93,7 +100,10 @@ def parse_variant(text: str):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--variant", action="append", required=True, help="NAME:field=value,... (Gains fields)")
+    ap.add_argument("--variant", action="append", default=[], help="NAME:field=value,... (Gains fields)")
+    ap.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
+                    help="cross product of these values as variants (repeatable)")
+    ap.add_argument("--together", action="store_true", help="every variant of an object in one batch")
     ap.add_argument("--experiment", default="exp2", choices=["exp1", "exp2", "exp3"])
     ap.add_argument("--objects", nargs="+", default=None, help="restrict to these objects")
     ap.add_argument("--surfaces", nargs="+", default=None, choices=experiments.SURFACES,
@@ -101,8 +111,17 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=2, help="trials per cell")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                    help="join these gain_sweep.json files (same grid) and plot them; no simulation")
     args = ap.parse_args(argv)
-    variants = [parse_variant(v) for v in args.variant]
+    if args.merge:
+        return merge(args.merge, Path(args.out))
+    grid = parse_grid(args.grid)
+    variants = [parse_variant(v) for v in args.variant + grid_variants(grid)]
+    if not variants:
+        raise SystemExit("give at least one --variant or --grid")
+    if args.together and len({isinstance(g, control.Gains) for _, g in variants}) > 1:
+        raise SystemExit("--together: the variants must be all plain gains or all schedules (one program)")
     if args.surfaces is not None and args.experiment != "exp2":
         raise SystemExit("--surfaces: only Experiment 2 has several surfaces")
     batches = (experiments.exp2(args.trials, surfaces=tuple(args.surfaces)) if args.surfaces
@@ -125,35 +144,149 @@ def main(argv=None) -> int:
         # placements and physics draws do not depend on the gains: drawn once, shared by every variant
         base = runner.draw_params(scene, b.specs, control.Gains.paper(), Randomization(), args.seed)
         scheduled_fn = None
-        for name, gains in variants:
+        n = len(b.specs)
+        runs = [[v] for v in variants] if not args.together else [variants]
+        for run in runs:
             t0 = time.perf_counter()
-            params = base.replace(gains=runner.batch_gains(gains, len(b.specs)))
+            params = _concat([base.replace(gains=runner.batch_gains(g, n)) for _, g in run])
             fn = None
-            if not isinstance(gains, control.Gains):  # a schedule: the controller hook, compiled once per object
+            if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
                 from mjx_push import trial
                 from mjx_push.tuning import schedule
 
                 scheduled_fn = scheduled_fn or trial.make_batch_fn(scene.static, cfg, step_fn=schedule.scheduled_step)
                 fn = scheduled_fn
-            res, rec = runner.run_params(scene, params, cfg, progress=False, batch_fn=fn)
+            res_all, rec_all = runner.run_params(scene, params, cfg, progress=False, batch_fn=fn)
             wall = time.perf_counter() - t0
-            for surface in dict.fromkeys(surfaces):
-                m = surfaces == surface
-                part = {k: np.asarray(v)[m] for k, v in res.items()}
-                s = runner.summarize(part)
-                diag = report.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
-                zz = float(np.nanmean(diag["alpha_flip_frac"]))
-                rows.append({"variant": name, "gains": gains.to_dict(), "object": b.object, "surface": str(surface),
-                             **s, "zigzag_frac": zz, "wall_s": round(wall, 1)})
-                mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
-                acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
-                bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-                print(f"{name:12s} {b.object:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
-                      f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)", flush=True)
+            for k, (name, gains) in enumerate(run):
+                res = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in res_all.items()}
+                rec = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in rec_all.items()}
+                _rows(rows, name, gains, b.object, surfaces, res, rec, wall)
             results.write_json(out / "gain_sweep.json", {**info, "experiment": args.experiment,
                                                          "trials_per_cell": args.trials, "max_moves": args.max_moves,
-                                                         "seed": args.seed, "rows": rows})
+                                                         "seed": args.seed, "together": args.together,
+                                                         "grid": grid, "rows": rows})
+    if len(grid) == 2:
+        for path in plot_grid(rows, grid, out):
+            print(f"wrote {path}")
     return 0
+
+
+def merge(paths: list[str], out: Path) -> int:
+    """Join the rows of several gain_sweep.json files of one grid into ``out``, with its heat maps."""
+    runs = [json.loads(Path(p).read_text()) for p in paths]
+    grids = {json.dumps(r.get("grid", {})) for r in runs}
+    if len(grids) > 1:
+        raise SystemExit(f"--merge: the files have different grids: {sorted(grids)}")
+    keep = ("experiment", "trials_per_cell", "max_moves", "seed")
+    for k in keep:
+        if len({json.dumps(r.get(k)) for r in runs}) > 1:
+            raise SystemExit(f"--merge: the files differ in {k!r}: {[r.get(k) for r in runs]}")
+    rows = [row for r in runs for row in r["rows"]]
+    out.mkdir(parents=True, exist_ok=True)
+    grid = runs[0].get("grid", {})
+    results.write_json(out / "gain_sweep.json", {**{k: runs[0].get(k) for k in keep},
+                                                 "device": runs[0].get("device"), "merged_from": list(paths),
+                                                 "grid": grid, "rows": rows})
+    if len(grid) == 2:
+        for surface in dict.fromkeys(r["surface"] for r in rows):
+            print(f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} {list(grid.values())[1]}")
+            for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface)):
+                print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
+        for path in plot_grid(rows, grid, out):
+            print(f"wrote {path}")
+    return 0
+
+
+def _concat(trees):
+    import jax
+
+    return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
+
+
+def _rows(rows: list, name: str, gains, obj: str, surfaces: np.ndarray, res: dict, rec: dict, wall: float) -> None:
+    """Append (and print) one row per surface of one variant's trials of one object."""
+    for surface in dict.fromkeys(surfaces):
+        m = surfaces == surface
+        part = {k: np.asarray(v)[m] for k, v in res.items()}
+        s = runner.summarize(part)
+        diag = report.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
+        zz = float(np.nanmean(diag["alpha_flip_frac"]))
+        rows.append({"variant": name, "gains": gains.to_dict(), "object": obj, "surface": str(surface),
+                     **s, "zigzag_frac": zz, "wall_s": round(wall, 1)})
+        mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
+        acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
+        bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
+        print(f"{name:12s} {obj:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
+              f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)", flush=True)
+
+
+def parse_grid(items: list[str]) -> dict[str, list[str]]:
+    """``["align_kp=0.1,0.2", ...]`` -> ``{"align_kp": ["0.1", "0.2"], ...}`` (values checked by parse_variant)."""
+    grid = {}
+    for item in items:
+        key, _, values = item.partition("=")
+        vals = [v for v in values.split(",") if v]
+        if not key or not vals:
+            raise SystemExit(f"--grid {item!r}: expected FIELD=V1,V2,...")
+        if key in grid:
+            raise SystemExit(f"--grid: {key} given twice")
+        grid[key] = vals
+    return grid
+
+
+def grid_variants(grid: dict[str, list[str]]) -> list[str]:
+    """The cross product of ``grid``'s values as ``--variant`` texts, named by their values."""
+    import itertools
+
+    keys = list(grid)
+    out = []
+    for combo in itertools.product(*(grid[k] for k in keys)):
+        body = ",".join(f"{k}={v}" for k, v in zip(keys, combo))
+        out.append(f"{body}:{body}")
+    return out
+
+
+def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np.ndarray:
+    """Mean y_targ (mm, reached trials of every object) per grid cell, ``[len(values 0), len(values 1)]``."""
+    (k0, v0), (k1, v1) = grid.items()
+    table = np.full((len(v0), len(v1)), np.nan)
+    for i, a in enumerate(v0):
+        for j, c in enumerate(v1):
+            name = f"{k0}={a},{k1}={c}"
+            sel = [r for r in rows if r["variant"] == name and r["surface"] == surface and r["reached"]]
+            if sel:
+                table[i, j] = sum(r["y_targ_mean_mm"] * r["reached"] for r in sel) / sum(r["reached"] for r in sel)
+    return table
+
+
+def plot_grid(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[Path]:
+    """One heat map a surface of :func:`grid_table`, each cell labelled with its value."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    (k0, v0), (k1, v1) = grid.items()
+    paths = []
+    for surface in dict.fromkeys(r["surface"] for r in rows):
+        table = grid_table(rows, grid, surface)
+        fig, ax = plt.subplots(figsize=(1.2 * len(v1) + 2, 0.9 * len(v0) + 1.5))
+        im = ax.imshow(table, cmap="viridis_r", origin="lower")
+        for (i, j), v in np.ndenumerate(table):
+            ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", color="w", fontsize=9)
+        ax.set_xticks(range(len(v1)), v1)
+        ax.set_yticks(range(len(v0)), v0)
+        ax.set_xlabel(k1)
+        ax.set_ylabel(k0)
+        ax.set_title(f"mean y_targ (mm), {surface}, all objects")
+        fig.colorbar(im, ax=ax, label="mm")
+        fig.tight_layout()
+        path = out / f"gain_grid_{surface}.png"
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        paths.append(path)
+    return paths
 
 
 if __name__ == "__main__":

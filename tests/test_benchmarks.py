@@ -212,6 +212,30 @@ def test_gain_sweep_variants_override_the_paper_gains():
             gain_sweep.parse_variant(bad)
 
 
+def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
+    import gain_sweep
+
+    grid = gain_sweep.parse_grid(["align_kp=0.1,0.3", "kp.3=0.5,0.9,1.2"])
+    texts = gain_sweep.grid_variants(grid)
+    assert len(texts) == 6 and texts[0] == "align_kp=0.1,kp.3=0.5:align_kp=0.1,kp.3=0.5"
+    name, g = gain_sweep.parse_variant(texts[-1])
+    np.testing.assert_allclose([g.align_kp, g.kp[3]], [0.3, 1.2], rtol=1e-6)
+    for bad, msg in (("align_kp", "FIELD=V1"), ("=0.1", "FIELD=V1")):
+        with pytest.raises(SystemExit, match=msg):
+            gain_sweep.parse_grid([bad])
+    with pytest.raises(SystemExit, match="given twice"):
+        gain_sweep.parse_grid(["align_kp=0.1", "align_kp=0.2"])
+    rows = [{"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 3, "y_targ_mean_mm": 2.0},
+            {"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 1, "y_targ_mean_mm": 6.0},
+            {"variant": "align_kp=0.3,kp.3=1.2", "surface": "planar", "reached": 0, "y_targ_mean_mm": None}]
+    table = gain_sweep.grid_table(rows, grid, "planar")
+    assert table.shape == (2, 3)
+    assert table[0, 0] == pytest.approx(3.0)  # weighted by reached trials: (3 * 2 + 1 * 6) / 4
+    assert np.isnan(table[1, 2]) and np.isnan(table[0, 1])
+    (png,) = gain_sweep.plot_grid(rows, grid, tmp_path)
+    assert png.name == "gain_grid_planar.png" and png.stat().st_size > 1000
+
+
 def test_gain_sweep_schedule_variants():
     import gain_sweep
     from mjx_push.tuning import schedule
