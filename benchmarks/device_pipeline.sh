@@ -11,6 +11,8 @@
 #          merged into one report; REPRO_ARGS set: one process with those arguments)
 #   tune   `mjx-push tune tuning/examples/gpu_h100.yaml` with --time-budget $TUNE_S (default 700)
 #   oracle `mjx-push reproduce --experiment 1 2 3 --perception oracle` (all 710 trials, split as for cnn)
+#   sweep  `benchmarks/gain_sweep.py --together` one process an object of $SWEEP_OBJECTS (default the five prisms),
+#          with $SWEEP_ARGS (default: the planar align_kp x align_kd grid, 10 trials a cell), merged into sweep/all
 #   bench  waits until the other lanes of the same `start` have ended (the GPU and CPUs are then quiet), then
 #          `run_all_gpu.sh $BENCH_PART` (default all) with TOTAL_S=$BENCH_S (default 900) into $COL/bench;
 #          BENCH_UNTIL=S instead ends it S seconds after `start` (what is left of a lease's device time)
@@ -103,6 +105,20 @@ lane_tune() {
 
 lane_oracle() { reproduce_all oracle 2; }
 
+lane_sweep() {  # one gain_sweep.py process an object (a batch of every variant each), then one merged report
+  cd "$ROOT/src" || return 1
+  local o out=$COL/sweep
+  stamp "sweep start"
+  for o in ${SWEEP_OBJECTS:-blue_square red_square yellow_triangle circle hexagon}; do
+    python benchmarks/gain_sweep.py --out "$out/$o" --objects "$o" --together ${SWEEP_ARGS:---surfaces planar \
+      --trials 10 --grid align_kp=0.1,0.15,0.2,0.25,0.3 --grid align_kd=0.25,0.5,1.0,1.5} > "$out/$o.log" 2>&1 &
+  done
+  wait
+  grep -h -v -E "Failed to import (warp|mujoco_warp)" "$out"/*.log
+  python benchmarks/gain_sweep.py --out "$out/all" --merge "$out"/*/gain_sweep.json
+  stamp "sweep end"
+}
+
 lane_bench() {  # after the other lanes: timings of a quiet machine, not of concurrent jobs
   local l
   for l in $BENCH_AFTER; do
@@ -122,7 +138,7 @@ case "$mode" in
     cp -r benchmarks tuning scenes .tactile_run "$ROOT/src/" || exit 1
     BENCH_AFTER=$(for l in ${*:-$LANES}; do [ "$l" = bench ] || printf '%s ' "$l"; done)
     T_START=$(date +%s)
-    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS SPLIT SPLIT_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
+    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS SPLIT SPLIT_ARGS SWEEP_OBJECTS SWEEP_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
