@@ -46,6 +46,29 @@ def test_check_rejects_pathwise_where_the_objective_jumps():
     assert min(e["smoothed"]["cosine"] for e in c["settings"]) > 0.9
 
 
+def test_snr_and_cosine_ceiling():
+    g = estimators.GradResult("x", 0.0, np.array([3.0, 4.0]), np.array([0.0, 0.0]), 0, 0, 0)
+    noisy = estimators.GradResult("y", 0.0, np.array([3.0, 4.0]), np.array([3.0, 4.0]), 0, 0, 0)
+    assert estimators.snr(g) == np.inf and estimators.snr(noisy) == pytest.approx(1.0)
+    assert estimators.cosine_ceiling(g, g) == pytest.approx(1.0)
+    assert estimators.cosine_ceiling(noisy, g) == pytest.approx(0.0)  # all of |g_y| is its noise
+    half = estimators.GradResult("z", 0.0, np.array([3.0, 4.0]), np.array([0.0, 5.0 * np.sqrt(0.75)]), 0, 0, 0)
+    assert estimators.cosine_ceiling(half, g) == pytest.approx(0.5)  # signal^2 = 25 - 18.75, sqrt(6.25 * 25) / 25
+
+
+def test_check_says_when_its_reference_is_noise():
+    """Where the batch-mean gradient is ~0 but trials disagree, FD's SNR is < 1 and the check says so."""
+    pr = problem.ToyProblem(d=3, wobble=0.0)
+    ids = pr.check_rows(16).trial
+    pr.c = pr.c.at[ids].set(pr.c[ids] - pr.c[ids].mean(0))  # the check rows' mean gradient at theta = 0 is 0
+    c = check.run_check(pr, SPEC, log=lambda m: None)
+    first = c["settings"][0]
+    assert first["fd_snr"] < 0.2 and 0 in c["noisy_reference_settings"]
+    assert first["smoothed"]["cosine_ceiling"] < 0.3
+    assert "mostly noise" in c["reason"]
+    assert all(e["fd_snr"] > 1 for e in c["settings"][1:])  # away from theta = 0 the slope stands out
+
+
 def test_smoothed_estimate_is_unbiased_for_a_quadratic():
     pr = problem.ToyProblem(d=2, wobble=0.0)
     rows = pr.check_rows(8)

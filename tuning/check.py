@@ -6,7 +6,9 @@ numbers, each estimator is compared with central finite differences of the
 batch-mean objective at step ``fd_step`` (the reference; by default the
 smoothing scale ``estimator.sigma``, the scale of an optimiser step): cosine
 similarity and relative error ``|g - g_fd| / |g_fd|``, plus each one's cost in
-trial evaluations and wall time. FD at a smaller step ``fd_step_small`` is
+trial evaluations and wall time. Each also gets its signal-to-noise ratio (``|g| / |se|``) and
+the cosine ceiling its noise and the reference's allow (:func:`estimators.cosine_ceiling`): with a
+reference whose SNR is below 1 a low cosine says little, and the check says so. FD at a smaller step ``fd_step_small`` is
 compared with the reference too: when the two disagree the objective is not
 smooth at that scale (contact events, status changes), which is when pathwise
 derivatives cannot be trusted.
@@ -77,13 +79,15 @@ def run_check(problem, spec, log=print) -> dict:
             "fd_small_grad": fd_s.grad.tolist(),
             "fd_small_cosine": est.cosine(fd_s.grad, fd.grad),
             "fd_small_rel_error": est.rel_error(fd_s.grad, fd.grad),
+            "fd_snr": est.snr(fd),
         }
         for name in ("smoothed", "pathwise"):
             if name not in res:
                 continue
             g = res[name][k]
             entry[name] = {"grad": g.grad.tolist(), "se": g.se.tolist(), "cosine": est.cosine(g.grad, fd.grad),
-                           "rel_error": est.rel_error(g.grad, fd.grad), "n_bad": g.n_bad}
+                           "rel_error": est.rel_error(g.grad, fd.grad), "n_bad": g.n_bad,
+                           "snr": est.snr(g), "cosine_ceiling": est.cosine_ceiling(g, fd)}
         per.append(entry)
     n_set = len(settings)
     cost = {
@@ -105,6 +109,10 @@ def run_check(problem, spec, log=print) -> dict:
         chosen = es.name
         ok = {"pathwise": pw_ok, "smoothed": sm_ok, "fd": True}[chosen]
         why = f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
+    noisy = [k for k, e in enumerate(per) if e["fd_snr"] < 1.0]
+    if noisy:
+        why += (f"; the FD reference is mostly noise (SNR < 1) at setting(s) {noisy}: its cosines say little, "
+                "more check.trials would")
     out = {
         "trials": rows.n,
         "fd_step": h,
@@ -115,6 +123,7 @@ def run_check(problem, spec, log=print) -> dict:
         "max_rel_error": cs.max_rel_error,
         "settings": per,
         "cost": cost,
+        "noisy_reference_settings": noisy,
         "pathwise_passes": bool(pw_ok),
         "smoothed_passes": bool(sm_ok),
         "chosen": chosen,

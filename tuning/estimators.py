@@ -160,6 +160,26 @@ def cosine(a, b) -> float:
     return float(np.dot(a, b) / (na * nb))
 
 
+def snr(g: GradResult) -> float:
+    """Signal-to-noise ratio of an estimate, ``|grad| / |se|``: below about 1 it is mostly noise."""
+    n, e = np.linalg.norm(g.grad), np.linalg.norm(g.se)
+    return float(n / e) if e > 0 else float("inf")
+
+
+def cosine_ceiling(a: GradResult, b: GradResult) -> float:
+    """The cosine two unbiased estimates of one gradient would have on average, given their noise alone.
+
+    ``E[g_a . g_b] = |g|^2`` for independent noise, and ``|g|^2`` is estimated from each as
+    ``|g_x|^2 - |se_x|^2`` (their geometric mean). A measured cosine near this ceiling is as good as
+    the batch allows; far below it, the estimators disagree.
+    """
+    na2, nb2 = float(np.sum(a.grad ** 2)), float(np.sum(b.grad ** 2))
+    if na2 == 0 or nb2 == 0:
+        return 1.0 if na2 == nb2 else 0.0
+    s2 = np.sqrt(max(na2 - float(np.sum(a.se ** 2)), 0.0) * max(nb2 - float(np.sum(b.se ** 2)), 0.0))
+    return float(s2 / np.sqrt(na2 * nb2))
+
+
 def rel_error(a, ref) -> float:
     """``|a - ref| / |ref|`` (inf when the reference is 0 and ``a`` is not)."""
     n = np.linalg.norm(ref)

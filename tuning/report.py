@@ -156,17 +156,22 @@ def _check_md(chk: dict) -> list[str]:
              f"sigma = {chk['sigma']:g}, {chk['pairs']} antithetic pairs per trial. Pathwise passes when "
              f"cos >= {chk['min_cosine']:g} and rel <= {chk['max_rel_error']:g} at every setting.")
     L.append("")
-    L.append("| setting | objective | reached | pathwise cos | pathwise rel | smoothed cos | smoothed rel | "
-             f"FD h={chk['fd_step_small']:g} vs h={chk['fd_step']:g}: cos | rel |")
-    L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    L.append("| setting | objective | reached | pathwise cos | pathwise rel | smoothed cos (ceiling) | smoothed rel | "
+             f"FD h={chk['fd_step_small']:g} vs h={chk['fd_step']:g}: cos | rel | SNR: FD | smoothed |")
+    L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for k, e in enumerate(chk["settings"]):
         pw = e.get("pathwise")
         sm = e["smoothed"]
+        ceil = f" ({sm['cosine_ceiling']:.2f})" if "cosine_ceiling" in sm else ""
+        snrs = (f"{e['fd_snr']:.2f} | {sm['snr']:.2f}" if "fd_snr" in e else "n/a | n/a")
         L.append(f"| {k} (|theta| {np.linalg.norm(e['theta']):.2f}) | {e['objective']:.3f} | "
                  f"{e['reached'] * 100:.0f} % | "
                  + (f"{pw['cosine']:.3f} | {pw['rel_error']:.3f}" if pw else "n/a | n/a")
-                 + f" | {sm['cosine']:.3f} | {sm['rel_error']:.3f} | {e['fd_small_cosine']:.3f} | "
-                 f"{e['fd_small_rel_error']:.3f} |")
+                 + f" | {sm['cosine']:.3f}{ceil} | {sm['rel_error']:.3f} | {e['fd_small_cosine']:.3f} | "
+                 f"{e['fd_small_rel_error']:.3f} | {snrs} |")
+    L.append("")
+    L.append("SNR: |gradient| / |standard error| over the check's trials (below about 1: mostly noise). Ceiling: "
+             "the cosine two unbiased estimates with these noise levels would have on average.")
     L.append("")
     c = chk["cost"]
     cost = [f"FD: {c['fd']['rows_per_gradient']} trials, {c['fd']['wall_s_per_gradient']:.1f} s",
