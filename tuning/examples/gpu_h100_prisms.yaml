@@ -44,7 +44,7 @@ free:
   align_kd: true
 per_surface: true
 estimator: {name: smoothed, sigma: 0.1, pairs: 8}
-check: {settings: 2, radius: 0.2, trials: 15, pairs: 8}
+check: {settings: 2, radius: 0.2, trials: 60, pairs: 8}   # 60: the first GPU check's 16 gave its FD reference SNR < 1 (docs/tuning.md)
 optimizer: {name: adam, learning_rate: 0.1, clip_norm: 1.0, schedule: cosine, final_fraction: 0.3}
 batch_size: 60          # the whole training pool (60 trials: 12 an object), fresh perception noise each step
 steps: 10
