@@ -240,6 +240,8 @@ def grid_variants(grid: dict[str, list[str]]) -> list[str]:
     import itertools
 
     keys = list(grid)
+    if not keys:
+        return []
     out = []
     for combo in itertools.product(*(grid[k] for k in keys)):
         body = ",".join(f"{k}={v}" for k, v in zip(keys, combo))

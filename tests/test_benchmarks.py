@@ -218,6 +218,7 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
     grid = gain_sweep.parse_grid(["align_kp=0.1,0.3", "kp.3=0.5,0.9,1.2"])
     texts = gain_sweep.grid_variants(grid)
     assert len(texts) == 6 and texts[0] == "align_kp=0.1,kp.3=0.5:align_kp=0.1,kp.3=0.5"
+    assert gain_sweep.grid_variants({}) == []  # no --grid: only the --variant list
     name, g = gain_sweep.parse_variant(texts[-1])
     np.testing.assert_allclose([g.align_kp, g.kp[3]], [0.3, 1.2], rtol=1e-6)
     for bad, msg in (("align_kp", "FIELD=V1"), ("=0.1", "FIELD=V1")):
