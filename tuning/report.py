@@ -171,7 +171,8 @@ def _check_md(chk: dict) -> list[str]:
                  f"{e['fd_small_rel_error']:.3f} | {snrs} |")
     L.append("")
     L.append("SNR: |gradient| / |standard error| over the check's trials (below about 1: mostly noise). Ceiling: "
-             "the cosine two unbiased estimates with these noise levels would have on average.")
+             "the cosine two unbiased estimates with these noise levels would have on average if their noise were "
+             "independent (the check's common random numbers correlate it, so a measured cosine can exceed it).")
     L.append("")
     c = chk["cost"]
     cost = [f"FD: {c['fd']['rows_per_gradient']} trials, {c['fd']['wall_s_per_gradient']:.1f} s",
