@@ -21,7 +21,8 @@
 #   REPRO_ARGS="--quick --experiment 1 --offsets 0 --angles 0 --max-moves 3" bash benchmarks/device_pipeline.sh start
 # The lanes share the GPU and the CPUs, so their wall times are those of concurrent jobs (logged per step).
 # `collect S` waits until every lane has ended or S seconds have passed, then packs each lane's folder into
-# $OUT/<lane>.tgz (logs, reports, checkpoints; the CNN weights as $OUT/cnn_best.tgz) and prints the lanes' states.
+# $OUT/<lane>.tgz (logs, reports, checkpoints; the CNN weights as $OUT/cnn_best.tgz) and prints the lanes' states;
+# it packs them every 60 s while it waits too, so a call cut short by the device's limit still returns them.
 set -u
 ROOT=/tmp/pipe
 COL=$ROOT/col
@@ -148,20 +149,28 @@ case "$mode" in
     done
     sleep 2; echo "started: $(ls "$COL")";;
   collect)
-    wait_s=${1:?collect WAIT_S}; t0=$(date +%s)
+    wait_s=${1:?collect WAIT_S}; t0=$(date +%s); last=$t0
+    pack() {  # every lane's folder into $OUT (also every 60 s while waiting: a call cut short still returns them)
+      local d lane
+      for d in "$COL"/*/; do
+        lane=$(basename "$d")
+        # the device returns files of <= 16 MiB: the CNN weights (best.tgz, 13 MB) travel on their own
+        tar czf "${OUT:-/tmp}/$lane.tgz.part" -C "$COL" --exclude "$lane/train/best" --exclude "*.tgz" "$lane" \
+          2>/dev/null && mv "${OUT:-/tmp}/$lane.tgz.part" "${OUT:-/tmp}/$lane.tgz"
+        [ -f "$d/train/best.tgz" ] && cp "$d/train/best.tgz" "${OUT:-/tmp}/${lane}_best.tgz"
+      done
+    }
     while [ $(( $(date +%s) - t0 )) -lt "$wait_s" ]; do
       open=0; for d in "$COL"/*/; do [ -f "$d/rc" ] || open=1; done
       [ $open = 0 ] && break
+      [ $(( $(date +%s) - last )) -ge 60 ] && { pack; last=$(date +%s); }
       sleep 5
     done
     cat "$COL/device.txt"
     for d in "$COL"/*/; do
-      lane=$(basename "$d")
-      echo "== lane $lane: rc $(cat "$d/rc" 2>/dev/null || echo running)"; tail -n 4 "$d/lane.log"
-      # the device returns files of <= 16 MiB: the CNN weights (best.tgz, 13 MB) travel on their own
-      tar czf "${OUT:-/tmp}/$lane.tgz" -C "$COL" --exclude "$lane/train/best" --exclude "*.tgz" "$lane" 2>/dev/null
-      [ -f "$d/train/best.tgz" ] && cp "$d/train/best.tgz" "${OUT:-/tmp}/${lane}_best.tgz"
+      echo "== lane $(basename "$d"): rc $(cat "$d/rc" 2>/dev/null || echo running)"; tail -n 4 "$d/lane.log"
     done
+    pack
     ls -la "${OUT:-/tmp}";;
   *) echo "unknown mode $mode (start | collect)"; exit 2;;
 esac
