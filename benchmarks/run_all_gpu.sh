@@ -36,6 +36,8 @@ run() {
   echo "== $name (budget ${b} s, $(left) s left in the call): $*" | tee -a "$LOG"
   timeout -k 5 $(( b + 40 )) "$@" --budget-s "$b" ${QUICK:+--quick} 2>&1 | grep -v -E "Failed to import (warp|mujoco_warp)" | tee -a "$LOG"
   echo "== $name: rc ${PIPESTATUS[0]}, $(( $(date +%s) - T0 )) s into the call" | tee -a "$LOG"
+  # every script's JSON so far, as one file (a call cut short by the device's limit still returns them)
+  (cd "$W" && tar czf "$OUT/json_so_far.tgz.part" ./*.json 2>/dev/null && mv "$OUT/json_so_far.tgz.part" "$OUT/json_so_far.tgz")
 }
 { echo "== run_all_gpu.sh $PART, $(date -Is)"; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null;
   nproc; python -c "import jax; print('jax', jax.__version__, jax.devices())"; } 2>&1 | tee -a "$LOG"
