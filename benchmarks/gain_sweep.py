@@ -148,7 +148,7 @@ def main(argv=None) -> int:
         runs = [[v] for v in variants] if not args.together else [variants]
         for run in runs:
             t0 = time.perf_counter()
-            params = _concat([base.replace(gains=runner.batch_gains(g, n)) for _, g in run])
+            params = runner.concat_trees([base.replace(gains=runner.batch_gains(g, n)) for _, g in run])
             fn = None
             if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
                 from mjx_push import trial
@@ -198,12 +198,6 @@ def merge(paths: list[str], out: Path) -> int:
     return 0
 
 
-def _concat(trees):
-    import jax
-
-    return trees[0] if len(trees) == 1 else jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *trees)
-
-
 def _rows(rows: list, name: str, gains, obj: str, surfaces: np.ndarray, res: dict, rec: dict, wall: float) -> None:
     """Append (and print) one row per surface of one variant's trials of one object."""
     for surface in dict.fromkeys(surfaces):
@@ -242,11 +236,13 @@ def grid_variants(grid: dict[str, list[str]]) -> list[str]:
     keys = list(grid)
     if not keys:
         return []
-    out = []
-    for combo in itertools.product(*(grid[k] for k in keys)):
-        body = ",".join(f"{k}={v}" for k, v in zip(keys, combo))
-        out.append(f"{body}:{body}")
-    return out
+    return [f"{_grid_name(keys, combo)}:{_grid_name(keys, combo)}"
+            for combo in itertools.product(*(grid[k] for k in keys))]
+
+
+def _grid_name(keys, values) -> str:
+    """A grid cell's variant name (and its ``--variant`` body): ``field=v,field=v``."""
+    return ",".join(f"{k}={v}" for k, v in zip(keys, values))
 
 
 def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np.ndarray:
@@ -255,7 +251,7 @@ def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np
     table = np.full((len(v0), len(v1)), np.nan)
     for i, a in enumerate(v0):
         for j, c in enumerate(v1):
-            name = f"{k0}={a},{k1}={c}"
+            name = _grid_name((k0, k1), (a, c))
             sel = [r for r in rows if r["variant"] == name and r["surface"] == surface and r["reached"]]
             if sel:
                 table[i, j] = sum(r["y_targ_mean_mm"] * r["reached"] for r in sel) / sum(r["reached"] for r in sel)

@@ -558,12 +558,6 @@ def draw_all(tasks: list, workers: int, progress: bool) -> list:
     return out
 
 
-def _concat(trees):
-    import jax
-
-    return jax.tree.map(lambda *xs: np.concatenate(xs, 0), *trees)
-
-
 def _take(tree, idx):
     import jax
 
@@ -759,14 +753,18 @@ def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
             tasks.append(t)
             owners.append(p)
     shards = draw_all(tasks, workers, progress)
-    return {id(p): _concat([s for s, o in zip(shards, owners) if o is p]) for p in plans}, workers
+    from mjx_push import runner
+
+    return {id(p): runner.concat_trees([s for s, o in zip(shards, owners) if o is p]) for p in plans}, workers
 
 
 def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tcfg, backend: str) -> list[Group]:
+    from mjx_push import runner
+
     groups = []
     for name, ps in group_by_object(plans).items():
         scene = _scene(name)
-        params = _concat([params_of[id(p)] for p in ps])
+        params = runner.concat_trees([params_of[id(p)] for p in ps])
         n = sum(len(p) for p in ps)
         slots = pool_slots(n, cfg.pool_slots, cfg.chunk, backend, cfg.perception)
         if slots:

@@ -191,10 +191,12 @@ def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, 
         records.append(jax.tree.map(lambda x: np.asarray(x)[:keep], rec))
         bar.update(keep)
     bar.close()
-    cat = lambda *xs: np.concatenate(xs, 0)  # noqa: E731
-    res = jax.tree.map(cat, *results)
-    recs = jax.tree.map(cat, *records)
-    return dataclasses.asdict(res), dataclasses.asdict(recs)
+    return dataclasses.asdict(concat_trees(results)), dataclasses.asdict(concat_trees(records))
+
+
+def concat_trees(trees):
+    """Pytrees of batched arrays joined along the batch axis, as NumPy arrays."""
+    return jax.tree.map(lambda *xs: np.concatenate(xs, 0), *trees)
 
 
 def scenario_specs(sc: Scenario) -> list[TrialSpec]:
