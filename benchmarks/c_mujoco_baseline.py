@@ -2,6 +2,7 @@
 
     python benchmarks/c_mujoco_baseline.py --n 128 --max-moves 300 --out cbase.json
     python benchmarks/c_mujoco_baseline.py --quick --out /tmp/cbase.json      # CPU smoke run
+    python benchmarks/c_mujoco_baseline.py --perception cnn --n 32 --out cbase_cnn.json
 
 Experiment 1 trials (blue square, planar foam, start 1; the 21 offset x angle
 cells in turn, randomised as ``Randomization()`` with ``--seed``) run in a
@@ -18,6 +19,13 @@ default device (compile and run timed apart), and both sides' y_targ,
 success rate and status counts are reported next to each other. Its trials/s
 is at this (small) batch; the throughput at large batches is
 ``closed_loop.py``'s job.
+
+``--perception cnn`` puts the tactile CNN in both loops: each C worker renders
+the tactile image and runs the shipped Table 2 network on its one CPU core
+(``np_cnn.CNNPerceiver``: our pipeline on the JAX CPU backend, the MJX trial's
+per-move keys), and the MJX side runs ``run_job.cnn_batch_fn``. This is the
+baseline for issue #6's CNN-in-the-loop target: what a user would run to get
+the CNN's closed loop without MJX.
 """
 
 from __future__ import annotations
@@ -36,7 +44,7 @@ def _per_trial_numpy(params_np, i):
     import numpy as np
 
     p = jax.tree.map(lambda x: x[i], params_np)
-    return {
+    return {"key": np.asarray(p.key, np.uint32),
         "gains": {f: np.asarray(getattr(p.gains, f), np.float64) for f in p.gains.__dataclass_fields__},
         "T_start": p.T_start, "T_target": p.T_target, "object_qpos": p.object_qpos,
         "tip_friction": float(p.tip_friction), "surface_friction": float(p.surface_friction),
@@ -75,6 +83,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--no-mjx", action="store_true", help="C MuJoCo only")
+    ap.add_argument("--perception", choices=("oracle", "cnn"), default="oracle",
+                    help="cnn: the shipped tactile CNN in both loops (C side: one CPU core a worker)")
+    ap.add_argument("--cnn-checkpoint", default=None, help="checkpoint folder for --perception cnn (default: shipped)")
     ap.add_argument("--cone", choices=("pyramidal", "elliptic"), default=None,
                     help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)")
     a = ap.parse_args(argv)
@@ -107,7 +118,7 @@ def main(argv=None) -> int:
     setup_s = time.perf_counter() - t
     print(f"setup {setup_s:.1f} s: {n} Experiment 1 trials, max {a.max_moves} moves, "
           f"{C.steps_per_move(cfg)} physics steps a move", flush=True)
-    out = {"benchmark": "c_mujoco_baseline", "info": info, "n": n, "max_moves": a.max_moves,
+    out = {"benchmark": "c_mujoco_baseline", "perception": a.perception, "info": info, "n": n, "max_moves": a.max_moves,
            "steps_per_move": C.steps_per_move(cfg), "setup_s": setup_s, "scene": C.scene_info(scene)}
 
     # --- C MuJoCo + NumPy on every core ---
@@ -118,9 +129,12 @@ def main(argv=None) -> int:
     for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[k] = "1"  # one core a worker process
     ctx = mp.get_context("spawn")
+    cnn = a.perception == "cnn"
     t = time.perf_counter()
-    with ctx.Pool(a.workers, initializer=np_push.worker_init, initargs=(scene.mj_model, static, cfg_d, T_BW, prisms)) as pool:
-        pool.map(np_push.worker_run, [jobs[0]] * a.workers, chunksize=1)  # start every worker and warm it up
+    initargs = (scene.mj_model, static, cfg_d, T_BW, prisms, cnn, a.cnn_checkpoint, ctx.Barrier(a.workers))
+    with ctx.Pool(a.workers, initializer=np_push.worker_init, initargs=initargs) as pool:
+        # one warm-up a worker (the barrier makes it reach every worker): the CNN's jit happens here, untimed
+        warm_s = pool.map(np_push.worker_warm, [jobs[0]] * a.workers, chunksize=1)
         start_s = time.perf_counter() - t
         t = time.perf_counter()
         c_res = []
@@ -137,6 +151,7 @@ def main(argv=None) -> int:
         "moves_per_s": float(moves.sum()) / c_wall, "steps_per_s": steps / c_wall,
         "core_s_per_trial": core_s / n, "us_per_step_one_core": 1e6 * core_s / steps,
         "us_per_step_physics_only": 1e6 * phys_s / steps, "physics_fraction_of_core_time": phys_s / core_s,
+        "warm_up_s_max": float(max(warm_s)),
         "summary": summarize(status, [r["y_targ_mm"] for r in c_res], moves),
     }
     cs = out["c_mujoco"]
@@ -145,17 +160,29 @@ def main(argv=None) -> int:
           f"{cs['us_per_step_physics_only']:.1f} us of it in mj_step and mocap updates); "
           f"pool start {start_s:.1f} s", flush=True)
     print(f"  C MuJoCo: {_fmt(cs['summary'])}", flush=True)
+    if cnn:
+        perc_s = float(sum(r["perceive_s"] for r in c_res))
+        cs["perceive_ms_per_frame"] = 1e3 * perc_s / float(moves.sum())
+        cs["perceive_fraction_of_core_time"] = perc_s / core_s
+        print(f"CNN on one core a worker: {cs['perceive_ms_per_frame']:.1f} ms a frame (render + preprocess + CNN), "
+              f"{100 * cs['perceive_fraction_of_core_time']:.1f} % of the core time; jit {cs['warm_up_s_max']:.1f} s",
+              flush=True)
     C.write_json(a.out, out)
 
     # --- the same trials in MJX ---
     if not a.no_mjx:
         est = 60.0 if info["backend"] != "cpu" else 0.0
         if budget.allows(est):
-            fn = runner._batch_fn(scene.static, cfg)
+            if cnn:
+                from mjx_push import run_job
+
+                fn, extra = run_job.cnn_batch_fn(scene, cfg)
+            else:
+                fn, extra = runner._batch_fn(scene.static, cfg), None
             pd = jax.device_put(params)
-            compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, pd, None)
+            compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, pd, extra)
             t = time.perf_counter()
-            res, _rec = runner.run_params(scene, pd, cfg, chunk=n, progress=False, batch_fn=compiled)
+            res, _rec = runner.run_params(scene, pd, cfg, chunk=n, progress=False, batch_fn=compiled, extra=extra)
             run_s = time.perf_counter() - t
             out["mjx"] = {"batch": n, "lower_s": lower_s, "compile_s": compile_s, "run_s": run_s,
                           "trials_per_s": n / run_s, "steps_per_s": n * C.steps_per_trial(cfg) / run_s,

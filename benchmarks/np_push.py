@@ -236,10 +236,12 @@ class CTrial:
 
     ``static``: a dict of ``trial.SceneStatic``'s fields; ``cfg``: a dict of
     ``trial.TrialConfig``'s fields; ``T_BW``: the work frame (4, 4) in base
-    coordinates; ``prisms``: NumPy arrays of the object's ``contact.PrismSet``.
+    coordinates; ``prisms``: NumPy arrays of the object's ``contact.PrismSet``;
+    ``perceive``: ``(T_BS_fwd, T_BO, key, move) -> (6,)`` in place of the oracle
+    (``np_cnn.CNNPerceiver``), or None for the oracle with the given noise draws.
     """
 
-    def __init__(self, mj_model: mujoco.MjModel, static: dict, cfg: dict, T_BW, prisms: dict):
+    def __init__(self, mj_model: mujoco.MjModel, static: dict, cfg: dict, T_BW, prisms: dict, perceive=None):
         self.m = mj_model
         self.d = mujoco.MjData(mj_model)
         self.st = static
@@ -248,6 +250,7 @@ class CTrial:
         self.T_WB = inverse(self.T_BW)
         self.prisms = {k: np.asarray(v) for k, v in prisms.items()}
         self._orig = {k: getattr(mj_model, k).copy() for k in ("pair_friction", "body_mass", "body_inertia", "body_ipos", "hfield_data")}
+        self.perceive = perceive
         self.steps = 0
         self.physics_s = 0.0
 
@@ -278,7 +281,8 @@ class CTrial:
         return free_body_matrix_mm(self.d.qpos, self.st["object_qpos_adr"])
 
     def run(self, p: dict, noise, record: bool = False) -> dict:
-        """One closed-loop trial; ``p``: one trial's TrialParams as NumPy; ``noise``: (max_moves, 3) oracle draws.
+        """One closed-loop trial; ``p``: one trial's TrialParams as NumPy (with ``key`` when ``perceive`` is set);
+        ``noise``: (max_moves, 3) oracle draws (unused with ``perceive``).
 
         With ``record``, the result also has per-move ``contact_true`` (depth, alpha, beta) and
         ``sensor_pos_w`` / ``object_pos_w`` (work frame, mm), like ``trial.MoveRecord``.
@@ -296,6 +300,7 @@ class CTrial:
         self.physics_s = 0.0
         self._follow(T_start, T_start, cfg["initial_settle_substeps"])
         ctrl = init_state()
+        perceive_s = 0.0
         T_robot, T_cmd = T_start, T_start
         status, moves, lost = RUNNING, 0, 0
         y_targ = distance = math.inf
@@ -312,7 +317,12 @@ class CTrial:
             self._follow(T_cmd, T_fwd, cfg["tap_substeps"])
             self._follow(T_fwd, T_fwd, cfg["settle_substeps"])
             c_true = contact_pose(T_fwd, self._object_matrix(), self.prisms, st["tip_radius_mm"])
-            c_seen = oracle(c_true, noise[k])
+            if self.perceive is None:
+                c_seen = oracle(c_true, noise[k])
+            else:
+                t_p = time.perf_counter()
+                c_seen = self.perceive(T_fwd, self._object_matrix(), p["key"], k)
+                perceive_s += time.perf_counter() - t_p
             self._follow(T_fwd, T_back, cfg["back_substeps"])
             T_BO = self._object_matrix()
             distance, y_targ = target_offset(T_back, T_target)
@@ -348,7 +358,7 @@ class CTrial:
         T_Ow = self.T_WB @ self._object_matrix()
         r = {"status": status, "moves": moves, "y_targ_mm": y_targ, "distance_mm": distance,
              "T_object_w": T_Ow, "T_sensor_w": self.T_WB @ T_robot, "physics_steps": self.steps,
-             "physics_s": self.physics_s}
+             "physics_s": self.physics_s, "perceive_s": perceive_s}
         if record:
             r.update({k: np.array(v) for k, v in recs.items()})
         return r
@@ -357,11 +367,40 @@ class CTrial:
 # --- worker-process plumbing (multiprocessing, spawn) ----------------------------------------------
 
 _WORKER: CTrial | None = None
+_BARRIER = None
 
 
-def worker_init(mj_model, static, cfg, T_BW, prisms):
-    global _WORKER
-    _WORKER = CTrial(mj_model, static, cfg, T_BW, prisms)
+def worker_init(mj_model, static, cfg, T_BW, prisms, cnn: bool = False, cnn_checkpoint=None, barrier=None):
+    """Build this process's trial; with ``cnn``, the tactile CNN on this process's one CPU core perceives.
+
+    ``barrier`` (``multiprocessing.Barrier`` of the pool's size): :func:`worker_warm` waits on it, so
+    that a pool's ``map`` of one warm-up job a worker reaches every worker.
+    """
+    global _WORKER, _BARRIER
+    _BARRIER = barrier
+    perceive = None
+    if cnn:
+        import np_cnn
+
+        np_cnn.configure_cpu()
+        perceive = np_cnn.CNNPerceiver(prisms, cnn_checkpoint)
+    _WORKER = CTrial(mj_model, static, cfg, T_BW, prisms, perceive)
+
+
+def worker_warm(job) -> float:
+    """Warm this worker up (the oracle: play ``job``; the CNN: one perception call, its jit), then wait for the rest.
+
+    Returns the seconds the warm-up took.
+    """
+    t = time.perf_counter()
+    if _WORKER.perceive is None:
+        _WORKER.run(*job)
+    else:
+        _WORKER.perceive(np.eye(4), np.eye(4), job[0]["key"], 0)
+    s = time.perf_counter() - t
+    if _BARRIER is not None:
+        _BARRIER.wait(timeout=900)
+    return s
 
 
 def worker_run(job):

@@ -39,10 +39,20 @@ def load(paths) -> dict:
     return benches
 
 
+def baselines(b: dict) -> dict:
+    """The C MuJoCo baselines' ``c_mujoco`` results by perception (a JSON without the field is the oracle's)."""
+    out = {}
+    for name, d in b.items():
+        if name.split(":")[0] == "c_mujoco_baseline" and d.get("c_mujoco"):
+            out.setdefault(d.get("perception", "oracle"), d["c_mujoco"])
+    return out
+
+
 def derive(b: dict) -> dict:
     out = {}
     cl = b.get("closed_loop", {}).get("rows", [])
-    base = b.get("c_mujoco_baseline", {}).get("c_mujoco", {})
+    bases = baselines(b)
+    base = bases.get("oracle", {})
     c_tps = base.get("trials_per_s")
     for perc in ("oracle", "cnn"):
         rows = [r for r in cl if r.get("perception") == perc and r.get("trials_per_s_ref")]
@@ -53,6 +63,12 @@ def derive(b: dict) -> dict:
              "ref_moves": b["closed_loop"].get("ref_moves"), "target": TARGETS[f"{perc}_vs_c"]}
         if c_tps:
             d.update(c_trials_per_s=c_tps, c_workers=base.get("workers"), speedup=best["trials_per_s_ref"] / c_tps)
+            d["target_met"] = d["speedup"] >= d["target"]
+        same = bases.get(perc, {}) if perc != "oracle" else {}
+        if same.get("trials_per_s"):
+            # like for like: the C trials run the same CNN on the CPU; the target is judged on this one
+            d.update(speedup_vs_c_oracle=d.get("speedup"), c_same_perception_trials_per_s=same["trials_per_s"],
+                     speedup=best["trials_per_s_ref"] / same["trials_per_s"], baseline="C MuJoCo + CNN on CPU")
             d["target_met"] = d["speedup"] >= d["target"]
         out[f"{perc}_vs_c"] = d
     pool = b.get("pool_throughput", {}).get("pool", {})
@@ -108,7 +124,7 @@ def plot(b: dict, png_dir: Path) -> list[str]:
             rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"])
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["steps_per_s"] for r in rows], mk, label=f"closed loop, {perc}")
-        cb = b.get("c_mujoco_baseline", {}).get("c_mujoco", {})
+        cb = baselines(b).get("oracle", {})
         if cb.get("steps_per_s"):
             ax.axhline(cb["steps_per_s"], color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
         ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="physics steps / s", title=f"Push scene on {dev}")
@@ -122,12 +138,18 @@ def plot(b: dict, png_dir: Path) -> list[str]:
             rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"])
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["trials_per_s_ref"] for r in rows], mk, label=f"MJX, {perc}")
-        cb = b.get("c_mujoco_baseline", {}).get("c_mujoco", {})
+        bases = baselines(b)
+        cb, cc = bases.get("oracle", {}), bases.get("cnn", {})
         if cb.get("trials_per_s"):
             c = cb["trials_per_s"]
             ax.axhline(c, color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
             ax.axhline(5 * c, color="C1", ls=":", lw=1, label="5x C (oracle target)")
-            ax.axhline(20 * c, color="C2", ls=":", lw=1, label="20x C (CNN target)")
+        if cc.get("trials_per_s"):
+            c = cc["trials_per_s"]
+            ax.axhline(c, color="0.4", ls="-.", lw=1, label=f"C MuJoCo + CNN on CPU, {cc.get('workers')} cores")
+            ax.axhline(20 * c, color="C2", ls=":", lw=1, label="20x C + CNN (CNN target)")
+        elif cb.get("trials_per_s"):
+            ax.axhline(20 * cb["trials_per_s"], color="C2", ls=":", lw=1, label="20x C (CNN target)")
         ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel=f"trials / s ({ref}-move trials)",
                title=f"Closed-loop push trials on {dev}")
         ax.grid(True, which="both", alpha=0.3)

@@ -3,7 +3,7 @@
 #   bench_results.json (every script's JSON combined, plus the derived ratios), log.txt,
 #   throughput.png, trials.png, memory.png, speed_tuning.png (those whose data exist).
 #
-#   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|pool|all]
+#   . benchmarks/device_env.sh || exit 1; bash benchmarks/run_all_gpu.sh [main|tuning|extra|pool|cnn|all]
 #
 # main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, the C MuJoCo + NumPy baseline on every
 #        core with the MJX accuracy run, real trials/s of the refilling pool against the fixed batch
@@ -12,6 +12,8 @@
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
 # pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
+# cnn    (~6 min) the CNN in the loop on both sides: MJX at 16384 (network 1024 images at a time) against C MuJoCo
+#        with the same CNN on one CPU core a worker (plus the oracle baseline, so both ratios come from one host).
 # all    everything, for a call with ~24 min (TOTAL_S=1460).
 # Every script has a budget (it skips what would not fit and says so); TOTAL_S caps the whole call.
 # QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
@@ -62,6 +64,15 @@ if [ "$PART" = pool ]; then
       --width "${POOL_WIDTH:-16384}" --max-moves 300 --batch-moves 5 --out "$W/pool.json"
   run c_mujoco_baseline 90 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --no-mjx --out "$W/cbase.json"
 fi
+if [ "$PART" = cnn ]; then
+  # C MuJoCo + CNN: 32 trials on 16 workers (~100 ms a frame on one core: ~15-40 s a trial), then the same 32 trials
+  # in MJX with the CNN (accuracy side by side); then MJX's CNN throughput at its largest batch; the oracle baseline last.
+  run c_mujoco_baseline_cnn 200 python benchmarks/c_mujoco_baseline.py --perception cnn --n "${CNN_C_N:-32}" \
+      --max-moves 300 --out "$W/cbase_cnn.json"
+  run closed_loop 200 python benchmarks/closed_loop.py --sizes 16384 --cnn-sizes 16384 --cnn-chunk 1024 \
+      --perception cnn --max-moves 3 --ref-moves 300 --reps 1 --out "$W/closed.json"
+  run c_mujoco_baseline 90 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --no-mjx --out "$W/cbase.json"
+fi
 if [ "$PART" = main ] || [ "$PART" = all ]; then
   # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
   # oracle and CNN at the same sizes, so the CNN's own cost is the difference.
@@ -98,7 +109,7 @@ if [ "$PART" = extra ] || [ "$PART" = all ]; then
       --xla-flags=--xla_gpu_triton_gemm_any=True --out "$W/tuning_xla.json"
 fi
 
-python benchmarks/plot_results.py "$W"/step.json "$W"/closed.json "$W"/cbase.json "$W"/memory.json "$W"/tuning.json \
+python benchmarks/plot_results.py "$W"/step.json "$W"/closed.json "$W"/cbase.json "$W"/cbase_cnn.json "$W"/memory.json "$W"/tuning.json \
   "$W"/tuning_xla.json "$W"/pool.json "$W"/cli_cold.json "$W"/cli_warm.json \
   --combined "$OUT/bench_results.json" --png-dir "$OUT" 2>&1 | tee -a "$LOG"
 echo "== done in $(( $(date +%s) - T0 )) s; files in $OUT:" | tee -a "$LOG"; ls -la "$OUT" | tee -a "$LOG"

@@ -139,12 +139,15 @@ def test_plot_results_writes_pngs(tmp_path):
         {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1}, {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2}]}
     closed = {"benchmark": "closed_loop", "info": {"device": "cpu"}, "ref_moves": 300, "max_moves": 3, "rows": [
         {"perception": "oracle", "batch": 1, "steps_per_s": 5e2, "trials_per_s_ref": 0.03, "compile_s": 1, "run_s": 1},
-        {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1}]}
+        {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1},
+        {"perception": "cnn", "batch": 8, "steps_per_s": 1e3, "trials_per_s_ref": 0.06, "compile_s": 1, "run_s": 1}]}
     cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"}, "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
+    cbase_cnn = {"benchmark": "c_mujoco_baseline", "perception": "cnn", "info": {"device": "cpu"},
+                 "c_mujoco": {"trials_per_s": 0.002, "workers": 2}}
     pool = {"benchmark": "pool_throughput", "info": {"device": "cpu"}, "width": 8, "speedup": 2.0,
             "pool": {"trials_per_s": 0.26, "utilisation": 0.9}}
     paths = []
-    for name, d in (("step", step), ("closed", closed), ("cbase", cbase), ("pool", pool)):
+    for name, d in (("step", step), ("closed", closed), ("cbase_cnn", cbase_cnn), ("cbase", cbase), ("pool", pool)):
         (tmp_path / f"{name}.json").write_text(json.dumps(d))
         paths.append(str(tmp_path / f"{name}.json"))
     combined = tmp_path / "all.json"
@@ -152,22 +155,31 @@ def test_plot_results_writes_pngs(tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
     assert pngs and len(pngs) <= 4, pngs
     all_ = json.loads(combined.read_text())
-    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline", "pool_throughput"}
-    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5)
+    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline",
+                                       "c_mujoco_baseline:cbase", "pool_throughput"}
+    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5), "the oracle baseline, whatever the order"
+    cnn = all_["derived"]["cnn_vs_c"]
+    assert cnn["speedup"] == pytest.approx(0.06 / 0.002) and cnn["target_met"], "judged against C MuJoCo + CNN"
+    assert cnn["speedup_vs_c_oracle"] == pytest.approx(0.06 / 0.5)
     assert all_["derived"]["oracle_pool_vs_c"]["speedup"] == pytest.approx(0.26 / 0.5)
     assert all_["derived"]["oracle_ceiling_fraction"]["best"] == pytest.approx(5e2 / 1e3)
 
 
-def test_c_mujoco_baseline_quick_smoke(tmp_path):
+@pytest.mark.parametrize("perception", ["oracle", "cnn"])
+def test_c_mujoco_baseline_quick_smoke(tmp_path, perception):
     """The C MuJoCo side of the baseline script end to end (worker processes included), without MJX."""
     out = tmp_path / "c.json"
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "c_mujoco_baseline.py"), "--quick", "--no-mjx",
-                        "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+                        "--perception", perception, "--out", str(out)],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     d = json.loads(out.read_text())
     assert d["c_mujoco"]["trials_per_s"] > 0 and d["c_mujoco"]["summary"]["trials"] == 2
+    assert d["perception"] == perception
     assert "C MuJoCo" in r.stdout
+    if perception == "cnn":  # every move's frame went through the CNN: it takes most of the core time
+        assert d["c_mujoco"]["perceive_ms_per_frame"] > 0 and d["c_mujoco"]["perceive_fraction_of_core_time"] > 0.5
 
 
 def test_pool_throughput_rejects_bad_sizes():
@@ -252,3 +264,27 @@ def test_gain_sweep_schedule_variants():
                      ("x:blend_radius=far", "is not a number"), ("x:near.kp=1", "kp is a 6-vector")):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_variant(bad)
+
+
+def test_cnn_perceiver_matches_the_mjx_trials_perception(blue_scene):
+    """The C baseline's CNN (one image, JAX CPU) sees what ``perception.cnn_factory`` sees for the same pose and key."""
+    import np_cnn
+
+    from mjx_push import geometry, perception
+    from mjx_push.tactile import pipeline
+
+    prisms = np_push.prism_arrays(blue_scene.prisms)
+    cp = np_cnn.CNNPerceiver(prisms)
+    graphdef, state, meta = pipeline.load_default()
+    perceive = perception.cnn_factory(pipeline.make_estimator(graphdef, meta))(state, None, blue_scene.prisms)
+    T_BO = np.asarray(geometry.pose_to_matrix(jnp.array([0.0, 0.0, 0.0, 0.0, 0.0, 30.0])), np.float64)
+    # the tip 2.5 mm into the object's -y face (the blue square's half width 40 mm), pointing at it
+    T_BS = np.asarray(geometry.pose_to_matrix(jnp.array([0.0, -57.5, 20.0, -90.0, 0.0, 0.0])), np.float64)
+    T_BS = T_BO @ T_BS
+    key = np.asarray(jax.random.PRNGKey(3), np.uint32)
+    got = cp(T_BS, T_BO, key, 7)
+    want = np.asarray(jax.jit(perceive)(jnp.zeros(6), jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BO, jnp.float32),
+                                        jax.random.fold_in(key, 7)), np.float64)
+    np.testing.assert_allclose(got, want, atol=1e-3)
+    assert 1.0 < got[2] < 4.5, f"a contact of ~2.5 mm reads as one: {got}"
+    assert cp.frames == 1 and cp.seconds > 0
