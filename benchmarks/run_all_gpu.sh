@@ -19,6 +19,9 @@
 # QUICK=1 adds --quick to every script: a dry run of the plumbing on a CPU.
 set -u
 PART=${1:-main}
+case "$PART" in main|tuning|extra|pool|cnn|all) ;;
+  *) echo "run_all_gpu.sh: part '$PART' unknown; one of main, tuning, extra, pool, cnn, all" >&2; exit 2 ;;
+esac
 OUT=${OUT:-/tmp/bench_out}
 TOTAL_S=${TOTAL_S:-$([ "$PART" = all ] && echo 1530 || echo 570)}
 mkdir -p "$OUT"
