@@ -316,12 +316,13 @@ class CTrial:
             self._follow(T_robot, T_cmd, cfg["move_substeps"])
             self._follow(T_cmd, T_fwd, cfg["tap_substeps"])
             self._follow(T_fwd, T_fwd, cfg["settle_substeps"])
-            c_true = contact_pose(T_fwd, self._object_matrix(), self.prisms, st["tip_radius_mm"])
+            T_BO_fwd = self._object_matrix()
+            c_true = contact_pose(T_fwd, T_BO_fwd, self.prisms, st["tip_radius_mm"])
             if self.perceive is None:
                 c_seen = oracle(c_true, noise[k])
             else:
                 t_p = time.perf_counter()
-                c_seen = self.perceive(T_fwd, self._object_matrix(), p["key"], k)
+                c_seen = self.perceive(T_fwd, T_BO_fwd, p["key"], k)
                 perceive_s += time.perf_counter() - t_p
             self._follow(T_fwd, T_back, cfg["back_substeps"])
             T_BO = self._object_matrix()
