@@ -89,6 +89,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cone", choices=("pyramidal", "elliptic"), default=None,
                     help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)")
     a = ap.parse_args(argv)
+    if a.cnn_checkpoint is not None and not os.path.isfile(os.path.join(a.cnn_checkpoint, "config.json")):
+        ap.error(f"--cnn-checkpoint {a.cnn_checkpoint}: not a checkpoint folder (no config.json in it)")
+    if a.cnn_checkpoint is not None and a.perception != "cnn":
+        ap.error("--cnn-checkpoint needs --perception cnn")
     if a.quick:
         a.n, a.max_moves, a.workers = 2, 3, min(2, a.workers)
     n = a.n or 8 * a.workers
@@ -134,7 +138,8 @@ def main(argv=None) -> int:
     initargs = (scene.mj_model, static, cfg_d, T_BW, prisms, cnn, a.cnn_checkpoint, ctx.Barrier(a.workers))
     with ctx.Pool(a.workers, initializer=np_push.worker_init, initargs=initargs) as pool:
         # one warm-up a worker (the barrier makes it reach every worker): the CNN's jit happens here, untimed
-        warm_s = pool.map(np_push.worker_warm, [jobs[0]] * a.workers, chunksize=1)
+        # (a timeout, not a hang, if a worker dies: a pool waits forever for a dead worker's task)
+        warm_s = pool.map_async(np_push.worker_warm, [jobs[0]] * a.workers, chunksize=1).get(timeout=600)
         start_s = time.perf_counter() - t
         t = time.perf_counter()
         c_res = []

@@ -369,35 +369,42 @@ class CTrial:
 
 _WORKER: CTrial | None = None
 _BARRIER = None
+_CNN = None  # (prisms, checkpoint) of a CNN worker, built by its warm-up
 
 
 def worker_init(mj_model, static, cfg, T_BW, prisms, cnn: bool = False, cnn_checkpoint=None, barrier=None):
-    """Build this process's trial; with ``cnn``, the tactile CNN on this process's one CPU core perceives.
+    """Build this process's trial; with ``cnn``, :func:`worker_warm` adds the tactile CNN on this process's core.
 
     ``barrier`` (``multiprocessing.Barrier`` of the pool's size): :func:`worker_warm` waits on it, so
-    that a pool's ``map`` of one warm-up job a worker reaches every worker.
+    that a pool's ``map`` of one warm-up job a worker reaches every worker. Nothing here can fail
+    slowly: a pool restarts a worker whose initializer raises, forever.
     """
-    global _WORKER, _BARRIER
+    global _WORKER, _BARRIER, _CNN
     _BARRIER = barrier
-    perceive = None
-    if cnn:
-        import np_cnn
-
-        np_cnn.configure_cpu()
-        perceive = np_cnn.CNNPerceiver(prisms, cnn_checkpoint)
-    _WORKER = CTrial(mj_model, static, cfg, T_BW, prisms, perceive)
+    _CNN = (prisms, cnn_checkpoint) if cnn else None
+    _WORKER = CTrial(mj_model, static, cfg, T_BW, prisms)
 
 
 def worker_warm(job) -> float:
-    """Warm this worker up (the oracle: play ``job``; the CNN: one perception call, its jit), then wait for the rest.
-
-    Returns the seconds the warm-up took.
+    """Warm this worker up (the oracle: play ``job``; the CNN: build it and jit it with one call), then wait
+    for the rest; returns the seconds the warm-up took. A failure breaks the barrier, so every worker's
+    warm-up raises instead of waiting for it.
     """
     t = time.perf_counter()
-    if _WORKER.perceive is None:
-        _WORKER.run(*job)
-    else:
-        _WORKER.perceive(np.eye(4), np.eye(4), job[0]["key"], 0)
+    try:
+        if _CNN is None:
+            _WORKER.run(*job)
+        else:
+            if _WORKER.perceive is None:
+                import np_cnn
+
+                np_cnn.configure_cpu()
+                _WORKER.perceive = np_cnn.CNNPerceiver(*_CNN)
+            _WORKER.perceive(np.eye(4), np.eye(4), job[0]["key"], 0)
+    except BaseException:
+        if _BARRIER is not None:
+            _BARRIER.abort()
+        raise
     s = time.perf_counter() - t
     if _BARRIER is not None:
         _BARRIER.wait(timeout=900)

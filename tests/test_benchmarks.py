@@ -288,3 +288,32 @@ def test_cnn_perceiver_matches_the_mjx_trials_perception(blue_scene):
     np.testing.assert_allclose(got, want, atol=1e-3)
     assert 1.0 < got[2] < 4.5, f"a contact of ~2.5 mm reads as one: {got}"
     assert cp.frames == 1 and cp.seconds > 0
+
+
+def test_a_failed_cnn_warm_up_breaks_the_barrier(blue_scene, tmp_path, monkeypatch):
+    """A worker whose CNN cannot be built raises and breaks the barrier, so the others raise instead of waiting."""
+    import dataclasses
+    import threading
+
+    import np_cnn
+
+    from mjx_push import frames
+
+    monkeypatch.setattr(np_cnn, "configure_cpu", lambda: None)  # keep this process's XLA_FLAGS
+
+    barrier = threading.Barrier(2)
+    np_push.worker_init(blue_scene.mj_model, dataclasses.asdict(blue_scene.static),
+                        dataclasses.asdict(trial.TrialConfig()), np.asarray(frames.work_frame_matrix()),
+                        np_push.prism_arrays(blue_scene.prisms), cnn=True, cnn_checkpoint=str(tmp_path / "none"),
+                        barrier=barrier)
+    job = ({"key": np.zeros(2, np.uint32)}, None)
+    with pytest.raises(Exception):
+        np_push.worker_warm(job)
+    assert barrier.broken
+
+
+def test_c_mujoco_baseline_refuses_a_missing_checkpoint(tmp_path):
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "c_mujoco_baseline.py"), "--quick", "--no-mjx",
+                        "--perception", "cnn", "--cnn-checkpoint", str(tmp_path / "nope")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--cnn-checkpoint" in r.stderr and "config.json" in r.stderr
