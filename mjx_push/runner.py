@@ -61,6 +61,7 @@ def _static(index, options: scene_builder.SceneOptions) -> trial.SceneStatic:
         ),
         surface_level_mm=float(corners_b[0, 2]),
         surface_relief_mm=float(ext.elevation_range_mm),
+        hfield_shape=(int(ext.nrow), int(ext.ncol)),
     )
 
 

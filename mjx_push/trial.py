@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
-from mjx_push import contact, control, frames, geometry, perception
+from mjx_push import contact, control, frames, geometry, perception, surface_follow
 
 STATUS_NAMES = ("running", "reached", "max_moves", "lost_contact", "left_surface", "diverged")
 RUNNING, REACHED, MAX_MOVES, LOST_CONTACT, LEFT_SURFACE, DIVERGED = range(6)
@@ -70,6 +70,10 @@ class TrialConfig:
     max_tilt_deg: float = 60.0
     #: The object counts as having left the surface this far (mm) above it or past its edge.
     left_surface_margin_mm: float = 30.0
+    #: The paper's assumption that the tip moves parallel to the surface (:mod:`mjx_push.surface_follow`):
+    #: every commanded pose keeps the start's height above the surface. False: tactile servoing alone sets
+    #: the height (the tip sank ~16 mm towards the convex foam over a push; results before 2026-12-15).
+    follow_surface: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +93,8 @@ class SceneStatic:
     surface_level_mm: float
     #: Height range (mm) the surface spans above its planar level.
     surface_relief_mm: float
+    #: The heightfield's ``(nrow, ncol)``: rows along base y, columns along base x over ``surface_bounds_mm``.
+    hfield_shape: tuple[int, int]
 
 
 @struct.dataclass
@@ -309,6 +315,10 @@ def move(
 
     distance, y_targ = control.target_offset(T_back, p.T_target)
     ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
+    if cfg.follow_surface:
+        height = surface_follow.height_fn(jnp, p.hfield_data, scene)
+        T_hold = surface_follow.hold_clearance(out.matrix, surface_follow.clearance_mm(p.T_start, height), height)
+        out = out.replace(matrix=T_hold, pose=geometry.matrix_to_pose(T_hold))
 
     # Termination tests, in order of precedence.
     a = scene.object_qvel_adr

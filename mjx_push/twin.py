@@ -95,7 +95,7 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
     import jax
     import jax.numpy as jnp
 
-    from mjx_push import contact, control, perception
+    from mjx_push import contact, control, perception, surface_follow
 
     step_fn = step_fn or jax.jit(control.step)
     contact_fn = contact_fn or jax.jit(lambda T, O, pr: contact.contact_pose(T, O, pr)[0])
@@ -130,6 +130,9 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
             gains = jax.tree.map(jnp.asarray, p.gains)
             ctrl, out = step_fn(gains, ctrl, jnp.asarray(T_back, jnp.float32), seen, T_target)
             T_cmd = np.asarray(out.matrix, np.float64)
+            if tw.cfg.follow_surface:
+                height = surface_follow.height_fn(np, np.asarray(p.hfield_data, np.float64), st)
+                T_cmd = surface_follow.hold_clearance(T_cmd, surface_follow.clearance_mm(np.asarray(p.T_start, np.float64), height), height)
         return trial.MAX_MOVES, tw.cfg.max_moves, float(y), float(dist)
     finally:
         m.body_ipos[b] -= np.asarray(p.com_offset_mm) / 1000.0
