@@ -89,6 +89,10 @@ class DeployConfig:
     contact. ``approach_lift_mm``: the sensor first goes this far above the
     start pose (along the work x axis, the surface normal), then down onto it,
     so it never sweeps across the object; 0 goes straight to the start.
+    ``hold_height``: every command keeps the start's height along the work x axis (the planar surface's
+    normal), the simulator's known-surface assumption (``TrialConfig.follow_surface``,
+    :mod:`mjx_push.surface_follow`) for the flat surface the robot pushes on; False leaves the height to
+    the tactile servo.
     """
 
     max_moves: int = 250
@@ -100,6 +104,7 @@ class DeployConfig:
     max_depth_mm: float = 6.0
     lost_contact_moves: int = 3
     approach_lift_mm: float = 40.0
+    hold_height: bool = True
 
     def __post_init__(self):
         def need(ok, field, allowed):
@@ -116,6 +121,7 @@ class DeployConfig:
             v = getattr(self, f)
             need(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, f, "a finite number > 0")
         need(self.min_depth_mm < self.max_depth_mm, "min_depth_mm", f"< max_depth_mm ({self.max_depth_mm})")
+        need(isinstance(self.hold_height, bool), "hold_height", "true or false")
 
 
 @dataclass(frozen=True)
@@ -258,6 +264,14 @@ def controller_step(gains, state, T_base_sensor, prediction, T_base_target):
     state, out = step(gains, state, jnp.asarray(T_base_sensor, jnp.float32), contact,
                       jnp.asarray(T_base_target, jnp.float32))
     return state, out, np.asarray(out.matrix, np.float64)
+
+
+def hold_work_height(T_cmd, T_start, work_frame) -> np.ndarray:
+    """``T_cmd`` moved along the work x axis (the surface normal) to the height of ``T_start`` (base frame, mm)."""
+    n = np.asarray(work_frame, np.float64)[:3, 0]
+    T = np.array(T_cmd, np.float64)
+    T[:3, 3] += float((np.asarray(T_start, np.float64)[:3, 3] - T[:3, 3]) @ n) * n
+    return T
 
 
 def warm_up_controller(gains) -> None:
@@ -443,6 +457,8 @@ def run_deploy(
                 raise
             t5 = time.monotonic()
             ctrl, out, T_cmd = controller_step(gains, ctrl, T_back, pred, T_target)
+            if config.hold_height:
+                T_cmd = hold_work_height(T_cmd, T_start, W)
             timings["control"] = time.monotonic() - t5
             rec.update(command=T_cmd, command_w=work_pose(T_cmd, W), bearing_deg=float(out.bearing),
                        aligning=bool(out.aligning), align_mm=float(out.align), servo_error=np.asarray(out.error))
@@ -530,6 +546,8 @@ def dry_run(
             f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)")
         ref = np.asarray(gains.reference_contact, np.float64)[2:5]
         _, out, T_cmd = controller_step(gains, control.init_state(), T_start, ref, T_target)
+        if config.hold_height:
+            T_cmd = hold_work_height(T_cmd, T_start, W)
         check_command(T_start, T_cmd, limits, W)
         dist, _ = target_offset(T_start, T_target)
         say(f"  first push move (contact at the reference pose): to {work_pose(T_cmd, W)}, "
@@ -593,6 +611,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--offset-mm", type=float, default=0.0, help="--robot sim: contact offset (mm)")
     p.add_argument("--angle-deg", type=float, default=0.0, help="--robot sim: contact angle (deg)")
     p.add_argument("--max-moves", type=int, default=DeployConfig.max_moves, help="push moves before giving up (250)")
+    p.add_argument("--no-hold-height", action="store_true",
+                   help="leave the sensor's height to the tactile servo (default: every command keeps the start's "
+                        "height above the planar surface, as the simulator does)")
     p.add_argument("--frame-timeout-s", type=float, default=DeployConfig.frame_timeout_s,
                    help="wait this long for a camera frame after each tap (1 s)")
     p.add_argument("--max-frame-age-s", type=float, default=DeployConfig.max_frame_age_s,
@@ -647,7 +668,7 @@ def main(argv=None) -> int:
         config = DeployConfig(max_moves=args.max_moves, frame_timeout_s=args.frame_timeout_s,
                               max_frame_age_s=args.max_frame_age_s, min_depth_mm=args.min_depth_mm,
                               max_depth_mm=args.max_depth_mm, lost_contact_moves=args.lost_contact_moves,
-                              approach_lift_mm=args.approach_lift_mm)
+                              approach_lift_mm=args.approach_lift_mm, hold_height=not args.no_hold_height)
         if args.log is None and not args.dry_run:
             raise ConfigError("--log RUNDIR is required (every move is logged), unless --dry-run")
         sim = args.robot == "sim"

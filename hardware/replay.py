@@ -76,7 +76,7 @@ class ReplayReport:
 def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
     """Replay the run directory ``path`` (see the module docstring); ``checkpoint`` overrides the logged one."""
     from mjx_push import control
-    from mjx_push.hardware.deploy import CNNPerception, controller_step, target_offset
+    from mjx_push.hardware.deploy import CNNPerception, controller_step, hold_work_height, target_offset
     from mjx_push.hardware.runlog import read_run
     from mjx_push.tactile import preprocess as pre
 
@@ -86,6 +86,10 @@ def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = Re
     gains = control.Gains.from_dict(meta["gains"])
     T_target = np.asarray(meta["T_base_target"], np.float64)
     stop_radius = float(meta["gains"]["stop_radius"])
+    # Logs written before hold_height existed held no height.
+    hold = bool(meta.get("deploy", {}).get("hold_height", False))
+    T_start = np.asarray(meta["T_base_start"], np.float64)
+    W = np.asarray(meta["work_frame"], np.float64)
     pmeta = meta["perception"]
     params = pre.PreprocessParams.from_dict(pmeta["preprocess"])
     cnn = None
@@ -153,6 +157,8 @@ def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = Re
                 rep.mismatches.append(f"{where}: moves follow a move that ended the run ({rec.get('event')})")
             continue
         state, _, T_cmd = controller_step(gains, state, T_sensor, pred, T_target)
+        if hold:
+            T_cmd = hold_work_height(T_cmd, T_start, W)
         logged = np.asarray(rec["command"], np.float64)
         dmm = float(np.linalg.norm(T_cmd[:3, 3] - logged[:3, 3]))
         ddeg = rotation_angle_deg(T_cmd[:3, :3], logged[:3, :3])

@@ -11,7 +11,7 @@ import pytest
 from mjx_push import control
 from mjx_push.hardware import deploy
 from mjx_push.hardware.config import ConfigError, RobotConfig, SafetyLimits
-from mjx_push.hardware.robot import ProtectiveStop, Robot, RobotDisconnected
+from mjx_push.hardware.robot import ProtectiveStop, Robot, RobotDisconnected, pose_to_matrix_np
 from mjx_push.hardware.runlog import RunLog, read_run
 from mjx_push.hardware.safety import FrameTimeout
 from mjx_push.hardware.sim_robot import SimRobot, SimTacTip, build_push_twin
@@ -25,6 +25,8 @@ FAST = deploy.DeployConfig(max_moves=5)
 #: The twin renders each frame on request, so its render time is the frame's age: generous limits keep
 #: these tests steady on a loaded CI machine (the timeout tests below use fakes and the defaults).
 LENIENT = dict(frame_timeout_s=10.0, max_frame_age_s=5.0)
+#: pose_to_matrix_np's float32 rotations are orthonormal to ~1e-7: a few 1e-6 mm over ~600 mm.
+POSE_TOL_MM = 1e-5
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +71,9 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
         assert set(r["timings_s"]) >= {"move", "tap", "preprocess", "perception", "control", "total"}
         true_z = r["sim"]["contact"][2]
         assert abs(r["prediction"][0] - true_z) < 0.5 and 0.5 < true_z < 6.0  # in contact, seen by the CNN
+        # every command keeps the start's height above the planar surface (DeployConfig.hold_height)
+        height_w = (np.linalg.inv(W) @ np.asarray(r["command"]))[0, 3]
+        assert height_w == pytest.approx((np.linalg.inv(W) @ np.asarray(run.meta["T_base_start"]))[0, 3], abs=POSE_TOL_MM)
         # every command is at most one safe step from where the robot was
         assert np.linalg.norm(np.asarray(r["command"])[:3, 3] - np.asarray(r["sensor"])[:3, 3]) < 25.0
     assert run.frame(0).shape == (480, 640)
@@ -334,3 +339,15 @@ def test_cli_sim_oracle_run_and_dry_run(tmp_path, capsys):
     assert deploy.main(["--robot", "sim", "--perception", "oracle", "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "dry run (nothing moves)" in out and "nothing was moved" in out
+
+
+def test_hold_work_height_moves_a_command_only_along_the_surface_normal():
+    """On a tilted work frame too: the command's work x becomes the start's, its work y, z and rotation stay."""
+    W_tilt = pose_to_matrix_np((-85.0, -330.0, 70.0, 170.0, -80.0, 5.0))
+    T_start = W_tilt @ pose_to_matrix_np((3.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    T_cmd = W_tilt @ pose_to_matrix_np((-4.0, 12.0, 30.0, 10.0, 5.0, 0.0))
+    held_w = np.linalg.inv(W_tilt) @ deploy.hold_work_height(T_cmd, T_start, W_tilt)
+    cmd_w = np.linalg.inv(W_tilt) @ T_cmd
+    assert held_w[0, 3] == pytest.approx(3.0, abs=POSE_TOL_MM)
+    np.testing.assert_allclose(held_w[1:3, 3], cmd_w[1:3, 3], atol=POSE_TOL_MM)
+    np.testing.assert_allclose(held_w[:3, :3], cmd_w[:3, :3], atol=1e-12)
