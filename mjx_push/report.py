@@ -74,7 +74,7 @@ SUMMARY_COLUMNS = (
     *(f"success_{int(r)}mm" for r in THRESHOLDS_MM),
     "moves_mean", *(f"n_{s}" for s in OUTCOMES), "n_toppled",
     "closest_approach_median_mm", "mean_depth_mm", "alpha_flip_frac", "zone_entry_y_targ_mean_mm",
-    "zone_entry_bearing_mean_deg", "final_bearing_mean_deg", "kept_bearing_y_targ_mean_mm",
+    "zone_entry_bearing_mean_deg", "final_bearing_mean_deg",
     "depth_error_mm", "alpha_error_deg", "beta_error_deg",
 )
 CELL_COLUMNS = ("experiment", "perception", "object", "surface", "start", "offset_mm", "angle_deg", *SUMMARY_COLUMNS)
@@ -174,8 +174,8 @@ def tilt_deg(T_object_w) -> np.ndarray:
 
 
 PERCEPTION_ERRORS = ("depth_error_mm", "alpha_error_deg", "beta_error_deg")
-#: A bearing change inside the approach zone below this (deg) counts as held.
-BEARING_HELD_DEG = 2.0
+#: A change of the target's offset from the sensor axis inside the approach zone below this (mm) counts as held.
+OFFSET_HELD_MM = 0.5
 
 
 def _bearing(y_targ_mm, distance_mm):
@@ -297,9 +297,6 @@ def summarize(t: dict) -> dict:
     row["zone_entry_y_targ_mean_mm"] = _nanmean(col("zone_entry_y_targ_mm"))
     row["zone_entry_bearing_mean_deg"] = _nanmean(col("zone_entry_bearing_deg"))
     row["final_bearing_mean_deg"] = _nanmean(col("final_bearing_deg"))
-    # y_targ had the bearing stayed as it entered the zone: the stop distance times its sine.
-    kept = col("distance_end_mm") * np.sin(np.deg2rad(col("zone_entry_bearing_deg")))
-    row["kept_bearing_y_targ_mean_mm"] = _nanmean(kept)
     for k in PERCEPTION_ERRORS:
         row[k] = _nanmean(t.get(k, nan))
     return row
@@ -528,18 +525,21 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
         frac = _nanmean(np.asarray(t["out_of_contact_frac"])[lc])
         out.append(f"{int(lc.sum())} trial(s) lost contact ({trial.TrialConfig().lost_contact_moves} observations in a "
                    f"row without touching the object); before that, {pct(frac)} of their observations had no contact.")
-    be, bs, kept = (row.get(k) for k in ("zone_entry_bearing_mean_deg", "final_bearing_mean_deg",
-                                          "kept_bearing_y_targ_mean_mm"))
-    if None not in (be, bs, kept, row["y_targ_mean_mm"]):
-        s = (f"Bearing of the target off the sensor axis (reached trials, mean): {be:.1f} deg on entering the "
-             f"{APPROACH_RADIUS_MM:.0f} mm approach zone, where target alignment switches off, and {bs:.1f} deg at the "
-             f"stop. Kept, the entry bearing would have left y_targ at {kept:.2f} mm instead of "
-             f"{row['y_targ_mean_mm']:.2f} mm: ")
-        if abs(bs - be) < BEARING_HELD_DEG:
-            s += "the bearing held inside the zone, so the error was made before it, by the alignment loop"
-        elif bs > be:
-            s += ("the error grew inside the zone, where only tactile servoing steers "
-                  "(the pushed object turned the sensor)")
+    ye, be, bs = (row.get(k) for k in ("zone_entry_y_targ_mean_mm", "zone_entry_bearing_mean_deg",
+                                        "final_bearing_mean_deg"))
+    yf = row["y_targ_mean_mm"]
+    if None not in (ye, be, bs, yf):
+        # With alignment off, a straight push keeps the target's offset from the axis while its bearing grows
+        # as the distance shrinks (60 -> 20 mm: about 3x), so the offset, not the bearing, says where the error arose.
+        s = (f"Target off the sensor axis (reached trials, mean): {ye:.2f} mm (bearing {be:.1f} deg) on entering the "
+             f"{APPROACH_RADIUS_MM:.0f} mm approach zone, where target alignment switches off, and {yf:.2f} mm "
+             f"(bearing {bs:.1f} deg) at the stop: ")
+        if abs(yf - ye) < OFFSET_HELD_MM:
+            s += ("the offset held inside the zone (its bearing grew only because the distance shrank), so the "
+                  "error was made before it, by the alignment loop")
+        elif yf > ye:
+            s += (f"{ye:.2f} mm of it was there before the zone (the alignment loop's) and {yf - ye:.2f} mm grew "
+                  "inside it, where only tactile servoing steers (the pushed object turned the sensor)")
         else:
             s += "the error was made before the zone, by the alignment loop, and shrank inside it"
         out.append(s + ".")

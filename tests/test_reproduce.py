@@ -399,3 +399,18 @@ def test_faceted_round_shapes_are_told_apart_and_compared():
     t["alpha_flip_frac"] = np.array([0.06, 0.06, 0.05, 0.07])
     ((head, details),) = report.explain_facets(t)
     assert "zig-zag no more than the others" in details[0], "no facet story where round shapes do not zig-zag"
+
+
+def test_gap_line_places_the_error_by_the_targets_offset_not_its_bearing():
+    """A straight push inside the zone keeps the offset while the bearing triples: that is 'held', not 'grew'."""
+    t = {"status": np.full(4, trial.REACHED), "moves": np.full(4, 100)}
+    row = {"trials": 4, "reached": 4, "y_targ_sd_mm": 1.0, "mean_depth_mm": None, "zone_entry_y_targ_mean_mm": 8.6,
+           "zone_entry_bearing_mean_deg": 9.6, "final_bearing_mean_deg": 30.6}
+
+    def line(y_final):
+        return next(s for s in report.explain(dict(row, y_targ_mean_mm=y_final), t, 300, "x")[1]
+                    if s.startswith("Target off the sensor axis"))
+
+    assert "the offset held inside the zone" in line(8.8)
+    assert "8.60 mm of it was there before the zone" in line(10.6) and "2.00 mm grew inside it" in line(10.6)
+    assert "shrank inside it" in line(5.0)
