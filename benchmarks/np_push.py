@@ -303,8 +303,7 @@ class CTrial:
         ctrl = init_state()
         perceive_s = 0.0
         T_robot, T_cmd = T_start, T_start
-        height = surface_follow.height_fn(np, np.asarray(p["hfield_data"], np.float64), st)
-        clearance = surface_follow.clearance_mm(T_start, height)
+        hold = surface_follow.holder(np, np.asarray(p["hfield_data"], np.float64), st, T_start)
         status, moves, lost = RUNNING, 0, 0
         y_targ = distance = math.inf
         x_w = self.T_BW[:3, 0]
@@ -332,7 +331,7 @@ class CTrial:
             distance, y_targ = target_offset(T_back, T_target)
             ctrl, out = control_step(g, ctrl, T_back, c_seen, T_target)
             if cfg["follow_surface"]:
-                out["matrix"] = surface_follow.hold_clearance(out["matrix"], clearance, height)
+                out["matrix"] = hold(out["matrix"])
             speed = float(np.linalg.norm(self.d.qvel[qa : qa + 3]))
             finite = bool(np.all(np.isfinite(self.d.qpos)) and np.all(np.isfinite(out["matrix"])) and np.all(np.isfinite(c_seen)))
             step_mm = float(np.linalg.norm(out["matrix"][:3, 3] - T_back[:3, 3]))

@@ -23,12 +23,6 @@ import numpy as np  # noqa: E402
 from _common import device_info, print_device, write_json  # noqa: E402
 
 
-def slope_at_target_deg(spec, distance_from_centre_mm: float = 200.0) -> float:
-    """Slope (deg) of the arc ``distance_from_centre_mm`` from its centre (the target sits 200 mm from it)."""
-    r = spec.radius_mm
-    return float(np.degrees(np.arcsin(min(distance_from_centre_mm, spec.half_span_mm) / r)))
-
-
 def _mean(values):
     return float(np.mean(values)) if values else None
 
@@ -81,7 +75,7 @@ def main(argv=None) -> int:
         by_start = {s: _mean([r["y_targ_mm"] for r in sel if r["start"] == s and r["status"] == "reached"])
                     for s in experiments.STARTS_W}
         row = {"surface": kind, "half_span_mm": L, "radius_mm": surf.radius_mm, "slope_at_target_deg":
-               slope_at_target_deg(surf), "reached": len(ok), "trials": len(sel),
+               abs(float(surfaces.slope_deg(surf, experiments.TARGET_W[2]))), "reached": len(ok), "trials": len(sel),
                "y_targ_mean_mm": _mean(ok),
                "y_targ_sd_mm": float(np.std(ok, ddof=1)) if len(ok) > 1 else None, "by_start": by_start}
         summary.append(row)

@@ -8,8 +8,8 @@ object, some 45 mm ahead of the tip. On the convex surface that tangent always p
 under the tip, so a 400 mm push took the tip centre ~16 mm closer to the foam and ended it 11 mm inside
 it (the scenes carry no tip-foam contact); on the concave surface it rose.
 
-:func:`hold_clearance` realises the assumption: each commanded pose keeps the height above the surface
-that the trial started with (``clearance_mm``), its orientation and its position along the surface left
+:func:`holder` realises the assumption: each commanded pose keeps the height above the surface
+that the trial started with (:func:`clearance_mm` of the start pose), its orientation and its position along the surface left
 as the controller made them. The surface is the trial's heightfield (``hfield_data``), read the way
 MuJoCo lays it out; the functions take ``xp`` (``numpy`` or ``jax.numpy``) so that the MJX trial, the C
 MuJoCo twin and the NumPy baseline share them (this module imports only NumPy). Base frame, mm.
@@ -60,3 +60,13 @@ def clearance_mm(T_BS, height):
 def hold_clearance(T_cmd, clearance, height):
     """``T_cmd`` (4, 4) moved along the vertical so that its tip centre is ``clearance`` mm above the surface."""
     return T_cmd + (clearance - clearance_mm(T_cmd, height)) * _UP_T.astype(T_cmd.dtype)
+
+
+def holder(xp, hfield_data, static, T_start):
+    """``T_cmd -> T_cmd`` held at ``T_start``'s clearance above the trial's surface (see the module docstring).
+
+    ``hfield_data`` and ``static`` as for :func:`height_fn`; ``T_start`` (4, 4) is the trial's start pose.
+    """
+    height = height_fn(xp, hfield_data, static)
+    clearance = clearance_mm(T_start, height)
+    return lambda T_cmd: hold_clearance(T_cmd, clearance, height)

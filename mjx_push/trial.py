@@ -316,8 +316,7 @@ def move(
     distance, y_targ = control.target_offset(T_back, p.T_target)
     ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
     if cfg.follow_surface:
-        height = surface_follow.height_fn(jnp, p.hfield_data, scene)
-        T_hold = surface_follow.hold_clearance(out.matrix, surface_follow.clearance_mm(p.T_start, height), height)
+        T_hold = surface_follow.holder(jnp, p.hfield_data, scene, p.T_start)(out.matrix)
         out = out.replace(matrix=T_hold, pose=geometry.matrix_to_pose(T_hold))
 
     # Termination tests, in order of precedence.

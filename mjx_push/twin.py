@@ -111,8 +111,7 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
         tw.reset(p.object_qpos, p.T_start)
         ctrl = control.init_state()
         T_cmd = np.asarray(p.T_start, np.float64)
-        height = surface_follow.height_fn(np, np.asarray(p.hfield_data, np.float64), st)
-        clearance = surface_follow.clearance_mm(T_cmd, height)
+        hold = surface_follow.holder(np, np.asarray(p.hfield_data, np.float64), st, T_cmd)
         T_target = jnp.asarray(p.T_target, jnp.float32)
         lost = 0
         for k in range(tw.cfg.max_moves):
@@ -133,7 +132,7 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
             ctrl, out = step_fn(gains, ctrl, jnp.asarray(T_back, jnp.float32), seen, T_target)
             T_cmd = np.asarray(out.matrix, np.float64)
             if tw.cfg.follow_surface:
-                T_cmd = surface_follow.hold_clearance(T_cmd, clearance, height)
+                T_cmd = hold(T_cmd)
         return trial.MAX_MOVES, tw.cfg.max_moves, float(y), float(dist)
     finally:
         m.body_ipos[b] -= np.asarray(p.com_offset_mm) / 1000.0

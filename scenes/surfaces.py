@@ -166,6 +166,11 @@ def _slope(xp, surface: SurfaceSpec, z_w):
     return g if surface.kind == "convex" else -g
 
 
+def slope_deg(surface, z_w) -> np.ndarray:
+    """Slope (deg, signed as d(height)/d(z_w)) of the exact arc at work ``z_w`` (0 on the flat parts; NumPy)."""
+    return np.degrees(np.arctan(_slope(np, surface_spec(surface), np.asarray(z_w, dtype=np.float64))))
+
+
 def _clearance(xp, surface: SurfaceSpec, x_w, y_w, z_w, radius_mm):
     h = _height(xp, surface, y_w, z_w)
     cos_t = 1.0 / xp.sqrt(1.0 + _slope(xp, surface, z_w) ** 2)

@@ -353,16 +353,10 @@ def test_c_mujoco_baseline_refuses_a_missing_checkpoint(tmp_path):
     assert r.returncode == 2 and "--cnn-checkpoint" in r.stderr and "config.json" in r.stderr
 
 
-def test_surface_span_slope_and_bad_spans(capsys):
-    """The slope at the target follows the arc's radius; a span not above the 45 mm rise is refused by name."""
+def test_surface_span_refuses_a_span_below_the_rise(capsys):
+    """A span not above the 45 mm rise is refused by name."""
     import surface_span
 
-    from mjx_push.scenes import surfaces
-
-    spec = surfaces.SurfaceSpec(kind="convex", half_span_mm=300.0)
-    assert surface_span.slope_at_target_deg(spec) == pytest.approx(np.degrees(np.arcsin(200.0 / spec.radius_mm)))
-    h = np.array([surfaces.height_mm(spec, 0.0, z) for z in (399.5, 400.5)])
-    assert surface_span.slope_at_target_deg(spec) == pytest.approx(np.degrees(np.arctan(abs(h[1] - h[0]))), abs=0.01)
     with pytest.raises(SystemExit):
         surface_span.main(["--out", "unused", "--spans", "40"])
     assert "--spans" in capsys.readouterr().err

@@ -204,6 +204,21 @@ def test_surface_heights():
         assert surfaces.max_hfield_chord_error_mm(kind) < HFIELD_HEIGHT_TOL_MM
 
 
+def test_slope_deg_matches_the_arc_and_its_height():
+    """The slope of each arc: asin(d / R) in closed form, and the finite-difference slope of height_mm."""
+    c = surfaces.WORK_AREA_CENTRE_YZ_MM[1]
+    for kind, sign in (("convex", -1.0), ("concave", 1.0)):
+        spec = surfaces.SurfaceSpec(kind=kind, half_span_mm=375.0)
+        for d in (-250.0, 0.0, 120.0, 200.0):
+            want = sign * np.degrees(np.arcsin(d / spec.radius_mm))
+            assert float(surfaces.slope_deg(spec, c + d)) == pytest.approx(want, abs=1e-9)
+            h = surfaces.height_mm(spec, 0.0, np.array([c + d - 0.01, c + d + 0.01]))
+            assert float(surfaces.slope_deg(spec, c + d)) == pytest.approx(
+                np.degrees(np.arctan((h[1] - h[0]) / 0.02)), abs=1e-3)
+        assert float(surfaces.slope_deg(spec, c + 400.0)) == 0.0  # beyond the sheet: flat
+    assert np.all(surfaces.slope_deg("planar", [0.0, 400.0]) == 0.0)
+
+
 def test_surface_spec_validation():
     with pytest.raises(ValueError, match="kind"):
         surfaces.SurfaceSpec(kind="wavy")

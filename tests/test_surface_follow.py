@@ -1,20 +1,14 @@
 """The tip keeps its height above the surface (the paper's known-surface assumption), checked against the exact arc."""
 
-import dataclasses
-
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_push import control, frames, runner, surface_follow, trial
-from mjx_push.placement import Placement
+from mjx_push import frames, surface_follow
 from mjx_push.scenes import surfaces
 
 #: The heightfield against the exact arc: float32 data plus the 12.5 mm chord (surfaces.max_hfield_chord_error_mm).
 HFIELD_TOL_MM = 0.05
-#: float32 base-frame positions (~1000 mm) after a move.
-HOLD_TOL_MM = 0.05
 
 
 def _height_b(kind, static, xp):
@@ -49,25 +43,16 @@ def test_hold_clearance_moves_only_the_height(blue_scene):
     np.testing.assert_array_equal(held[:2, 3], T[:2, 3])
 
 
-def test_trial_commands_keep_the_start_clearance(blue_scene):
-    """After a move on the convex surface the commanded tip sits at the start's clearance; with
-    follow_surface off the command differs only in height (the controller's own pose)."""
-    spec = runner.TrialSpec("convex", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 10.0))
-    p = jax.tree.map(lambda x: x[0], runner.draw_params(blue_scene, [spec], control.Gains.paper(),
-                                                         runner.Randomization(), seed=2))
-    static, prisms = blue_scene.static, blue_scene.prisms
-    model = trial.trial_model(blue_scene.mjx_model, static, p)
-
-    def commands(cfg):
-        c = trial.init_carry(model, static, p, cfg)
-        for _ in range(2):
-            c, _ = trial.move(model, static, prisms, p, cfg, trial.default_perceive(p), control.step, c)
-        return c.T_cmd
-
-    base = dataclasses.replace(trial.TrialConfig(), initial_settle_substeps=10)
-    held = np.asarray(jax.jit(lambda: commands(base))(), np.float64)
-    free = np.asarray(jax.jit(lambda: commands(dataclasses.replace(base, follow_surface=False)))(), np.float64)
-    h = surface_follow.height_fn(np, np.asarray(p.hfield_data, np.float64), static)
-    start = surface_follow.clearance_mm(np.asarray(p.T_start, np.float64), h)
-    assert surface_follow.clearance_mm(held, h) == pytest.approx(start, abs=HOLD_TOL_MM)
-    assert abs(surface_follow.clearance_mm(free, h) - start) > HOLD_TOL_MM, "the servo alone must move the height"
+def test_holder_keeps_the_start_clearance(blue_scene):
+    """holder(...) maps any command to the start pose's clearance above the surface, the rest of it untouched."""
+    data = surfaces.hfield_data("concave")
+    h = surface_follow.height_fn(np, data, blue_scene.static)
+    pose = lambda *p: np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(p)), np.float64)  # noqa: E731
+    T_start = pose(60.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    hold = surface_follow.holder(np, data, blue_scene.static, T_start)
+    T = pose(10.0, 120.0, 350.0, 15.0, 5.0, 0.0)
+    held = hold(T)
+    assert surface_follow.clearance_mm(held, h) == pytest.approx(surface_follow.clearance_mm(T_start, h), abs=1e-9)
+    assert surface_follow.clearance_mm(T, h) != pytest.approx(surface_follow.clearance_mm(T_start, h), abs=1.0)
+    np.testing.assert_array_equal(held[:3, :3], T[:3, :3])
+    np.testing.assert_array_equal(held[:2, 3], T[:2, 3])

@@ -22,6 +22,8 @@ OBJECT_AGREE_MM = 3.0  # MJX vs C MuJoCo: object position after a few moves
 #: H100: 68 % reached, y_targ 9.6 +- 4.9 mm; benchmarks/RESULTS.md). These catch regressions.
 Y_TARG_MEAN_MAX_MM = 12.0
 MIN_REACHED = 3  # of the 4 trials
+#: The held command's clearance against the exact arc: the heightfield's bilinear read (0.05 mm) plus float32.
+CLEARANCE_TOL_MM = 0.1
 
 
 def _params(scene, specs, gains=None, rand=NO_RAND, seed=0):
@@ -78,6 +80,28 @@ def test_small_closed_loop_batch_converges(blue_scene, small_cfg):
     assert reached.sum() >= MIN_REACHED, ([trial.STATUS_NAMES[s] for s in res["status"]], res["distance_mm"])
     assert float(np.mean(res["y_targ_mm"][reached])) < Y_TARG_MEAN_MAX_MM, res["y_targ_mm"]
     assert not np.any(res["status"] == trial.DIVERGED)
+
+
+def test_commands_keep_the_start_clearance_on_a_curved_surface(blue_scene, small_cfg):
+    """follow_surface (the default): every move's command sits at the start's height above the convex foam
+    (the exact arc), while that height itself changes by tens of mm along the push. The command is the
+    recorded pose less the tap's net forward step along the sensor axis."""
+    from mjx_push.scenes import surfaces
+
+    assert small_cfg.follow_surface
+    spec = runner.TrialSpec("convex", (45, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 10.0))
+    p = _params(blue_scene, [spec], rand=Randomization(), seed=2)
+    _, rec = _run(blue_scene, p, small_cfg)
+    start_w = frames.base_point_to_work_np(np.asarray(p.T_start[0, :3, 3], np.float64))
+    start_clear = start_w[0] - surfaces.surface_x_w_mm("convex", start_w[1], start_w[2])
+    net_mm = small_cfg.tap_forward_mm - small_cfg.tap_back_mm
+    for i in range(SMALL_BATCH):
+        on = rec["active"][i]
+        axis = rec["sensor_axis_w"][i][on] / np.linalg.norm(rec["sensor_axis_w"][i][on], axis=-1, keepdims=True)
+        cmd = rec["sensor_pos_w"][i][on].astype(np.float64) - net_mm * axis
+        clear = cmd[:, 0] - surfaces.surface_x_w_mm("convex", cmd[:, 1], cmd[:, 2])
+        np.testing.assert_allclose(clear, start_clear, atol=CLEARANCE_TOL_MM)
+        assert np.ptp(cmd[:, 0]) > 10.0, "the push must climb the arc for the hold to be tested"
 
 
 def test_diverging_gains_reported_as_diverged(blue_scene, small_cfg):
