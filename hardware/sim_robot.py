@@ -128,15 +128,18 @@ class SimTacTip:
         return self.renderer.frame(self.tw.T, self.tw.object_matrix(), self.frames)
 
     def latest(self, timeout_s: float = 1.0, newer_than: float | None = None) -> tuple[np.ndarray, float]:
-        """A frame rendered now and its ``time.monotonic()`` stamp (never stale: it is taken on request)."""
+        """A frame rendered now and its ``time.monotonic()`` stamp, taken when the render ends.
+
+        The simulated rig stands still while it renders, so the frame shows the world as it is at the stamp;
+        the render's own time (over 0.5 s on a loaded 2-core CPU) is simulation overhead, not frame age.
+        """
         import time
 
-        t = time.monotonic()
         T_BS, T_BO = self.tw.T.copy(), self.tw.object_matrix()
         img = self.frame()
         self.last_info = {"T_base_sensor": T_BS.tolist(), "T_base_object": T_BO.tolist(),
                           "contact": self.renderer.true_contact(T_BS, T_BO).tolist()}
-        return img, t
+        return img, time.monotonic()
 
     def warm_up(self) -> None:
         """Compile the renderer and the contact pose (seconds) so the first frame comes in time."""

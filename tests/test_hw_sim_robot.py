@@ -58,3 +58,21 @@ def test_sim_tactip_sees_contact(sim, blue_scene):
     noise = np.abs(free2.astype(float) - free.astype(float)).mean()  # nuisance alone (new noise draw)
     pressed = np.abs(images[0].astype(float) - free.astype(float)).mean()
     assert pressed > CONTACT_OVER_NOISE * noise, (pressed, noise)
+
+
+def test_a_slow_render_is_not_a_stale_frame(sim, blue_scene, monkeypatch):
+    """The sim camera stamps its frame when the render ends: a render slower than the frame-age limit (a
+    loaded CPU) passes the deploy/collect age check, while a frame really held back still fails it."""
+    import time
+
+    tw, _ = sim
+    cam = SimTacTip(tw, blue_scene.prisms)
+    slow = 0.3
+    render = cam.frame
+    monkeypatch.setattr(cam, "frame", lambda: (time.sleep(slow), render())[1])
+    t_asked = time.monotonic()
+    img, t_frame = cam.latest(newer_than=t_asked)
+    assert t_frame - t_asked >= slow
+    safety.check_frame_age(t_frame, max_age_s=0.1)
+    with pytest.raises(safety.FrameTimeout):
+        safety.check_frame_age(t_frame, max_age_s=0.1, now=t_frame + 0.2)
