@@ -66,6 +66,12 @@ PY
 # (each ran 650-800 s, even 10 trials) and the CNN's 300-trial blue-square batch ran out of memory compiling beside
 # the others; hence 4 processes a lane, each running its objects one after the other.
 SPLIT=${SPLIT:-"1 2:blue_square|2:red_square yellow_triangle|2:circle hexagon|3:mustard_bottle spray_bottle mug soft_toy rubiks_cube"}
+# Each part's share of the card (XLA_PYTHON_CLIENT_MEM_FRACTION): on 2026-12-15 (H100) the 8 parts of the cnn and
+# oracle lanes, each growing its own allocator, took the card's memory within a minute of starting and 6 of them
+# died (CUDA out of memory, cuSolver handles, CUDA graphs). A CNN part needs < 8.4 GB (reproduce's 512-trial CNN
+# chunks), an oracle part far less; 4 x 0.15 + 4 x 0.07 = 0.88 of the card leaves the rest to the CUDA libraries.
+MEM_FRACTION_CNN=${MEM_FRACTION_CNN:-0.15}
+MEM_FRACTION_ORACLE=${MEM_FRACTION_ORACLE:-0.07}
 
 reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 into $COL/PERCEPTION/repro
   cd /tmp || return 1
@@ -75,11 +81,12 @@ reproduce_all() {  # reproduce_all PERCEPTION COMPILE_WORKERS: Experiments 1-3 i
     python -m mjx_push.cli reproduce --experiment 1 2 3 --perception "$1" --out "$out" --no-progress \
       --compile-workers "$2" ${REPRO_ARGS} 2>&1 | grep --line-buffered -v -E "Failed to import (warp|mujoco_warp)"
   else
-    local k=0 part
+    local k=0 part frac
+    [ "$1" = cnn ] && frac=$MEM_FRACTION_CNN || frac=$MEM_FRACTION_ORACLE
     IFS='|' read -ra parts <<< "$SPLIT"
     for part in "${parts[@]}"; do
       k=$((k + 1))
-      python -m mjx_push.cli reproduce --experiment ${part%%:*} --objects ${part#*:} --perception "$1" \
+      XLA_PYTHON_CLIENT_MEM_FRACTION=$frac python -m mjx_push.cli reproduce --experiment ${part%%:*} --objects ${part#*:} --perception "$1" \
         --out "$COL/$1/part$k" --no-progress --compile-workers 1 ${SPLIT_ARGS:-} > "$COL/$1/part$k.log" 2>&1 &
     done
     wait
@@ -136,10 +143,11 @@ lane_bench() {  # after the other lanes: timings of a quiet machine, not of conc
 case "$mode" in
   start)
     rm -rf "$ROOT" && mkdir -p "$ROOT/src" "$COL" || exit 1
-    cp -r benchmarks tuning scenes .tactile_run "$ROOT/src/" || exit 1
+    cp -r benchmarks tuning scenes "$ROOT/src/" || exit 1
+    [ -d .tactile_run ] && cp -r .tactile_run "$ROOT/src/"  # the cnn lane's training samples, where carried
     BENCH_AFTER=$(for l in ${*:-$LANES}; do [ "$l" = bench ] || printf '%s ' "$l"; done)
     T_START=$(date +%s)
-    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS SPLIT SPLIT_ARGS SWEEP_OBJECTS SWEEP_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
+    export DRY CONFIG N_EVAL VARIANTS SKIP_TRAIN REPRO_ARGS SPLIT SPLIT_ARGS MEM_FRACTION_CNN MEM_FRACTION_ORACLE SWEEP_OBJECTS SWEEP_ARGS TUNE_SPEC TUNE_S BENCH_PART BENCH_S BENCH_UNTIL QUICK BENCH_AFTER T_START
     { nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader; nproc; } > "$COL/device.txt" 2>&1
     for lane in ${*:-$LANES}; do
       mkdir -p "$COL/$lane"
