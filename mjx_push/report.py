@@ -33,6 +33,7 @@ import numpy as np
 
 from mjx_push import experiments, results, trial
 from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import surfaces as scene_surfaces
 
 #: Success thresholds (mm): Hermans et al. (20, 40), Krivic et al. (50).
 THRESHOLDS_MM = (20.0, 40.0, 50.0)
@@ -613,6 +614,7 @@ def explain_curved(t: dict) -> list:
             details.append(f"Weakest object here: {o}, {ro['reached']}/{ro['trials']} reached (planar "
                            f"{rp['reached']}/{rp['trials']}); failures {status_text(ro)}; median closest approach "
                            f"{_n(ro['closest_approach_median_mm'])}.")
+        details.append(surface_note(t, s))
         out.append([head + ".", details])
     if "circle" in set(obj.tolist()):
         parts = []
@@ -624,6 +626,26 @@ def explain_curved(t: dict) -> list:
                     "meets every controller goal once the centre of friction is off the axis): "
                     + "; ".join(parts) + ".", []])
     return out
+
+
+def surface_note(t: dict, kind: str) -> str:
+    """The curved surface's assumed geometry (the paper gives its rise, not the bent sheet's length) and the
+    y_targ of each start on it: the slope the diagonal approaches cross near the target sets the error."""
+    spec = scene_surfaces.surface_spec(kind)
+    slope = abs(float(scene_surfaces.slope_deg(spec, experiments.TARGET_W[2])))
+    on = np.asarray(t["surface"]) == kind
+    start = np.asarray(t["start"])
+    parts = []
+    for st in experiments.STARTS_W:
+        r = summarize(_subset(t, on & (start == st)))
+        if r["trials"]:
+            parts.append(f"{st} {fmt_mm(r['y_targ_mean_mm'])} mm")
+    return (f"The surface is an assumption where the paper is silent: a {2 * spec.half_span_mm:.0f} mm sheet bent "
+            f"into an arc of radius {spec.radius_mm:.0f} mm that rises {spec.sagitta_mm:.0f} mm (the paper's rise), "
+            f"{slope:.1f} deg steep at the target. By start: {', '.join(parts) or 'n/a'}. The diagonal approaches "
+            "(starts 1 and 3) cross that slope near the target, and the error grows with it: the paper's gains on a "
+            "longer, flatter sheet give errors near the paper's (`benchmarks/surface_span.py`; "
+            "`benchmarks/RESULTS.md`, *The curved surfaces against the bent sheet's length*).")
 
 
 def explain_facets(t: dict) -> list:

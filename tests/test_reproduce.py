@@ -414,3 +414,20 @@ def test_gap_line_places_the_error_by_the_targets_offset_not_its_bearing():
     assert "the offset held inside the zone" in line(8.8)
     assert "8.60 mm of it was there before the zone" in line(10.6) and "2.00 mm grew inside it" in line(10.6)
     assert "shrank inside it" in line(5.0)
+
+
+def test_curved_gap_names_the_assumed_sheet_and_the_error_by_start(tmp_path):
+    """The report states the curved surface's assumed geometry (sheet length, slope at the target) and the
+    mean y_targ of each start on it, over the reached trials."""
+    from mjx_push.scenes import surfaces
+
+    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=2, experiments=("exp2",), exp2_objects=("red_square",))
+    t = report.concat_trials([_synthetic_unit(p, i) for i, p in enumerate(reproduce.plan_units(cfg))])
+    note = report.surface_note(t, "concave")
+    spec = surfaces.surface_spec("concave")
+    slope = np.degrees(np.arcsin((experiments.TARGET_W[2] - surfaces.WORK_AREA_CENTRE_YZ_MM[1]) / spec.radius_mm))
+    assert f"{2 * spec.half_span_mm:.0f} mm sheet" in note and f"{slope:.1f} deg steep at the target" in note
+    for st in experiments.STARTS_W:
+        sel = (t["surface"] == "concave") & (t["start"] == st) & (t["status"] == trial.REACHED)
+        want = f"{st} {np.mean(t['y_targ_mm'][sel]):.2f} mm" if sel.any() else f"{st} n/a mm"
+        assert want in note, (want, note)
