@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         by_start = {s: _mean([r["y_targ_mm"] for r in sel if r["start"] == s and r["status"] == "reached"])
                     for s in experiments.STARTS_W}
         row = {"surface": kind, "half_span_mm": L, "radius_mm": surf.radius_mm, "slope_at_target_deg":
-               abs(float(surfaces.slope_deg(surf, experiments.TARGET_W[2]))), "reached": len(ok), "trials": len(sel),
+               experiments.slope_at_target_deg(surf), "reached": len(ok), "trials": len(sel),
                "y_targ_mean_mm": _mean(ok),
                "y_targ_sd_mm": float(np.std(ok, ddof=1)) if len(ok) > 1 else None, "by_start": by_start}
         summary.append(row)

@@ -19,6 +19,7 @@ from mjx_push import control, runner
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import surfaces as scene_surfaces
 
 TARGET_W = (0.0, 200.0, 400.0, 0.0, 0.0, 0.0)
 STARTS_W = {
@@ -55,6 +56,11 @@ MAP_OFFSET_RANGE_MM = (EXP1_OFFSETS_MM[0], EXP1_OFFSETS_MM[-1])
 MAP_ANGLE_RANGE_DEG = (EXP1_ANGLES_DEG[0], EXP1_ANGLES_DEG[-1])
 #: Experiment names, in run order.
 EXPERIMENTS = ("exp1", "exp2", "exp3", "map")
+
+
+def slope_at_target_deg(surface) -> float:
+    """How steep (deg, unsigned) ``surface`` (a kind or ``SurfaceSpec``) is under the experiments' target."""
+    return abs(float(scene_surfaces.slope_deg(surface, TARGET_W[2])))
 
 
 def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> list[Batch]:

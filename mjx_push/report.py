@@ -632,7 +632,7 @@ def surface_note(t: dict, kind: str) -> str:
     """The curved surface's assumed geometry (the paper gives its rise, not the bent sheet's length) and the
     y_targ of each start on it: the slope the diagonal approaches cross near the target sets the error."""
     spec = scene_surfaces.surface_spec(kind)
-    slope = abs(float(scene_surfaces.slope_deg(spec, experiments.TARGET_W[2])))
+    slope = experiments.slope_at_target_deg(spec)
     on = np.asarray(t["surface"]) == kind
     start = np.asarray(t["start"])
     parts = []

@@ -84,7 +84,7 @@ def test_small_closed_loop_batch_converges(blue_scene, small_cfg):
 
 def test_commands_keep_the_start_clearance_on_a_curved_surface(blue_scene, small_cfg):
     """follow_surface (the default): every move's command sits at the start's height above the convex foam
-    (the exact arc), while that height itself changes by tens of mm along the push. The command is the
+    (the exact arc), while that height itself changes by more than 10 mm along the push. The command is the
     recorded pose less the tap's net forward step along the sensor axis."""
     from mjx_push.scenes import surfaces
 
