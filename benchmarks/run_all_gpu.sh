@@ -8,7 +8,8 @@
 # main   (default, ~9.5 min on an H100, TOTAL_S=570): raw mjx.step vs batch, the C MuJoCo + NumPy baseline on every
 #        core with the MJX accuracy run, real trials/s of the refilling pool against the fixed batch
 #        (pool_throughput.py), closed loop (oracle and CNN) vs batch, memory per trial (what is left of the call).
-# tuning (~8 min): MJX speed settings with their accuracy against the most accurate one.
+# tuning (~8 min): MJX speed settings with their accuracy against the most accurate one (SPEED_N, SPEED_DISTINCT,
+#        SPEED_SETTINGS: batch, distinct trials, settings in order).
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
 # pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
@@ -86,9 +87,11 @@ if [ "$PART" = main ] || [ "$PART" = all ]; then
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"
 fi
 if [ "$PART" = tuning ] || [ "$PART" = all ]; then
-  run speed_tuning 420 python benchmarks/speed_tuning.py --n 64 --max-moves 150 \
-      --settings reference default newton_4_6 dt_10ms cg_10_10 support_points_5 newton_6_6 sparse_jacobian \
-      --out "$W/tuning.json"
+  # Timed at a batch that fills the card (SPEED_N trials, SPEED_DISTINCT of them drawn and tiled): at 64 trials a
+  # GPU is latency-bound and ranks settings by their number of steps alone, not by their work.
+  run speed_tuning 420 python benchmarks/speed_tuning.py --n "${SPEED_N:-2048}" --distinct "${SPEED_DISTINCT:-64}" \
+      --max-moves 150 --settings ${SPEED_SETTINGS:-reference default dt_10ms support_points_5 newton_4_6 cg_10_10 \
+      sparse_jacobian newton_6_6} --out "$W/tuning.json"
 fi
 if [ "$PART" = extra ] || [ "$PART" = all ]; then
   # Cold and warm `mjx-push run` (fresh cache folder, then the same command again).
