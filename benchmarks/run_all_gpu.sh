@@ -87,9 +87,10 @@ if [ "$PART" = main ] || [ "$PART" = all ]; then
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"
 fi
 if [ "$PART" = tuning ] || [ "$PART" = all ]; then
-  # Timed at a batch that fills the card (SPEED_N trials, SPEED_DISTINCT of them drawn and tiled): at 64 trials a
-  # GPU is latency-bound and ranks settings by their number of steps alone, not by their work.
-  run speed_tuning 420 python benchmarks/speed_tuning.py --n "${SPEED_N:-2048}" --distinct "${SPEED_DISTINCT:-64}" \
+  # Timed at a large batch (SPEED_N trials, SPEED_DISTINCT of them drawn and tiled): up to ~4096 trials a GPU move is
+  # latency-bound (benchmarks/RESULTS.md), so a small batch ranks settings by their number of steps, not their
+  # work. At 8192 (~40 s a setting's run on an H100) the budget holds the first four settings; the rest are skipped.
+  run speed_tuning 420 python benchmarks/speed_tuning.py --n "${SPEED_N:-8192}" --distinct "${SPEED_DISTINCT:-64}" \
       --max-moves 150 --settings ${SPEED_SETTINGS:-reference default dt_10ms support_points_5 newton_4_6 cg_10_10 \
       sparse_jacobian newton_6_6} --out "$W/tuning.json"
 fi
