@@ -89,7 +89,8 @@ fi
 if [ "$PART" = tuning ] || [ "$PART" = all ]; then
   # Timed at a large batch (SPEED_N trials, SPEED_DISTINCT of them drawn and tiled): up to ~4096 trials a GPU move is
   # latency-bound (benchmarks/RESULTS.md), so a small batch ranks settings by their number of steps, not their
-  # work. At 8192 (~40 s a setting's run on an H100) the budget holds the first four settings; the rest are skipped.
+  # work. At 8192, ~46 s a setting's run on an H100 (from the fixed batch's 88 trials/s of 300 moves, 2026-12-15), the
+  # budget holds about the first four settings; the rest are skipped and logged.
   run speed_tuning 420 python benchmarks/speed_tuning.py --n "${SPEED_N:-8192}" --distinct "${SPEED_DISTINCT:-64}" \
       --max-moves 150 --settings ${SPEED_SETTINGS:-reference default dt_10ms support_points_5 newton_4_6 cg_10_10 \
       sparse_jacobian newton_6_6} --out "$W/tuning.json"
