@@ -240,25 +240,32 @@ _JIT: dict = {}
 
 
 def _jitted():
-    """``(step, target_offset)``: the controller's step and the stop test, jitted once per process."""
+    """``(step, scheduled step, target_offset)``: the controller's steps (plain gains, a gain schedule) and the
+    stop test, jitted once per process."""
     if not _JIT:
         import jax
 
         from mjx_push import control
+        from mjx_push.tuning import schedule
 
         _JIT["step"] = jax.jit(control.step)
+        _JIT["scheduled"] = jax.jit(schedule.scheduled_step)
         _JIT["offset"] = jax.jit(control.target_offset)
-    return _JIT["step"], _JIT["offset"]
+    return _JIT["step"], _JIT["scheduled"], _JIT["offset"]
 
 
 def controller_step(gains, state, T_base_sensor, prediction, T_base_target):
     """One jitted ``control.step`` from a perceived ``(z, alpha, beta)``; returns ``(state, out, T_cmd float64)``.
 
+    ``gains``: a ``control.Gains`` or a ``ScheduledGains`` (then ``schedule.scheduled_step``, as in the simulator).
     The same call in :func:`run_deploy` and in ``mjx-push replay`` (float32, as in the simulator).
     """
     import jax.numpy as jnp
 
-    step, _ = _jitted()
+    from mjx_push.tuning import schedule
+
+    plain, scheduled, _ = _jitted()
+    step = scheduled if schedule.is_scheduled(gains) else plain
     z, a, b = (float(v) for v in prediction)
     contact = jnp.asarray([0.0, 0.0, z, a, b, 0.0], jnp.float32)
     state, out = step(gains, state, jnp.asarray(T_base_sensor, jnp.float32), contact,
@@ -277,9 +284,10 @@ def hold_work_height(T_cmd, T_start, work_frame) -> np.ndarray:
 def warm_up_controller(gains) -> None:
     """Compile the controller step and the stop test (the first calls are slow) before the robot moves."""
     from mjx_push import control
+    from mjx_push.tuning import schedule
 
     T = np.eye(4)
-    controller_step(gains, control.init_state(), T, np.asarray(gains.reference_contact)[2:5], T)
+    controller_step(gains, control.init_state(), T, np.asarray(schedule.reference_contact(gains))[2:5], T)
     target_offset(T, T)
 
 
@@ -287,7 +295,7 @@ def target_offset(T_base_sensor, T_base_target) -> tuple[float, float]:
     """``(distance, y_targ)`` (mm) as ``control.target_offset`` computes them (jitted, float32)."""
     import jax.numpy as jnp
 
-    _, offset = _jitted()
+    _, _, offset = _jitted()
     d, y = offset(jnp.asarray(T_base_sensor, jnp.float32), jnp.asarray(T_base_target, jnp.float32))
     return float(d), float(y)
 
@@ -523,6 +531,7 @@ def dry_run(
     """
     from mjx_push import control
     from mjx_push.tactile.preprocess import preprocess_cv
+    from mjx_push.tuning import schedule
 
     W = _work_frame(work_frame)
     T_start = W @ pose_to_matrix_np(start_w)
@@ -544,7 +553,7 @@ def dry_run(
         pred = perception(preprocess_cv(frame, perception.params))
         say(f"  camera frame {np.asarray(frame).shape}, perception ({perception.kind}) now: z {pred[0]:.2f} mm, "
             f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)")
-        ref = np.asarray(gains.reference_contact, np.float64)[2:5]
+        ref = np.asarray(schedule.reference_contact(gains), np.float64)[2:5]
         _, out, T_cmd = controller_step(gains, control.init_state(), T_start, ref, T_target)
         if config.hold_height:
             T_cmd = hold_work_height(T_cmd, T_start, W)
@@ -591,7 +600,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="camera calibration (hardware/configs/tactip_camera.yaml): device settings; its crop, "
                         "threshold and size must equal the checkpoint's preprocessing")
     p.add_argument("--tactip-port", type=int, default=None, help="ur-sim TacTip frame port (default 30100)")
-    p.add_argument("--gains", default="paper", help="gains file (JSON/YAML, control.save_gains) or 'paper' (Table 1)")
+    p.add_argument("--gains", default="paper", help="gains file (JSON/YAML, control.save_gains), a schedule file "
+                   "(mjx-push tune's tuned_schedule*.json) or 'paper' (Table 1)")
     p.add_argument("--checkpoint", default=None, metavar="DIR",
                    help="CNN checkpoint directory (train-tactile output); default: the shipped one")
     p.add_argument("--perception", choices=("cnn", "oracle"), default="cnn",
@@ -656,6 +666,7 @@ def main(argv=None) -> int:
     """``mjx-push deploy``: see :func:`build_parser`; returns the exit code."""
     from mjx_push import control, frames
     from mjx_push.hardware.camera import CameraError
+    from mjx_push.tuning import schedule
     from mjx_push.hardware.config import load_robot_config, parse_pose
     from mjx_push.hardware.runlog import RunLog
 
@@ -689,7 +700,7 @@ def main(argv=None) -> int:
             raise ConfigError("--perception oracle: needs --camera sim (the simulation knows the true contact)")
         if args.tactip_port is not None and not (camera_arg == "sim" and not sim):
             raise ConfigError("--tactip-port: only for --camera sim with --robot IP (the ur-sim twin)")
-        gains = control.Gains.paper() if args.gains == "paper" else control.load_gains(args.gains)
+        gains = control.Gains.paper() if args.gains == "paper" else schedule.load_controller(args.gains)
         log = None if args.log is None else RunLog(args.log, frames=args.frames, overwrite=args.overwrite)
 
         cnn = CNNPerception(args.checkpoint) if args.perception == "cnn" else None

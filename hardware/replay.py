@@ -79,13 +79,14 @@ def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = Re
     from mjx_push.hardware.deploy import CNNPerception, controller_step, hold_work_height, target_offset
     from mjx_push.hardware.runlog import read_run
     from mjx_push.tactile import preprocess as pre
+    from mjx_push.tuning import schedule
 
     run = read_run(path)
     meta = run.meta
     rep = ReplayReport()
-    gains = control.Gains.from_dict(meta["gains"])
+    gains = schedule.controller_from_dict(meta["gains"])  # a gain set or a schedule, as the run logged it
     T_target = np.asarray(meta["T_base_target"], np.float64)
-    stop_radius = float(meta["gains"]["stop_radius"])
+    stop_radius = float(np.asarray(gains.stop_radius))
     # Logs written before hold_height existed held no height.
     hold = bool(meta.get("deploy", {}).get("hold_height", False))
     T_start = np.asarray(meta["T_base_start"], np.float64)

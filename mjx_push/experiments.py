@@ -122,11 +122,14 @@ def gains_for(experiment: str, base: control.Gains | None = None) -> control.Gai
 
     The paper (Section III.E): for irregular objects, pitching was "prevented here by zeroing the
     corresponding elements of the tactile servoing gains, i.e., the fifth diagonal elements of Kp and Ki".
+    A gain schedule (``base`` with ``near`` and ``far`` sets) has both sets zeroed.
     """
     g = control.Gains.paper() if base is None else base
-    if experiment == "exp3":
-        g = g.replace(kp=g.kp.at[4].set(0.0), ki=g.ki.at[4].set(0.0))
-    return g
+    if experiment != "exp3":
+        return g
+    if hasattr(g, "near") and hasattr(g, "far"):
+        return g.replace(near=gains_for(experiment, g.near), far=gains_for(experiment, g.far))
+    return g.replace(kp=g.kp.at[4].set(0.0), ki=g.ki.at[4].set(0.0))
 
 
 def randomization_for(experiment: str) -> Randomization:

@@ -855,7 +855,15 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
 
 
 def _gain_changes(experiment: str, gains: dict) -> list[str]:
-    """``field=value (Table 1: value)`` for every gain that differs from the experiment's Table 1 set."""
+    """``field=value (Table 1: value)`` for every gain that differs from the experiment's Table 1 set; for a
+    schedule (``near`` / ``far`` sets) each set's changes, prefixed, and the blend."""
+    if "near" in gains and "far" in gains:
+        near = [f"near.{c}" for c in _gain_changes(experiment, gains["near"])]
+        far = [f"far.{c}" for c in _gain_changes(experiment, gains["far"])]
+        if not near and not far:
+            return []
+        return [f"schedule (blend at {gains['blend_radius_mm']:g} mm, width {gains['blend_width_mm']:g} mm)",
+                *near, *far]
     ref = experiments.gains_for(experiment).to_dict()
     out = []
     for f, v in gains.items():

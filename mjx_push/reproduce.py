@@ -131,10 +131,30 @@ class ReproduceConfig:
         object.__setattr__(self, "gains", tuple(pairs))
         object.__setattr__(self, "_gain_sets", _check_gains_files(self.gains))  # loaded once, not a field
 
+    @property
+    def scheduled(self) -> bool:
+        """Whether a gains file is a schedule: then every trial runs the schedule's controller step, and plain
+        gain sets run as constant schedules (``ScheduledGains.constant``, the same trial)."""
+        from mjx_push.tuning import schedule
+
+        return any(schedule.is_scheduled(g) for g in self._gain_sets.values())
+
     def gains_for(self, experiment: str, surface: str):
         """The gains of one trial: the surface's file, else the ``all`` file, else Table 1's (per experiment)."""
         sets = self._gain_sets
-        return exps.gains_for(experiment, sets.get(surface, sets.get("all")))
+        g = exps.gains_for(experiment, sets.get(surface, sets.get("all")))
+        if self.scheduled:
+            from mjx_push.tuning import schedule
+
+            g = schedule.as_scheduled(g)
+        return g
+
+    def step_fn(self):
+        """The controller step of every trial (``control.step``, or the schedule's when :attr:`scheduled`)."""
+        from mjx_push import control
+        from mjx_push.tuning import schedule
+
+        return schedule.scheduled_step if self.scheduled else control.step
 
     def __post_init__(self):
         object.__setattr__(self, "out", Path(self.out))
@@ -206,8 +226,9 @@ EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Exp
 
 
 def _check_gains_files(pairs) -> dict:
-    """``{key: Gains}`` of the ``gains`` pairs; a ReproduceError names the key, the file and what is wrong."""
-    from mjx_push import control
+    """``{key: Gains or ScheduledGains}`` of the ``gains`` pairs; a ReproduceError names the key, the file and
+    what is wrong."""
+    from mjx_push.tuning import schedule
 
     allowed = ("all",) + exps.SURFACES
     keys = [key for key, _ in pairs]
@@ -219,23 +240,29 @@ def _check_gains_files(pairs) -> dict:
     out = {}
     for key, path in pairs:
         try:
-            out[key] = control.load_gains(path)
+            out[key] = schedule.load_controller(path)
         except (OSError, ValueError, TypeError) as e:
             raise ReproduceError(f"gains: {key}={path}: {e}") from None
     return out
 
 
 def tuned_gains_in(folder: Path, key: str = "all") -> list[tuple[str, Path]]:
-    """The gains files of a ``mjx-push tune`` output folder: ``tuned_gains.json`` (every surface) and
-    ``tuned_gains_<surface>.json`` (one gain set per surface), as ``(key, path)`` pairs."""
+    """The gains files of a ``mjx-push tune`` output folder as ``(key, path)`` pairs: ``tuned_gains.json`` or
+    ``tuned_schedule.json`` (every surface) and ``tuned_gains_<surface>.json`` or ``tuned_schedule_<surface>.json``
+    (one set per surface)."""
     if key != "all":
         raise ReproduceError(f"gains: {key}={folder} is a folder; a folder gives every surface, so pass it alone")
-    found = [("all", folder / "tuned_gains.json")] if (folder / "tuned_gains.json").is_file() else []
-    found += [(s, folder / f"tuned_gains_{s}.json") for s in exps.SURFACES if (folder / f"tuned_gains_{s}.json").is_file()]
+    found = []
+    for k, suffix in [("all", "")] + [(s, f"_{s}") for s in exps.SURFACES]:
+        files = [folder / f"tuned_{kind}{suffix}.json" for kind in ("gains", "schedule")]
+        files = [f for f in files if f.is_file()]
+        if len(files) > 1:
+            raise ReproduceError(f"gains: folder {folder} has both {files[0].name} and {files[1].name}; "
+                                 "pass the one to run as FILE or SURFACE=FILE")
+        found += [(k, f) for f in files]
     if not found:
-        extra = " (it holds a gain schedule, which reproduce does not run)" if any(folder.glob("tuned_schedule*.json")) else ""
-        raise ReproduceError(f"gains: folder {folder} has no tuned_gains.json or tuned_gains_<surface>.json "
-                             f"(surfaces {list(exps.SURFACES)}){extra}")
+        raise ReproduceError(f"gains: folder {folder} has no tuned_gains.json, tuned_schedule.json or their "
+                             f"_<surface> forms (surfaces {list(exps.SURFACES)})")
     return found
 
 
@@ -492,11 +519,12 @@ def draw_task(task):
     """One shard's :class:`trial.TrialParams`, as NumPy arrays (on the CPU, wherever it runs)."""
     import jax
 
-    from mjx_push import control, runner
+    from mjx_push import runner
+    from mjx_push.tuning import schedule
 
     name, specs, gains, rand, seed = task
     with _on_cpu():
-        by_surface = {s: control.Gains.from_dict(g) for s, g in gains.items()}
+        by_surface = {s: schedule.controller_from_dict(g) for s, g in gains.items()}
         p = runner.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed)
         first = next(iter(gains.values()))
         if any(g != first for g in gains.values()):  # the surfaces' gain sets differ: each trial's own row
@@ -585,19 +613,21 @@ def _cnn():
 
 
 @functools.lru_cache(maxsize=None)
-def _cnn_batch_fn(static, tcfg):
+def _cnn_batch_fn(static, tcfg, step_fn):
     from mjx_push import perception, trial
 
-    return trial.make_batch_fn(static, tcfg, perception.cnn_factory(_cnn()[0]))
+    return trial.make_batch_fn(static, tcfg, perception.cnn_factory(_cnn()[0]), step_fn=step_fn)
 
 
-def batch_fn(scene, tcfg, perception: str):
-    """``(jitted batch function, extra)`` for ``perception``; cached, so each (object, config) compiles once."""
-    from mjx_push import runner
+def batch_fn(scene, tcfg, perception: str, step_fn=None):
+    """``(jitted batch function, extra)`` for ``perception`` and the controller step ``step_fn`` (None:
+    ``control.step``); cached, so each (object, config, step) compiles once."""
+    from mjx_push import control, runner
 
+    step_fn = control.step if step_fn is None else step_fn
     if perception == "cnn":
-        return _cnn_batch_fn(scene.static, tcfg), _cnn()[1]
-    return runner._batch_fn(scene.static, tcfg), None
+        return _cnn_batch_fn(scene.static, tcfg, step_fn), _cnn()[1]
+    return runner._batch_fn(scene.static, tcfg, step_fn), None
 
 
 @functools.lru_cache(maxsize=None)
@@ -607,12 +637,12 @@ def _cnn_factory():
     return perception.cnn_factory(_cnn()[0])
 
 
-def trial_pool(scene, tcfg, perception: str, slots: int):
-    """``(Pool, extra)`` for ``perception`` (the pool's jitted programs are cached per pool)."""
+def trial_pool(scene, tcfg, perception: str, slots: int, step_fn=None):
+    """``(Pool, extra)`` for ``perception`` and the controller step (the pool's jitted programs are cached per pool)."""
     from mjx_push import pool
 
     factory, extra = (_cnn_factory(), _cnn()[1]) if perception == "cnn" else (None, None)
-    return pool.Pool(scene.static, tcfg, slots=slots, perceive_factory=factory), extra
+    return pool.Pool(scene.static, tcfg, slots=slots, perceive_factory=factory, step_fn=step_fn), extra
 
 
 def _compile(fn, scene, params_chunk, extra):
@@ -768,12 +798,12 @@ def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tc
         n = sum(len(p) for p in ps)
         slots = pool_slots(n, cfg.pool_slots, cfg.chunk, backend, cfg.perception)
         if slots:
-            fn, extra = trial_pool(scene, tcfg, cfg.perception, slots)
+            fn, extra = trial_pool(scene, tcfg, cfg.perception, slots, cfg.step_fn())
             groups.append(Group(name, ps, scene, params, n, slots, fn, extra, pooled=True))
             continue
         chunk = chunk_size(n, cfg.chunk, backend, cfg.perception)
         padded = _take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))  # one shape: one compile
-        fn, extra = batch_fn(scene, tcfg, cfg.perception)
+        fn, extra = batch_fn(scene, tcfg, cfg.perception, cfg.step_fn())
         groups.append(Group(name, ps, scene, padded, n, chunk, fn, extra))
     return groups
 

@@ -43,7 +43,9 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     t0 = time.perf_counter()
     scene = runner.build_scene(sc.object, sc.physics)
     specs = runner.scenario_specs(sc)
-    params = runner.draw_params(scene, specs, runner.load_scenario_gains(sc), sc.randomization, sc.seed)
+    gains = runner.load_scenario_gains(sc)
+    step_fn = runner.step_fn_for(gains)
+    params = runner.draw_params(scene, specs, gains, sc.randomization, sc.seed)
     cfg = runner.trial_config(sc, **(cfg_overrides or {}))
     t_setup = time.perf_counter() - t0
     n = int(params.T_start.shape[0])
@@ -51,10 +53,10 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
         pool_slots = 0 if chunk is not None else pool.default_slots(n, jax.default_backend(), default_chunk())
     if pool_slots:
         factory, extra = cnn_factory() if sc.perception == "cnn" else (None, None)
-        p = pool.Pool(scene.static, cfg, slots=min(pool_slots, n), perceive_factory=factory)
+        p = pool.Pool(scene.static, cfg, slots=min(pool_slots, n), perceive_factory=factory, step_fn=step_fn)
         res, rec, stats = pool.run(p, scene.mjx_model, scene.prisms, params, extra, progress=progress, desc=sc.name)
     else:
-        batch_fn, extra = cnn_batch_fn(scene, cfg) if sc.perception == "cnn" else (None, None)
+        batch_fn, extra = cnn_batch_fn(scene, cfg, step_fn=step_fn) if sc.perception == "cnn" else (None, None)
         res, rec = runner.run_params(scene, params, cfg, chunk=chunk or default_chunk(), progress=progress,
                                      desc=sc.name, batch_fn=batch_fn, extra=extra)
         stats = None
@@ -90,14 +92,15 @@ def cnn_factory(cnn_chunk: int | None = None):
     return perception.cnn_factory(pipeline.make_estimator(graphdef, meta, cnn_chunk=cnn_chunk)), state
 
 
-def cnn_batch_fn(scene, cfg, cnn_chunk: int | None = None):
+def cnn_batch_fn(scene, cfg, cnn_chunk: int | None = None, step_fn=None):
     """The batch function with the shipped tactile CNN in the loop, and its weights (passed, not baked in).
 
     ``cnn_chunk``: run the CNN this many images at a time across the batch
-    (``pipeline.chunked_predict``: bounded CNN memory at any batch size).
+    (``pipeline.chunked_predict``: bounded CNN memory at any batch size). ``step_fn``: the controller step
+    (None: ``control.step``; ``runner.step_fn_for(gains)`` for a schedule).
     """
     factory, state = cnn_factory(cnn_chunk)
-    return trial.make_batch_fn(scene.static, cfg, factory), state
+    return trial.make_batch_fn(scene.static, cfg, factory, step_fn=step_fn), state
 
 
 def format_summary(summary: dict) -> str:

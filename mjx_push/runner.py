@@ -103,19 +103,20 @@ class TrialSpec:
     placement: placement_mod.Placement
 
 
-def batch_gains(gains: control.Gains, n: int) -> control.Gains:
-    """One gain set repeated for ``n`` trials (the leading batch axis of :class:`trial.TrialParams`)."""
+def batch_gains(gains, n: int):
+    """One gain set (or ``ScheduledGains``) repeated for ``n`` trials (the leading batch axis of :class:`trial.TrialParams`)."""
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), gains)
 
 
 def draw_params(
     scene: Scene,
     specs: Sequence[TrialSpec],
-    gains: control.Gains,
+    gains,
     rand: Randomization,
     seed: int,
 ) -> trial.TrialParams:
-    """Batched :class:`trial.TrialParams` for ``specs``, every random draw from ``seed``."""
+    """Batched :class:`trial.TrialParams` for ``specs``, every random draw from ``seed``; ``gains``: a
+    ``control.Gains`` or a ``ScheduledGains`` (then run it with ``step_fn_for(gains)``)."""
     rng = np.random.default_rng(seed)
     obj = scene.object
     n = len(specs)
@@ -155,14 +156,29 @@ def draw_params(
     )
 
 
+def _batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, step_fn=None):
+    """The oracle batch function for the controller step ``step_fn`` (None: ``control.step``), compiled once per
+    (scene, config, step)."""
+    return _cached_batch_fn(static, cfg, control.step if step_fn is None else step_fn)
+
+
 @functools.lru_cache(maxsize=32)
-def _batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig):
-    return trial.make_batch_fn(static, cfg)
+def _cached_batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, step_fn):
+    return trial.make_batch_fn(static, cfg, step_fn=step_fn)
+
+
+def step_fn_for(gains):
+    """``control.step`` for a plain gain set, the schedule's step for a ``ScheduledGains``."""
+    from mjx_push.tuning import schedule
+
+    return schedule.step_fn_for(gains)
 
 
 def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, chunk: int | None = None,
                progress: bool = True, desc: str = "trials", batch_fn=None, extra=None, shard: bool | None = None):
     """Run a batch of trials in chunks of ``chunk``; returns NumPy ``(results, records)`` dicts.
+
+    ``batch_fn`` None: the oracle batch function for ``params.gains`` (a plain gain set or a schedule).
 
     ``shard``: split each chunk over every local device (:mod:`mjx_push.sharding`);
     default: when more than one device is visible and ``batch_fn`` is not an
@@ -170,7 +186,7 @@ def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, 
     """
     n = int(params.T_start.shape[0])
     chunk = n if chunk is None else max(1, min(chunk, n))
-    fn = batch_fn if batch_fn is not None else _batch_fn(scene.static, cfg)
+    fn = batch_fn if batch_fn is not None else _batch_fn(scene.static, cfg, step_fn_for(params.gains))
     # --- begin: sharding over local devices (mjx_push.sharding, issues #6 / #10) ---
     if shard is None:
         shard = jax.local_device_count() > 1 and not isinstance(fn, jax.stages.Compiled)
@@ -204,8 +220,14 @@ def scenario_specs(sc: Scenario) -> list[TrialSpec]:
     return [TrialSpec(sc.surface, sc.start, sc.target, sc.placement_for(o, a)) for o, a in sc.cells()]
 
 
-def load_scenario_gains(sc: Scenario) -> control.Gains:
-    return control.Gains.paper() if sc.gains == "paper" else control.load_gains(sc.gains)
+def load_scenario_gains(sc: Scenario):
+    """The scenario's controller: ``Gains.paper()``, its gains file, or its schedule file (``ScheduledGains``)."""
+    if sc.gains == "paper":
+        return control.Gains.paper()
+    from mjx_push.tuning import schedule
+
+    return schedule.load_controller(sc.gains)
+
 
 
 def summarize(results: dict) -> dict:
@@ -245,7 +267,7 @@ def run_timed(obj: scene_objects.ObjectSpec, specs, gains: control.Gains, cfg: t
     scene = build_scene(obj, physics)
     params = draw_params(scene, specs, gains, randomization, seed)
     t1 = time.perf_counter()
-    fn = _batch_fn(scene.static, cfg).lower(scene.mjx_model, scene.prisms, params, None).compile()
+    fn = _batch_fn(scene.static, cfg, step_fn_for(gains)).lower(scene.mjx_model, scene.prisms, params, None).compile()
     t2 = time.perf_counter()
     res, rec = run_params(scene, params, cfg, progress=False, batch_fn=fn)
     t3 = time.perf_counter()

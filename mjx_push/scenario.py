@@ -17,7 +17,7 @@ Experiment 1 set-up)::
     trials: 10                      # per (offset, angle) cell
     seed: 0
     perception: oracle              # oracle | cnn
-    gains: paper                    # paper | path to a gains file
+    gains: paper                    # paper | path to a gains file or a schedule file (mjx-push tune's tuned_*.json)
     max_moves: 250
     randomization: {friction_rel_sd: 0.1, mass_rel_sd: 0.1, com_offset_sd_mm: 2.0,
                     offset_jitter_mm: 1.0, angle_jitter_deg: 1.0, perception_noise_scale: 1.0,
@@ -263,18 +263,18 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         raise ScenarioError(f"perception: {perception!r} is not one of {list(PERCEPTIONS)}")
     gains = d.get("gains", "paper")
     if not isinstance(gains, str):
-        raise ScenarioError(f"gains: expected 'paper' or a path to a gains file, got {gains!r}")
+        raise ScenarioError(f"gains: expected 'paper' or a path to a gains or schedule file, got {gains!r}")
     if gains != "paper":
         p = Path(gains)
         if not p.is_absolute() and base_dir is not None:
             p = base_dir / p
         if not p.is_file():
             raise ScenarioError(f"gains: file not found: {p}")
-        from mjx_push import control
+        from mjx_push.tuning import schedule
 
         try:
-            control.load_gains(p)
-        except (ValueError, OSError) as e:
+            schedule.load_controller(p)
+        except (ValueError, OSError, TypeError) as e:
             raise ScenarioError(f"gains: {p}: {e}") from None
         gains = str(p)
     name = d.get("name", "scenario")

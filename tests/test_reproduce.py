@@ -134,7 +134,7 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     np.testing.assert_allclose(p3.gains.kp[:, 4], 0.0, err_msg="Experiment 3 zeroes the beta servo on any gains")
     tuned = tmp_path / "tune_out"
     tuned.mkdir()
-    with pytest.raises(reproduce.ReproduceError, match="has no tuned_gains.json or tuned_gains_<surface>.json"):
+    with pytest.raises(reproduce.ReproduceError, match="has no tuned_gains.json, tuned_schedule.json or their _<surface> forms"):
         _config(tmp_path, "--gains", str(tuned))
     control.save_gains(planar, tuned / "tuned_gains_planar.json")
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tuned / "tuned_gains_convex.json")

@@ -233,8 +233,8 @@ def write_report(out, spec, chk: dict, hist: dict, final: dict) -> None:
         L.append(f"- **{s}**: " + ", ".join(f"`{k}` = {v:.4g}" for k, v in vals.items()))
     L.append("")
     L.append("Files: " + ", ".join(f"`{f}`" for f in final["gains_files"])
-             + " (a `gains: path` in scenario files, `control.load_gains`; schedules: "
-               "`schedule.load_scheduled_gains`).")
+             + " (gains or schedules alike: `mjx-push reproduce --gains`, a scenario's `gains: path`, "
+               "`mjx-push deploy --gains`; `schedule.load_controller`).")
     L.append("")
     path = out / "report.md"
     tmp = path.with_name(path.name + ".tmp")

@@ -162,3 +162,50 @@ def load_scheduled_gains(path, dtype=jnp.float32) -> ScheduledGains:
     if not isinstance(d, dict) or "schedule" not in d:
         raise ValueError(f"{path}: not a schedule file (no 'schedule' key)")
     return ScheduledGains.from_dict(d["schedule"], dtype)
+
+
+# --- a controller that is either a plain gain set or a schedule ------------------------------------------------
+# Everything that runs the controller (scenario runs, `mjx-push reproduce`, the robot deploy and replay) takes
+# either; these helpers keep the choice in one place.
+
+
+def is_scheduled(g) -> bool:
+    """Whether ``g`` is a :class:`ScheduledGains` (else a plain ``control.Gains``)."""
+    return isinstance(g, ScheduledGains)
+
+
+def controller_from_dict(d: dict, dtype=jnp.float32):
+    """A ``Gains`` or ``ScheduledGains`` from its ``to_dict()`` (a schedule has ``near`` and ``far`` keys)."""
+    if isinstance(d, dict) and "schedule" in d and isinstance(d["schedule"], dict):
+        d = d["schedule"]
+    if isinstance(d, dict) and ("near" in d or "far" in d):
+        return ScheduledGains.from_dict(d, dtype)
+    return control.Gains.from_dict(d, dtype)
+
+
+def load_controller(path, dtype=jnp.float32):
+    """A gains file (``control.load_gains``) or a schedule file (:func:`save_scheduled_gains`, a ``schedule`` key)."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"gains file not found: {path}")
+    d = yaml.safe_load(path.read_text())
+    if isinstance(d, dict) and "schedule" in d:
+        return ScheduledGains.from_dict(d["schedule"], dtype)
+    return control.load_gains(path, dtype)
+
+
+def step_fn_for(g):
+    """The controller step that takes ``g``: :func:`scheduled_step` for a schedule, else ``control.step``."""
+    return scheduled_step if is_scheduled(g) else control.step
+
+
+def as_scheduled(g) -> ScheduledGains:
+    """``g`` itself if it is a schedule, else :meth:`ScheduledGains.constant` (runs exactly like ``g``)."""
+    return g if is_scheduled(g) else ScheduledGains.constant(g)
+
+
+def reference_contact(g) -> jax.Array:
+    """The reference contact pose at the target (a schedule's ``near`` set; they are equal in tuned schedules)."""
+    return g.near.reference_contact if is_scheduled(g) else g.reference_contact
