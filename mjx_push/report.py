@@ -645,7 +645,11 @@ def surface_note(t: dict, kind: str) -> str:
             f"{slope:.1f} deg steep at the target. By start: {', '.join(parts) or 'n/a'}. The diagonal approaches "
             "(starts 1 and 3) cross that slope near the target, and the error grows with it: the paper's gains on a "
             "longer, flatter sheet give errors near the paper's (`benchmarks/surface_span.py`; "
-            "`benchmarks/RESULTS.md`, *The curved surfaces against the bent sheet's length*).")
+            "`benchmarks/RESULTS.md`, *The curved surfaces against the bent sheet's length*)."
+            + (" The skin friction is a second cause: it was calibrated on the plane (x 0.3 of the assumed "
+               "coefficients), and at the assumed coefficients the convex mean comes down towards the paper's, "
+               "most for the triangle and the red square (`benchmarks/RESULTS.md`, *The skin friction on the convex "
+               "surface*)." if kind == "convex" else ""))
 
 
 def explain_facets(t: dict) -> list:

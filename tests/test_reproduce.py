@@ -431,3 +431,5 @@ def test_curved_gap_names_the_assumed_sheet_and_the_error_by_start(tmp_path):
         sel = (t["surface"] == "concave") & (t["start"] == st) & (t["status"] == trial.REACHED)
         want = f"{st} {np.mean(t['y_targ_mm'][sel]):.2f} mm" if sel.any() else f"{st} n/a mm"
         assert want in note, (want, note)
+    assert "skin friction is a second cause" not in note, "measured on the convex surface only"
+    assert "skin friction is a second cause" in report.surface_note(t, "convex")
