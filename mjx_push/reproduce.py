@@ -619,12 +619,11 @@ def _cnn_batch_fn(static, tcfg, step_fn):
     return trial.make_batch_fn(static, tcfg, perception.cnn_factory(_cnn()[0]), step_fn=step_fn)
 
 
-def batch_fn(scene, tcfg, perception: str, step_fn=None):
-    """``(jitted batch function, extra)`` for ``perception`` and the controller step ``step_fn`` (None:
-    ``control.step``); cached, so each (object, config, step) compiles once."""
-    from mjx_push import control, runner
+def batch_fn(scene, tcfg, perception: str, step_fn):
+    """``(jitted batch function, extra)`` for ``perception`` and the controller step ``step_fn``; cached, so each
+    (object, config, step) compiles once."""
+    from mjx_push import runner
 
-    step_fn = control.step if step_fn is None else step_fn
     if perception == "cnn":
         return _cnn_batch_fn(scene.static, tcfg, step_fn), _cnn()[1]
     return runner._batch_fn(scene.static, tcfg, step_fn), None

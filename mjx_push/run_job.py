@@ -10,6 +10,7 @@ import numpy as np
 
 from mjx_push import perception, plots, results, runner, trial
 from mjx_push.scenario import Scenario
+from mjx_push.tuning import schedule
 
 
 def default_chunk() -> int:
@@ -44,7 +45,7 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     scene = runner.build_scene(sc.object, sc.physics)
     specs = runner.scenario_specs(sc)
     gains = runner.load_scenario_gains(sc)
-    step_fn = runner.step_fn_for(gains)
+    step_fn = schedule.step_fn_for(gains)
     params = runner.draw_params(scene, specs, gains, sc.randomization, sc.seed)
     cfg = runner.trial_config(sc, **(cfg_overrides or {}))
     t_setup = time.perf_counter() - t0
@@ -97,7 +98,7 @@ def cnn_batch_fn(scene, cfg, cnn_chunk: int | None = None, step_fn=None):
 
     ``cnn_chunk``: run the CNN this many images at a time across the batch
     (``pipeline.chunked_predict``: bounded CNN memory at any batch size). ``step_fn``: the controller step
-    (None: ``control.step``; ``runner.step_fn_for(gains)`` for a schedule).
+    (None: ``control.step``; ``schedule.step_fn_for(gains)`` for a schedule).
     """
     factory, state = cnn_factory(cnn_chunk)
     return trial.make_batch_fn(scene.static, cfg, factory, step_fn=step_fn), state

@@ -28,6 +28,7 @@ from mjx_push.scenario import Physics, Randomization, Scenario
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
+from mjx_push.tuning import schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +117,7 @@ def draw_params(
     seed: int,
 ) -> trial.TrialParams:
     """Batched :class:`trial.TrialParams` for ``specs``, every random draw from ``seed``; ``gains``: a
-    ``control.Gains`` or a ``ScheduledGains`` (then run it with ``step_fn_for(gains)``)."""
+    ``control.Gains`` or a ``ScheduledGains`` (then run it with ``schedule.step_fn_for(gains)``)."""
     rng = np.random.default_rng(seed)
     obj = scene.object
     n = len(specs)
@@ -167,13 +168,6 @@ def _cached_batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, step_fn)
     return trial.make_batch_fn(static, cfg, step_fn=step_fn)
 
 
-def step_fn_for(gains):
-    """``control.step`` for a plain gain set, the schedule's step for a ``ScheduledGains``."""
-    from mjx_push.tuning import schedule
-
-    return schedule.step_fn_for(gains)
-
-
 def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, chunk: int | None = None,
                progress: bool = True, desc: str = "trials", batch_fn=None, extra=None, shard: bool | None = None):
     """Run a batch of trials in chunks of ``chunk``; returns NumPy ``(results, records)`` dicts.
@@ -186,7 +180,7 @@ def run_params(scene: Scene, params: trial.TrialParams, cfg: trial.TrialConfig, 
     """
     n = int(params.T_start.shape[0])
     chunk = n if chunk is None else max(1, min(chunk, n))
-    fn = batch_fn if batch_fn is not None else _batch_fn(scene.static, cfg, step_fn_for(params.gains))
+    fn = batch_fn if batch_fn is not None else _batch_fn(scene.static, cfg, schedule.step_fn_for(params.gains))
     # --- begin: sharding over local devices (mjx_push.sharding, issues #6 / #10) ---
     if shard is None:
         shard = jax.local_device_count() > 1 and not isinstance(fn, jax.stages.Compiled)
@@ -224,8 +218,6 @@ def load_scenario_gains(sc: Scenario):
     """The scenario's controller: ``Gains.paper()``, its gains file, or its schedule file (``ScheduledGains``)."""
     if sc.gains == "paper":
         return control.Gains.paper()
-    from mjx_push.tuning import schedule
-
     return schedule.load_controller(sc.gains)
 
 
@@ -267,7 +259,7 @@ def run_timed(obj: scene_objects.ObjectSpec, specs, gains: control.Gains, cfg: t
     scene = build_scene(obj, physics)
     params = draw_params(scene, specs, gains, randomization, seed)
     t1 = time.perf_counter()
-    fn = _batch_fn(scene.static, cfg, step_fn_for(gains)).lower(scene.mjx_model, scene.prisms, params, None).compile()
+    fn = _batch_fn(scene.static, cfg, schedule.step_fn_for(gains)).lower(scene.mjx_model, scene.prisms, params, None).compile()
     t2 = time.perf_counter()
     res, rec = run_params(scene, params, cfg, progress=False, batch_fn=fn)
     t3 = time.perf_counter()
