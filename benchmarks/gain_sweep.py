@@ -6,7 +6,7 @@
 Each ``--variant NAME:field=value,...`` overrides fields of ``Gains.paper()`` (``field.i`` sets element
 ``i`` of a 6-vector, e.g. ``kp.3`` is the alpha servo's proportional gain; empty after the colon: the
 paper's gains). A variant with ``near.field=value`` or ``blend_radius`` / ``blend_width`` (mm) keys is a
-gain schedule (``mjx_push.tuning.schedule.ScheduledGains``): the plain keys set the ``far`` gains (and
+gain schedule (``mjx_push.schedule.ScheduledGains``): the plain keys set the ``far`` gains (and
 ``near`` too), the ``near.`` keys only ``near``, blended by a sigmoid in the distance to the target, e.g.
 ``nozone:approach_radius=0,near.align_kp=0.05,blend_radius=40,blend_width=10`` replaces the approach
 zone with an alignment that fades near the target (default blend 60 mm, width 10 mm).
@@ -129,7 +129,7 @@ def parse_variant(text: str):
             _set(far, name, key, value)
     if not scheduled:
         return name, control.Gains.from_dict(far)
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     near = {k: (list(v) if isinstance(v, list) else v) for k, v in far.items()}
     for key, value in near_items:
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
             fn = None
             if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
                 from mjx_push import trial
-                from mjx_push.tuning import schedule
+                from mjx_push import schedule
 
                 scheduled_fn = scheduled_fn or trial.make_batch_fn(scene.static, cfg, step_fn=schedule.scheduled_step)
                 fn = scheduled_fn

@@ -246,7 +246,7 @@ def _jitted():
         import jax
 
         from mjx_push import control
-        from mjx_push.tuning import schedule
+        from mjx_push import schedule
 
         _JIT["step"] = jax.jit(control.step)
         _JIT["scheduled"] = jax.jit(schedule.scheduled_step)
@@ -262,7 +262,7 @@ def controller_step(gains, state, T_base_sensor, prediction, T_base_target):
     """
     import jax.numpy as jnp
 
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     plain, scheduled, _ = _jitted()
     step = scheduled if schedule.is_scheduled(gains) else plain
@@ -284,7 +284,7 @@ def hold_work_height(T_cmd, T_start, work_frame) -> np.ndarray:
 def warm_up_controller(gains) -> None:
     """Compile the controller step and the stop test (the first calls are slow) before the robot moves."""
     from mjx_push import control
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     T = np.eye(4)
     controller_step(gains, control.init_state(), T, np.asarray(schedule.reference_contact(gains))[2:5], T)
@@ -531,7 +531,7 @@ def dry_run(
     """
     from mjx_push import control
     from mjx_push.tactile.preprocess import preprocess_cv
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     W = _work_frame(work_frame)
     T_start = W @ pose_to_matrix_np(start_w)
@@ -666,7 +666,7 @@ def main(argv=None) -> int:
     """``mjx-push deploy``: see :func:`build_parser`; returns the exit code."""
     from mjx_push import control, frames
     from mjx_push.hardware.camera import CameraError
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
     from mjx_push.hardware.config import load_robot_config, parse_pose
     from mjx_push.hardware.runlog import RunLog
 

@@ -79,7 +79,7 @@ def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = Re
     from mjx_push.hardware.deploy import CNNPerception, controller_step, hold_work_height, target_offset
     from mjx_push.hardware.runlog import read_run
     from mjx_push.tactile import preprocess as pre
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     run = read_run(path)
     meta = run.meta

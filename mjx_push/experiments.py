@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from mjx_push import control, runner
+from mjx_push import control, runner, schedule
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
@@ -117,7 +117,7 @@ def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_
     return [Batch("map", object, tuple(specs), tuple(cells))]
 
 
-def gains_for(experiment: str, base: control.Gains | None = None) -> control.Gains:
+def gains_for(experiment: str, base=None):
     """Table 1's gains (or ``base``); for Experiment 3 with the fifth diagonal elements of kp and ki (beta) zeroed.
 
     The paper (Section III.E): for irregular objects, pitching was "prevented here by zeroing the
@@ -127,7 +127,7 @@ def gains_for(experiment: str, base: control.Gains | None = None) -> control.Gai
     g = control.Gains.paper() if base is None else base
     if experiment != "exp3":
         return g
-    if hasattr(g, "near") and hasattr(g, "far"):
+    if schedule.is_scheduled(g):
         return g.replace(near=gains_for(experiment, g.near), far=gains_for(experiment, g.far))
     return g.replace(kp=g.kp.at[4].set(0.0), ki=g.ki.at[4].set(0.0))
 

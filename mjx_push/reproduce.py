@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_push import experiments as exps
-from mjx_push import report
+from mjx_push import report, schedule
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -135,8 +135,6 @@ class ReproduceConfig:
     def scheduled(self) -> bool:
         """Whether a gains file is a schedule: then every trial runs the schedule's controller step, and plain
         gain sets run as constant schedules (``ScheduledGains.constant``, the same trial)."""
-        from mjx_push.tuning import schedule
-
         return any(schedule.is_scheduled(g) for g in self._gain_sets.values())
 
     def gains_for(self, experiment: str, surface: str):
@@ -144,15 +142,12 @@ class ReproduceConfig:
         sets = self._gain_sets
         g = exps.gains_for(experiment, sets.get(surface, sets.get("all")))
         if self.scheduled:
-            from mjx_push.tuning import schedule
-
             g = schedule.as_scheduled(g)
         return g
 
     def step_fn(self):
         """The controller step of every trial (``control.step``, or the schedule's when :attr:`scheduled`)."""
         from mjx_push import control
-        from mjx_push.tuning import schedule
 
         return schedule.scheduled_step if self.scheduled else control.step
 
@@ -228,8 +223,6 @@ EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Exp
 def _check_gains_files(pairs) -> dict:
     """``{key: Gains or ScheduledGains}`` of the ``gains`` pairs; a ReproduceError names the key, the file and
     what is wrong."""
-    from mjx_push.tuning import schedule
-
     allowed = ("all",) + exps.SURFACES
     keys = [key for key, _ in pairs]
     for i, key in enumerate(keys):
@@ -520,7 +513,6 @@ def draw_task(task):
     import jax
 
     from mjx_push import runner
-    from mjx_push.tuning import schedule
 
     name, specs, gains, rand, seed = task
     with _on_cpu():

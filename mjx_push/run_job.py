@@ -10,7 +10,7 @@ import numpy as np
 
 from mjx_push import perception, plots, results, runner, trial
 from mjx_push.scenario import Scenario
-from mjx_push.tuning import schedule
+from mjx_push import schedule
 
 
 def default_chunk() -> int:

@@ -28,7 +28,7 @@ from mjx_push.scenario import Physics, Randomization, Scenario
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
-from mjx_push.tuning import schedule
+from mjx_push import schedule
 
 
 @dataclasses.dataclass(frozen=True)

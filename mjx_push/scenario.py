@@ -270,7 +270,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
             p = base_dir / p
         if not p.is_file():
             raise ScenarioError(f"gains: file not found: {p}")
-        from mjx_push.tuning import schedule
+        from mjx_push import schedule
 
         try:
             schedule.load_controller(p)

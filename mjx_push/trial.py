@@ -386,7 +386,7 @@ def run_trial(
     """Run one push sequence; returns ``(TrialResult, MoveRecord)`` with records stacked over moves.
 
     ``step_fn(gains, state, T_BS, contact, T_BT) -> (state, ControlOutput)`` replaces
-    ``control.step`` (e.g. ``mjx_push.tuning.schedule.scheduled_step``, whose
+    ``control.step`` (e.g. ``mjx_push.schedule.scheduled_step``, whose
     ``p.gains`` is a ``ScheduledGains``; it must expose ``stop_radius``).
     """
     step_fn = control.step if step_fn is None else step_fn

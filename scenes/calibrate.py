@@ -221,7 +221,6 @@ def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=SceneOp
     share one compile. For the rest protocol the tip stays 5 mm back
     (``speed = 0``) and the drift is measured over ``hold_s`` after ``settle_s``.
     """
-    import jax
     import jax.numpy as jnp
     from mujoco import mjx
 

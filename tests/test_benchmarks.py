@@ -251,7 +251,7 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
 
 def test_gain_sweep_schedule_variants():
     import gain_sweep
-    from mjx_push.tuning import schedule
+    from mjx_push import schedule
 
     name, sg = gain_sweep.parse_variant("nz:approach_radius=0,near.align_kp=0.05,near.kp.3=0.5,blend_radius=40")
     assert name == "nz" and isinstance(sg, schedule.ScheduledGains)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_push import control, frames, geometry as g
+from mjx_push import control, frames
 
 DISK_R = 35.0
 TIP_R = 20.0

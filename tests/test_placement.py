@@ -59,8 +59,6 @@ def test_corner_mode_points_a_vertex_at_the_tip():
 
 
 def test_curved_surface_rests_on_it():
-    from mjx_push.scenes import surfaces
-
     spec = objects.BUILTIN_OBJECTS["red_square"]
     T = _start("convex")
     _, T_BO = placement.place_object(T, spec, "convex", placement.Placement("face"))

@@ -3,7 +3,6 @@
 import pytest
 import yaml
 
-from mjx_push import scenario
 from mjx_push.scenario import ScenarioError, load_scenario, parse_scenario
 from mjx_push.scenes import objects
 from pathlib import Path

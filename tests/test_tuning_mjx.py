@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from mjx_push import cli, control, scenario
-from mjx_push.tuning import estimators, problem, schedule, spec, tuner
+from mjx_push.tuning import estimators, problem, spec, tuner
 
 TARGET = [0, 30, 400, 0, 0, 0]  # nearly straight ahead: the alignment PID does not saturate in 8 moves
 TINY = {
@@ -98,7 +98,6 @@ def test_tuning_job_killed_mid_step_resumes_through_the_cli(tmp_path):
     assert control.load_gains(sc.gains).align_kd == g.align_kd
 
 
-@pytest.mark.skipif(not schedule.trial_supports_step_fn(), reason="needs the trial hook trial.run_trial(step_fn=...)")
 def test_scheduled_gains_run_through_the_trial():
     """A schedule with near = far = paper scores like the paper's gains; its blend radius has a finite tangent."""
     sp = spec.parse_spec({**copy.deepcopy(TINY), "schedule": {"blend_radius_mm": 300, "blend_width_mm": 20}})

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from mjx_push import control, scenario
-from mjx_push.tuning import params, schedule, spec, tuner
+from mjx_push import control, scenario, schedule
+from mjx_push.tuning import params, spec, tuner
 
 EXAMPLES = Path(spec.__file__).parent / "examples"
 
@@ -73,21 +73,14 @@ def test_bad_specs_name_the_field(d, match):
         spec.parse_spec(d)
 
 
-def test_schedule_needs_the_trial_hook_or_parses():
+def test_schedule_parses_with_its_blend_coordinates():
     d = {**copy.deepcopy(BASE), "schedule": {"blend_radius_mm": 50}}
-    if not schedule.trial_supports_step_fn():
-        with pytest.raises(spec.SpecError, match=r"schedule: needs the trial's controller hook"):
-            spec.parse_spec(d)
-    else:
-        p = params.Parametrization.from_spec(spec.parse_spec(d))
-        assert p.scheduled and p.names()[-2:] == ["blend_radius_mm", "blend_width_mm"]
+    p = params.Parametrization.from_spec(spec.parse_spec(d))
+    assert p.scheduled and p.names()[-2:] == ["blend_radius_mm", "blend_width_mm"]
 
 
 def test_example_specs_parse():
     for f in sorted(EXAMPLES.glob("*.yaml")):
-        d = yaml.safe_load(f.read_text())
-        if d.get("schedule") and not schedule.trial_supports_step_fn():
-            continue
         s = spec.load_spec(f)
         assert s.steps >= 1 and params.Parametrization.from_spec(s).d >= 1, f
 
@@ -171,7 +164,60 @@ def test_schedule_file_round_trip(tmp_path):
     sg = schedule.ScheduledGains(control.Gains.paper(), control.Gains.paper().replace(align_kp=jnp.array(0.3)),
                                  jnp.array(55.0), jnp.array(8.0))
     schedule.save_scheduled_gains(sg, tmp_path / "s.json", {"spec": "x"})
-    back = schedule.load_scheduled_gains(tmp_path / "s.json")
+    back = schedule.load_controller(tmp_path / "s.json")
+    assert schedule.is_scheduled(back)
     assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
     with pytest.raises(ValueError, match="unknown field"):
         control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file
+
+
+def _write(path: Path, d: dict) -> Path:
+    path.write_text(yaml.safe_dump(d))
+    return path
+
+
+def test_extends_merges_mappings_and_replaces_lists(tmp_path):
+    base = {**copy.deepcopy(BASE), "optimizer": {"learning_rate": 0.2, "clip_norm": 2.0}, "steps": 7}
+    _write(tmp_path / "base.yaml", base)
+    (tmp_path / "sub").mkdir()
+    child = _write(tmp_path / "sub" / "child.yaml", {
+        "extends": "../base.yaml", "name": "child", "optimizer": {"learning_rate": 0.05},
+        "free": {"align_kp": True, "kp": False}, "heldout": {**BASE["heldout"], "starts": ["start3"]}})
+    s = spec.load_spec(child)
+    assert s.name == "child" and s.steps == 7
+    assert s.optimizer.learning_rate == 0.05 and s.optimizer.clip_norm == 2.0  # mapping merged key by key
+    assert [name for name, _ in s.heldout[0].starts] == ["start3"]
+    names = params.Parametrization.from_spec(s).names()
+    # free merged too: align_kp added, kp dropped with false, the base's align_kd kept
+    assert any("align_kp" in n for n in names) and any("align_kd" in n for n in names)
+    assert not any(n.startswith("kp") for n in names)
+
+
+def test_extends_keeps_base_gains_relative_to_the_file_that_names_it(tmp_path):
+    (tmp_path / "a").mkdir()
+    control.save_gains(control.Gains.paper().replace(align_kp=jnp.array(0.33)), tmp_path / "a" / "g.json")
+    _write(tmp_path / "a" / "base.yaml", {**copy.deepcopy(BASE), "base_gains": "g.json"})
+    child = _write(tmp_path / "child.yaml", {"extends": "a/base.yaml", "name": "c"})
+    s = spec.load_spec(child)
+    assert Path(s.base_gains) == tmp_path / "a" / "g.json"
+
+
+def test_top_level_surfaces_replace_every_group(tmp_path):
+    s = spec.parse_spec({**copy.deepcopy(BASE), "surfaces": ["concave"]})
+    assert {x for g in (*s.train, *s.heldout) for x in g.surfaces} == {"concave"}
+    with pytest.raises(spec.SpecError, match=r"surfaces\[0\]: 'bumpy' is not one of \['planar', 'convex', 'concave'\]"):
+        spec.parse_spec({**copy.deepcopy(BASE), "surfaces": ["bumpy"]})
+
+
+@pytest.mark.parametrize("files, match", [
+    ({"a.yaml": {"extends": "b.yaml"}, "b.yaml": {"extends": "a.yaml"}}, r"extends: a cycle"),
+    ({"a.yaml": {"extends": "missing.yaml"}}, r"a.yaml: extends: spec file not found: .*missing.yaml"),
+    ({"a.yaml": {"extends": 3}}, r"extends: expected the path of a spec file, got 3"),
+])
+def test_bad_extends_name_the_file(tmp_path, files, match):
+    for name, d in files.items():
+        _write(tmp_path / name, d)
+    with pytest.raises(spec.SpecError, match=match):
+        spec.load_spec(tmp_path / "a.yaml")
+    with pytest.raises(spec.SpecError, match=r"extends: only a spec file"):
+        spec.parse_spec({**copy.deepcopy(BASE), "extends": "a.yaml"})

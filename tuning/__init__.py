@@ -4,7 +4,8 @@
 
 * :mod:`.spec` -- the tuning spec (YAML), validated;
 * :mod:`.params` -- ``theta`` -> controller gains (free entries, transforms, per-surface sets);
-* :mod:`.schedule` -- gain scheduling (near/far gain sets blended by the distance to target);
+* :mod:`mjx_push.schedule` (beside the controller) -- gain scheduling, near/far gain sets blended by
+  the distance to the target; the tuner shapes them;
 * :mod:`.loss` -- the smooth per-trial loss;
 * :mod:`.problem` -- trial pools and batched evaluation (MJX, and an analytic stand-in);
 * :mod:`.estimators` -- pathwise (forward mode), smoothed (antithetic) and finite-difference gradients;

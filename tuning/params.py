@@ -36,7 +36,7 @@ from flax import struct
 
 from mjx_push import control
 
-from . import schedule as schedule_mod
+from mjx_push import schedule as schedule_mod
 
 T_LOG, T_SOFTPLUS, T_BOUNDED, T_IDENTITY = range(4)
 _CODES = {"log": T_LOG, "softplus": T_SOFTPLUS, "bounded": T_BOUNDED, "identity": T_IDENTITY}

@@ -32,7 +32,7 @@ from mjx_push.scenes import surfaces as scene_surfaces
 
 from . import loss as loss_mod
 from . import params as params_mod
-from . import schedule as schedule_mod
+from mjx_push import schedule as schedule_mod
 
 
 @dataclasses.dataclass

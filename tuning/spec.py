@@ -6,6 +6,7 @@ comments give the defaults. Unknown keys and bad values fail with a
 ``train[1].surfaces[0]``, ...) and, where there is a fixed set, the allowed
 values::
 
+    extends: null                 # path to a spec this one builds on (relative to this file); see below
     name: my_tuning               # report title and gains-file metadata
     seed: 0                       # master seed: trial pools, per-step batches, perturbations
     precision: float32            # float32 | float64 (jax_enable_x64 for the whole job)
@@ -26,6 +27,7 @@ values::
       seed: null                  # group's draws; default seed * 1000 + group index
     heldout: ...                  # same keys; its cells must be disjoint from train's
                                   # (default seeds seed * 1000 + 500 + group index)
+    surfaces: null                # e.g. [convex]: replaces the surfaces of every train and held-out group
 
     free:                         # which gains are tuned (the rest stay at base_gains)
       kp: [z, alpha, beta]        # vector fields: channels (names or 0-5) or true (all six)
@@ -60,6 +62,15 @@ values::
     fast_compile: false           # CPU: cheaper XLA optimisation (~3x quicker compile, ~1.5x slower runs)
     time_budget_s: null           # stop training early so that the whole job ends within this wall time
 
+``extends: base.yaml`` reads the base spec (itself free to extend another) and lays this file over it:
+mappings merge key by key (``schedule: {free_sets: [near, far]}`` changes that one key; ``free: {kp: false}``
+drops a base's free field), any other value, lists included, replaces the base's. A relative ``base_gains`` stays relative to the file that names it.
+With ``surfaces:`` a spec reruns its base's job on another surface in three lines::
+
+    extends: cpu_concave_late_alignment.yaml
+    name: cpu_convex_late_alignment
+    surfaces: [convex]
+
 The parametrised gains, transforms and defaults are in :mod:`mjx_push.tuning.params`;
 the loss in :mod:`mjx_push.tuning.loss` (``docs/tuning.md``).
 """
@@ -80,7 +91,7 @@ from mjx_push.scenario import Physics, Randomization
 from mjx_push.scenes import surfaces as scene_surfaces
 from mjx_push.yamlio import read_yaml
 
-from . import schedule as schedule_mod
+from mjx_push import schedule as schedule_mod
 
 PRECISIONS = ("float32", "float64")
 TRANSFORMS = ("log", "softplus", "bounded", "identity")
@@ -303,7 +314,7 @@ class FreeEntrySpec:
 
 @dataclasses.dataclass(frozen=True)
 class ScheduleSpec:
-    """Gain scheduling (:mod:`mjx_push.tuning.schedule`): near/far gain sets and their sigmoid blend."""
+    """Gain scheduling (:mod:`mjx_push.schedule`): near/far gain sets and their sigmoid blend."""
 
     blend_radius_mm: float = 60.0
     blend_width_mm: float = 10.0
@@ -433,7 +444,7 @@ class TuneSpec:
 _TOP_KEYS = {
     "name", "seed", "precision", "max_moves", "physics", "base_gains", "train", "heldout", "free", "per_surface",
     "schedule", "loss", "optimizer", "estimator", "check", "batch_size", "steps", "eval_every", "chunk",
-    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk", "pool_slots",
+    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk", "pool_slots", "surfaces",
 }
 _GROUP_KEYS = {"objects", "surfaces", "starts", "target", "placement", "contact_offset_mm", "contact_angle_deg",
                "trials", "randomization", "seed"}
@@ -634,12 +645,15 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
     """Validate a spec mapping; every error names its field and the allowed values."""
     if not isinstance(d, dict):
         raise SpecError(f"spec: expected a mapping at the top level, got {type(d).__name__}")
+    if "extends" in d:
+        raise SpecError("extends: only a spec file can extend another (load_spec resolves it)")
     unknown = sorted(set(d) - _TOP_KEYS)
     if unknown:
         raise SpecError(f"spec: unknown key(s) {unknown}; allowed: {sorted(_TOP_KEYS)}")
     for k in ("train", "heldout", "free"):
         if k not in d:
             raise SpecError(f"{k}: required")
+    d = _with_surfaces(d)
     name = d.get("name", "tuning")
     if not isinstance(name, str) or not name:
         raise SpecError(f"name: expected a non-empty string, got {name!r}")
@@ -662,9 +676,6 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
             raise SpecError(f"base_gains: {p}: {e}") from None
         base = str(p)
     schedule = _schedule(d.get("schedule"))
-    if schedule is not None and not schedule_mod.trial_supports_step_fn():
-        raise SpecError("schedule: needs the trial's controller hook (mjx_push.trial.run_trial(..., step_fn=...)), "
-                        "which this mjx_push does not have yet; leave schedule out (null)")
     train = _groups(d.get("train"), "train", seed * 1000)
     heldout = _groups(d.get("heldout"), "heldout", seed * 1000 + 500)
     tseeds = {g.seed for g in train}
@@ -738,9 +749,65 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
 
 
 def load_spec(path) -> TuneSpec:
-    """Read and validate a tuning spec YAML file."""
-    d = read_yaml(path, SpecError, "spec file")
+    """Read and validate a tuning spec YAML file (its ``extends:`` chain resolved first)."""
+    d = resolve_extends(path)
     return parse_spec(d, base_dir=Path(path).parent, source=str(path))
+
+
+def resolve_extends(path, _seen: tuple = ()) -> dict:
+    """The spec mapping of file ``path`` with its ``extends:`` base merged under it (:func:`merge_specs`)."""
+    path = Path(path)
+    d = read_yaml(path, SpecError, "spec file")
+    if not isinstance(d, dict):
+        raise SpecError(f"{path}: expected a mapping at the top level, got {type(d).__name__}")
+    key = path.resolve()
+    if key in _seen:
+        chain = " -> ".join(str(p) for p in (*_seen, key))
+        raise SpecError(f"{path}: extends: a cycle ({chain})")
+    if "extends" not in d:
+        return d
+    d = dict(d)
+    base = d.pop("extends")
+    if not isinstance(base, str) or not base:
+        raise SpecError(f"{path}: extends: expected the path of a spec file, got {base!r}")
+    base_path = Path(base) if Path(base).is_absolute() else path.parent / base
+    try:
+        parent = resolve_extends(base_path, (*_seen, key))
+    except SpecError as e:
+        raise SpecError(f"{path}: extends: {e}") from None
+    bg = parent.get("base_gains")
+    if isinstance(bg, str) and bg != "paper" and not Path(bg).is_absolute():
+        parent = {**parent, "base_gains": str(base_path.parent / bg)}
+    return merge_specs(parent, d)
+
+
+def merge_specs(base: dict, over: dict) -> dict:
+    """``over`` laid over ``base``: mappings merge key by key, every other value (lists too) replaces."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = merge_specs(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _with_surfaces(d: dict) -> dict:
+    """``d`` with a top-level ``surfaces`` list written into every train and held-out group."""
+    surfaces = d.get("surfaces")
+    if surfaces is None:
+        return {k: v for k, v in d.items() if k != "surfaces"}
+    if isinstance(surfaces, str):
+        surfaces = [surfaces]
+    if not isinstance(surfaces, list) or not surfaces:
+        raise SpecError(f"surfaces: expected a non-empty list of {list(experiments.SURFACES)}, got {surfaces!r}")
+    for i, x in enumerate(surfaces):
+        _choice(x, f"surfaces[{i}]", experiments.SURFACES)
+    out = {k: v for k, v in d.items() if k != "surfaces"}
+    for k in ("train", "heldout"):
+        g = out[k]
+        if isinstance(g, dict):
+            out[k] = {**g, "surfaces": list(surfaces)}
+        elif isinstance(g, list):
+            out[k] = [{**x, "surfaces": list(surfaces)} if isinstance(x, dict) else x for x in g]
+    return out
 
 
 def spec_to_dict(spec: TuneSpec) -> dict:

@@ -8,7 +8,7 @@ Output folder::
     history.json         objective curves so far (rewritten after every step)
     final.json           held-out trials, paper vs tuned gains, and the table
     tuned_gains*.json    the tuned gains (control.load_gains / scenario ``gains: path``)
-    tuned_schedule*.json with a schedule (schedule.load_scheduled_gains)
+    tuned_schedule*.json with a schedule (schedule.load_controller)
     curves.png, report.md
     log.txt
 
@@ -37,7 +37,7 @@ from mjx_push import control, trial
 
 from . import check as check_mod
 from . import estimators as est
-from . import schedule as schedule_mod
+from mjx_push import schedule as schedule_mod
 from . import spec as spec_mod
 from .problem import execute
 

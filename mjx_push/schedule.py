@@ -20,14 +20,14 @@ unchanged, so the controller itself is not edited. ``near == far`` reproduces
 ``stop_radius`` (when a push sequence ends) is taken from ``near``: it is the
 radius at which the trial stops, not a gain that varies along the way.
 
-The trial calls the controller through ``trial.run_trial(..., step_fn=...)``
-(:func:`trial_supports_step_fn` says whether this ``mjx_push`` has that hook).
+The trial calls the controller through ``trial.run_trial(..., step_fn=...)``; :func:`step_fn_for` picks
+the step for either kind of controller. The module sits beside :mod:`mjx_push.control` because every
+runner (scenario runs, ``mjx-push reproduce``, the tuner, the robot deploy) takes a schedule where it
+takes a gain set.
 """
 
 from __future__ import annotations
 
-import functools
-import inspect
 import json
 import os
 from pathlib import Path
@@ -134,14 +134,6 @@ def scheduled_step(sg: ScheduledGains, state: control.ControllerState, sensor_po
     return control.step(blended_gains(sg, distance), state, sensor_pose, contact_pose, target_pose)
 
 
-@functools.lru_cache(maxsize=1)
-def trial_supports_step_fn() -> bool:
-    """Whether ``mjx_push.trial.run_trial`` takes the ``step_fn`` controller hook."""
-    from mjx_push import trial
-
-    return "step_fn" in inspect.signature(trial.run_trial).parameters
-
-
 def save_scheduled_gains(sg: ScheduledGains, path, meta: dict | None = None) -> None:
     """Write a schedule file (JSON) atomically: ``{"schedule": {...}, "tuning": meta}``."""
     path = Path(path)
@@ -151,17 +143,6 @@ def save_scheduled_gains(sg: ScheduledGains, path, meta: dict | None = None) -> 
         body["tuning"] = meta
     tmp.write_text(json.dumps(body, indent=2) + "\n")
     os.replace(tmp, path)
-
-
-def load_scheduled_gains(path, dtype=jnp.float32) -> ScheduledGains:
-    """Read a file written by :func:`save_scheduled_gains`."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"schedule file not found: {path}")
-    d = json.loads(path.read_text())
-    if not isinstance(d, dict) or "schedule" not in d:
-        raise ValueError(f"{path}: not a schedule file (no 'schedule' key)")
-    return ScheduledGains.from_dict(d["schedule"], dtype)
 
 
 # --- a controller that is either a plain gain set or a schedule ------------------------------------------------
@@ -184,7 +165,9 @@ def controller_from_dict(d: dict, dtype=jnp.float32):
 
 
 def load_controller(path, dtype=jnp.float32):
-    """A gains file (``control.load_gains``) or a schedule file (:func:`save_scheduled_gains`, a ``schedule`` key)."""
+    """A gains file (``control.load_gains``) or a schedule file (:func:`save_scheduled_gains`, a ``schedule`` key).
+
+    The one reader of controller files, so every runner takes either kind."""
     import yaml
 
     path = Path(path)
