@@ -9,8 +9,8 @@ Experiment 1 set-up)::
     #  object: {name: wedge, vertices_mm: [[-30,-20],[30,-20],[0,40]], height_mm: 50,
     #           mass_kg: 0.15, friction: 0.5, tip_friction: 0.3}
     #  object: {name: can, radius_mm: 33, height_mm: 120, mass_kg: 0.2, friction: 0.4}
-    start: [0, 0, 0, 0, 0, 0]       # sensor start, work frame (mm, deg)
-    target: [0, 200, 400, 0, 0, 0]  # work frame (mm, deg)
+    start: [0, 0, 0, 0, 0, 0]       # sensor start, work frame (mm, deg); (y, z) on the foam:
+    target: [0, 200, 400, 0, 0, 0]  #   y in [-300, 500], z in [-200, 600] mm (scenes.surfaces.surface_extent)
     placement: face                 # face | corner | yaw
     contact_offset_mm: [-10, 0, 10] # a number or a list (a grid with the angles)
     contact_angle_deg: 0            # a number or a list
@@ -158,6 +158,28 @@ def _pose(v, field):
     return tuple(_number(x, f"{field}[{i}]") for i, x in enumerate(v))
 
 
+def off_foam(pose, field: str) -> str | None:
+    """Why work ``pose`` (mm, deg) cannot be a start or target: its (y, z) off the foam sheet; None if it is on it.
+
+    Every surface is one heightfield of fixed extent (``scenes.surfaces.surface_extent``); a target beyond it
+    would ask the object to leave the foam, and a start beyond it puts the tip over nothing.
+    """
+    ext = scene_surfaces.surface_extent()
+    if bool(ext.contains(pose[1], pose[2])):
+        return None
+    (y0, y1), (z0, z1) = ext.y_range_w_mm, ext.z_range_w_mm
+    return (f"{field}: work (y, z) = ({pose[1]:g}, {pose[2]:g}) mm is off the foam surface, which spans "
+            f"y in [{y0:g}, {y1:g}] and z in [{z0:g}, {z1:g}] mm")
+
+
+def _on_foam(v, field):
+    pose = _pose(v, field)
+    why = off_foam(pose, field)
+    if why:
+        raise ScenarioError(why)
+    return pose
+
+
 def _list_of_numbers(v, field):
     vals = v if isinstance(v, (list, tuple)) else [v]
     if len(vals) == 0:
@@ -289,8 +311,8 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         name=name,
         surface=surface,
         object=obj,
-        start=_pose(d.get("start", [0, 0, 0, 0, 0, 0]), "start"),
-        target=_pose(d.get("target", [0, 200, 400, 0, 0, 0]), "target"),
+        start=_on_foam(d.get("start", [0, 0, 0, 0, 0, 0]), "start"),
+        target=_on_foam(d.get("target", [0, 200, 400, 0, 0, 0]), "target"),
         placement=placement,
         contact_offset_mm=_list_of_numbers(d.get("contact_offset_mm", 0.0), "contact_offset_mm"),
         contact_angle_deg=_list_of_numbers(d.get("contact_angle_deg", 0.0), "contact_angle_deg"),

@@ -52,6 +52,8 @@ def test_defaults_and_resolution():
     (_with("check", {"min_cos": 0.5}), r"check: unknown key\(s\) \['min_cos'\]; allowed"),
     (_with("train.surfaces", ["planar", "wavy"]), r"train.surfaces\[1\]: 'wavy' is not one of \['planar'"),
     (_with("train.starts", ["start9"]), r"train.starts\[0\]: 'start9' is not one of \['start1'"),
+    (_with("train.starts", ["start1", [0, 600, 0, 0, 0, 0]]), r"train.starts\[1\]: work \(y, z\) = \(600, 0\) mm is off the foam"),
+    (_with("heldout.target", [0, 200, 700, 0, 0, 0]), r"heldout.target: work \(y, z\) = \(200, 700\) mm is off the foam"),
     (_with("train.objects", ["teapot"]), r"train.objects\[0\]: object: unknown built-in 'teapot'"),
     (_with("free", {"kp": ["z", "twist"]}), r"free.kp.channels\[1\]: 'twist' is not one of \['x', 'y', 'z'"),
     (_with("free", {"kd": ["z"]}), r"free.kd: kd.z starts at 0; a log gain must start > 0"),

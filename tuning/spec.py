@@ -160,9 +160,14 @@ def _numbers(v, field):
 
 
 def _pose(v, field):
+    """A start or target pose (work frame, mm and deg) on the foam surface."""
     if not isinstance(v, (list, tuple)) or len(v) != 6:
         raise SpecError(f"{field}: expected a pose [x, y, z (mm), alpha, beta, gamma (deg)], got {v!r}")
-    return tuple(_num(x, f"{field}[{i}]") for i, x in enumerate(v))
+    pose = tuple(_num(x, f"{field}[{i}]") for i, x in enumerate(v))
+    why = scenario_mod.off_foam(pose, field)
+    if why:
+        raise SpecError(why)
+    return pose
 
 
 def _wrap_scenario(fn, *args):
