@@ -89,13 +89,13 @@ def translate_z(T, dz) -> np.ndarray:
 # --- controller, as mjx_push.control ------------------------------------------------------------
 
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
-               "approach_radius", "stop_radius", "reference_contact", "hold_kp")
+               "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band")
 
 
 def gains_from(g) -> dict:
     """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
     if isinstance(g, dict):
-        g = {"hold_kp": 0.0, **g}  # optional, as in control.Gains.from_dict
+        g = {"hold_kp": 0.0, "align_int_band": 180.0, **g}  # optional, as in control.Gains.from_dict
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
@@ -122,7 +122,7 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     bearing = math.degrees(_atan2(p_T[1], p_T[2]))
     distance = math.sqrt(float(p_T[1] ** 2 + p_T[2] ** 2) + _TINY)
     eps = 0.0 - bearing
-    align_integral = state["align_integral"] + eps
+    align_integral = state["align_integral"] + (eps if abs(eps) <= float(g["align_int_band"]) else 0.0)
     deps = eps - state["eps_prev"] if state["started"] else 0.0
     v_raw = float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
     v_clipped = min(max(v_raw, -float(g["align_clip"])), float(g["align_clip"]))

@@ -14,7 +14,7 @@ Target alignment (scalar PID on the bearing of the target in S'')::
 
     ^S''p_T = t2e(U1^-1 . (^B P_S)^-1 . ^B P_T)
     theta = atan2(p_y, p_z) [deg]      r = |p_yz|  (both in the pushing plane)
-    eps = 0 - theta    J <- J + eps    deps = eps - eps_prev  (0 at the first move)
+    eps = 0 - theta    J <- J + eps [only while |eps| <= align_int_band]    deps = eps - eps_prev  (0 at the first move)
     v = clip(kp*eps + ki*J + kd*deps, +-align_clip), and v = 0 when r < approach_radius
     ^B P_S''' = ^B P_S . U1 . e2t((0, v, 0, 0, 0, 0))
 
@@ -22,6 +22,12 @@ Bearing hold inside the approach zone (an extension; off in the paper's gains, `
 
     theta_hold = theta at the first move inside the zone
     v = clip(hold_kp * (theta_hold - theta), +-align_clip)  when r < approach_radius
+
+Conditional integration (an extension; ``align_int_band = 180`` deg in the paper's gains integrates every
+move): the alignment integral sums the bearing error only on moves where it is within the band. A push that
+starts facing away from the target (the paper's start 2 begins ~150 deg off) would otherwise wind the integral
+up before the bearing is ever small; with a band the integral only learns the steady bias that a slope's pull
+on the object leaves on a P(D) alignment.
 
 The paper disengages alignment in the zone because driving the bearing to zero there needs ever larger
 perimeter moves (its Figure 4b). Holding the bearing the push had on entry needs none at entry and
@@ -49,9 +55,10 @@ from flax import struct
 from mjx_push import geometry
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
-SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp")
+SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp",
+                 "align_int_band")
 #: Fields a gains mapping may leave out, with the value that keeps the paper's controller.
-OPTIONAL_DEFAULTS = {"hold_kp": 0.0}
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0}
 
 
 @struct.dataclass
@@ -63,7 +70,8 @@ class Gains:
     integral clip; ``align_*``: the target-alignment PID (output in mm);
     ``approach_radius``/``stop_radius`` (mm); ``reference_contact``: (6,)
     reference pose ^F p_S' (mm, deg); ``hold_kp``: the bearing hold inside the
-    approach zone (mm per deg; 0 = the paper's disengaged alignment).
+    approach zone (mm per deg; 0 = the paper's disengaged alignment); ``align_int_band``: the alignment
+    integral sums only bearing errors within +-this (deg; 180 = every move, the paper's PID).
     """
 
     kp: jax.Array
@@ -78,6 +86,7 @@ class Gains:
     stop_radius: jax.Array
     reference_contact: jax.Array
     hold_kp: jax.Array
+    align_int_band: jax.Array
 
     @classmethod
     def paper(cls, dtype=jnp.float32) -> "Gains":
@@ -96,6 +105,7 @@ class Gains:
                 "stop_radius": 20.0,
                 "reference_contact": [0, 0, 2, 0, 0, 0],
                 "hold_kp": 0.0,
+                "align_int_band": 180.0,
             },
             dtype=dtype,
         )
@@ -126,7 +136,7 @@ class Gains:
                 raise ValueError(f"gains.{f}: expected shape {want or 'scalar'}, got {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"gains.{f}: values must be finite, got {a.tolist()}")
-            if f in ("int_clip", "align_clip", "approach_radius", "stop_radius") and np.any(a < 0):
+            if f in ("int_clip", "align_clip", "approach_radius", "stop_radius", "align_int_band") and np.any(a < 0):
                 raise ValueError(f"gains.{f}: must be >= 0, got {a.tolist()}")
             out[f] = jnp.asarray(a, dtype=dtype)
         return cls(**out)
@@ -239,7 +249,7 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
 
     # (d) Scalar alignment PID, disengaged inside the approach zone.
     eps = 0.0 - bearing
-    align_integral = state.align_integral + eps
+    align_integral = state.align_integral + jnp.where(jnp.abs(eps) <= gains.align_int_band, eps, 0.0)
     deps = jnp.where(state.started, eps - state.eps_prev, 0.0)
     v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps
     v_clipped = jnp.clip(v_raw, -gains.align_clip, gains.align_clip)

@@ -38,6 +38,7 @@ def _random_gains(rng):
     d["align_clip"] = float(rng.uniform(1, 10))
     d["approach_radius"] = float(rng.uniform(0, 400))
     d["hold_kp"] = float(rng.uniform(0, 1))
+    d["align_int_band"] = float(rng.uniform(5, 60))
     d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
     return control.Gains.from_dict(d)
 

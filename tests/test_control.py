@@ -52,7 +52,8 @@ class RefController:
         theta = np.rad2deg(np.arctan2(p[1], p[2]))
         r = np.linalg.norm(p[1:3])  # in the pushing plane (S'' yz), like the bearing
         eps = -theta
-        self.J += eps
+        if abs(eps) <= g["align_int_band"]:  # conditional integration (180 deg: every move, the paper's)
+            self.J += eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
         v = np.clip(g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps, -g["align_clip"], g["align_clip"])
@@ -90,6 +91,7 @@ def _random_gains(rng):
     d["kd"] = list(rng.uniform(0, 0.3, 6))
     d["align_ki"] = float(rng.uniform(0, 0.05))
     d["hold_kp"] = float(rng.uniform(0.05, 0.5))
+    d["align_int_band"] = float(rng.uniform(5, 40))
     return control.Gains.from_dict(d)
 
 
@@ -248,3 +250,25 @@ def test_bearing_hold_inside_the_approach_zone():
         assert float(st.hold_bearing) == pytest.approx(entry, abs=1e-5)
         want = np.clip(kp * (entry - float(out.bearing)), -5, 5)
         assert float(out.align) == pytest.approx(want, abs=1e-4) and (kp == 0) == (abs(want) < 1e-6)
+
+
+def test_alignment_integral_only_inside_its_band():
+    """align_int_band: the integral sums a bearing error only within +-band (180 = every move, the paper)."""
+    W = frames.work_frame_matrix()
+    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
+    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
+    near_axis = W @ g.pose_to_matrix(jnp.array([0, 20, 300, 0, 0, 0.0]))   # ~4 deg off the axis
+    behind = W @ g.pose_to_matrix(jnp.array([0, 100, -300, 0, 0, 0.0]))   # ~160 deg off
+    d = control.Gains.paper().to_dict()
+    d.pop("align_int_band")  # files from before the field load as the paper's PID
+    assert float(control.Gains.from_dict(d).align_int_band) == 180.0
+    for band, want_behind in ((180.0, True), (10.0, False)):
+        gains = control.Gains.from_dict({**d, "align_ki": 0.01, "align_int_band": band})
+        st, out = control.step(gains, control.init_state(), T, contact, behind)
+        eps_behind = -float(out.bearing)
+        assert abs(eps_behind) > 150
+        assert float(st.align_integral) == pytest.approx(eps_behind if want_behind else 0.0, abs=1e-3)
+        st2, out = control.step(gains, st, T, contact, near_axis)
+        assert float(st2.align_integral) - float(st.align_integral) == pytest.approx(-float(out.bearing), abs=1e-4)
+    with pytest.raises(ValueError, match=r"gains.align_int_band: must be >= 0"):
+        control.Gains.from_dict({**d, "align_int_band": -1})
