@@ -64,8 +64,9 @@ values::
 
 ``extends: base.yaml`` reads the base spec (itself free to extend another) and lays this file over it:
 mappings merge key by key (``schedule: {free_sets: [near, far]}`` changes that one key; ``free: {kp: false}``
-drops a base's free field), any other value, lists included, replaces the base's. A relative ``base_gains`` stays relative to the file that names it.
-With ``surfaces:`` a spec reruns its base's job on another surface in three lines::
+drops a base's free field), any other value, lists included, replaces the base's. A relative ``base_gains``
+stays relative to the file that names it. With ``surfaces:`` a spec reruns its base's job on another surface
+in three lines::
 
     extends: cpu_concave_late_alignment.yaml
     name: cpu_convex_late_alignment
