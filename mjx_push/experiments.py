@@ -117,7 +117,7 @@ def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_
     return [Batch("map", object, tuple(specs), tuple(cells))]
 
 
-def gains_for(experiment: str, base=None):
+def gains_for(experiment: str, base: control.Gains | schedule.ScheduledGains | None = None):
     """Table 1's gains (or ``base``); for Experiment 3 with the fifth diagonal elements of kp and ki (beta) zeroed.
 
     The paper (Section III.E): for irregular objects, pitching was "prevented here by zeroing the

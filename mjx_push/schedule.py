@@ -38,7 +38,7 @@ from flax import struct
 
 from mjx_push import control
 
-#: Gains fields in their flat layout (see :func:`gains_to_flat`): 5 x (6,) then 7 scalars.
+#: Gains fields in their flat layout (see :func:`gains_to_flat`): the (6,) vector fields, then the scalars.
 FIELDS = control.VECTOR_FIELDS + control.SCALAR_FIELDS
 FLAT_SIZE = 6 * len(control.VECTOR_FIELDS) + len(control.SCALAR_FIELDS)  # 38
 CHANNELS = ("x", "y", "z", "alpha", "beta", "gamma")
