@@ -8,9 +8,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from mjx_push import perception, plots, results, runner, trial
+from mjx_push import perception, plots, results, runner, schedule, trial
 from mjx_push.scenario import Scenario
-from mjx_push import schedule
 
 
 def default_chunk() -> int:

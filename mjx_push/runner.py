@@ -22,13 +22,12 @@ import numpy as np
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from mjx_push import contact, control, frames, geometry, perception, trial
+from mjx_push import contact, control, frames, geometry, perception, schedule, trial
 from mjx_push import placement as placement_mod
 from mjx_push.scenario import Physics, Randomization, Scenario
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
-from mjx_push import schedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,7 +258,8 @@ def run_timed(obj: scene_objects.ObjectSpec, specs, gains: control.Gains, cfg: t
     scene = build_scene(obj, physics)
     params = draw_params(scene, specs, gains, randomization, seed)
     t1 = time.perf_counter()
-    fn = _batch_fn(scene.static, cfg, schedule.step_fn_for(gains)).lower(scene.mjx_model, scene.prisms, params, None).compile()
+    fn = _batch_fn(scene.static, cfg, schedule.step_fn_for(gains))
+    fn = fn.lower(scene.mjx_model, scene.prisms, params, None).compile()
     t2 = time.perf_counter()
     res, rec = run_params(scene, params, cfg, progress=False, batch_fn=fn)
     t3 = time.perf_counter()

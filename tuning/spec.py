@@ -798,15 +798,15 @@ def merge_specs(base: dict, over: dict) -> dict:
 def _with_surfaces(d: dict) -> dict:
     """``d`` with a top-level ``surfaces`` list written into every train and held-out group."""
     surfaces = d.get("surfaces")
+    out = {k: v for k, v in d.items() if k != "surfaces"}
     if surfaces is None:
-        return {k: v for k, v in d.items() if k != "surfaces"}
+        return out
     if isinstance(surfaces, str):
         surfaces = [surfaces]
     if not isinstance(surfaces, list) or not surfaces:
         raise SpecError(f"surfaces: expected a non-empty list of {list(experiments.SURFACES)}, got {surfaces!r}")
     for i, x in enumerate(surfaces):
         _choice(x, f"surfaces[{i}]", experiments.SURFACES)
-    out = {k: v for k, v in d.items() if k != "surfaces"}
     for k in ("train", "heldout"):
         g = out[k]
         if isinstance(g, dict):
