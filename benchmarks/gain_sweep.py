@@ -17,7 +17,8 @@ with schedules).
 ``--grid field=v1,v2,...`` (repeatable, same keys as ``--variant``) adds the cross product of its values as
 variants (named ``field=v,...``); with two grid fields each surface gets a heat map, DIR/gain_grid_<surface>.png,
 of the mean y_targ over all objects; with one, a plot of it against the value, a line an object,
-DIR/gain_line_<surface>.png. ``--together`` runs every variant of an object in one batch (a GPU runs
+DIR/gain_line_<surface>.png; named variants alone get a table pooled over objects and DIR/gain_variants.png,
+mean +- sd a variant and surface. ``--together`` runs every variant of an object in one batch (a GPU runs
 a batch of a few hundred trials in about the time of one: the loop is latency-bound); its variants must be
 all plain or all schedules. ``--merge A/gain_sweep.json B/gain_sweep.json ...`` simulates nothing: it joins the
 rows of runs of the same grid (e.g. one process an object) into DIR/gain_sweep.json and draws their heat maps.
@@ -223,8 +224,16 @@ def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
             mean = grid_table_1d([r for r in rows if r["surface"] == surface], key, values)
             print(f"mean y_targ (mm), {surface}, all objects: " + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean)))
         paths = plot_line(rows, grid, out)
+    elif len(grid) == 2:
+        paths = plot_grid(rows, grid, out)
     else:
-        paths = plot_grid(rows, grid, out) if len(grid) == 2 else []
+        paths = []
+    if not grid and len({r["variant"] for r in rows}) > 1:
+        for surface, table in variant_table(rows).items():
+            print(f"pooled over objects, {surface}: " + ", ".join(
+                f"{v} {t['reached']}/{t['trials']} {t['y_targ_mean_mm']:.2f} +- {t['y_targ_sd_mm']:.2f} mm"
+                if t["reached"] else f"{v} 0/{t['trials']}" for v, t in table.items()))
+        paths.append(plot_variants(rows, out))
     for path in paths:
         print(f"wrote {path}")
 
@@ -388,6 +397,52 @@ def plot_line(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[P
         ax.legend(fontsize=8)
         paths.append(_save(fig, out / f"gain_line_{surface}.png"))
     return paths
+
+
+def variant_table(rows: list[dict]) -> dict[str, dict[str, dict]]:
+    """surface -> variant -> pooled over objects: trials, reached, mean and sd of y_targ over reached trials (mm).
+
+    Rows hold each object's reached-trial mean and sample sd (``runner.summarize``, ddof 1); they are pooled
+    exactly, so the sd is the sample sd over every reached trial of the surface, not the spread of the
+    per-object means.
+    """
+    out: dict[str, dict[str, dict]] = {}
+    for surface in dict.fromkeys(r["surface"] for r in rows):
+        out[surface] = {}
+        for v in dict.fromkeys(r["variant"] for r in rows):
+            sel = [r for r in rows if r["surface"] == surface and r["variant"] == v]
+            n = sum(r["reached"] for r in sel)
+            hit = [r for r in sel if r["reached"]]
+            m = sum(r["y_targ_mean_mm"] * r["reached"] for r in hit) / n if n else None
+            # sum of squares about the pooled mean: within-row (n_i - 1) sd_i^2 plus between-row n_i (m_i - m)^2
+            ss = sum((r["reached"] - 1) * r["y_targ_sd_mm"] ** 2 + r["reached"] * (r["y_targ_mean_mm"] - m) ** 2
+                     for r in hit) if n else None
+            out[surface][v] = {"trials": sum(r["trials"] for r in sel), "reached": n, "y_targ_mean_mm": m,
+                               "y_targ_sd_mm": None if not n else (ss / (n - 1)) ** 0.5 if n > 1 else 0.0}
+    return out
+
+
+def plot_variants(rows: list[dict], out: Path) -> Path:
+    """Named variants (no grid): DIR/gain_variants.png, the pooled mean y_targ +- sd a variant, a panel a surface."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = variant_table(rows)
+    fig, axes = plt.subplots(1, len(table), figsize=(4.5 * len(table), 4.5), squeeze=False)
+    for ax, (surface, t) in zip(axes[0], table.items()):
+        names = list(t)
+        mean = [np.nan if t[v]["y_targ_mean_mm"] is None else t[v]["y_targ_mean_mm"] for v in names]
+        sd = [0.0 if t[v]["y_targ_sd_mm"] is None else t[v]["y_targ_sd_mm"] for v in names]
+        y = np.arange(len(names))
+        ax.barh(y, mean, xerr=sd, color="tab:blue", alpha=0.75, capsize=3)
+        ax.set_yticks(y, [f"{v} ({t[v]['reached']}/{t[v]['trials']})" for v in names], fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlabel("mean y_targ +- sd, reached trials (mm)")
+        ax.set_title(surface)
+        ax.grid(axis="x", alpha=0.3)
+    return _save(fig, out / "gain_variants.png")
 
 
 def grid_table_1d(rows: list[dict], key: str, values: list[str]) -> np.ndarray:

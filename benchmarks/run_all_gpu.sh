@@ -9,7 +9,7 @@
 #        core with the MJX accuracy run, real trials/s of the refilling pool against the fixed batch
 #        (pool_throughput.py), closed loop (oracle and CNN) vs batch, memory per trial (what is left of the call).
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one (SPEED_N, SPEED_DISTINCT,
-#        SPEED_SETTINGS: batch, distinct trials, settings in order).
+#        SPEED_SETTINGS, SPEED_BUDGET: batch, distinct trials, settings in order, seconds for the script).
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
 #        largest-batch bisection on the card, one XLA-flags variant.
 # pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
@@ -91,7 +91,7 @@ if [ "$PART" = tuning ] || [ "$PART" = all ]; then
   # latency-bound (benchmarks/RESULTS.md), so a small batch ranks settings by their number of steps, not their
   # work. At 8192, ~46 s a setting's run on an H100 (from the fixed batch's 88 trials/s of 300 moves, 2026-12-15), the
   # budget holds about the first four settings; the rest are skipped and logged.
-  run speed_tuning 420 python benchmarks/speed_tuning.py --n "${SPEED_N:-8192}" --distinct "${SPEED_DISTINCT:-64}" \
+  run speed_tuning "${SPEED_BUDGET:-420}" python benchmarks/speed_tuning.py --n "${SPEED_N:-8192}" --distinct "${SPEED_DISTINCT:-64}" \
       --max-moves 150 --settings ${SPEED_SETTINGS:-reference default dt_10ms support_points_5 newton_4_6 cg_10_10 \
       sparse_jacobian newton_6_6} --out "$W/tuning.json"
 fi

@@ -250,6 +250,26 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
     assert png.name == "gain_grid_planar.png" and png.stat().st_size > 1000
 
 
+def test_gain_sweep_variant_table_pools_objects_like_the_raw_trials(tmp_path):
+    import gain_sweep
+
+    rng = np.random.default_rng(0)
+    raw = {("a", "blue_square"): rng.gamma(2.0, 2.0, 7), ("a", "circle"): rng.gamma(2.0, 1.0, 3),
+           ("b", "blue_square"): rng.gamma(2.0, 1.0, 5), ("b", "circle"): np.array([])}
+    rows = [{"variant": v, "object": o, "surface": "convex", "trials": 8, "reached": len(y),
+             "y_targ_mean_mm": float(y.mean()) if len(y) else None,
+             "y_targ_sd_mm": float(y.std(ddof=1)) if len(y) else None}
+            for (v, o), y in raw.items()]
+    table = gain_sweep.variant_table(rows)["convex"]
+    pooled = np.concatenate([raw["a", "blue_square"], raw["a", "circle"]])
+    assert table["a"]["reached"] == 10 and table["a"]["trials"] == 16
+    assert table["a"]["y_targ_mean_mm"] == pytest.approx(pooled.mean(), rel=1e-12)
+    assert table["a"]["y_targ_sd_mm"] == pytest.approx(pooled.std(ddof=1), rel=1e-9)
+    assert table["b"]["reached"] == 5 and table["b"]["y_targ_mean_mm"] == pytest.approx(raw["b", "blue_square"].mean())
+    png = gain_sweep.plot_variants(rows, tmp_path)
+    assert png.name == "gain_variants.png" and png.stat().st_size > 1000
+
+
 def test_gain_sweep_schedule_variants():
     import gain_sweep
     from mjx_push import schedule

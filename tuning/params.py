@@ -40,8 +40,8 @@ from mjx_push import schedule as schedule_mod
 
 T_LOG, T_SOFTPLUS, T_BOUNDED, T_IDENTITY = range(4)
 _CODES = {"log": T_LOG, "softplus": T_SOFTPLUS, "bounded": T_BOUNDED, "identity": T_IDENTITY}
-F = schedule_mod.FLAT_SIZE  # 37 flat gain entries per set
-#: With a schedule, the flat layout is near (37), far (37), blend radius, blend width.
+F = schedule_mod.FLAT_SIZE  # flat gain entries per set
+#: With a schedule, the flat layout is near (F), far (F), blend radius, blend width.
 SCHED_FLAT = 2 * F + 2
 
 
