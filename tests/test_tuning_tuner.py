@@ -81,3 +81,33 @@ def test_time_budget_stops_training_early(tmp_path):
     final = tuner.tune(sp, tmp_path, problem=pr, progress=False, echo=False)
     assert final["stopped_by_time_budget"] and 1 <= final["steps_done"] < 50
     assert final["wall_s"] < 8.0
+
+
+def test_heldout_table_rows_over_the_same_trials_agree_and_intervals_match_numpy():
+    from mjx_push import trial
+    from mjx_push.tuning import report
+
+    rng = np.random.default_rng(1)
+    n = 12
+    cells = [{"surface": "convex", "object": ("blue_square", "circle")[i % 2]} for i in range(n)]
+
+    def ev(loss, reached):
+        st = np.where(reached, trial.REACHED, trial.MAX_MOVES)
+        return problem.Eval(np.zeros((n, 5)), loss, {"status": st, "y_targ_mm": rng.gamma(2.0, 2.0, n),
+                                                     "moves": np.full(n, 90)})
+
+    paper = ev(rng.normal(10.0, 2.0, n), np.ones(n, bool))
+    tuned = ev(paper.loss - 1.0 + rng.normal(0.0, 0.5, n), np.arange(n) != 3)
+    rows = report.heldout_table(cells, paper, tuned, seed=5)
+    assert [(r["surface"], r["object"]) for r in rows] == [("convex", "blue_square"), ("convex", "circle"),
+                                                           ("convex", "all"), ("all", "all")]
+    surface_all, overall = rows[2], rows[3]
+    assert surface_all["loss_diff_ci95_bootstrap"] == overall["loss_diff_ci95_bootstrap"]
+    assert surface_all["success_diff_ci95_bootstrap"] == overall["success_diff_ci95_bootstrap"]
+    dl = tuned.loss - paper.loss
+    assert overall["loss_diff_mean"] == pytest.approx(dl.mean())
+    half = 2.200985 * dl.std(ddof=1) / np.sqrt(n)  # Student t, 11 degrees of freedom, 97.5 %
+    np.testing.assert_allclose(overall["loss_diff_ci95_t"], [dl.mean() - half, dl.mean() + half], rtol=1e-4)
+    assert overall["success_diff"] == pytest.approx(-1 / n)
+    lo, hi = overall["loss_diff_ci95_bootstrap"]
+    assert lo < dl.mean() < hi

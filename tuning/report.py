@@ -69,8 +69,11 @@ def _side(ev, idx) -> dict:
 
 
 def heldout_table(cells: list[dict], ev_paper, ev_tuned, seed: int = 0) -> list[dict]:
-    """Rows per (surface, object), per surface and overall; see the module docstring."""
-    rng = np.random.default_rng([seed, 17])
+    """Rows per (surface, object), per surface and overall; see the module docstring.
+
+    Each row's bootstrap draws come from a generator seeded by ``seed`` and the row's trial indices, so rows over
+    the same trials (one surface's "all" and the overall row) get the same intervals.
+    """
     surf = np.array([c["surface"] for c in cells])
     obj = np.array([c["object"] for c in cells])
     groups = []
@@ -87,6 +90,7 @@ def heldout_table(cells: list[dict], ev_paper, ev_tuned, seed: int = 0) -> list[
         dl = np.asarray(ev_tuned.loss)[idx] - np.asarray(ev_paper.loss)[idx]
         ds = ((np.asarray(ev_tuned.metrics["status"])[idx] == trial.REACHED).astype(float)
               - (np.asarray(ev_paper.metrics["status"])[idx] == trial.REACHED).astype(float))
+        rng = np.random.default_rng([seed, 17, *idx.tolist()])
         rows.append({
             **key,
             "paper": _side(ev_paper, idx),
