@@ -111,3 +111,12 @@ def test_heldout_table_rows_over_the_same_trials_agree_and_intervals_match_numpy
     assert overall["success_diff"] == pytest.approx(-1 / n)
     lo, hi = overall["loss_diff_ci95_bootstrap"]
     assert lo < dl.mean() < hi
+
+
+def test_zero_steps_only_evaluates_the_base_gains(tmp_path):
+    final = _run(tmp_path, _spec(steps=0, check={"enabled": False}))
+    assert final["steps_done"] == 0
+    allrow = final["table"][-1]
+    assert allrow["loss_diff_mean"] == 0.0  # base_gains is the paper's: both sides are the same trials and gains
+    report = (tmp_path / "report.md").read_text()
+    assert "No training steps" in report and "`paper`" in report and "No estimator check" in report

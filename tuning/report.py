@@ -206,10 +206,14 @@ def write_report(out, spec, chk: dict, hist: dict, final: dict) -> None:
     L.append("")
     L.append("## Objective")
     L.append("")
-    L.append("![objective curves](curves.png)")
-    L.append("")
     tv = hist["train_value"]
     hv = hist["heldout_value"]
+    if final["steps_done"] == 0:
+        L.append(f"No training steps: the tuned side below is the spec's `base_gains` (`{spec.base_gains}`), "
+                 "evaluated as it is.")
+    else:
+        L.append("![objective curves](curves.png)")
+    L.append("")
     if tv:
         L.append(f"Train objective {tv[0]:.3f} -> {tv[-1]:.3f} (estimator's value at each step's gains); held-out "
                  f"{hv[0]:.3f} -> {hv[-1]:.3f}.")
