@@ -84,7 +84,18 @@ def test_schedule_parses_with_its_blend_coordinates():
 def test_example_specs_parse():
     for f in sorted(EXAMPLES.glob("*.yaml")):
         s = spec.load_spec(f)
-        assert s.steps >= 1 and params.Parametrization.from_spec(s).d >= 1, f
+        # a zero-step spec evaluates its base_gains on the held-out trials, so it needs no check
+        assert (s.steps >= 1 or not s.check.enabled) and params.Parametrization.from_spec(s).d >= 1, f
+        assert s.base_gains == "paper" or Path(s.base_gains).is_file(), f
+
+
+def test_example_gains_files_load_and_differ_from_the_paper():
+    files = sorted((EXAMPLES / "gains").glob("*.yaml"))
+    assert files
+    paper = control.Gains.paper().to_dict()
+    for f in files:
+        g = control.load_gains(f).to_dict()
+        assert g != paper, f
 
 
 def test_transforms_start_at_base_and_respect_bounds():
