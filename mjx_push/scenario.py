@@ -75,8 +75,10 @@ class Physics:
     """MJX model settings exposed for speed/accuracy trade-offs (solver iterations, timestep)."""
 
     timestep_s: float = 0.005
-    #: Newton iterations: at 4, MJX (float32) pushes unevenly (the object
-    #: alternately sticks and over-slides on the foam); at 10 it tracks C MuJoCo.
+    #: Newton iterations: at 4 (and 4 line-search iterations) an early physics pushed unevenly in
+    #: float32 (the object alternately stuck and over-slid on the foam); at 10 it tracks C MuJoCo. At
+    #: the current physics 4/6 keeps the default's accuracy and runs 1.55x as fast on a GPU
+    #: (benchmarks/RESULTS.md, *Speed settings against accuracy on one H200*).
     iterations: int = 10
     ls_iterations: int = 10
     #: Time constant (s) of the soft TacTip-object contact (MuJoCo solref, damping ratio 1):
