@@ -209,8 +209,9 @@ def write_report(out, spec, chk: dict, hist: dict, final: dict) -> None:
     tv = hist["train_value"]
     hv = hist["heldout_value"]
     if final["steps_done"] == 0:
-        L.append(f"No training steps: the tuned side below is the spec's `base_gains` (`{spec.base_gains}`), "
-                 "evaluated as it is.")
+        start = (f"the schedule that the spec's `schedule:` builds from `base_gains` (`{spec.base_gains}`)"
+                 if spec.schedule is not None else f"the spec's `base_gains` (`{spec.base_gains}`)")
+        L.append(f"No training steps: the tuned side below is the start, {start}, evaluated as it is.")
     else:
         L.append("![objective curves](curves.png)")
     L.append("")
