@@ -1,0 +1,18 @@
+# Concave-surface gains from the H200 sweeps of the banded alignment integral (benchmarks/RESULTS.md, *The banded
+# alignment integral with a stronger alignment Kd*): Table 1's gains with align_ki 0.02 summed within 15 deg of
+# the target bearing, and align_kd 0.8 instead of 0.5. On the paper's Experiment 2 concave cells (150 trials, two
+# seeds) 3.09 and 3.02 mm against Gains.paper()'s 6.11 and 6.03; on the plane 1.75-1.76 against 1.45-1.56 mm.
+gains:
+  kp: [0, 0, 0.9, 0.9, 0.9, 0]
+  ki: [0, 0, 0.1, 0.1, 0.1, 0]
+  kd: [0, 0, 0, 0, 0, 0]
+  int_clip: [5, 5, 5, 25, 25, 25]
+  align_kp: 0.2
+  align_ki: 0.02
+  align_kd: 0.8
+  align_clip: 5.0
+  approach_radius: 60.0
+  stop_radius: 20.0
+  reference_contact: [0, 0, 2, 0, 0, 0]
+  hold_kp: 0.0
+  align_int_band: 15.0
