@@ -40,7 +40,7 @@ from mjx_push import control
 
 #: Gains fields in their flat layout (see :func:`gains_to_flat`): the (6,) vector fields, then the scalars.
 FIELDS = control.VECTOR_FIELDS + control.SCALAR_FIELDS
-FLAT_SIZE = 6 * len(control.VECTOR_FIELDS) + len(control.SCALAR_FIELDS)  # 38
+FLAT_SIZE = 6 * len(control.VECTOR_FIELDS) + len(control.SCALAR_FIELDS)
 CHANNELS = ("x", "y", "z", "alpha", "beta", "gamma")
 
 
@@ -52,7 +52,7 @@ def field_offset(field: str) -> int:
 
 
 def gains_to_flat(g: control.Gains) -> jax.Array:
-    """``(FLAT_SIZE,)`` (38) vector of every field, vector fields first (``control.VECTOR_FIELDS`` order)."""
+    """``(FLAT_SIZE,)`` vector of every field, vector fields first (``control.VECTOR_FIELDS`` order)."""
     parts = [jnp.reshape(getattr(g, f), (-1,)) for f in FIELDS]
     return jnp.concatenate(parts)
 
