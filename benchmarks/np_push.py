@@ -89,20 +89,21 @@ def translate_z(T, dz) -> np.ndarray:
 # --- controller, as mjx_push.control ------------------------------------------------------------
 
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
-               "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band")
+               "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band",
+               "zone_integral")
 
 
 def gains_from(g) -> dict:
     """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
     if isinstance(g, dict):
-        g = {"hold_kp": 0.0, "align_int_band": 180.0, **g}  # optional, as in control.Gains.from_dict
+        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, **g}  # optional, as in control.Gains.from_dict
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
 
 def init_state() -> dict:
     return {"integral": np.zeros(6), "e_prev": np.zeros(6), "align_integral": 0.0, "eps_prev": 0.0, "started": False,
-            "hold_bearing": 0.0, "was_aligning": True}
+            "hold_bearing": 0.0, "was_aligning": True, "hold_integral": 0.0}
 
 
 def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
@@ -127,13 +128,16 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     v_raw = float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
     v_clipped = min(max(v_raw, -float(g["align_clip"])), float(g["align_clip"]))
     aligning = distance >= float(g["approach_radius"])
-    hold = bearing if (state.get("was_aligning", True) and not aligning) else state.get("hold_bearing", 0.0)
-    v_hold = min(max(float(g["hold_kp"]) * (hold - bearing), -float(g["align_clip"])), float(g["align_clip"]))
+    entering = state.get("was_aligning", True) and not aligning
+    hold = bearing if entering else state.get("hold_bearing", 0.0)
+    hold_int = state["align_integral"] if entering else state.get("hold_integral", 0.0)
+    v_zone = float(g["hold_kp"]) * (hold - bearing) + float(g["zone_integral"]) * float(g["align_ki"]) * hold_int
+    v_hold = min(max(v_zone, -float(g["align_clip"])), float(g["align_clip"]))
     v = v_clipped if aligning else v_hold
     U2 = pose_to_matrix([0.0, v, 0.0, 0.0, 0.0, 0.0])
     T_cmd = T_BS @ U1 @ U2
     new = {"integral": integral, "e_prev": e, "align_integral": align_integral, "eps_prev": eps, "started": True,
-           "hold_bearing": hold, "was_aligning": aligning}
+           "hold_bearing": hold, "was_aligning": aligning, "hold_integral": hold_int}
     out = {"matrix": T_cmd, "bearing": bearing, "distance": distance, "aligning": aligning, "error": e,
            "servo": u, "align": v}
     return new, out

@@ -21,7 +21,13 @@ Target alignment (scalar PID on the bearing of the target in S'')::
 Bearing hold inside the approach zone (an extension; off in the paper's gains, ``hold_kp = 0``)::
 
     theta_hold = theta at the first move inside the zone
-    v = clip(hold_kp * (theta_hold - theta), +-align_clip)  when r < approach_radius
+    v = clip(hold_kp * (theta_hold - theta) + zone_integral * align_ki * J_hold, +-align_clip)  when r < approach_radius
+
+The second term (an extension; ``zone_integral = 0`` in the paper's gains) keeps a share of the alignment
+integral's output inside the zone, with the integral ``J_hold`` frozen at its value on the last move before it.
+On a slope the banded integral learns the lateral move per push that cancels the object's steady drift
+downhill; the same pull acts inside the zone, where the paper's controller stops correcting it. A constant feed
+forward needs no perimeter moves that react to the bearing, whose swings near the target the zone exists for.
 
 Conditional integration (an extension; ``align_int_band = 180`` deg in the paper's gains integrates every
 move): the alignment integral sums the bearing error only on moves where it is within the band. A push that
@@ -56,9 +62,9 @@ from mjx_push import geometry
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
 SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp",
-                 "align_int_band")
+                 "align_int_band", "zone_integral")
 #: Fields a gains mapping may leave out, with the value that keeps the paper's controller.
-OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0}
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0}
 
 
 @struct.dataclass
@@ -71,7 +77,9 @@ class Gains:
     ``approach_radius``/``stop_radius`` (mm); ``reference_contact``: (6,)
     reference pose ^F p_S' (mm, deg); ``hold_kp``: the bearing hold inside the
     approach zone (mm per deg; 0 = the paper's disengaged alignment); ``align_int_band``: the alignment
-    integral sums only bearing errors within +-this (deg; 180 = every move, the paper's PID).
+    integral sums only bearing errors within +-this (deg; 180 = every move, the paper's PID);
+    ``zone_integral``: the share of the alignment integral's output, frozen on entering the approach zone, kept
+    inside it (dimensionless; 0 = the paper).
     """
 
     kp: jax.Array
@@ -87,6 +95,7 @@ class Gains:
     reference_contact: jax.Array
     hold_kp: jax.Array
     align_int_band: jax.Array
+    zone_integral: jax.Array
 
     @classmethod
     def paper(cls, dtype=jnp.float32) -> "Gains":
@@ -106,6 +115,7 @@ class Gains:
                 "reference_contact": [0, 0, 2, 0, 0, 0],
                 "hold_kp": 0.0,
                 "align_int_band": 180.0,
+                "zone_integral": 0.0,
             },
             dtype=dtype,
         )
@@ -136,7 +146,7 @@ class Gains:
                 raise ValueError(f"gains.{f}: expected shape {want or 'scalar'}, got {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"gains.{f}: values must be finite, got {a.tolist()}")
-            if f in ("int_clip", "align_clip", "approach_radius", "stop_radius", "align_int_band") and np.any(a < 0):
+            if f in ("int_clip", "align_clip", "approach_radius", "stop_radius", "align_int_band", "zone_integral") and np.any(a < 0):
                 raise ValueError(f"gains.{f}: must be >= 0, got {a.tolist()}")
             out[f] = jnp.asarray(a, dtype=dtype)
         return cls(**out)
@@ -184,6 +194,7 @@ class ControllerState:
     started: jax.Array  # () bool: False before the first move (derivatives are 0 then)
     hold_bearing: jax.Array | None = None  # () deg: the bearing on entering the approach zone (None: 0)
     was_aligning: jax.Array | None = None  # () bool: outside the zone at the previous move (None: True)
+    hold_integral: jax.Array | None = None  # () deg: the alignment integral on the last move before the zone (None: 0)
 
 
 @struct.dataclass
@@ -204,7 +215,7 @@ def init_state(dtype=jnp.float32) -> ControllerState:
     """Zeroed controller memories for the start of a push sequence."""
     z6 = jnp.zeros(6, dtype)
     z = jnp.zeros((), dtype)
-    return ControllerState(z6, z6, z, z, jnp.array(False), z, jnp.array(True))
+    return ControllerState(z6, z6, z, z, jnp.array(False), z, jnp.array(True), z)
 
 
 def as_matrix(p):
@@ -254,11 +265,16 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps
     v_clipped = jnp.clip(v_raw, -gains.align_clip, gains.align_clip)
     aligning = distance >= gains.approach_radius
-    # Inside the zone: hold the bearing of the first move there (0 output with hold_kp = 0, as in the paper).
+    # Inside the zone: hold the bearing of the first move there and keep a share of the integral frozen before it
+    # (0 output with hold_kp = zone_integral = 0, as in the paper).
     hold_prev = jnp.zeros((), dtype) if state.hold_bearing is None else state.hold_bearing
     was_aligning = jnp.array(True) if state.was_aligning is None else state.was_aligning
-    hold_bearing = jnp.where(was_aligning & ~aligning, bearing, hold_prev)
-    v_hold = jnp.clip(gains.hold_kp * (hold_bearing - bearing), -gains.align_clip, gains.align_clip)
+    entering = was_aligning & ~aligning
+    hold_bearing = jnp.where(entering, bearing, hold_prev)
+    hold_int_prev = jnp.zeros((), dtype) if state.hold_integral is None else state.hold_integral
+    hold_integral = jnp.where(entering, state.align_integral, hold_int_prev)
+    v_zone = gains.hold_kp * (hold_bearing - bearing) + gains.zone_integral * gains.align_ki * hold_integral
+    v_hold = jnp.clip(v_zone, -gains.align_clip, gains.align_clip)
     v = jnp.where(aligning, v_clipped, v_hold)
 
     # (e) Compose both corrections onto the current sensor pose.
@@ -266,7 +282,7 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     U2 = geometry.pose_to_matrix(jnp.stack([zero, v, zero, zero, zero, zero]))
     T_cmd = geometry.compose(T_BS, U1, U2)
 
-    new_state = ControllerState(integral, e, align_integral, eps, jnp.array(True), hold_bearing, aligning)
+    new_state = ControllerState(integral, e, align_integral, eps, jnp.array(True), hold_bearing, aligning, hold_integral)
     out = ControlOutput(
         matrix=T_cmd,
         pose=geometry.matrix_to_pose(T_cmd),

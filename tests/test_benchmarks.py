@@ -39,6 +39,7 @@ def _random_gains(rng):
     d["approach_radius"] = float(rng.uniform(0, 400))
     d["hold_kp"] = float(rng.uniform(0, 1))
     d["align_int_band"] = float(rng.uniform(5, 60))
+    d["zone_integral"] = float(rng.uniform(0, 1.5))
     d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
     return control.Gains.from_dict(d)
 
@@ -64,11 +65,13 @@ def test_numpy_controller_matches_control_step():
         st = control.ControllerState(
             jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32), jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32),
             jnp.asarray(rng.uniform(-50, 50), jnp.float32), jnp.asarray(rng.uniform(-50, 50), jnp.float32),
-            jnp.asarray(started), jnp.asarray(rng.uniform(-40, 40), jnp.float32), jnp.asarray(bool(i % 2)))
+            jnp.asarray(started), jnp.asarray(rng.uniform(-40, 40), jnp.float32), jnp.asarray(bool(i % 2)),
+            jnp.asarray(rng.uniform(-200, 200), jnp.float32))
         new_j, out_j = step(g, st, jnp.asarray(T_BS, jnp.float32), jnp.asarray(c), jnp.asarray(T_BT, jnp.float32))
         st_np = {"integral": np.asarray(st.integral, np.float64), "e_prev": np.asarray(st.e_prev, np.float64),
                  "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started,
-                 "hold_bearing": float(st.hold_bearing), "was_aligning": bool(st.was_aligning)}
+                 "hold_bearing": float(st.hold_bearing), "was_aligning": bool(st.was_aligning),
+                 "hold_integral": float(st.hold_integral)}
         new_n, out_n = np_push.control_step(np_push.gains_from(g), st_np, T_BS, c.astype(np.float64), T_BT)
         np.testing.assert_allclose(out_n["matrix"], np.asarray(out_j.matrix), atol=ATOL_MM)
         np.testing.assert_allclose(out_n["error"], np.asarray(out_j.error), atol=ATOL_DEG)
@@ -79,6 +82,7 @@ def test_numpy_controller_matches_control_step():
         assert out_n["aligning"] == bool(out_j.aligning)
         np.testing.assert_allclose(new_n["integral"], np.asarray(new_j.integral), atol=ATOL_DEG)
         np.testing.assert_allclose(new_n["align_integral"], float(new_j.align_integral), atol=5e-3)
+        np.testing.assert_allclose(new_n["hold_integral"], float(new_j.hold_integral), atol=5e-3)
         d_n = np_push.target_offset(T_BS, T_BT)
         d_j = control.target_offset(jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BT, jnp.float32))
         np.testing.assert_allclose(d_n, np.asarray(d_j, np.float64), rtol=1e-5, atol=ATOL_MM)

@@ -38,6 +38,7 @@ class RefController:
         self.J = 0.0
         self.eps_prev = None
         self.hold = 0.0  # bearing on entering the approach zone
+        self.J_hold = 0.0  # alignment integral on the last move before the zone
         self.was_aligning = True
 
     def step(self, T_BS, contact, T_BT):
@@ -52,15 +53,17 @@ class RefController:
         theta = np.rad2deg(np.arctan2(p[1], p[2]))
         r = np.linalg.norm(p[1:3])  # in the pushing plane (S'' yz), like the bearing
         eps = -theta
+        J_before = self.J
         if abs(eps) <= g["align_int_band"]:  # conditional integration (180 deg: every move, the paper's)
             self.J += eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
         v = np.clip(g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps, -g["align_clip"], g["align_clip"])
-        if r < g["approach_radius"]:  # inside the zone: hold the entry bearing (hold_kp = 0: the paper's v = 0)
+        if r < g["approach_radius"]:  # inside: hold the entry bearing, keep the frozen integral (both 0: the paper's v = 0)
             if self.was_aligning:
-                self.hold = theta
-            v = np.clip(g["hold_kp"] * (self.hold - theta), -g["align_clip"], g["align_clip"])
+                self.hold, self.J_hold = theta, J_before
+            v_zone = g["hold_kp"] * (self.hold - theta) + g["zone_integral"] * g["align_ki"] * self.J_hold
+            v = np.clip(v_zone, -g["align_clip"], g["align_clip"])
         self.was_aligning = r >= g["approach_radius"]
         return T_BS @ U1 @ e2t(np.array([0, v, 0, 0, 0, 0])), theta, r
 
@@ -92,6 +95,7 @@ def _random_gains(rng):
     d["align_ki"] = float(rng.uniform(0, 0.05))
     d["hold_kp"] = float(rng.uniform(0.05, 0.5))
     d["align_int_band"] = float(rng.uniform(5, 40))
+    d["zone_integral"] = float(rng.uniform(0, 1.5))
     return control.Gains.from_dict(d)
 
 
@@ -250,6 +254,34 @@ def test_bearing_hold_inside_the_approach_zone():
         assert float(st.hold_bearing) == pytest.approx(entry, abs=1e-5)
         want = np.clip(kp * (entry - float(out.bearing)), -5, 5)
         assert float(out.align) == pytest.approx(want, abs=1e-4) and (kp == 0) == (abs(want) < 1e-6)
+
+
+def test_zone_integral_keeps_the_frozen_integral_inside_the_zone():
+    """zone_integral = 0 is the paper; otherwise v = zone_integral * align_ki * J of the last move before the zone."""
+    W = frames.work_frame_matrix()
+    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
+    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
+    outside = [W @ g.pose_to_matrix(jnp.array([0, y, 300, 0, 0, 0.0])) for y in (20, 30)]
+    inside = [W @ g.pose_to_matrix(jnp.array([0, y, 40, 0, 0, 0.0])) for y in (5, -8)]
+    d = control.Gains.paper().to_dict()
+    assert d.pop("zone_integral") == 0.0  # files from before the field load as the paper's controller
+    assert float(control.Gains.from_dict(d).zone_integral) == 0.0
+    for share in (0.0, 0.7):
+        gains = control.Gains.from_dict({**d, "align_ki": 0.05, "zone_integral": share})
+        st = control.init_state()
+        for tgt in outside:
+            st, out = control.step(gains, st, T, contact, tgt)
+            assert bool(out.aligning)
+        J = float(st.align_integral)
+        assert abs(J) > 5
+        for tgt in inside:  # the integral keeps summing inside, the kept output does not follow it
+            st, out = control.step(gains, st, T, contact, tgt)
+            assert not bool(out.aligning)
+            assert float(st.hold_integral) == pytest.approx(J, abs=1e-4)
+            assert float(out.align) == pytest.approx(np.clip(share * 0.05 * J, -5, 5), abs=1e-4)
+        assert float(st.align_integral) != pytest.approx(J, abs=1e-3)
+    with pytest.raises(ValueError, match=r"gains.zone_integral: must be >= 0"):
+        control.Gains.from_dict({**d, "zone_integral": -0.5})
 
 
 def test_alignment_integral_only_inside_its_band():
