@@ -17,7 +17,8 @@
    program (the same trial with 1 physics step per phase and
    ``--probe-moves`` moves, so a probe of millions of trials runs in seconds;
    its memory is the trial's, less the records of the moves it leaves out)
-   find the largest batch that runs, starting from the prediction, within
+   find the largest batch that runs, starting from 0.9 x the prediction (after an out-of-memory with nothing run
+   yet it steps down 4x a probe, then bisects), within
    ``--max-probes`` probes and the budget; each probe reports the device's
    peak bytes in use. The memory model is checked by how close the measured
    limit comes to its prediction for the probe program.
@@ -158,6 +159,8 @@ def main(argv=None) -> int:
                     continue
             elif hi is None:
                 B = lo * 2
+            elif lo == 0:
+                B = max(1, hi // 4)  # nothing has run yet: step down fast (a probe costs a compile), then bisect
             else:
                 if hi - lo <= max(1, lo // 50):
                     break

@@ -96,12 +96,13 @@ if [ "$PART" = tuning ] || [ "$PART" = all ]; then
       sparse_jacobian newton_6_6} --out "$W/tuning.json"
 fi
 if [ "$PART" = extra ] || [ "$PART" = all ]; then
-  # Cold and warm `mjx-push run` (fresh cache folder, then the same command again).
+  # Cold and warm `mjx-push run` (fresh cache folder, then the same command again). PYTHONSAFEPATH: the checkout's
+  # mjx_push/ (without scenes/, tuning/, hardware/) must not shadow the laid-out package that device_env.sh builds.
   if [ "$(left)" -gt 150 ]; then
     for k in cold warm; do
       [ $k = cold ] && rm -rf /tmp/mjx_push_cache_cli
       s=$(date +%s.%N)
-      MJX_PUSH_CACHE_DIR=/tmp/mjx_push_cache_cli timeout 200 python -m mjx_push.cli run scenes/examples/quick_push.yaml \
+      MJX_PUSH_CACHE_DIR=/tmp/mjx_push_cache_cli PYTHONSAFEPATH=1 timeout 200 python -m mjx_push.cli run scenes/examples/quick_push.yaml \
         --out "$W/cli_$k" --no-progress 2>&1 | grep -v -E "Failed to import" | tail -2 | tee -a "$LOG"
       e=$(date +%s.%N)
       echo "== mjx-push run scenes/examples/quick_push.yaml: $k cache, wall $(python -c "print(round($e-$s,1))") s" | tee -a "$LOG"
@@ -110,8 +111,8 @@ if [ "$PART" = extra ] || [ "$PART" = all ]; then
   else
     echo "== mjx-push cold/warm: skipped, $(left) s left" | tee -a "$LOG"
   fi
-  run memory_bisect 180 python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
-      --max-probes 3 --out "$W/memory.json"
+  run memory_bisect 300 python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
+      --max-probes 6 --out "$W/memory.json"
   # One XLA-flags variant of the default setting (accuracy and speed against the default itself).
   run xla_flags 400 python benchmarks/speed_tuning.py --n 64 --max-moves 150 --settings default \
       --xla-flags=--xla_gpu_triton_gemm_any=True --out "$W/tuning_xla.json"
