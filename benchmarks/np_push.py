@@ -90,13 +90,13 @@ def translate_z(T, dz) -> np.ndarray:
 
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
                "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band",
-               "zone_integral")
+               "zone_integral", "align_slope")
 
 
 def gains_from(g) -> dict:
     """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
     if isinstance(g, dict):
-        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, **g}  # optional, as in control.Gains.from_dict
+        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0, **g}  # optional, as in control.Gains.from_dict
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
@@ -125,7 +125,9 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     eps = 0.0 - bearing
     align_integral = state["align_integral"] + (eps if abs(eps) <= float(g["align_int_band"]) else 0.0)
     deps = eps - state["eps_prev"] if state["started"] else 0.0
-    v_raw = float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
+    cross_slope = math.degrees(math.asin(min(max(float((T_BS @ U1)[2, 1]), -1.0), 1.0)))
+    v_raw = (float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
+             + float(g["align_slope"]) * cross_slope)
     v_clipped = min(max(v_raw, -float(g["align_clip"])), float(g["align_clip"]))
     aligning = distance >= float(g["approach_radius"])
     entering = state.get("was_aligning", True) and not aligning

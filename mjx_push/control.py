@@ -29,6 +29,15 @@ On a slope the banded integral learns the lateral move per push that cancels the
 downhill; the same pull acts inside the zone, where the paper's controller stops correcting it. A constant feed
 forward needs no perimeter moves that react to the bearing, whose swings near the target the zone exists for.
 
+Cross-slope feed forward (an extension; ``align_slope = 0`` in the paper's gains)::
+
+    phi = asin(y_S'' . up_B) [deg]     v_raw += align_slope * phi   (before the clip, outside the zone)
+
+``up_B`` is the base frame's z axis (vertical: the arm stands upright; ``frames.py``), so ``phi`` is the
+surface's slope across the push, read from the sensor's own pose (proprioception; the tactile servo keeps the
+sensor square to the object, which stands on the surface). On a curved surface gravity pulls the pushed object
+sideways in proportion to it; the PID only sees the drift once it has turned the bearing.
+
 Conditional integration (an extension; ``align_int_band = 180`` deg in the paper's gains integrates every
 move): the alignment integral sums the bearing error only on moves where it is within the band. A push that
 starts facing away from the target (the paper's start 2 begins ~150 deg off) would otherwise wind the integral
@@ -62,9 +71,9 @@ from mjx_push import geometry
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
 SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp",
-                 "align_int_band", "zone_integral")
+                 "align_int_band", "zone_integral", "align_slope")
 #: Fields a gains mapping may leave out, with the value that keeps the paper's controller.
-OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0}
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0}
 
 
 @struct.dataclass
@@ -79,7 +88,8 @@ class Gains:
     approach zone (mm per deg; 0 = the paper's disengaged alignment); ``align_int_band``: the alignment
     integral sums only bearing errors within +-this (deg; 180 = every move, the paper's PID);
     ``zone_integral``: the share of the alignment integral's output, frozen on entering the approach zone, kept
-    inside it (dimensionless; 0 = the paper).
+    inside it (dimensionless; 0 = the paper); ``align_slope``: the alignment's cross-slope feed forward (mm per
+    deg of the surface's slope across the push, from the sensor's pose; 0 = the paper).
     """
 
     kp: jax.Array
@@ -96,6 +106,7 @@ class Gains:
     hold_kp: jax.Array
     align_int_band: jax.Array
     zone_integral: jax.Array
+    align_slope: jax.Array
 
     @classmethod
     def paper(cls, dtype=jnp.float32) -> "Gains":
@@ -116,6 +127,7 @@ class Gains:
                 "hold_kp": 0.0,
                 "align_int_band": 180.0,
                 "zone_integral": 0.0,
+                "align_slope": 0.0,
             },
             dtype=dtype,
         )
@@ -262,7 +274,9 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     eps = 0.0 - bearing
     align_integral = state.align_integral + jnp.where(jnp.abs(eps) <= gains.align_int_band, eps, 0.0)
     deps = jnp.where(state.started, eps - state.eps_prev, 0.0)
-    v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps
+    y_up = geometry.compose(T_BS, U1)[2, 1]  # S'' y axis . base z (up)
+    cross_slope = jnp.rad2deg(jnp.arcsin(jnp.clip(y_up, -1.0, 1.0)))
+    v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps + gains.align_slope * cross_slope
     v_clipped = jnp.clip(v_raw, -gains.align_clip, gains.align_clip)
     aligning = distance >= gains.approach_radius
     # Inside the zone: hold the bearing of the first move there and keep a share of the integral frozen before it

@@ -58,7 +58,9 @@ class RefController:
             self.J += eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
-        v = np.clip(g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps, -g["align_clip"], g["align_clip"])
+        phi = np.rad2deg(np.arcsin((T_BS @ U1)[2, 1]))  # slope across the push: S'' y against base z (up)
+        v_pid = g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps + g["align_slope"] * phi
+        v = np.clip(v_pid, -g["align_clip"], g["align_clip"])
         if r < g["approach_radius"]:  # inside: hold the entry bearing, keep the frozen integral (both 0: the paper's v = 0)
             if self.was_aligning:
                 self.hold, self.J_hold = theta, J_before
@@ -96,6 +98,7 @@ def _random_gains(rng):
     d["hold_kp"] = float(rng.uniform(0.05, 0.5))
     d["align_int_band"] = float(rng.uniform(5, 40))
     d["zone_integral"] = float(rng.uniform(0, 1.5))
+    d["align_slope"] = float(rng.uniform(-0.5, 0.5))
     return control.Gains.from_dict(d)
 
 
@@ -282,6 +285,25 @@ def test_zone_integral_keeps_the_frozen_integral_inside_the_zone():
         assert float(st.align_integral) != pytest.approx(J, abs=1e-3)
     with pytest.raises(ValueError, match=r"gains.zone_integral: must be >= 0"):
         control.Gains.from_dict({**d, "zone_integral": -0.5})
+
+
+def test_cross_slope_feed_forward():
+    """align_slope: v = align_slope * (slope across the push, deg), the sensor's y axis against the base's up."""
+    W = frames.work_frame_matrix()
+    contact = jnp.array([0, 0, 2, 0, 0, 0.0])  # the reference pose: no servo correction
+    d = {**control.Gains.paper().to_dict(), "align_kp": 0.0, "align_kd": 0.0}
+    assert d.pop("align_slope") == 0.0  # files from before the field load as the paper's controller
+    for phi in (-8.0, 0.0, 5.0):
+        # turned phi about the work z axis (the push direction): the sensor's y axis dips by phi, below horizontal
+        T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, phi]))
+        target = T @ g.pose_to_matrix(jnp.array([0, 0, 300, 0, 0, 0.0]))  # straight ahead: bearing 0
+        for k in (0.0, 0.4):
+            gains = control.Gains.from_dict({**d, "align_slope": k})
+            _, out = control.step(gains, control.init_state(), T, contact, target)
+            assert abs(float(out.bearing)) < 1e-3
+            y_up = float((T @ g.pose_to_matrix(jnp.zeros(6)))[2, 1])
+            assert y_up == pytest.approx(-np.sin(np.deg2rad(phi)), abs=1e-5)
+            assert float(out.align) == pytest.approx(k * -phi, abs=1e-3)
 
 
 def test_alignment_integral_only_inside_its_band():
