@@ -94,6 +94,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bisect", action="store_true", help="find the largest batch by real runs on the device")
     ap.add_argument("--probe-moves", type=int, default=1)
     ap.add_argument("--max-probes", type=int, default=4)
+    ap.add_argument("--probe-sizes", type=int, nargs="+", default=None, metavar="B",
+                    help="batches to probe first, in order (default 0.9x and 1.1x the prediction), e.g. what an "
+                         "earlier run left between its largest run and smallest failure")
     ap.add_argument("--distinct", type=int, default=21)
     a = ap.parse_args(argv)
     if a.quick:
@@ -150,7 +153,7 @@ def main(argv=None) -> int:
         bis = {"probe_moves": a.probe_moves, "predicted_max_batch": pred, "probes": []}
         out["bisection"] = bis
         lo, hi = 0, None
-        cands = [int(pred * 0.9), int(pred * 1.1)]
+        cands = list(a.probe_sizes) if a.probe_sizes else [int(pred * 0.9), int(pred * 1.1)]
         est = max((r["compile_s"] for r in out["analysis"]), default=0.0) * 1.2  # a probe compiles a trial
         while len(bis["probes"]) < a.max_probes:
             if cands:

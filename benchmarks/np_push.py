@@ -90,13 +90,13 @@ def translate_z(T, dz) -> np.ndarray:
 
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
                "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band",
-               "zone_integral", "align_slope")
+               "zone_integral", "align_slope", "align_int_keep")
 
 
 def gains_from(g) -> dict:
     """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
     if isinstance(g, dict):
-        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0, **g}  # optional, as in control.Gains.from_dict
+        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0, "align_int_keep": 1.0, **g}  # optional, as in control.Gains.from_dict
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
@@ -123,7 +123,8 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     bearing = math.degrees(_atan2(p_T[1], p_T[2]))
     distance = math.sqrt(float(p_T[1] ** 2 + p_T[2] ** 2) + _TINY)
     eps = 0.0 - bearing
-    align_integral = state["align_integral"] + (eps if abs(eps) <= float(g["align_int_band"]) else 0.0)
+    in_band = abs(eps) <= float(g["align_int_band"])
+    align_integral = float(g["align_int_keep"]) * state["align_integral"] + eps if in_band else state["align_integral"]
     deps = eps - state["eps_prev"] if state["started"] else 0.0
     cross_slope = math.degrees(math.asin(min(max(float((T_BS @ U1)[2, 1]), -1.0), 1.0)))
     v_raw = (float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps

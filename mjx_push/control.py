@@ -14,7 +14,7 @@ Target alignment (scalar PID on the bearing of the target in S'')::
 
     ^S''p_T = t2e(U1^-1 . (^B P_S)^-1 . ^B P_T)
     theta = atan2(p_y, p_z) [deg]      r = |p_yz|  (both in the pushing plane)
-    eps = 0 - theta    J <- J + eps [only while |eps| <= align_int_band]    deps = eps - eps_prev  (0 at the first move)
+    eps = 0 - theta    J <- align_int_keep * J + eps [only while |eps| <= align_int_band]    deps = eps - eps_prev  (0 at the first move)
     v = clip(kp*eps + ki*J + kd*deps, +-align_clip), and v = 0 when r < approach_radius
     ^B P_S''' = ^B P_S . U1 . e2t((0, v, 0, 0, 0, 0))
 
@@ -28,6 +28,10 @@ integral's output inside the zone, with the integral ``J_hold`` frozen at its va
 On a slope the banded integral learns the lateral move per push that cancels the object's steady drift
 downhill; the same pull acts inside the zone, where the paper's controller stops correcting it. A constant feed
 forward needs no perimeter moves that react to the bearing, whose swings near the target the zone exists for.
+
+A leaky alignment integral (an extension; ``align_int_keep = 1`` in the paper's gains): each move keeps this
+share of the integral before adding the new error, so it forgets a bias it learned ~1 / (1 - keep) moves ago. A
+push that crosses the convex sheet's ridge sees the slope's pull change side half way.
 
 Cross-slope feed forward (an extension; ``align_slope = 0`` in the paper's gains)::
 
@@ -71,9 +75,10 @@ from mjx_push import geometry
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
 SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "hold_kp",
-                 "align_int_band", "zone_integral", "align_slope")
+                 "align_int_band", "zone_integral", "align_slope", "align_int_keep")
 #: Fields a gains mapping may leave out, with the value that keeps the paper's controller.
-OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0}
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0,
+                     "align_int_keep": 1.0}
 
 
 @struct.dataclass
@@ -89,7 +94,8 @@ class Gains:
     integral sums only bearing errors within +-this (deg; 180 = every move, the paper's PID);
     ``zone_integral``: the share of the alignment integral's output, frozen on entering the approach zone, kept
     inside it (dimensionless; 0 = the paper); ``align_slope``: the alignment's cross-slope feed forward (mm per
-    deg of the surface's slope across the push, from the sensor's pose; 0 = the paper).
+    deg of the surface's slope across the push, from the sensor's pose; 0 = the paper); ``align_int_keep``: the
+    share of the alignment integral each move keeps (in [0, 1]; 1 = the paper's integral).
     """
 
     kp: jax.Array
@@ -107,6 +113,7 @@ class Gains:
     align_int_band: jax.Array
     zone_integral: jax.Array
     align_slope: jax.Array
+    align_int_keep: jax.Array
 
     @classmethod
     def paper(cls, dtype=jnp.float32) -> "Gains":
@@ -128,6 +135,7 @@ class Gains:
                 "align_int_band": 180.0,
                 "zone_integral": 0.0,
                 "align_slope": 0.0,
+                "align_int_keep": 1.0,
             },
             dtype=dtype,
         )
@@ -160,6 +168,8 @@ class Gains:
                 raise ValueError(f"gains.{f}: values must be finite, got {a.tolist()}")
             if f in ("int_clip", "align_clip", "approach_radius", "stop_radius", "align_int_band", "zone_integral") and np.any(a < 0):
                 raise ValueError(f"gains.{f}: must be >= 0, got {a.tolist()}")
+            if f == "align_int_keep" and not 0.0 <= float(a) <= 1.0:
+                raise ValueError(f"gains.align_int_keep: must be in [0, 1], got {float(a)}")
             out[f] = jnp.asarray(a, dtype=dtype)
         return cls(**out)
 
@@ -272,7 +282,8 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
 
     # (d) Scalar alignment PID, disengaged inside the approach zone.
     eps = 0.0 - bearing
-    align_integral = state.align_integral + jnp.where(jnp.abs(eps) <= gains.align_int_band, eps, 0.0)
+    in_band = jnp.abs(eps) <= gains.align_int_band
+    align_integral = jnp.where(in_band, gains.align_int_keep * state.align_integral + eps, state.align_integral)
     deps = jnp.where(state.started, eps - state.eps_prev, 0.0)
     y_up = geometry.compose(T_BS, U1)[2, 1]  # S'' y axis . base z (up)
     cross_slope = jnp.rad2deg(jnp.arcsin(jnp.clip(y_up, -1.0, 1.0)))

@@ -41,6 +41,7 @@ def _random_gains(rng):
     d["align_int_band"] = float(rng.uniform(5, 60))
     d["zone_integral"] = float(rng.uniform(0, 1.5))
     d["align_slope"] = float(rng.uniform(-0.5, 0.5))
+    d["align_int_keep"] = float(rng.uniform(0.8, 1.0))
     d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
     return control.Gains.from_dict(d)
 

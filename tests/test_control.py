@@ -55,7 +55,7 @@ class RefController:
         eps = -theta
         J_before = self.J
         if abs(eps) <= g["align_int_band"]:  # conditional integration (180 deg: every move, the paper's)
-            self.J += eps
+            self.J = g["align_int_keep"] * self.J + eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
         phi = np.rad2deg(np.arcsin((T_BS @ U1)[2, 1]))  # slope across the push: S'' y against base z (up)
@@ -99,6 +99,7 @@ def _random_gains(rng):
     d["align_int_band"] = float(rng.uniform(5, 40))
     d["zone_integral"] = float(rng.uniform(0, 1.5))
     d["align_slope"] = float(rng.uniform(-0.5, 0.5))
+    d["align_int_keep"] = float(rng.uniform(0.8, 1.0))
     return control.Gains.from_dict(d)
 
 
@@ -285,6 +286,26 @@ def test_zone_integral_keeps_the_frozen_integral_inside_the_zone():
         assert float(st.align_integral) != pytest.approx(J, abs=1e-3)
     with pytest.raises(ValueError, match=r"gains.zone_integral: must be >= 0"):
         control.Gains.from_dict({**d, "zone_integral": -0.5})
+
+
+def test_leaky_alignment_integral():
+    """align_int_keep: J <- keep * J + eps on in-band moves (1 = the paper's sum); out of [0, 1] is refused."""
+    W = frames.work_frame_matrix()
+    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
+    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
+    targets = [W @ g.pose_to_matrix(jnp.array([0, y, 300, 0, 0, 0.0])) for y in (20, -10, 30)]
+    d = control.Gains.paper().to_dict()
+    assert d.pop("align_int_keep") == 1.0
+    for keep in (1.0, 0.8):
+        gains = control.Gains.from_dict({**d, "align_ki": 0.01, "align_int_keep": keep})
+        st, want = control.init_state(), 0.0
+        for tgt in targets:
+            st, out = control.step(gains, st, T, contact, tgt)
+            want = keep * want - float(out.bearing)
+            assert float(st.align_integral) == pytest.approx(want, abs=1e-3)
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match=r"gains.align_int_keep: must be in \[0, 1\]"):
+            control.Gains.from_dict({**d, "align_int_keep": bad})
 
 
 def test_cross_slope_feed_forward():
