@@ -97,6 +97,8 @@ def main(argv=None) -> int:
     ap.add_argument("--probe-sizes", type=int, nargs="+", default=None, metavar="B",
                     help="batches to probe first, in order (default 0.9x and 1.1x the prediction), e.g. what an "
                          "earlier run left between its largest run and smallest failure")
+    ap.add_argument("--probe-fractions", type=float, nargs="+", default=None, metavar="F",
+                    help="the same as fractions of the predicted largest probe batch (after --probe-sizes)")
     ap.add_argument("--distinct", type=int, default=21)
     a = ap.parse_args(argv)
     if a.quick:
@@ -153,7 +155,8 @@ def main(argv=None) -> int:
         bis = {"probe_moves": a.probe_moves, "predicted_max_batch": pred, "probes": []}
         out["bisection"] = bis
         lo, hi = 0, None
-        cands = list(a.probe_sizes) if a.probe_sizes else [int(pred * 0.9), int(pred * 1.1)]
+        cands = list(a.probe_sizes or []) + [int(pred * f) for f in a.probe_fractions or []]
+        cands = cands or [int(pred * 0.9), int(pred * 1.1)]
         est = max((r["compile_s"] for r in out["analysis"]), default=0.0) * 1.2  # a probe compiles a trial
         while len(bis["probes"]) < a.max_probes:
             if cands:
