@@ -234,3 +234,25 @@ def test_bad_extends_name_the_file(tmp_path, files, match):
         spec.load_spec(tmp_path / "a.yaml")
     with pytest.raises(spec.SpecError, match=r"extends: only a spec file"):
         spec.parse_spec({**copy.deepcopy(BASE), "extends": "a.yaml"})
+
+
+def test_the_controller_extensions_can_be_freed():
+    """zone_integral, align_slope (signed) and align_int_keep (in [0, 1]) are free-able like Table 1's gains."""
+    d = _with("free", {
+        "align_slope": {"transform": "identity", "scale": 0.1},
+        "align_int_keep": {"transform": "bounded", "bounds": [0.0, 1.0], "init": 0.95},
+        "zone_integral": {"transform": "softplus", "init": 0.5},
+    })
+    p = params.Parametrization.from_spec(spec.parse_spec(d))
+    assert p.d == 3
+    g0 = p.gains_for_set(np.asarray(p.theta0()), 0)
+    assert float(g0.align_slope) == 0.0
+    assert float(g0.align_int_keep) == pytest.approx(0.95, abs=1e-5)
+    assert float(g0.zone_integral) == pytest.approx(0.5, abs=1e-5)
+    i = p.names().index("align_slope")
+    theta = np.asarray(p.theta0(), np.float64).copy()
+    theta[i] -= 3.0
+    g = p.gains_for_set(np.asarray(p.project(jnp.asarray(theta, jnp.float32))), 0)
+    assert float(g.align_slope) == pytest.approx(-0.3, abs=1e-5)  # identity: signed, base 0 + scale x theta
+    big = p.gains_for_set(np.asarray(p.project(jnp.full(p.d, 50.0))), 0)
+    assert 0.99 < float(big.align_int_keep) <= 1.0  # bounded: never past the paper's full memory
