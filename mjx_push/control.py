@@ -15,7 +15,7 @@ Target alignment (scalar PID on the bearing of the target in S'')::
     ^S''p_T = t2e(U1^-1 . (^B P_S)^-1 . ^B P_T)
     theta = atan2(p_y, p_z) [deg]      r = |p_yz|  (both in the pushing plane)
     eps = 0 - theta    J <- align_int_keep * J + eps [only while |eps| <= align_int_band]    deps = eps - eps_prev  (0 at the first move)
-    v = clip(kp*eps + ki*J + kd*deps, +-align_clip), and v = 0 when r < approach_radius
+    v = clip(kp*eps + ki*J + kd*deps [+ align_slope*phi], +-align_clip), and v = 0 when r < approach_radius
     ^B P_S''' = ^B P_S . U1 . e2t((0, v, 0, 0, 0, 0))
 
 Bearing hold inside the approach zone (an extension; off in the paper's gains, ``hold_kp = 0``)::
@@ -28,10 +28,11 @@ integral's output inside the zone, with the integral ``J_hold`` frozen at its va
 On a slope the banded integral learns the lateral move per push that cancels the object's steady drift
 downhill; the same pull acts inside the zone, where the paper's controller stops correcting it. A constant feed
 forward needs no perimeter moves that react to the bearing, whose swings near the target the zone exists for.
+Measured: worse on the convex surface at every share tried (``benchmarks/RESULTS.md``).
 
 A leaky alignment integral (an extension; ``align_int_keep = 1`` in the paper's gains): each move keeps this
 share of the integral before adding the new error, so it forgets a bias it learned ~1 / (1 - keep) moves ago. A
-push that crosses the convex sheet's ridge sees the slope's pull change side half way.
+push that crosses the convex sheet's ridge sees the slope's pull change side half way. Measured: worse there.
 
 Cross-slope feed forward (an extension; ``align_slope = 0`` in the paper's gains)::
 
@@ -40,7 +41,8 @@ Cross-slope feed forward (an extension; ``align_slope = 0`` in the paper's gains
 ``up_B`` is the base frame's z axis (vertical: the arm stands upright; ``frames.py``), so ``phi`` is the
 surface's slope across the push, read from the sensor's own pose (proprioception; the tactile servo keeps the
 sensor square to the object, which stands on the surface). On a curved surface gravity pulls the pushed object
-sideways in proportion to it; the PID only sees the drift once it has turned the bearing.
+sideways in proportion to it; the PID only sees the drift once it has turned the bearing. Measured: no better
+on the convex surface at any gain tried.
 
 Conditional integration (an extension; ``align_int_band = 180`` deg in the paper's gains integrates every
 move): the alignment integral sums the bearing error only on moves where it is within the band. A push that
@@ -285,8 +287,9 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     in_band = jnp.abs(eps) <= gains.align_int_band
     align_integral = jnp.where(in_band, gains.align_int_keep * state.align_integral + eps, state.align_integral)
     deps = jnp.where(state.started, eps - state.eps_prev, 0.0)
-    y_up = geometry.compose(T_BS, U1)[2, 1]  # S'' y axis . base z (up)
-    cross_slope = jnp.rad2deg(jnp.arcsin(jnp.clip(y_up, -1.0, 1.0)))
+    y_S = geometry.compose(T_BS, U1)[:3, 1]  # S'' y axis in base coordinates; base z is up
+    # asin(y_S . up) as an atan2 of the vertical over the horizontal part: its derivative stays finite everywhere.
+    cross_slope = jnp.rad2deg(geometry.safe_atan2(y_S[2], geometry.safe_sqrt(y_S[0] * y_S[0] + y_S[1] * y_S[1])))
     v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps + gains.align_slope * cross_slope
     v_clipped = jnp.clip(v_raw, -gains.align_clip, gains.align_clip)
     aligning = distance >= gains.approach_radius
