@@ -91,12 +91,15 @@ def translate_z(T, dz) -> np.ndarray:
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
                "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band",
                "zone_integral", "align_slope", "align_int_keep")
+#: Fields a gains mapping may leave out, as ``control.OPTIONAL_DEFAULTS`` (this module stays free of JAX).
+OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0,
+                     "align_int_keep": 1.0}
 
 
 def gains_from(g) -> dict:
     """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
     if isinstance(g, dict):
-        g = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0, "align_int_keep": 1.0, **g}  # optional, as in control.Gains.from_dict
+        g = {**OPTIONAL_DEFAULTS, **g}
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
@@ -126,7 +129,8 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     in_band = abs(eps) <= float(g["align_int_band"])
     align_integral = float(g["align_int_keep"]) * state["align_integral"] + eps if in_band else state["align_integral"]
     deps = eps - state["eps_prev"] if state["started"] else 0.0
-    cross_slope = math.degrees(math.asin(min(max(float((T_BS @ U1)[2, 1]), -1.0), 1.0)))
+    T_BS1 = T_BS @ U1  # the servo-corrected pose S''
+    cross_slope = math.degrees(math.asin(min(max(float(T_BS1[2, 1]), -1.0), 1.0)))
     v_raw = (float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
              + float(g["align_slope"]) * cross_slope)
     v_clipped = min(max(v_raw, -float(g["align_clip"])), float(g["align_clip"]))
@@ -138,7 +142,7 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     v_hold = min(max(v_zone, -float(g["align_clip"])), float(g["align_clip"]))
     v = v_clipped if aligning else v_hold
     U2 = pose_to_matrix([0.0, v, 0.0, 0.0, 0.0, 0.0])
-    T_cmd = T_BS @ U1 @ U2
+    T_cmd = T_BS1 @ U2
     new = {"integral": integral, "e_prev": e, "align_integral": align_integral, "eps_prev": eps, "started": True,
            "hold_bearing": hold, "was_aligning": aligning, "hold_integral": hold_int}
     out = {"matrix": T_cmd, "bearing": bearing, "distance": distance, "aligning": aligning, "error": e,

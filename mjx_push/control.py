@@ -287,7 +287,8 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     in_band = jnp.abs(eps) <= gains.align_int_band
     align_integral = jnp.where(in_band, gains.align_int_keep * state.align_integral + eps, state.align_integral)
     deps = jnp.where(state.started, eps - state.eps_prev, 0.0)
-    y_S = geometry.compose(T_BS, U1)[:3, 1]  # S'' y axis in base coordinates; base z is up
+    T_BS1 = geometry.compose(T_BS, U1)  # ^B T_S'': the servo-corrected pose, also the command's first factor
+    y_S = T_BS1[:3, 1]  # S'' y axis in base coordinates; base z is up
     # asin(y_S . up) as an atan2 of the vertical over the horizontal part: its derivative stays finite everywhere.
     cross_slope = jnp.rad2deg(geometry.safe_atan2(y_S[2], geometry.safe_sqrt(y_S[0] * y_S[0] + y_S[1] * y_S[1])))
     v_raw = gains.align_kp * eps + gains.align_ki * align_integral + gains.align_kd * deps + gains.align_slope * cross_slope
@@ -308,7 +309,7 @@ def step(gains: Gains, state: ControllerState, sensor_pose, contact_pose, target
     # (e) Compose both corrections onto the current sensor pose.
     zero = jnp.zeros((), dtype)
     U2 = geometry.pose_to_matrix(jnp.stack([zero, v, zero, zero, zero, zero]))
-    T_cmd = geometry.compose(T_BS, U1, U2)
+    T_cmd = geometry.compose(T_BS1, U2)
 
     new_state = ControllerState(integral, e, align_integral, eps, jnp.array(True), hold_bearing, aligning, hold_integral)
     out = ControlOutput(

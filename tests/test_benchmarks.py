@@ -55,6 +55,12 @@ def test_status_codes_match_the_trial():
     assert (np_push.REACHED, np_push.DIVERGED) == (trial.REACHED, trial.DIVERGED)
 
 
+def test_numpy_controller_knows_every_gains_field():
+    """The NumPy port's field list and optional defaults are control's (a new Gains field must reach both)."""
+    assert set(np_push.GAIN_FIELDS) == set(control.VECTOR_FIELDS + control.SCALAR_FIELDS)
+    assert np_push.OPTIONAL_DEFAULTS == control.OPTIONAL_DEFAULTS
+
+
 def test_numpy_controller_matches_control_step():
     rng = np.random.default_rng(0)
     step = jax.jit(control.step)
