@@ -26,11 +26,15 @@ All variants run the same trials with the same seed and randomisation. Prints, p
 surface, the reached count, mean +- sd y_targ over reached trials, status counts and the fraction of moves
 where the contact angle alpha changed sign (the report's zig-zag) and the wall time (an object's first
 variant includes its compile); writes DIR/gain_sweep.json.
+``--half-spans MM ...`` runs every variant on the curved surfaces bent from sheets of these half-lengths
+(``scenes.surfaces.SurfaceSpec.half_span_mm``; the surface is a per-trial input too, so still one program an
+object): with more than one value each variant is named ``NAME@MM``, and every row records its ``half_span_mm``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -42,6 +46,7 @@ import numpy as np
 from mjx_push import control, experiments, report, results, runner
 from mjx_push.scenario import Physics, Randomization
 from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import surfaces as scene_surfaces
 
 
 def _set(d: dict, name: str, key: str, value: str) -> None:
@@ -156,6 +161,8 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=2, help="trials per cell")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--half-spans", type=float, nargs="+", default=None, metavar="MM",
+                    help="half-lengths of the bent sheet for the curved surfaces (default: the scene's own)")
     ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                     help="join these gain_sweep.json files (same grid) and plot them; no simulation")
     args = ap.parse_args(argv)
@@ -169,6 +176,14 @@ def main(argv=None) -> int:
         raise SystemExit("--together: the variants must be all plain gains or all schedules (one program)")
     if args.surfaces is not None and args.experiment != "exp2":
         raise SystemExit("--surfaces: only Experiment 2 has several surfaces")
+    spans = [None] if args.half_spans is None else list(dict.fromkeys(args.half_spans))
+    for L in spans:
+        if L is not None:
+            try:
+                scene_surfaces.SurfaceSpec(kind="convex", half_span_mm=L)
+            except ValueError as e:
+                raise SystemExit(f"--half-spans: {e}") from None
+    runs_of = [(f"{name}@{L:g}" if len(spans) > 1 else name, g, sc, L) for L in spans for name, g, sc in variants]
     batches = (experiments.exp2(args.trials, surfaces=tuple(args.surfaces)) if args.surfaces
                else getattr(experiments, args.experiment)(args.trials))
     if args.objects is not None:
@@ -187,14 +202,16 @@ def main(argv=None) -> int:
         scene = runner.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
         surfaces = np.array([c.get("surface", "planar") for c in b.cells])
         starts = np.array([str(c.get("start", "")) for c in b.cells])
-        # placements and physics draws do not depend on the gains: drawn once, shared by every variant
-        base = runner.draw_params(scene, b.specs, control.Gains.paper(), Randomization(), args.seed)
+        # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
+        bases = {L: runner.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(),
+                                       args.seed) for L in spans}
         scheduled_fn = None
         n = len(b.specs)
-        runs = [[v] for v in variants] if not args.together else [variants]
+        runs = [[v] for v in runs_of] if not args.together else [runs_of]
         for run in runs:
             t0 = time.perf_counter()
-            params = runner.concat_trees([scaled(base, sc).replace(gains=runner.batch_gains(g, n)) for _, g, sc in run])
+            params = runner.concat_trees([scaled(bases[L], sc).replace(gains=runner.batch_gains(g, n))
+                                          for _, g, sc, L in run])
             fn = None
             if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
                 from mjx_push import trial
@@ -204,10 +221,10 @@ def main(argv=None) -> int:
                 fn = scheduled_fn
             res_all, rec_all = runner.run_params(scene, params, cfg, progress=False, batch_fn=fn)
             wall = time.perf_counter() - t0
-            for k, (name, gains, sc) in enumerate(run):
+            for k, (name, gains, sc, L) in enumerate(run):
                 res = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in res_all.items()}
                 rec = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in rec_all.items()}
-                _rows(rows, name, gains, sc, b.object, surfaces, starts, res, rec, wall)
+                _rows(rows, name, gains, sc, b.object, surfaces, starts, res, rec, wall, half_span_mm=L)
             results.write_json(out / "gain_sweep.json", {**info, "experiment": args.experiment,
                                                          "trials_per_cell": args.trials, "max_moves": args.max_moves,
                                                          "seed": args.seed, "together": args.together,
@@ -263,8 +280,21 @@ def merge(paths: list[str], out: Path) -> int:
     return 0
 
 
+def with_half_span(specs: list, half_span_mm: float | None) -> list:
+    """``specs`` with each curved surface bent from a sheet of this half-length (``None``: unchanged)."""
+    if half_span_mm is None:
+        return list(specs)
+    out = []
+    for s in specs:
+        kind = s.surface if isinstance(s.surface, str) else s.surface.kind
+        if kind != "planar":
+            s = dataclasses.replace(s, surface=scene_surfaces.SurfaceSpec(kind=kind, half_span_mm=half_span_mm))
+        out.append(s)
+    return out
+
+
 def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.ndarray, starts: np.ndarray,
-          res: dict, rec: dict, wall: float) -> None:
+          res: dict, rec: dict, wall: float, half_span_mm: float | None = None) -> None:
     """Append (and print) one row per surface of one variant's trials of one object (with a per-start split)."""
     for surface in dict.fromkeys(surfaces):
         m = surfaces == surface
@@ -277,7 +307,9 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
                 by_start[st] = {"reached": ss["reached"], "trials": ss["trials"], "y_targ_mean_mm": ss["y_targ_mean_mm"]}
         diag = report.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
         zz = float(np.nanmean(diag["alpha_flip_frac"]))
+        span = None if surface == "planar" else half_span_mm or scene_surfaces.DEFAULT_HALF_SPAN_MM
         rows.append({"variant": name, "gains": gains.to_dict(), "scales": scales, "object": obj, "surface": str(surface),
+                     "half_span_mm": span,
                      **s, "by_start": by_start, "zigzag_frac": zz, "wall_s": round(wall, 1)})
         mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
         acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "

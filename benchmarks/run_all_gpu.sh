@@ -11,7 +11,7 @@
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one (SPEED_N, SPEED_DISTINCT,
 #        SPEED_SETTINGS, SPEED_BUDGET: batch, distinct trials, settings in order, seconds for the script).
 # extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
-#        largest-batch bisection on the card, one XLA-flags variant.
+#        largest-batch bisection on the card (MEM_PROBES, MEM_BUDGET), one XLA-flags variant (XLA_VARIANT=0 skips it).
 # pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
 # cnn    (~6 min) the CNN in the loop on both sides: MJX at 16384 (network 1024 images at a time) against C MuJoCo
 #        with the same CNN on one CPU core a worker (plus the oracle baseline, so both ratios come from one host).
@@ -111,11 +111,15 @@ if [ "$PART" = extra ] || [ "$PART" = all ]; then
   else
     echo "== mjx-push cold/warm: skipped, $(left) s left" | tee -a "$LOG"
   fi
-  run memory_bisect 300 python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
-      --max-probes 6 --out "$W/memory.json"
-  # One XLA-flags variant of the default setting (accuracy and speed against the default itself).
-  run xla_flags 400 python benchmarks/speed_tuning.py --n 64 --max-moves 150 --settings default \
-      --xla-flags=--xla_gpu_triton_gemm_any=True --out "$W/tuning_xla.json"
+  # MEM_PROBES: batches to probe first, smallest first (a failed allocation can leave the allocator fragmented for
+  # the probes after it in the same process).
+  run memory_bisect "${MEM_BUDGET:-300}" python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
+      --max-probes 6 ${MEM_PROBES:+--probe-sizes $MEM_PROBES} --out "$W/memory.json"
+  # One XLA-flags variant of the default setting (accuracy and speed against the default itself); XLA_VARIANT=0 skips it.
+  if [ "${XLA_VARIANT:-1}" = 1 ]; then
+    run xla_flags 400 python benchmarks/speed_tuning.py --n 64 --max-moves 150 --settings default \
+        --xla-flags=--xla_gpu_triton_gemm_any=True --out "$W/tuning_xla.json"
+  fi
 fi
 
 python benchmarks/plot_results.py "$W"/step.json "$W"/closed.json "$W"/cbase.json "$W"/cbase_cnn.json "$W"/memory.json "$W"/tuning.json \

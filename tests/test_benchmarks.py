@@ -262,6 +262,66 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
     assert png.name == "gain_grid_planar.png" and png.stat().st_size > 1000
 
 
+def test_gain_sweep_half_spans_bend_only_the_curved_surfaces():
+    import gain_sweep
+
+    from mjx_push import experiments, runner
+    from mjx_push.placement import Placement
+    from mjx_push.scenes import surfaces
+
+    specs = [runner.TrialSpec(k, experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("corner"))
+             for k in ("planar", "convex", "concave")]
+    assert gain_sweep.with_half_span(specs, None) == specs
+    got = gain_sweep.with_half_span(specs, 370.0)
+    assert got[0] == specs[0]
+    assert [g.surface for g in got[1:]] == [surfaces.SurfaceSpec(kind=k, half_span_mm=370.0) for k in ("convex", "concave")]
+    assert [g.start_w for g in got] == [s.start_w for s in specs]
+    with pytest.raises(SystemExit, match="--half-spans: .*half_span_mm"):
+        gain_sweep.main(["--out", "/nonexistent/x", "--variant", "paper:", "--half-spans", "40"])
+
+
+def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_path):
+    import sheet_calibration as sc
+
+    from mjx_push import experiments
+
+    rng = np.random.default_rng(1)
+    # the paper variant's convex mean falls linearly from 9 mm (half-span 300) to 3 mm (400); concave from 7 to 3
+    slope = {"convex": (9.0, 3.0), "concave": (7.0, 3.0)}
+    rows, raw = [], {}
+    for surface, (m0, m1) in slope.items():
+        for L in (300.0, 350.0, 400.0):
+            mean = m0 + (m1 - m0) * (L - 300.0) / 100.0
+            for obj in ("blue_square", "circle"):
+                y = rng.normal(mean, 0.05, 40 if obj == "circle" else 20)
+                raw.setdefault((surface, L), []).extend(y)
+                rows.append({"variant": "paper@%g" % L, "surface": surface, "half_span_mm": L, "object": obj,
+                             "reached": len(y), "trials": len(y) + 1, "y_targ_mean_mm": float(y.mean()),
+                             "y_targ_sd_mm": float(y.std(ddof=1))})
+    rows.append({"variant": "paper", "surface": "planar", "half_span_mm": None, "object": "circle", "reached": 3,
+                 "trials": 3, "y_targ_mean_mm": 1.0, "y_targ_sd_mm": 0.5})
+    tab = sc.table(rows)
+    assert set(tab) == {"paper"} and set(tab["paper"]) == {"convex", "concave"}
+    for (surface, L), y in raw.items():
+        p = tab["paper"][surface][L]
+        assert p["reached"] == len(y) and p["trials"] == len(y) + 2
+        assert p["mean_mm"] == pytest.approx(np.mean(y), rel=1e-12)
+        assert p["sd_mm"] == pytest.approx(np.std(y, ddof=1), rel=1e-9)
+    assert sc.crossing([300.0, 350.0, 400.0], [9.0, 6.0, 3.0], 5.54) == pytest.approx(300 + (9 - 5.54) / 0.06)
+    assert sc.crossing([300.0, 400.0], [9.0, 8.0], 5.54) is None
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps({"rows": rows}))
+    assert sc.main([str(path), "--out", str(tmp_path / "cal")]) == 0
+    out = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    want = {s: 300 + (m0 - experiments.PAPER[f"exp2_{s}"][0]) / ((m0 - m1) / 100.0) for s, (m0, m1) in slope.items()}
+    for s in slope:
+        assert out["crossing_half_span_mm"][s] == pytest.approx(want[s], abs=1.5)  # noise of 0.05 mm a trial
+    assert min(want.values()) - 1 <= out["joint"]["half_span_mm"] <= max(want.values()) + 1
+    assert (tmp_path / "cal" / "sheet_calibration.png").stat().st_size > 1000
+    with pytest.raises(SystemExit, match="--reference"):
+        sc.main([str(path), "--out", str(tmp_path / "cal2"), "--reference", "tuned"])
+
+
 def test_gain_sweep_variant_table_pools_objects_like_the_raw_trials(tmp_path):
     import gain_sweep
 
