@@ -117,8 +117,9 @@ def main(argv=None) -> int:
                 f"{L:g}: " + ("n/a" if p["mean_mm"] is None else f"{p['mean_mm']:.2f} ± {p['se_mm']:.2f}")
                 + f" ({p['reached']}/{p['trials']})" for L, p in c.items()))
     for s in CURVED:
+        x = out["crossing_half_span_mm"].get(s)
         print(f"paper {s}: {paper[s][0]:.2f} ± {paper[s][2]:.2f} (se); {args.reference} meets it at half-span "
-              f"{out['crossing_half_span_mm'].get(s)} mm")
+              + ("none of the measured spans" if x is None else f"{x:.0f} mm"))
     if out["joint"]:
         j = out["joint"]
         print(f"joint fit: half-span {j['half_span_mm']:.0f} mm (sheet {2 * j['half_span_mm']:.0f} mm), chi2 "

@@ -629,7 +629,7 @@ def explain_curved(t: dict) -> list:
 
 
 def surface_note(t: dict, kind: str) -> str:
-    """The curved surface's assumed geometry (the paper gives its rise, not the bent sheet's length) and the
+    """The curved surface's geometry (the paper gives its rise; the bent sheet's length is calibrated) and the
     y_targ of each start on it: the slope the diagonal approaches cross near the target sets the error."""
     spec = scene_surfaces.surface_spec(kind)
     slope = experiments.slope_at_target_deg(spec)
@@ -640,16 +640,16 @@ def surface_note(t: dict, kind: str) -> str:
         r = summarize(_subset(t, on & (start == st)))
         if r["trials"]:
             parts.append(f"{st} {fmt_mm(r['y_targ_mean_mm'])} mm")
-    return (f"The surface is an assumption where the paper is silent: a {2 * spec.half_span_mm:.0f} mm sheet bent "
-            f"into an arc of radius {spec.radius_mm:.0f} mm that rises {spec.sagitta_mm:.0f} mm (the paper's rise), "
-            f"{slope:.1f} deg steep at the target. By start: {', '.join(parts) or 'n/a'}. The diagonal approaches "
-            "(starts 1 and 3) cross that slope near the target, and the error grows with it: the paper's gains on a "
-            "longer, flatter sheet give errors near the paper's (`benchmarks/surface_span.py`; "
-            "`benchmarks/RESULTS.md`, *The curved surfaces against the bent sheet's length*)."
-            + (" The skin friction is a second cause: it was calibrated on the plane (x 0.3 of the assumed "
-               "coefficients), and at the assumed coefficients the convex mean comes down towards the paper's, "
-               "most for the triangle and the red square (`benchmarks/RESULTS.md`, *The skin friction on the convex "
-               "surface*)." if kind == "convex" else ""))
+    calibrated = spec.half_span_mm == scene_surfaces.DEFAULT_HALF_SPAN_MM
+    return (f"The surface is a {2 * spec.half_span_mm:.0f} mm sheet bent into an arc of radius {spec.radius_mm:.0f} mm "
+            f"that rises {spec.sagitta_mm:.0f} mm (the paper's rise), {slope:.1f} deg steep at the target. "
+            + ("The paper does not give the sheet's length: it is calibrated, the length at which Table 1's gains give "
+               "the real robot's convex and concave means (`benchmarks/sheet_calibration.py`; `benchmarks/RESULTS.md`, "
+               "*The bent sheet's length, calibrated*). " if calibrated else "")
+            + f"By start: {', '.join(parts) or 'n/a'}. The diagonal approaches (starts 1 and 3) cross that slope near "
+            "the target, and the error grows with it: on the 600 mm sheet assumed before the calibration, Table 1's "
+            "gains gave 9.0-9.4 mm convex and 6.0-6.4 mm concave (`benchmarks/RESULTS.md`, *The curved surfaces "
+            "against the bent sheet's length*).")
 
 
 def explain_facets(t: dict) -> list:

@@ -9,9 +9,13 @@ is 45 mm higher at the edges than at the centre. Everything else is assumed:
   start-to-target direction) and constant along work y;
 * the arc is centred on the work-area centre ``(y, z) = (100, 200)`` mm (the
   starts and the target span y in [0, 200], z in [0, 400]) and spans
-  ``half_span_mm = 300`` mm either side of it (a 600 mm sheet); beyond the
+  ``half_span_mm = 350`` mm either side of it (a 700 mm sheet); beyond the
   former the height holds its edge value (convex: the flat table level;
-  concave: the rim, 45 mm up);
+  concave: the rim, 45 mm up). The length is calibrated, not given: it is
+  where Table 1's gains give the real robot's curved results in simulation
+  (``benchmarks/sheet_calibration.py``; ``benchmarks/RESULTS.md``, *The bent
+  sheet's length, calibrated*). Until 2026-12-22 it was an assumed 600 mm;
+  ``SurfaceSpec(kind, half_span_mm=300)`` is that surface;
 * the planar surface lies at work ``x = SURFACE_LEVEL_W_MM = -25`` mm, so the
   20 mm tip centred at the work origin clears it by 5 mm;
 * foam contact: soft (a resting object sinks ~0.5-1 mm).
@@ -49,8 +53,9 @@ SURFACE_LEVEL_W_MM = -25.0
 WORK_AREA_CENTRE_YZ_MM = (100.0, 200.0)
 #: Paper: convex rises / concave edges rise 45 mm.
 PAPER_SAGITTA_MM = 45.0
-#: Half-length of the bent sheet along work z, mm: assumed (600 mm sheet).
-DEFAULT_HALF_SPAN_MM = 300.0
+#: Half-length of the bent sheet along work z, mm: calibrated (a 700 mm sheet: Table 1's gains give the paper's
+#: convex and concave means there, ``benchmarks/sheet_calibration.py``); the assumed 600 mm sheet before 2026-12-22.
+DEFAULT_HALF_SPAN_MM = 350.0
 
 #: Heightfield coverage in work coordinates (mm): 800 x 800 mm around the work area.
 HFIELD_Y_RANGE_W_MM = (-300.0, 500.0)

@@ -416,8 +416,8 @@ def test_gap_line_places_the_error_by_the_targets_offset_not_its_bearing():
     assert "shrank inside it" in line(5.0)
 
 
-def test_curved_gap_names_the_assumed_sheet_and_the_error_by_start(tmp_path):
-    """The report states the curved surface's assumed geometry (sheet length, slope at the target) and the
+def test_curved_gap_names_the_calibrated_sheet_and_the_error_by_start(tmp_path):
+    """The report states the curved surface's geometry (sheet length, slope at the target) and the
     mean y_targ of each start on it, over the reached trials."""
     from mjx_push.scenes import surfaces
 
@@ -431,5 +431,4 @@ def test_curved_gap_names_the_assumed_sheet_and_the_error_by_start(tmp_path):
         sel = (t["surface"] == "concave") & (t["start"] == st) & (t["status"] == trial.REACHED)
         want = f"{st} {np.mean(t['y_targ_mm'][sel]):.2f} mm" if sel.any() else f"{st} n/a mm"
         assert want in note, (want, note)
-    assert "skin friction is a second cause" not in note, "measured on the convex surface only"
-    assert "skin friction is a second cause" in report.surface_note(t, "convex")
+    assert "it is calibrated" in note and "it is calibrated" in report.surface_note(t, "convex")
