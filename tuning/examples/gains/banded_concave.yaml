@@ -2,6 +2,8 @@
 # alignment integral with a stronger alignment Kd*): Table 1's gains with align_ki 0.02 summed within 15 deg of
 # the target bearing, and align_kd 0.8 instead of 0.5. On the paper's Experiment 2 concave cells (150 trials, two
 # seeds) 3.09 and 3.02 mm against Gains.paper()'s 6.11 and 6.03; on the plane 1.75-1.76 against 1.45-1.56 mm.
+# Those figures are on the 600 mm sheet assumed until 2026-12-22; on the calibrated 700 mm sheet see
+# benchmarks/RESULTS.md, *Held out on the calibrated sheet*.
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]

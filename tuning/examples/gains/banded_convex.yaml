@@ -3,6 +3,9 @@
 # the target bearing, and align_kd 1.2 instead of 0.5. On the paper's Experiment 2 convex cells (150 trials, two
 # seeds) 4.86 and 4.76 mm against Gains.paper()'s 9.13 and 9.19. On the plane they are worse than Table 1's
 # (2.07-2.45 against 1.45-1.82 mm): a per-surface set, e.g. `mjx-push reproduce --gains convex=THIS_FILE`.
+# Those figures are on the 600 mm sheet assumed until 2026-12-22. On the calibrated 700 mm sheet: 3.21 mm on 30
+# corner-placed convex trials, and 4.92 -> 3.09 mm against Gains.paper() on 90 held-out face-placed ones
+# (benchmarks/RESULTS.md, *Held out on the calibrated sheet*).
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]
