@@ -21,7 +21,9 @@ DIR/gain_line_<surface>.png; named variants alone get a table pooled over object
 mean +- sd a variant and surface. ``--together`` runs every variant of an object in one batch (a GPU runs
 a batch of a few hundred trials in about the time of one: the loop is latency-bound); its variants must be
 all plain or all schedules. ``--merge A/gain_sweep.json B/gain_sweep.json ...`` simulates nothing: it joins the
-rows of runs of the same grid (e.g. one process an object) into DIR/gain_sweep.json and draws their heat maps.
+rows of runs of the same grid (e.g. one process an object) into DIR/gain_sweep.json and draws their heat maps;
+with ``--best SURFACE`` it also writes DIR/best_<SURFACE>.json, the gains file of the variant with the lowest mean
+y_targ on that surface among those that reached every trial (the start of a held-out check).
 All variants run the same trials with the same seed and randomisation. Prints, per variant, object and
 surface, the reached count, mean +- sd y_targ over reached trials, status counts and the fraction of moves
 where the contact angle alpha changed sign (the report's zig-zag) and the wall time (an object's first
@@ -165,9 +167,18 @@ def main(argv=None) -> int:
                     help="half-lengths of the bent sheet for the curved surfaces (default: the scene's own)")
     ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                     help="join these gain_sweep.json files (same grid) and plot them; no simulation")
+    ap.add_argument("--best", default=None, choices=experiments.SURFACES, metavar="SURFACE",
+                    help="with --merge: write DIR/best_<SURFACE>.json, the gains of the variant with the lowest mean "
+                         "y_targ there among those that reached every trial")
     args = ap.parse_args(argv)
+    if args.best and not args.merge:
+        raise SystemExit("--best: only with --merge (it chooses among finished runs)")
     if args.merge:
-        return merge(args.merge, Path(args.out))
+        rc = merge(args.merge, Path(args.out))
+        if args.best:
+            rows = json.loads((Path(args.out) / "gain_sweep.json").read_text())["rows"]
+            write_best(rows, args.best, Path(args.out) / f"best_{args.best}.json")
+        return rc
     grid = parse_grid(args.grid)
     variants = [parse_full(v) for v in args.variant + grid_variants(grid)]
     if not variants:
@@ -278,6 +289,29 @@ def merge(paths: list[str], out: Path) -> int:
                 print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
     _plots(rows, grid, out)
     return 0
+
+
+def write_best(rows: list[dict], surface: str, path: Path) -> str:
+    """Write the gains of ``surface``'s best variant (lowest pooled mean y_targ among the variants that reached
+    every trial) to ``path`` as a gains (or schedule) file; returns its name."""
+    table = variant_table([r for r in rows if r["surface"] == surface]).get(surface)
+    if not table:
+        raise SystemExit(f"--best: no rows on the {surface} surface")
+    full = {v: t for v, t in table.items() if t["reached"] == t["trials"] and t["y_targ_mean_mm"] is not None}
+    if not full:
+        raise SystemExit(f"--best: no variant reached every {surface} trial")
+    name = min(full, key=lambda v: full[v]["y_targ_mean_mm"])
+    gains = next(r["gains"] for r in rows if r["variant"] == name)
+    if "near" in gains:  # a schedule's to_dict
+        from mjx_push import schedule
+
+        results.write_json(path, schedule.ScheduledGains.from_dict(gains).to_dict())
+    else:
+        control.save_gains(control.Gains.from_dict(gains), path)
+    t = full[name]
+    print(f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} trials "
+          f"-> {path}", flush=True)
+    return name
 
 
 def with_half_span(specs: list, half_span_mm: float | None) -> list:

@@ -280,6 +280,35 @@ def test_gain_sweep_half_spans_bend_only_the_curved_surfaces():
         gain_sweep.main(["--out", "/nonexistent/x", "--variant", "paper:", "--half-spans", "40"])
 
 
+def test_gain_sweep_best_writes_the_lowest_mean_variant_that_reached_every_trial(tmp_path):
+    import gain_sweep
+
+    def g(kp):
+        return control.Gains.paper().replace(align_kp=jnp.float32(kp)).to_dict()
+
+    rows = [
+        # pooled: a 3.0 mm (8/8), b 2.0 mm but one trial short, c 2.5 mm (8/8); planar rows must not count
+        {"variant": "a", "gains": g(0.1), "object": "x", "surface": "convex", "trials": 4, "reached": 4,
+         "y_targ_mean_mm": 2.0, "y_targ_sd_mm": 1.0},
+        {"variant": "a", "gains": g(0.1), "object": "y", "surface": "convex", "trials": 4, "reached": 4,
+         "y_targ_mean_mm": 4.0, "y_targ_sd_mm": 1.0},
+        {"variant": "b", "gains": g(0.2), "object": "x", "surface": "convex", "trials": 8, "reached": 7,
+         "y_targ_mean_mm": 2.0, "y_targ_sd_mm": 1.0},
+        {"variant": "c", "gains": g(0.3), "object": "x", "surface": "convex", "trials": 8, "reached": 8,
+         "y_targ_mean_mm": 2.5, "y_targ_sd_mm": 1.0},
+        {"variant": "a", "gains": g(0.1), "object": "x", "surface": "planar", "trials": 8, "reached": 8,
+         "y_targ_mean_mm": 0.5, "y_targ_sd_mm": 0.1},
+    ]
+    path = tmp_path / "best.json"
+    assert gain_sweep.write_best(rows, "convex", path) == "c"
+    assert float(control.load_gains(path).align_kp) == pytest.approx(0.3)
+    assert gain_sweep.write_best(rows, "planar", tmp_path / "p.json") == "a"
+    with pytest.raises(SystemExit, match="no rows on the concave"):
+        gain_sweep.write_best(rows, "concave", tmp_path / "x.json")
+    with pytest.raises(SystemExit, match="--best: only with --merge"):
+        gain_sweep.main(["--out", str(tmp_path), "--variant", "paper:", "--best", "convex"])
+
+
 def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_path):
     import sheet_calibration as sc
 
