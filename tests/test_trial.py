@@ -24,6 +24,9 @@ Y_TARG_MEAN_MAX_MM = 12.0
 MIN_REACHED = 3  # of the 4 trials
 #: The held command's clearance against the exact arc: the heightfield's bilinear read (0.05 mm) plus float32.
 CLEARANCE_TOL_MM = 0.1
+#: How far the held command must climb for the clearance check to mean something: 50x its tolerance (the 700 mm
+#: sheet's arc rises ~8.6 mm over the test's 80 moves).
+MIN_CLIMB_MM = 5.0
 
 
 def _params(scene, specs, gains=None, rand=NO_RAND, seed=0):
@@ -84,7 +87,7 @@ def test_small_closed_loop_batch_converges(blue_scene, small_cfg):
 
 def test_commands_keep_the_start_clearance_on_a_curved_surface(blue_scene, small_cfg):
     """follow_surface (the default): every move's command sits at the start's height above the convex foam
-    (the exact arc), while that height itself changes by more than 10 mm along the push. The command is the
+    (the exact arc), while that height itself changes by more than MIN_CLIMB_MM along the push. The command is the
     recorded pose less the tap's net forward step along the sensor axis."""
     from mjx_push.scenes import surfaces
 
@@ -101,7 +104,7 @@ def test_commands_keep_the_start_clearance_on_a_curved_surface(blue_scene, small
         cmd = rec["sensor_pos_w"][i][on].astype(np.float64) - net_mm * axis
         clear = cmd[:, 0] - surfaces.surface_x_w_mm("convex", cmd[:, 1], cmd[:, 2])
         np.testing.assert_allclose(clear, start_clear, atol=CLEARANCE_TOL_MM)
-        assert np.ptp(cmd[:, 0]) > 10.0, "the push must climb the arc for the hold to be tested"
+        assert np.ptp(cmd[:, 0]) > MIN_CLIMB_MM, "the push must climb the arc for the hold to be tested"
 
 
 def test_diverging_gains_reported_as_diverged(blue_scene, small_cfg):
