@@ -174,11 +174,7 @@ def main(argv=None) -> int:
     if args.best and not args.merge:
         raise SystemExit("--best: only with --merge (it chooses among finished runs)")
     if args.merge:
-        rc = merge(args.merge, Path(args.out))
-        if args.best:
-            rows = json.loads((Path(args.out) / "gain_sweep.json").read_text())["rows"]
-            write_best(rows, args.best, Path(args.out) / f"best_{args.best}.json")
-        return rc
+        return merge(args.merge, Path(args.out), best=args.best)
     grid = parse_grid(args.grid)
     variants = [parse_full(v) for v in args.variant + grid_variants(grid)]
     if not variants:
@@ -266,8 +262,9 @@ def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
         print(f"wrote {path}")
 
 
-def merge(paths: list[str], out: Path) -> int:
-    """Join the rows of several gain_sweep.json files of one grid into ``out``, with its heat maps."""
+def merge(paths: list[str], out: Path, best: str | None = None) -> int:
+    """Join the rows of several gain_sweep.json files of one grid into ``out``, with its heat maps (and, with
+    ``best``, that surface's best variant as ``out/best_<surface>.json``: :func:`write_best`)."""
     runs = [json.loads(Path(p).read_text()) for p in paths]
     grids = {json.dumps(r.get("grid", {})) for r in runs}
     if len(grids) > 1:
@@ -288,6 +285,8 @@ def merge(paths: list[str], out: Path) -> int:
             for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface)):
                 print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
     _plots(rows, grid, out)
+    if best:
+        write_best(rows, best, out / f"best_{best}.json")
     return 0
 
 

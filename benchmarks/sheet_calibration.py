@@ -30,30 +30,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 CURVED = ("convex", "concave")
 
 
-def pooled(rows: list[dict]) -> dict:
-    """Mean, sd and se of y_targ over the reached trials of ``rows`` (one row an object), and the reach count."""
-    n = np.array([r["reached"] for r in rows], float)
-    m = np.array([r["y_targ_mean_mm"] if r["reached"] else 0.0 for r in rows], float)
-    s = np.array([r["y_targ_sd_mm"] if r["reached"] > 1 and r["y_targ_sd_mm"] is not None else 0.0 for r in rows],
-                 float)
-    N, trials = float(n.sum()), int(sum(r["trials"] for r in rows))
-    if N == 0:
-        return {"reached": 0, "trials": trials, "mean_mm": None, "sd_mm": None, "se_mm": None}
-    M = float((n * m).sum() / N)
-    ss = float(((n - 1).clip(min=0) * s * s + n * m * m).sum() - N * M * M)
-    sd = math.sqrt(max(ss, 0.0) / (N - 1)) if N > 1 else 0.0
-    return {"reached": int(N), "trials": trials, "mean_mm": M, "sd_mm": sd, "se_mm": sd / math.sqrt(N)}
-
-
 def table(rows: list[dict]) -> dict:
-    """``{variant: {surface: {half_span: pooled}}}`` over the curved rows."""
-    out: dict = {}
+    """``{variant: {surface: {half_span: pooled}}}`` over the curved rows, each variant's objects pooled exactly
+    (``gain_sweep.variant_table``) with the standard error of the pooled mean."""
+    import gain_sweep
+
+    groups: dict = {}
     for r in rows:
         if r["surface"] in CURVED and r.get("half_span_mm") is not None:
-            out.setdefault(r["variant"].split("@")[0], {}).setdefault(r["surface"], {}).setdefault(
-                float(r["half_span_mm"]), []).append(r)
-    return {v: {s: {L: pooled(rs) for L, rs in sorted(by.items())} for s, by in surf.items()}
-            for v, surf in out.items()}
+            v = r["variant"].split("@")[0]
+            groups.setdefault((v, r["surface"], float(r["half_span_mm"])), []).append({**r, "variant": v})
+    out: dict = {}
+    for (v, s, L), rs in sorted(groups.items(), key=lambda kv: kv[0][2]):  # spans ascending, rows' order else
+        t = gain_sweep.variant_table(rs)[s][v]
+        n, sd = t["reached"], t["y_targ_sd_mm"]
+        out.setdefault(v, {}).setdefault(s, {})[L] = {
+            "reached": n, "trials": t["trials"], "mean_mm": t["y_targ_mean_mm"], "sd_mm": sd,
+            "se_mm": sd / math.sqrt(n) if n else None}
+    return out
 
 
 def crossing(spans, means, target: float) -> float | None:

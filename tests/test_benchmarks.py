@@ -307,6 +307,10 @@ def test_gain_sweep_best_writes_the_lowest_mean_variant_that_reached_every_trial
         gain_sweep.write_best(rows, "concave", tmp_path / "x.json")
     with pytest.raises(SystemExit, match="--best: only with --merge"):
         gain_sweep.main(["--out", str(tmp_path), "--variant", "paper:", "--best", "convex"])
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"rows": rows}))
+    assert gain_sweep.main(["--merge", str(sweep), "--out", str(tmp_path / "m"), "--best", "convex"]) == 0
+    assert float(control.load_gains(tmp_path / "m" / "best_convex.json").align_kp) == pytest.approx(0.3)
 
 
 def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_path):
