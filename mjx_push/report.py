@@ -68,6 +68,7 @@ TRIAL_COLUMNS = (
     "trial", "status", "y_targ_mm", "distance_end_mm", "moves", "min_distance_mm", "mean_depth_mm",
     "out_of_contact_frac", "alpha_flip_frac", "zone_entry_y_targ_mm", "zone_entry_bearing_deg", "final_bearing_deg",
     "final_tilt_deg", "toppled", "object_target_mm", "depth_error_mm", "alpha_error_deg", "beta_error_deg",
+    "sheet_length_mm", "sheet_rise_mm",
 )
 #: Columns of a cell / aggregate row (results.json "cells" and "aggregates", cells.csv, aggregates.csv).
 SUMMARY_COLUMNS = (
@@ -628,12 +629,29 @@ def explain_curved(t: dict) -> list:
     return out
 
 
+def surface_of(t: dict, on, kind: str):
+    """The ``SurfaceSpec`` of the trials ``on`` surface ``kind``, from their sheet columns (the default sheet where
+    the raw files predate them); None if those trials ran on sheets of more than one shape."""
+    shapes = {(float(a), float(b)) for a, b in zip(np.asarray(t.get("sheet_length_mm", []), np.float64)[on],
+                                                     np.asarray(t.get("sheet_rise_mm", []), np.float64)[on])
+              if np.isfinite(a) and np.isfinite(b)}
+    if not shapes:
+        return scene_surfaces.surface_spec(kind)
+    if len(shapes) > 1:
+        return None
+    (length, rise), = shapes
+    return scene_surfaces.bent_surfaces(length, rise)[kind]
+
+
 def surface_note(t: dict, kind: str) -> str:
     """The curved surface's geometry (the paper gives its rise; the bent sheet's length is calibrated) and the
     y_targ of each start on it: the slope the diagonal approaches cross near the target sets the error."""
-    spec = scene_surfaces.surface_spec(kind)
-    slope = experiments.slope_at_target_deg(spec)
     on = np.asarray(t["surface"]) == kind
+    spec = surface_of(t, on, kind)
+    if spec is None:
+        lengths = sorted({float(v) for v in np.asarray(t["sheet_length_mm"], np.float64)[on]})
+        return f"These {kind} trials ran on sheets of several shapes (lengths {lengths} mm): compare them apart."
+    slope = experiments.slope_at_target_deg(spec)
     start = np.asarray(t["start"])
     parts = []
     for st in experiments.STARTS_W:
@@ -641,8 +659,10 @@ def surface_note(t: dict, kind: str) -> str:
         if r["trials"]:
             parts.append(f"{st} {fmt_mm(r['y_targ_mean_mm'])} mm")
     calibrated = spec.half_span_mm == scene_surfaces.DEFAULT_HALF_SPAN_MM
+    rise = "the paper's rise" if spec.sagitta_mm == scene_surfaces.PAPER_SAGITTA_MM else "set by --sheet-rise"
     return (f"The surface is a {2 * spec.half_span_mm:.0f} mm sheet bent into an arc of radius {spec.radius_mm:.0f} mm "
-            f"that rises {spec.sagitta_mm:.0f} mm (the paper's rise), {slope:.1f} deg steep at the target. "
+            f"that rises {spec.sagitta_mm:.0f} mm ({rise}), {slope:.1f} deg steep at the target"
+            + ("" if calibrated else " (sheet length set by --sheet-length)") + ". "
             + ("The paper does not give the sheet's length: it is calibrated, the length at which Table 1's gains give "
                "the real robot's convex and concave means (`benchmarks/sheet_calibration.py`; `benchmarks/RESULTS.md`, "
                "*The bent sheet's length, calibrated*). " if calibrated else "")

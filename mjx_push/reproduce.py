@@ -54,6 +54,7 @@ import numpy as np
 
 from mjx_push import experiments as exps
 from mjx_push import report, schedule
+from mjx_push.scenario import Sheet, parse_sheet
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -123,6 +124,8 @@ class ReproduceConfig:
     #: Gains files instead of ``Gains.paper()``: ``(key, path)`` pairs, key ``all`` or a surface (a surface's
     #: own file wins over ``all``); Experiment 3 still zeroes the beta servo's kp and ki, as the paper does.
     gains: tuple[tuple[str, Path], ...] = ()
+    #: The foam sheet bent for the curved surfaces (default: the calibrated length, the paper's rise).
+    sheet: Sheet = Sheet()
 
     def _check_gains(self):
         pairs = []
@@ -174,6 +177,9 @@ class ReproduceConfig:
             raise ReproduceError(f"map_grid: expected (n_offsets, n_angles), got {self.map_grid!r}")
         for v in self.map_grid:
             _int_in("map_grid", v, 1, 201)
+        if not isinstance(self.sheet, Sheet):
+            raise ReproduceError(f"sheet: expected a scenario.Sheet, got {self.sheet!r}")
+        parse_sheet(dataclasses.asdict(self.sheet), "sheet", ReproduceError)
         if self.map_surface not in scene_surfaces.SURFACE_KINDS:
             raise ReproduceError(f"map_surface: {self.map_surface!r} is not one of "
                                  f"{list(scene_surfaces.SURFACE_KINDS)}")
@@ -330,6 +336,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gains files instead of Table 1's: FILE for every surface, SURFACE=FILE (planar, convex, "
                         "concave) per surface, or a `mjx-push tune` output folder (its tuned_gains*.json); "
                         "Experiment 3 still zeroes the beta servo")
+    p.add_argument("--sheet-length", type=float, default=Sheet.length_mm, metavar="MM",
+                   help=f"length of the foam sheet bent for the curved surfaces (default {Sheet.length_mm:g}: "
+                        "calibrated, docs/reproduce.md)")
+    p.add_argument("--sheet-rise", type=float, default=Sheet.rise_mm, metavar="MM",
+                   help=f"rise of the bent sheet (default {Sheet.rise_mm:g}: the paper's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -391,6 +402,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         notes=None if notes is None else Path(notes),
         progress=not args.no_progress,
         gains=parse_gains_args(args.gains),
+        sheet=parse_sheet({"length_mm": args.sheet_length, "rise_mm": args.sheet_rise}, "sheet", ReproduceError),
     )
 
 
@@ -455,10 +467,11 @@ def _start_name(start_w) -> str:
     return "custom"
 
 
-def trial_columns(plan: UnitPlan, perception: str) -> dict:
+def trial_columns(plan: UnitPlan, perception: str, sheet: Sheet = Sheet()) -> dict:
     """The nominal set-up of every trial of ``plan`` (before jitter) as report columns."""
     specs = plan.batch.specs
     yaw = [s.placement.mode == "yaw" for s in specs]
+    n = len(specs)
     return {
         "experiment": np.array([plan.experiment] * len(specs)),
         "perception": np.array([perception] * len(specs)),
@@ -470,6 +483,8 @@ def trial_columns(plan: UnitPlan, perception: str) -> dict:
         "angle_deg": np.array([0.0 if y else s.placement.angle_deg for s, y in zip(specs, yaw)], np.float64),
         "yaw_deg": np.array([s.placement.angle_deg if y else np.nan for s, y in zip(specs, yaw)], np.float64),
         "trial": np.arange(len(specs)),
+        "sheet_length_mm": np.full(n, sheet.length_mm, np.float64),
+        "sheet_rise_mm": np.full(n, sheet.rise_mm, np.float64),
     }
 
 
@@ -491,12 +506,14 @@ def unit_gains(plan: UnitPlan, cfg: "ReproduceConfig | None" = None) -> dict:
 
 
 def setup_tasks(plan: UnitPlan, seed: int, cfg: "ReproduceConfig | None" = None) -> list[tuple]:
-    """Picklable draw tasks ``(object, specs, {surface: gains dict}, randomization, seed)``, one per shard of ``plan``."""
+    """Picklable draw tasks ``(object, specs, {surface: gains dict}, randomization, seed, sheet)``, one per shard of
+    ``plan``."""
     gains = unit_gains(plan, cfg)
     rand = exps.randomization_for(plan.experiment)
     specs = plan.batch.specs
-    return [(plan.object, specs[k:k + SHARD_TRIALS], gains, rand, shard_seed(seed, plan.experiment, plan.object, i))
-            for i, k in enumerate(range(0, len(specs), SHARD_TRIALS))]
+    sheet = Sheet() if cfg is None else cfg.sheet
+    return [(plan.object, specs[k:k + SHARD_TRIALS], gains, rand, shard_seed(seed, plan.experiment, plan.object, i),
+             sheet) for i, k in enumerate(range(0, len(specs), SHARD_TRIALS))]
 
 
 @functools.lru_cache(maxsize=None)
@@ -514,10 +531,11 @@ def draw_task(task):
 
     from mjx_push import runner
 
-    name, specs, gains, rand, seed = task
+    name, specs, gains, rand, seed, sheet = task
     with _on_cpu():
         by_surface = {s: schedule.controller_from_dict(g) for s, g in gains.items()}
-        p = runner.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed)
+        p = runner.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed,
+                               surfaces=sheet.surfaces())
         first = next(iter(gains.values()))
         if any(g != first for g in gains.values()):  # the surfaces' gain sets differ: each trial's own row
             p = p.replace(gains=jax.tree.map(lambda *xs: jax.numpy.stack(xs), *[by_surface[s.surface] for s in specs]))
@@ -702,7 +720,7 @@ def _device_meta() -> dict:
 
 def finished_unit(plan: UnitPlan, cfg: ReproduceConfig, res: dict, rec: dict, meta: dict) -> report.Unit:
     """Per-trial columns, diagnostics and (except for the map) trimmed move records of one finished plan."""
-    cols = trial_columns(plan, cfg.perception)
+    cols = trial_columns(plan, cfg.perception, cfg.sheet)
     cols.update({
         "status": np.asarray(res["status"], np.int64),
         "y_targ_mm": np.asarray(res["y_targ_mm"], np.float64),
@@ -716,6 +734,19 @@ def finished_unit(plan: UnitPlan, cfg: ReproduceConfig, res: dict, rec: dict, me
     return report.Unit(meta, cols, records)
 
 
+def check_sheet(cfg: ReproduceConfig) -> None:
+    """Refuse, before anything runs, to add trials on ``cfg.sheet`` to a folder whose saved results used another
+    sheet: one report describes one surface geometry."""
+    want = dataclasses.asdict(cfg.sheet)
+    for u in report.load_units(cfg.raw_dir):
+        had = u.meta.get("sheet")
+        if had is not None and had != want:
+            raise ReproduceError(f"sheet: {cfg.raw_dir} holds results on a sheet of {had['length_mm']:g} mm rising "
+                                 f"{had['rise_mm']:g} mm ({u.meta['experiment']} {u.meta['object']}), this run asks "
+                                 f"for {want['length_mm']:g} mm rising {want['rise_mm']:g} mm; pass --fresh or "
+                                 "another output folder")
+
+
 def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
     """Simulate what ``cfg`` asks for, save it under ``cfg.out/raw`` and render the report; returns results.json."""
     t_start = time.perf_counter()
@@ -725,6 +756,8 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
     if cfg.fresh and not cfg.report_only:
         for p in cfg.raw_dir.glob("*.npz"):
             p.unlink()
+    elif not cfg.report_only:
+        check_sheet(cfg)
     if not cfg.report_only:
         skipped = simulate(cfg, t_start)
     units = report.load_units(cfg.raw_dir)
@@ -817,6 +850,7 @@ def save_group(cfg: ReproduceConfig, g: Group, res: dict, rec: dict, meta: dict)
             "max_moves": cfg.max_moves, "quick": cfg.quick, "n_trials": len(p), **meta,
             "gains": _meta_gains(unit_gains(p, cfg)),
             "randomization": dataclasses.asdict(exps.randomization_for(p.experiment)),
+            "sheet": dataclasses.asdict(cfg.sheet),
             "map_grid": list(cfg.map_grid) if p.experiment == "map" else None,
         }
         unit = finished_unit(p, cfg, _take(res, idx), _take(rec, idx), m)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -71,6 +72,7 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
         "scenario": sc.name,
         "object": sc.object.name,
         "surface": sc.surface,
+        "sheet": dataclasses.asdict(sc.sheet),
         "seed": sc.seed,
         "summary": summary,
         "trials": results.per_trial(res, cells),

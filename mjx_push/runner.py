@@ -13,7 +13,7 @@ import dataclasses
 import functools
 import math
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -95,9 +95,10 @@ def start_matrix(start_w, surface) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class TrialSpec:
-    """One trial before randomisation: where things start and how the object faces the tip."""
+    """One trial before randomisation: where things start and how the object faces the tip; ``surface``: a kind
+    name or a ``scenes.surfaces.SurfaceSpec``."""
 
-    surface: str
+    surface: Any
     start_w: tuple[float, ...]
     target_w: tuple[float, ...]
     placement: placement_mod.Placement
@@ -114,9 +115,12 @@ def draw_params(
     gains,
     rand: Randomization,
     seed: int,
+    surfaces: dict | None = None,
 ) -> trial.TrialParams:
     """Batched :class:`trial.TrialParams` for ``specs``, every random draw from ``seed``; ``gains``: a
-    ``control.Gains`` or a ``ScheduledGains`` (then run it with ``schedule.step_fn_for(gains)``)."""
+    ``control.Gains`` or a ``ScheduledGains`` (then run it with ``schedule.step_fn_for(gains)``).
+    ``surfaces``: ``{kind: SurfaceSpec}`` for the specs' kind names (``scenes.surfaces.bent_surfaces``: a sheet of
+    another length); None: the built-in surfaces. The surface is data (the heightfield), so this never recompiles."""
     rng = np.random.default_rng(seed)
     obj = scene.object
     n = len(specs)
@@ -127,12 +131,13 @@ def draw_params(
             offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
             angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg),
         )
-        T_s = start_matrix(s.start_w, s.surface)
-        q, _ = placement_mod.place_object(T_s, obj, s.surface, jit_place, scene.prisms)
+        surface = scene_surfaces.resolve(s.surface, surfaces)
+        T_s = start_matrix(s.start_w, surface)
+        q, _ = placement_mod.place_object(T_s, obj, surface, jit_place, scene.prisms)
         qpos.append(q)
         T_start.append(T_s)
         T_target.append(np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32))))
-        hfield.append(scene_surfaces.hfield_data(s.surface))
+        hfield.append(scene_surfaces.hfield_data(surface))
 
     def scale(sd):
         return np.clip(1 + rng.normal(0, sd, n), 0.5, 1.5)
@@ -210,7 +215,8 @@ def concat_trees(trees):
 
 
 def scenario_specs(sc: Scenario) -> list[TrialSpec]:
-    return [TrialSpec(sc.surface, sc.start, sc.target, sc.placement_for(o, a)) for o, a in sc.cells()]
+    surface = sc.surface_spec
+    return [TrialSpec(surface, sc.start, sc.target, sc.placement_for(o, a)) for o, a in sc.cells()]
 
 
 def load_scenario_gains(sc: Scenario):

@@ -23,6 +23,7 @@ Experiment 1 set-up)::
                     offset_jitter_mm: 1.0, angle_jitter_deg: 1.0, perception_noise_scale: 1.0,
                     tip_friction_scale: 1.0}
     physics: {timestep_s: 0.005, iterations: 10, ls_iterations: 10, tip_timeconst_s: 0.045, cone: elliptic}
+    sheet: {length_mm: 700, rise_mm: 45}   # the foam sheet bent for convex / concave (length calibrated; rise: paper)
 
 On a curved surface the start height (work x) is raised by the surface's
 height at the start, as the paper did.
@@ -104,6 +105,42 @@ class Physics:
 
 
 @dataclasses.dataclass(frozen=True)
+class Sheet:
+    """The foam sheet bent over the former for the curved surfaces (the planar one ignores it).
+
+    The paper gives the rise (45 mm) but not the length; the default length is calibrated
+    (``scenes.surfaces.DEFAULT_SHEET_LENGTH_MM``, ``docs/reproduce.md``). Set both to model your own former.
+    """
+
+    length_mm: float = scene_surfaces.DEFAULT_SHEET_LENGTH_MM
+    rise_mm: float = scene_surfaces.PAPER_SAGITTA_MM
+
+    def surfaces(self) -> dict:
+        """``{kind: scenes.surfaces.SurfaceSpec}`` for this sheet (``ValueError`` naming the field if out of range)."""
+        return scene_surfaces.bent_surfaces(self.length_mm, self.rise_mm)
+
+    @property
+    def is_default(self) -> bool:
+        return self == Sheet()
+
+
+def parse_sheet(v, field: str = "sheet", error=None) -> Sheet:
+    """A :class:`Sheet` from a mapping ``{length_mm, rise_mm}`` (None: the default), checked; errors name
+    ``field.length_mm`` / ``field.rise_mm`` and are raised as ``error`` (default :class:`ScenarioError`)."""
+    error = error or ScenarioError
+    try:
+        sheet = _dataclass_from(Sheet, v, field)
+    except ScenarioError as e:
+        raise error(str(e)) from None
+    try:
+        sheet.surfaces()
+    except ValueError as e:
+        msg = str(e).replace("sheet_length_mm", "length_mm")
+        raise error(f"{field}.{msg}") from None
+    return sheet
+
+
+@dataclasses.dataclass(frozen=True)
 class Scenario:
     name: str
     surface: str
@@ -120,6 +157,12 @@ class Scenario:
     max_moves: int
     randomization: Randomization
     physics: Physics
+    sheet: Sheet = Sheet()
+
+    @property
+    def surface_spec(self):
+        """The :class:`scenes.surfaces.SurfaceSpec` this scenario pushes on (its kind, bent from its sheet)."""
+        return self.sheet.surfaces()[self.surface]
 
     @property
     def n_trials(self) -> int:
@@ -135,7 +178,7 @@ class Scenario:
 
 _TOP_KEYS = {
     "name", "surface", "object", "start", "target", "placement", "contact_offset_mm", "contact_angle_deg",
-    "trials", "seed", "perception", "gains", "max_moves", "randomization", "physics",
+    "trials", "seed", "perception", "gains", "max_moves", "randomization", "physics", "sheet",
 }
 _CUSTOM_OBJECT_KEYS = {"name", "vertices_mm", "radius_mm", "height_mm", "mass_kg", "friction", "tip_friction", "rgba"}
 
@@ -325,6 +368,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         max_moves=_int(d.get("max_moves", 250), "max_moves", lo=1, hi=100_000),
         randomization=_dataclass_from(Randomization, d.get("randomization"), "randomization"),
         physics=physics,
+        sheet=parse_sheet(d.get("sheet")),
     )
 
 

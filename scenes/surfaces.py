@@ -125,6 +125,43 @@ def surface_spec(surface) -> SurfaceSpec:
 
 BUILTIN_SURFACES: dict[str, SurfaceSpec] = {k: SurfaceSpec(kind=k) for k in SURFACE_KINDS}
 
+#: Steepest end of a bent sheet :func:`bent_surfaces` accepts (deg).
+MAX_SHEET_END_SLOPE_DEG = 45.0
+#: Heightfield column pitch along work z (mm).
+HFIELD_Z_PITCH_MM = (HFIELD_Z_RANGE_W_MM[1] - HFIELD_Z_RANGE_W_MM[0]) / (HFIELD_NCOL - 1)
+#: Length (mm) of the bent foam sheet by default: the calibrated ``2 * DEFAULT_HALF_SPAN_MM``.
+DEFAULT_SHEET_LENGTH_MM = 2.0 * DEFAULT_HALF_SPAN_MM
+
+
+def bent_surfaces(sheet_length_mm: float = DEFAULT_SHEET_LENGTH_MM,
+                  rise_mm: float = PAPER_SAGITTA_MM) -> dict[str, SurfaceSpec]:
+    """``{kind: SurfaceSpec}`` for the three surfaces with a foam sheet of this length (mm, along work z) bent
+    to this rise (mm): a user's own former. The defaults give :data:`BUILTIN_SURFACES`; the planar surface
+    ignores both. Raises ``ValueError`` naming ``sheet_length_mm`` or ``rise_mm`` when out of range."""
+    if not (0 < rise_mm <= HFIELD_ELEVATION_RANGE_MM):
+        raise ValueError(f"rise_mm: must be in (0, {HFIELD_ELEVATION_RANGE_MM:g}] mm (the heightfield's elevation "
+                         f"range), got {rise_mm!r}")
+    if not (sheet_length_mm > 2 * rise_mm):
+        raise ValueError(f"sheet_length_mm: must exceed twice rise_mm ({2 * rise_mm:g} mm) for a circular arc, "
+                         f"got {sheet_length_mm!r}")
+    out = {k: SurfaceSpec(kind=k, sagitta_mm=float(rise_mm), half_span_mm=float(sheet_length_mm) / 2.0)
+           for k in SURFACE_KINDS}
+    end_slope = float(np.abs(slope_deg(out["convex"], WORK_AREA_CENTRE_YZ_MM[1] + out["convex"].half_span_mm - 1e-6)))
+    if end_slope > MAX_SHEET_END_SLOPE_DEG:
+        shortest = 2 * rise_mm * (1 + np.sqrt(2))
+        raise ValueError(f"sheet_length_mm: a {sheet_length_mm:g} mm sheet rising {rise_mm:g} mm ends {end_slope:.1f} deg "
+                         f"steep; the tip-follows-the-surface model and the heightfield's {HFIELD_Z_PITCH_MM:g} mm pitch "
+                         f"hold to {MAX_SHEET_END_SLOPE_DEG:g} deg (a sheet of at least {shortest:.0f} mm at this rise)")
+    return out
+
+
+def resolve(surface, surfaces: "dict[str, SurfaceSpec] | None" = None) -> SurfaceSpec:
+    """The :class:`SurfaceSpec` a trial's ``surface`` (a spec or a kind name) stands for; a kind name is looked up
+    in ``surfaces`` (e.g. :func:`bent_surfaces`' mapping) when given, else it is the built-in surface."""
+    if surfaces is not None and isinstance(surface, str) and surface in surfaces:
+        return surfaces[surface]
+    return surface_spec(surface)
+
 
 def _arc_rise(xp, surface: SurfaceSpec, z_w):
     """Convex arc rise above its chord ends, 0 beyond the span (works for numpy and jax.numpy)."""

@@ -281,6 +281,7 @@ class MJXProblem(Problem):
         cells, split, obj_of, local, pools, keys = [], [], [], [], [[] for _ in self.objects], []
         counts = [0] * len(self.objects)
         names = [o.name for o in self.objects]
+        surfaces = spec.sheet.surfaces()
         for part, groups in (("train", spec.train), ("heldout", spec.heldout)):
             for g in groups:
                 gc = g.cells()
@@ -289,7 +290,8 @@ class MJXProblem(Problem):
                     mine = [c for c in gc if c.object.name == obj.name]
                     specs = [runner.TrialSpec(c.surface, c.start, c.target, c.placement) for c in mine]
                     try:
-                        p = runner.draw_params(self.scenes[oi], specs, base, g.randomization, _seed(g.seed, oi_g))
+                        p = runner.draw_params(self.scenes[oi], specs, base, g.randomization, _seed(g.seed, oi_g),
+                                               surfaces=surfaces)
                     except ValueError as e:
                         raise ValueError(f"{part}: placing {obj.name}: {e}") from None
                     pools[oi].append(p)

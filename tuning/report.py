@@ -198,6 +198,8 @@ def write_report(out, spec, chk: dict, hist: dict, final: dict) -> None:
     L.append(f"Spec: `{spec.source}`; device {final['device']}; {final['steps_done']} of {final['steps']} steps"
              + (" (stopped by the time budget)" if final["stopped_by_time_budget"] else "")
              + f"; {final['wall_s']:.0f} s wall time; precision {spec.precision}; estimator {final['estimator']}.")
+    L.append(f"Curved surfaces bent from a {spec.sheet.length_mm:g} mm foam sheet rising {spec.sheet.rise_mm:g} mm"
+             + (" (the calibrated default)." if spec.sheet.is_default else " (set by the spec's `sheet:`)."))
     L.append(f"Free coordinates ({len(final['coordinates'])}): " + ", ".join(f"`{n}`" for n in final["coordinates"]))
     L.append("")
     L.append("## Estimator check")

@@ -28,6 +28,7 @@ values::
     heldout: ...                  # same keys; its cells must be disjoint from train's
                                   # (default seeds seed * 1000 + 500 + group index)
     surfaces: null                # e.g. [convex]: replaces the surfaces of every train and held-out group
+    sheet: {length_mm: 700, rise_mm: 45}   # the foam sheet bent for convex / concave (as in scenario files)
 
     free:                         # which gains are tuned (the rest stay at base_gains)
       kp: [z, alpha, beta]        # vector fields: channels (names or 0-5) or true (all six)
@@ -419,6 +420,8 @@ class TuneSpec:
     source: str | None = None
     #: Plain objectives through a refilling trial pool of this many slots a chunk (0: fixed batches).
     pool_slots: int = 0
+    #: The foam sheet the curved surfaces are bent from (length calibrated, rise the paper's by default).
+    sheet: scenario_mod.Sheet = scenario_mod.Sheet()
 
     def train_cells(self) -> list[Cell]:
         return [c for g in self.train for c in g.cells()]
@@ -450,7 +453,7 @@ class TuneSpec:
 _TOP_KEYS = {
     "name", "seed", "precision", "max_moves", "physics", "base_gains", "train", "heldout", "free", "per_surface",
     "schedule", "loss", "optimizer", "estimator", "check", "batch_size", "steps", "eval_every", "chunk",
-    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk", "pool_slots", "surfaces",
+    "primal_via_jvp", "fast_compile", "time_budget_s", "jvp_chunk", "pool_slots", "surfaces", "sheet",
 }
 _GROUP_KEYS = {"objects", "surfaces", "starts", "target", "placement", "contact_offset_mm", "contact_angle_deg",
                "trials", "randomization", "seed"}
@@ -728,6 +731,7 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
         fast_compile=_bool(d.get("fast_compile", False), "fast_compile"),
         time_budget_s=budget,
         source=source,
+        sheet=scenario_mod.parse_sheet(d.get("sheet"), error=SpecError),
     )
     if spec.pool_slots and spec.primal_via_jvp:
         raise SpecError("pool_slots: plain objectives go either through the pool or through the jvp function "
