@@ -182,6 +182,9 @@ def test_schedule_file_round_trip(tmp_path):
     assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
     with pytest.raises(ValueError, match="unknown field"):
         control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file
+    with pytest.raises(spec.SpecError, match=r"base_gains: .*s.json is a gain schedule \(near and far sets\); "
+                                             r"base_gains takes one plain gains file"):
+        spec.parse_spec({**_with("free", {"align_kd": True}), "base_gains": str(tmp_path / "s.json")})
 
 
 def _write(path: Path, d: dict) -> Path:

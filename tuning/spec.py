@@ -682,6 +682,11 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
         try:
             control.load_gains(p)
         except (ValueError, OSError) as e:
+            if _is_schedule_file(p):
+                raise SpecError(f"base_gains: {p} is a gain schedule (near and far sets); base_gains takes one plain "
+                                "gains file. Evaluate a schedule by giving its sets under schedule: (near: {...}, "
+                                "far: {...}, blend_radius_mm, blend_width_mm), as cpu_concave_schedule_heldout.yaml "
+                                "does") from None
             raise SpecError(f"base_gains: {p}: {e}") from None
         base = str(p)
     schedule = _schedule(d.get("schedule"))
@@ -756,6 +761,16 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
     except ValueError as e:
         raise SpecError(str(e)) from None
     return spec
+
+
+def _is_schedule_file(path) -> bool:
+    """Whether ``path`` loads as a gain schedule (``mjx-push tune``'s tuned_schedule*.json)."""
+    from mjx_push import schedule as schedule_mod
+
+    try:
+        return schedule_mod.is_scheduled(schedule_mod.load_controller(path))
+    except (ValueError, OSError, TypeError):
+        return False
 
 
 def load_spec(path) -> TuneSpec:
