@@ -218,6 +218,20 @@ def test_extends_keeps_base_gains_relative_to_the_file_that_names_it(tmp_path):
     assert Path(s.base_gains) == tmp_path / "a" / "g.json"
 
 
+def test_extends_resolves_base_gains_from_a_relative_spec_path(tmp_path, monkeypatch):
+    """A spec named by a relative path, whose base's base sets a relative base_gains (the examples' layout)."""
+    (tmp_path / "ex" / "gains").mkdir(parents=True)
+    control.save_gains(control.Gains.paper().replace(align_kp=jnp.array(0.33)), tmp_path / "ex" / "gains" / "g.json")
+    _write(tmp_path / "ex" / "base.yaml", {**copy.deepcopy(BASE), "base_gains": "gains/g.json"})
+    _write(tmp_path / "ex" / "mid.yaml", {"extends": "base.yaml", "name": "m"})
+    _write(tmp_path / "ex" / "top.yaml", {"extends": "mid.yaml", "name": "t"})
+    monkeypatch.chdir(tmp_path)
+    for name in ("mid", "top"):
+        s = spec.load_spec(Path("ex") / f"{name}.yaml")
+        assert Path(s.base_gains).resolve() == (tmp_path / "ex" / "gains" / "g.json").resolve(), name
+        assert float(s.load_base_gains().align_kp) == pytest.approx(0.33)
+
+
 def test_top_level_surfaces_replace_every_group(tmp_path):
     s = spec.parse_spec({**copy.deepcopy(BASE), "surfaces": ["concave"]})
     assert {x for g in (*s.train, *s.heldout) for x in g.surfaces} == {"concave"}

@@ -802,7 +802,7 @@ def resolve_extends(path, _seen: tuple = ()) -> dict:
         raise SpecError(f"{path}: extends: {e}") from None
     bg = parent.get("base_gains")
     if isinstance(bg, str) and bg != "paper" and not Path(bg).is_absolute():
-        parent = {**parent, "base_gains": str(base_path.parent / bg)}
+        parent = {**parent, "base_gains": str((base_path.parent / bg).absolute())}  # absolute: parse_spec joins a relative one again
     return merge_specs(parent, d)
 
 
