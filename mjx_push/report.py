@@ -549,6 +549,15 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
         errs = ", ".join(f"{row[k]:.2f}" for k in PERCEPTION_ERRORS)
         out.append(f"Perception error at the observations (mean |perceived - true| of depth mm, alpha deg, beta deg): "
                    f"{errs}; the paper's CNN test errors: {', '.join(f'{v:.2f}' for v in PAPER_CNN_MAE)}.")
+    kinds = set(np.asarray(t.get("surface", [])).tolist())
+    if len(kinds) == 1 and kinds != {"planar"}:
+        (kind,) = kinds
+        spec = surface_of(t, np.ones(n, bool), kind)
+        if spec is not None:
+            how = ("calibrated length" if spec.half_span_mm == scene_surfaces.DEFAULT_HALF_SPAN_MM
+                   else "length set by --sheet-length")
+            out.append(f"Surface: a {2 * spec.half_span_mm:.0f} mm sheet ({how}) bent to a {spec.sagitta_mm:.0f} mm "
+                       f"rise, {experiments.slope_at_target_deg(spec):.1f} deg steep at the target.")
     if row["mean_depth_mm"] is not None:
         out.append(f"Mean tactile depth at the observations {row['mean_depth_mm']:.2f} mm (reference "
                    f"{REFERENCE_DEPTH_MM:.0f} mm); the contact angle alpha changed sign between consecutive moves in "

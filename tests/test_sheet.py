@@ -171,3 +171,8 @@ def test_reproduce_refuses_to_mix_sheets_in_one_folder(tmp_path):
     assert reproduce.report.surface_of(t, t["surface"] == "convex", "convex") == surfaces.bent_surfaces(800.0)["convex"]
     note = reproduce.report.surface_note(t, "convex")
     assert note.startswith("The surface is a 800 mm sheet") and "set by --sheet-length" in note
+    _, details = reproduce.report.explain(reproduce.report.summarize(t), t, 300, "exp2 convex")
+    r, d = (400.0**2 + 45.0**2) / 90.0, 400.0 - surfaces.WORK_AREA_CENTRE_YZ_MM[1]  # the arc under the target z 400
+    slope = math.degrees(math.atan(d / math.sqrt(r * r - d * d)))
+    want = f"Surface: a 800 mm sheet (length set by --sheet-length) bent to a 45 mm rise, {slope:.1f} deg steep"
+    assert any(d.startswith(want) for d in details), details
