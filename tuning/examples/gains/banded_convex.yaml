@@ -5,7 +5,8 @@
 # (2.07-2.45 against 1.45-1.82 mm): a per-surface set, e.g. `mjx-push reproduce --gains convex=THIS_FILE`.
 # Those figures are on the 600 mm sheet assumed until 2026-12-22. On the calibrated 700 mm sheet: 3.21 mm on 30
 # corner-placed convex trials, and 4.92 -> 3.09 mm against Gains.paper() on 90 held-out face-placed ones
-# (benchmarks/RESULTS.md, *Held out on the calibrated sheet*).
+# (benchmarks/RESULTS.md, *Held out on the calibrated sheet*), 5.01 -> 3.41 mm on 270 fresh ones
+# (cpu_convex_banded_heldout_fresh.yaml; *A second, larger held-out check*).
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]
