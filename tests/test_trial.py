@@ -179,6 +179,7 @@ def test_cli_run_pushes_a_scenario_only_prism(tmp_path):
     reached = [t for t in out["trials"] if t["status"] == "reached"]
     assert len(reached) >= MIN_REACHED, [t["status"] for t in out["trials"]]
     assert out["summary"]["y_targ_mean_mm"] < Y_TARG_MEAN_MAX_MM
+    assert out["sheet"] == {"length_mm": 700.0, "rise_mm": 45.0}, "results.json records the (default) sheet"
 
 
 def test_c_twin_closed_loop_runs_the_same_controller(blue_scene):
