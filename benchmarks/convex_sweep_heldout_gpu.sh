@@ -5,12 +5,13 @@
 # on cpu_convex_banded_heldout.yaml's 90). Needs ~560 s of device time (END: seconds from start to stop by):
 #   . benchmarks/device_env.sh || exit 1; OUT=$OUT bash benchmarks/convex_sweep_heldout_gpu.sh   # carry [".whl"]
 # A CPU dry run of the plumbing (one object, one trial a cell, no held-out job; ~5 min):
+# RESUME=1 skips starting the sweep: a later call on the same warm machine collects the one already running.
 #   OUT=/tmp/o SWEEP_TRIALS=1 SWEEP_OBJECTS=red_square END=60 bash benchmarks/convex_sweep_heldout_gpu.sh
 set -u
 T0=$(date +%s); END=${END:-560}
 B=align_ki=0.03,align_int_band=15,align_kd=1.2
 nvidia-smi --query-gpu=name --format=csv,noheader 2>/dev/null
-SWEEP_ARGS="--experiment exp2 --surfaces convex --trials ${SWEEP_TRIALS:-10} --seed 5 --variant paper: --variant b:$B \
+[ -n "${RESUME:-}" ] || SWEEP_ARGS="--experiment exp2 --surfaces convex --trials ${SWEEP_TRIALS:-10} --seed 5 --variant paper: --variant b:$B \
 --variant b_kp025:$B,align_kp=0.25 --variant b_kp015:$B,align_kp=0.15 --variant b_ki025:$B,align_ki=0.025 \
 --variant b_ki035:$B,align_ki=0.035 --variant b_kd10:$B,align_kd=1.0 --variant b_kd14:$B,align_kd=1.4 \
 --variant b_ki02:$B,align_ki=0.02 --variant c:align_ki=0.02,align_int_band=15,align_kd=0.8 \

@@ -10,8 +10,9 @@
 #        (pool_throughput.py), closed loop (oracle and CNN) vs batch, memory per trial (what is left of the call).
 # tuning (~8 min): MJX speed settings with their accuracy against the most accurate one (SPEED_N, SPEED_DISTINCT,
 #        SPEED_SETTINGS, SPEED_BUDGET: batch, distinct trials, settings in order, seconds for the script).
-# extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache), the
-#        largest-batch bisection on the card (MEM_PROBES, MEM_BUDGET), one XLA-flags variant (XLA_VARIANT=0 skips it).
+# extra  (~8 min): cold/warm wall times of `mjx-push run` (persistent compilation cache; SKIP_CLI=1 skips them), the
+#        largest-batch bisection on the card (MEM_PROBES, MEM_BUDGET), run-to-run determinism with and without
+#        --xla_gpu_deterministic_ops (DET=0 skips it, DET_N trials), one XLA-flags variant (XLA_VARIANT=0 skips it).
 # pool   (~8 min) the pool against the fixed batch at 16384 slots, then the C MuJoCo baseline alone (POOL_N, POOL_WIDTH).
 # cnn    (~6 min) the CNN in the loop on both sides: MJX at 16384 (network 1024 images at a time) against C MuJoCo
 #        with the same CNN on one CPU core a worker (plus the oracle baseline, so both ratios come from one host).
@@ -98,7 +99,7 @@ fi
 if [ "$PART" = extra ] || [ "$PART" = all ]; then
   # Cold and warm `mjx-push run` (fresh cache folder, then the same command again). PYTHONSAFEPATH: the checkout's
   # mjx_push/ (without scenes/, tuning/, hardware/) must not shadow the laid-out package that device_env.sh builds.
-  if [ "$(left)" -gt 150 ]; then
+  if [ -z "${SKIP_CLI:-}" ] && [ "$(left)" -gt 150 ]; then
     for k in cold warm; do
       [ $k = cold ] && rm -rf /tmp/mjx_push_cache_cli
       s=$(date +%s.%N)
@@ -115,6 +116,12 @@ if [ "$PART" = extra ] || [ "$PART" = all ]; then
   # the probes after it in the same process).
   run memory_bisect "${MEM_BUDGET:-300}" python benchmarks/memory.py --sizes 16384 --analysis-moves 3 --max-moves 300 --bisect \
       --max-probes 6 ${MEM_PROBES:+--probe-sizes $MEM_PROBES} --out "$W/memory.json"
+  # Run-to-run determinism: the same compiled batch twice, default and with XLA's deterministic GPU ops (speed and
+  # accuracy of the flag against the default as well); DET=0 skips it.
+  if [ "${DET:-1}" = 1 ]; then
+    run determinism 300 python benchmarks/speed_tuning.py --n "${DET_N:-256}" --max-moves 150 --settings default \
+        --repeat-check --xla-flags=--xla_gpu_deterministic_ops=true --out "$W/determinism.json"
+  fi
   # One XLA-flags variant of the default setting (accuracy and speed against the default itself); XLA_VARIANT=0 skips it.
   if [ "${XLA_VARIANT:-1}" = 1 ]; then
     run xla_flags 400 python benchmarks/speed_tuning.py --n 64 --max-moves 150 --settings default \

@@ -24,7 +24,11 @@ filtering: the scene collides only through explicit ``<pair>``s, and the
 builder already caps MJX's candidate contacts (``max_contact_points``). A
 setting whose option the scene builder does not have is recorded as
 unavailable. ``--xla-flags`` runs ``default`` again in a child process per
-flag set (XLA flags must be set before jax starts).
+flag set (XLA flags must be set before jax starts). ``--repeat-check`` runs
+each setting's compiled batch a second time and reports how far its trials
+are from the first run's: bit for bit on the CPU; on a GPU, unordered
+reductions can part them (``--xla-flags=--xla_gpu_deterministic_ops=true``
+is XLA's switch against that, at a cost this measures).
 """
 
 from __future__ import annotations
@@ -95,21 +99,45 @@ def scaled_cfg(max_moves: int, dt_scale: float):
                                initial_settle_substeps=f(base.initial_settle_substeps))
 
 
-def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, distinct: int, reps: int = 0):
+def _host(tree) -> dict:
+    return {k: np.asarray(v) for k, v in dataclasses.asdict(tree).items()}
+
+
+def repeat_diff(res: dict, again: dict) -> dict:
+    """How a second execution of the same compiled batch differs from the first, trial by trial.
+
+    On the CPU the two are bit for bit; on a GPU, reductions that sum in no fixed order can move the last bits, and a
+    contact-rich push amplifies them (``--repeat-check``)."""
+    pos, pos2 = np.asarray(res["T_object_w"])[:, :3, 3], np.asarray(again["T_object_w"])[:, :3, 3]
+    d = np.linalg.norm(pos - pos2, axis=-1)  # T_object_w is in mm
+    same_bits = np.all(np.asarray(res["T_object_w"]) == np.asarray(again["T_object_w"]), axis=(-2, -1))
+    st, st2 = np.asarray(res["status"]), np.asarray(again["status"])
+    both = (st == trial.REACHED) & (st2 == trial.REACHED)
+    dy = np.abs(np.asarray(res["y_targ_mm"]) - np.asarray(again["y_targ_mm"]))[both]
+    return {"bitwise_identical_fraction": float(np.mean(same_bits)), "same_status_fraction": float(np.mean(st == st2)),
+            "final_object_diff_mm_mean": float(np.mean(d)), "final_object_diff_mm_max": float(np.max(d)),
+            "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None,
+            "y_targ_abs_diff_mm_max": float(dy.max()) if len(dy) else None}
+
+
+def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, distinct: int, reps: int = 0,
+                repeat_check: bool = False):
     scene, dt_scale = build_scene(overrides)
     cfg = scaled_cfg(max_moves, dt_scale)
     params = jax.device_put(C.draw(scene, n, seed, distinct=distinct))
     fn = trial.make_batch_fn(scene.static, cfg)
     compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, params, None)
     first_s, run_s, (r, rc) = C.timed(compiled, scene.mjx_model, scene.prisms, params, None, reps=reps)
-    res = {k: np.asarray(v) for k, v in dataclasses.asdict(r).items()}
-    rec = {k: np.asarray(v) for k, v in dataclasses.asdict(rc).items()}
+    res = _host(r)
+    rec = _host(rc)
     steps = C.steps_per_trial(cfg)
     row = {"name": name, "overrides": overrides, "scene": C.scene_info(scene), "timestep_s": float(scene.mj_model.opt.timestep),
            "steps_per_move": C.steps_per_move(cfg), "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s,
            "run_s": run_s,
            "trials_per_s": n / run_s, "steps_per_s": n * steps / run_s, "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
            "summary": runner.summarize(res)}
+    if repeat_check:
+        row["repeat"] = repeat_diff(res, _host(C.block(compiled(scene.mjx_model, scene.prisms, params, None))[0]))
     return row, res, rec
 
 
@@ -129,6 +157,13 @@ def compare(row, res, rec, ref, early: int) -> dict:
             "reached_both": int(both.sum()), "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None}
 
 
+def _print_repeat(name: str, r: dict) -> None:
+    dy = r["y_targ_abs_diff_mm_max"]
+    print(f"{name}: run again: {100 * r['bitwise_identical_fraction']:.0f} % of trials bit for bit, same status "
+          f"{100 * r['same_status_fraction']:.0f} %, final object {r['final_object_diff_mm_mean']:.3g} mm apart on average "
+          f"(max {r['final_object_diff_mm_max']:.3g}), y_targ max diff {dy if dy is None else round(dy, 3)} mm", flush=True)
+
+
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument("--settings", nargs="+", default=None, help=f"from {list(SETTINGS)}, run in this order (default: all)")
@@ -140,6 +175,9 @@ def main(argv=None) -> int:
     ap.add_argument("--xla-flags", action="append", default=[],
                     help="an XLA_FLAGS set to try on 'default' in a child process; repeat for more; "
                          "write it as --xla-flags=--xla_flag=value")
+    ap.add_argument("--repeat-check", action="store_true",
+                    help="run each setting's compiled batch once more and report how its trials differ from the "
+                         "first run (run-to-run determinism, e.g. against --xla-flags=--xla_gpu_deterministic_ops=true)")
     ap.add_argument("--save-raw", default=None, help=argparse.SUPPRESS)  # child mode: write res of one setting
     a = ap.parse_args(argv)
     if a.quick:
@@ -166,7 +204,8 @@ def main(argv=None) -> int:
             continue
         t = time.perf_counter()
         try:
-            row, res, rec = run_setting(name, SETTINGS[name], a.n, a.max_moves, a.seed, a.distinct, a.reps)
+            row, res, rec = run_setting(name, SETTINGS[name], a.n, a.max_moves, a.seed, a.distinct, a.reps,
+                                        a.repeat_check)
         except (KeyError, ValueError) as e:  # an option this scene builder does not have, or refuses
             out["skipped"].append({"name": name, "reason": f"unavailable: {e}"})
             print(f"{name}: unavailable ({e})", flush=True)
@@ -185,6 +224,8 @@ def main(argv=None) -> int:
               f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: same status {100 * v['same_status_fraction']:.0f} %, "
               f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, final {v['final_object_dev_mm_mean']:.1f} mm",
               flush=True)
+        if "repeat" in row:
+            _print_repeat(name, row["repeat"])
         est = (time.perf_counter() - t) * 1.2
         C.write_json(a.out, out)
     rows = {r["name"]: r for r in out["rows"]}
@@ -205,6 +246,8 @@ def main(argv=None) -> int:
                 cmd += ["--distinct", str(a.distinct)]
             if a.quick:
                 cmd += ["--quick"]
+            if a.repeat_check:
+                cmd += ["--repeat-check"]
             t = time.perf_counter()
             r = subprocess.run(cmd, env=env, capture_output=True, text=True)
             if r.returncode != 0:
@@ -222,6 +265,8 @@ def main(argv=None) -> int:
         if "default" in rows:
             row["speedup_vs_default"] = row["trials_per_s"] / rows["default"]["trials_per_s"]
         out["rows"].append(row)
+        if "repeat" in row:
+            _print_repeat(row["name"], row["repeat"])
         print(f"{row['name']}: compile {row['compile_s']:.1f} s  run {row['run_s']:.2f} s  {row['trials_per_s']:.3g} trials/s  "
               f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  (child wall {time.perf_counter() - t:.0f} s)",
               flush=True)

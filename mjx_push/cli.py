@@ -46,6 +46,9 @@ PASSTHROUGH = {
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjx-push", description="MJX batch simulator of goal-driven tactile pushing")
+    p.add_argument("--deterministic", action="store_true",
+                   help="bit-for-bit reproducible runs on a GPU (XLA's deterministic ops; ~1.8x slower on an H100; "
+                        "also MJX_PUSH_DETERMINISTIC=1); the CPU is deterministic already")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="simulate a scenario file as one vmapped batch")
     r.add_argument("scenario", help="scenario YAML (see mjx_push/scenes/examples/)")
@@ -63,11 +66,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from mjx_push import compile_cache
+    from mjx_push import compile_cache, determinism
 
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     _quiet_imports()
     argv = sys.argv[1:] if argv is None else list(argv)
+    deterministic = bool(argv) and argv[0] == "--deterministic"
+    if deterministic:
+        argv = argv[1:]
+    try:
+        if deterministic or determinism.requested():
+            determinism.enable()
+    except (ValueError, RuntimeError) as e:
+        print(f"mjx-push: error: {e}", file=sys.stderr)
+        return 2
     if argv and argv[0] in PASSTHROUGH:
         import importlib
 

@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_push import experiments as exps
-from mjx_push import report, schedule
+from mjx_push import determinism, report, schedule
 from mjx_push.scenario import Sheet, parse_sheet
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
@@ -715,7 +715,8 @@ def _device_meta() -> dict:
     import jax
 
     d = jax.devices()[0]
-    return {"device": str(d.device_kind), "backend": jax.default_backend(), "jax": jax.__version__}
+    return {"device": str(d.device_kind), "backend": jax.default_backend(), "jax": jax.__version__,
+            "xla_deterministic_ops": determinism.active()}
 
 
 def finished_unit(plan: UnitPlan, cfg: ReproduceConfig, res: dict, rec: dict, meta: dict) -> report.Unit:

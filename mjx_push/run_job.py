@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from mjx_push import perception, plots, results, runner, schedule, trial
+from mjx_push import determinism, perception, plots, results, runner, schedule, trial
 from mjx_push.scenario import Scenario
 
 
@@ -65,6 +65,7 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
     summary = runner.summarize(res)
     summary["wall_time_s"] = {"setup": round(t_setup, 3), "simulate_incl_compile": round(t_run, 3)}
     summary["device"] = str(jax.devices()[0].device_kind)
+    summary["xla_deterministic_ops"] = determinism.active()
     summary["schedule"] = {"pool_slots": pool_slots, "pool_stats": stats, "chunk": None if pool_slots else (
         chunk or default_chunk())}
     cells = sc.cells()

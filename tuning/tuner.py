@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from mjx_push import control, trial
+from mjx_push import control, determinism, trial
 
 from . import check as check_mod
 from . import estimators as est
@@ -318,6 +318,7 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
         },
         "wall_s": time.perf_counter() - t_start,
         "device": str(jax.devices()[0].device_kind),
+        "xla_deterministic_ops": determinism.active(),
     }
     write_json(out / "final.json", final)
     report_mod.write_report(out, spec, chk, _history_json(hist, n_done, problem), final)
