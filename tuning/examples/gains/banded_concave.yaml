@@ -3,7 +3,9 @@
 # the target bearing, and align_kd 0.8 instead of 0.5. On the paper's Experiment 2 concave cells (150 trials, two
 # seeds) 3.09 and 3.02 mm against Gains.paper()'s 6.11 and 6.03; on the plane 1.75-1.76 against 1.45-1.56 mm.
 # Those figures are on the 600 mm sheet assumed until 2026-12-22; on the calibrated 700 mm sheet see
-# benchmarks/RESULTS.md, *Held out on the calibrated sheet*.
+# benchmarks/RESULTS.md, *Held out on the calibrated sheet*. It is also the convex surface's best set held out: the
+# winner of an H100 sweep of eleven banded variants (150 convex corner trials each, 2.88 mm), 5.12 -> 3.17 mm against
+# Gains.paper() on 270 fresh face-placed convex trials (*A GPU sweep of the banded convex gains*, 2026-12-22).
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]
