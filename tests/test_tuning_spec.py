@@ -89,6 +89,18 @@ def test_example_specs_parse():
         assert s.base_gains == "paper" or Path(s.base_gains).is_file(), f
 
 
+def test_fresh_convex_heldout_draws_are_used_by_no_other_example():
+    """cpu_convex_zone70_heldout_new.yaml's claim: its held-out draws are no other example's (train or held out)."""
+    fresh = spec.load_spec(EXAMPLES / "cpu_convex_zone70_heldout_new.yaml")
+    mine = {g.seed for g in fresh.heldout}
+    assert mine
+    for f in sorted(EXAMPLES.glob("*.yaml")):
+        if f.name == "cpu_convex_zone70_heldout_new.yaml":
+            continue
+        s = spec.load_spec(f)
+        assert mine.isdisjoint({g.seed for g in s.heldout + s.train}), f
+
+
 def test_example_gains_files_load_and_differ_from_the_paper():
     files = sorted((EXAMPLES / "gains").glob("*.yaml"))
     assert files
