@@ -6,6 +6,7 @@
 # benchmarks/RESULTS.md, *Held out on the calibrated sheet*. It is also the convex surface's best set held out: the
 # winner of an H100 sweep of eleven banded variants (150 convex corner trials each, 2.88 mm), 5.12 -> 3.17 mm against
 # Gains.paper() on 270 fresh face-placed convex trials (*A GPU sweep of the banded convex gains*, 2026-12-22).
+# With the approach zone at 70 mm it is banded_convex_zone70.yaml, the convex surface's set since (2.79-2.85 mm held out).
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]
