@@ -2,7 +2,8 @@
 # target bearing, align_kd 0.8) with the target-alignment approach zone at 70 mm instead of the paper's 60.
 # Chosen on 90 corner-placed convex trials of Experiment 2's cells (seed 11; benchmarks/RESULTS.md, *A larger
 # approach zone on the convex surface*): zone 60 / 65 / 70 / 80 mm gave 2.60 / 2.32 / 2.25 / 2.45 mm on the same
-# trials (2-core CPU, 2026-12-22). Held out: cpu_convex_zone70_heldout_fresh.yaml and cpu_convex_zone70_heldout_new.yaml.
+# trials (2-core CPU, 2026-12-22). Held out against Gains.paper() (cpu_convex_zone70_heldout_new.yaml, _fresh.yaml and
+# cpu_convex_zone70_heldout.yaml): 4.95 -> 2.79, 5.01 -> 2.85 and 4.92 -> 2.79 mm on 270, 270 and 90 face-placed trials.
 gains:
   kp: [0, 0, 0.9, 0.9, 0.9, 0]
   ki: [0, 0, 0.1, 0.1, 0.1, 0]
