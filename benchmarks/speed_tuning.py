@@ -103,18 +103,24 @@ def _host(tree) -> dict:
     return {k: np.asarray(v) for k, v in dataclasses.asdict(tree).items()}
 
 
+def _final_diff(res: dict, other: dict):
+    """Trial-by-trial outcome of ``res`` against ``other``: the fraction with the same status, the final object
+    distance per trial (mm: ``T_object_w`` is in mm) and |dy_targ| over trials both reached."""
+    st, st2 = np.asarray(res["status"]), np.asarray(other["status"])
+    d = np.linalg.norm(np.asarray(res["T_object_w"])[:, :3, 3] - np.asarray(other["T_object_w"])[:, :3, 3], axis=-1)
+    both = (st == trial.REACHED) & (st2 == trial.REACHED)
+    dy = np.abs(np.asarray(res["y_targ_mm"]) - np.asarray(other["y_targ_mm"]))[both]
+    return float(np.mean(st == st2)), d, dy
+
+
 def repeat_diff(res: dict, again: dict) -> dict:
     """How a second execution of the same compiled batch differs from the first, trial by trial.
 
     On the CPU the two are bit for bit; on a GPU, reductions that sum in no fixed order can move the last bits, and a
     contact-rich push amplifies them (``--repeat-check``)."""
-    pos, pos2 = np.asarray(res["T_object_w"])[:, :3, 3], np.asarray(again["T_object_w"])[:, :3, 3]
-    d = np.linalg.norm(pos - pos2, axis=-1)  # T_object_w is in mm
+    same_status, d, dy = _final_diff(res, again)
     same_bits = np.all(np.asarray(res["T_object_w"]) == np.asarray(again["T_object_w"]), axis=(-2, -1))
-    st, st2 = np.asarray(res["status"]), np.asarray(again["status"])
-    both = (st == trial.REACHED) & (st2 == trial.REACHED)
-    dy = np.abs(np.asarray(res["y_targ_mm"]) - np.asarray(again["y_targ_mm"]))[both]
-    return {"bitwise_identical_fraction": float(np.mean(same_bits)), "same_status_fraction": float(np.mean(st == st2)),
+    return {"bitwise_identical_fraction": float(np.mean(same_bits)), "same_status_fraction": same_status,
             "final_object_diff_mm_mean": float(np.mean(d)), "final_object_diff_mm_max": float(np.max(d)),
             "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None,
             "y_targ_abs_diff_mm_max": float(dy.max()) if len(dy) else None}
@@ -143,18 +149,13 @@ def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, d
 
 def compare(row, res, rec, ref, early: int) -> dict:
     rres, rrec = ref
-    st, rst = np.asarray(res["status"]), np.asarray(rres["status"])
-    pos = np.asarray(res["T_object_w"])[:, :3, 3]
-    rpos = np.asarray(rres["T_object_w"])[:, :3, 3]
-    d = np.linalg.norm(pos - rpos, axis=-1)
+    same_status, d, dy = _final_diff(res, rres)
     k = min(early, rec["object_pos_w"].shape[1]) - 1
     de = np.linalg.norm(np.asarray(rec["object_pos_w"])[:, k] - np.asarray(rrec["object_pos_w"])[:, k], axis=-1)
-    both = (st == trial.REACHED) & (rst == trial.REACHED)
-    dy = np.abs(np.asarray(res["y_targ_mm"]) - np.asarray(rres["y_targ_mm"]))[both]
-    return {"same_status_fraction": float(np.mean(st == rst)), "final_object_dev_mm_mean": float(np.mean(d)),
+    return {"same_status_fraction": same_status, "final_object_dev_mm_mean": float(np.mean(d)),
             "final_object_dev_mm_max": float(np.max(d)), f"object_dev_mm_after_{k + 1}_moves_mean": float(np.mean(de)),
             "object_dev_mm_early_mean": float(np.mean(de)), "early_moves": k + 1,
-            "reached_both": int(both.sum()), "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None}
+            "reached_both": len(dy), "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None}
 
 
 def _print_repeat(name: str, r: dict) -> None:
