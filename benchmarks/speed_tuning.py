@@ -92,11 +92,7 @@ def build_scene(overrides: dict):
 
 
 def scaled_cfg(max_moves: int, dt_scale: float):
-    base = trial.TrialConfig()
-    f = lambda n: max(1, int(round(n / dt_scale)))  # noqa: E731
-    return dataclasses.replace(base, max_moves=max_moves, move_substeps=f(base.move_substeps), tap_substeps=f(base.tap_substeps),
-                               settle_substeps=f(base.settle_substeps), back_substeps=f(base.back_substeps),
-                               initial_settle_substeps=f(base.initial_settle_substeps))
+    return trial.for_timestep(trial.TrialConfig(max_moves=max_moves), trial.BASE_TIMESTEP_S * dt_scale)
 
 
 def _host(tree) -> dict:

@@ -44,9 +44,15 @@ class PrismSet:
     circle_mm: jax.Array
 
 
-def prism_set(parts: Sequence, max_verts: int | None = None) -> PrismSet:
+def prism_set(parts: Sequence, max_verts: int | None = None, max_parts: int | None = None) -> PrismSet:
     """Pack parts (``vertices_mm``, ``z_min_mm``, ``z_max_mm``; ``centre_mm`` and ``radius_mm`` for a
-    cylinder) into a :class:`PrismSet`."""
+    cylinder) into a :class:`PrismSet`, of ``max_verts`` vertices and ``max_parts`` parts when given (the
+    last part repeated: a union with itself, the same SDF) so that different objects share one shape."""
+    parts = list(parts)
+    if max_parts is not None:
+        if max_parts < len(parts):
+            raise ValueError(f"max_parts={max_parts} is smaller than the object's {len(parts)} parts")
+        parts += [parts[-1]] * (max_parts - len(parts))
     radii = [float(getattr(p, "radius_mm", 0.0) or 0.0) for p in parts]
     polys = [np.asarray(p.vertices_mm, np.float32)[: 3 if r else None] for p, r in zip(parts, radii)]
     n = [len(v) for v in polys]

@@ -10,6 +10,8 @@ beta ~ -90 deg.
 
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -22,6 +24,18 @@ WORK_FRAME_POSE = (-85.0, -330.0, 70.0, 180.0, -90.0, 0.0)
 def work_frame_matrix(work_frame_pose=WORK_FRAME_POSE):
     """^B T_W as a 4x4 transform (mm)."""
     return geometry.pose_to_matrix(jnp.asarray(work_frame_pose, dtype=jnp.float32))
+
+
+def work_frame_np(work_frame_pose=WORK_FRAME_POSE) -> np.ndarray:
+    """^B T_W as a read-only float64 NumPy array, computed once per pose (set-up code calls it per point)."""
+    return _work_frame_np(tuple(float(v) for v in np.ravel(work_frame_pose)))
+
+
+@functools.lru_cache(maxsize=16)
+def _work_frame_np(pose: tuple) -> np.ndarray:
+    T = np.asarray(work_frame_matrix(pose), dtype=np.float64)
+    T.flags.writeable = False
+    return T
 
 
 def work_to_base(T_w, work_frame_pose=WORK_FRAME_POSE):
@@ -41,12 +55,12 @@ def work_pose_to_base_matrix(p_w, work_frame_pose=WORK_FRAME_POSE):
 
 def work_point_to_base_np(yz_or_xyz, work_frame_pose=WORK_FRAME_POSE):
     """Work-frame points ``(..., 3)`` (x up, mm) to base-frame points (mm), in NumPy."""
-    T = np.asarray(work_frame_matrix(work_frame_pose), dtype=np.float64)
+    T = work_frame_np(work_frame_pose)
     p = np.asarray(yz_or_xyz, dtype=np.float64)
     return p @ T[:3, :3].T + T[:3, 3]
 
 
 def base_point_to_work_np(p_b, work_frame_pose=WORK_FRAME_POSE):
     """Base-frame points ``(..., 3)`` (mm) to work-frame points (mm), in NumPy."""
-    T = np.asarray(work_frame_matrix(work_frame_pose), dtype=np.float64)
+    T = work_frame_np(work_frame_pose)
     return (np.asarray(p_b, dtype=np.float64) - T[:3, 3]) @ T[:3, :3]

@@ -101,7 +101,7 @@ def surface_point_b_mm(surface, xy_b_mm):
     top = frames.work_point_to_base_np(np.array([h(y_w, z_w), y_w, z_w]))
     n_w = np.array([1.0, -dh_dy, -dh_dz])
     n_w /= np.linalg.norm(n_w)
-    n_b = np.asarray(frames.work_frame_matrix(), np.float64)[:3, :3] @ n_w
+    n_b = frames.work_frame_np()[:3, :3] @ n_w
     return top, n_b
 
 
@@ -150,7 +150,7 @@ def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.P
         for _ in range(30):
             mid = 0.5 * (lo + hi)
             o = np.array([*(base_xy + mid * a[:2]), h])
-            dm = float(_sdf(prisms, jnp.asarray(R.T @ (tip - o), jnp.float32)[None])[0][0])
+            dm = float(np.asarray(_sdf(prisms, jnp.asarray(R.T @ (tip - o), jnp.float32)[None])[0])[0])
             lo, hi = (mid, hi) if dm <= target else (lo, mid)
         return hi
 

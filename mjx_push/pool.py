@@ -86,6 +86,7 @@ class Pool:
 
     def _slot_move(self, model, prisms, extra, p, c):
         mp = trial.trial_model(model, self.scene, p)
+        prisms = trial.trial_prisms(prisms, p)
         perceive = trial.default_perceive(p) if self.perceive_factory is None else self.perceive_factory(extra, p, prisms)
         step_fn = control.step if self.step_fn is None else self.step_fn
         return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, step_fn, c)

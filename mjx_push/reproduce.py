@@ -54,7 +54,7 @@ import numpy as np
 
 from mjx_push import experiments as exps
 from mjx_push import determinism, report, schedule
-from mjx_push.scenario import Sheet, parse_sheet
+from mjx_push.scenario import Physics, Sheet, parse_sheet
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -69,6 +69,9 @@ QUICK = {"trials": 1, "exp3_trials": 3, "max_moves": 200, "exp2_objects": ("blue
          "exp3_objects": ("rubiks_cube",), "map_grid": (5, 5)}
 FULL = {"trials": 10, "exp3_trials": None, "max_moves": 300, "exp2_objects": scene_objects.PRISM_OBJECTS,
         "exp3_objects": scene_objects.IRREGULAR_OBJECTS, "map_grid": (41, 41)}
+#: Pool moves between host checks: a run ends at most this many moves after its last trial (each move of a
+#: 710-trial union batch costs ~0.15-0.27 s on an H100; a check costs a host round trip).
+POOL_CHUNK_MOVES = 10
 #: Limits of Experiment 1's placements: the blue square's face is 80 mm wide (the tip must meet it).
 EXP1_MAX_OFFSET_MM = 35.0
 EXP1_MAX_ANGLE_DEG = 45.0
@@ -109,6 +112,13 @@ class ReproduceConfig:
     #: Slots of the refilling trial pool (:mod:`mjx_push.pool`): 0 runs fixed batches of ``chunk`` trials,
     #: ``None`` chooses per object (:func:`pool_slots`).
     pool_slots: int | None = None
+    #: Run every object's trials in one compiled program (a union scene, :mod:`mjx_push.scenes.union`) instead
+    #: of one program per object: one compile and, on an accelerator, one batch where the objects' batches would
+    #: run one after the other.
+    one_program: bool = False
+    #: The MJX model's speed settings (default: the ones every figure in the docs used). A timestep other than
+    #: 5 ms rescales each move's physics steps so that the motion lasts as long (``trial.for_timestep``).
+    physics: Physics = Physics()
     #: Set-up worker processes (``None``: 1 below :data:`PARALLEL_SETUP_MIN_TRIALS` trials, else the CPUs, at most 16).
     workers: int | None = None
     #: Background threads compiling the next objects' programs (0: compile on first call, sharing jit's cache;
@@ -202,6 +212,13 @@ class ReproduceConfig:
         if self.chunk is not None and self.pool_slots:
             raise ReproduceError(f"chunk: sets fixed batches and cannot go with pool_slots={self.pool_slots}; "
                                  "give one of them (pool_slots 0 for fixed batches)")
+        if not isinstance(self.physics, Physics):
+            raise ReproduceError(f"physics: expected a scenario.Physics, got {self.physics!r}")
+        dt = self.physics.timestep_s
+        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 0.0005 <= dt <= 0.02:
+            raise ReproduceError(f"timestep: must be between 0.5 and 20 ms, got {dt * 1000 if isinstance(dt, (int, float)) else dt!r} ms")
+        _int_in("solver iterations", self.physics.iterations, 1, 100)
+        _int_in("solver line-search iterations", self.physics.ls_iterations, 1, 100)
         if self.workers is not None:
             _int_in("workers", self.workers, 1, 1024)
         if self.compile_workers is not None:
@@ -322,6 +339,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run each object's trials through a pool of N slots that refills a slot when its trial "
                         "ends (0: fixed batches; default: a pool on CPU, and on GPU where the trials exceed one "
                         "batch)")
+    p.add_argument("--one-program", action="store_true",
+                   help="all objects in one compiled program (a union scene) instead of one per object: one "
+                        "compile, and on a GPU one batch where per-object batches would queue")
+    p.add_argument("--timestep-ms", type=float, default=Physics.timestep_s * 1000, metavar="MS",
+                   help="physics timestep (default 5); each move keeps its duration, so 10 halves the physics steps "
+                        "(faster, less accurate: benchmarks/RESULTS.md)")
+    p.add_argument("--solver-iterations", type=int, nargs=2, default=(Physics.iterations, Physics.ls_iterations),
+                   metavar=("ITER", "LS"), help=f"Newton iterations and line-search iterations (default "
+                                                f"{Physics.iterations} {Physics.ls_iterations})")
     p.add_argument("--workers", type=int, default=None, help="set-up worker processes (default: auto)")
     p.add_argument("--compile-workers", type=int, default=None,
                    help="threads compiling the next objects while one runs (default: 1 on CPU, 4 on one GPU, 0 on "
@@ -393,6 +419,9 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         map_surface=args.map_surface,
         chunk=args.chunk,
         pool_slots=args.pool_slots,
+        one_program=bool(args.one_program),
+        physics=dataclasses.replace(Physics(), timestep_s=args.timestep_ms / 1000.0,
+                                    iterations=args.solver_iterations[0], ls_iterations=args.solver_iterations[1]),
         workers=args.workers,
         compile_workers=args.compile_workers,
         time_limit_s=args.time_limit,
@@ -606,11 +635,17 @@ def _take(tree, idx):
 
 
 @functools.lru_cache(maxsize=None)
-def _scene(name: str):
+def _scene(name: str, physics: Physics = Physics()):
     from mjx_push import runner
-    from mjx_push.scenario import Physics
 
-    return runner.build_scene(scene_objects.BUILTIN_OBJECTS[name], Physics())
+    return runner.build_scene(scene_objects.BUILTIN_OBJECTS[name], physics)
+
+
+@functools.lru_cache(maxsize=None)
+def _union_scene(names: tuple[str, ...], physics: Physics = Physics()):
+    from mjx_push import runner
+
+    return runner.build_union_scene([scene_objects.BUILTIN_OBJECTS[n] for n in names], physics)
 
 
 @functools.lru_cache(maxsize=1)
@@ -651,7 +686,8 @@ def trial_pool(scene, tcfg, perception: str, slots: int, step_fn=None):
     from mjx_push import pool
 
     factory, extra = (_cnn_factory(), _cnn()[1]) if perception == "cnn" else (None, None)
-    return pool.Pool(scene.static, tcfg, slots=slots, perceive_factory=factory, step_fn=step_fn), extra
+    return pool.Pool(scene.static, tcfg, slots=slots, chunk_moves=POOL_CHUNK_MOVES, perceive_factory=factory,
+                     step_fn=step_fn), extra
 
 
 def _compile(fn, scene, params_chunk, extra):
@@ -761,11 +797,13 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
         check_sheet(cfg)
     if not cfg.report_only:
         skipped = simulate(cfg, t_start)
+    t_report = time.perf_counter()
     units = report.load_units(cfg.raw_dir)
     notes = Path(cfg.notes).read_text() if cfg.notes else None
     doc = report.write_report(cfg.out, units, notes_text=notes, command=command, skipped=skipped)
     _log(f"wrote {cfg.out}/report.md, results.json, cells.csv, aggregates.csv, trials.csv, "
-         f"{', '.join(doc['figures'].values()) or 'no figures'} ({len(units)} result sets)")
+         f"{', '.join(doc['figures'].values()) or 'no figures'} ({len(units)} result sets, "
+         f"{time.perf_counter() - t_report:.1f} s)")
     for a in doc["aggregates"]:
         if a["level"] != "object_surface":
             paper = f" (paper {report.fmt_mm(a['paper_y_targ_mean_mm'], a['paper_y_targ_sd_mm'])})" \
@@ -781,7 +819,8 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
 
 @dataclasses.dataclass
 class Group:
-    """All trials of one object, across experiments: one compiled program, one vmapped batch."""
+    """All trials of one object, across experiments (or of every object, in a union scene): one compiled
+    program, one vmapped batch."""
 
     name: str
     plans: list
@@ -794,8 +833,11 @@ class Group:
     pooled: bool = False
 
     def compile_args(self):
-        """The params the program compiles for: one chunk of a batch, every trial of a pool."""
-        return self.params if self.pooled else _take(self.params, np.arange(self.chunk))
+        """What the program compiles for: the shapes of one chunk of a batch, or of every trial of a pool."""
+        import jax
+
+        rows = self.n if self.pooled else self.chunk
+        return jax.tree.map(lambda x: jax.ShapeDtypeStruct((rows,) + x.shape[1:], x.dtype), self.params)
 
 
 def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
@@ -813,24 +855,40 @@ def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
     return {id(p): runner.concat_trees([s for s, o in zip(shards, owners) if o is p]) for p in plans}, workers
 
 
-def make_groups(cfg: ReproduceConfig, plans: list[UnitPlan], params_of: dict, tcfg, backend: str) -> list[Group]:
-    from mjx_push import runner
-
+def plan_groups(cfg: ReproduceConfig, plans: list[UnitPlan], tcfg, backend: str) -> list[Group]:
+    """The compiled programs to run, before any trial is drawn: one per object, or one union scene for all
+    (``cfg.one_program``); their scenes are built while the trials are drawn (:func:`fill_params` adds those)."""
+    by_object = group_by_object(plans)
+    if cfg.one_program:
+        scene = _union_scene(tuple(by_object), cfg.physics)
+        members = [(f"{len(by_object)} objects", [p for ps in by_object.values() for p in ps], scene)]
+    else:
+        members = [(name, ps, _scene(name, cfg.physics)) for name, ps in by_object.items()]
     groups = []
-    for name, ps in group_by_object(plans).items():
-        scene = _scene(name)
-        params = runner.concat_trees([params_of[id(p)] for p in ps])
+    for name, ps, scene in members:
         n = sum(len(p) for p in ps)
         slots = pool_slots(n, cfg.pool_slots, cfg.chunk, backend, cfg.perception)
         if slots:
             fn, extra = trial_pool(scene, tcfg, cfg.perception, slots, cfg.step_fn())
-            groups.append(Group(name, ps, scene, params, n, slots, fn, extra, pooled=True))
-            continue
-        chunk = chunk_size(n, cfg.chunk, backend, cfg.perception)
-        padded = _take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))  # one shape: one compile
-        fn, extra = batch_fn(scene, tcfg, cfg.perception, cfg.step_fn())
-        groups.append(Group(name, ps, scene, padded, n, chunk, fn, extra))
+            groups.append(Group(name, ps, scene, None, n, slots, fn, extra, pooled=True))
+        else:
+            fn, extra = batch_fn(scene, tcfg, cfg.perception, cfg.step_fn())
+            groups.append(Group(name, ps, scene, None, n, chunk_size(n, cfg.chunk, backend, cfg.perception), fn, extra))
     return groups
+
+
+def fill_params(cfg: ReproduceConfig, g: Group, params_of: dict) -> None:
+    """Give ``g`` its drawn trials (with their object variants in a union scene; a fixed batch padded to a
+    multiple of its chunk by repeating the last trial: one shape, one compile)."""
+    from mjx_push import runner
+
+    parts = [params_of[id(p)] for p in g.plans]
+    if cfg.one_program:
+        parts = [runner.with_variant(x, g.scene, p.object) for x, p in zip(parts, g.plans)]
+    params = runner.concat_trees(parts)
+    if not g.pooled:
+        params = _take(params, np.minimum(np.arange(math.ceil(g.n / g.chunk) * g.chunk), g.n - 1))
+    g.params = params
 
 
 def _meta_gains(by_surface: dict) -> dict:
@@ -846,13 +904,14 @@ def save_group(cfg: ReproduceConfig, g: Group, res: dict, rec: dict, meta: dict)
         idx = np.arange(start, start + len(p))
         start += len(p)
         m = {
-            "experiment": p.experiment, "object": g.name, "perception": cfg.perception, "seed": cfg.seed,
+            "experiment": p.experiment, "object": p.object, "perception": cfg.perception, "seed": cfg.seed,
             "trials_per_cell": {"map": 1, "exp3": cfg.exp3_trials or cfg.trials}.get(p.experiment, cfg.trials),
             "max_moves": cfg.max_moves, "quick": cfg.quick, "n_trials": len(p), **meta,
             "gains": _meta_gains(unit_gains(p, cfg)),
             "randomization": dataclasses.asdict(exps.randomization_for(p.experiment)),
             "sheet": dataclasses.asdict(cfg.sheet),
             "map_grid": list(cfg.map_grid) if p.experiment == "map" else None,
+            "one_program": cfg.one_program, "physics": dataclasses.asdict(cfg.physics),
         }
         unit = finished_unit(p, cfg, _take(res, idx), _take(rec, idx), m)
         report.save_unit(cfg.raw_dir / f"{unit.key}.npz", unit)
@@ -876,19 +935,30 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
          f"max {cfg.max_moves} moves")
     for name, ps in group_by_object(plans).items():
         _log(f"  {name}: " + ", ".join(f"{p.experiment} {len(p)}" for p in ps) + " trials")
+    # The trials are drawn (in worker processes) while this thread builds the scenes. Compiling waits for the
+    # set-up: beside it, on an H100 host's 16 cores, set-up and compile both slowed (benchmarks/RESULTS.md).
+    setup_thread = cf.ThreadPoolExecutor(1)
     t0 = time.perf_counter()
-    params_of, workers = set_up(cfg, plans, cfg.progress)
-    t_setup = time.perf_counter() - t0
-    _log(f"set-up of {n_total} trials: {t_setup:.1f} s ({workers} process(es))")
-
-    tcfg = dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves)
+    drawn = setup_thread.submit(lambda: (*set_up(cfg, plans, cfg.progress), time.perf_counter() - t0))
+    tcfg = trial.for_timestep(dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves), cfg.physics.timestep_s)
     backend = jax.default_backend()
-    groups = make_groups(cfg, plans, params_of, tcfg, backend)
     n_threads = default_compile_workers(backend) if cfg.compile_workers is None else cfg.compile_workers
     pool = cf.ThreadPoolExecutor(n_threads) if n_threads > 0 else None
     futures: dict[str, cf.Future] = {}
     skipped: list[str] = []
+
+    def submit(window):
+        # Keep a window of groups compiling, so few compiles outlive a time limit.
+        for h in window if pool is not None else ():
+            if h.name not in futures:
+                futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra)
+
     try:
+        groups = plan_groups(cfg, plans, tcfg, backend)
+        params_of, workers, t_setup = drawn.result()
+        _log(f"set-up of {n_total} trials: {t_setup:.1f} s ({workers} process(es))")
+        for g in groups:
+            fill_params(cfg, g, params_of)
         for k, g in enumerate(groups):
             elapsed = time.perf_counter() - t_start
             if cfg.time_limit_s is not None and elapsed > cfg.time_limit_s:
@@ -896,10 +966,7 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
                 _log(f"time limit: {elapsed:.0f} s > {cfg.time_limit_s:.0f} s; skipping "
                      + ", ".join(h.name for h in groups[k:]))
                 break
-            # Keep this group and the next ``n_threads`` compiling: a window, so few compiles outlive a time limit.
-            for h in groups[k:k + n_threads + 1] if pool is not None else ():
-                if h.name not in futures:
-                    futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra)
+            submit(groups[k:k + n_threads + 1])
             t_w = time.perf_counter()
             compiled, t_compile = futures[g.name].result() if g.name in futures else (g.fn, None)
             wait = time.perf_counter() - t_w
@@ -925,8 +992,11 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
                     "batch_trials": g.n, "chunk": None if g.pooled else g.chunk,
                     "pool_slots": g.chunk if g.pooled else 0, "pool_stats": stats,
                     "trial_config": dataclasses.asdict(tcfg)}
+            t_save = time.perf_counter()
             save_group(cfg, g, _take(res, keep), _take(rec, keep), meta)
+            _log(f"{label}: saved in {time.perf_counter() - t_save:.1f} s")
     finally:
+        setup_thread.shutdown(wait=False, cancel_futures=True)
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     return skipped

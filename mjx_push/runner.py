@@ -28,6 +28,7 @@ from mjx_push.scenario import Physics, Randomization, Scenario
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
+from mjx_push.scenes import union as scene_union
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,6 +85,37 @@ def build_scene(obj: scene_objects.ObjectSpec, physics: Physics = Physics()) -> 
     options = scene_options(physics)
     mj_model, index = scene_builder.build_model(obj, "planar", options)
     return Scene(mj_model, mjx.put_model(mj_model), _static(index, options), contact.prism_set(obj.parts), obj)
+
+
+@dataclasses.dataclass(frozen=True)
+class UnionScene(Scene):
+    """A union scene (:mod:`mjx_push.scenes.union`): one compiled program for the trials of every object in
+    ``variants`` (``object`` is the first; ``prisms`` its contact geometry, padded to the union's shape)."""
+
+    variants: dict = dataclasses.field(default_factory=dict)  # object name -> trial.ObjectVariant
+
+
+def build_union_scene(objs: Sequence, physics: Physics = Physics()) -> UnionScene:
+    """The union scene of ``objs`` (``ObjectSpec``s or built-in names), put on the device."""
+    options = scene_options(physics)
+    u = scene_union.build_union(objs, options)
+    specs = [o if isinstance(o, scene_objects.ObjectSpec) else scene_objects.get_object(o) for o in objs]
+    variants = {}
+    for spec in specs:
+        rows = {k: jnp.asarray(v, jnp.float32) for k, v in u.rows[spec.name].items()}
+        variants[spec.name] = trial.ObjectVariant(
+            **rows, prisms=contact.prism_set(spec.parts, max_verts=u.max_verts, max_parts=u.max_parts))
+    return UnionScene(u.mj_model, mjx.put_model(u.mj_model), _static(u.index, options),
+                      variants[specs[0].name].prisms, specs[0], variants)
+
+
+def with_variant(params: trial.TrialParams, scene: UnionScene, name: str) -> trial.TrialParams:
+    """``params`` (a batch of one object's trials, NumPy or JAX leaves) set to push ``name`` in the union ``scene``."""
+    if name not in scene.variants:
+        raise ValueError(f"object: {name!r} is not in this union scene; its objects: {list(scene.variants)}")
+    n = int(np.shape(params.T_start)[0])
+    v = jax.tree.map(lambda x: np.repeat(np.asarray(x)[None], n, axis=0), scene.variants[name])
+    return params.replace(variant=v)
 
 
 def start_matrix(start_w, surface) -> np.ndarray:

@@ -76,6 +76,19 @@ class TrialConfig:
     follow_surface: bool = True
 
 
+#: The timestep (s) :class:`TrialConfig`'s substep counts are written for.
+BASE_TIMESTEP_S = 0.005
+
+
+def for_timestep(cfg: TrialConfig, timestep_s: float) -> TrialConfig:
+    """``cfg`` with each motion phase's substeps rescaled so that it lasts as long at ``timestep_s`` as at
+    :data:`BASE_TIMESTEP_S` (a 10 ms step: half the physics steps a move, the same motion)."""
+    f = lambda n: max(1, int(round(n * BASE_TIMESTEP_S / timestep_s)))  # noqa: E731
+    return dataclasses.replace(cfg, move_substeps=f(cfg.move_substeps), tap_substeps=f(cfg.tap_substeps),
+                               settle_substeps=f(cfg.settle_substeps), back_substeps=f(cfg.back_substeps),
+                               initial_settle_substeps=f(cfg.initial_settle_substeps))
+
+
 @dataclasses.dataclass(frozen=True)
 class SceneStatic:
     """Indices and bounds of a built scene that the trial needs (static, hashable)."""
@@ -98,8 +111,32 @@ class SceneStatic:
 
 
 @struct.dataclass
+class ObjectVariant:
+    """Which object of a union scene (``mjx_push.scenes.union``) a trial pushes, as model rows.
+
+    A union scene carries every object's collision parts on one free body; a
+    variant puts this trial's parts and support feet where its own scene has
+    them, parks the other objects' parts far away, and gives the body this
+    object's mass properties. Being arrays, variants batch: trials of different
+    objects share one compiled program.
+    """
+
+    geom_pos: jax.Array  # (ngeom, 3) m, body frame
+    geom_quat: jax.Array  # (ngeom, 4)
+    body_mass: jax.Array  # () kg
+    body_inertia: jax.Array  # (3,) kg m^2, principal
+    body_ipos: jax.Array  # (3,) m
+    body_iquat: jax.Array  # (4,)
+    body_invweight0: jax.Array  # (2,) MuJoCo's constraint-regulariser weights of the body
+    prisms: contact.PrismSet  # the object's contact geometry, padded to the union's shape
+
+
+@struct.dataclass
 class TrialParams:
-    """Per-trial inputs; every leaf is a ``jax.Array`` (batched by vmap, differentiable)."""
+    """Per-trial inputs; every leaf is a ``jax.Array`` (batched by vmap, differentiable).
+
+    ``variant`` is None for a one-object scene and the trial's :class:`ObjectVariant` in a union scene.
+    """
 
     gains: control.Gains
     T_start: jax.Array  # (4, 4) ^B T_S at the start (mm)
@@ -112,6 +149,7 @@ class TrialParams:
     noise: perception.OracleNoise
     key: jax.Array  # PRNG key for perception noise
     hfield_data: jax.Array  # (nrow * ncol,) surface elevation, as mjx.Model.hfield_data
+    variant: ObjectVariant | None = None
 
 
 @struct.dataclass
@@ -195,19 +233,52 @@ def _waypoints(T0, T1, n):
 
 def _simulate(model, data, mocap_id, pos, quat):
     """Step physics once per waypoint, the TacTip's mocap body following the waypoints."""
+    return _simulate_keeping(model, data, mocap_id, pos, quat, 0, 0, 0)[0]
 
-    def sub(d, wp):
-        p, q = wp
+
+def _simulate_keeping(model, data, mocap_id, pos, quat, keep_step, adr, size):
+    """:func:`_simulate`, also returning ``qpos[adr:adr + size]`` after waypoint ``keep_step`` (static): one
+    scan, so one traced copy of ``mjx.step``, where a mid-way observation would otherwise split it in two."""
+
+    def sub(carry, wp):
+        d, kept = carry
+        i, p, q = wp
         d = d.replace(mocap_pos=d.mocap_pos.at[mocap_id].set(p), mocap_quat=d.mocap_quat.at[mocap_id].set(q))
-        return mjx.step(model, d), None
+        d = mjx.step(model, d)
+        kept = jnp.where(i == keep_step, d.qpos[adr : adr + size], kept)
+        return (d, kept), None
 
-    data, _ = jax.lax.scan(sub, data, (pos, quat))
-    return data
+    kept0 = jnp.zeros(size, data.qpos.dtype)
+    (data, kept), _ = jax.lax.scan(sub, (data, kept0), (jnp.arange(pos.shape[0]), pos, quat))
+    return data, kept
+
+
+def _with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Model:
+    """The union model holding object variant ``v`` on body ``b`` (unchanged when ``v`` is None)."""
+    if v is None:
+        return model
+    dt = model.body_mass.dtype
+    return model.replace(
+        geom_pos=v.geom_pos.astype(dt),
+        geom_quat=v.geom_quat.astype(dt),
+        body_mass=model.body_mass.at[b].set(v.body_mass.astype(dt)),
+        body_inertia=model.body_inertia.at[b].set(v.body_inertia.astype(dt)),
+        body_ipos=model.body_ipos.at[b].set(v.body_ipos.astype(dt)),
+        body_iquat=model.body_iquat.at[b].set(v.body_iquat.astype(dt)),
+        body_invweight0=model.body_invweight0.at[b].set(v.body_invweight0.astype(dt)),
+    )
+
+
+def trial_prisms(prisms: contact.PrismSet, p: TrialParams) -> contact.PrismSet:
+    """The contact geometry of ``p``'s object: its variant's in a union scene, else the scene's ``prisms``."""
+    return prisms if p.variant is None else p.variant.prisms
 
 
 def trial_model(model: mjx.Model, scene: SceneStatic, p: TrialParams) -> mjx.Model:
-    """The shared model with this trial's randomised physics (friction, mass, CoM, surface) applied."""
+    """The shared model with this trial's object (union scenes) and randomised physics (friction, mass, CoM,
+    surface) applied."""
     b = scene.object_body_id
+    model = _with_variant(model, b, p.variant)
     tip = jnp.asarray(scene.tip_object_pair_ids, jnp.int32)
     surf = jnp.asarray(scene.object_surface_pair_ids, jnp.int32)
     friction = model.pair_friction
@@ -299,18 +370,15 @@ def move(
     pa, qa = _waypoints(c.T_robot, c.T_cmd, cfg.move_substeps)
     pt, qt = _waypoints(c.T_cmd, T_fwd, cfg.tap_substeps)
     ps, qs = _waypoints(T_fwd, T_fwd, cfg.settle_substeps)
-    pos = jnp.concatenate([pa, pt, ps])
-    quat = jnp.concatenate([qa, qt, qs])
-    assert pos.shape[0] == n_in
-    data = _simulate(model, c.data, scene.mocap_id, pos, quat)
-
-    # Observation at the deepest point of the tap.
-    T_BO = object_matrix(data, scene)
-    c_true, _ = contact.contact_pose(T_fwd, T_BO, prisms, scene.tip_radius_mm)
-    c_seen = perceive(c_true, T_fwd, T_BO, jax.random.fold_in(p.key, c.moves))
-
     pb, qb = _waypoints(T_fwd, T_back, cfg.back_substeps)
-    data = _simulate(model, data, scene.mocap_id, pb, qb)
+    pos = jnp.concatenate([pa, pt, ps, pb])
+    quat = jnp.concatenate([qa, qt, qs, qb])
+    data, q_obs = _simulate_keeping(model, c.data, scene.mocap_id, pos, quat, n_in - 1, scene.object_qpos_adr, 7)
+
+    # Observation at the deepest point of the tap (the object's pose after the settle, before the back-off).
+    T_BO_obs = geometry.mujoco_to_matrix_mm(q_obs[:3], q_obs[3:])
+    c_true, _ = contact.contact_pose(T_fwd, T_BO_obs, prisms, scene.tip_radius_mm)
+    c_seen = perceive(c_true, T_fwd, T_BO_obs, jax.random.fold_in(p.key, c.moves))
     T_BO = object_matrix(data, scene)
 
     distance, y_targ = control.target_offset(T_back, p.T_target)
@@ -392,6 +460,7 @@ def run_trial(
     step_fn = control.step if step_fn is None else step_fn
     perceive = default_perceive(p) if perceive is None else perceive
     model = trial_model(model, scene, p)
+    prisms = trial_prisms(prisms, p)
     carry0 = init_carry(model, scene, p, cfg)
 
     def one_move(c: TrialState, _):
@@ -410,6 +479,7 @@ def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None, s
     """
 
     def one(model, prisms, p, extra):
+        prisms = trial_prisms(prisms, p)
         perceive = None if perceive_factory is None else perceive_factory(extra, p, prisms)
         return run_trial(model, scene, prisms, p, cfg, perceive, step_fn)
 

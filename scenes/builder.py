@@ -303,14 +303,18 @@ def _friction5(mu: float, rolling_m: float = 0.0001) -> str:
 # --- the builder ---------------------------------------------------------------
 
 
-def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
+def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) -> str:
     """MJCF text of one scene (self-contained: inline meshes and hfield elevation).
 
     MuJoCo rescales ``elevation`` data to [0, 1], so the text is exact when the
     surface spans the full elevation range (every built-in surface);
     :func:`build_model` always writes the exact data into ``hfield_data``.
+
+    ``also``: more objects whose collision parts (and tip pairs) join ``obj``'s on the one object body, for a
+    union scene (:mod:`mjx_push.scenes.union` moves each trial's parts into place and parks the rest).
     """
     spec = _object(obj)
+    others = [_object(o) for o in also]
     s = surfaces_mod.surface_spec(surface)
     o = options
     if o.support != "feet" and objects_mod.has_cylinder(spec):
@@ -322,13 +326,16 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     sensor_pos, sensor_quat = default_sensor_pose_b(s)
     obj_pos, obj_quat = default_object_pose_b(spec, s, o.tip_radius_mm)
     r_tip = o.tip_radius_mm / 1000.0
-    parts = [f"{spec.name}_part{i}" for i in range(len(spec.parts))]
+    owners = [spec] + [x for x in others if x.name != spec.name]
+    named = [(f"{x.name}_part{i}", part, x) for x in owners for i, part in enumerate(x.parts)]
+    parts = [n for n, _, _ in named]
+    most_parts = max(len(x.parts) for x in owners)
 
     L: list[str] = []
     a = L.append
     # The model name is static in mjx.Model: keep the surface kind out of it so
     # that scenes differing only in surface share one compiled step.
-    a(f'<mujoco model="mjx_push_{spec.name}">')
+    a(f'<mujoco model="mjx_push_{spec.name if not others else "union"}">')
     a(f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->")
     a('  <compiler angle="radian" autolimits="true"/>')
     a(
@@ -337,7 +344,7 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     )
     a('  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>')
     if o.support == "feet":
-        a(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, len(parts))}"/></custom>')
+        a(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, most_parts)}"/></custom>')
     a("  <default>")
     a('    <geom contype="0" conaffinity="0"/>')
     a('    <default class="visual"><geom group="1" mass="0" density="0"/></default>')
@@ -347,7 +354,7 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
         f'    <hfield name="surface" nrow="{ext.nrow}" ncol="{ext.ncol}" size="{_f(ext.size_m)}" '
         f'elevation="{_hfield_elevation_xml(s)}"/>'
     )
-    for name, part in zip(parts, spec.parts):
+    for name, part, _ in named:
         if not isinstance(part, objects_mod.Cylinder):
             a(f'    <mesh name="{name}" vertex="{_f(prism_mesh_vertices_m(part))}"/>')
     a('    <material name="foam" rgba="0.78 0.8 0.82 1"/>')
@@ -363,8 +370,8 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
         f'      <inertial pos="{_f(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
         f'fullinertia="{_f([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
     )
-    for name, part in zip(parts, spec.parts):
-        a(f'      <geom name="{name}" {_part_geom(name, part)} rgba="{_f(spec.rgba)}"/>')
+    for name, part, owner in named:
+        a(f'      <geom name="{name}" {_part_geom(name, part)} rgba="{_f(owner.rgba)}"/>')
     feet = _feet(spec, o)
     for i, p in enumerate(feet):
         a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
@@ -392,10 +399,10 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions()) -> str:
     a("  <contact>")
     common = f'condim="{o.condim}" margin="0" gap="0"'
     tip_common = f'condim="{o.tip_condim}" margin="0" gap="0"'
-    for name in parts:
+    for name, _, owner in named:
         a(
             f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
-            f'friction="{_friction5(spec.tip_friction, o.tip_rolling_mm / 1000.0)}" '
+            f'friction="{_friction5(owner.tip_friction, o.tip_rolling_mm / 1000.0)}" '
             f'solref="{_f(o.tip_solref)}" solimp="{_f(o.tip_solimp)}"/>'
         )
     support_geoms = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else parts
@@ -457,10 +464,11 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
     )
 
 
-def build_model(obj, surface, options: SceneOptions = SceneOptions()) -> tuple[mujoco.MjModel, SceneIndex]:
-    """Compile a scene in C MuJoCo, with the exact (unrescaled) surface elevation in ``hfield_data``."""
+def build_model(obj, surface, options: SceneOptions = SceneOptions(), also=()) -> tuple[mujoco.MjModel, SceneIndex]:
+    """Compile a scene in C MuJoCo, with the exact (unrescaled) surface elevation in ``hfield_data`` (``also``:
+    :func:`build_mjcf`'s)."""
     s = surfaces_mod.surface_spec(surface)
-    model = mujoco.MjModel.from_xml_string(build_mjcf(obj, s, options))
+    model = mujoco.MjModel.from_xml_string(build_mjcf(obj, s, options, also))
     idx = scene_index(model)
     adr = model.hfield_adr[idx.hfield_id]
     data = surfaces_mod.hfield_data(s)

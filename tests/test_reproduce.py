@@ -43,6 +43,9 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--gains", "wavy=/nonexistent/g.json"], "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']"),
     (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
     (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
+    (["--timestep-ms", "50"], "timestep: must be between 0.5 and 20 ms, got 50.0 ms"),
+    (["--solver-iterations", "0", "6"], "solver iterations: must be in [1, 100], got 0"),
+    (["--solver-iterations", "6", "200"], "solver line-search iterations: must be in [1, 100], got 200"),
 ])
 def test_invalid_options_name_the_field(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as e:

@@ -1,0 +1,177 @@
+"""Union scenes (``mjx_push.scenes.union``): every object's parts on one body, one compiled program for all.
+
+A trial in the union scene must be the trial of its object's own scene. Checked against C MuJoCo (the union
+model with an object's variant rows written in, against the object's own model, stepped side by side), against
+MJX (one step from the same mid-push state), and end to end through ``mjx-push reproduce --one-program``.
+"""
+
+import json
+
+import jax
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_push import contact, reproduce, runner, trial
+from mjx_push.scenes import builder, objects, union
+
+#: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
+#: steps ends equal to rounding.
+C_QPOS_TOL_M = 1e-9
+#: MJX (float32), one step from the same state: the union's extra (parked) contacts change the order of sums.
+MJX_QVEL_TOL_M_S = 1e-4
+MJX_QPOS_TOL_M = 1e-6
+#: Padding a prism set changes how float32 minima are vectorised: an ulp or so of the distance.
+SDF_TOL_MM = 1e-4
+PUSH_STEPS = 300
+UNION_PAIR = ("blue_square", "mug")  # a one-part prism and a cylinder + mesh object
+
+
+@pytest.fixture(scope="module")
+def all_union():
+    return union.build_union(list(objects.BUILTIN_OBJECTS))
+
+
+def _pair_ids(m):
+    return {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_PAIR, i): i for i in range(m.npair)}
+
+
+def _push(m, d, start, steps):
+    """``steps`` steps of ``m`` with the tip moving from the mocap pose ``start`` (pos, quat) into the object."""
+    d.mocap_pos[:], d.mocap_quat[:] = start
+    for _ in range(steps):
+        d.mocap_pos[0, 0] += 0.0002  # 0.2 mm a step along base +x, into the object
+        mujoco.mj_step(m, d)
+
+
+def _own_and_union_c(u, name, surface):
+    """The object's own C model and the union C model holding its variant (pair frictions copied: in a trial
+    ``trial_model`` sets them from the trial's draws)."""
+    own, idx = builder.build_model(name, surface)
+    um = u.mj_model
+    union.apply_rows(um, u.index, u.rows[name])
+    pu = _pair_ids(um)
+    for n, i in _pair_ids(own).items():
+        um.pair_friction[pu[n]] = own.pair_friction[i]
+    um.hfield_data[:] = own.hfield_data
+    return own, idx, um
+
+
+@pytest.mark.parametrize("name", list(objects.BUILTIN_OBJECTS))
+def test_c_mujoco_union_push_equals_the_objects_own_scene(all_union, name):
+    own, idx, um = _own_and_union_c(all_union, name, "convex")
+    d1, d2 = mujoco.MjData(own), mujoco.MjData(um)
+    d1.qpos[:] = d2.qpos[:] = own.qpos0
+    start = own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]  # the surface's own start height
+    _push(own, d1, start, PUSH_STEPS)
+    _push(um, d2, start, PUSH_STEPS)
+    assert np.linalg.norm(d1.qpos[:3] - own.qpos0[:3]) > 0.05  # the push moved the object
+    assert d1.ncon == d2.ncon  # the parked parts never touch
+    np.testing.assert_allclose(d2.qpos, d1.qpos, rtol=0, atol=C_QPOS_TOL_M)
+
+
+def test_parked_parts_are_out_of_reach_and_own_parts_in_place(all_union):
+    m, b = all_union.mj_model, all_union.index.object_body_id
+    park = np.asarray(union.PARK_OFFSET_M)
+    owners = {name: builder.build_model(name, "planar")[0] for name in all_union.rows}
+    for g in range(m.body_geomadr[b], m.body_geomadr[b] + m.body_geomnum[b]):
+        gname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+        has = {n: mujoco.mj_name2id(own, mujoco.mjtObj.mjOBJ_GEOM, gname) for n, own in owners.items()}
+        for name, k in has.items():
+            if k >= 0:  # the object's own part or foot: where its own scene has it
+                np.testing.assert_array_equal(all_union.rows[name]["geom_pos"][g], owners[name].geom_pos[k])
+        if gname.startswith("foot"):
+            continue
+        (owner,) = [n for n, k in has.items() if k >= 0]
+        for name in owners:
+            if name != owner:  # everyone else's variant parks it
+                np.testing.assert_allclose(all_union.rows[name]["geom_pos"][g],
+                                           all_union.rows[owner]["geom_pos"][g] + park, rtol=0, atol=1e-12)
+    assert all_union.max_parts == max(len(o.parts) for o in objects.BUILTIN_OBJECTS.values())
+
+
+def test_mjx_step_in_the_union_equals_the_own_scene():
+    """One MJX step from a mid-push C MuJoCo state (tip in contact), in each object's own scene and the union."""
+    scene = runner.build_union_scene(list(UNION_PAIR))
+    step = jax.jit(mjx.step)
+    for name in ("mug",):  # its second object, with a cylinder and a mesh part (the C test covers every object)
+        own, idx = builder.build_model(name, "planar", runner.scene_options(runner.Physics()))
+        d = mujoco.MjData(own)
+        d.qpos[:] = own.qpos0
+        _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
+        assert idx.tip_geom_id in {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}  # pushing
+        mu = trial._with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
+        pu, friction = _pair_ids(scene.mj_model), np.asarray(mu.pair_friction).copy()
+        for n, i in _pair_ids(own).items():  # as trial_model sets them from a trial's draws
+            friction[pu[n]] = own.pair_friction[i]
+        mu = mu.replace(pair_friction=friction.astype(np.float32))
+        mo = mjx.put_model(own)
+
+        def state(m):
+            f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
+            return mjx.make_data(m).replace(qpos=f32(d.qpos), qvel=f32(d.qvel), mocap_pos=f32(d.mocap_pos),
+                                            mocap_quat=f32(d.mocap_quat))
+
+        a, b = step(mo, state(mo)), step(mu, state(mu))
+        assert float(np.abs(np.asarray(a.qvel)).max()) > 1e-3  # a state that moves
+        np.testing.assert_allclose(np.asarray(b.qvel), np.asarray(a.qvel), rtol=0, atol=MJX_QVEL_TOL_M_S)
+        np.testing.assert_allclose(np.asarray(b.qpos), np.asarray(a.qpos), rtol=0, atol=MJX_QPOS_TOL_M)
+
+
+def test_padded_prisms_have_the_same_signed_distance():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-120, 120, (64, 3)).astype(np.float32)
+    pts[:, 2] = rng.uniform(-10, 120, 64)
+    sdf = jax.jit(contact.sdf)
+    for name in ("blue_square", "mug", "yellow_triangle"):
+        parts = objects.BUILTIN_OBJECTS[name].parts
+        d0, n0 = sdf(contact.prism_set(parts), pts)
+        d1, n1 = sdf(contact.prism_set(parts, max_verts=12, max_parts=3), pts)
+        np.testing.assert_allclose(np.asarray(d1), np.asarray(d0), rtol=0, atol=SDF_TOL_MM)
+        np.testing.assert_allclose(np.asarray(n1), np.asarray(n0), rtol=0, atol=SDF_TOL_MM)
+    with pytest.raises(ValueError, match="max_parts=1 is smaller than the object's 2 parts"):
+        contact.prism_set(objects.BUILTIN_OBJECTS["mug"].parts, max_parts=1)
+
+
+def test_union_inputs_are_checked():
+    with pytest.raises(ValueError, match="objects: each object once"):
+        union.build_union(["mug", "mug"])
+    with pytest.raises(ValueError, match="objects: need at least one object"):
+        union.build_union([])
+    with pytest.raises(ValueError, match="SceneOptions.support: a union scene needs 'feet'"):
+        union.build_union(["blue_square"], builder.SceneOptions(support="mesh"))
+
+
+def test_with_variant_names_the_union_objects():
+    scene = runner.build_union_scene(list(UNION_PAIR))
+    fake = trial.TrialParams(*([np.zeros((3, 4, 4), np.float32)] * 11))  # only the batch size matters here
+    v = runner.with_variant(fake, scene, "mug")
+    assert v.variant.geom_pos.shape == (3,) + scene.mjx_model.geom_pos.shape
+    assert v.variant.prisms.verts_mm.shape[0] == 3
+    with pytest.raises(ValueError, match=r"object: 'circle' is not in this union scene; its objects: \['blue_square'"):
+        runner.with_variant(fake, scene, "circle")
+
+
+def test_for_timestep_keeps_each_phase_duration():
+    cfg = trial.TrialConfig()
+    c10 = trial.for_timestep(cfg, 0.010)
+    assert (c10.move_substeps, c10.tap_substeps, c10.settle_substeps, c10.back_substeps,
+            c10.initial_settle_substeps) == (4, 15, 3, 4, 20)
+    assert trial.for_timestep(cfg, trial.BASE_TIMESTEP_S) == cfg
+
+
+def test_one_program_run_saves_each_object_and_says_so(tmp_path):
+    """Experiment 2 (blue square, planar) and 3 (mug) in one compiled union program through a pool of 2 slots."""
+    out = tmp_path / "rep"
+    argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_PAIR, "--surfaces", "planar",
+            "--trials", "1", "--max-moves", "3", "--pool-slots", "2", "--one-program", "--compile-workers", "0",
+            "--no-progress"]
+    assert reproduce.main(argv) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert [(t["experiment"], t["object"]) for t in doc["trials"]] == [("exp2", "blue_square")] * 3 + [("exp3", "mug")]
+    assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 3 for t in doc["trials"])
+    for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1)):
+        unit = reproduce.report.load_unit(out / "raw" / f"{key}.npz")
+        assert unit.meta["one_program"] is True and unit.meta["n_trials"] == n
+        assert unit.meta["physics"]["timestep_s"] == pytest.approx(0.005)
