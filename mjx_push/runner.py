@@ -157,6 +157,8 @@ def draw_params(
     obj = scene.object
     n = len(specs)
     qpos, T_start, T_target, hfield = [], [], [], []
+    # Trials share few starts, targets and surfaces: each distinct one is converted once (the same values).
+    starts, targets, fields = {}, {}, {}
     for s in specs:
         jit_place = dataclasses.replace(
             s.placement,
@@ -164,12 +166,20 @@ def draw_params(
             angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg),
         )
         surface = scene_surfaces.resolve(s.surface, surfaces)
-        T_s = start_matrix(s.start_w, surface)
+        key = (tuple(s.start_w), surface)
+        if key not in starts:
+            starts[key] = start_matrix(s.start_w, surface)
+        T_s = starts[key]
         q, _ = placement_mod.place_object(T_s, obj, surface, jit_place, scene.prisms)
         qpos.append(q)
         T_start.append(T_s)
-        T_target.append(np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32))))
-        hfield.append(scene_surfaces.hfield_data(surface))
+        if tuple(s.target_w) not in targets:
+            targets[tuple(s.target_w)] = np.asarray(
+                frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32)))
+        T_target.append(targets[tuple(s.target_w)])
+        if surface not in fields:
+            fields[surface] = scene_surfaces.hfield_data(surface)
+        hfield.append(fields[surface])
 
     def scale(sd):
         return np.clip(1 + rng.normal(0, sd, n), 0.5, 1.5)
