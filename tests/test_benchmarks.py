@@ -205,6 +205,20 @@ def test_pool_throughput_rejects_bad_sizes():
     assert r.returncode == 2 and "--distinct: must be >= 1, got 0" in r.stderr
 
 
+def test_setup_time_times_a_shard_and_rejects_bad_counts(tmp_path):
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    script = str(ROOT / "benchmarks" / "setup_time.py")
+    r = subprocess.run([sys.executable, script, "--shards", "0"], cwd=ROOT, env=env, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and "--shards: must be >= 1, got 0" in r.stderr
+    out = tmp_path / "t.json"
+    r = subprocess.run([sys.executable, script, "--experiment", "exp3", "--object", "mug", "--shards", "1", "--out",
+                        str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert d["object"] == "mug" and d["shards"][0]["trials"] == 10 and d["shards"][0]["ms_per_trial"] > 0
+
+
 def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
     """tip_creep.py: the contact phases add up, and the pyramidal cone's soft friction creeps more than the elliptic's."""
     import tip_creep
