@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_push import experiments, results, trial
+from mjx_push.scenario import Physics
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -803,13 +804,26 @@ def _runs_table(units) -> str:
                      "batch setup / compile / run (s)", "mode", "schedule"], rows)
 
 
+#: The physics every documented figure used (``scenario.Physics()``'s speed settings): a run with others says so.
+DEFAULT_PHYSICS = {k: getattr(Physics(), k) for k in ("timestep_s", "iterations", "ls_iterations")}
+
+
 def _schedule(meta: dict) -> str:
-    """How a batch ran: fixed chunks, or a refilling pool and its use of the slot-moves."""
+    """How a batch ran: fixed chunks, or a refilling pool and its use of the slot-moves; in one program for every
+    object (``--one-program``); with speed settings other than the default physics."""
     if meta.get("pool_slots"):
         st = meta.get("pool_stats") or {}
         use = f", {st['utilisation'] * 100:.0f} % used" if "utilisation" in st else ""
-        return f"pool of {meta['pool_slots']}{use}"
-    return f"chunks of {meta['chunk']}" if meta.get("chunk") else "-"
+        how = f"pool of {meta['pool_slots']}{use}"
+    else:
+        how = f"chunks of {meta['chunk']}" if meta.get("chunk") else "-"
+    if meta.get("one_program"):
+        how += "; one program for all objects"
+    ph = meta.get("physics") or {}
+    if any(ph.get(k, v) != v for k, v in DEFAULT_PHYSICS.items()):
+        how += (f"; physics {ph.get('timestep_s', 0.005) * 1000:g} ms, Newton {ph.get('iterations', 10)}/"
+                f"{ph.get('ls_iterations', 10)}")
+    return how
 
 
 def _summary_table(aggs) -> str:

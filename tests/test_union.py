@@ -175,3 +175,5 @@ def test_one_program_run_saves_each_object_and_says_so(tmp_path):
         unit = reproduce.report.load_unit(out / "raw" / f"{key}.npz")
         assert unit.meta["one_program"] is True and unit.meta["n_trials"] == n
         assert unit.meta["physics"]["timestep_s"] == pytest.approx(0.005)
+    text = (out / "report.md").read_text()
+    assert "pool of 2" in text and "one program for all objects" in text and "physics 5 ms" not in text
