@@ -99,14 +99,16 @@ def build_union_scene(objs: Sequence, physics: Physics = Physics()) -> UnionScen
     """The union scene of ``objs`` (``ObjectSpec``s or built-in names), put on the device."""
     options = scene_options(physics)
     u = scene_union.build_union(objs, options)
-    specs = [o if isinstance(o, scene_objects.ObjectSpec) else scene_objects.get_object(o) for o in objs]
+    # Every object's contact geometry padded to the largest polygon (as prism_set counts it) and part count.
+    max_verts = max(int(contact.prism_set(spec.parts).verts_mm.shape[1]) for spec in u.objects)
     variants = {}
-    for spec in specs:
+    for spec in u.objects:
         rows = {k: jnp.asarray(v, jnp.float32) for k, v in u.rows[spec.name].items()}
         variants[spec.name] = trial.ObjectVariant(
-            **rows, prisms=contact.prism_set(spec.parts, max_verts=u.max_verts, max_parts=u.max_parts))
-    return UnionScene(u.mj_model, mjx.put_model(u.mj_model), _static(u.index, options),
-                      variants[specs[0].name].prisms, specs[0], variants)
+            **rows, prisms=contact.prism_set(spec.parts, max_verts=max_verts, max_parts=u.max_parts))
+    first = u.objects[0]
+    return UnionScene(u.mj_model, mjx.put_model(u.mj_model), _static(u.index, options), variants[first.name].prisms,
+                      first, variants)
 
 
 def with_variant(params: trial.TrialParams, scene: UnionScene, name: str) -> trial.TrialParams:
@@ -173,10 +175,10 @@ def draw_params(
         q, _ = placement_mod.place_object(T_s, obj, surface, jit_place, scene.prisms)
         qpos.append(q)
         T_start.append(T_s)
-        if tuple(s.target_w) not in targets:
-            targets[tuple(s.target_w)] = np.asarray(
-                frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32)))
-        T_target.append(targets[tuple(s.target_w)])
+        target = tuple(s.target_w)
+        if target not in targets:
+            targets[target] = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32)))
+        T_target.append(targets[target])
         if surface not in fields:
             fields[surface] = scene_surfaces.hfield_data(surface)
         hfield.append(fields[surface])

@@ -110,6 +110,10 @@ class SceneStatic:
     hfield_shape: tuple[int, int]
 
 
+#: The object body's rows an :class:`ObjectVariant` sets (one value each, from the object's own scene).
+OBJECT_BODY_FIELDS = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_invweight0")
+
+
 @struct.dataclass
 class ObjectVariant:
     """Which object of a union scene (``mjx_push.scenes.union``) a trial pushes, as model rows.
@@ -258,15 +262,8 @@ def _with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Mode
     if v is None:
         return model
     dt = model.body_mass.dtype
-    return model.replace(
-        geom_pos=v.geom_pos.astype(dt),
-        geom_quat=v.geom_quat.astype(dt),
-        body_mass=model.body_mass.at[b].set(v.body_mass.astype(dt)),
-        body_inertia=model.body_inertia.at[b].set(v.body_inertia.astype(dt)),
-        body_ipos=model.body_ipos.at[b].set(v.body_ipos.astype(dt)),
-        body_iquat=model.body_iquat.at[b].set(v.body_iquat.astype(dt)),
-        body_invweight0=model.body_invweight0.at[b].set(v.body_invweight0.astype(dt)),
-    )
+    rows = {f: getattr(model, f).at[b].set(getattr(v, f).astype(dt)) for f in OBJECT_BODY_FIELDS}
+    return model.replace(geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt), **rows)
 
 
 def trial_prisms(prisms: contact.PrismSet, p: TrialParams) -> contact.PrismSet:

@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 
 from mjx_push.scenes import builder
+from mjx_push.trial import OBJECT_BODY_FIELDS
 
 #: Where (object body frame, m) a parked part sits relative to its place: far above the foam and the tip.
 PARK_OFFSET_M = (0.0, 0.0, 5.0)
@@ -34,18 +35,16 @@ PARK_OFFSET_M = (0.0, 0.0, 5.0)
 
 @dataclasses.dataclass(frozen=True)
 class UnionModel:
-    """A compiled union scene: the C model, its index, and each object's variant rows (NumPy)."""
+    """A compiled union scene: the C model, its index, its objects and each object's variant rows (NumPy)."""
 
     mj_model: mujoco.MjModel
     index: builder.SceneIndex
-    names: tuple[str, ...]
-    #: ``{object name: {"geom_pos", "geom_quat", "body_mass", "body_inertia", "body_ipos", "body_iquat",
-    #: "body_invweight0"}}``, the shapes of :class:`mjx_push.trial.ObjectVariant`'s model rows.
+    objects: tuple  # the ObjectSpecs, in the order given
+    #: ``{object name: {"geom_pos", "geom_quat", *trial.OBJECT_BODY_FIELDS}}``, the shapes of
+    #: :class:`mjx_push.trial.ObjectVariant`'s model rows.
     rows: dict
     #: Parts of the object with the most (every object's contact geometry is padded to it).
     max_parts: int
-    #: Vertices of the largest prism polygon of any object.
-    max_verts: int
 
 
 def _geom_id(model, name: str) -> int:
@@ -84,14 +83,9 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
                 pos[g], quat[g] = own.geom_pos[k], own.geom_quat[k]
             else:
                 pos[g] = model.geom_pos[g] + park
-        rows[spec.name] = {
-            "geom_pos": pos, "geom_quat": quat,
-            "body_mass": np.asarray(own.body_mass[ob]), "body_inertia": own.body_inertia[ob].copy(),
-            "body_ipos": own.body_ipos[ob].copy(), "body_iquat": own.body_iquat[ob].copy(),
-            "body_invweight0": own.body_invweight0[ob].copy(),
-        }
-    max_verts = max(3 if getattr(p, "radius_mm", 0) else len(p.vertices_mm) for s in specs for p in s.parts)
-    return UnionModel(model, index, tuple(names), rows, max(len(s.parts) for s in specs), max_verts)
+        rows[spec.name] = {"geom_pos": pos, "geom_quat": quat,
+                           **{f: np.array(getattr(own, f)[ob]) for f in OBJECT_BODY_FIELDS}}
+    return UnionModel(model, index, tuple(specs), rows, max(len(s.parts) for s in specs))
 
 
 def apply_rows(model: mujoco.MjModel, index: builder.SceneIndex, rows: dict) -> None:
@@ -99,5 +93,5 @@ def apply_rows(model: mujoco.MjModel, index: builder.SceneIndex, rows: dict) -> 
     b = index.object_body_id
     model.geom_pos[:] = rows["geom_pos"]
     model.geom_quat[:] = rows["geom_quat"]
-    for f in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_invweight0"):
+    for f in OBJECT_BODY_FIELDS:
         getattr(model, f)[b] = rows[f]
