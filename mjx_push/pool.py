@@ -34,7 +34,7 @@ from flax import struct
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from mjx_push import contact, control, trial
+from mjx_push import contact, control, program_store, trial
 
 #: Iterations per jitted chunk: a host check (and progress) every this many moves.
 DEFAULT_CHUNK_MOVES = 25
@@ -131,7 +131,16 @@ class Pool:
 
     def _iterate(self, model, prisms, params, extra, st: PoolState) -> PoolState:
         n = st.done.shape[0]
-        new, rec = jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(model, prisms, extra, st.params, st.carry)
+        all_done = jnp.all(st.done)
+
+        def moved(_):
+            return jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(model, prisms, extra, st.params,
+                                                                                st.carry)
+
+        def frozen(_):  # every trial is done: a move would change nothing (the host runs one chunk ahead)
+            return st.carry, trial.MoveRecord.zeros((self.slots,), st.params.T_start.dtype)
+
+        new, rec = jax.lax.cond(all_done, frozen, moved, None)
         active = rec.active
         records = st.records
         if records is not None:
@@ -156,7 +165,7 @@ class Pool:
             results=results,
             records=records,
             done=st.done.at[eid].set(True, mode="drop"),
-            iterations=st.iterations + 1,
+            iterations=st.iterations + jnp.where(all_done, 0, 1).astype(jnp.int32),
         )
 
     def _advance(self, model, prisms, params, extra, st: PoolState) -> PoolState:
@@ -180,12 +189,18 @@ class Pool:
         """An upper bound on the iterations ``n_trials`` need (each slot plays at most ``max_moves`` per trial)."""
         return math.ceil(n_trials / self.slots) * self.cfg.max_moves + self.cfg.max_moves
 
-    def compile(self, model, prisms, params, extra=None) -> "CompiledPool":
-        """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs)."""
-        lowered = self.init_fn.lower(model, prisms, params, extra)
-        adv = self.advance_fn.lower(model, prisms, params, extra, lowered.out_info).compile()
-        init = lowered.compile()
-        return CompiledPool(self, init, adv)
+    def compile(self, model, prisms, params, extra=None, store: bool = True) -> "CompiledPool":
+        """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs).
+
+        With ``store`` (and the compile cache on), both programs come from :mod:`mjx_push.program_store` where a
+        run before stored them, checked in the background: see :meth:`CompiledPool.confirmed`."""
+        a_init = (model, prisms, params, extra)
+        init = program_store.load_or_compile("mjx_push.pool.init", self, a_init,
+                                             lambda: self.init_fn.lower(*a_init), use_store=store)
+        a_adv = (*a_init, init.compiled.out_info)
+        adv = program_store.load_or_compile("mjx_push.pool.advance", self, a_adv,
+                                            lambda: self.advance_fn.lower(*a_adv), use_store=store)
+        return CompiledPool(self, init.compiled, adv.compiled, (init, adv))
 
 
 def default_slots(n: int, backend: str, accelerator_batch: int) -> int:
@@ -223,6 +238,23 @@ class CompiledPool:
     pool: Pool
     init_fn: Callable
     advance_fn: Callable
+    programs: tuple = ()  # the program_store.Program of each, when compiled through the store
+
+    @property
+    def source(self) -> str:
+        """``stored`` when both programs came from the store, else ``compiled``."""
+        return "stored" if self.programs and all(p.source == "stored" for p in self.programs) else "compiled"
+
+    def confirmed(self) -> bool:
+        """Whether stored programs are the ones tracing gives now (waits for their checks): results of an
+        unconfirmed pool must be thrown away and the pool compiled again."""
+        return all([p.confirmed() for p in self.programs])
+
+
+@jax.jit
+def _progress(st: PoolState):
+    """Finished trials and iterations played: two scalars for the host."""
+    return st.done.sum(), st.iterations
 
 
 def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, extra=None, progress: bool = True,
@@ -243,10 +275,15 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     finished = 0
     iterations = 0
+    # One chunk runs ahead of the host: the device never waits for the host's check (or for a host thread that
+    # holds the interpreter, e.g. program_store's background check). Its chunk after the last trial ends is
+    # skipped on the device (``_advance``), so it costs almost nothing.
+    st = pool.advance_fn(model, prisms, params, extra, st)
     while True:
+        done, its = _progress(st)  # read before ``st`` is donated to the next chunk
         st = pool.advance_fn(model, prisms, params, extra, st)
-        iterations = int(st.iterations)
-        now = int(np.asarray(st.done).sum())
+        iterations = int(its)
+        now = int(done)
         bar.update(now - finished)
         finished = now
         if finished == n:
