@@ -843,11 +843,22 @@ def _cell_table(cells, keys) -> str:
 
 
 def write_report(out_dir, units: list, notes_text: str | None = None, command: str | None = None,
-                 skipped=(), generated: str | None = None) -> dict:
-    """Write results.json, the CSVs, the PNGs and report.md for ``units``; returns the results.json content."""
+                 skipped=(), generated: str | None = None, figure_executor=None) -> dict:
+    """Write results.json, the CSVs, the PNGs and report.md for ``units``; returns the results.json content.
+
+    ``figure_executor``: a ``concurrent.futures`` executor (processes, already started) that draws the figures
+    side by side while this process writes the tables; None draws them here, one after the other."""
     import datetime
 
     from mjx_push import figures
+
+    pending = []
+
+    def draw(fn, *args, **kw):
+        if figure_executor is None:
+            fn(*args, **kw)
+        else:
+            pending.append(figure_executor.submit(fn, *args, **kw))
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -862,16 +873,16 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
         for u in sel("exp1")[:1]:
             if u.records:
                 figs[f"{p}_exp1"] = f"fig9_exp1_{p}.png"
-                figures.fig9(out / figs[f"{p}_exp1"], u, title_suffix=suffix)
+                draw(figures.fig9, out / figs[f"{p}_exp1"], u, title_suffix=suffix)
         if sel("exp2") and all(u.records for u in sel("exp2")):
             figs[f"{p}_exp2"] = f"fig10_exp2_{p}.png"
-            figures.fig10(out / figs[f"{p}_exp2"], sel("exp2"), title_suffix=suffix)
+            draw(figures.fig10, out / figs[f"{p}_exp2"], sel("exp2"), title_suffix=suffix)
         if sel("exp3") and all(u.records for u in sel("exp3")):
             figs[f"{p}_exp3"] = f"fig11_exp3_{p}.png"
-            figures.fig11(out / figs[f"{p}_exp3"], sel("exp3"), title_suffix=suffix)
+            draw(figures.fig11, out / figs[f"{p}_exp3"], sel("exp3"), title_suffix=suffix)
         for u in sel("map")[:1]:
             figs[f"{p}_map"] = f"map_{p}.png"
-            figures.robustness_map(out / figs[f"{p}_map"], u, title_suffix=suffix)
+            draw(figures.robustness_map, out / figs[f"{p}_map"], u, title_suffix=suffix)
     doc = {
         "generated": generated,
         "command": command,
@@ -895,6 +906,8 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
     write_csv(out / "cells.csv", cells, CELL_COLUMNS)
     write_csv(out / "aggregates.csv", aggs, AGGREGATE_COLUMNS)
     write_csv(out / "trials.csv", trows, TRIAL_COLUMNS)
+    for f in pending:  # every figure drawn (a failure raises here) before report.md points at them
+        f.result()
     (out / "report.md.tmp").write_text(render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped,
                                                       generated))
     (out / "report.md.tmp").replace(out / "report.md")

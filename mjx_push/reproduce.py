@@ -587,6 +587,54 @@ def _on_cpu():
             yield
 
 
+class _FigureProcesses:
+    """Processes that draw the report's figures side by side, started (and their imports done) while the
+    trials run; a large run only (:data:`FIGURE_PROCESSES_MIN_TRIALS`), with CPUs to spare."""
+
+    def __init__(self):
+        self.executor = None
+
+    def start(self, n_trials: int) -> None:
+        if (self.executor is not None or n_trials < FIGURE_PROCESSES_MIN_TRIALS
+                or (os.cpu_count() or 1) < FIGURE_PROCESSES_MIN_CPUS):
+            return
+        import multiprocessing as mp
+
+        old = os.environ.get("JAX_PLATFORMS")
+        os.environ["JAX_PLATFORMS"] = "cpu"  # the spawned processes must not claim the accelerator
+        try:
+            self.executor = cf.ProcessPoolExecutor(FIGURE_PROCESSES, mp_context=mp.get_context("spawn"),
+                                                   initializer=_figure_worker_init)
+            for _ in range(FIGURE_PROCESSES):  # spawns each process now, not when the report starts
+                self.executor.submit(time.sleep, 0)
+        finally:
+            if old is None:
+                os.environ.pop("JAX_PLATFORMS", None)
+            else:
+                os.environ["JAX_PLATFORMS"] = old
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+            self.executor = None
+
+
+#: Figure processes (Experiments 1, 2, 3 and the map: at most three are drawn for a run of the paper's experiments).
+FIGURE_PROCESSES = 3
+#: Runs with fewer trials draw their figures in the main process (a spawned process costs seconds of imports).
+FIGURE_PROCESSES_MIN_TRIALS = 300
+#: ... and on hosts with fewer CPUs (their cores run the trials or the set-up).
+FIGURE_PROCESSES_MIN_CPUS = 4
+_FIGURES = _FigureProcesses()
+
+
+def _figure_worker_init():
+    import importlib
+
+    _worker_init()
+    importlib.import_module("mjx_push.figures")  # matplotlib and the figure code, before the first figure
+
+
 def _worker_init():
     import logging
 
@@ -690,16 +738,19 @@ def trial_pool(scene, tcfg, perception: str, slots: int, step_fn=None):
                      step_fn=step_fn), extra
 
 
-def _compile(fn, scene, params_chunk, extra):
-    """AOT-compile a group's program: a batch function for ``params_chunk``'s shape, or a pool for its trials."""
-    from mjx_push import pool
+def _compile(fn, scene, params_chunk, extra, static=None):
+    """AOT-compile a group's program: a batch function for ``params_chunk``'s shape (``static``: what else fixes
+    it), or a pool for its trials; both through :mod:`mjx_push.program_store`. Returns ``(callable, programs,
+    seconds)``: the store's :class:`~mjx_push.program_store.Program` of each, to confirm before keeping results."""
+    from mjx_push import pool, program_store
 
     t0 = time.perf_counter()
     if isinstance(fn, pool.Pool):
         compiled = fn.compile(scene.mjx_model, scene.prisms, params_chunk, extra)
-    else:
-        compiled = fn.lower(scene.mjx_model, scene.prisms, params_chunk, extra).compile()
-    return compiled, time.perf_counter() - t0
+        return compiled, compiled.programs, time.perf_counter() - t0
+    args = (scene.mjx_model, scene.prisms, params_chunk, extra)
+    prog = program_store.load_or_compile("mjx_push.reproduce.batch", static, args, lambda: fn.lower(*args))
+    return prog.compiled, (prog,), time.perf_counter() - t0
 
 
 def default_compile_workers(backend: str) -> int:
@@ -795,12 +846,16 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
             p.unlink()
     elif not cfg.report_only:
         check_sheet(cfg)
-    if not cfg.report_only:
-        skipped = simulate(cfg, t_start)
-    t_report = time.perf_counter()
-    units = report.load_units(cfg.raw_dir)
-    notes = Path(cfg.notes).read_text() if cfg.notes else None
-    doc = report.write_report(cfg.out, units, notes_text=notes, command=command, skipped=skipped)
+    try:
+        if not cfg.report_only:
+            skipped = simulate(cfg, t_start)
+        t_report = time.perf_counter()
+        units = report.load_units(cfg.raw_dir)
+        notes = Path(cfg.notes).read_text() if cfg.notes else None
+        doc = report.write_report(cfg.out, units, notes_text=notes, command=command, skipped=skipped,
+                                  figure_executor=_FIGURES.executor)
+    finally:
+        _FIGURES.close()
     _log(f"wrote {cfg.out}/report.md, results.json, cells.csv, aggregates.csv, trials.csv, "
          f"{', '.join(doc['figures'].values()) or 'no figures'} ({len(units)} result sets, "
          f"{time.perf_counter() - t_report:.1f} s)")
@@ -924,8 +979,7 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
     """Set up, compile and run every object's batch, saving each as it finishes; returns the skipped units."""
     import jax
 
-    from mjx_push import pool as trial_pool_mod
-    from mjx_push import runner, trial
+    from mjx_push import trial
 
     plans = plan_units(cfg)
     n_total = sum(len(p) for p in plans)
@@ -951,12 +1005,14 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
         # Keep a window of groups compiling, so few compiles outlive a time limit.
         for h in window if pool is not None else ():
             if h.name not in futures:
-                futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra)
+                futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra,
+                                              (h.scene.static, tcfg, cfg.perception, cfg.step_fn()))
 
     try:
         groups = plan_groups(cfg, plans, tcfg, backend)
         params_of, workers, t_setup = drawn.result()
         _log(f"set-up of {n_total} trials: {t_setup:.1f} s ({workers} process(es))")
+        _FIGURES.start(n_total)  # their imports run beside the compile and the trials
         for g in groups:
             fill_params(cfg, g, params_of)
         for k, g in enumerate(groups):
@@ -968,29 +1024,28 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
                 break
             submit(groups[k:k + n_threads + 1])
             t_w = time.perf_counter()
-            compiled, t_compile = futures[g.name].result() if g.name in futures else (g.fn, None)
+            compiled, programs, t_compile = futures[g.name].result() if g.name in futures else (g.fn, (), None)
             wait = time.perf_counter() - t_w
-            t_r = time.perf_counter()
             label = f"[{k + 1}/{len(groups)}] {g.name}"
-            if g.pooled:
-                res, rec, stats = trial_pool_mod.run(compiled, g.scene.mjx_model, g.scene.prisms, g.params, g.extra,
-                                                     progress=cfg.progress, desc=label)
-                how = (f"through a pool of {g.chunk} slots ({stats['iterations']} moves, "
-                       f"{stats['utilisation'] * 100:.0f} % of slot-moves used)")
-            else:
-                res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress,
-                                             desc=label, batch_fn=compiled, extra=g.extra)
-                stats, how = None, f"in chunks of {g.chunk}"
-            t_run = time.perf_counter() - t_r
+            res, rec, stats, how, t_run = _run_group(cfg, g, tcfg, compiled, label)
+            if not all([p.confirmed() for p in programs]):  # a stored program that tracing no longer gives
+                _log(f"{label}: the stored program is not the current one; compiling again and rerunning")
+                t0 = time.perf_counter()
+                compiled, programs, t_compile = _compile(g.fn, g.scene, g.compile_args(), g.extra,
+                                                         (g.scene.static, tcfg, cfg.perception, cfg.step_fn()))
+                wait += time.perf_counter() - t0
+                res, rec, stats, how, t_run = _run_group(cfg, g, tcfg, compiled, label)
+            loaded = programs and all(p.source == "stored" for p in programs)
             _log(f"{label}: {g.n} trials {how}, "
-                 + (f"compile {t_compile:.1f} s (waited {wait:.1f} s), run {t_run:.1f} s" if t_compile is not None
-                    else f"run {t_run:.1f} s (incl. compile)"))
+                 + (f"{'loaded stored program' if loaded else 'compile'} {t_compile:.1f} s (waited {wait:.1f} s), "
+                    f"run {t_run:.1f} s" if t_compile is not None else f"run {t_run:.1f} s (incl. compile)"))
             keep = np.arange(g.n)
             meta = {**dev, "wall_s": {"setup": round(t_setup * g.n / n_total, 2),
                                       "compile": None if t_compile is None else round(t_compile, 2),
                                       "run": round(t_run, 2)},
                     "batch_trials": g.n, "chunk": None if g.pooled else g.chunk,
                     "pool_slots": g.chunk if g.pooled else 0, "pool_stats": stats,
+                    "program": "stored" if loaded else "compiled",
                     "trial_config": dataclasses.asdict(tcfg)}
             t_save = time.perf_counter()
             save_group(cfg, g, _take(res, keep), _take(rec, keep), meta)
@@ -1000,6 +1055,24 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     return skipped
+
+
+def _run_group(cfg: ReproduceConfig, g: Group, tcfg, compiled, label: str):
+    """Run a group's trials with its compiled program: ``(results, records, pool stats, how, seconds)``."""
+    from mjx_push import pool as trial_pool_mod
+    from mjx_push import runner
+
+    t0 = time.perf_counter()
+    if g.pooled:
+        res, rec, stats = trial_pool_mod.run(compiled, g.scene.mjx_model, g.scene.prisms, g.params, g.extra,
+                                             progress=cfg.progress, desc=label)
+        how = (f"through a pool of {g.chunk} slots ({stats['iterations']} moves, "
+               f"{stats['utilisation'] * 100:.0f} % of slot-moves used)")
+    else:
+        res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress,
+                                     desc=label, batch_fn=compiled, extra=g.extra)
+        stats, how = None, f"in chunks of {g.chunk}"
+    return res, rec, stats, how, time.perf_counter() - t0
 
 
 def write_archive(out_dir, archive) -> None:

@@ -313,6 +313,27 @@ def test_report_from_synthetic_units(tmp_path):
         assert f"]({f})" in md
 
 
+def test_figures_drawn_in_other_processes_are_the_same_files(tmp_path, monkeypatch):
+    """A large run draws its figures in processes started during the trials: the same bytes as drawn here."""
+    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=1, exp2_objects=("circle",), exp3_objects=("mug",),
+                                    exp3_trials=1, map_grid=(2, 2))
+    units = [_synthetic_unit(plan, i) for i, plan in enumerate(reproduce.plan_units(cfg))]
+    here = report.write_report(tmp_path / "here", units, generated="t")
+    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES", 2)
+    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES_MIN_TRIALS", 1)
+    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES_MIN_CPUS", 1)
+    procs = reproduce._FigureProcesses()
+    procs.start(1)
+    assert procs.executor is not None
+    try:
+        there = report.write_report(tmp_path / "there", units, generated="t", figure_executor=procs.executor)
+    finally:
+        procs.close()
+    assert here["figures"] == there["figures"] and len(here["figures"]) == 4
+    for f in list(here["figures"].values()) + ["report.md", "results.json", "trials.csv"]:
+        assert (tmp_path / "here" / f).read_bytes() == (tmp_path / "there" / f).read_bytes(), f
+
+
 # --- one tiny real run ----------------------------------------------------------------------------------------
 
 
