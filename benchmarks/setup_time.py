@@ -1,34 +1,104 @@
-"""Time the set-up of `mjx-push reproduce`: drawing (placing and randomising) the trials of one experiment, shard by
-shard, in this process on the CPU. The first shard includes the placement's JIT compiles; later ones are the
-steady per-trial cost that the set-up's worker processes pay.
+"""Time the set-up of `mjx-push reproduce`: drawing (placing and randomising) trials on the CPU.
+
+Shard mode (default) draws the shards of one experiment one after the other in this process: the first shard
+includes the placement's JIT compiles; later ones are the steady per-trial cost that the set-up's worker processes
+pay. ``--plan`` times the whole ``reproduce.set_up`` of the 710 trials of Experiments 1-3 (or ``--experiments``)
+with each ``--workers`` count, and the bare start of a pool of that many worker processes that import the set-up
+modules (what each worker pays before its first shard); ``--save`` keeps the drawn trials (NPZ), ``--compare``
+reports each array's largest difference from such a file.
 
     python benchmarks/setup_time.py [--experiment exp1] [--object blue_square] [--shards 2] [--out FILE.json]
+    python benchmarks/setup_time.py --plan [--workers 1 2] [--save FILE.npz] [--compare FILE.npz] [--out FILE.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
 
+import numpy as np
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--experiment", default="exp1", choices=["exp1", "exp2", "exp3"])
-    ap.add_argument("--object", default=None, help="the experiment's object (default: its first)")
-    ap.add_argument("--shards", type=int, default=2, help="shards of 64 trials to time (default 2)")
-    ap.add_argument("--out", default=None, help="also write the timings here (JSON)")
-    a = ap.parse_args(argv)
-    if a.shards < 1:
-        ap.error(f"--shards: must be >= 1, got {a.shards}")
-    t0 = time.perf_counter()
-    import jax
 
-    jax.config.update("jax_platforms", "cpu")
+def _import_setup(_):
+    """What a set-up worker imports before its first shard (run in the pool)."""
+    import importlib
+
+    return [importlib.import_module(f"mjx_push.{m}").__name__ for m in ("reproduce", "runner")]
+
+
+def time_spawn(workers: int) -> float:
+    """Seconds to start ``workers`` spawned processes that have each imported the set-up modules."""
+    import multiprocessing as mp
+    import os
+
     from mjx_push import reproduce
 
-    t_import = time.perf_counter() - t0
+    os.environ["JAX_PLATFORMS"] = "cpu"
+    t = time.perf_counter()
+    with mp.get_context("spawn").Pool(workers, initializer=reproduce._worker_init) as pool:
+        pool.map(_import_setup, range(workers), chunksize=1)
+    return time.perf_counter() - t
+
+
+def flat_params(params_of: dict, plans: list) -> dict:
+    """``{experiment/object/field: array}`` of set-up's drawn trials (the plans in order)."""
+    import jax
+
+    out = {}
+    for p in plans:
+        leaves = jax.tree_util.tree_leaves_with_path(params_of[id(p)])
+        for path, x in leaves:
+            out[f"{p.experiment}/{p.object}/{jax.tree_util.keystr(path)}"] = np.asarray(x)
+    return out
+
+
+def compare(a: dict, b: dict) -> dict:
+    """Largest absolute difference of each field (over every unit) between two :func:`flat_params`."""
+    if a.keys() != b.keys():
+        raise SystemExit(f"--compare: the arrays differ: {sorted(a.keys() ^ b.keys())[:5]}")
+    diff: dict = {}
+    for k in a:
+        field = k.split("/", 2)[2]
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        if x.shape != y.shape or x.dtype != y.dtype:
+            raise SystemExit(f"--compare: {k}: {x.shape} {x.dtype} vs {y.shape} {y.dtype}")
+        d = float(np.max(np.abs(x.astype(np.float64) - y.astype(np.float64)), initial=0.0))
+        diff[field] = max(diff.get(field, 0.0), d)
+    return diff
+
+
+def plan_mode(a) -> dict:
+    from mjx_push import reproduce
+
+    cfg = reproduce.ReproduceConfig(out="/tmp/setup_time_unused", perception="cnn", experiments=tuple(a.experiments))
+    plans = reproduce.plan_units(cfg)
+    n = sum(len(p) for p in plans)
+    rows = []
+    for w in a.workers:
+        spawn = time_spawn(w) if w > 1 else 0.0
+        t = time.perf_counter()
+        params_of, used = reproduce.set_up(dataclasses.replace(cfg, workers=w), plans, progress=False)
+        dt = time.perf_counter() - t
+        rows.append({"workers": used, "trials": n, "set_up_s": round(dt, 2), "spawn_import_s": round(spawn, 2)})
+        print(f"set-up of {n} trials, {used} process(es): {dt:.2f} s (a bare pool's spawn and imports "
+              f"{spawn:.2f} s)", flush=True)
+    doc = {"experiments": list(a.experiments), "runs": rows}
+    flat = flat_params(params_of, plans)
+    if a.save:
+        np.savez(a.save, **flat)
+    if a.compare:
+        with np.load(a.compare) as ref:
+            doc["max_abs_diff"] = compare(flat, dict(ref))
+        print("largest difference from", a.compare, json.dumps(doc["max_abs_diff"]), flush=True)
+    return doc
+
+
+def shard_mode(a, ap) -> dict:
+    from mjx_push import reproduce
+
     cfg = reproduce.ReproduceConfig(out="/tmp/setup_time_unused", experiments=(a.experiment,))
     plans = [p for p in reproduce.plan_units(cfg) if a.object in (None, p.object)]
     if not plans:
@@ -42,8 +112,35 @@ def main(argv=None) -> int:
         rows.append({"shard": k, "trials": len(task[1]), "seconds": round(dt, 3),
                      "ms_per_trial": round(1000 * dt / len(task[1]), 1)})
         print(f"shard {k}: {len(task[1])} trials in {dt:.2f} s ({rows[-1]['ms_per_trial']} ms a trial)", flush=True)
-    doc = {"experiment": a.experiment, "object": plans[0].object, "import_s": round(t_import, 2), "shards": rows,
-           "cpu": jax.devices("cpu")[0].device_kind}
+    return {"experiment": a.experiment, "object": plans[0].object, "shards": rows}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--experiment", default="exp1", choices=["exp1", "exp2", "exp3"])
+    ap.add_argument("--object", default=None, help="the experiment's object (default: its first)")
+    ap.add_argument("--shards", type=int, default=2, help="shards of 64 trials to time (default 2)")
+    ap.add_argument("--plan", action="store_true", help="time the whole set-up of --experiments instead")
+    ap.add_argument("--experiments", nargs="+", default=["exp1", "exp2", "exp3"], help="--plan's experiments")
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--plan's process counts (default 1 2)")
+    ap.add_argument("--save", default=None, help="--plan: write the drawn trials here (NPZ)")
+    ap.add_argument("--compare", default=None, help="--plan: the largest differences from this --save file")
+    ap.add_argument("--out", default=None, help="also write the timings here (JSON)")
+    a = ap.parse_args(argv)
+    if a.shards < 1:
+        ap.error(f"--shards: must be >= 1, got {a.shards}")
+    if min(a.workers) < 1:
+        ap.error(f"--workers: must be >= 1, got {min(a.workers)}")
+    t0 = time.perf_counter()
+    import importlib
+
+    import jax
+
+    jax.config.update("jax_platforms", "cpu")
+    importlib.import_module("mjx_push.reproduce")
+    t_import = time.perf_counter() - t0
+    doc = plan_mode(a) if a.plan else shard_mode(a, ap)
+    doc = {**doc, "import_s": round(t_import, 2), "cpu": jax.devices("cpu")[0].device_kind}
     if a.out:
         with open(a.out, "w") as f:
             json.dump(doc, f, indent=1)

@@ -143,6 +143,42 @@ def sdf(prisms: PrismSet, p_obj_mm):
     return d.reshape(p.shape[:-1]), n.reshape(p.shape)
 
 
+def distance_np(prisms: PrismSet, p_obj_mm) -> np.ndarray:
+    """:func:`sdf`'s signed distance (mm) in NumPy float32, op for op, at object-frame points ``(..., 3)``: set-up
+    code (placement) evaluates it on many small batches, where a jitted call's dispatch and per-shape compiles
+    would cost more than the arithmetic."""
+    f32 = np.float32
+    verts = np.asarray(prisms.verts_mm, f32)
+    nv = np.asarray(prisms.nverts)
+    zr = np.asarray(prisms.z_range_mm, f32)
+    circ = np.asarray(prisms.circle_mm, f32)
+    p = np.asarray(p_obj_mm, f32)
+    flat = p.reshape(-1, 1, 3)  # (N, 1 part, xyz)
+    idx = np.arange(verts.shape[1])
+    a = verts  # (P, V, 2)
+    b = np.take_along_axis(verts, np.where(idx + 1 < nv[:, None], idx + 1, 0)[..., None], 1)
+    e = b - a
+    elen2 = e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]
+    ok = (idx < nv[:, None]) & (elen2 > 0)
+    elen = np.sqrt(elen2)
+    n_edge = np.stack([e[..., 1], -e[..., 0]], -1) / np.where(elen > 0, elen, f32(1))[..., None]
+    q = flat[:, :, None, :2] - a  # (N, P, V, 2)
+    t = np.clip((q[..., 0] * e[..., 0] + q[..., 1] * e[..., 1]) / np.where(elen2 > 0, elen2, f32(1)), f32(0), f32(1))
+    r = flat[:, :, None, :2] - (a + t[..., None] * e)
+    dist = np.where(ok, np.sqrt(r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1]), f32(np.inf)).min(-1)
+    side = np.where(ok, n_edge[..., 0] * q[..., 0] + n_edge[..., 1] * q[..., 1], f32(-np.inf)).max(-1)
+    d_poly = np.where(side <= 0, -dist, dist)
+    v = flat[..., :2] - circ[:, :2]
+    d_circ = np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]) - circ[:, 2]
+    d2 = np.where(circ[:, 2] > 0, d_circ, d_poly)
+    z = flat[..., 2]
+    above = z > f32(0.5) * (zr[:, 0] + zr[:, 1])
+    dz = np.where(above, z - zr[:, 1], zr[:, 0] - z)
+    d_corner = np.sqrt(d2 * d2 + dz * dz)
+    d = np.where((d2 > 0) & (dz > 0), d_corner, np.maximum(d2, dz)).min(-1)
+    return d.reshape(p.shape[:-1])
+
+
 def contact_pose(T_BS, T_BO, prisms: PrismSet, tip_radius_mm=20.0):
     """True ``^F p_S`` = ``(0, 0, depth [mm], alpha, beta [deg], 0)`` and the normal (base frame).
 

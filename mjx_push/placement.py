@@ -16,16 +16,17 @@ from __future__ import annotations
 
 import dataclasses
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import contact, frames, geometry
+from mjx_push import contact, frames
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
 PLACEMENT_MODES = ("face", "corner", "yaw")
-_sdf = jax.jit(contact.sdf)
+#: Bisection steps of the contact distance along the axis (from the 0.25 mm grid: 0.25 / 2**30 mm) and how many
+#: of them each vectorised distance call covers (2**6 - 1 points a call).
+BISECT_STEPS = 30
+BISECT_LEVELS = 6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +106,46 @@ def surface_point_b_mm(surface, xy_b_mm):
     return top, n_b
 
 
+def bisect_last(within, lo: float, width: float, steps: int = BISECT_STEPS, levels: int = BISECT_LEVELS) -> float:
+    """The upper end of ``steps`` bisection steps on ``[lo, lo + width]`` for the boundary of the predicate
+    ``within(s (n,)) -> (n,) bool`` (True at ``lo``). Each call of ``within`` evaluates, at once, all the points
+    that ``levels`` steps could visit (the dyadic points of the interval) and the steps then walk them: the same
+    points and result as one call per step, in ``steps / levels`` calls."""
+    hi = lo + width
+    while steps > 0:
+        k = min(levels, steps)
+        m = 1 << k
+        grid = lo + (hi - lo) * np.arange(m + 1) / m  # the bisection midpoints, exactly (dyadic)
+        ok = within(grid[1:-1])
+        i, j = 0, m
+        for _ in range(k):
+            mid = (i + j) // 2
+            i, j = (mid, j) if ok[mid - 1] else (i, mid)
+        lo, hi = grid[i], grid[j]
+        steps -= k
+    return float(hi)
+
+
+def matrix_to_quat_f32(R) -> np.ndarray:
+    """:func:`geometry.matrix_to_quat` of one rotation matrix in NumPy float32, op for op as XLA evaluates it on the
+    CPU (the same values, without JAX's per-op dispatch and per-shape compiles)."""
+    R = np.asarray(R, np.float32)
+    m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]
+    tr = m00 + m11 + m22
+    one = np.float32(1)
+    cands = np.array([
+        [one + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
+        [R[2, 1] - R[1, 2], one + m00 - m11 - m22, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
+        [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], one - m00 + m11 - m22, R[1, 2] + R[2, 1]],
+        [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], one - m00 - m11 + m22],
+    ], np.float32)
+    q = cands[int(np.argmax(np.array([tr, m00, m11, m22], np.float32)))]
+    qq = q * q
+    n2 = ((qq[0] + qq[1]) + qq[2]) + qq[3]
+    q = q * (one / (np.sqrt(n2) if n2 > 0 else np.float32(0)))  # XLA divides by a broadcast norm so
+    return -q if q[0] < 0 else q
+
+
 def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.PrismSet | None = None):
     """``(qpos (7,) [m, quat wxyz], T_BO (4, 4) mm)`` of ``spec`` in front of the tip at ``T_BS_mm``."""
     T_BS = np.asarray(T_BS_mm, np.float64)
@@ -140,19 +181,15 @@ def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.P
     def slide(T_frame):
         """Distance along the axis at which the object, tilted like ``T_frame``, just touches the tip."""
         R, h = T_frame[:3, :3], T_frame[2, 3]
-        pts = np.array([R.T @ (tip - np.array([*(base_xy + s * a[:2]), h])) for s in s_grid])
-        d = np.asarray(_sdf(prisms, jnp.asarray(pts, jnp.float32))[0], np.float64)
-        inside = np.nonzero(d <= target)[0]
+
+        def within(s):
+            o = np.concatenate([base_xy + s[:, None] * a[:2], np.full((len(s), 1), h)], 1)
+            return contact.distance_np(prisms, (tip - o) @ R) <= target
+
+        inside = np.nonzero(within(s_grid))[0]
         if len(inside) == 0:
             raise ValueError("placement: the object does not cross the sensor axis; reduce |offset_mm|")
-        lo = s_grid[inside[-1]]
-        hi = lo + 0.25
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            o = np.array([*(base_xy + mid * a[:2]), h])
-            dm = float(np.asarray(_sdf(prisms, jnp.asarray(R.T @ (tip - o), jnp.float32)[None])[0])[0])
-            lo, hi = (mid, hi) if dm <= target else (lo, mid)
-        return hi
+        return bisect_last(within, s_grid[inside[-1]], 0.25)
 
     # The surface is smooth on the scale of an object: slide with the tilt of a
     # first estimate of the resting place, then once more with the tilt there.
@@ -163,6 +200,6 @@ def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.P
         T_est = frame_at(hi)
     T_BO = T_est
     T_BO[:3, 3] += T_BO[:3, 2] * 0.5  # drop onto the foam from 0.5 mm
-    q = np.asarray(geometry.matrix_to_quat(jnp.asarray(T_BO[:3, :3])), np.float64)
+    q = matrix_to_quat_f32(T_BO[:3, :3]).astype(np.float64)
     qpos = np.concatenate([T_BO[:3, 3] / 1000.0, q])
     return qpos, T_BO
