@@ -27,6 +27,13 @@ PLACEMENT_MODES = ("face", "corner", "yaw")
 #: of them each vectorised distance call covers (2**6 - 1 points a call).
 BISECT_STEPS = 30
 BISECT_LEVELS = 6
+#: Where along the sensor axis (mm, from the reference point's start) the object is tried before the bisection.
+S_STEP_MM = 0.25
+S_GRID_MM = np.arange(0.0, 400.0, S_STEP_MM)
+#: The slide grid is evaluated at every this many points and where those could not rule a point out
+#: (:func:`last_within`), with this margin (mm) for the distance's float32 rounding.
+COARSE_EVERY = 16
+LIPSCHITZ_MARGIN_MM = 0.01
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,51 +86,54 @@ def _reference(spec, mode):
 
 
 def _tilt_to(n):
-    """Smallest rotation taking world z to unit normal ``n``."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, n)
-    s, c = np.linalg.norm(axis), float(z @ n)
-    if s < 1e-12:
-        return np.eye(3)
-    k = axis / s
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * K + (1 - c) * K @ K
+    """Smallest rotations ``(..., 3, 3)`` taking world z to unit normals ``n (..., 3)``."""
+    n = np.asarray(n, np.float64)
+    axis = np.cross(np.array([0.0, 0.0, 1.0]), n)
+    s, c = np.linalg.norm(axis, axis=-1), n[..., 2]
+    k = axis / np.where(s < 1e-12, 1.0, s)[..., None]
+    zero = np.zeros_like(s)
+    K = np.stack([np.stack([zero, -k[..., 2], k[..., 1]], -1), np.stack([k[..., 2], zero, -k[..., 0]], -1),
+                  np.stack([-k[..., 1], k[..., 0], zero], -1)], -2)
+    R = np.eye(3) + s[..., None, None] * K + (1 - c)[..., None, None] * (K @ K)
+    return np.where((s < 1e-12)[..., None, None], np.eye(3), R)
 
 
 def surface_point_b_mm(surface, xy_b_mm):
-    """Base-frame surface point (mm) and its upward unit normal below base ``(x, y)``."""
-    x, y = float(xy_b_mm[0]), float(xy_b_mm[1])
-    w = frames.base_point_to_work_np(np.array([x, y, 0.0]))
-    y_w, z_w = w[1], w[2]
-    h = lambda yy, zz: float(scene_surfaces.surface_x_w_mm(surface, yy, zz))  # noqa: E731
+    """Base-frame surface points (mm) and their upward unit normals ``(..., 3)`` below base ``(x, y) (..., 2)``."""
+    xy = np.asarray(xy_b_mm, np.float64)[..., :2]
+    w = frames.base_point_to_work_np(np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1))
+    y_w, z_w = w[..., 1], w[..., 2]
+    h = lambda yy, zz: np.asarray(scene_surfaces.surface_x_w_mm(surface, yy, zz), np.float64)  # noqa: E731
     d = 0.5
     dh_dy = (h(y_w + d, z_w) - h(y_w - d, z_w)) / (2 * d)
     dh_dz = (h(y_w, z_w + d) - h(y_w, z_w - d)) / (2 * d)
-    top = frames.work_point_to_base_np(np.array([h(y_w, z_w), y_w, z_w]))
-    n_w = np.array([1.0, -dh_dy, -dh_dz])
-    n_w /= np.linalg.norm(n_w)
-    n_b = frames.work_frame_np()[:3, :3] @ n_w
-    return top, n_b
+    top = frames.work_point_to_base_np(np.stack([h(y_w, z_w), y_w, z_w], -1))
+    n_w = np.stack([np.ones_like(dh_dy), -dh_dy, -dh_dz], -1)
+    n_w /= np.linalg.norm(n_w, axis=-1, keepdims=True)
+    return top, n_w @ frames.work_frame_np()[:3, :3].T
 
 
-def bisect_last(within, lo: float, width: float, steps: int = BISECT_STEPS, levels: int = BISECT_LEVELS) -> float:
-    """The upper end of ``steps`` bisection steps on ``[lo, lo + width]`` for the boundary of the predicate
-    ``within(s (n,)) -> (n,) bool`` (True at ``lo``). Each call of ``within`` evaluates, at once, all the points
-    that ``levels`` steps could visit (the dyadic points of the interval) and the steps then walk them: the same
-    points and result as one call per step, in ``steps / levels`` calls."""
+def bisect_last(within, lo, width: float, steps: int = BISECT_STEPS, levels: int = BISECT_LEVELS):
+    """The upper ends of ``steps`` bisection steps on ``[lo, lo + width]`` (``lo``: a number or an array of them,
+    one interval each) for the boundary of ``within(s (..., m)) -> (..., m) bool`` (True at ``lo``). Each call of
+    ``within`` evaluates, at once, all the points that ``levels`` steps could visit (the dyadic points of each
+    interval) and the steps then walk them: the same points and results as one call a step, in ``steps / levels``
+    calls for every interval together."""
+    lo = np.asarray(lo, np.float64)
     hi = lo + width
     while steps > 0:
         k = min(levels, steps)
         m = 1 << k
-        grid = lo + (hi - lo) * np.arange(m + 1) / m  # the bisection midpoints, exactly (dyadic)
-        ok = within(grid[1:-1])
-        i, j = 0, m
+        grid = lo[..., None] + (hi - lo)[..., None] * np.arange(m + 1) / m  # the bisection midpoints, exactly
+        ok = within(grid[..., 1:-1])
+        i, j = np.zeros(lo.shape, int), np.full(lo.shape, m)
         for _ in range(k):
             mid = (i + j) // 2
-            i, j = (mid, j) if ok[mid - 1] else (i, mid)
-        lo, hi = grid[i], grid[j]
+            up = np.take_along_axis(ok, (mid - 1)[..., None], -1)[..., 0]
+            i, j = np.where(up, mid, i), np.where(up, j, mid)
+        lo, hi = (np.take_along_axis(grid, x[..., None], -1)[..., 0] for x in (i, j))
         steps -= k
-    return float(hi)
+    return hi
 
 
 def matrix_to_quat_f32(R) -> np.ndarray:
@@ -146,10 +156,31 @@ def matrix_to_quat_f32(R) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
-def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.PrismSet | None = None):
-    """``(qpos (7,) [m, quat wxyz], T_BO (4, 4) mm)`` of ``spec`` in front of the tip at ``T_BS_mm``."""
-    T_BS = np.asarray(T_BS_mm, np.float64)
-    prisms = prisms if prisms is not None else contact.prism_set(spec.parts)
+def last_within(dist, n: int, grid, target, coarse: int = COARSE_EVERY, margin: float = LIPSCHITZ_MARGIN_MM):
+    """Per row ``i < n``, the last index ``j`` of the ascending ``grid`` with ``dist(i, grid[j]) <= target[i]``:
+    the answer of evaluating every grid point, from every ``coarse``-th point and the few others that could be
+    within. ``dist(rows, s)`` is the distance of the points ``s`` (broadcast with ``rows``) along a unit-speed line,
+    so it changes by at most ``|ds|`` between two (1-Lipschitz); ``margin`` covers its float32 rounding."""
+    g = len(grid)
+    ci = np.unique(np.r_[np.arange(0, g, coarse), g - 1])
+    rows = np.arange(n)[:, None]
+    dc = dist(rows, np.broadcast_to(grid[ci], (n, len(ci))))
+    j = np.arange(g)
+    kl = np.searchsorted(ci, j, side="right") - 1
+    kr = np.minimum(kl + 1, len(ci) - 1)
+    lower = np.maximum(dc[:, kl] - (grid[j] - grid[ci[kl]]), dc[:, kr] - (grid[ci[kr]] - grid[j])) - margin
+    r, c = np.nonzero(lower <= target[:, None])
+    d = np.full((n, g), np.inf, np.float32)
+    d[r, c] = dist(r, grid[c])
+    ok = d <= target[:, None]
+    if not ok.any(1).all():
+        raise ValueError("placement: the object does not cross the sensor axis; reduce |offset_mm|")
+    return g - 1 - np.argmax(ok[:, ::-1], 1)
+
+
+def _facing(T_BS, spec, placement: Placement):
+    """``(axis a (3,), yaw rotation (2, 2), base xy (2,))``: the object's yaw and where its reference point starts
+    (slide 0) for the sensor pose ``T_BS``."""
     a = T_BS[:3, 2].copy()
     a[2] = 0.0
     if np.linalg.norm(a) < 1e-6:
@@ -165,41 +196,66 @@ def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.P
     tip = T_BS[:3, 3]
     sensor_y = T_BS[:2, 1] / max(np.linalg.norm(T_BS[:2, 1]), 1e-9)
     lateral = -placement.offset_mm * (sensor_y if abs(sensor_y @ lat) > 0.5 else lat)
-    base_xy = tip[:2] - R2 @ ref + lateral
-    s_grid = np.arange(0.0, 400.0, 0.25)
-    target = 20.0 + placement.gap_mm
+    return a, R2, tip[:2] - R2 @ ref + lateral
+
+
+def place_objects(T_BS_mm, spec, surfaces, placements, prisms: contact.PrismSet | None = None):
+    """``(qpos (n, 7) [m, quat wxyz], T_BO (n, 4, 4) mm)`` of ``spec`` in front of the tip at each sensor pose
+    ``T_BS_mm (n, 4, 4)``, on ``surfaces[i]`` as ``placements[i]``: every trial of a shard in the same NumPy calls
+    (what one trial costs is mostly per-call overhead)."""
+    T_BS = np.asarray(T_BS_mm, np.float64).reshape(-1, 4, 4)
+    n = len(T_BS)
+    if not (len(surfaces) == len(placements) == n):
+        raise ValueError(f"placement: {n} sensor poses, {len(surfaces)} surfaces and {len(placements)} placements")
+    prisms = prisms if prisms is not None else contact.prism_set(spec.parts)
+    a, R2, base_xy = (np.stack(x) for x in zip(*(_facing(T, spec, p) for T, p in zip(T_BS, placements))))
+    Rz = np.zeros((n, 3, 3))
+    Rz[:, :2, :2], Rz[:, 2, 2] = R2, 1.0
+    tip = T_BS[:, :3, 3]
+    target = 20.0 + np.array([p.gap_mm for p in placements])
+    by_surface = {}
+    for i, surface in enumerate(surfaces):
+        by_surface.setdefault(surface, []).append(i)
 
     def frame_at(s):
-        xy = base_xy + s * a[:2]
-        top, n = surface_point_b_mm(surface, xy)
-        R = _tilt_to(n) @ np.array([[R2[0, 0], R2[0, 1], 0], [R2[1, 0], R2[1, 1], 0], [0, 0, 1.0]])
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = top
+        xy = base_xy + s[:, None] * a[:, :2]
+        top, nrm = np.zeros((n, 3)), np.zeros((n, 3))
+        for surface, idx in by_surface.items():
+            top[idx], nrm[idx] = surface_point_b_mm(surface, xy[idx])
+        T = np.tile(np.eye(4), (n, 1, 1))
+        T[:, :3, :3] = _tilt_to(nrm) @ Rz
+        T[:, :3, 3] = top
         return T
 
     def slide(T_frame):
-        """Distance along the axis at which the object, tilted like ``T_frame``, just touches the tip."""
-        R, h = T_frame[:3, :3], T_frame[2, 3]
+        """Distances along the axes at which the objects, tilted like ``T_frame``, just touch the tips."""
+        R, h = T_frame[:, :3, :3], T_frame[:, 2, 3]
 
-        def within(s):
-            o = np.concatenate([base_xy + s[:, None] * a[:2], np.full((len(s), 1), h)], 1)
-            return contact.distance_np(prisms, (tip - o) @ R) <= target
+        def dist(rows, s):
+            """Object distance of tip ``rows`` (broadcast with ``s``) at slides ``s``."""
+            rows = np.broadcast_to(rows, np.shape(s))
+            v = np.concatenate([tip[rows, :2] - (base_xy[rows] + s[..., None] * a[rows, :2]),
+                                (tip[rows, 2] - h[rows])[..., None]], -1)
+            Rr = R[rows]
+            p = v[..., 0, None] * Rr[..., 0, :] + v[..., 1, None] * Rr[..., 1, :] + v[..., 2, None] * Rr[..., 2, :]
+            return contact.distance_np(prisms, p)
 
-        inside = np.nonzero(within(s_grid))[0]
-        if len(inside) == 0:
-            raise ValueError("placement: the object does not cross the sensor axis; reduce |offset_mm|")
-        return bisect_last(within, s_grid[inside[-1]], 0.25)
+        last = last_within(dist, n, S_GRID_MM, target)
+        return bisect_last(lambda s: dist(np.arange(n)[:, None], s) <= target[:, None], S_GRID_MM[last], S_STEP_MM)
 
     # The surface is smooth on the scale of an object: slide with the tilt of a
     # first estimate of the resting place, then once more with the tilt there.
     reach = float(np.max(np.linalg.norm(np.asarray(scene_objects.object_outline_mm(spec)), axis=1)))
-    T_est = frame_at(reach + 20.0)
+    T_BO = frame_at(np.full(n, reach + 20.0))
     for _ in range(2):
-        hi = slide(T_est)
-        T_est = frame_at(hi)
-    T_BO = T_est
-    T_BO[:3, 3] += T_BO[:3, 2] * 0.5  # drop onto the foam from 0.5 mm
-    q = matrix_to_quat_f32(T_BO[:3, :3]).astype(np.float64)
-    qpos = np.concatenate([T_BO[:3, 3] / 1000.0, q])
-    return qpos, T_BO
+        T_BO = frame_at(slide(T_BO))
+    T_BO[:, :3, 3] += T_BO[:, :3, 2] * 0.5  # drop onto the foam from 0.5 mm
+    q = np.stack([matrix_to_quat_f32(R) for R in T_BO[:, :3, :3]]).astype(np.float64)
+    return np.concatenate([T_BO[:, :3, 3] / 1000.0, q], 1), T_BO
+
+
+def place_object(T_BS_mm, spec, surface, placement: Placement, prisms: contact.PrismSet | None = None):
+    """``(qpos (7,) [m, quat wxyz], T_BO (4, 4) mm)`` of ``spec`` in front of the tip at ``T_BS_mm``
+    (:func:`place_objects` of one trial)."""
+    qpos, T_BO = place_objects(np.asarray(T_BS_mm, np.float64)[None], spec, [surface], [placement], prisms)
+    return qpos[0], T_BO[0]

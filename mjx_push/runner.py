@@ -158,40 +158,33 @@ def draw_params(
     rng = np.random.default_rng(seed)
     obj = scene.object
     n = len(specs)
-    qpos, T_start, T_target, hfield = [], [], [], []
+    T_start, T_target, hfield, resolved, placements = [], [], [], [], []
     # Trials share few starts, targets and surfaces: each distinct one is converted once (the same values).
-    starts, targets, fields = {}, {}, {}
+    fields = {}
     for s in specs:
-        jit_place = dataclasses.replace(
+        placements.append(dataclasses.replace(
             s.placement,
             offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
             angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg),
-        )
+        ))
         surface = scene_surfaces.resolve(s.surface, surfaces)
-        key = (tuple(s.start_w), surface)
-        if key not in starts:
-            starts[key] = start_matrix(s.start_w, surface)
-        T_s = starts[key]
-        q, _ = placement_mod.place_object(T_s, obj, surface, jit_place, scene.prisms)
-        qpos.append(q)
-        T_start.append(T_s)
-        target = tuple(s.target_w)
-        if target not in targets:
-            targets[target] = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(s.target_w, jnp.float32)))
-        T_target.append(targets[target])
+        resolved.append(surface)
+        T_start.append(_start_matrix_cached(tuple(s.start_w), surface))
+        T_target.append(_target_matrix_cached(tuple(s.target_w)))
         if surface not in fields:
             fields[surface] = scene_surfaces.hfield_data(surface)
         hfield.append(fields[surface])
+    qpos, _ = placement_mod.place_objects(np.stack(T_start), obj, resolved, placements, scene.prisms)
 
     def scale(sd):
         return np.clip(1 + rng.normal(0, sd, n), 0.5, 1.5)
 
     com = np.zeros((n, 3))
     com[:, :2] = rng.normal(0, rand.com_offset_sd_mm, (n, 2))
-    keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    f32 = lambda x: jnp.asarray(np.asarray(x), jnp.float32)  # noqa: E731
+    f32 = lambda x: jnp.asarray(np.asarray(x, np.float32))  # noqa: E731  (cast here: no XLA convert to compile)
+    noise_sd = np.asarray(perception.OracleNoise.paper(rand.perception_noise_scale).sd)
     return trial.TrialParams(
-        gains=batch_gains(gains, n),
+        gains=jax.tree.map(lambda x: jnp.asarray(np.broadcast_to(np.asarray(x), (n,) + np.shape(x))), gains),
         T_start=f32(T_start),
         T_target=f32(T_target),
         object_qpos=f32(qpos),
@@ -199,10 +192,33 @@ def draw_params(
         surface_friction=f32(obj.friction * scale(rand.friction_rel_sd)),
         mass_scale=f32(scale(rand.mass_rel_sd)),
         com_offset_mm=f32(com),
-        noise=perception.OracleNoise(jnp.broadcast_to(perception.OracleNoise.paper(rand.perception_noise_scale).sd, (n, 3))),
-        key=keys,
+        noise=perception.OracleNoise(jnp.asarray(np.broadcast_to(noise_sd, (n, 3)))),
+        key=trial_keys(seed, n),
         hfield_data=f32(hfield),
     )
+
+
+def trial_keys(seed: int, n: int):
+    """``jax.random.split(jax.random.PRNGKey(seed), n)``; with partitionable threefry (JAX's default) the first ``n``
+    of a split into a multiple of 64, so that shards of different sizes share one compiled split."""
+    key = jax.random.PRNGKey(seed)
+    if not jax.config.jax_threefry_partitionable:
+        return jax.random.split(key, n)
+    return jnp.asarray(np.asarray(jax.random.split(key, max(64, -(-n // 64) * 64)))[:n])
+
+
+@functools.lru_cache(maxsize=4096)
+def _start_matrix_cached(start_w: tuple, surface) -> np.ndarray:
+    T = start_matrix(start_w, surface)
+    T.flags.writeable = False
+    return T
+
+
+@functools.lru_cache(maxsize=4096)
+def _target_matrix_cached(target_w: tuple) -> np.ndarray:
+    T = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(target_w, jnp.float32)))
+    T.flags.writeable = False
+    return T
 
 
 def _batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, step_fn=None):

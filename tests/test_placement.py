@@ -264,3 +264,25 @@ def test_set_up_places_like_the_old_algorithm():
             worst = max(worst, float(np.max(np.abs(got[k, :3] - q_old[:3]))))
             np.testing.assert_allclose(got[k, 3:], q_old[3:], rtol=0, atol=2.5e-7)
     assert worst < SETUP_TOL_M, worst
+
+
+def test_trial_keys_are_jax_random_split():
+    import jax
+
+    for n in (1, 10, 26, 64, 65):
+        np.testing.assert_array_equal(runner.trial_keys(7 + n, n), jax.random.split(jax.random.PRNGKey(7 + n), n))
+
+
+def test_shard_placement_equals_one_trial_at_a_time():
+    """The trials of a shard placed together start where each one alone does (the same NumPy values)."""
+    spec = objects.BUILTIN_OBJECTS["mustard_bottle"]
+    poses = [(0, 0, 0, 0, 0, 0), (0, -30, 40, 0, 0, 0), (0, 20, -30, 0, 0, 0)]
+    surfaces = ["planar", "convex", "concave"]
+    pls = [placement.Placement("yaw", 0.0, 30.0), placement.Placement("corner", 5.0, -10.0),
+           placement.Placement("face", -5.0, 12.0)]
+    T = np.stack([_start(s, p) for s, p in zip(surfaces, poses)])
+    q_all, T_all = placement.place_objects(T, spec, surfaces, pls)
+    for k in range(3):
+        q, T_BO = placement.place_object(T[k], spec, surfaces[k], pls[k])
+        np.testing.assert_array_equal(q, q_all[k])
+        np.testing.assert_array_equal(T_BO, T_all[k])
