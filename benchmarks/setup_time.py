@@ -1,14 +1,15 @@
 """Time the set-up of `mjx-push reproduce`: drawing (placing and randomising) trials on the CPU.
 
 Shard mode (default) draws the shards of one experiment one after the other in this process: the first shard
-includes the placement's JIT compiles; later ones are the steady per-trial cost that the set-up's worker processes
-pay. ``--plan`` times the whole ``reproduce.set_up`` of the 710 trials of Experiments 1-3 (or ``--experiments``)
+includes the set-up's JAX compiles (start matrices, trial keys); later ones are the steady per-trial cost. ``--plan`` times the whole ``reproduce.set_up`` of the 710 trials of Experiments 1-3 (or ``--experiments``)
 with each ``--workers`` count, and the bare start of a pool of that many worker processes that import the set-up
 modules (what each worker pays before its first shard); ``--save`` keeps the drawn trials (NPZ), ``--compare``
-reports each array's largest difference from such a file.
+reports each array's largest difference from such a file; ``--beside-scenes`` times instead the set-up (the first
+``--workers``) in a thread while the main thread builds the one-program scene, as ``reproduce.simulate`` runs them.
 
     python benchmarks/setup_time.py [--experiment exp1] [--object blue_square] [--shards 2] [--out FILE.json]
-    python benchmarks/setup_time.py --plan [--workers 1 2] [--save FILE.npz] [--compare FILE.npz] [--out FILE.json]
+    python benchmarks/setup_time.py --plan [--workers 1 2] [--beside-scenes] [--save FILE.npz] [--compare FILE.npz]
+        [--out FILE.json]
 """
 
 from __future__ import annotations
@@ -70,6 +71,27 @@ def compare(a: dict, b: dict) -> dict:
     return diff
 
 
+def beside_scenes(cfg, plans):
+    """As ``reproduce.simulate`` runs them in a fresh process: the set-up in a thread while this one builds the
+    one-program scene and its pool of a slot a trial (no compile). ``(params_of, timings)``."""
+    import concurrent.futures as cf
+
+    from mjx_push import reproduce, trial
+
+    cfg = dataclasses.replace(cfg, one_program=True, pool_slots=sum(len(p) for p in plans))
+    tcfg = dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves)
+    t = time.perf_counter()
+    with cf.ThreadPoolExecutor(1) as ex:
+        drawn = ex.submit(lambda: (reproduce.set_up(cfg, plans, False)[0], time.perf_counter() - t))
+        reproduce.plan_groups(cfg, plans, tcfg, "cpu")
+        t_scenes = time.perf_counter() - t
+        params_of, t_setup = drawn.result()
+    print(f"beside the scenes ({cfg.workers} process(es)): set-up done at {t_setup:.2f} s, scenes at {t_scenes:.2f} s",
+          flush=True)
+    return params_of, {"beside_scenes": True, "workers": cfg.workers, "set_up_done_s": round(t_setup, 2),
+                       "scenes_done_s": round(t_scenes, 2)}
+
+
 def plan_mode(a) -> dict:
     from mjx_push import reproduce
 
@@ -77,7 +99,7 @@ def plan_mode(a) -> dict:
     plans = reproduce.plan_units(cfg)
     n = sum(len(p) for p in plans)
     rows = []
-    for w in a.workers:
+    for w in [] if a.beside_scenes else a.workers:
         spawn = time_spawn(w) if w > 1 else 0.0
         t = time.perf_counter()
         params_of, used = reproduce.set_up(dataclasses.replace(cfg, workers=w), plans, progress=False)
@@ -85,6 +107,9 @@ def plan_mode(a) -> dict:
         rows.append({"workers": used, "trials": n, "set_up_s": round(dt, 2), "spawn_import_s": round(spawn, 2)})
         print(f"set-up of {n} trials, {used} process(es): {dt:.2f} s (a bare pool's spawn and imports "
               f"{spawn:.2f} s)", flush=True)
+    if a.beside_scenes:
+        params_of, row = beside_scenes(dataclasses.replace(cfg, workers=a.workers[0]), plans)
+        rows.append(row)
     doc = {"experiments": list(a.experiments), "runs": rows}
     flat = flat_params(params_of, plans)
     if a.save:
@@ -123,6 +148,8 @@ def main(argv=None) -> int:
     ap.add_argument("--plan", action="store_true", help="time the whole set-up of --experiments instead")
     ap.add_argument("--experiments", nargs="+", default=["exp1", "exp2", "exp3"], help="--plan's experiments")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--plan's process counts (default 1 2)")
+    ap.add_argument("--beside-scenes", action="store_true",
+                    help="--plan: time the set-up (the first --workers) beside building the one-program scene instead")
     ap.add_argument("--save", default=None, help="--plan: write the drawn trials here (NPZ)")
     ap.add_argument("--compare", default=None, help="--plan: the largest differences from this --save file")
     ap.add_argument("--out", default=None, help="also write the timings here (JSON)")

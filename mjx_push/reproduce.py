@@ -75,8 +75,10 @@ POOL_CHUNK_MOVES = 10
 #: Limits of Experiment 1's placements: the blue square's face is 80 mm wide (the tip must meet it).
 EXP1_MAX_OFFSET_MM = 35.0
 EXP1_MAX_ANGLE_DEG = 45.0
-#: Set-up runs in worker processes from this many trials up (each worker pays a few seconds of imports).
-PARALLEL_SETUP_MIN_TRIALS = 300
+#: Set-up runs in worker processes from this many trials up. A trial costs ~1 ms to draw, a worker ~3.5 s before
+#: its first one (spawn, imports, its JAX compiles): below this a pool only adds time (2026-12-22, 2-core VM: the 710
+#: trials of Experiments 1-3 2.3 s here, 4.5 s in 2 workers; with the map, 2391 trials, 4.3 s and 10.2 s).
+PARALLEL_SETUP_MIN_TRIALS = 5000
 
 
 class ReproduceError(ValueError):
@@ -935,8 +937,9 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
          f"max {cfg.max_moves} moves")
     for name, ps in group_by_object(plans).items():
         _log(f"  {name}: " + ", ".join(f"{p.experiment} {len(p)}" for p in ps) + " trials")
-    # The trials are drawn (in worker processes) while this thread builds the scenes. Compiling waits for the
-    # set-up: beside it, on an H100 host's 16 cores, set-up and compile both slowed (benchmarks/RESULTS.md).
+    # The trials are drawn (in a thread here, in worker processes for big runs) while this thread builds the scenes.
+    # Compiling waits for the set-up: beside it, on an H100 host's 16 cores, set-up and compile both slowed
+    # (benchmarks/RESULTS.md).
     setup_thread = cf.ThreadPoolExecutor(1)
     t0 = time.perf_counter()
     drawn = setup_thread.submit(lambda: (*set_up(cfg, plans, cfg.progress), time.perf_counter() - t0))

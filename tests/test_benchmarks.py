@@ -500,3 +500,18 @@ def test_surface_span_refuses_a_span_below_the_rise(capsys):
     with pytest.raises(SystemExit):
         surface_span.main(["--out", "unused", "--spans", "40"])
     assert "--spans" in capsys.readouterr().err
+
+
+def test_setup_time_plan_saves_and_compares_the_drawn_trials(tmp_path):
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    script = str(ROOT / "benchmarks" / "setup_time.py")
+    ref, out = tmp_path / "ref.npz", tmp_path / "t.json"
+    r = subprocess.run([sys.executable, script, "--plan", "--experiments", "exp3", "--workers", "1", "--save",
+                        str(ref)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, script, "--plan", "--experiments", "exp3", "--workers", "1", "--compare",
+                        str(ref), "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert d["runs"][0]["trials"] == 50 and d["runs"][0]["set_up_s"] > 0
+    assert set(d["max_abs_diff"].values()) == {0.0} and ".object_qpos" in d["max_abs_diff"]
