@@ -245,6 +245,11 @@ class CompiledPool:
         """``stored`` when both programs came from the store, else ``compiled``."""
         return "stored" if self.programs and all(p.source == "stored" for p in self.programs) else "compiled"
 
+    def start_checks(self) -> None:
+        """Start checking stored programs in the background (:func:`run` does, once the first chunk runs)."""
+        for p in self.programs:
+            p.start_check()
+
     def confirmed(self) -> bool:
         """Whether stored programs are the ones tracing gives now (waits for their checks): results of an
         unconfirmed pool must be thrown away and the pool compiled again."""
@@ -279,6 +284,8 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     # holds the interpreter, e.g. program_store's background check). Its chunk after the last trial ends is
     # skipped on the device (``_advance``), so it costs almost nothing.
     st = pool.advance_fn(model, prisms, params, extra, st)
+    if isinstance(pool, CompiledPool):
+        pool.start_checks()
     while True:
         done, its = _progress(st)  # read before ``st`` is donated to the next chunk
         st = pool.advance_fn(model, prisms, params, extra, st)

@@ -7,10 +7,11 @@ warm run's compile. This store keys a serialized executable instead by what
 can be known without tracing (the program's name and static configuration,
 its argument tree with static fields, shapes and dtypes, the source of every
 mjx_push module, the jax/jaxlib/mujoco versions, the device and ``XLA_FLAGS``)
-and loads it in about a second.
+and loads it in a few seconds.
 
 A key cannot see everything a trace would (a constant captured by a closure,
-say), so every stored program is **checked**: beside the run, a background
+say), so every stored program is **checked**: beside the run (from
+:meth:`Program.start_check`, once the device is busy), a background
 thread traces and lowers the program as usual and compares the digest of its
 StableHLO text with the digest stored with the executable. Callers wait for
 :meth:`Program.confirmed` before they keep any result; a mismatch removes the
@@ -172,15 +173,23 @@ class Program:
     source: str
     key: str | None = None
     path: Path | None = None
-    check: cf.Future | None = None  # a stored program's check: the digest of the program traced now
+    lower: Callable[[], object] | None = None  # a stored program's check traces and lowers it with this
     digest: str | None = None  # the digest stored with it
     seconds: float = 0.0  # to load (stored) or trace, lower and compile (compiled)
+    check: cf.Future | None = None  # the running check: the digest of the program traced now
+
+    def start_check(self) -> None:
+        """Start checking a stored program in the background (:meth:`confirmed` starts it where nobody did).
+        Callers start it once the device is busy: the check's tracing holds the interpreter for seconds."""
+        if self.lower is not None and self.check is None:
+            self.check = _check_pool().submit(lambda: lowered_digest(self.lower()))
 
     def confirmed(self) -> bool:
         """Whether the program is the one tracing gives now (always, when it was compiled here); waits for the
         check. A stale stored program is removed from the store."""
-        if self.check is None:
+        if self.lower is None:
             return True
+        self.start_check()
         try:
             ok = self.check.result() == self.digest
         except Exception as e:  # noqa: BLE001 - a check that cannot trace rejects the program; the caller recompiles
@@ -230,7 +239,8 @@ def _save(path: Path, compiled, digest: str, name: str) -> bool:
 def load_or_compile(name: str, static, args, lower: Callable[[], object], use_store: bool = True,
                     backends=None) -> Program:
     """Program ``name`` (static configuration ``static``) for ``args``: loaded from the store and checked in the
-    background, or traced, lowered (``lower()`` returns a ``jax.stages.Lowered``), compiled and stored.
+    background (:meth:`Program.start_check`), or traced, lowered (``lower()`` returns a ``jax.stages.Lowered``),
+    compiled and stored.
     ``backends``: where the store is used (tests pass the CPU, loading in the process that stored)."""
     t0 = time.perf_counter()
     folder = store_dir(backends) if use_store else None
@@ -241,8 +251,7 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
     got = _load(path)
     if got is not None:
         compiled, digest = got
-        check = _check_pool().submit(lambda: lowered_digest(lower()))
-        return Program(compiled, "stored", key, path, check, digest, time.perf_counter() - t0)
+        return Program(compiled, "stored", key, path, lower, digest, time.perf_counter() - t0)
     lowered = lower()
     digest = lowered_digest(lowered)
     compiled = lowered.compile()  # fresh, or from JAX's cache (the first run after the store came): stored either way

@@ -752,6 +752,7 @@ def _compile(fn, scene, params_chunk, extra, static=None):
         return compiled, compiled.programs, time.perf_counter() - t0
     args = (scene.mjx_model, scene.prisms, params_chunk, extra)
     prog = program_store.load_or_compile("mjx_push.reproduce.batch", static, args, lambda: fn.lower(*args))
+    prog.start_check()  # a pool starts its checks once its first chunk runs; a batch's runs here
     return prog.compiled, (prog,), time.perf_counter() - t0
 
 

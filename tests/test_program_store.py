@@ -56,6 +56,7 @@ def test_store_then_load_gives_the_same_program(store):
     assert first.path.exists() and first.path.parent == store
     again = program_store.load_or_compile("test.f", {"scale": 1.01}, args, lambda: f.lower(*args))
     assert again.source == "stored" and again.path == first.path
+    assert again.check is None  # nothing traced until the caller starts the check (or asks for the verdict)
     np.testing.assert_array_equal(np.asarray(again.compiled(*args)), np.asarray(f(*args)))
     assert again.confirmed()  # the background check traced the same program
     assert again.path.exists()
@@ -139,7 +140,9 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
     loaded = p.compile(*args)
     assert loaded.source == "stored"
     res_c, rec_c, stats_c = pool.run(compiled, *args, progress=False)
+    assert all(prog.check is None for prog in loaded.programs)
     res_l, rec_l, stats_l = pool.run(loaded, *args, progress=False)
+    assert all(prog.check is not None for prog in loaded.programs)  # started by the run, beside its chunks
     assert loaded.confirmed()
     for k in res_c:
         np.testing.assert_array_equal(res_l[k], res_c[k], err_msg=k)
