@@ -205,6 +205,13 @@ def test_pool_throughput_rejects_bad_sizes():
     assert r.returncode == 2 and "--distinct: must be >= 1, got 0" in r.stderr
 
 
+def test_program_store_benchmark_rejects_bad_slots():
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "program_store.py"), "--slots", "0"], cwd=ROOT,
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--slots: must be >= 1, got 0" in r.stderr
+
+
 def test_setup_time_times_a_shard_and_rejects_bad_counts(tmp_path):
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     script = str(ROOT / "benchmarks" / "setup_time.py")
