@@ -378,6 +378,37 @@ def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
     assert "pool of 2" in (out / "report.md").read_text()
 
 
+def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatch, capsys):
+    """Results of a program whose check fails are thrown away: the group compiles again, reruns, saves once."""
+    calls = []
+    real = reproduce._compile
+
+    class Verdict:
+        source = "stored"
+
+        def __init__(self, ok):
+            self.ok = ok
+
+        def confirmed(self):
+            return self.ok
+
+    def fake(fn, scene, params_chunk, extra, static=None):
+        compiled, _, seconds = real(fn, scene, params_chunk, extra, static) if not calls else calls[0]
+        calls.append((compiled, (), seconds))
+        return compiled, (Verdict(len(calls) > 1),), seconds
+
+    monkeypatch.setattr(reproduce, "_compile", fake)
+    out = tmp_path / "rep"
+    argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
+            "--max-moves", "5", "--pool-slots", "2", "--compile-workers", "1", "--no-progress"]
+    assert reproduce.main(argv) == 0
+    log = capsys.readouterr().out
+    assert len(calls) == 2 and log.count("the stored program is not the current one") == 1
+    assert "loaded stored program" in log
+    unit = report.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
+    assert unit.meta["program"] == "stored" and len(unit.trials["moves"]) == 4
+
+
 def test_pool_slots_by_backend_and_size():
     from mjx_push.reproduce import CNN_ACCELERATOR_CHUNK, pool_slots
 
