@@ -23,7 +23,8 @@ The store is for accelerators: on the CPU backend (jax 0.10.2) a deserialized
 executable of the closed-loop pool runs in the process that compiled it but
 crashes in another one, so there it stays off (the CPU keeps JAX's cache). It
 lives in ``<compile cache>/programs/``, is on wherever the compile cache is
-(``MJX_PUSH_CACHE_DIR``), and ``MJX_PUSH_PROGRAM_STORE=off`` turns it off alone.
+(``MJX_PUSH_CACHE_DIR``), and ``MJX_PUSH_PROGRAM_STORE=off`` turns it off alone. It keeps at most
+``MJX_PUSH_PROGRAM_STORE_MAX_GB`` (default 2) GB, dropping the least recently used entries.
 ``benchmarks/program_store.py`` measures it.
 """
 
@@ -45,6 +46,9 @@ from typing import Callable
 import numpy as np
 
 ENV = "MJX_PUSH_PROGRAM_STORE"
+MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
+#: Size limit of the store (GB): the least recently used entries go first (a 16-slot pool's two entries: 11 MB on the CPU).
+DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
 FORMAT = 1
 _OFF = {"off", "0", "false", "no", "none"}
@@ -211,6 +215,7 @@ def _load(path: Path):
         if doc.get("format") != FORMAT:
             raise ValueError(f"format {doc.get('format')!r}")
         compiled = serialize_executable.deserialize_and_load(doc["executable"], doc["in_tree"], doc["out_tree"])
+        os.utime(path)  # recently used: pruned last
         return compiled, doc["digest"]
     except Exception as e:  # noqa: BLE001 - a damaged or incompatible entry is a miss, never an error
         warnings.warn(f"program_store: cannot load {path} ({e!r}); compiling instead")
@@ -233,7 +238,38 @@ def _save(path: Path, compiled, digest: str, name: str) -> bool:
     tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
     tmp.write_bytes(doc)
     os.replace(tmp, path)
+    prune(path.parent, keep=path)
     return True
+
+
+def max_bytes() -> int:
+    """The store's size limit: ``$MJX_PUSH_PROGRAM_STORE_MAX_GB`` (default :data:`DEFAULT_MAX_GB`) in bytes."""
+    raw = os.environ.get(MAX_GB_ENV, str(DEFAULT_MAX_GB))
+    try:
+        gb = float(raw)
+        if not gb > 0:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"{MAX_GB_ENV}: must be a number of GB > 0, got {raw!r}") from None
+    return int(gb * 2**30)
+
+
+def prune(folder: Path, limit: int | None = None, keep: Path | None = None) -> list[Path]:
+    """Remove the least recently used entries (by modification time: a load touches its entry) until the
+    folder's entries fit ``limit`` bytes (default :func:`max_bytes`); never ``keep``. Returns what was removed."""
+    limit = max_bytes() if limit is None else limit
+    entries = sorted(folder.glob("*.pkl"), key=lambda f: f.stat().st_mtime)
+    total = sum(f.stat().st_size for f in entries)
+    removed = []
+    for f in entries:
+        if total <= limit:
+            break
+        if f == keep:
+            continue
+        total -= f.stat().st_size
+        f.unlink(missing_ok=True)
+        removed.append(f)
+    return removed
 
 
 def load_or_compile(name: str, static, args, lower: Callable[[], object], use_store: bool = True,
@@ -246,6 +282,7 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
     folder = store_dir(backends) if use_store else None
     if folder is None:
         return Program(lower().compile(), "compiled", seconds=time.perf_counter() - t0)
+    max_bytes()  # a bad size limit fails here, before anything is compiled
     key = program_key(name, static, args)
     path = folder / f"{key}.pkl"
     got = _load(path)

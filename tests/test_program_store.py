@@ -148,3 +148,24 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
         np.testing.assert_array_equal(res_l[k], res_c[k], err_msg=k)
     np.testing.assert_array_equal(rec_l["object_pos_w"], rec_c["object_pos_w"])
     assert stats_l == stats_c and stats_c["trial_moves"] == int(res_c["moves"].sum())
+
+
+def test_prune_drops_the_least_recently_used_entries(tmp_path, monkeypatch):
+    import os
+
+    files = []
+    for k in range(4):
+        f = tmp_path / f"e{k}.pkl"
+        f.write_bytes(b"x" * 100)
+        os.utime(f, (1000 + k, 1000 + k))
+        files.append(f)
+    os.utime(files[0], (2000, 2000))  # the oldest entry was loaded last
+    removed = program_store.prune(tmp_path, limit=250, keep=files[1])  # e1 is the one just stored
+    assert removed == [files[2], files[3]]
+    assert [f.exists() for f in files] == [True, True, False, False]
+    assert program_store.prune(tmp_path, limit=250) == []
+    monkeypatch.setenv(program_store.MAX_GB_ENV, "0")
+    with pytest.raises(ValueError, match="MJX_PUSH_PROGRAM_STORE_MAX_GB: must be a number of GB > 0, got '0'"):
+        program_store.max_bytes()
+    monkeypatch.setenv(program_store.MAX_GB_ENV, "0.5")
+    assert program_store.max_bytes() == 2**29
