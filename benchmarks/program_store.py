@@ -91,7 +91,8 @@ def main(argv=None) -> int:
             cmd = [sys.executable, __file__, "--phase", phase, "--cache", str(cache), "--work", str(work),
                    "--perception", a.perception, "--slots", str(a.slots)] + (["--full"] if a.full else [])
             t0 = time.perf_counter()
-            p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "MJX_PUSH_CACHE_DIR": str(cache)})
+            env = {**os.environ, "MJX_PUSH_CACHE_DIR": str(cache)}
+            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
             wall = time.perf_counter() - t0
             row = next((json.loads(line[4:]) for line in p.stdout.splitlines() if line.startswith("ROW ")), None)
             if row is None:

@@ -47,7 +47,8 @@ import numpy as np
 
 ENV = "MJX_PUSH_PROGRAM_STORE"
 MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
-#: Size limit of the store (GB): the least recently used entries go first (a 16-slot pool's two entries: 11 MB on the CPU).
+#: Size limit of the store (GB): the least recently used entries go first (a 16-slot pool's two entries: 11 MB
+#: on the CPU).
 DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
 FORMAT = 1
@@ -85,7 +86,8 @@ def _stable(x) -> str:
     if isinstance(x, (tuple, list)):
         return "(" + ",".join(_stable(v) for v in x) + ")"
     if isinstance(x, dict):
-        return "{" + ",".join(f"{_stable(k)}:{_stable(v)}" for k, v in sorted(x.items(), key=lambda kv: repr(kv[0]))) + "}"
+        items = sorted(x.items(), key=lambda kv: repr(kv[0]))
+        return "{" + ",".join(f"{_stable(k)}:{_stable(v)}" for k, v in items) + "}"
     if isinstance(x, type):
         return f"{x.__module__}.{x.__qualname__}"
     return _ADDRESS.sub("", repr(x))
