@@ -16,8 +16,10 @@ thread traces and lowers the program as usual and compares the digest of its
 StableHLO text with the digest stored with the executable. Callers wait for
 :meth:`Program.confirmed` before they keep any result; a mismatch removes the
 stale executable, and the caller compiles the program again and reruns it
-(``mjx-push reproduce`` does). The check costs host time the device is
-running anyway.
+(``mjx-push reproduce`` does). On an H100 a run of 710 CNN trials with a
+loaded program took 4-8 s longer than with a compiled one, for the executable
+or for its check beside it (not yet told apart), against 15 s saved in loading
+(``benchmarks/RESULTS.md``).
 
 The store is for accelerators: on the CPU backend (jax 0.10.2) a deserialized
 executable of the closed-loop pool runs in the process that compiled it but
