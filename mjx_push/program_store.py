@@ -47,6 +47,8 @@ from typing import Callable
 
 import numpy as np
 
+from mjx_push import compile_cache
+
 ENV = "MJX_PUSH_PROGRAM_STORE"
 MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
 #: Size limit of the store (GB): the least recently used entries go first (a 16-slot pool's two entries: 11 MB
@@ -54,7 +56,7 @@ MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
 DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
 FORMAT = 1
-_OFF = {"off", "0", "false", "no", "none"}
+_OFF = compile_cache._OFF - {""}  # the cache's "off" words; unset (empty) is on here
 
 
 #: Backends whose serialized executables load in another process (see the module's docstring).
@@ -179,8 +181,7 @@ class Program:
 
     compiled: object  # jax.stages.Compiled
     source: str
-    key: str | None = None
-    path: Path | None = None
+    path: Path | None = None  # the store's entry (named by the program's key)
     lower: Callable[[], object] | None = None  # a stored program's check traces and lowers it with this
     digest: str | None = None  # the digest stored with it
     seconds: float = 0.0  # to load (stored) or trace, lower and compile (compiled)
@@ -287,14 +288,13 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
     if folder is None:
         return Program(lower().compile(), "compiled", seconds=time.perf_counter() - t0)
     max_bytes()  # a bad size limit fails here, before anything is compiled
-    key = program_key(name, static, args)
-    path = folder / f"{key}.pkl"
+    path = folder / f"{program_key(name, static, args)}.pkl"
     got = _load(path)
     if got is not None:
         compiled, digest = got
-        return Program(compiled, "stored", key, path, lower, digest, time.perf_counter() - t0)
+        return Program(compiled, "stored", path, lower, digest, time.perf_counter() - t0)
     lowered = lower()
     digest = lowered_digest(lowered)
     compiled = lowered.compile()  # fresh, or from JAX's cache (the first run after the store came): stored either way
     _save(path, compiled, digest, name)
-    return Program(compiled, "compiled", key, path, seconds=time.perf_counter() - t0)
+    return Program(compiled, "compiled", path, seconds=time.perf_counter() - t0)

@@ -819,10 +819,9 @@ def _schedule(meta: dict) -> str:
         how = f"chunks of {meta['chunk']}" if meta.get("chunk") else "-"
     if meta.get("one_program"):
         how += "; one program for all objects"
-    ph = meta.get("physics") or {}
-    if any(ph.get(k, v) != v for k, v in DEFAULT_PHYSICS.items()):
-        how += (f"; physics {ph.get('timestep_s', 0.005) * 1000:g} ms, Newton {ph.get('iterations', 10)}/"
-                f"{ph.get('ls_iterations', 10)}")
+    ph = {**DEFAULT_PHYSICS, **{k: v for k, v in (meta.get("physics") or {}).items() if k in DEFAULT_PHYSICS}}
+    if ph != DEFAULT_PHYSICS:
+        how += f"; physics {ph['timestep_s'] * 1000:g} ms, Newton {ph['iterations']}/{ph['ls_iterations']}"
     return how
 
 

@@ -589,6 +589,20 @@ def _on_cpu():
             yield
 
 
+@contextlib.contextmanager
+def _spawning_on_cpu():
+    """Processes spawned inside see ``JAX_PLATFORMS=cpu``: they must not claim the accelerator."""
+    old = os.environ.get("JAX_PLATFORMS")
+    os.environ["JAX_PLATFORMS"] = "cpu"
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("JAX_PLATFORMS", None)
+        else:
+            os.environ["JAX_PLATFORMS"] = old
+
+
 class _FigureProcesses:
     """Processes that draw the report's figures side by side, started (and their imports done) while the
     trials run; a large run only (:data:`FIGURE_PROCESSES_MIN_TRIALS`), with CPUs to spare."""
@@ -602,18 +616,11 @@ class _FigureProcesses:
             return
         import multiprocessing as mp
 
-        old = os.environ.get("JAX_PLATFORMS")
-        os.environ["JAX_PLATFORMS"] = "cpu"  # the spawned processes must not claim the accelerator
-        try:
+        with _spawning_on_cpu():
             self.executor = cf.ProcessPoolExecutor(FIGURE_PROCESSES, mp_context=mp.get_context("spawn"),
                                                    initializer=_figure_worker_init)
             for _ in range(FIGURE_PROCESSES):  # spawns each process now, not when the report starts
                 self.executor.submit(time.sleep, 0)
-        finally:
-            if old is None:
-                os.environ.pop("JAX_PLATFORMS", None)
-            else:
-                os.environ["JAX_PLATFORMS"] = old
 
     def close(self) -> None:
         if self.executor is not None:
@@ -659,18 +666,10 @@ def draw_all(tasks: list, workers: int, progress: bool) -> list:
     else:
         import multiprocessing as mp
 
-        old = os.environ.get("JAX_PLATFORMS")
-        os.environ["JAX_PLATFORMS"] = "cpu"  # the spawned workers must not claim the accelerator
-        try:
-            with mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
-                for t, p in zip(tasks, pool.imap(draw_task, tasks)):
-                    out.append(p)
-                    bar.update(len(t[1]))
-        finally:
-            if old is None:
-                os.environ.pop("JAX_PLATFORMS", None)
-            else:
-                os.environ["JAX_PLATFORMS"] = old
+        with _spawning_on_cpu(), mp.get_context("spawn").Pool(workers, initializer=_worker_init) as pool:
+            for t, p in zip(tasks, pool.imap(draw_task, tasks)):
+                out.append(p)
+                bar.update(len(t[1]))
     bar.close()
     return out
 
@@ -1005,12 +1004,14 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
     futures: dict[str, cf.Future] = {}
     skipped: list[str] = []
 
+    def compile_group(h):
+        return _compile(h.fn, h.scene, h.compile_args(), h.extra, (h.scene.static, tcfg, cfg.perception, cfg.step_fn()))
+
     def submit(window):
         # Keep a window of groups compiling, so few compiles outlive a time limit.
         for h in window if pool is not None else ():
             if h.name not in futures:
-                futures[h.name] = pool.submit(_compile, h.fn, h.scene, h.compile_args(), h.extra,
-                                              (h.scene.static, tcfg, cfg.perception, cfg.step_fn()))
+                futures[h.name] = pool.submit(compile_group, h)
 
     try:
         groups = plan_groups(cfg, plans, tcfg, backend)
@@ -1035,8 +1036,7 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
             if not all([p.confirmed() for p in programs]):  # a stored program that tracing no longer gives
                 _log(f"{label}: the stored program is not the current one; compiling again and rerunning")
                 t0 = time.perf_counter()
-                compiled, programs, t_compile = _compile(g.fn, g.scene, g.compile_args(), g.extra,
-                                                         (g.scene.static, tcfg, cfg.perception, cfg.step_fn()))
+                compiled, programs, t_compile = compile_group(g)
                 wait += time.perf_counter() - t0
                 res, rec, stats, how, t_run = _run_group(cfg, g, tcfg, compiled, label)
             loaded = programs and all(p.source == "stored" for p in programs)
