@@ -2,9 +2,9 @@
 
 JAX's persistent cache (:mod:`mjx_push.compile_cache`) is keyed by the lowered
 program, so a warm run still traces and lowers it before it can look the
-executable up: 8-20 s for the pool of 710 closed-loop CNN trials, most of a
-warm run's compile. This store keys a serialized executable instead by what
-can be known without tracing (the program's name and static configuration,
+executable up: for the pool of 710 closed-loop CNN trials on an H100, 21.3 s
+to trace, lower and load it (``benchmarks/RESULTS.md``). This store keys a
+serialized executable instead by what can be known without tracing (the program's name and static configuration,
 its argument tree with static fields, shapes and dtypes, the source of every
 mjx_push module, the jax/jaxlib/mujoco versions, the device and ``XLA_FLAGS``)
 and loads it in a few seconds.
@@ -51,8 +51,7 @@ from mjx_push import compile_cache
 
 ENV = "MJX_PUSH_PROGRAM_STORE"
 MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
-#: Size limit of the store (GB): the least recently used entries go first (a 16-slot pool's two entries: 11 MB
-#: on the CPU).
+#: Size limit of the store (GB): the least recently used entries go first.
 DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
 FORMAT = 1
