@@ -23,8 +23,10 @@ Everything stays on one device.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
+import time
 from typing import Callable
 
 import jax
@@ -137,7 +139,7 @@ class Pool:
             return jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(model, prisms, extra, st.params,
                                                                                 st.carry)
 
-        def frozen(_):  # every trial is done: a move would change nothing (the host runs one chunk ahead)
+        def frozen(_):  # every trial is done: a move would change nothing (the host runs chunks ahead)
             return st.carry, trial.MoveRecord.zeros((self.slots,), st.params.T_start.dtype)
 
         new, rec = jax.lax.cond(all_done, frozen, moved, None)
@@ -262,17 +264,30 @@ def _progress(st: PoolState):
     return st.done.sum(), st.iterations
 
 
+#: Chunks dispatched ahead of the one the host reads: the device has this many chunks' work queued while the host
+#: waits on a host thread that holds the interpreter for a while (program_store's check, tracing beside the run:
+#: with one chunk ahead it slowed the first chunks of the 710-trial pool by up to 1.7 s on an H100).
+RUN_AHEAD_CHUNKS = 2
+
+
 def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, extra=None, progress: bool = True,
-        desc: str = "trials"):
+        desc: str = "trials", ahead: int = RUN_AHEAD_CHUNKS):
     """Run every trial of ``params`` through ``pool``; returns NumPy ``(results, records, stats)`` dicts.
 
+    ``ahead`` (>= 1) chunks run ahead of the host's read of the trials' progress (:data:`RUN_AHEAD_CHUNKS`); the
+    chunks queued past the last trial's end are skipped on the device.
+
     ``records`` is empty when the pool keeps none. ``stats``: ``iterations`` (pool moves played),
-    ``slot_moves`` (iterations x slots), ``trial_moves`` (moves the trials took) and ``utilisation``
-    (their ratio: the share of slot-moves that advanced a running trial).
+    ``slot_moves`` (iterations x slots), ``trial_moves`` (moves the trials took), ``utilisation``
+    (their ratio: the share of slot-moves that advanced a running trial) and ``chunk_s`` (seconds from one chunk's
+    result to the next's: with a chunk always queued, each chunk's time on the device; the first includes the
+    set-up of the slots).
     """
     n = int(params.T_start.shape[0])
     if n < 1:
         raise ValueError("pool.run: params holds no trials")
+    if not (isinstance(ahead, int) and ahead >= 1):
+        raise ValueError(f"pool.run: ahead must be an integer >= 1 (chunks queued ahead of the host), got {ahead!r}")
     params = jax.device_put(params)  # once, not with every chunk's call
     base = pool.pool if isinstance(pool, CompiledPool) else pool
     st = pool.init_fn(model, prisms, params, extra)
@@ -280,17 +295,27 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     finished = 0
     iterations = 0
-    # One chunk runs ahead of the host: the device never waits for the host's check (or for a host thread that
-    # holds the interpreter, e.g. program_store's background check). Its chunk after the last trial ends is
-    # skipped on the device (``_advance``), so it costs almost nothing.
+    # ``ahead`` chunks run ahead of the host: the device never waits for the host's check (or for a host thread
+    # that holds the interpreter, e.g. program_store's background check). The chunks after the last trial ends
+    # are skipped on the device (``_advance``), so they cost almost nothing.
+    pending = collections.deque()
     st = pool.advance_fn(model, prisms, params, extra, st)
+    for _ in range(ahead - 1):
+        pending.append(_progress(st))  # read before ``st`` is donated to the next chunk
+        st = pool.advance_fn(model, prisms, params, extra, st)
     if isinstance(pool, CompiledPool):
         pool.start_checks()
+    chunk_s = []  # seconds between the host's reads of successive chunks: each chunk's time on the device
+    t_read = time.perf_counter()
     while True:
-        done, its = _progress(st)  # read before ``st`` is donated to the next chunk
+        pending.append(_progress(st))
         st = pool.advance_fn(model, prisms, params, extra, st)
+        done, its = pending.popleft()
         iterations = int(its)
         now = int(done)
+        t = time.perf_counter()
+        chunk_s.append(round(t - t_read, 3))
+        t_read = t
         bar.update(now - finished)
         finished = now
         if finished == n:
@@ -305,5 +330,5 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     trial_moves = int(np.asarray(results["moves"]).sum())
     slot_moves = iterations * base.slots
     stats = {"iterations": iterations, "slots": base.slots, "slot_moves": slot_moves, "trial_moves": trial_moves,
-             "utilisation": trial_moves / max(1, slot_moves)}
+             "utilisation": trial_moves / max(1, slot_moves), "chunk_s": chunk_s}
     return results, records, stats

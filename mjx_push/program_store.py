@@ -16,10 +16,16 @@ thread traces and lowers the program as usual and compares the digest of its
 StableHLO text with the digest stored with the executable. Callers wait for
 :meth:`Program.confirmed` before they keep any result; a mismatch removes the
 stale executable, and the caller compiles the program again and reruns it
-(``mjx-push reproduce`` does). On an H100 a run of 710 CNN trials with a
-loaded program took 4-8 s longer than with a compiled one, for the executable
-or for its check beside it (not yet told apart), against 15 s saved in loading
-(``benchmarks/RESULTS.md``).
+(``mjx-push reproduce`` does). ``MJX_PUSH_PROGRAM_STORE_CHECK=after`` runs the
+check once the run is over instead (:data:`CHECK_MODES`). On an H100, for the
+pool of 710 CNN trials (``benchmarks/RESULTS.md``, 2026-12-23): loading took
+5.7-5.8 s against 21.3 s traced and loaded from JAX's cache; the check beside
+the run slowed its first three 10-move chunks (4.0, 3.2, 2.6 s against 2.3 s)
+while the host read one chunk behind the device; after the run, the chunks ran
+as the compiled program's and the check took 10.8 s more.
+
+An entry keeps the compile options JAX built for the program, and loads with
+them, as JAX's own cache loads its executables.
 
 The store is for accelerators: on the CPU backend (jax 0.10.2) a deserialized
 executable of the closed-loop pool runs in the process that compiled it but
@@ -51,10 +57,14 @@ from mjx_push import compile_cache
 
 ENV = "MJX_PUSH_PROGRAM_STORE"
 MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
+CHECK_ENV = "MJX_PUSH_PROGRAM_STORE_CHECK"
+#: When a stored program's check runs: ``beside`` the run (from :meth:`Program.start_check`) or ``after`` it (in
+#: :meth:`Program.confirmed`: the run has the host to itself, and the check's tracing is added to the wall time).
+CHECK_MODES = ("beside", "after")
 #: Size limit of the store (GB): the least recently used entries go first.
 DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
-FORMAT = 1
+FORMAT = 2  # 2: the compile options are stored with the executable
 _OFF = compile_cache._OFF - {""}  # the cache's "off" words; unset (empty) is on here
 
 
@@ -186,10 +196,11 @@ class Program:
     seconds: float = 0.0  # to load (stored) or trace, lower and compile (compiled)
     check: cf.Future | None = None  # the running check: the digest of the program traced now
 
-    def start_check(self) -> None:
+    def start_check(self, now: bool = False) -> None:
         """Start checking a stored program in the background (:meth:`confirmed` starts it where nobody did).
-        Callers start it once the device is busy: the check's tracing holds the interpreter for seconds."""
-        if self.lower is not None and self.check is None:
+        Callers start it once the device is busy: the check's tracing holds the interpreter for seconds. With
+        ``$MJX_PUSH_PROGRAM_STORE_CHECK=after`` only ``now=True`` (what :meth:`confirmed` passes) starts it."""
+        if self.lower is not None and self.check is None and (now or check_mode() == "beside"):
             self.check = _check_pool().submit(lambda: lowered_digest(self.lower()))
 
     def confirmed(self) -> bool:
@@ -197,7 +208,7 @@ class Program:
         check. A stale stored program is removed from the store."""
         if self.lower is None:
             return True
-        self.start_check()
+        self.start_check(now=True)
         try:
             ok = self.check.result() == self.digest
         except Exception as e:  # noqa: BLE001 - a check that cannot trace rejects the program; the caller recompiles
@@ -208,17 +219,97 @@ class Program:
         return ok
 
 
+def check_mode() -> str:
+    """``$MJX_PUSH_PROGRAM_STORE_CHECK`` (default ``beside``), one of :data:`CHECK_MODES`."""
+    raw = os.environ.get(CHECK_ENV, "beside").strip().lower() or "beside"
+    if raw not in CHECK_MODES:
+        raise ValueError(f"{CHECK_ENV}: must be one of {list(CHECK_MODES)}, got {raw!r}")
+    return raw
+
+
+_capture = threading.local()
+_spy_lock = threading.Lock()
+
+
+def _install_options_spy() -> bool:
+    """Wrap JAX's ``compile_or_get_cached`` (once) so that :func:`_compile_capturing_options` sees the compile
+    options JAX builds for a program; False where this JAX has no such function (options are then not stored)."""
+    try:
+        from jax._src import compiler
+    except ImportError:
+        return False
+    with _spy_lock:
+        inner = getattr(compiler, "compile_or_get_cached", None)
+        if inner is None:
+            return False
+        if getattr(inner, "_mjx_push_spy", False):
+            return True
+
+        def spy(backend, computation, devices, compile_options, *args, **kwargs):
+            got = getattr(_capture, "options", None)
+            if got is not None:
+                got.append(compile_options)
+            return inner(backend, computation, devices, compile_options, *args, **kwargs)
+
+        spy._mjx_push_spy = True
+        compiler.compile_or_get_cached = spy
+    return True
+
+
+def _compile_capturing_options(lowered):
+    """``(compiled, serialized compile options or None)``: the options JAX compiled (or looked the program up in
+    its cache) with. JAX's cache passes them when it loads an executable; :func:`_load` does the same, so that a
+    stored program is set up as a cached one."""
+    if not _install_options_spy():
+        return lowered.compile(), None
+    _capture.options = []
+    try:
+        compiled = lowered.compile()
+        got = _capture.options
+    finally:
+        _capture.options = None
+    try:
+        return compiled, (got[-1].SerializeAsString() if len(got) == 1 else None)
+    except Exception:  # noqa: BLE001 - options that cannot be serialized: the executable is stored without them
+        return compiled, None
+
+
+def _deserialize(blob: bytes, in_tree, out_tree, options: bytes | None):
+    """A ``jax.stages.Compiled`` from :func:`serialize_executable.serialize`'s output, loaded with the compile
+    options it was compiled with (as JAX's cache loads) where they were stored and this JAX allows it."""
+    import io
+
+    import jax
+    from jax.experimental import serialize_executable as se
+
+    if options is None or not hasattr(se, "_JaxPjrtUnpickler"):
+        return se.deserialize_and_load(blob, in_tree, out_tree)
+    from jax._src.lib import xla_client as xc
+
+    opts = xc.CompileOptions.ParseFromString(options)
+
+    class Unpickler(se._JaxPjrtUnpickler):
+        def persistent_load(self, pid):
+            if pid[0] == "exec":
+                return self.backend.deserialize_executable(pid[1], executable_devices=self.execution_devices,
+                                                           compile_options=opts)
+            return super().persistent_load(pid)
+
+    backend = jax.devices()[0].client
+    unloaded, args_info_flat, no_kwargs = Unpickler(io.BytesIO(blob), backend, backend.devices()).load()
+    return jax.stages.Compiled(unloaded.load(), [], in_tree.unflatten(args_info_flat), out_tree,
+                               no_kwargs=no_kwargs)
+
+
 def _load(path: Path):
     """``(compiled, digest)`` from a stored file, or None (missing, or unreadable: then removed)."""
     if not path.exists():
         return None
-    from jax.experimental import serialize_executable
-
     try:
         doc = pickle.loads(path.read_bytes())
         if doc.get("format") != FORMAT:
             raise ValueError(f"format {doc.get('format')!r}")
-        compiled = serialize_executable.deserialize_and_load(doc["executable"], doc["in_tree"], doc["out_tree"])
+        compiled = _deserialize(doc["executable"], doc["in_tree"], doc["out_tree"], doc.get("compile_options"))
         os.utime(path)  # recently used: pruned last
         return compiled, doc["digest"]
     except Exception as e:  # noqa: BLE001 - a damaged or incompatible entry is a miss, never an error
@@ -227,14 +318,15 @@ def _load(path: Path):
         return None
 
 
-def _save(path: Path, compiled, digest: str, name: str) -> bool:
+def _save(path: Path, compiled, digest: str, name: str, options: bytes | None = None) -> bool:
     """Store ``compiled`` atomically (a temporary file renamed into place); False where it cannot be serialized."""
     from jax.experimental import serialize_executable
 
     try:
         blob, in_tree, out_tree = serialize_executable.serialize(compiled)
         doc = pickle.dumps({"format": FORMAT, "name": name, "digest": digest, "executable": blob,
-                            "in_tree": in_tree, "out_tree": out_tree, "saved": time.strftime("%Y-%m-%d %H:%M:%S")})
+                            "in_tree": in_tree, "out_tree": out_tree, "compile_options": options,
+                            "saved": time.strftime("%Y-%m-%d %H:%M:%S")})
     except Exception as e:  # noqa: BLE001 - e.g. host callbacks or captured constants: run without the store
         warnings.warn(f"program_store: {name} cannot be stored ({e!r}); it will be traced on every run")
         return False
@@ -286,7 +378,8 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
     folder = store_dir(backends) if use_store else None
     if folder is None:
         return Program(lower().compile(), "compiled", seconds=time.perf_counter() - t0)
-    max_bytes()  # a bad size limit fails here, before anything is compiled
+    max_bytes()  # a bad size limit or check mode fails here, before anything is compiled
+    check_mode()
     path = folder / f"{program_key(name, static, args)}.pkl"
     got = _load(path)
     if got is not None:
@@ -294,6 +387,7 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
         return Program(compiled, "stored", path, lower, digest, time.perf_counter() - t0)
     lowered = lower()
     digest = lowered_digest(lowered)
-    compiled = lowered.compile()  # fresh, or from JAX's cache (the first run after the store came): stored either way
-    _save(path, compiled, digest, name)
+    # fresh, or from JAX's cache (the first run after the store came): stored either way
+    compiled, options = _compile_capturing_options(lowered)
+    _save(path, compiled, digest, name, options)
     return Program(compiled, "compiled", path, seconds=time.perf_counter() - t0)

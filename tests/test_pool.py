@@ -37,6 +37,13 @@ def runs(blue_scene):
     res_b, rec_b = runner.run_params(blue_scene, params, cfg, progress=False)
     p = pool.Pool(blue_scene.static, cfg, slots=2, chunk_moves=4)
     res_p, rec_p, stats = pool.run(p, blue_scene.mjx_model, blue_scene.prisms, params, progress=False)
+    # the same program with three chunks queued ahead of the host's reads (the default is two)
+    res_3, _, stats_3 = pool.run(p, blue_scene.mjx_model, blue_scene.prisms, params, progress=False, ahead=3)
+    for k in res_p:
+        np.testing.assert_array_equal(res_3[k], res_p[k], err_msg=k)
+    assert stats_3["iterations"] == stats["iterations"] and stats_3["trial_moves"] == stats["trial_moves"]
+    with pytest.raises(ValueError, match="ahead must be an integer >= 1"):
+        pool.run(p, blue_scene.mjx_model, blue_scene.prisms, params, progress=False, ahead=0)
     return res_b, rec_b, res_p, rec_p, stats
 
 
@@ -71,6 +78,8 @@ def test_results_and_stats(runs):
     assert stats["slot_moves"] == stats["iterations"] * 2
     assert stats["iterations"] >= stats["trial_moves"] / 2
     assert 0 < stats["utilisation"] <= 1
+    # a time for each chunk the host read (chunks of 4 moves; the one queued past the end is not read)
+    assert len(stats["chunk_s"]) == -(-stats["iterations"] // 4) and min(stats["chunk_s"]) >= 0
     # the batch would play 5 x 6 slot-moves at width 5 (or 3 chunks x 6 moves at width 2)
     assert stats["iterations"] < 3 * MAX_MOVES
 

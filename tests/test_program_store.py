@@ -62,6 +62,38 @@ def test_store_then_load_gives_the_same_program(store):
     assert again.path.exists()
 
 
+def test_compile_options_are_stored_and_loaded(store):
+    """An entry keeps the compile options JAX built for the program (JAX's cache loads with them); a loaded
+    program with them runs as the compiled one."""
+    import pickle
+
+    from jax._src.lib import xla_client as xc
+
+    f, args = _program(1.02), _args()
+    first = program_store.load_or_compile("test.f", "options", args, lambda: f.lower(*args))
+    doc = pickle.loads(first.path.read_bytes())
+    assert doc["format"] == program_store.FORMAT and isinstance(doc["compile_options"], bytes)
+    opts = xc.CompileOptions.ParseFromString(doc["compile_options"])
+    assert opts.executable_build_options.num_replicas == 1
+    again = program_store.load_or_compile("test.f", "options", args, lambda: f.lower(*args))
+    assert again.source == "stored"
+    np.testing.assert_array_equal(np.asarray(again.compiled(*args)), np.asarray(f(*args)))
+    assert again.confirmed()
+
+
+def test_the_check_after_the_run_and_a_bad_mode(store, monkeypatch):
+    f, args = _program(1.03), _args()
+    program_store.load_or_compile("test.f", "mode", args, lambda: f.lower(*args))
+    monkeypatch.setenv(program_store.CHECK_ENV, "after")
+    loaded = program_store.load_or_compile("test.f", "mode", args, lambda: f.lower(*args))
+    loaded.start_check()
+    assert loaded.source == "stored" and loaded.check is None  # "after": not beside the run
+    assert loaded.confirmed() and loaded.check is not None
+    monkeypatch.setenv(program_store.CHECK_ENV, "sometimes")
+    with pytest.raises(ValueError, match=r"MJX_PUSH_PROGRAM_STORE_CHECK.*\['beside', 'after'\].*'sometimes'"):
+        program_store.load_or_compile("test.f", "mode", args, lambda: f.lower(*args))
+
+
 def test_a_stale_program_is_caught_and_removed(store):
     """The key says nothing of the closure's constant, so a changed one loads the old executable: the check,
     which traces the program as it is now, rejects it."""
@@ -147,7 +179,10 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
     for k in res_c:
         np.testing.assert_array_equal(res_l[k], res_c[k], err_msg=k)
     np.testing.assert_array_equal(rec_l["object_pos_w"], rec_c["object_pos_w"])
-    assert stats_l == stats_c and stats_c["trial_moves"] == int(res_c["moves"].sum())
+    timing = {"chunk_s"}
+    assert {k: v for k, v in stats_l.items() if k not in timing} == {k: v for k, v in stats_c.items()
+                                                                      if k not in timing}
+    assert stats_c["trial_moves"] == int(res_c["moves"].sum())
 
 
 def test_prune_drops_the_least_recently_used_entries(tmp_path, monkeypatch):
