@@ -107,8 +107,9 @@ def build_union_scene(objs: Sequence, physics: Physics = Physics()) -> UnionScen
         variants[spec.name] = trial.ObjectVariant(
             **rows, prisms=contact.prism_set(spec.parts, max_verts=max_verts, max_parts=u.max_parts))
     first = u.objects[0]
-    return UnionScene(u.mj_model, mjx.put_model(u.mj_model), _static(u.index, options), variants[first.name].prisms,
-                      first, variants)
+    # the model's own mesh slots hold the first object's hulls (each trial's variant sets its own)
+    mjx_model = trial._with_variant(mjx.put_model(u.mj_model), u.index.object_body_id, variants[first.name])
+    return UnionScene(u.mj_model, mjx_model, _static(u.index, options), variants[first.name].prisms, first, variants)
 
 
 def with_variant(params: trial.TrialParams, scene: UnionScene, name: str) -> trial.TrialParams:

@@ -118,15 +118,19 @@ OBJECT_BODY_FIELDS = ("body_mass", "body_inertia", "body_ipos", "body_iquat", "b
 class ObjectVariant:
     """Which object of a union scene (``mjx_push.scenes.union``) a trial pushes, as model rows.
 
-    A union scene carries every object's collision parts on one free body; a
-    variant puts this trial's parts and support feet where its own scene has
-    them, parks the other objects' parts far away, and gives the body this
-    object's mass properties. Being arrays, variants batch: trials of different
-    objects share one compiled program.
+    A union scene's free body carries part slots; a variant puts this trial's
+    parts and support feet where its own scene has them (its prisms' hulls in
+    the mesh slots, its cylinders' sizes in the cylinder slots), parks the
+    slots it leaves empty far away, and gives the body this object's mass
+    properties. Being arrays, variants batch: trials of different objects share
+    one compiled program.
     """
 
     geom_pos: jax.Array  # (ngeom, 3) m, body frame
     geom_quat: jax.Array  # (ngeom, 4)
+    geom_size: jax.Array  # (ngeom, 3) m: the cylinder slots' radius and half-height
+    mesh_face: jax.Array  # (mesh slots, faces, points, 3) m: each mesh slot's convex hull, padded (mesh frame)
+    mesh_face_normal: jax.Array  # (mesh slots, faces, 3)
     body_mass: jax.Array  # () kg
     body_inertia: jax.Array  # (3,) kg m^2, principal
     body_ipos: jax.Array  # (3,) m
@@ -263,7 +267,14 @@ def _with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Mode
         return model
     dt = model.body_mass.dtype
     rows = {f: getattr(model, f).at[b].set(getattr(v, f).astype(dt)) for f in OBJECT_BODY_FIELDS}
-    return model.replace(geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt), **rows)
+    # mesh k of a union model is mesh slot k (mjx_push.scenes.union); MJX's sphere-mesh collider reads its hull's
+    # faces and face normals
+    convex = list(model._impl.mesh_convex)
+    for k in range(v.mesh_face.shape[-4]):
+        convex[k] = convex[k].replace(face=v.mesh_face[k].astype(dt), face_normal=v.mesh_face_normal[k].astype(dt))
+    model = model.replace(_impl=model._impl.replace(mesh_convex=tuple(convex)))
+    return model.replace(geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt),
+                         geom_size=v.geom_size.astype(dt), **rows)
 
 
 def trial_prisms(prisms: contact.PrismSet, p: TrialParams) -> contact.PrismSet:

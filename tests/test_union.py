@@ -1,8 +1,9 @@
 """Union scenes (``mjx_push.scenes.union``): every object's parts on one body, one compiled program for all.
 
-A trial in the union scene must be the trial of its object's own scene. Checked against C MuJoCo (the union
-model with an object's variant rows written in, against the object's own model, stepped side by side), against
-MJX (one step from the same mid-push state), and end to end through ``mjx-push reproduce --one-program``.
+A trial in the union scene must be the trial of its object's own scene. Checked against C MuJoCo (the union's
+structure holding the object's parts with its variant rows written in, against the object's own model, stepped
+side by side), against MJX (one step from the same mid-push state, the union's slots filled by the variant), and
+end to end through ``mjx-push reproduce --one-program``.
 """
 
 import json
@@ -19,13 +20,14 @@ from mjx_push.scenes import builder, objects, union
 #: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
 #: steps ends equal to rounding.
 C_QPOS_TOL_M = 1e-9
-#: MJX (float32), one step from the same state: the union's extra (parked) contacts change the order of sums.
+#: MJX (float32), one step from the same state: the union's parked slots and padded hulls change the order of sums.
 MJX_QVEL_TOL_M_S = 1e-4
 MJX_QPOS_TOL_M = 1e-6
 #: Padding a prism set changes how float32 minima are vectorised: an ulp or so of the distance.
 SDF_TOL_MM = 1e-4
 PUSH_STEPS = 300
-UNION_PAIR = ("blue_square", "mug")  # a one-part prism and a cylinder + mesh object
+#: A one-part prism, a cylinder + mesh object and a two-mesh object: every slot filled by someone.
+UNION_OBJECTS = ("blue_square", "mug", "mustard_bottle")
 
 
 @pytest.fixture(scope="module")
@@ -45,66 +47,95 @@ def _push(m, d, start, steps):
         mujoco.mj_step(m, d)
 
 
-def _own_and_union_c(u, name, surface):
-    """The object's own C model and the union C model holding its variant (pair frictions copied: in a trial
-    ``trial_model`` sets them from the trial's draws)."""
-    own, idx = builder.build_model(name, surface)
-    um = u.mj_model
-    union.apply_rows(um, u.index, u.rows[name])
-    pu = _pair_ids(um)
-    for n, i in _pair_ids(own).items():
-        um.pair_friction[pu[n]] = own.pair_friction[i]
-    um.hfield_data[:] = own.hfield_data
-    return own, idx, um
+def _copy_frictions(own, union_model, friction):
+    """``friction`` (the union's pair frictions) with the object's own: every tip pair takes the own scene's tip
+    friction and each foot pair its own (in a trial ``trial_model`` sets them from the trial's draws)."""
+    po, pu = _pair_ids(own), _pair_ids(union_model)
+    tip = [i for n, i in po.items() if n.startswith("tip_") and n != "tip_surface"]
+    for n, i in pu.items():
+        if n.startswith("tip_") and n != "tip_surface":
+            friction[i] = own.pair_friction[tip[0]]
+        elif n in po:
+            friction[i] = own.pair_friction[po[n]]
+    return friction
 
 
 @pytest.mark.parametrize("name", list(objects.BUILTIN_OBJECTS))
 def test_c_mujoco_union_push_equals_the_objects_own_scene(all_union, name):
-    own, idx, um = _own_and_union_c(all_union, name, "convex")
+    own, idx = builder.build_model(name, "convex")
+    um, _ = union.object_model(all_union, name, "convex")
+    _copy_frictions(own, um, um.pair_friction)
     d1, d2 = mujoco.MjData(own), mujoco.MjData(um)
     d1.qpos[:] = d2.qpos[:] = own.qpos0
     start = own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]  # the surface's own start height
     _push(own, d1, start, PUSH_STEPS)
     _push(um, d2, start, PUSH_STEPS)
     assert np.linalg.norm(d1.qpos[:3] - own.qpos0[:3]) > 0.05  # the push moved the object
-    assert d1.ncon == d2.ncon  # the parked parts never touch
+    assert d1.ncon == d2.ncon  # the parked slots never touch
     np.testing.assert_allclose(d2.qpos, d1.qpos, rtol=0, atol=C_QPOS_TOL_M)
 
 
-def test_parked_parts_are_out_of_reach_and_own_parts_in_place(all_union):
-    m, b = all_union.mj_model, all_union.index.object_body_id
+def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
+    """Prisms fill the mesh slots in part order, cylinders the cylinder slots, each where (and as big as) its
+    own scene has it; a mesh slot's hull is the one MJX builds for the object's own mesh; empty slots park."""
+    m = all_union.mj_model
     park = np.asarray(union.PARK_OFFSET_M)
-    owners = {name: builder.build_model(name, "planar")[0] for name in all_union.rows}
-    for g in range(m.body_geomadr[b], m.body_geomadr[b] + m.body_geomnum[b]):
-        gname = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
-        has = {n: mujoco.mj_name2id(own, mujoco.mjtObj.mjOBJ_GEOM, gname) for n, own in owners.items()}
-        for name, k in has.items():
-            if k >= 0:  # the object's own part or foot: where its own scene has it
-                np.testing.assert_array_equal(all_union.rows[name]["geom_pos"][g], owners[name].geom_pos[k])
-        if gname.startswith("foot"):
-            continue
-        (owner,) = [n for n, k in has.items() if k >= 0]
-        for name in owners:
-            if name != owner:  # everyone else's variant parks it
-                np.testing.assert_allclose(all_union.rows[name]["geom_pos"][g],
-                                           all_union.rows[owner]["geom_pos"][g] + park, rtol=0, atol=1e-12)
+    assert (all_union.mesh_slots, all_union.cylinder_slots) == (2, 1) and m.nmesh == 2  # mustard bottle: 2 prisms
+    slots = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"union_part{k}") for k in range(3)]
+    seen_parked = set()
+    for name, spec in objects.BUILTIN_OBJECTS.items():
+        own, _ = builder.build_model(name, "planar")
+        rows = all_union.rows[name]
+        prisms = [i for i, p in enumerate(spec.parts) if not isinstance(p, objects.Cylinder)]
+        cyls = [i for i, p in enumerate(spec.parts) if isinstance(p, objects.Cylinder)]
+        hulls = mjx.put_model(own)._impl.mesh_convex
+        for k, g in enumerate(slots):
+            part = (prisms + [None] * (2 - len(prisms)))[k] if k < 2 else (cyls + [None])[0]
+            if part is None:
+                np.testing.assert_allclose(rows["geom_pos"][g], m.geom_pos[g] + park, rtol=0, atol=1e-12)
+                seen_parked.add(k)
+                continue
+            og = mujoco.mj_name2id(own, mujoco.mjtObj.mjOBJ_GEOM, f"{name}_part{part}")
+            np.testing.assert_array_equal(rows["geom_pos"][g], own.geom_pos[og])
+            np.testing.assert_array_equal(rows["geom_quat"][g], own.geom_quat[og])
+            np.testing.assert_array_equal(rows["geom_size"][g], own.geom_size[og])
+            if k < 2:
+                face = np.asarray(hulls[own.geom_dataid[og]].face)
+                normal = np.asarray(hulls[own.geom_dataid[og]].face_normal)
+                f, p = face.shape[:2]
+                np.testing.assert_allclose(rows["mesh_face"][k][:f, :p], face, rtol=0, atol=1e-7)
+                np.testing.assert_allclose(rows["mesh_face_normal"][k][:f], normal, rtol=0, atol=1e-7)
+                # the padding repeats real points and faces
+                assert (rows["mesh_face"][k][:f, p:] == rows["mesh_face"][k][:f, p - 1:p]).all()
+                assert (rows["mesh_face"][k][f:] == rows["mesh_face"][k][f - 1]).all()
+        for i in range(len(own.geom_pos)):
+            gname = mujoco.mj_id2name(own, mujoco.mjtObj.mjOBJ_GEOM, i)
+            if gname and gname.startswith("foot"):
+                np.testing.assert_array_equal(rows["geom_pos"][mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, gname)],
+                                              own.geom_pos[i])
+    assert seen_parked == {0, 1, 2}  # every slot is left empty by some object
     assert all_union.max_parts == max(len(o.parts) for o in objects.BUILTIN_OBJECTS.values())
+
+
+def test_pad_hull_rejects_a_hull_too_big():
+    face, normal = np.zeros((6, 4, 3)), np.zeros((6, 3))
+    assert [x.shape for x in union.pad_hull(face, normal, 8, 5)] == [(8, 5, 3), (8, 3)]
+    with pytest.raises(ValueError, match="pad_hull: a hull of 6 faces x 4 points does not fit 5 x 4"):
+        union.pad_hull(face, normal, 5, 4)
 
 
 def test_mjx_step_in_the_union_equals_the_own_scene():
     """One MJX step from a mid-push C MuJoCo state (tip in contact), in each object's own scene and the union."""
-    scene = runner.build_union_scene(list(UNION_PAIR))
+    scene = runner.build_union_scene(list(UNION_OBJECTS))
     step = jax.jit(mjx.step)
-    for name in ("mug",):  # its second object, with a cylinder and a mesh part (the C test covers every object)
+    for name in UNION_OBJECTS[1:]:  # a cylinder + mesh object, and two meshes (the C test covers every object)
         own, idx = builder.build_model(name, "planar", runner.scene_options(runner.Physics()))
         d = mujoco.MjData(own)
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
         assert idx.tip_geom_id in {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}  # pushing
         mu = trial._with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
-        pu, friction = _pair_ids(scene.mj_model), np.asarray(mu.pair_friction).copy()
-        for n, i in _pair_ids(own).items():  # as trial_model sets them from a trial's draws
-            friction[pu[n]] = own.pair_friction[i]
+        friction = _copy_frictions(own, scene.mj_model, np.asarray(mu.pair_friction).copy())
         mu = mu.replace(pair_friction=friction.astype(np.float32))
         mo = mjx.put_model(own)
 
@@ -144,7 +175,7 @@ def test_union_inputs_are_checked():
 
 
 def test_with_variant_names_the_union_objects():
-    scene = runner.build_union_scene(list(UNION_PAIR))
+    scene = runner.build_union_scene(list(UNION_OBJECTS))
     fake = trial.TrialParams(*([np.zeros((3, 4, 4), np.float32)] * 11))  # only the batch size matters here
     v = runner.with_variant(fake, scene, "mug")
     assert v.variant.geom_pos.shape == (3,) + scene.mjx_model.geom_pos.shape
@@ -162,16 +193,18 @@ def test_for_timestep_keeps_each_phase_duration():
 
 
 def test_one_program_run_saves_each_object_and_says_so(tmp_path):
-    """Experiment 2 (blue square, planar) and 3 (mug) in one compiled union program through a pool of 2 slots."""
+    """Experiment 2 (blue square, planar) and 3 (mug, mustard bottle: every slot) in one compiled union program
+    through a pool of 2 slots."""
     out = tmp_path / "rep"
-    argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_PAIR, "--surfaces", "planar",
+    argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_OBJECTS, "--surfaces", "planar",
             "--trials", "1", "--max-moves", "3", "--pool-slots", "2", "--one-program", "--compile-workers", "0",
             "--no-progress"]
     assert reproduce.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
-    assert [(t["experiment"], t["object"]) for t in doc["trials"]] == [("exp2", "blue_square")] * 3 + [("exp3", "mug")]
+    assert [(t["experiment"], t["object"]) for t in doc["trials"]] == ([("exp2", "blue_square")] * 3
+                                                                         + [("exp3", "mustard_bottle"), ("exp3", "mug")])
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 3 for t in doc["trials"])
-    for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1)):
+    for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1), ("oracle_exp3_mustard_bottle", 1)):
         unit = reproduce.report.load_unit(out / "raw" / f"{key}.npz")
         assert unit.meta["one_program"] is True and unit.meta["n_trials"] == n
         assert unit.meta["physics"]["timestep_s"] == pytest.approx(0.005)
