@@ -16,6 +16,13 @@ and the solver work as in a push. The physics steps of a rollout are those
 of a ``--moves``-move trial, so ``closed_loop.py --max-moves`` with the same
 number compares like with like. Prints and writes, per batch size: compile
 time, first-run and best-run time, physics steps/s (batch x steps / best run).
+
+``--scene union`` pushes the same blue-square trials in the union scene of every
+built-in object (``runner.build_union_scene``, the blue square's variant: what
+``mjx-push reproduce --one-program`` steps), ``--scene both`` runs each batch size
+in both and reports the union's step time over the own scene's (``union_over_own``).
+
+    python benchmarks/step_throughput.py --scene both --sizes 710 --moves 3 --out union_step.json
 """
 
 from __future__ import annotations
@@ -63,6 +70,8 @@ def main(argv=None) -> int:
     ap.add_argument("--moves", type=int, default=3, help="open-loop moves after the settle (steps_per_move physics steps each)")
     ap.add_argument("--reps", type=int, default=2, help="timed runs after the first (best is reported)")
     ap.add_argument("--distinct", type=int, default=21, help="distinct drawn trials, tiled to the batch size")
+    ap.add_argument("--scene", choices=("own", "union", "both"), default="own",
+                    help="the blue square's own scene, the union scene of every built-in object, or both")
     a = ap.parse_args(argv)
     if a.quick:
         a.sizes, a.moves, a.reps, a.distinct = [2, 8], 2, 1, 4
@@ -72,41 +81,59 @@ def main(argv=None) -> int:
     cfg = C.trial_cfg(a.moves)
     spm = C.steps_per_move(cfg)
     t = time.perf_counter()
-    scene = C.blue_scene()
-    base = C.draw(scene, min(a.distinct, max(a.sizes)), a.seed)
+    own = C.blue_scene()
+    base = C.draw(own, min(a.distinct, max(a.sizes)), a.seed)
+    scenes = {}
+    if a.scene in ("own", "both"):
+        scenes["own"] = (own, base)
+    if a.scene in ("union", "both"):
+        from mjx_push import runner
+        from mjx_push.scenes import objects
+
+        union = runner.build_union_scene(list(objects.BUILTIN_OBJECTS), runner.Physics())
+        scenes["union"] = (union, runner.with_variant(base, union, "blue_square"))
     setup_s = time.perf_counter() - t
-    fn = make_rollout(scene.static, cfg, a.moves)
     steps = C.steps_per_trial(cfg)
     out = {"benchmark": "step_throughput", "info": info, "moves": a.moves, "steps_per_move": spm,
-           "steps_per_rollout": steps, "setup_s": setup_s, "scene": C.scene_info(scene), "rows": [], "skipped": []}
+           "steps_per_rollout": steps, "setup_s": setup_s, "scene": C.scene_info(own), "rows": [], "skipped": []}
+    if "union" in scenes:
+        out["union_scene"] = C.scene_info(scenes["union"][0])
     print(f"setup {setup_s:.1f} s; {steps} physics steps a rollout ({cfg.initial_settle_substeps} settling + "
           f"{a.moves} moves x {spm})", flush=True)
     est = 0.0
     for B in a.sizes:
-        if not budget.allows(est):
-            out["skipped"].append({"batch": B, "reason": f"budget ({budget.left():.0f} s left, ~{est:.0f} s needed)"})
-            print(f"batch {B}: skipped (budget)", flush=True)
-            continue
-        t_item = time.perf_counter()
-        try:
-            p = jax.device_put(sharding.tile(base, B))
-            compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, p)
-            first_s, best_s, _ = C.timed(compiled, scene.mjx_model, p, reps=a.reps)
-        except Exception as e:  # noqa: BLE001
-            if not C.is_oom(e):
-                raise
-            out["rows"].append({"batch": B, "oom": True, "error": str(e)[:300]})
-            print(f"batch {B}: out of memory", flush=True)
-            break
-        row = {"batch": B, "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s, "run_s": best_s,
-               "steps_per_s": B * steps / best_s, "step_latency_ms": 1e3 * best_s / steps}
-        out["rows"].append(row)
-        print(f"batch {B:6d}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run {first_s:7.3f} s  "
-              f"run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  ({row['step_latency_ms']:.3f} ms a batched step)",
-              flush=True)
-        C.write_json(a.out, out)
-        est = (time.perf_counter() - t_item) * 1.3 + best_s * (a.reps + 1) * 3  # next size: bigger runs
-    out["rows"].sort(key=lambda r: r["batch"])
+        for name, (scene, scene_base) in scenes.items():
+            if not budget.allows(est):
+                out["skipped"].append({"batch": B, "scene": name,
+                                       "reason": f"budget ({budget.left():.0f} s left, ~{est:.0f} s needed)"})
+                print(f"batch {B} ({name}): skipped (budget)", flush=True)
+                continue
+            t_item = time.perf_counter()
+            fn = make_rollout(scene.static, cfg, a.moves)
+            try:
+                p = jax.device_put(sharding.tile(scene_base, B))
+                compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, p)
+                first_s, best_s, _ = C.timed(compiled, scene.mjx_model, p, reps=a.reps)
+            except Exception as e:  # noqa: BLE001
+                if not C.is_oom(e):
+                    raise
+                out["rows"].append({"batch": B, "scene": name, "oom": True, "error": str(e)[:300]})
+                print(f"batch {B} ({name}): out of memory", flush=True)
+                continue
+            row = {"batch": B, "scene": name, "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s,
+                   "run_s": best_s, "steps_per_s": B * steps / best_s, "step_latency_ms": 1e3 * best_s / steps}
+            out["rows"].append(row)
+            print(f"batch {B:6d} {name:5s}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run "
+                  f"{first_s:7.3f} s  run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  "
+                  f"({row['step_latency_ms']:.3f} ms a batched step)", flush=True)
+            C.write_json(a.out, out)
+            est = (time.perf_counter() - t_item) * 1.3 + best_s * (a.reps + 1) * 3  # next size: bigger runs
+        got = {r["scene"]: r for r in out["rows"] if r["batch"] == B and not r.get("oom")}
+        if len(got) == 2:
+            ratio = got["union"]["run_s"] / got["own"]["run_s"]
+            out.setdefault("union_over_own", []).append({"batch": B, "run_s_ratio": ratio})
+            print(f"batch {B:6d}: the union scene's step takes {ratio:.2f}x the own scene's", flush=True)
+    out["rows"].sort(key=lambda r: (r["batch"], r["scene"]))
     out["wall_s"] = budget.elapsed()
     C.write_json(a.out, out)
     return 0

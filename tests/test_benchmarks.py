@@ -205,6 +205,22 @@ def test_pool_throughput_rejects_bad_sizes():
     assert r.returncode == 2 and "--distinct: must be >= 1, got 0" in r.stderr
 
 
+def test_step_throughput_in_the_union_scene(tmp_path):
+    """The blue square's rollout in the union scene runs and says which scene each row is."""
+    env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
+    out = tmp_path / "step.json"
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "step_throughput.py"), "--scene", "union",
+                        "--sizes", "1", "--moves", "1", "--reps", "0", "--distinct", "1", "--out", str(out)],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(out.read_text())
+    assert [(row["scene"], row["batch"]) for row in doc["rows"]] == [("union", 1)]
+    assert doc["rows"][0]["steps_per_s"] > 0 and doc["union_scene"]["ngeom"] < doc["scene"]["ngeom"] + 8
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "step_throughput.py"), "--scene", "all"],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "invalid choice: 'all'" in r.stderr
+
+
 def test_program_store_benchmark_rejects_bad_slots():
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "program_store.py"), "--slots", "0"], cwd=ROOT,
