@@ -264,9 +264,10 @@ def _progress(st: PoolState):
     return st.done.sum(), st.iterations
 
 
-#: Chunks dispatched ahead of the one the host reads: the device has this many chunks' work queued while the host
-#: waits on a host thread that holds the interpreter for a while (program_store's check, tracing beside the run:
-#: with one chunk ahead it slowed the first chunks of the 710-trial pool by up to 1.7 s on an H100).
+#: Chunks dispatched ahead of the one the host reads, so that the device has work queued while the host reads
+#: the trials' progress. (Two instead of one did not remove the slowdown that program_store's check beside the
+#: run brings to the first chunks of the 710-trial pool on an H100: that is not the host's dispatch waiting,
+#: benchmarks/RESULTS.md, 2026-12-23.)
 RUN_AHEAD_CHUNKS = 2
 
 

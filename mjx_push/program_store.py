@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import gc
 import hashlib
 import os
 import pickle
@@ -195,13 +196,29 @@ class Program:
     digest: str | None = None  # the digest stored with it
     seconds: float = 0.0  # to load (stored) or trace, lower and compile (compiled)
     check: cf.Future | None = None  # the running check: the digest of the program traced now
+    check_seconds: float | None = None  # how long the check traced and lowered
 
     def start_check(self, now: bool = False) -> None:
         """Start checking a stored program in the background (:meth:`confirmed` starts it where nobody did).
         Callers start it once the device is busy: the check's tracing holds the interpreter for seconds. With
         ``$MJX_PUSH_PROGRAM_STORE_CHECK=after`` only ``now=True`` (what :meth:`confirmed` passes) starts it."""
         if self.lower is not None and self.check is None and (now or check_mode() == "beside"):
-            self.check = _check_pool().submit(lambda: lowered_digest(self.lower()))
+            self.check = _check_pool().submit(self._digest_now)
+
+    def _digest_now(self) -> str:
+        """The digest of the program traced and lowered now, with the cyclic garbage collector paused: tracing a
+        large program makes the collector sweep the whole heap several times, each sweep holding the
+        interpreter (7 full sweeps, 1.8 s, while a 2-slot pool traced on a 2-core CPU); its garbage is
+        collected after."""
+        t0 = time.perf_counter()
+        was = gc.isenabled()
+        gc.disable()
+        try:
+            return lowered_digest(self.lower())
+        finally:
+            if was:
+                gc.enable()
+            self.check_seconds = time.perf_counter() - t0
 
     def confirmed(self) -> bool:
         """Whether the program is the one tracing gives now (always, when it was compiled here); waits for the

@@ -1040,9 +1040,11 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
                 wait += time.perf_counter() - t0
                 res, rec, stats, how, t_run = _run_group(cfg, g, tcfg, compiled, label)
             loaded = programs and all(p.source == "stored" for p in programs)
+            checked = sum(p.check_seconds or 0.0 for p in programs)
             _log(f"{label}: {g.n} trials {how}, "
                  + (f"{'loaded stored program' if loaded else 'compile'} {t_compile:.1f} s (waited {wait:.1f} s), "
-                    f"run {t_run:.1f} s" if t_compile is not None else f"run {t_run:.1f} s (incl. compile)"))
+                    f"run {t_run:.1f} s" if t_compile is not None else f"run {t_run:.1f} s (incl. compile)")
+                 + (f", checked in {checked:.1f} s" if loaded else ""))
             keep = np.arange(g.n)
             meta = {**dev, "wall_s": {"setup": round(t_setup * g.n / n_total, 2),
                                       "compile": None if t_compile is None else round(t_compile, 2),

@@ -4,6 +4,7 @@ The store is off on the CPU backend (a deserialized executable of the pool crash
 in the process that stored it, loading works, so these tests store and load in one process with the CPU allowed.
 """
 
+import gc
 import warnings
 
 import numpy as np
@@ -60,6 +61,7 @@ def test_store_then_load_gives_the_same_program(store):
     np.testing.assert_array_equal(np.asarray(again.compiled(*args)), np.asarray(f(*args)))
     assert again.confirmed()  # the background check traced the same program
     assert again.path.exists()
+    assert again.check_seconds > 0 and gc.isenabled()  # the collector, paused for the check, runs again
 
 
 def test_compile_options_are_stored_and_loaded(store):
