@@ -208,8 +208,7 @@ class Program:
     def _digest_now(self) -> str:
         """The digest of the program traced and lowered now, with the cyclic garbage collector paused: tracing a
         large program makes the collector sweep the whole heap several times, each sweep holding the
-        interpreter (7 full sweeps, 1.8 s, while a 2-slot pool traced on a 2-core CPU); its garbage is
-        collected after."""
+        interpreter; its garbage is collected after."""
         t0 = time.perf_counter()
         was = gc.isenabled()
         gc.disable()

@@ -385,6 +385,7 @@ def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatc
 
     class Verdict:
         source = "stored"
+        check_seconds = 1.5
 
         def __init__(self, ok):
             self.ok = ok
@@ -404,6 +405,7 @@ def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatc
     assert reproduce.main(argv) == 0
     log = capsys.readouterr().out
     assert len(calls) == 2 and log.count("the stored program is not the current one") == 1
+    assert log.count("checked in 1.5 s") == 1  # the kept run's check, in its log line
     assert "loaded stored program" in log
     unit = report.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
     assert unit.meta["program"] == "stored" and len(unit.trials["moves"]) == 4
