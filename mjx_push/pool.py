@@ -280,9 +280,9 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
 
     ``records`` is empty when the pool keeps none. ``stats``: ``iterations`` (pool moves played),
     ``slot_moves`` (iterations x slots), ``trial_moves`` (moves the trials took), ``utilisation``
-    (their ratio: the share of slot-moves that advanced a running trial) and ``chunk_s`` (seconds from one chunk's
-    result to the next's: with a chunk always queued, each chunk's time on the device; the first includes the
-    set-up of the slots).
+    (their ratio: the share of slot-moves that advanced a running trial), ``chunk_moves`` and ``chunk_s``
+    (seconds from one chunk's result to the next's: with chunks queued, each chunk's time on the device; the first
+    includes the set-up of the slots).
     """
     n = int(params.T_start.shape[0])
     if n < 1:
@@ -296,9 +296,8 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     finished = 0
     iterations = 0
-    # ``ahead`` chunks run ahead of the host: the device never waits for the host's check (or for a host thread
-    # that holds the interpreter, e.g. program_store's background check). The chunks after the last trial ends
-    # are skipped on the device (``_advance``), so they cost almost nothing.
+    # ``ahead`` chunks run ahead of the host's read of their progress. The chunks after the last trial ends are
+    # skipped on the device (``_advance``), so they cost almost nothing.
     pending = collections.deque()
     st = pool.advance_fn(model, prisms, params, extra, st)
     for _ in range(ahead - 1):
@@ -331,5 +330,5 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
     trial_moves = int(np.asarray(results["moves"]).sum())
     slot_moves = iterations * base.slots
     stats = {"iterations": iterations, "slots": base.slots, "slot_moves": slot_moves, "trial_moves": trial_moves,
-             "utilisation": trial_moves / max(1, slot_moves), "chunk_s": chunk_s}
+             "utilisation": trial_moves / max(1, slot_moves), "chunk_moves": base.chunk_moves, "chunk_s": chunk_s}
     return results, records, stats

@@ -1073,7 +1073,7 @@ def _run_group(cfg: ReproduceConfig, g: Group, tcfg, compiled, label: str):
         res, rec, stats = trial_pool_mod.run(compiled, g.scene.mjx_model, g.scene.prisms, g.params, g.extra,
                                              progress=cfg.progress, desc=label)
         how = (f"through a pool of {g.chunk} slots ({stats['iterations']} moves, "
-               f"{stats['utilisation'] * 100:.0f} % of slot-moves used; s a chunk of {POOL_CHUNK_MOVES} moves: "
+               f"{stats['utilisation'] * 100:.0f} % of slot-moves used; s a chunk of {stats['chunk_moves']} moves: "
                + " ".join(f"{c:.1f}" for c in stats["chunk_s"]) + ")")
     else:
         res, rec = runner.run_params(g.scene, g.params, tcfg, chunk=g.chunk, progress=cfg.progress,

@@ -53,7 +53,8 @@ class UnionModel:
     objects: tuple  # the ObjectSpecs, in the order given
     #: ``{object name: {"geom_pos", "geom_quat", "geom_size", "mesh_face", "mesh_face_normal",
     #: *trial.OBJECT_BODY_FIELDS}}``, the shapes of :class:`mjx_push.trial.ObjectVariant`'s model rows;
-    #: ``mesh_face`` is ``(mesh slots, faces, points, 3)`` (m, mesh frame), ``mesh_face_normal`` ``(mesh slots, faces, 3)``.
+    #: ``mesh_face`` is ``(mesh slots, faces, points, 3)`` (m, mesh frame), ``mesh_face_normal``
+    #: ``(mesh slots, faces, 3)``.
     rows: dict
     #: Parts of the object with the most (every object's contact geometry is padded to it).
     max_parts: int
@@ -91,10 +92,24 @@ def _slot_spec(specs, parts: Sequence) -> objects_mod.ObjectSpec:
     return dataclasses.replace(specs[0], name=UNION_NAME, parts=tuple(parts))
 
 
+def _slot_parts(spec, n_meshes: int, n_cylinders: int) -> list:
+    """The index of ``spec``'s part in each slot (mesh slots, then cylinder slots), None where it leaves one empty."""
+    ps, cs = _split(spec)
+    return [i for i, _ in ps] + [None] * (n_meshes - len(ps)) + [i for i, _ in cs] + [None] * (n_cylinders - len(cs))
+
+
 def _filled(spec, meshes: list, cylinders: list) -> list:
     """The slot parts with ``spec``'s own prisms and cylinders in place of the stand-ins it fills."""
-    ps, cs = _split(spec)
-    return ([p for _, p in ps] + meshes[len(ps):]) + ([c for _, c in cs] + cylinders[len(cs):])
+    stand_ins = meshes + cylinders
+    return [stand_ins[k] if i is None else spec.parts[i]
+            for k, i in enumerate(_slot_parts(spec, len(meshes), len(cylinders)))]
+
+
+def _compute_every_frame(model: mujoco.MjModel, b: int) -> None:
+    """C MuJoCo skips geom_pos / body_ipos where the compiler found a frame equal to the body's or its inertia's;
+    the variants move those frames, so every one on body ``b`` is computed (MJX always does)."""
+    model.geom_sameframe[model.body_geomadr[b]:model.body_geomadr[b] + model.body_geomnum[b]] = 0
+    model.body_sameframe[b] = 0
 
 
 def _hulls(own: mujoco.MjModel, geoms: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -139,10 +154,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
     b = index.object_body_id
     body_geoms = list(range(model.body_geomadr[b], model.body_geomadr[b] + model.body_geomnum[b]))
     slot_geoms = [_geom_id(model, f"{UNION_NAME}_part{k}") for k in range(len(meshes) + len(cylinders))]
-    # C MuJoCo skips geom_pos / body_ipos where the compiler found a frame equal to the body's or its inertia's;
-    # the variants move those frames, so every one is computed (MJX always does).
-    model.geom_sameframe[body_geoms] = 0
-    model.body_sameframe[b] = 0
+    _compute_every_frame(model, b)
     park = np.asarray(PARK_OFFSET_M, np.float64)
     own_models, hulls = {}, {}
     for spec in specs:
@@ -157,11 +169,9 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
     rows = {}
     for spec in specs:
         own, ob = own_models[spec.name]
-        ps, cs = _split(spec)
+        n_prisms = len(_split(spec)[0])
         pos, quat, size = model.geom_pos.copy(), model.geom_quat.copy(), model.geom_size.copy()
-        slot_parts = [i for i, _ in ps] + [None] * (len(meshes) - len(ps)) + [i for i, _ in cs] + [None] * (
-            len(cylinders) - len(cs))
-        for g, part in zip(slot_geoms, slot_parts):
+        for g, part in zip(slot_geoms, _slot_parts(spec, len(meshes), len(cylinders))):
             if part is None:  # a slot this object leaves empty
                 pos[g] = model.geom_pos[g] + park
                 continue
@@ -172,7 +182,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
             if name.startswith("foot"):
                 k = _geom_id(own, name)
                 pos[g], quat[g] = own.geom_pos[k], own.geom_quat[k]
-        faces = [pad_hull(f, n, n_faces, n_points) for f, n in hulls[spec.name]] + stand_in[len(ps):]
+        faces = [pad_hull(f, n, n_faces, n_points) for f, n in hulls[spec.name]] + stand_in[n_prisms:]
         rows[spec.name] = {
             "geom_pos": pos, "geom_quat": quat, "geom_size": size,
             "mesh_face": np.stack([f for f, _ in faces]) if faces else np.zeros((0, n_faces, n_points, 3)),
@@ -192,8 +202,7 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
     model, index = builder.build_model(_slot_spec(u.objects, _filled(specs[name], meshes, cylinders)), surface,
                                        u.options)
     b = index.object_body_id
-    model.geom_sameframe[model.body_geomadr[b]:model.body_geomadr[b] + model.body_geomnum[b]] = 0
-    model.body_sameframe[b] = 0
+    _compute_every_frame(model, b)
     rows = u.rows[name]
     model.geom_pos[:] = rows["geom_pos"]
     model.geom_quat[:] = rows["geom_quat"]
