@@ -2,7 +2,7 @@
 
 The scripts run from the repository root (``python benchmarks/X.py``), which
 puts this folder on ``sys.path``; each enables the persistent compilation
-cache (``mjx_push.compile_cache``) before anything compiles.
+cache (``mjx_push.engine.cache``) before anything compiles.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-from mjx_push import compile_cache
+from mjx_push import engine, randomize
+from mjx_push.engine import cache as compile_cache
 
 CACHE_DIR = compile_cache.enable()
 
@@ -107,20 +108,19 @@ def is_oom(e: BaseException) -> bool:
 
 def exp1_specs(n: int):
     """``n`` Experiment 1 trials (blue square, planar, start 1): the 21 offset x angle cells in turn."""
-    from mjx_push import experiments, runner
+    from mjx_push import experiments
     from mjx_push.placement import Placement
 
     cells = [(o, a) for o in experiments.EXP1_OFFSETS_MM for a in experiments.EXP1_ANGLES_DEG]
-    return [runner.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
+    return [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
                              Placement("face", *cells[i % len(cells)])) for i in range(n)]
 
 
 def blue_scene(physics=None):
-    from mjx_push import runner
     from mjx_push.scenario import Physics
     from mjx_push.scenes import objects
 
-    return runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
+    return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
 
 
 def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
@@ -129,11 +129,11 @@ def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
     Object placement runs on the host (~0.1-0.2 s a trial), so large batches
     repeat a few drawn trials (their randomised physics and noise keys too).
     """
-    from mjx_push import control, runner, sharding
+    from mjx_push import control, sharding
     from mjx_push.scenario import Randomization
 
     k = n if distinct is None else max(1, min(n, distinct))
-    params = runner.draw_params(scene, exp1_specs(k), control.Gains.paper(), Randomization(), seed)
+    params = randomize.draw_params(scene, exp1_specs(k), control.Gains.paper(), Randomization(), seed)
     return params if k == n else sharding.tile(params, n)
 
 

@@ -68,9 +68,8 @@ def oracle_noise(params, max_moves: int):
 def summarize(status, y_targ, moves) -> dict:
     import numpy as np
 
-    from mjx_push import runner
 
-    return runner.summarize({"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ), "moves": np.asarray(moves)})
+    return results.summarize({"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ), "moves": np.asarray(moves)})
 
 
 def main(argv=None) -> int:
@@ -97,13 +96,13 @@ def main(argv=None) -> int:
         a.n, a.max_moves, a.workers = 2, 3, min(2, a.workers)
     n = a.n or 8 * a.workers
 
-    import multiprocessing as mp
     import dataclasses
+    import multiprocessing as mp
 
     import _common as C  # enables the compilation cache before jax compiles anything
     import jax
-    import numpy as np
     import np_push
+    import numpy as np
 
     from mjx_push import frames, runner, trial
 

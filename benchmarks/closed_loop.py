@@ -15,7 +15,7 @@ short ``--max-moves`` and also given per full trial of ``--ref-moves`` moves
 With ``--step-json`` (from ``step_throughput.py``) each row gets
 ``ceiling_fraction``: closed-loop physics steps/s over raw ``mjx.step``
 steps/s at the same batch size. ``--devices N`` splits each batch over the
-first N local devices (``mjx_push.sharding``), for scaling runs.
+first N local devices (``mjx_push.engine.sharding``), for scaling runs.
 ``--cnn-chunk N`` runs the CNN N images at a time across the batch
 (``pipeline.chunked_predict``), so CNN batches can exceed what the network's
 activations alone would allow on the card.

@@ -45,7 +45,8 @@ from pathlib import Path
 import _common
 import numpy as np
 
-from mjx_push import control, experiments, report, results, runner
+from mjx_push import control, engine, experiments, randomize, report, results, runner
+from mjx_push.engine import batch
 from mjx_push.scenario import Physics, Randomization
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
@@ -206,23 +207,22 @@ def main(argv=None) -> int:
     cfg = _common.trial_cfg(args.max_moves)
     rows = []
     for b in batches:
-        scene = runner.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
+        scene = engine.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
         surfaces = np.array([c.get("surface", "planar") for c in b.cells])
         starts = np.array([str(c.get("start", "")) for c in b.cells])
         # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
-        bases = {L: runner.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(),
+        bases = {L: randomize.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(),
                                        args.seed) for L in spans}
         scheduled_fn = None
         n = len(b.specs)
         runs = [[v] for v in runs_of] if not args.together else [runs_of]
         for run in runs:
             t0 = time.perf_counter()
-            params = runner.concat_trees([scaled(bases[L], sc).replace(gains=runner.batch_gains(g, n))
+            params = batch.concat_trees([scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n))
                                           for _, g, sc, L in run])
             fn = None
             if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
-                from mjx_push import trial
-                from mjx_push import schedule
+                from mjx_push import schedule, trial
 
                 scheduled_fn = scheduled_fn or trial.make_batch_fn(scene.static, cfg, step_fn=schedule.scheduled_step)
                 fn = scheduled_fn
@@ -332,11 +332,11 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
     for surface in dict.fromkeys(surfaces):
         m = surfaces == surface
         part = {k: np.asarray(v)[m] for k, v in res.items()}
-        s = runner.summarize(part)
+        s = results.summarize(part)
         by_start = {}
         for st in dict.fromkeys(starts[m]):
             if st:
-                ss = runner.summarize({k: v[starts[m] == st] for k, v in part.items()})
+                ss = results.summarize({k: v[starts[m] == st] for k, v in part.items()})
                 by_start[st] = {"reached": ss["reached"], "trials": ss["trials"], "y_targ_mean_mm": ss["y_targ_mean_mm"]}
         diag = report.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
         zz = float(np.nanmean(diag["alpha_flip_frac"]))
@@ -467,7 +467,7 @@ def plot_line(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[P
 def variant_table(rows: list[dict]) -> dict[str, dict[str, dict]]:
     """surface -> variant -> pooled over objects: trials, reached, mean and sd of y_targ over reached trials (mm).
 
-    Rows hold each object's reached-trial mean and sample sd (``runner.summarize``, ddof 1); they are pooled
+    Rows hold each object's reached-trial mean and sample sd (``results.summarize``, ddof 1); they are pooled
     exactly, so the sd is the sample sd over every reached trial of the surface, not the spread of the
     per-object means.
     """

@@ -36,7 +36,7 @@ import time
 import _common as C  # noqa: I001 - enables the compilation cache before jax compiles anything
 import jax
 
-from mjx_push import sharding, trial
+from mjx_push.engine import sharding, trial
 
 
 def analysis(compiled) -> dict:

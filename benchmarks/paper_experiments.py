@@ -54,7 +54,7 @@ def main(argv=None) -> int:
             groups[key].append(i)
         for key, idx in groups.items():
             sub = {k: np.asarray(v)[idx] for k, v in res.items()}
-            s = runner.summarize(sub)
+            s = results.summarize(sub)
             summary.append({"experiment": b.experiment, "object": b.object, **dict(key), **s})
             m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
             acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "

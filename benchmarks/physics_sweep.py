@@ -62,7 +62,7 @@ def main(argv=None) -> int:
         for b in getattr(experiments, args.experiment)(args.trials):
             res, rec, times = runner.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
                                                cfg, phys, Randomization(), args.seed)
-            s = runner.summarize(res)
+            s = results.summarize(res)
             active = np.asarray(rec["active"], bool)
             mean_depth = float(np.mean(np.asarray(rec["contact_true"])[..., 0][active]))
             row = {"variant": name, "physics": dataclasses.asdict(phys), "object": b.object, **s,

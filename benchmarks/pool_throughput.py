@@ -1,4 +1,4 @@
-"""Real push trials per second: a fixed batch (every trial plays max_moves) against a refilling pool (``mjx_push.pool``).
+"""Real push trials per second: a fixed batch (every trial plays max_moves) against a refilling pool (``mjx_push.engine.pool``).
 
     python benchmarks/pool_throughput.py --n 64 --width 16 --max-moves 300 --out pool.json
     python benchmarks/pool_throughput.py --quick --out /tmp/pool.json        # CPU smoke run
@@ -50,7 +50,7 @@ def run_batch(scene, params, cfg, width, moves):
 
 
 def run_pool(scene, params, cfg, width, chunk_moves):
-    from mjx_push import pool
+    from mjx_push.engine import pool
 
     p = pool.Pool(scene.static, cfg, slots=width, chunk_moves=chunk_moves, keep_records=False)
     t = time.perf_counter()
@@ -63,13 +63,12 @@ def run_pool(scene, params, cfg, width, chunk_moves):
 
 
 def side(res, timing, n, steps_per_move, full=True):
-    from mjx_push import runner
 
     if not full:
         return {**timing, "trials_per_s": n / timing["run_s"], "summary": None}
     trial_moves = int(C.np.asarray(res["moves"]).sum())
     return {**timing, "trials_per_s": n / timing["run_s"], "trial_moves": trial_moves,
-            "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": runner.summarize(res)}
+            "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": results.summarize(res)}
 
 
 def main(argv=None) -> int:

@@ -1,4 +1,4 @@
-"""The compiled-program store (`mjx_push.program_store`) on this machine: a pool of `mjx-push reproduce --one-program`
+"""The compiled-program store (`mjx_push.engine.store`) on this machine: a pool of `mjx-push reproduce --one-program`
 trials compiled and stored by one process, then loaded (not traced) by fresh ones, each run to the end and compared.
 
 Phases, each a fresh process on one empty compile cache:
@@ -36,9 +36,9 @@ def _phase(a) -> dict:
     import jax
     import numpy as np
 
-    from mjx_push import compile_cache
     from mjx_push import pool as pool_mod
     from mjx_push import reproduce, trial
+    from mjx_push.engine import cache as compile_cache
 
     compile_cache.enable(a.cache)
     argv = ["--one-program", "--perception", a.perception, "--out", str(Path(a.work) / "unused"),

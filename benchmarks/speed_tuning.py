@@ -48,7 +48,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_push import contact, runner, trial
+from mjx_push import contact, engine, results, runner, trial
 from mjx_push.scenario import Physics
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
@@ -75,7 +75,7 @@ DEFAULT_ORDER = ["reference", "default", "newton_4_6", "dt_10ms", "cg_10_10", "s
 
 
 def build_scene(overrides: dict):
-    """``runner.build_scene`` for the blue square with the setting's options applied."""
+    """``engine.build_scene`` for the blue square with the setting's options applied."""
     ov = dict(overrides)
     dt_scale = ov.pop("dt_scale", 1.0)
     jac = ov.pop("jacobian", None)
@@ -88,7 +88,7 @@ def build_scene(overrides: dict):
     m, index = scene_builder.build_model(obj, "planar", opts)
     if jac is not None:
         m.opt.jacobian = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}[jac]
-    return runner.Scene(m, mjx.put_model(m), runner._static(index, opts), contact.prism_set(obj.parts), obj), dt_scale
+    return engine.Scene(m, mjx.put_model(m), runner._static(index, opts), contact.prism_set(obj.parts), obj), dt_scale
 
 
 def scaled_cfg(max_moves: int, dt_scale: float):
@@ -137,7 +137,7 @@ def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, d
            "steps_per_move": C.steps_per_move(cfg), "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s,
            "run_s": run_s,
            "trials_per_s": n / run_s, "steps_per_s": n * steps / run_s, "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
-           "summary": runner.summarize(res)}
+           "summary": results.summarize(res)}
     if repeat_check:
         row["repeat"] = repeat_diff(res, _host(C.block(compiled(scene.mjx_model, scene.prisms, params, None))[0]))
     return row, res, rec

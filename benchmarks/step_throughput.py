@@ -3,7 +3,7 @@
     python benchmarks/step_throughput.py --sizes 1 64 1024 8192 65536 --moves 4 --out step.json
     python benchmarks/step_throughput.py --quick --out /tmp/step.json        # CPU smoke run
 
-The scene is the trial's own (``runner.build_scene``: the blue square on
+The scene is the trial's own (``engine.build_scene``: the blue square on
 planar foam, ``scenario.Physics()`` defaults), each trial with its randomised
 physics applied exactly as in the trial (``trial.trial_model``: friction,
 mass, centre of mass, heightfield as per-trial model fields). A rollout is
@@ -18,7 +18,7 @@ number compares like with like. Prints and writes, per batch size: compile
 time, first-run and best-run time, physics steps/s (batch x steps / best run).
 
 ``--scene union`` pushes the same blue-square trials in the union scene of every
-built-in object (``runner.build_union_scene``, the blue square's variant: what
+built-in object (``engine.build_union_scene``, the blue square's variant: what
 ``mjx-push reproduce --one-program`` steps), ``--scene both`` runs each batch size
 in both and reports the union's step time over the own scene's (``union_over_own``).
 
@@ -35,7 +35,8 @@ import _common as C  # noqa: I001 - enables the compilation cache before jax com
 import jax
 import jax.numpy as jnp
 
-from mjx_push import sharding, trial
+from mjx_push import engine
+from mjx_push.engine import sharding, trial
 
 
 def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int):
@@ -87,11 +88,10 @@ def main(argv=None) -> int:
     if a.scene in ("own", "both"):
         scenes["own"] = (own, base)
     if a.scene in ("union", "both"):
-        from mjx_push import runner
         from mjx_push.scenes import objects
 
-        union = runner.build_union_scene(list(objects.BUILTIN_OBJECTS), runner.Physics())
-        scenes["union"] = (union, runner.with_variant(base, union, "blue_square"))
+        union = engine.build_union_scene(list(objects.BUILTIN_OBJECTS), Physics())
+        scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
     setup_s = time.perf_counter() - t
     steps = C.steps_per_trial(cfg)
     out = {"benchmark": "step_throughput", "info": info, "moves": a.moves, "steps_per_move": spm,

@@ -19,7 +19,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-
 from _common import device_info, print_device, write_json  # noqa: E402
 
 
@@ -57,7 +56,7 @@ def main(argv=None) -> int:
         for (kind, L), surf in specs_of.items():
             for start in experiments.STARTS_W:
                 for _ in range(args.trials):
-                    specs.append(runner.TrialSpec(surf, experiments.STARTS_W[start], experiments.TARGET_W,
+                    specs.append(randomize.TrialSpec(surf, experiments.STARTS_W[start], experiments.TARGET_W,
                                                   Placement("corner")))
                     labels.append((kind, L, start))
         res, _, timing = runner.run_timed(objects.get_object(name), specs, experiments.gains_for("exp2"), cfg,

@@ -46,16 +46,16 @@ def _lateral_in_object(tr, T_BS_mm) -> tuple[float, float]:
 
 def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
     import jax
-
     import np_push
     from c_mujoco_baseline import _per_trial_numpy, oracle_noise
+
     from mjx_push import control, experiments, frames, runner
     from mjx_push.placement import Placement
     from mjx_push.scenario import Physics, Randomization
     from mjx_push.scenes import objects
 
     physics = Physics() if cone is None else Physics(cone=cone)
-    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics)
+    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics)
     m = scene.mj_model
     if tip_srf is not None:
         m.pair_solreffriction[list(scene.static.tip_object_pair_ids)] = tip_srf
@@ -65,8 +65,8 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
     cfg = dataclasses.replace(runner.trial.TrialConfig(), max_moves=n_moves)
     quiet = Randomization(friction_rel_sd=0, mass_rel_sd=0, com_offset_sd_mm=0, offset_jitter_mm=0,
                           angle_jitter_deg=0, perception_noise_scale=0)
-    spec = runner.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("face", 0.0, 0.0))
-    params = runner.draw_params(scene, [spec], control.Gains.paper(), quiet, seed)
+    spec = randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("face", 0.0, 0.0))
+    params = randomize.draw_params(scene, [spec], control.Gains.paper(), quiet, seed)
     noise = oracle_noise(params, n_moves)
     job = _per_trial_numpy(jax.tree.map(np.asarray, params), 0)
     prisms = np_push.prism_arrays(scene.prisms)

@@ -169,6 +169,7 @@ class CNNPerception:
 
     def __init__(self, checkpoint=None):
         import jax
+
         from mjx_push.tactile import cnn, pipeline
         from mjx_push.tactile import preprocess as pre
         from mjx_push.tactile.train import load_checkpoint
@@ -245,8 +246,7 @@ def _jitted():
     if not _JIT:
         import jax
 
-        from mjx_push import control
-        from mjx_push import schedule
+        from mjx_push import control, schedule
 
         _JIT["step"] = jax.jit(control.step)
         _JIT["scheduled"] = jax.jit(schedule.scheduled_step)
@@ -283,8 +283,7 @@ def hold_work_height(T_cmd, T_start, work_frame) -> np.ndarray:
 
 def warm_up_controller(gains) -> None:
     """Compile the controller step and the stop test (the first calls are slow) before the robot moves."""
-    from mjx_push import control
-    from mjx_push import schedule
+    from mjx_push import control, schedule
 
     T = np.eye(4)
     controller_step(gains, control.init_state(), T, np.asarray(schedule.reference_contact(gains))[2:5], T)
@@ -529,9 +528,8 @@ def dry_run(
     contact were at the gains' reference contact pose (no tactile feedback
     exists before the first tap). Never calls ``move_to``, ``tap`` or ``stop``.
     """
-    from mjx_push import control
+    from mjx_push import control, schedule
     from mjx_push.tactile.preprocess import preprocess_cv
-    from mjx_push import schedule
 
     W = _work_frame(work_frame)
     T_start = W @ pose_to_matrix_np(start_w)
@@ -664,9 +662,8 @@ def _check_calibration(cal, params) -> None:
 
 def main(argv=None) -> int:
     """``mjx-push deploy``: see :func:`build_parser`; returns the exit code."""
-    from mjx_push import control, frames
+    from mjx_push import control, frames, schedule
     from mjx_push.hardware.camera import CameraError
-    from mjx_push import schedule
     from mjx_push.hardware.config import load_robot_config, parse_pose
     from mjx_push.hardware.runlog import RunLog
 

@@ -75,11 +75,10 @@ class ReplayReport:
 
 def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
     """Replay the run directory ``path`` (see the module docstring); ``checkpoint`` overrides the logged one."""
-    from mjx_push import control
+    from mjx_push import control, schedule
     from mjx_push.hardware.deploy import CNNPerception, controller_step, hold_work_height, target_offset
     from mjx_push.hardware.runlog import read_run
     from mjx_push.tactile import preprocess as pre
-    from mjx_push import schedule
 
     run = read_run(path)
     meta = run.meta

@@ -28,7 +28,6 @@ from mjx_push.hardware.robot import (
     tap_poses,
 )
 
-
 #: :meth:`SafeRobot.approach` plans its steps at this fraction of the per-move
 #: limits, so that tracking error in the measured pose between steps cannot
 #: push a step over a limit.

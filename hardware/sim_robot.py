@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import geometry, twin
+from mjx_push import engine, geometry, twin
 from mjx_push.hardware.robot import Robot, RobotDisconnected
 
 
@@ -169,17 +169,17 @@ def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.
     ``placement``: a :class:`mjx_push.placement.Placement` (default: a face
     centred on the tip). The tip itself is left ``home_lift_mm`` above the
     start pose (a "home" from which the deploy loop approaches, as on the
-    robot). ``scene``: a ``runner.build_scene`` result of that object to reuse
+    robot). ``scene``: a ``engine.build_scene`` result of that object to reuse
     (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
     base frame).
     """
-    from mjx_push import frames, runner, trial
+    from mjx_push import frames, trial
     from mjx_push import placement as placement_mod
     from mjx_push.scenes import objects
 
     spec = objects.get_object(object_name)
     if scene is None:
-        scene = runner.build_scene(spec)
+        scene = engine.build_scene(spec)
     elif scene.object.name != spec.name:
         raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {object_name!r}")
     T_start = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(start_w, jnp.float32)), np.float64)

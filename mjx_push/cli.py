@@ -1,40 +1,23 @@
-"""The ``mjx-push`` command line: a thin layer over the library."""
+"""The ``mjx-push`` command line: a thin layer over the library.
+
+Every subcommand turns bad input and OS errors (a missing, unreadable or unwritable file or folder) into one
+line on stderr and exit status 2; nothing prints a traceback for them.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 
-
-def _quiet_imports():
-    logging.getLogger("absl").setLevel(logging.ERROR)
-
-
-def _cmd_run(args) -> int:
-    from mjx_push import run_job
-    from mjx_push.scenario import load_scenario
-
-    sc = load_scenario(args.scenario)
-    if args.trials is not None:
-        import dataclasses
-
-        sc = dataclasses.replace(sc, trials=args.trials)
-    try:
-        run_job.check_schedule(args.chunk, args.pool_slots)
-    except ValueError as e:  # --chunk / --pool-slots, named as run_scenario's fields
-        print(f"mjx-push run: error: {e}", file=sys.stderr)
-        return 2
-    summary = run_job.run_scenario(sc, args.out, chunk=args.chunk, progress=not args.no_progress,
-                                   pool_slots=args.pool_slots)
-    print(f"{sc.name}: {run_job.format_summary(summary)}")
-    print(f"wrote {args.out}/results.json, trajectories.npz, trajectories.png")
-    return 0
-
+from mjx_push import determinism, validation
+from mjx_push.engine import cache as compile_cache
 
 #: Subcommands whose own argument parsers live with their code: name -> (module, help).
 PASSTHROUGH = {
-    "reproduce": ("mjx_push.reproduce", "reproduce the paper's Experiments 1-3 and write a report with figures"),
+    "check": ("mjx_push.check", "validate scenario, gains and tuning spec files without simulating"),
+    "reproduce": ("mjx_push.reproduce.cli", "reproduce the paper's Experiments 1-3 and write a report with figures"),
     "tune": ("mjx_push.tuning.cli", "tune the controller gains by gradient on randomised scenarios"),
     "train-tactile": ("mjx_push.tactile.train", "render the flat-surface data sets and train the pose CNN"),
     "deploy": ("mjx_push.hardware.deploy", "run the controller on a robot (a UR5 at an IP address, or sim)"),
@@ -44,20 +27,42 @@ PASSTHROUGH = {
 }
 
 
+def _cmd_run(args) -> int:
+    # the simulator's modules load only for a command that simulates (the others start in a fraction of a second)
+    from mjx_push import run_job  # noqa: PLC0415
+    from mjx_push.engine.options import RunOptions  # noqa: PLC0415
+    from mjx_push.scenario import load_scenario  # noqa: PLC0415
+
+    sc = load_scenario(args.scenario)
+    if args.trials is not None:
+        if args.trials < 1:
+            raise validation.InputError(f"--trials: must be an integer >= 1, got {args.trials}")
+        sc = sc.replace(trials=args.trials)
+    try:
+        options = RunOptions(chunk=args.chunk, slots=args.pool_slots or None, progress=not args.no_progress,
+                             layout="batch" if args.pool_slots == 0 else "auto")
+    except validation.ValidationError as e:
+        raise validation.InputError("--" + validation.describe(e).replace("_", "-").replace("slots", "pool-slots"))
+    summary = run_job.run_scenario(sc, args.out, options)
+    print(f"{sc.name}: {run_job.format_summary(summary)}")
+    print(f"wrote {args.out}/results.json, trajectories.npz, trajectories.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjx-push", description="MJX batch simulator of goal-driven tactile pushing")
     p.add_argument("--deterministic", action="store_true",
-                   help="bit-for-bit reproducible runs on a GPU (XLA's deterministic ops; ~1.8x slower on an H100; "
-                        "also MJX_PUSH_DETERMINISTIC=1); the CPU is deterministic already")
+                   help="bit-for-bit reproducible runs on a GPU (XLA's deterministic ops; slower; also "
+                        "MJX_PUSH_DETERMINISTIC=1); the CPU is deterministic already")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="simulate a scenario file as one vmapped batch")
-    r.add_argument("scenario", help="scenario YAML (see mjx_push/scenes/examples/)")
+    r = sub.add_parser("run", help="simulate a scenario file's trials")
+    r.add_argument("scenario", help="scenario YAML (see scenes/examples/)")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--trials", type=int, default=None, help="override the trials per cell")
-    r.add_argument("--chunk", type=int, default=None, help="trials per jitted call (default: 32 on CPU, 4096 on GPU)")
+    r.add_argument("--chunk", type=int, default=None, help="fixed batches of this many trials per call")
     r.add_argument("--pool-slots", type=int, default=None, metavar="N",
                    help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
-                        "batches; default: a pool on CPU, and on GPU where the trials exceed one batch)")
+                        "batches; default: chosen for the device)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
     for name, (_, text) in PASSTHROUGH.items():
@@ -65,34 +70,35 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
-    from mjx_push import compile_cache, determinism
+def _dispatch(argv: list[str]) -> int:
+    if argv and argv[0] in PASSTHROUGH:
+        rc = importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:])
+        return rc if isinstance(rc, int) else 0
+    args = build_parser().parse_args(argv)
+    return args.func(args)
 
+
+def main(argv=None) -> int:
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
-    _quiet_imports()
+    logging.getLogger("absl").setLevel(logging.ERROR)
     argv = sys.argv[1:] if argv is None else list(argv)
     deterministic = bool(argv) and argv[0] == "--deterministic"
     if deterministic:
         argv = argv[1:]
+    name = argv[0] if argv else "mjx-push"
     try:
         if deterministic or determinism.requested():
             determinism.enable()
-    except (ValueError, RuntimeError) as e:
-        print(f"mjx-push: error: {e}", file=sys.stderr)
-        return 2
-    if argv and argv[0] in PASSTHROUGH:
-        import importlib
-
-        rc = importlib.import_module(PASSTHROUGH[argv[0]][0]).main(argv[1:])
-        return rc if isinstance(rc, int) else 0
-    args = build_parser().parse_args(argv)
-    from mjx_push.scenario import ScenarioError
-
-    try:
-        return args.func(args)
-    except (ScenarioError, FileNotFoundError) as e:
-        print(f"mjx-push: error: {e}", file=sys.stderr)
-        return 2
+        return _dispatch(argv)
+    except validation.InputError as e:
+        print(f"mjx-push {name}: error: {e}", file=sys.stderr)
+    except OSError as e:
+        print(f"mjx-push {name}: error: {validation.show(e.filename) if e.filename else ''} "
+              f"{e.strerror or e}".strip(), file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"mjx-push {name}: interrupted", file=sys.stderr)
+        return 130
+    return 2
 
 
 if __name__ == "__main__":

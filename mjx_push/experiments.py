@@ -15,30 +15,17 @@ import dataclasses
 
 import numpy as np
 
-from mjx_push import control, runner, schedule
+from mjx_push import control, paper, randomize, schedule
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
-TARGET_W = (0.0, 200.0, 400.0, 0.0, 0.0, 0.0)
-STARTS_W = {
-    "start1": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    "start2": (0.0, 0.0, 200.0, -150.0, 0.0, 0.0),
-    "start3": (0.0, 200.0, 150.0, 45.0, 0.0, 0.0),
-}
-EXP1_OFFSETS_MM = (-30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0)
-EXP1_ANGLES_DEG = (-20.0, 0.0, 20.0)
+TARGET_W = paper.TARGET_W
+STARTS_W = paper.STARTS_W
+EXP1_OFFSETS_MM = paper.EXP1_OFFSETS_MM
+EXP1_ANGLES_DEG = paper.EXP1_ANGLES_DEG
 SURFACES = ("planar", "convex", "concave")
-
-#: The paper's own figures: mean +- sd of y_targ (mm).
-PAPER = {
-    "exp1": (1.27, 0.51),
-    "exp2_planar": (1.18, 1.10),
-    "exp2_convex": (5.54, 4.17),
-    "exp2_concave": (4.78, 3.35),
-    "exp3": (3.05, 3.36),
-}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +34,7 @@ class Batch:
 
     experiment: str
     object: str
-    specs: tuple[runner.TrialSpec, ...]
+    specs: tuple[randomize.TrialSpec, ...]
     cells: tuple[dict, ...]
 
 
@@ -68,7 +55,7 @@ def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> l
     for off in offsets:
         for ang in angles:
             for _ in range(trials):
-                specs.append(runner.TrialSpec("planar", STARTS_W["start1"], TARGET_W, Placement("face", off, ang)))
+                specs.append(randomize.TrialSpec("planar", STARTS_W["start1"], TARGET_W, Placement("face", off, ang)))
                 cells.append({"offset_mm": off, "angle_deg": ang})
     return [Batch("exp1", "blue_square", tuple(specs), tuple(cells))]
 
@@ -82,7 +69,7 @@ def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACE
             for start in starts:
                 pose = STARTS_W[start]
                 for _ in range(trials):
-                    specs.append(runner.TrialSpec(surface, pose, TARGET_W, Placement("corner")))
+                    specs.append(randomize.TrialSpec(surface, pose, TARGET_W, Placement("corner")))
                     cells.append({"surface": surface, "start": start})
         out.append(Batch("exp2", name, tuple(specs), tuple(cells)))
     return out
@@ -97,7 +84,7 @@ def exp3(trials: int = 10, seed: int = 3, objects=scene_objects.IRREGULAR_OBJECT
     out = []
     for name in objects:
         yaws = yaws_of[name]
-        specs = tuple(runner.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
+        specs = tuple(randomize.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
                       for y in yaws)
         out.append(Batch("exp3", name, specs, tuple({"yaw_deg": float(y)} for y in yaws)))
     return out
@@ -112,7 +99,7 @@ def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_
     for off in offsets:
         for ang in angles:
             place = Placement("face", float(off), float(ang))
-            specs.append(runner.TrialSpec(surface, STARTS_W[start], TARGET_W, place))
+            specs.append(randomize.TrialSpec(surface, STARTS_W[start], TARGET_W, place))
             cells.append({"offset_mm": float(off), "angle_deg": float(ang)})
     return [Batch("map", object, tuple(specs), tuple(cells))]
 
@@ -135,5 +122,5 @@ def gains_for(experiment: str, base: control.Gains | schedule.ScheduledGains | N
 def randomization_for(experiment: str) -> Randomization:
     """Default domain randomisation; the robustness map drops the offset/angle jitter (the grid is the variable)."""
     if experiment == "map":
-        return dataclasses.replace(Randomization(), offset_jitter_mm=0.0, angle_jitter_deg=0.0)
+        return Randomization().replace(offset_jitter_mm=0.0, angle_jitter_deg=0.0)
     return Randomization()

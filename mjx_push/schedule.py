@@ -20,10 +20,8 @@ unchanged, so the controller itself is not edited. ``near == far`` reproduces
 ``stop_radius`` (when a push sequence ends) is taken from ``near``: it is the
 radius at which the trial stops, not a gain that varies along the way.
 
-The trial calls the controller through ``trial.run_trial(..., step_fn=...)``; :func:`step_fn_for` picks
-the step for either kind of controller. The module sits beside :mod:`mjx_push.control` because every
-runner (scenario runs, ``mjx-push reproduce``, the tuner, the robot deploy) takes a schedule where it
-takes a gain set.
+The trial dispatches on the controller's type (:func:`step_fn_for`), so every runner (scenario runs,
+``mjx-push reproduce``, the tuner, the robot deploy) takes a schedule where it takes a gain set.
 """
 
 from __future__ import annotations
@@ -35,8 +33,9 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 from flax import struct
+from pydantic import Field
 
-from mjx_push import control
+from mjx_push import control, validation
 
 #: Gains fields in their flat layout (see :func:`gains_to_flat`): the (6,) vector fields, then the scalars.
 FIELDS = control.VECTOR_FIELDS + control.SCALAR_FIELDS
@@ -94,23 +93,24 @@ class ScheduledGains:
         }
 
     @classmethod
-    def from_dict(cls, d: dict, dtype=jnp.float32) -> "ScheduledGains":
-        allowed = {"near", "far", "blend_radius_mm", "blend_width_mm"}
-        if not isinstance(d, dict):
-            raise ValueError("schedule: expected a mapping with near, far, blend_radius_mm, blend_width_mm")
-        unknown = sorted(set(d) - allowed)
-        missing = sorted(allowed - set(d))
-        if unknown or missing:
-            raise ValueError(f"schedule: unknown {unknown} / missing {missing} key(s); allowed: {sorted(allowed)}")
-        r, w = float(d["blend_radius_mm"]), float(d["blend_width_mm"])
-        if not (r >= 0 and w > 0):
-            raise ValueError(f"schedule: blend_radius_mm must be >= 0 and blend_width_mm > 0, got {r}, {w}")
+    def from_dict(cls, d: dict, dtype=jnp.float32, where: str = "schedule") -> "ScheduledGains":
+        """Build from :meth:`to_dict`'s mapping, validated (:class:`ScheduleModel`; ``InputError`` names the field)."""
+        m = validation.validate(ScheduleModel, d, where)
         return cls(
-            control.Gains.from_dict(d["near"], dtype),
-            control.Gains.from_dict(d["far"], dtype),
-            jnp.asarray(r, dtype),
-            jnp.asarray(w, dtype),
+            control.Gains.from_dict(m.near, dtype, where=f"{where}.near"),
+            control.Gains.from_dict(m.far, dtype, where=f"{where}.far"),
+            jnp.asarray(m.blend_radius_mm, dtype),
+            jnp.asarray(m.blend_width_mm, dtype),
         )
+
+
+class ScheduleModel(validation.Strict):
+    """A schedule file's fields: two gain sets and the blend (mm)."""
+
+    near: dict
+    far: dict
+    blend_radius_mm: validation.F32 = Field(ge=0.0)
+    blend_width_mm: validation.F32 = Field(gt=0.0)
 
 
 def blend_weight(sg: ScheduledGains, distance) -> jax.Array:
@@ -155,32 +155,29 @@ def is_scheduled(g) -> bool:
     return isinstance(g, ScheduledGains)
 
 
-def controller_from_dict(d: dict, dtype=jnp.float32):
+def controller_from_dict(d: dict, dtype=jnp.float32, where: str = "gains"):
     """A ``Gains`` or ``ScheduledGains`` from its ``to_dict()`` (a schedule has ``near`` and ``far`` keys)."""
-    if isinstance(d, dict) and "schedule" in d and isinstance(d["schedule"], dict):
-        d = d["schedule"]
+    if isinstance(d, dict) and isinstance(d.get("schedule"), dict):
+        return ScheduledGains.from_dict(d["schedule"], dtype, where=f"{where}.schedule")
     if isinstance(d, dict) and ("near" in d or "far" in d):
-        return ScheduledGains.from_dict(d, dtype)
-    return control.Gains.from_dict(d, dtype)
+        return ScheduledGains.from_dict(d, dtype, where=where)
+    if isinstance(d, dict) and isinstance(d.get("gains"), dict):
+        d = d["gains"]
+    return control.Gains.from_dict(d, dtype, where=where)
 
 
 def load_controller(path, dtype=jnp.float32):
-    """A gains file (``control.load_gains``) or a schedule file (:func:`save_scheduled_gains`, a ``schedule`` key).
+    """A gains file (``control.save_gains``) or a schedule file (:func:`save_scheduled_gains`, a ``schedule`` key).
 
-    The one reader of controller files, so every runner takes either kind."""
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"gains file not found: {path}")
-    d = yaml.safe_load(path.read_text())
-    if isinstance(d, dict) and "schedule" in d:
-        return ScheduledGains.from_dict(d["schedule"], dtype)
-    return control.load_gains(path, dtype)
+    The one reader of controller files, so every runner takes either kind; a bad file raises
+    ``validation.InputError`` naming the file and the field."""
+    d = validation.read_yaml(path, validation.InputError, "gains file")
+    return controller_from_dict(d, dtype, where=str(path))
 
 
 def step_fn_for(g):
-    """The controller step that takes ``g``: :func:`scheduled_step` for a schedule, else ``control.step``."""
+    """The controller step that takes ``g``: :func:`scheduled_step` for a schedule, else ``control.step``; the
+    trial dispatches on the gains' type with it, so no caller passes a step function."""
     return scheduled_step if is_scheduled(g) else control.step
 
 

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from flax import struct
 from mujoco import mjx
 
-from mjx_push import contact, control, frames, geometry, perception, surface_follow
+from mjx_push import contact, control, frames, geometry, mjx_adapter, perception, schedule, surface_follow
 
 STATUS_NAMES = ("running", "reached", "max_moves", "lost_contact", "left_surface", "diverged")
 RUNNING, REACHED, MAX_MOVES, LOST_CONTACT, LEFT_SURFACE, DIVERGED = range(6)
@@ -263,18 +263,16 @@ def _simulate_keeping(model, data, mocap_id, pos, quat, keep_step, adr, size):
     return data, kept
 
 
-def _with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Model:
+def with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Model:
     """The union model holding object variant ``v`` on body ``b`` (unchanged when ``v`` is None)."""
     if v is None:
         return model
     dt = model.body_mass.dtype
     rows = {f: getattr(model, f).at[b].set(getattr(v, f).astype(dt)) for f in OBJECT_BODY_FIELDS}
-    # mesh k of a union model is mesh slot k (mjx_push.scenes.union); MJX's sphere-mesh collider reads its hull's
-    # faces and face normals
-    convex = list(model._impl.mesh_convex)
-    for k in range(v.mesh_face.shape[-4]):
-        convex[k] = convex[k].replace(face=v.mesh_face[k].astype(dt), face_normal=v.mesh_face_normal[k].astype(dt))
-    model = model.replace(_impl=model._impl.replace(mesh_convex=tuple(convex)))
+    # mesh k of a union model is mesh slot k (mjx_push.scenes.union); MJX's sphere-mesh collider reads its hull
+    n = v.mesh_face.shape[-4]
+    model = mjx_adapter.with_mesh_hulls(model, [v.mesh_face[k].astype(dt) for k in range(n)],
+                                        [v.mesh_face_normal[k].astype(dt) for k in range(n)])
     return model.replace(geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt),
                          geom_size=v.geom_size.astype(dt), **rows)
 
@@ -288,7 +286,7 @@ def trial_model(model: mjx.Model, scene: SceneStatic, p: TrialParams) -> mjx.Mod
     """The shared model with this trial's object (union scenes) and randomised physics (friction, mass, CoM,
     surface) applied."""
     b = scene.object_body_id
-    model = _with_variant(model, b, p.variant)
+    model = with_variant(model, b, p.variant)
     tip = jnp.asarray(scene.tip_object_pair_ids, jnp.int32)
     surf = jnp.asarray(scene.object_surface_pair_ids, jnp.int32)
     friction = model.pair_friction
@@ -357,14 +355,13 @@ def move(
     p: TrialParams,
     cfg: TrialConfig,
     perceive: PerceiveFn,
-    step_fn: Callable,
     c: TrialState,
 ) -> tuple[TrialState, MoveRecord]:
     """One push move of a trial (``model`` is the trial's): tap, observe, back off, control, test for the end.
 
     A trial that has ended passes through frozen (its record marked inactive).
     The perception key of a move is ``fold_in(p.key, moves so far)``, so a trial
-    sees the same noise however it is scheduled (:mod:`mjx_push.pool`).
+    sees the same noise however it is scheduled (:mod:`mjx_push.engine.pool`).
     """
     T_BW = frames.work_frame_matrix().astype(p.T_start.dtype)
     T_WB = geometry.inverse(T_BW)
@@ -392,7 +389,7 @@ def move(
     T_BO = object_matrix(data, scene)
 
     distance, y_targ = control.target_offset(T_back, p.T_target)
-    ctrl, out = step_fn(p.gains, c.ctrl, T_back, c_seen, p.T_target)
+    ctrl, out = schedule.step_fn_for(p.gains)(p.gains, c.ctrl, T_back, c_seen, p.T_target)
     if cfg.follow_surface:
         T_hold = surface_follow.holder(jnp, p.hfield_data, scene, p.T_start)(out.matrix)
         out = out.replace(matrix=T_hold, pose=geometry.matrix_to_pose(T_hold))
@@ -461,28 +458,25 @@ def run_trial(
     p: TrialParams,
     cfg: TrialConfig,
     perceive: PerceiveFn | None = None,
-    step_fn: Callable | None = None,
 ):
     """Run one push sequence; returns ``(TrialResult, MoveRecord)`` with records stacked over moves.
 
-    ``step_fn(gains, state, T_BS, contact, T_BT) -> (state, ControlOutput)`` replaces
-    ``control.step`` (e.g. ``mjx_push.schedule.scheduled_step``, whose
-    ``p.gains`` is a ``ScheduledGains``; it must expose ``stop_radius``).
+    The controller is ``p.gains``' (``control.step`` for a gain set, ``schedule.scheduled_step`` for a
+    ``ScheduledGains``).
     """
-    step_fn = control.step if step_fn is None else step_fn
     perceive = default_perceive(p) if perceive is None else perceive
     model = trial_model(model, scene, p)
     prisms = trial_prisms(prisms, p)
     carry0 = init_carry(model, scene, p, cfg)
 
     def one_move(c: TrialState, _):
-        return move(model, scene, prisms, p, cfg, perceive, step_fn, c)
+        return move(model, scene, prisms, p, cfg, perceive, c)
 
     final, records = jax.lax.scan(one_move, carry0, None, length=cfg.max_moves)
     return trial_result(final, scene), records
 
 
-def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None, step_fn=None):
+def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None):
     """A jitted ``(model, prisms, batched params, extra) -> (results, records)`` over a leading trial axis.
 
     ``perceive_factory(extra, params, prisms) -> PerceiveFn`` lets other
@@ -493,7 +487,7 @@ def make_batch_fn(scene: SceneStatic, cfg: TrialConfig, perceive_factory=None, s
     def one(model, prisms, p, extra):
         prisms = trial_prisms(prisms, p)
         perceive = None if perceive_factory is None else perceive_factory(extra, p, prisms)
-        return run_trial(model, scene, prisms, p, cfg, perceive, step_fn)
+        return run_trial(model, scene, prisms, p, cfg, perceive)
 
     batched = jax.vmap(one, in_axes=(None, None, 0, None))
     return jax.jit(batched)

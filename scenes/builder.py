@@ -14,9 +14,12 @@ The MuJoCo world frame is the robot base frame B (z up, metres). A scene has
   collision sphere ``tip`` and visual-only housing and right-angle mount.
 
 Collisions happen ONLY through explicit ``<pair>`` elements (every geom has
-``contype = conaffinity = 0``): tip-part, part-surface and (optional, off by
-default) tip-surface. Friction, solref and solimp live on the pairs, so randomising
+``contype = conaffinity = 0``): tip-part and part-surface. There is no tip-foam pair: the tip is kinematic
+and the foam static, so it has no dynamic effect, and in MJX its zero-Jacobian row corrupted the float32
+Newton solve once the tip penetrated the foam. Friction, solref and solimp live on the pairs, so randomising
 friction edits ``pair_friction`` rows (:class:`SceneIndex` lists them).
+
+Every option comes from one :class:`mjx_push.physics.Physics` (the same the simulator runs).
 """
 
 from __future__ import annotations
@@ -27,136 +30,11 @@ import mujoco
 import numpy as np
 
 from mjx_push import frames, geometry
+from mjx_push.physics import Physics
 from mjx_push.scenes import objects as objects_mod
 from mjx_push.scenes import surfaces as surfaces_mod
 from mjx_push.scenes.objects import ObjectSpec
 from mjx_push.scenes.surfaces import SurfaceSpec
-
-SOLVERS = ("Newton", "CG")
-CONES = ("pyramidal", "elliptic")
-INTEGRATORS = ("Euler", "implicitfast")
-CONDIMS = (1, 3, 4, 6)
-SUPPORTS = ("feet", "mesh")
-
-#: TacTip gel/skin contact softness (tip-object pairs, MuJoCo solref/solimp).
-#: Calibrated with ``python -m mjx_push.scenes.calibrate`` so that pushing the
-#: blue square at 50-100 mm/s indents the tip ~1.5-3 mm (scenes/README.md has
-#: the numbers). The mocap tip has zero velocity to MuJoCo, so the contact
-#: damping acts on the object's own speed and the depth grows with push speed.
-TIP_SOLREF = (0.015, 1.0)
-TIP_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
-
-
-@dataclass(frozen=True)
-class SceneOptions:
-    """Simulation and pusher settings (defaults documented in scenes/README.md).
-
-    * ``timestep_s``, ``solver``, ``iterations``, ``ls_iterations``,
-      ``integrator``: MuJoCo ``<option>``; MJX supports Newton/CG and
-      Euler/implicitfast.
-    * ``cone``: ``elliptic`` by default. With pyramidal cones the sliding
-      velocity enters every pyramid edge's reference acceleration, which
-      inflated the normal force of sliding objects and made pushed prisms hop
-      (C MuJoCo, blue square pushed at 50-100 mm/s: object speed sd 23-34
-      mm/s); elliptic cones push smoothly (MJX: sd 5-9 mm/s, see README).
-      ``impratio`` stays 1: 10 made MJX pushes chatter (sd 26-58 mm/s).
-      BUT MJX 3.17's elliptic cone gives NaN forward-mode tangents: to
-      differentiate through the step use :data:`PYRAMIDAL_OPTIONS`.
-    * ``tip_radius_mm``: the TacTip's hemispherical skin (paper: 20 mm).
-    * ``tip_solref``/``tip_solimp``: tip-object contact softness (the gel
-      indentation the CNN perceives), calibrated.
-    * ``include_tip_surface_contact``/``tip_surface_friction``: an optional
-      tip-foam pair, OFF by default: the tip is kinematic and the foam static,
-      so the contact has no dynamic effect, and in MJX its zero-Jacobian
-      constraint row (regulariser at mjMINVAL) corrupts the float32 Newton
-      solve once the tip penetrates the foam (measured: a far-away resting
-      object was thrown 0.15 m up). Use :func:`surfaces.tip_clearance_mm_jnp`
-      to detect the tip touching the foam.
-    * ``condim``: contact dimensionality of the object-surface pairs (3 = sliding friction).
-    * ``support``/``support_points``/``foot_radius_mm``: how the object rests on
-      the foam. ``"feet"`` (default): ``support_points`` invisible spheres of
-      ``foot_radius_mm`` at equal-area points of the base
-      (:func:`objects.support_points_mm`), touching the surface level with the
-      base, carry the weight and the friction, approaching the uniform pressure
-      of a flat base on foam. ``"mesh"``: the prism meshes collide with the
-      hfield directly; MJX's hfield-mesh collider keeps 4 contacts, the
-      footprint's extreme corners, which nearly doubles the friction moment
-      against turning (80 mm square: lever arm 56.6 mm vs 30.5 mm) and makes
-      the pushed object turn too little. ``max_contact_points`` (an MJX custom
-      numeric) cuts the 4 candidate contacts of every sphere-hfield pair,
-      mostly duplicates, back (:func:`_max_contact_points`).
-    * ``tip_condim``/``tip_rolling_mm``: the tip-object pairs. The TacTip's gel skin
-      presses a patch (radius ~ sqrt(2 R d) ~ 10 mm at 2.5 mm depth), not a point,
-      onto the pushed face, so the face cannot roll about the tip until the moment
-      exceeds about normal force x patch size. ``tip_condim=6`` with a rolling
-      friction of ``tip_rolling_mm`` (a length: torque limit / normal force) models
-      that; condim 3 is a point contact.
-    * ``include_visuals``: the visual-only housing, mount, notch, light, camera.
-    """
-
-    timestep_s: float = 0.005
-    solver: str = "Newton"
-    iterations: int = 4
-    ls_iterations: int = 6
-    cone: str = "elliptic"
-    impratio: float = 1.0
-    integrator: str = "Euler"
-    tip_radius_mm: float = 20.0
-    tip_solref: tuple[float, float] = TIP_SOLREF
-    tip_solimp: tuple[float, float, float, float, float] = TIP_SOLIMP
-    include_tip_surface_contact: bool = False
-    tip_surface_friction: float = 1.0
-    condim: int = 3
-    tip_condim: int = 3
-    tip_rolling_mm: float = 0.1
-    support: str = "feet"
-    support_points: int = 9
-    foot_radius_mm: float = 5.0
-    include_visuals: bool = True
-
-    def __post_init__(self):
-        if not self.timestep_s > 0:
-            raise ValueError(f"SceneOptions.timestep_s: must be > 0, got {self.timestep_s!r}")
-        if self.solver not in SOLVERS:
-            raise ValueError(f"SceneOptions.solver: must be one of {SOLVERS} (MJX), got {self.solver!r}")
-        if self.cone not in CONES:
-            raise ValueError(f"SceneOptions.cone: must be one of {CONES}, got {self.cone!r}")
-        if self.integrator not in INTEGRATORS:
-            raise ValueError(f"SceneOptions.integrator: must be one of {INTEGRATORS}, got {self.integrator!r}")
-        if self.condim not in CONDIMS:
-            raise ValueError(f"SceneOptions.condim: must be one of {CONDIMS}, got {self.condim!r}")
-        if self.tip_condim not in CONDIMS:
-            raise ValueError(f"SceneOptions.tip_condim: must be one of {CONDIMS}, got {self.tip_condim!r}")
-        if self.support not in SUPPORTS:
-            raise ValueError(f"SceneOptions.support: must be one of {SUPPORTS}, got {self.support!r}")
-        if int(self.support_points) < 3:
-            raise ValueError(f"SceneOptions.support_points: must be >= 3, got {self.support_points!r}")
-        if not self.foot_radius_mm > 0:
-            raise ValueError(f"SceneOptions.foot_radius_mm: must be > 0, got {self.foot_radius_mm!r}")
-        if not self.tip_rolling_mm >= 0:
-            raise ValueError(f"SceneOptions.tip_rolling_mm: must be >= 0, got {self.tip_rolling_mm!r}")
-        if self.cone == "elliptic" and self.condim == 1:
-            raise ValueError("SceneOptions.condim: 1 is not allowed with cone='elliptic' in MJX; use 3, 4 or 6")
-        if not self.impratio >= 1:
-            raise ValueError(f"SceneOptions.impratio: must be >= 1, got {self.impratio!r}")
-        for f in ("iterations", "ls_iterations"):
-            if int(getattr(self, f)) < 1:
-                raise ValueError(f"SceneOptions.{f}: must be >= 1, got {getattr(self, f)!r}")
-        if not self.tip_radius_mm > 0:
-            raise ValueError(f"SceneOptions.tip_radius_mm: must be > 0, got {self.tip_radius_mm!r}")
-        if len(self.tip_solref) != 2 or len(self.tip_solimp) != 5:
-            raise ValueError("SceneOptions.tip_solref/tip_solimp: need 2 and 5 values (MuJoCo solref, solimp)")
-        if not self.tip_surface_friction > 0:
-            raise ValueError(f"SceneOptions.tip_surface_friction: must be > 0, got {self.tip_surface_friction!r}")
-
-
-#: Settings for differentiating through ``mjx.step`` (gain tuning). MJX 3.17's
-#: elliptic cone gives NaN forward-mode tangents (``jax.jvp`` of 3 steps with
-#: respect to the tip position: NaN; pyramidal: finite), so this uses the
-#: pyramidal cone, which needs ~10 Newton iterations (at 4 a pushed object was
-#: thrown off the surface) and a softer tip for the same depth (measured with
-#: ``python -m mjx_push.scenes.calibrate --pyramidal --mjx``, see README).
-PYRAMIDAL_OPTIONS = SceneOptions(cone="pyramidal", iterations=10, ls_iterations=10, tip_solref=(0.0175, 1.0))
 
 
 @dataclass(frozen=True)
@@ -174,7 +52,6 @@ class SceneIndex:
     hfield_id: int
     tip_object_pair_ids: tuple[int, ...]
     object_surface_pair_ids: tuple[int, ...]
-    tip_surface_pair_id: int  # -1 if absent
 
 
 # --- formatting helpers --------------------------------------------------------
@@ -184,7 +61,8 @@ def _f(v) -> str:
     return " ".join(f"{float(x):.7g}" for x in np.ravel(v))
 
 
-def _object(obj) -> ObjectSpec:
+def resolve_object(obj) -> ObjectSpec:
+    """``obj`` itself, or the built-in object of that name."""
     if isinstance(obj, ObjectSpec):
         return obj
     if isinstance(obj, str):
@@ -214,7 +92,7 @@ def resting_pose_b(obj, surface, y_w_mm: float, z_w_mm: float, yaw_deg: float = 
     points along work +z. The origin is lifted so that no outline vertex is
     below the foam (on a concave arc the footprint then rests on its ends).
     """
-    spec, s = _object(obj), surfaces_mod.surface_spec(surface)
+    spec, s = resolve_object(obj), surfaces_mod.surface_spec(surface)
     eps = 0.5
     slope = float(
         (surfaces_mod.height_mm(s, y_w_mm, z_w_mm + eps) - surfaces_mod.height_mm(s, y_w_mm, z_w_mm - eps)) / (2 * eps)
@@ -243,12 +121,12 @@ def default_object_pose_b(obj, surface, tip_radius_mm: float = 20.0) -> tuple[np
     Its +x axis points along work +z (the push direction) and its near face
     is ``tip_radius_mm`` ahead of the work origin (touching the tip there).
     """
-    spec = _object(obj)
+    spec = resolve_object(obj)
     outline = objects_mod.object_outline_mm(spec)
     return resting_pose_b(spec, surface, 0.0, tip_radius_mm - float(outline[:, 0].min()))
 
 
-def _max_contact_points(o: SceneOptions, n_parts: int) -> int:
+def _max_contact_points(o: Physics, n_parts: int) -> int:
     """MJX's cap on contacts per condim group, for a scene resting on feet.
 
     Each sphere-hfield pair emits 4 candidate contacts, nearly all duplicates;
@@ -263,7 +141,7 @@ def _max_contact_points(o: SceneOptions, n_parts: int) -> int:
     return max(n + 3, n_parts)
 
 
-def _feet(spec, o: SceneOptions) -> np.ndarray:
+def _feet(spec, o: Physics) -> np.ndarray:
     """Support sphere centres ``(n, 3)`` in metres (object frame); empty unless ``o.support == "feet"``."""
     if o.support != "feet":
         return np.zeros((0, 3))
@@ -303,7 +181,7 @@ def _friction5(mu: float, rolling_m: float = 0.0001) -> str:
 # --- the builder ---------------------------------------------------------------
 
 
-def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) -> str:
+def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: bool = True) -> str:
     """MJCF text of one scene (self-contained: inline meshes and hfield elevation).
 
     MuJoCo rescales ``elevation`` data to [0, 1], so the text is exact when the
@@ -312,14 +190,15 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
 
     ``also``: more objects whose collision parts (and tip pairs) join ``obj``'s on the one object body, for a
     union scene (:mod:`mjx_push.scenes.union` moves each trial's parts into place and parks the rest).
+    ``visuals``: the visual-only housing, mount, notch, light and camera.
     """
-    spec = _object(obj)
-    others = [_object(o) for o in also]
+    spec = resolve_object(obj)
+    others = [resolve_object(o) for o in also]
     s = surfaces_mod.surface_spec(surface)
-    o = options
+    o = physics
     if o.support != "feet" and objects_mod.has_cylinder(spec):
-        raise ValueError(f"SceneOptions.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
-                         f"collider; use support='feet' (allowed: {SUPPORTS})")
+        raise ValueError(f"physics.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
+                         f"collider; use support='feet'")
     ext = surfaces_mod.surface_extent()
     mp = objects_mod.object_mass_properties(spec)
     I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
@@ -339,8 +218,8 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
     a(f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->")
     a('  <compiler angle="radian" autolimits="true"/>')
     a(
-        f'  <option timestep="{o.timestep_s:g}" solver="{o.solver}" iterations="{int(o.iterations)}" '
-        f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio:g}" integrator="{o.integrator}"/>'
+        f'  <option timestep="{o.timestep_s!r}" solver="{o.solver}" iterations="{int(o.iterations)}" '
+        f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio!r}" integrator="{o.integrator}"/>'
     )
     a('  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>')
     if o.support == "feet":
@@ -360,7 +239,7 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
     a('    <material name="foam" rgba="0.78 0.8 0.82 1"/>')
     a("  </asset>")
     a("  <worldbody>")
-    if o.include_visuals:
+    if visuals:
         a('    <light name="top" pos="0.1 -0.43 1.2" dir="0 0 -1" directional="true"/>')
         a('    <camera name="overview" pos="0.115 -0.43 1.1" xyaxes="0 -1 0 1 0 0"/>')
     a(f'    <geom name="surface" type="hfield" hfield="surface" pos="{_f(ext.geom_pos_b_m)}" material="foam"/>')
@@ -376,7 +255,7 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
     for i, p in enumerate(feet):
         a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
           f'pos="{_f(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>')
-    if o.include_visuals:
+    if visuals:
         notch = objects_mod.object_notch_mm(spec) / 1000.0
         z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
         mid = notch.mean(0)
@@ -388,7 +267,7 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
     a("    </body>")
     a(f'    <body name="sensor" mocap="true" pos="{_f(sensor_pos)}" quat="{_f(sensor_quat)}">')
     a(f'      <geom name="tip" type="sphere" size="{r_tip:.7g}" rgba="0.1 0.1 0.1 1"/>')
-    if o.include_visuals:
+    if visuals:
         # TacTip skin base, camera housing and the right-angle bracket up (+x_S) to the flange.
         a(f'      <geom name="skin_base" class="visual" type="cylinder" fromto="0 0 0 0 0 {-r_tip:.7g}" size="{r_tip:.7g}" rgba="0.1 0.1 0.1 1"/>')
         a(f'      <geom name="housing" class="visual" type="cylinder" fromto="0 0 {-r_tip:.7g} 0 0 {-r_tip - 0.06:.7g}" size="0.022" rgba="0.9 0.9 0.9 1"/>')
@@ -409,11 +288,6 @@ def build_mjcf(obj, surface, options: SceneOptions = SceneOptions(), also=()) ->
     for name in support_geoms:
         a(
             f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} friction="{_friction5(spec.friction)}" '
-            f'solref="{_f(s.solref)}" solimp="{_f(s.solimp)}"/>'
-        )
-    if o.include_tip_surface_contact:
-        a(
-            f'    <pair name="tip_surface" geom1="surface" geom2="tip" {common} friction="{_friction5(o.tip_surface_friction)}" '
             f'solref="{_f(s.solref)}" solimp="{_f(s.solimp)}"/>'
         )
     a("  </contact>")
@@ -447,7 +321,6 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
     tip_obj = tuple(pairs[frozenset((tip, g))] for g in geoms if frozenset((tip, g)) in pairs)
     body_geoms = range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body])
     obj_surf = tuple(pairs[frozenset((surface, g))] for g in body_geoms if frozenset((surface, g)) in pairs)
-    tip_surf = [pairs[frozenset((tip, surface))]] if frozenset((tip, surface)) in pairs else []
     return SceneIndex(
         mocap_id=int(model.body_mocapid[sensor]),
         sensor_body_id=sensor,
@@ -460,15 +333,15 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
         hfield_id=int(model.geom_dataid[surface]),
         tip_object_pair_ids=tip_obj,
         object_surface_pair_ids=obj_surf,
-        tip_surface_pair_id=tip_surf[0] if tip_surf else -1,
     )
 
 
-def build_model(obj, surface, options: SceneOptions = SceneOptions(), also=()) -> tuple[mujoco.MjModel, SceneIndex]:
-    """Compile a scene in C MuJoCo, with the exact (unrescaled) surface elevation in ``hfield_data`` (``also``:
-    :func:`build_mjcf`'s)."""
+def build_model(obj, surface, physics: Physics = Physics(), also=(), visuals: bool = True
+                ) -> tuple[mujoco.MjModel, SceneIndex]:
+    """Compile a scene in C MuJoCo, with the exact (unrescaled) surface elevation in ``hfield_data`` (``also``,
+    ``visuals``: :func:`build_mjcf`'s)."""
     s = surfaces_mod.surface_spec(surface)
-    model = mujoco.MjModel.from_xml_string(build_mjcf(obj, s, options, also))
+    model = mujoco.MjModel.from_xml_string(build_mjcf(obj, s, physics, also, visuals))
     idx = scene_index(model)
     adr = model.hfield_adr[idx.hfield_id]
     data = surfaces_mod.hfield_data(s)

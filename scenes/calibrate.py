@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from mjx_push.physics import Physics
 from mjx_push.scenes import builder
 from mjx_push.scenes import objects as objects_mod
-from mjx_push.scenes.builder import SceneOptions
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def _contact_stats(m, d, idx):
     return (max(tip) if tip else 0.0), (max(surf) if surf else 0.0), len(surf)
 
 
-def rest_c(obj="blue_square", surface="planar", options=SceneOptions(), settle_s=1.0, hold_s=1.0) -> RestResult:
+def rest_c(obj="blue_square", surface="planar", options=Physics(), settle_s=1.0, hold_s=1.0) -> RestResult:
     """Resting sink and drift in C MuJoCo (tip 10 mm back)."""
     m, idx = builder.build_model(obj, surface, options)
     d = mujoco.MjData(m)
@@ -104,7 +104,7 @@ def _summarise_push(speed, depth_m, vel_m_s, n_settle, n_push) -> PushResult:
     )
 
 
-def push_c(obj="blue_square", surface="planar", speed_mm_s=75.0, options=SceneOptions(), settle_s=0.5, push_s=2.0) -> PushResult:
+def push_c(obj="blue_square", surface="planar", speed_mm_s=75.0, options=Physics(), settle_s=0.5, push_s=2.0) -> PushResult:
     """Tip indentation while pushing at constant speed, in C MuJoCo."""
     m, idx = builder.build_model(obj, surface, options)
     d = mujoco.MjData(m)
@@ -139,11 +139,11 @@ def _yaw_deg(qpos, adr) -> float:
 
 def friction_lever_mm(obj="blue_square", n: int = 200) -> float:
     """Mean distance of the base from its centroid under a uniform pressure (mm): c in the limit-surface model."""
-    pts = objects_mod.footprint_samples_mm(builder._object(obj), n * n)
+    pts = objects_mod.footprint_samples_mm(builder.resolve_object(obj), n * n)
     return float(np.linalg.norm(pts - pts.mean(0), axis=1).mean())
 
 
-def turn_c(obj="blue_square", offset_mm=10.0, options=SceneOptions(), speed_mm_s=67.0, push_s=0.6, settle_s=0.5,
+def turn_c(obj="blue_square", offset_mm=10.0, options=Physics(), speed_mm_s=67.0, push_s=0.6, settle_s=0.5,
            surface="planar") -> TurnResult:
     """How fast a pushed object turns when pushed ``offset_mm`` beside its centre, in C MuJoCo.
 
@@ -214,7 +214,7 @@ def _mjx_rollout():
     return jax.jit(batched, static_argnums=(4, 5, 6, 7, 8, 9, 11))
 
 
-def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=SceneOptions(), settle_s=1.0, push_s=2.0, hold_s=1.0):
+def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics(), settle_s=1.0, push_s=2.0, hold_s=1.0):
     """The rest and push protocols through ``jax.jit(jax.vmap(...mjx.step...))``.
 
     Returns ``(pushes on planar, {surface: RestResult})``; the three surfaces
@@ -267,10 +267,10 @@ def main(argv=None) -> None:
     ap.add_argument("--object", default="blue_square")
     ap.add_argument("--speeds", default="50,75,100", help="push speeds, mm/s, comma separated")
     ap.add_argument("--mjx", action="store_true", help="also run the push protocol through MJX (slow compile)")
-    ap.add_argument("--pyramidal", action="store_true", help="use builder.PYRAMIDAL_OPTIONS (the differentiable settings)")
+    ap.add_argument("--cone", choices=("elliptic", "pyramidal"), default="elliptic", help="friction cone")
     args = ap.parse_args(argv)
     speeds = tuple(float(s) for s in args.speeds.split(","))
-    opts = builder.PYRAMIDAL_OPTIONS if args.pyramidal else SceneOptions()
+    opts = Physics(cone=args.cone)
     print(f"# scenes calibration, {datetime.date.today().isoformat()}, {platform.machine()} CPU, "
           f"mujoco {mujoco.__version__}, object {args.object}")
     print(f"tip solref {opts.tip_solref} solimp {opts.tip_solimp}; timestep {opts.timestep_s} s, {opts.solver}, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mjx_push.physics import Physics
 from mjx_push.scenes import builder
 from mjx_push.scenes.objects import BUILTIN_OBJECTS
 from mjx_push.scenes.surfaces import SURFACE_KINDS
@@ -17,15 +18,16 @@ from mjx_push.scenes.surfaces import SURFACE_KINDS
 DEFAULT_OUT = Path(__file__).resolve().parent / "mjcf"
 
 
-def export_builtin_scenes(out_dir=DEFAULT_OUT, options: builder.SceneOptions = builder.SceneOptions()) -> list[Path]:
-    """Write one XML per built-in object and surface into ``out_dir``; return the paths."""
+def export_builtin_scenes(out_dir=DEFAULT_OUT, physics: Physics = Physics()) -> list[Path]:
+    """Write one XML per built-in object and surface into ``out_dir`` with ``physics`` (default: what the
+    simulator runs by default); return the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, obj in BUILTIN_OBJECTS.items():
         for kind in SURFACE_KINDS:
             p = out / f"{name}_{kind}.xml"
-            p.write_text(builder.build_mjcf(obj, kind, options))
+            p.write_text(builder.build_mjcf(obj, kind, physics))
             paths.append(p)
     return paths
 

@@ -34,6 +34,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from mjx_push.physics import Physics
 from mjx_push.scenes import builder
 from mjx_push.scenes import objects as objects_mod
 from mjx_push.trial import OBJECT_BODY_FIELDS
@@ -60,7 +61,7 @@ class UnionModel:
     max_parts: int
     mesh_slots: int  # prisms of the object with the most; mesh ``k`` of the model is mesh slot ``k``
     cylinder_slots: int
-    options: builder.SceneOptions = builder.SceneOptions()
+    physics: Physics = Physics()
 
 
 def _geom_id(model, name: str) -> int:
@@ -135,20 +136,19 @@ def pad_hull(face: np.ndarray, normal: np.ndarray, n_faces: int, n_points: int) 
     return face, normal
 
 
-def build_union(objects: Sequence, options: builder.SceneOptions = builder.SceneOptions()) -> UnionModel:
+def build_union(objects: Sequence, physics: Physics = Physics()) -> UnionModel:
     """The union scene of ``objects`` (names or ``ObjectSpec``s, at least one, no repeats), planar surface."""
-    specs = [builder._object(o) for o in objects]
+    specs = [builder.resolve_object(o) for o in objects]
     names = [s.name for s in specs]
     if not specs:
         raise ValueError("objects: need at least one object for a union scene")
     if len(set(names)) != len(names):
         raise ValueError(f"objects: each object once, got {names}")
-    if options.support != "feet":
-        raise ValueError(f"SceneOptions.support: a union scene needs 'feet' (each object's feet are moved into "
-                         f"place), got {options.support!r}; allowed here: ['feet']")
-    options = dataclasses.replace(options, include_visuals=False)
+    if physics.support != "feet":
+        raise ValueError(f"physics.support: a union scene needs 'feet' (each object's feet are moved into "
+                         f"place), got {physics.support!r}; allowed here: ['feet']")
     meshes, cylinders = _templates(specs)
-    model, index = builder.build_model(_slot_spec(specs, meshes + cylinders), "planar", options)
+    model, index = builder.build_model(_slot_spec(specs, meshes + cylinders), "planar", physics, visuals=False)
     if model.nmesh != len(meshes):
         raise AssertionError(f"union: {model.nmesh} meshes for {len(meshes)} mesh slots")
     b = index.object_body_id
@@ -158,7 +158,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
     park = np.asarray(PARK_OFFSET_M, np.float64)
     own_models, hulls = {}, {}
     for spec in specs:
-        own, own_index = builder.build_model(spec, "planar", options)
+        own, own_index = builder.build_model(spec, "planar", physics, visuals=False)
         ps, _ = _split(spec)
         own_models[spec.name] = own, own_index.object_body_id
         hulls[spec.name] = _hulls(own, [_geom_id(own, f"{spec.name}_part{i}") for i, _ in ps])
@@ -189,7 +189,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
             "mesh_face_normal": np.stack([n for _, n in faces]) if faces else np.zeros((0, n_faces, 3)),
             **{f: np.array(getattr(own, f)[ob]) for f in OBJECT_BODY_FIELDS}}
     return UnionModel(model, index, tuple(specs), rows, max(len(s.parts) for s in specs), len(meshes),
-                      len(cylinders), options)
+                      len(cylinders), physics)
 
 
 def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjModel, builder.SceneIndex]:
@@ -200,7 +200,7 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
         raise ValueError(f"object: {name!r} is not in this union scene; its objects: {list(specs)}")
     meshes, cylinders = _templates(u.objects)
     model, index = builder.build_model(_slot_spec(u.objects, _filled(specs[name], meshes, cylinders)), surface,
-                                       u.options)
+                                       u.physics, visuals=False)
     b = index.object_body_id
     _compute_every_frame(model, b)
     rows = u.rows[name]

@@ -25,7 +25,6 @@ def small_cfg():
 
 @pytest.fixture(scope="session")
 def blue_scene():
-    from mjx_push import runner
     from mjx_push.scenes import objects
 
-    return runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
+    return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"])

@@ -20,7 +20,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import np_push  # noqa: E402
 
-from mjx_push import contact, control, geometry, trial  # noqa: E402
+from mjx_push import contact, control, geometry, randomize, trial  # noqa: E402
 from mjx_push.scenes import objects  # noqa: E402
 
 #: float32 JAX vs float64 NumPy on poses of a few hundred mm.
@@ -121,13 +121,13 @@ def test_c_trial_runs_the_mjx_move(blue_scene):
     """A few closed-loop moves in C MuJoCo with the NumPy controller: pushes towards the target, undoes randomisation."""
     import dataclasses
 
-    from mjx_push import frames, runner
+    from mjx_push import frames
     from mjx_push.placement import Placement
     from mjx_push.scenario import Randomization
 
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=6)
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
-    params = runner.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(), 0)
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
+    params = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(), 0)
     p = jax.tree.map(lambda x: np.asarray(x[0]), params)
     job = {"gains": {f: np.asarray(getattr(p.gains, f)) for f in np_push.GAIN_FIELDS}, "T_start": p.T_start,
            "T_target": p.T_target, "object_qpos": p.object_qpos, "tip_friction": p.tip_friction,
@@ -302,11 +302,11 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
 def test_gain_sweep_half_spans_bend_only_the_curved_surfaces():
     import gain_sweep
 
-    from mjx_push import experiments, runner
+    from mjx_push import experiments
     from mjx_push.placement import Placement
     from mjx_push.scenes import surfaces
 
-    specs = [runner.TrialSpec(k, experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("corner"))
+    specs = [randomize.TrialSpec(k, experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("corner"))
              for k in ("planar", "convex", "concave")]
     assert gain_sweep.with_half_span(specs, None) == specs
     got = gain_sweep.with_half_span(specs, 370.0)
@@ -414,6 +414,7 @@ def test_gain_sweep_variant_table_pools_objects_like_the_raw_trials(tmp_path):
 
 def test_gain_sweep_schedule_variants():
     import gain_sweep
+
     from mjx_push import schedule
 
     name, sg = gain_sweep.parse_variant("nz:approach_radius=0,near.align_kp=0.05,near.kp.3=0.5,blend_radius=40")

@@ -1,4 +1,4 @@
-"""mjx_push.compile_cache: where the cache goes, that enabling it sets jax's config, and that it stores programs."""
+"""mjx_push.engine.cache: where the cache goes, that enabling it sets jax's config, and that it stores programs."""
 
 import os
 import subprocess
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from mjx_push import compile_cache
+from mjx_push.engine import cache as compile_cache
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +48,7 @@ def test_env_var_before_import_caches_compiled_programs(tmp_path):
     code = textwrap.dedent(
         """
         import sys
-        from mjx_push import compile_cache
+        from mjx_push.engine import cache as compile_cache
         d = compile_cache.enable(min_compile_time_s=0)
         assert "jax" not in sys.modules, "enable() must not import jax"
         import jax, jax.numpy as jnp

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import transforms3d.euler as t3e
 
-from mjx_push import control, frames, geometry as g
+from mjx_push import control, frames
+from mjx_push import geometry as g
 
 MM_TOL = 0.05  # issue: outputs agree to 0.05 mm ...
 ROT_TOL = 1e-3  # ... and 1e-3 in rotation-matrix entries

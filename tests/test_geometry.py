@@ -4,11 +4,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import transforms3d.euler as t3e
 import transforms3d.axangles as t3a
-from hypothesis import given, settings, strategies as st
+import transforms3d.euler as t3e
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from mjx_push import frames, geometry as g
+from mjx_push import frames
+from mjx_push import geometry as g
 
 ROT_TOL_F64 = 1e-12  # rotation-matrix entries, float64
 ROT_TOL_F32 = 5e-6  # rotation-matrix entries, float32 (~40 eps: angles of up to pi round to ~1e-7 rad)

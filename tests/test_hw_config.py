@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from mjx_push import frames
+from mjx_push.hardware.aruco import load_tracking_camera
 from mjx_push.hardware.camera import (
     CameraCalibration,
     camera_calibration_from_dict,
@@ -21,7 +22,6 @@ from mjx_push.hardware.config import (
     robot_config_from_dict,
     save_robot_config,
 )
-from mjx_push.hardware.aruco import load_tracking_camera
 
 CONFIGS = Path(__file__).resolve().parents[1] / "hardware" / "configs"
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import transforms3d.axangles as ax
+from test_hw_ur5 import make_ur5
 
 from mjx_push.hardware.config import RobotConfig, SafetyLimits
 from mjx_push.hardware.robot import translate_along_z
@@ -17,7 +18,6 @@ from mjx_push.hardware.safety import (
     interpolate_steps,
     workspace_distance,
 )
-from test_hw_ur5 import make_ur5
 
 CFG = RobotConfig()
 W = CFG.work_frame

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mjx_push import control, runner, trial, twin
+from mjx_push import control, randomize, trial, twin
 from mjx_push.hardware import config, safety
 from mjx_push.hardware.sim_robot import SimRobot, SimTacTip
 from mjx_push.placement import Placement
@@ -14,8 +14,8 @@ CONTACT_OVER_NOISE = 1.5  # a pressed frame differs from a free one by more than
 
 @pytest.fixture()
 def sim(blue_scene):
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
-    p = runner.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(0, 0, 0, 0, 0, 0), 0)
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
+    p = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(0, 0, 0, 0, 0, 0), 0)
     tw = twin.PushTwin(blue_scene.mj_model, blue_scene.static, trial.TrialConfig())
     tw.reset(np.asarray(p.object_qpos[0]), np.asarray(p.T_start[0]))
     return tw, SimRobot(tw)

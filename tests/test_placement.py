@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_push import contact, placement, runner
+from mjx_push import contact, placement, randomize
 from mjx_push.scenes import objects
 
 GAP_TOL_MM = 0.05
@@ -12,7 +12,7 @@ ANGLE_TOL_DEG = 0.5
 
 
 def _start(surface="planar", pose=(0, 0, 0, 0, 0, 0)):
-    return runner.start_matrix(pose, surface)
+    return randomize.start_matrix(pose, surface)
 
 
 @pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "circle", "mug"])
@@ -251,7 +251,7 @@ def test_set_up_places_like_the_old_algorithm():
         scene = type("S", (), {"object": obj, "prisms": prisms})
         task = reproduce.setup_tasks(plan, cfg.seed, cfg)[0]
         specs, rand, seed = task[1], task[3], task[4]
-        got = np.asarray(runner.draw_params(scene, specs, None, rand, seed).object_qpos, np.float64)
+        got = np.asarray(randomize.draw_params(scene, specs, None, rand, seed).object_qpos, np.float64)
         rng = np.random.default_rng(seed)
         for k, s in enumerate(specs):
             pl = dataclasses.replace(s.placement, offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
@@ -259,7 +259,7 @@ def test_set_up_places_like_the_old_algorithm():
             if k not in (0, 1, len(specs) - 1):
                 continue
             surface = surfaces.resolve(s.surface, None)
-            q_old, _ = _old_place_object(runner.start_matrix(s.start_w, surface), obj, surface, pl, prisms)
+            q_old, _ = _old_place_object(randomize.start_matrix(s.start_w, surface), obj, surface, pl, prisms)
             q_old = q_old.astype(np.float32).astype(np.float64)
             worst = max(worst, float(np.max(np.abs(got[k, :3] - q_old[:3]))))
             np.testing.assert_allclose(got[k, 3:], q_old[3:], rtol=0, atol=2.5e-7)
@@ -270,7 +270,7 @@ def test_trial_keys_are_jax_random_split():
     import jax
 
     for n in (1, 10, 26, 64, 65):
-        np.testing.assert_array_equal(runner.trial_keys(7 + n, n), jax.random.split(jax.random.PRNGKey(7 + n), n))
+        np.testing.assert_array_equal(randomize.trial_keys(7 + n, n), jax.random.split(jax.random.PRNGKey(7 + n), n))
 
 
 def test_shard_placement_equals_one_trial_at_a_time():

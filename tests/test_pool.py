@@ -1,4 +1,4 @@
-"""The refilling trial pool (``mjx_push.pool``) against the fixed batch (``trial.run_trial`` vmapped).
+"""The refilling trial pool (``mjx_push.engine.pool``) against the fixed batch (``trial.run_trial`` vmapped).
 
 The reference is the batch: the same trials must end with the same status
 after the same number of moves, see the same perception noise at every move
@@ -30,9 +30,9 @@ def runs(blue_scene):
     start = experiments.STARTS_W["start1"]
     # Trials 1 and 3 have their target at the start: they reach it on the first move, so their slots refill early.
     targets = [experiments.TARGET_W, start, experiments.TARGET_W, start, experiments.TARGET_W]
-    specs = [runner.TrialSpec("planar", start, tuple(t), Placement("face", o, a))
+    specs = [randomize.TrialSpec("planar", start, tuple(t), Placement("face", o, a))
              for t, (o, a) in zip(targets, [(0, 0), (10, 0), (-20, 20), (0, -20), (30, -20)])]
-    params = runner.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 3)
+    params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 3)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
     res_b, rec_b = runner.run_params(blue_scene, params, cfg, progress=False)
     p = pool.Pool(blue_scene.static, cfg, slots=2, chunk_moves=4)
@@ -85,7 +85,7 @@ def test_results_and_stats(runs):
 
 
 def test_bad_input(blue_scene, small_cfg):
-    from mjx_push import pool
+    from mjx_push.engine import pool
 
     with pytest.raises(ValueError, match="Pool.slots"):
         pool.Pool(blue_scene.static, small_cfg, slots=0)
@@ -108,7 +108,7 @@ def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
 def test_default_slots(monkeypatch):
     import jax
 
-    from mjx_push import pool
+    from mjx_push.engine import pool
 
     assert pool.default_slots(6, "cpu", 4096) == 2 and pool.default_slots(1000, "cpu", 4096) == 32
     assert pool.default_slots(300, "gpu", 4096) == 0 and pool.default_slots(5000, "gpu", 4096) == 4096

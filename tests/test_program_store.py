@@ -1,4 +1,4 @@
-"""mjx_push.program_store: stored executables load without tracing, give the same results, and a stale one is caught.
+"""mjx_push.engine.store: stored executables load without tracing, give the same results, and a stale one is caught.
 
 The store is off on the CPU backend (a deserialized executable of the pool crashes in another process, jax 0.10);
 in the process that stored it, loading works, so these tests store and load in one process with the CPU allowed.
@@ -10,7 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
-from mjx_push import compile_cache, program_store
+from mjx_push import randomize
+from mjx_push.engine import cache as compile_cache
+from mjx_push.engine import program_store
 
 
 @pytest.fixture
@@ -159,13 +161,13 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
     """The closed-loop pool (two programs, the second compiled for the first's output) through the store."""
     import dataclasses
 
-    from mjx_push import control, experiments, pool, runner, trial
+    from mjx_push import control, experiments, pool, trial
     from mjx_push.experiments import Randomization
     from mjx_push.placement import Placement
 
     start = experiments.STARTS_W["start1"]
-    specs = [runner.TrialSpec("planar", start, experiments.TARGET_W, Placement("face", o, 0)) for o in (0, 15, -15)]
-    params = runner.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 5)
+    specs = [randomize.TrialSpec("planar", start, experiments.TARGET_W, Placement("face", o, 0)) for o in (0, 15, -15)]
+    params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 5)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=6)
     p = pool.Pool(blue_scene.static, cfg, slots=2, chunk_moves=3)
     args = (blue_scene.mjx_model, blue_scene.prisms, params)

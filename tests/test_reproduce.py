@@ -9,8 +9,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
+
 from mjx_push import experiments, report, reproduce, trial
 from mjx_push.placement import Placement
 
@@ -423,7 +423,7 @@ def test_pool_slots_by_backend_and_size():
 
 def test_trial_columns_name_starts_and_yaws():
     plan = reproduce.UnitPlan(experiments.Batch("exp3", "mug", (
-        experiments.runner.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
+        experiments.randomize.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
                                      Placement("yaw", 0.0, 33.0)),), ({"yaw_deg": 33.0},)))
     cols = reproduce.trial_columns(plan, "cnn")
     assert cols["start"].tolist() == ["start2"] and cols["yaw_deg"].tolist() == [33.0]

@@ -1,11 +1,12 @@
 """Scenario files fail before any simulation, with errors that name the field."""
 
+from pathlib import Path
+
 import pytest
 import yaml
 
 from mjx_push.scenario import ScenarioError, load_scenario, parse_scenario
 from mjx_push.scenes import objects
-from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
 

@@ -9,8 +9,7 @@ import pytest
 import yaml
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
 
-from mjx_push import control, experiments, reproduce
-from mjx_push import schedule
+from mjx_push import control, experiments, reproduce, schedule
 
 #: The controller step is float32 and deterministic: the same gains through either step agree to the last bit but
 #: for the blend's ``lam * 0`` (exactly 0), so the tolerance is float32 rounding of a few composed transforms.

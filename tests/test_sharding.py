@@ -1,4 +1,4 @@
-"""mjx_push.sharding: padding and slicing helpers, and sharded trial batches identical to one device.
+"""mjx_push.engine.sharding: padding and slicing helpers, and sharded trial batches identical to one device.
 
 The two-device check runs in a child process: ``XLA_FLAGS=--xla_force_host_platform_device_count=2``
 must be set before jax is imported. It runs 3 trials (an odd count, so the
@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_push import sharding
+from mjx_push.engine import sharding
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -84,11 +84,11 @@ _TWO_DEVICES = textwrap.dedent(
     from mjx_push.scenes import objects
     from mjx_push.scenario import Randomization
 
-    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
+    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=3)
-    specs = [runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", off, ang))
+    specs = [randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", off, ang))
              for off, ang in ((-10.0, 0.0), (0.0, 20.0), (10.0, -20.0))]
-    params = runner.draw_params(scene, specs, control.Gains.paper(), Randomization(), 3)
+    params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), 3)
     # One device, chunks of 2 (trials 0-1, then 2 padded with a repeat) against the 3 trials padded to 4 and
     # split over 2 devices (0-1 | 2 + repeat): the same per-device batch, so the same arithmetic.
     one = runner.run_params(scene, params, cfg, chunk=2, progress=False, shard=False)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from mjx_push import control, reproduce, runner
+from mjx_push import control, randomize, reproduce, runner
 from mjx_push.placement import Placement
 from mjx_push.scenario import ScenarioError, Sheet, parse_scenario
 from mjx_push.scenes import surfaces
@@ -76,11 +76,11 @@ def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
                          "contact_offset_mm": 0, "trials": 1})
     assert sc.sheet == Sheet(length_mm=900.0) and sc.surface_spec.half_span_mm == 450.0
     default = parse_scenario({"object": "blue_square", "surface": kind, "start": start, "trials": 1})
-    rand = runner.Randomization(0, 0, 0, 0, 0, 0)
-    p = runner.draw_params(blue_scene, runner.scenario_specs(sc), control.Gains.paper(), rand, 0)
-    p0 = runner.draw_params(blue_scene, runner.scenario_specs(default), control.Gains.paper(), rand, 0)
+    rand = Randomization(0, 0, 0, 0, 0, 0)
+    p = randomize.draw_params(blue_scene, runner.scenario_specs(sc), control.Gains.paper(), rand, 0)
+    p0 = randomize.draw_params(blue_scene, runner.scenario_specs(default), control.Gains.paper(), rand, 0)
     for params, length in ((p, 900.0), (p0, Sheet().length_mm)):
-        T_w = runner.start_matrix(start, "planar")  # the same start on the flat sheet
+        T_w = randomize.start_matrix(start, "planar")  # the same start on the flat sheet
         rise = np.asarray(params.T_start[0])[:3, 3] - T_w[:3, 3]
         assert np.linalg.norm(rise) == pytest.approx(arc_height_mm(kind, 0.0, length, 45.0), abs=HEIGHT_TOL_MM)
     np.testing.assert_allclose(p.hfield_data[0], surfaces.hfield_data(surfaces.bent_surfaces(900.0)[kind]), atol=1e-7)
@@ -88,12 +88,12 @@ def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
 
 
 def test_draw_params_maps_kind_names_through_surfaces(blue_scene):
-    spec = runner.TrialSpec("convex", (0.0, 0.0, 100.0, 0, 0, 0), (0, 200, 400, 0, 0, 0),
+    spec = randomize.TrialSpec("convex", (0.0, 0.0, 100.0, 0, 0, 0), (0, 200, 400, 0, 0, 0),
                             Placement("face", 0.0, 0.0))
-    rand = runner.Randomization(0, 0, 0, 0, 0, 0)
+    rand = Randomization(0, 0, 0, 0, 0, 0)
     bent = surfaces.bent_surfaces(1000.0, 40.0)
-    by_name = runner.draw_params(blue_scene, [spec], control.Gains.paper(), rand, 0, surfaces=bent)
-    by_spec = runner.draw_params(blue_scene, [dataclasses.replace(spec, surface=bent["convex"])],
+    by_name = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), rand, 0, surfaces=bent)
+    by_spec = randomize.draw_params(blue_scene, [dataclasses.replace(spec, surface=bent["convex"])],
                                  control.Gains.paper(), rand, 0)
     np.testing.assert_array_equal(by_name.T_start, by_spec.T_start)
     np.testing.assert_array_equal(by_name.object_qpos, by_spec.object_qpos)

@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 from flax import nnx
 
-from mjx_push.tactile import cnn, dataset as ds, pipeline, preprocess as pre, train as tr
+from mjx_push.tactile import cnn, pipeline
+from mjx_push.tactile import dataset as ds
+from mjx_push.tactile import preprocess as pre
+from mjx_push.tactile import train as tr
 
 SMALL = cnn.CNNConfig.small()
 N_TINY = 48  # tiny dataset: 3 batches of 16

@@ -9,9 +9,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
-from mjx_push import control, frames, runner, trial, twin
+
+from mjx_push import control, engine, frames, randomize, results, runner, trial, twin
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 
@@ -31,7 +31,7 @@ MIN_CLIMB_MM = 5.0
 
 def _params(scene, specs, gains=None, rand=NO_RAND, seed=0):
     specs = (specs * SMALL_BATCH)[:SMALL_BATCH]
-    return runner.draw_params(scene, specs, gains or control.Gains.paper(), rand, seed)
+    return randomize.draw_params(scene, specs, gains or control.Gains.paper(), rand, seed)
 
 
 def _run(scene, params, cfg):
@@ -40,7 +40,7 @@ def _run(scene, params, cfg):
 
 def test_tip_friction_scale_multiplies_the_drawn_friction(blue_scene):
     """``Randomization.tip_friction_scale`` scales the calibrated tip friction and leaves every other draw alone."""
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("corner"))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("corner"))
     base = _params(blue_scene, [spec], rand=Randomization(), seed=5)
     assumed = _params(blue_scene, [spec], rand=dataclasses.replace(Randomization(), tip_friction_scale=3.0), seed=5)
     np.testing.assert_allclose(assumed.tip_friction, 3.0 * base.tip_friction, rtol=1e-6)
@@ -57,7 +57,7 @@ def test_straight_push_keeps_prism_in_front(blue_scene, small_cfg):
     """Alignment off, pointing straight: the prism goes ahead of the tip without sliding off."""
     d = control.Gains.paper().to_dict()
     d.update(align_kp=0.0, align_kd=0.0)
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 0, 1000, 0, 0, 0), Placement("face"))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 0, 1000, 0, 0, 0), Placement("face"))
     res, rec = _run(blue_scene, _params(blue_scene, [spec], control.Gains.from_dict(d)), small_cfg)
     assert np.all(res["status"] == trial.MAX_MOVES), res["status"]
     for i in range(SMALL_BATCH):
@@ -75,7 +75,7 @@ def test_straight_push_keeps_prism_in_front(blue_scene, small_cfg):
 
 def test_small_closed_loop_batch_converges(blue_scene, small_cfg):
     specs = [
-        runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 0, 200, 0, 0, 0), Placement("face", off, 0.0))
+        randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 0, 200, 0, 0, 0), Placement("face", off, 0.0))
         for off in (-10.0, 0.0, 10.0, 5.0)
     ]
     res, _ = _run(blue_scene, _params(blue_scene, specs, rand=Randomization()), small_cfg)
@@ -92,7 +92,7 @@ def test_commands_keep_the_start_clearance_on_a_curved_surface(blue_scene, small
     from mjx_push.scenes import surfaces
 
     assert small_cfg.follow_surface
-    spec = runner.TrialSpec("convex", (45, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 10.0))
+    spec = randomize.TrialSpec("convex", (45, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 10.0))
     p = _params(blue_scene, [spec], rand=Randomization(), seed=2)
     _, rec = _run(blue_scene, p, small_cfg)
     start_w = frames.base_point_to_work_np(np.asarray(p.T_start[0, :3, 3], np.float64))
@@ -111,10 +111,10 @@ def test_diverging_gains_reported_as_diverged(blue_scene, small_cfg):
     """Absurd servo gains throw the object: the trial must say so, not average it in."""
     d = control.Gains.paper().to_dict()
     d["kp"] = [0, 0, 400.0, 0.9, 0.9, 0]
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
     res, _ = _run(blue_scene, _params(blue_scene, [spec], control.Gains.from_dict(d)), small_cfg)
     assert np.all(res["status"] == trial.DIVERGED), [trial.STATUS_NAMES[s] for s in res["status"]]
-    summary = runner.summarize(res)
+    summary = results.summarize(res)
     assert summary["reached"] == 0 and summary["y_targ_mean_mm"] is None
 
 
@@ -122,7 +122,7 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
     """Open-loop taps (all gains zero: each command is the robot's pose) in MJX and in C MuJoCo agree."""
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=4)
     zero = jax.tree.map(jnp.zeros_like, control.Gains.paper()).replace(stop_radius=jnp.array(20.0))
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 0.0))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 0.0))
     p = _params(blue_scene, [spec], gains=zero)
     res, rec = runner.run_params(blue_scene, jax.tree.map(lambda x: x[:1], p), cfg, progress=False)
     p1 = jax.tree.map(lambda x: np.asarray(x[0]), p)
@@ -142,9 +142,9 @@ def test_jvp_wrt_gains_runs_through_a_trial():
     from mjx_push.scenario import Physics
     from mjx_push.scenes import objects
 
-    scene = runner.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))
+    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=2, initial_settle_substeps=4)
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 5.0))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 5.0))
     p = jax.tree.map(lambda x: x[0], _params(scene, [spec]))
 
     def final_x(gains):
@@ -185,7 +185,7 @@ def test_cli_run_pushes_a_scenario_only_prism(tmp_path):
 def test_c_twin_closed_loop_runs_the_same_controller(blue_scene):
     """The C MuJoCo twin plays a closed-loop trial with the MJX trial's controller and oracle."""
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=6)
-    spec = runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
+    spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
     p = jax.tree.map(lambda x: np.asarray(x[0]), _params(blue_scene, [spec], rand=Randomization()))
     tw = twin.PushTwin(blue_scene.mj_model, blue_scene.static, cfg)
     mass0 = float(tw.model.body_mass[blue_scene.static.object_body_id])

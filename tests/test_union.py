@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import contact, reproduce, runner, trial
+from mjx_push import contact, engine, reproduce, runner, trial
 from mjx_push.scenes import builder, objects, union
 
 #: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
@@ -126,10 +126,10 @@ def test_pad_hull_rejects_a_hull_too_big():
 
 def test_mjx_step_in_the_union_equals_the_own_scene():
     """One MJX step from a mid-push C MuJoCo state (tip in contact), in each object's own scene and the union."""
-    scene = runner.build_union_scene(list(UNION_OBJECTS))
+    scene = engine.build_union_scene(list(UNION_OBJECTS))
     step = jax.jit(mjx.step)
     for name in UNION_OBJECTS[1:]:  # a cylinder + mesh object, and two meshes (the C test covers every object)
-        own, idx = builder.build_model(name, "planar", runner.scene_options(runner.Physics()))
+        own, idx = builder.build_model(name, "planar", runner.scene_options(Physics()))
         d = mujoco.MjData(own)
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
@@ -175,13 +175,13 @@ def test_union_inputs_are_checked():
 
 
 def test_with_variant_names_the_union_objects():
-    scene = runner.build_union_scene(list(UNION_OBJECTS))
+    scene = engine.build_union_scene(list(UNION_OBJECTS))
     fake = trial.TrialParams(*([np.zeros((3, 4, 4), np.float32)] * 11))  # only the batch size matters here
-    v = runner.with_variant(fake, scene, "mug")
+    v = engine.with_variant(fake, scene, "mug")
     assert v.variant.geom_pos.shape == (3,) + scene.mjx_model.geom_pos.shape
     assert v.variant.prisms.verts_mm.shape[0] == 3
     with pytest.raises(ValueError, match=r"object: 'circle' is not in this union scene; its objects: \['blue_square'"):
-        runner.with_variant(fake, scene, "circle")
+        engine.with_variant(fake, scene, "circle")
 
 
 def test_for_timestep_keeps_each_phase_duration():

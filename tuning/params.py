@@ -35,7 +35,6 @@ import numpy as np
 from flax import struct
 
 from mjx_push import control
-
 from mjx_push import schedule as schedule_mod
 
 T_LOG, T_SOFTPLUS, T_BOUNDED, T_IDENTITY = range(4)

@@ -26,13 +26,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import pool as trial_pool
-from mjx_push import runner, trial
+from mjx_push import engine, randomize, trial
+from mjx_push import schedule as schedule_mod
+from mjx_push.engine import pool as trial_pool
 from mjx_push.scenes import surfaces as scene_surfaces
 
 from . import loss as loss_mod
 from . import params as params_mod
-from mjx_push import schedule as schedule_mod
 
 
 @dataclasses.dataclass
@@ -246,7 +246,7 @@ def pooled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: boo
 @functools.lru_cache(maxsize=16)
 def _scene(obj, physics, x64: bool):
     del x64  # the MJX model's dtype follows jax_enable_x64 at build time
-    return runner.build_scene(obj, physics)
+    return engine.build_scene(obj, physics)
 
 
 def _seed(*parts) -> int:
@@ -288,9 +288,9 @@ class MJXProblem(Problem):
                 for oi_g, obj in enumerate(g.objects):
                     oi = names.index(obj.name)
                     mine = [c for c in gc if c.object.name == obj.name]
-                    specs = [runner.TrialSpec(c.surface, c.start, c.target, c.placement) for c in mine]
+                    specs = [randomize.TrialSpec(c.surface, c.start, c.target, c.placement) for c in mine]
                     try:
-                        p = runner.draw_params(self.scenes[oi], specs, base, g.randomization, _seed(g.seed, oi_g),
+                        p = randomize.draw_params(self.scenes[oi], specs, base, g.randomization, _seed(g.seed, oi_g),
                                                surfaces=surfaces)
                     except ValueError as e:
                         raise ValueError(f"{part}: placing {obj.name}: {e}") from None
@@ -402,7 +402,7 @@ class MJXProblem(Problem):
         th = jnp.asarray(np.broadcast_to(np.asarray(theta), (n, self.param.d)), self.dtype)
         g1 = self._gains_rows(self.arrays, th, jnp.asarray(rows.set_idx, jnp.int32))
         g2 = self.param.paper_like(jax.tree.map(lambda x: jnp.asarray(x, self.dtype), gains))
-        g2 = runner.batch_gains(g2, n)
+        g2 = randomize.batch_gains(g2, n)
         g = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), g1, g2)
         ev = self._run(g, Rows.concat([rows, rows]))
         return ev.take(slice(0, n)), ev.take(slice(n, 2 * n))

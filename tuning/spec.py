@@ -59,7 +59,7 @@ values::
     jvp_chunk: null               # trials per forward-mode call (default: chunk)
     primal_via_jvp: false         # evaluate plain objectives with the jvp function (one compile, slower runs)
     pool_slots: 0                 # > 0: plain objectives run each chunk through this many refilling slots
-                                  #   (mjx_push.pool: trials cost the moves they take; ~2.3x on a CPU)
+                                  #   (mjx_push.engine.pool: trials cost the moves they take; ~2.3x on a CPU)
     fast_compile: false           # CPU: cheaper XLA optimisation (~3x quicker compile, ~1.5x slower runs)
     time_budget_s: null           # stop training early so that the whole job ends within this wall time
 
@@ -89,11 +89,10 @@ import numpy as np
 from mjx_push import control, experiments
 from mjx_push import placement as placement_mod
 from mjx_push import scenario as scenario_mod
+from mjx_push import schedule as schedule_mod
 from mjx_push.scenario import Physics, Randomization
 from mjx_push.scenes import surfaces as scene_surfaces
 from mjx_push.yamlio import read_yaml
-
-from mjx_push import schedule as schedule_mod
 
 PRECISIONS = ("float32", "float64")
 TRANSFORMS = ("log", "softplus", "bounded", "identity")

@@ -34,12 +34,13 @@ import numpy as np
 import optax
 
 from mjx_push import control, determinism, trial
+from mjx_push import schedule as schedule_mod
 
 from . import check as check_mod
 from . import estimators as est
-from mjx_push import schedule as schedule_mod
 from . import spec as spec_mod
 from .problem import execute
+
 
 class TuneError(ValueError):
     """A tuning job cannot run as asked (resume mismatch, placement failure); the message says why."""

@@ -16,7 +16,10 @@ import jax
 import jax.numpy as jnp
 from flax import nnx
 
-from mjx_push.tactile import cnn, dataset as ds, pipeline, preprocess as pre, render as rnd
+from mjx_push.tactile import cnn, pipeline
+from mjx_push.tactile import dataset as ds
+from mjx_push.tactile import preprocess as pre
+from mjx_push.tactile import render as rnd
 
 
 def _time(fn, *args, reps=3):

@@ -11,7 +11,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_push import contact
-from mjx_push.tactile import dataset as ds, preprocess as pre, render as rnd
+from mjx_push.tactile import dataset as ds
+from mjx_push.tactile import preprocess as pre
+from mjx_push.tactile import render as rnd
 
 
 def example_objects():

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from mjx_push import control, experiments, runner, trial
+from mjx_push import control, engine, experiments, randomize, trial
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects
@@ -28,15 +26,15 @@ CASES = {
 
 def specs_of(name: str):
     obj, rows, seed = CASES[name]
-    specs = [runner.TrialSpec(s, _S[st], _T, Placement(m, o, a)) for s, st, m, o, a in rows]
+    specs = [randomize.TrialSpec(s, _S[st], _T, Placement(m, o, a)) for s, st, m, o, a in rows]
     return obj, specs, seed
 
 
-def run_case(name: str) -> dict:
+def run_case(name: str, layout: str = "batch") -> dict:
     """The case's per-trial status, moves, y_targ and final work-frame sensor and object poses (float32 bits)."""
     obj, specs, seed = specs_of(name)
-    scene = runner.build_scene(objects.get_object(obj))
-    params = runner.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
-    cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
-    res, _ = runner.run_params(scene, params, cfg, progress=False)
+    scene = engine.build_scene(objects.get_object(obj))
+    params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
+    cfg = trial.TrialConfig(max_moves=MAX_MOVES)
+    res = engine.run_trials(scene, params, cfg, engine.RunOptions(layout=layout, progress=False)).results
     return {k: np.asarray(res[k]) for k in ("status", "moves", "y_targ_mm", "distance_mm", "T_sensor_w", "T_object_w")}

@@ -1,6 +1,6 @@
 """The figures of ``mjx-push reproduce``, after the paper's Figures 9c/9d, 10 and 11, and the robustness map.
 
-Each function takes finished trials (:class:`mjx_push.report.Unit`) and writes
+Each function takes finished trials (:class:`mjx_push.reproduce.units.Unit`) and writes
 one PNG (matplotlib, Agg backend). Paths are drawn in the work frame's surface
 plane, as in :mod:`mjx_push.plots`: work y to the right, work z up the page.
 """
@@ -16,8 +16,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from mjx_push import experiments, plots, trial  # noqa: E402
-from mjx_push.report import Unit, fmt_mm, summarize  # noqa: E402
+from mjx_push import experiments, paper, plots, trial  # noqa: E402
+from mjx_push.reproduce.stats import summarize  # noqa: E402
+from mjx_push.reproduce.tables import fmt_mm  # noqa: E402
+from mjx_push.reproduce.units import Unit  # noqa: E402
 from mjx_push.scenes import objects as scene_objects  # noqa: E402
 from mjx_push.scenes import surfaces as scene_surfaces  # noqa: E402
 
@@ -61,7 +63,7 @@ def _stats(unit_or_trials) -> str:
 
 
 def _paper_text(key) -> str:
-    m, s = experiments.PAPER[key]
+    m, s = paper.RESULTS_MM[key]
     return f"paper: {m:.2f} ± {s:.2f} mm"
 
 
@@ -130,7 +132,7 @@ def fig10(path, units: list[Unit], title_suffix: str = "") -> None:
                 plots.draw_trial(ax, u.records, k, spec, TARGET_YZ, every=OUTLINE_EVERY_FIG10, colour=col)
                 sub = {key: np.asarray(v)[idx] for key, v in u.trials.items()}
                 lines.append(f"{st}: {_stats(sub)}")
-            m, sd = experiments.PAPER[f"exp2_{s}"]
+            m, sd = paper.RESULTS_MM[f"exp2_{s}"]
             plots.finish_axes(ax, TARGET_YZ, title=f"{u.meta['object']} / {s}")
             ax.text(0.02, 0.98, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=6,
                     bbox=dict(facecolor="white", alpha=0.7, lw=0))
@@ -233,3 +235,8 @@ def robustness_map(path, unit: Unit, title_suffix: str = "") -> None:
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def ready() -> None:
+    """Nothing: a figure process runs it first, so that its imports (matplotlib, this module) are done before
+    the report asks for a figure."""

@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from pathlib import Path
+
+from mjx_push import mjx_adapter
 
 ENV = "MJX_PUSH_CACHE_DIR"
 DEFAULT_DIR = Path("~/.cache/mjx_push/jax")
-_OFF = {"off", "0", "false", "no", "none", ""}
+OFF_WORDS = frozenset({"off", "0", "false", "no", "none", ""})
 
 
 def cache_dir(path=None) -> Path | None:
@@ -26,12 +29,12 @@ def cache_dir(path=None) -> Path | None:
     if path is None:
         env = os.environ.get(ENV)
         if env is not None:
-            if env.strip().lower() in _OFF:
+            if env.strip().lower() in OFF_WORDS:
                 return None
             path = env
         else:
             path = DEFAULT_DIR
-    elif str(path).strip().lower() in _OFF:
+    elif str(path).strip().lower() in OFF_WORDS:
         return None
     return Path(path).expanduser()
 
@@ -55,9 +58,7 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        import warnings
-
-        warnings.warn(f"mjx_push.compile_cache: cannot create {d} ({e}); running without the compilation cache")
+        warnings.warn(f"mjx_push.engine.cache: cannot create {d} ({e}); running without the compilation cache")
         return None
     settings = {
         "jax_enable_compilation_cache": True,
@@ -69,27 +70,17 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
         for k, v in settings.items():
             os.environ[k.upper()] = str(v).lower() if isinstance(v, bool) else str(v)
         return d
-    import jax
+    import jax  # only where the caller has imported it already (above): the cache needs no JAX import of its own
 
     for k, v in settings.items():
         jax.config.update(k, v)
-    try:  # an earlier compilation may have initialised the cache without a folder
-        from jax.experimental.compilation_cache import compilation_cache as _cc
-
-        _cc.reset_cache()
-    except Exception:  # noqa: BLE001 - private API; the config update alone works before the first compile
-        pass
+    mjx_adapter.reset_compilation_cache()  # an earlier compilation may have set the cache up without a folder
     return d
 
 
 def disable() -> None:
     """Turn the persistent cache off for the rest of the process."""
-    import jax
+    import jax  # lazily, as in enable()
 
     jax.config.update("jax_compilation_cache_dir", None)
-    try:
-        from jax.experimental.compilation_cache import compilation_cache as _cc
-
-        _cc.reset_cache()
-    except Exception:  # noqa: BLE001
-        pass
+    mjx_adapter.reset_compilation_cache()

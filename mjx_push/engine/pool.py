@@ -36,7 +36,8 @@ from flax import struct
 from mujoco import mjx
 from tqdm.auto import tqdm
 
-from mjx_push import contact, control, program_store, trial
+from mjx_push import contact, trial
+from mjx_push.engine import store as program_store
 
 #: Iterations per jitted chunk: a host check (and progress) every this many moves.
 DEFAULT_CHUNK_MOVES = 25
@@ -66,8 +67,8 @@ def _where_rows(mask, new, old):
 class Pool:
     """A compiled-on-first-use pool for one scene and trial config.
 
-    ``perceive_factory(extra, params, prisms)`` and ``step_fn`` are those of
-    :func:`trial.make_batch_fn` (the CNN in the loop, gain schedules).
+    ``perceive_factory(extra, params, prisms)`` is :func:`trial.make_batch_fn`'s (the CNN in the loop); the
+    controller follows the gains' type, as in a batch.
     """
 
     scene: trial.SceneStatic
@@ -76,7 +77,6 @@ class Pool:
     chunk_moves: int = DEFAULT_CHUNK_MOVES
     keep_records: bool = True
     perceive_factory: Callable | None = None
-    step_fn: Callable | None = None
 
     def __post_init__(self):
         if not (isinstance(self.slots, int) and self.slots >= 1):
@@ -90,8 +90,7 @@ class Pool:
         mp = trial.trial_model(model, self.scene, p)
         prisms = trial.trial_prisms(prisms, p)
         perceive = trial.default_perceive(p) if self.perceive_factory is None else self.perceive_factory(extra, p, prisms)
-        step_fn = control.step if self.step_fn is None else self.step_fn
-        return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, step_fn, c)
+        return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, c)
 
     def _settled(self, model, p, c):
         """A trial's state before its first move: the object placed and the physics settled."""
@@ -194,31 +193,15 @@ class Pool:
     def compile(self, model, prisms, params, extra=None, store: bool = True) -> "CompiledPool":
         """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs).
 
-        With ``store`` (and the compile cache on), both programs come from :mod:`mjx_push.program_store` where a
+        With ``store`` (and the compile cache on), both programs come from :mod:`mjx_push.engine.store` where a
         run before stored them, checked in the background: see :meth:`CompiledPool.confirmed`."""
         a_init = (model, prisms, params, extra)
-        init = program_store.load_or_compile("mjx_push.pool.init", self, a_init,
+        init = program_store.load_or_compile("mjx_push.engine.pool.init", self, a_init,
                                              lambda: self.init_fn.lower(*a_init), use_store=store)
         a_adv = (*a_init, init.compiled.out_info)
-        adv = program_store.load_or_compile("mjx_push.pool.advance", self, a_adv,
+        adv = program_store.load_or_compile("mjx_push.engine.pool.advance", self, a_adv,
                                             lambda: self.advance_fn.lower(*a_adv), use_store=store)
         return CompiledPool(self, init.compiled, adv.compiled, (init, adv))
-
-
-def default_slots(n: int, backend: str, accelerator_batch: int) -> int:
-    """Slots for ``n`` trials, 0 where a fixed batch does as well.
-
-    On a CPU every slot-move costs the cores, so a pool always pays: a quarter as many slots as trials, at
-    most 32 (each slot runs about four trials, the tail of the last ones stays short). On an accelerator
-    the cost of a move is flat up to thousands of trials side by side, so a pool pays only where the trials
-    exceed one batch of ``accelerator_batch``; then that many slots. With several local devices, none: the
-    fixed batches shard over all of them (:mod:`mjx_push.sharding`), a pool runs on one.
-    """
-    if jax.local_device_count() > 1:
-        return 0
-    if backend == "cpu":
-        return max(1, min(32, math.ceil(n / 4)))
-    return accelerator_batch if n > accelerator_batch else 0
 
 
 _JIT_CACHE: dict = {}
@@ -265,9 +248,7 @@ def _progress(st: PoolState):
 
 
 #: Chunks dispatched ahead of the one the host reads, so that the device has work queued while the host reads
-#: the trials' progress. (Two instead of one did not remove the slowdown that program_store's check beside the
-#: run brings to the first chunks of the 710-trial pool on an H100: that is not the host's dispatch waiting,
-#: benchmarks/RESULTS.md, 2026-12-23.)
+#: the trials' progress.
 RUN_AHEAD_CHUNKS = 2
 
 

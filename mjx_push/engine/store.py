@@ -1,39 +1,23 @@
 """Compiled programs kept on disk beside JAX's compilation cache, so that a warm run skips tracing and lowering.
 
-JAX's persistent cache (:mod:`mjx_push.compile_cache`) is keyed by the lowered
-program, so a warm run still traces and lowers it before it can look the
-executable up: for the pool of 710 closed-loop CNN trials on an H100, 21.3 s
-to trace, lower and load it (``benchmarks/RESULTS.md``). This store keys a
-serialized executable instead by what can be known without tracing (the program's name and static configuration,
-its argument tree with static fields, shapes and dtypes, the source of every
-mjx_push module, the jax/jaxlib/mujoco versions, the device and ``XLA_FLAGS``)
-and loads it in a few seconds.
+JAX's persistent cache (:mod:`mjx_push.engine.cache`) is keyed by the lowered program, so a warm run still
+traces and lowers it before it can look the executable up. This store keys a serialized executable instead by
+what can be known without tracing (the program's name and static configuration, its argument tree with static
+fields, shapes and dtypes, the source of every mjx_push module, the jax/jaxlib/mujoco versions, the device and
+``XLA_FLAGS``) and loads it in seconds (``benchmarks/RESULTS.md`` has the figures).
 
-A key cannot see everything a trace would (a constant captured by a closure,
-say), so every stored program is **checked**: beside the run (from
-:meth:`Program.start_check`, once the device is busy), a background
-thread traces and lowers the program as usual and compares the digest of its
-StableHLO text with the digest stored with the executable. Callers wait for
-:meth:`Program.confirmed` before they keep any result; a mismatch removes the
-stale executable, and the caller compiles the program again and reruns it
-(``mjx-push reproduce`` does). ``MJX_PUSH_PROGRAM_STORE_CHECK=after`` runs the
-check once the run is over instead (:data:`CHECK_MODES`). On an H100, for the
-pool of 710 CNN trials (``benchmarks/RESULTS.md``, 2026-12-23): loading took
-5.7-5.8 s against 21.3 s traced and loaded from JAX's cache; the check beside
-the run slowed its first three 10-move chunks (4.0, 3.2, 2.6 s against 2.3 s)
-while the host read one chunk behind the device; after the run, the chunks ran
-as the compiled program's and the check took 10.8 s more.
+A key cannot see everything a trace would (a constant captured by a closure, say), so every stored program is
+**checked**: beside the run (from :meth:`Program.start_check`, once the device is busy), a background thread
+traces and lowers the program as usual and compares the digest of its StableHLO text with the digest stored
+with the executable. Callers wait for :meth:`Program.confirmed` before they keep any result; a mismatch removes
+the stale executable, and the engine compiles the program again and reruns it.
+``MJX_PUSH_PROGRAM_STORE_CHECK=after`` runs the check once the run is over instead (:data:`CHECK_MODES`).
 
-An entry keeps the compile options JAX built for the program, and loads with
-them, as JAX's own cache loads its executables.
-
-The store is for accelerators: on the CPU backend (jax 0.10.2) a deserialized
-executable of the closed-loop pool runs in the process that compiled it but
-crashes in another one, so there it stays off (the CPU keeps JAX's cache). It
-lives in ``<compile cache>/programs/``, is on wherever the compile cache is
-(``MJX_PUSH_CACHE_DIR``), and ``MJX_PUSH_PROGRAM_STORE=off`` turns it off alone. It keeps at most
-``MJX_PUSH_PROGRAM_STORE_MAX_GB`` (default 2) GB, dropping the least recently used entries.
-``benchmarks/program_store.py`` measures it.
+The store is for accelerators: on the CPU backend a deserialized executable of the closed-loop pool ran in the
+process that compiled it but crashed in another one, so there it stays off (the CPU keeps JAX's cache). It
+lives in ``<compile cache>/programs/``, is on wherever the compile cache is (``MJX_PUSH_CACHE_DIR``), and
+``MJX_PUSH_PROGRAM_STORE=off`` turns it off alone. It keeps at most ``MJX_PUSH_PROGRAM_STORE_MAX_GB`` (default
+2) GB, dropping the least recently used entries. ``benchmarks/program_store.py`` measures it.
 """
 
 from __future__ import annotations
@@ -42,6 +26,7 @@ import concurrent.futures as cf
 import dataclasses
 import gc
 import hashlib
+import importlib
 import os
 import pickle
 import re
@@ -52,9 +37,13 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
+import jax
+import jaxlib
+import mujoco
 import numpy as np
+from jax.experimental import serialize_executable
 
-from mjx_push import compile_cache
+from mjx_push.engine import cache as compile_cache
 
 ENV = "MJX_PUSH_PROGRAM_STORE"
 MAX_GB_ENV = "MJX_PUSH_PROGRAM_STORE_MAX_GB"
@@ -65,8 +54,8 @@ CHECK_MODES = ("beside", "after")
 #: Size limit of the store (GB): the least recently used entries go first.
 DEFAULT_MAX_GB = 2.0
 SUBDIR = "programs"
-FORMAT = 2  # 2: the compile options are stored with the executable
-_OFF = compile_cache._OFF - {""}  # the cache's "off" words; unset (empty) is on here
+FORMAT = 3  # 3: the executable alone, loaded through JAX's public serialize_executable
+_OFF = compile_cache.OFF_WORDS - {""}  # the cache's "off" words; unset (empty) is on here
 
 
 #: Backends whose serialized executables load in another process (see the module's docstring).
@@ -76,8 +65,6 @@ SUPPORTED_BACKENDS = ("gpu", "cuda", "rocm", "tpu")
 def store_dir(backends=None) -> Path | None:
     """The store's folder: ``programs/`` in JAX's active compilation-cache folder; None when either is off or
     the default backend is not one of ``backends`` (default :data:`SUPPORTED_BACKENDS`)."""
-    import jax
-
     backends = SUPPORTED_BACKENDS if backends is None else backends
     if os.environ.get(ENV, "").strip().lower() in _OFF or jax.default_backend() not in backends:
         return None
@@ -131,8 +118,6 @@ def source_digest() -> str:
     """Digest of every ``.py`` file of the installed mjx_push packages (the code a program is traced from)."""
     global _SOURCE_DIGEST
     if _SOURCE_DIGEST is None:
-        import importlib
-
         h = hashlib.sha256()
         for name in ("mjx_push", "mjx_push.scenes", "mjx_push.tuning", "mjx_push.hardware"):
             for folder in importlib.import_module(name).__path__:
@@ -144,10 +129,6 @@ def source_digest() -> str:
 
 
 def _environment() -> str:
-    import jax
-    import jaxlib
-    import mujoco
-
     d = jax.devices()[0]
     return "|".join([jax.__version__, jaxlib.__version__, mujoco.__version__, d.platform, d.device_kind,
                      str(getattr(d.client, "platform_version", "")), str(jax.device_count()),
@@ -157,8 +138,6 @@ def _environment() -> str:
 def program_key(name: str, static, args) -> str:
     """The store key of program ``name`` with static configuration ``static`` called on ``args`` (arrays or
     ``jax.ShapeDtypeStruct``s)."""
-    import jax
-
     leaves, treedef = jax.tree.flatten(args)
     h = hashlib.sha256()
     for part in (f"format {FORMAT}", name, _stable(static), _tree_text(treedef), ";".join(map(_leaf_text, leaves)),
@@ -243,80 +222,6 @@ def check_mode() -> str:
     return raw
 
 
-_capture = threading.local()
-_spy_lock = threading.Lock()
-
-
-def _install_options_spy() -> bool:
-    """Wrap JAX's ``compile_or_get_cached`` (once) so that :func:`_compile_capturing_options` sees the compile
-    options JAX builds for a program; False where this JAX has no such function (options are then not stored)."""
-    try:
-        from jax._src import compiler
-    except ImportError:
-        return False
-    with _spy_lock:
-        inner = getattr(compiler, "compile_or_get_cached", None)
-        if inner is None:
-            return False
-        if getattr(inner, "_mjx_push_spy", False):
-            return True
-
-        def spy(backend, computation, devices, compile_options, *args, **kwargs):
-            got = getattr(_capture, "options", None)
-            if got is not None:
-                got.append(compile_options)
-            return inner(backend, computation, devices, compile_options, *args, **kwargs)
-
-        spy._mjx_push_spy = True
-        compiler.compile_or_get_cached = spy
-    return True
-
-
-def _compile_capturing_options(lowered):
-    """``(compiled, serialized compile options or None)``: the options JAX compiled (or looked the program up in
-    its cache) with. JAX's cache passes them when it loads an executable; :func:`_load` does the same, so that a
-    stored program is set up as a cached one."""
-    if not _install_options_spy():
-        return lowered.compile(), None
-    _capture.options = []
-    try:
-        compiled = lowered.compile()
-        got = _capture.options
-    finally:
-        _capture.options = None
-    try:
-        return compiled, (got[-1].SerializeAsString() if len(got) == 1 else None)
-    except Exception:  # noqa: BLE001 - options that cannot be serialized: the executable is stored without them
-        return compiled, None
-
-
-def _deserialize(blob: bytes, in_tree, out_tree, options: bytes | None):
-    """A ``jax.stages.Compiled`` from :func:`serialize_executable.serialize`'s output, loaded with the compile
-    options it was compiled with (as JAX's cache loads) where they were stored and this JAX allows it."""
-    import io
-
-    import jax
-    from jax.experimental import serialize_executable as se
-
-    if options is None or not hasattr(se, "_JaxPjrtUnpickler"):
-        return se.deserialize_and_load(blob, in_tree, out_tree)
-    from jax._src.lib import xla_client as xc
-
-    opts = xc.CompileOptions.ParseFromString(options)
-
-    class Unpickler(se._JaxPjrtUnpickler):
-        def persistent_load(self, pid):
-            if pid[0] == "exec":
-                return self.backend.deserialize_executable(pid[1], executable_devices=self.execution_devices,
-                                                           compile_options=opts)
-            return super().persistent_load(pid)
-
-    backend = jax.devices()[0].client
-    unloaded, args_info_flat, no_kwargs = Unpickler(io.BytesIO(blob), backend, backend.devices()).load()
-    return jax.stages.Compiled(unloaded.load(), [], in_tree.unflatten(args_info_flat), out_tree,
-                               no_kwargs=no_kwargs)
-
-
 def _load(path: Path):
     """``(compiled, digest)`` from a stored file, or None (missing, or unreadable: then removed)."""
     if not path.exists():
@@ -325,7 +230,7 @@ def _load(path: Path):
         doc = pickle.loads(path.read_bytes())
         if doc.get("format") != FORMAT:
             raise ValueError(f"format {doc.get('format')!r}")
-        compiled = _deserialize(doc["executable"], doc["in_tree"], doc["out_tree"], doc.get("compile_options"))
+        compiled = serialize_executable.deserialize_and_load(doc["executable"], doc["in_tree"], doc["out_tree"])
         os.utime(path)  # recently used: pruned last
         return compiled, doc["digest"]
     except Exception as e:  # noqa: BLE001 - a damaged or incompatible entry is a miss, never an error
@@ -334,14 +239,12 @@ def _load(path: Path):
         return None
 
 
-def _save(path: Path, compiled, digest: str, name: str, options: bytes | None = None) -> bool:
+def _save(path: Path, compiled, digest: str, name: str) -> bool:
     """Store ``compiled`` atomically (a temporary file renamed into place); False where it cannot be serialized."""
-    from jax.experimental import serialize_executable
-
     try:
         blob, in_tree, out_tree = serialize_executable.serialize(compiled)
         doc = pickle.dumps({"format": FORMAT, "name": name, "digest": digest, "executable": blob,
-                            "in_tree": in_tree, "out_tree": out_tree, "compile_options": options,
+                            "in_tree": in_tree, "out_tree": out_tree,
                             "saved": time.strftime("%Y-%m-%d %H:%M:%S")})
     except Exception as e:  # noqa: BLE001 - e.g. host callbacks or captured constants: run without the store
         warnings.warn(f"program_store: {name} cannot be stored ({e!r}); it will be traced on every run")
@@ -404,6 +307,6 @@ def load_or_compile(name: str, static, args, lower: Callable[[], object], use_st
     lowered = lower()
     digest = lowered_digest(lowered)
     # fresh, or from JAX's cache (the first run after the store came): stored either way
-    compiled, options = _compile_capturing_options(lowered)
-    _save(path, compiled, digest, name, options)
+    compiled = lowered.compile()
+    _save(path, compiled, digest, name)
     return Program(compiled, "compiled", path, seconds=time.perf_counter() - t0)
