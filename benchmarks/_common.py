@@ -117,7 +117,7 @@ def exp1_specs(n: int):
 
 
 def blue_scene(physics=None):
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import objects
 
     return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
@@ -129,7 +129,8 @@ def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
     Object placement runs on the host (~0.1-0.2 s a trial), so large batches
     repeat a few drawn trials (their randomised physics and noise keys too).
     """
-    from mjx_push import control, sharding
+    from mjx_push import control
+    from mjx_push.engine import sharding
     from mjx_push.scenario import Randomization
 
     k = n if distinct is None else max(1, min(n, distinct))
@@ -141,7 +142,7 @@ def scene_info(scene) -> dict:
     """The scene's physics settings and sizes, for the record (the scene builder keeps changing)."""
     from mujoco import mjx
 
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
 
     m = scene.mj_model
     d = mjx.make_data(scene.mjx_model)

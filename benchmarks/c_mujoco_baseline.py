@@ -111,7 +111,7 @@ def main(argv=None) -> int:
     C.print_device(info)
     cfg = C.trial_cfg(a.max_moves)
     t = time.perf_counter()
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
 
     scene = C.blue_scene(Physics(cone=a.cone) if a.cone else None)
     params = C.draw(scene, n, a.seed)

@@ -32,7 +32,9 @@ import _common as C  # noqa: I001 - enables the compilation cache before jax com
 import jax
 import numpy as np
 
-from mjx_push import run_job, sharding, trial
+from mjx_push import run_job, trial
+
+from mjx_push.engine import sharding
 
 
 def batch_fn(scene, cfg, perception: str, cnn_chunk: int | None = None):

@@ -45,9 +45,11 @@ from pathlib import Path
 import _common
 import numpy as np
 
-from mjx_push import control, engine, experiments, randomize, report, results, runner
+from mjx_push import control, engine, experiments, randomize, results
 from mjx_push.engine import batch
-from mjx_push.scenario import Physics, Randomization
+from mjx_push.reproduce import stats
+from mjx_push.physics import Physics
+from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -338,7 +340,7 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
             if st:
                 ss = results.summarize({k: v[starts[m] == st] for k, v in part.items()})
                 by_start[st] = {"reached": ss["reached"], "trials": ss["trials"], "y_targ_mean_mm": ss["y_targ_mean_mm"]}
-        diag = report.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
+        diag = stats.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
         zz = float(np.nanmean(diag["alpha_flip_frac"]))
         span = None if surface == "planar" else half_span_mm or scene_surfaces.DEFAULT_HALF_SPAN_MM
         rows.append({"variant": name, "gains": gains.to_dict(), "scales": scales, "object": obj, "surface": str(surface),

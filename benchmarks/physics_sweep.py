@@ -22,7 +22,8 @@ import jax
 import numpy as np
 
 from mjx_push import control, experiments, results, runner, trial
-from mjx_push.scenario import Physics, Randomization
+from mjx_push.physics import Physics
+from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 
 

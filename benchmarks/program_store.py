@@ -26,6 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import plan as rplan
+
 PHASES = ("compile", "load", "resave", "load2")
 
 
@@ -37,14 +40,14 @@ def _phase(a) -> dict:
     import numpy as np
 
     from mjx_push import pool as pool_mod
-    from mjx_push import reproduce, trial
+    from mjx_push import trial
     from mjx_push.engine import cache as compile_cache
 
     compile_cache.enable(a.cache)
     argv = ["--one-program", "--perception", a.perception, "--out", str(Path(a.work) / "unused"),
             "--pool-slots", str(a.slots)] + ([] if a.full else ["--quick"])
-    cfg = reproduce.config_from_args(reproduce.build_parser().parse_args(argv))
-    plans = reproduce.plan_units(cfg)
+    cfg = rcli.config_from_args(rcli.build_parser().parse_args(argv))
+    plans = rplan.plan_units(cfg)
     tcfg = trial.for_timestep(dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves),
                               cfg.physics.timestep_s)
     g = reproduce.plan_groups(cfg, plans, tcfg, jax.default_backend())[0]

@@ -22,6 +22,9 @@ import time
 
 import numpy as np
 
+from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import plan as rplan
+
 
 def _import_setup(_):
     """What a set-up worker imports before its first shard (run in the pool)."""
@@ -35,8 +38,7 @@ def time_spawn(workers: int) -> float:
     import multiprocessing as mp
     import os
 
-    from mjx_push import reproduce
-
+    
     os.environ["JAX_PLATFORMS"] = "cpu"
     t = time.perf_counter()
     with mp.get_context("spawn").Pool(workers, initializer=reproduce._worker_init) as pool:
@@ -76,7 +78,7 @@ def beside_scenes(cfg, plans):
     one-program scene and its pool of a slot a trial (no compile). ``(params_of, timings)``."""
     import concurrent.futures as cf
 
-    from mjx_push import reproduce, trial
+    from mjx_push import trial
 
     cfg = dataclasses.replace(cfg, one_program=True, pool_slots=sum(len(p) for p in plans))
     tcfg = dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves)
@@ -93,10 +95,9 @@ def beside_scenes(cfg, plans):
 
 
 def plan_mode(a) -> dict:
-    from mjx_push import reproduce
-
-    cfg = reproduce.ReproduceConfig(out="/tmp/setup_time_unused", perception="cnn", experiments=tuple(a.experiments))
-    plans = reproduce.plan_units(cfg)
+    
+    cfg = rconfig.make_config(out="/tmp/setup_time_unused", perception="cnn", experiments=tuple(a.experiments))
+    plans = rplan.plan_units(cfg)
     n = sum(len(p) for p in plans)
     rows = []
     for w in [] if a.beside_scenes else a.workers:
@@ -122,17 +123,16 @@ def plan_mode(a) -> dict:
 
 
 def shard_mode(a, ap) -> dict:
-    from mjx_push import reproduce
-
-    cfg = reproduce.ReproduceConfig(out="/tmp/setup_time_unused", experiments=(a.experiment,))
-    plans = [p for p in reproduce.plan_units(cfg) if a.object in (None, p.object)]
+    
+    cfg = rconfig.make_config(out="/tmp/setup_time_unused", experiments=(a.experiment,))
+    plans = [p for p in rplan.plan_units(cfg) if a.object in (None, p.object)]
     if not plans:
         ap.error(f"--object: {a.object!r} is not in {a.experiment}")
-    tasks = reproduce.setup_tasks(plans[0], cfg.seed, cfg)[: a.shards]
+    tasks = rplan.setup_tasks(plans[0], cfg.seed, cfg)[: a.shards]
     rows = []
     for k, task in enumerate(tasks):
         t = time.perf_counter()
-        reproduce.draw_task(task)
+        rplan.draw_task(task)
         dt = time.perf_counter() - t
         rows.append({"shard": k, "trials": len(task[1]), "seconds": round(dt, 3),
                      "ms_per_trial": round(1000 * dt / len(task[1]), 1)})

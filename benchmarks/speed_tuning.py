@@ -49,7 +49,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_push import contact, engine, results, runner, trial
-from mjx_push.scenario import Physics
+from mjx_push.physics import Physics
 from mjx_push.scenes import builder as scene_builder
 from mjx_push.scenes import objects as scene_objects
 

@@ -51,7 +51,8 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
 
     from mjx_push import control, experiments, frames, runner
     from mjx_push.placement import Placement
-    from mjx_push.scenario import Physics, Randomization
+    from mjx_push.physics import Physics
+    from mjx_push.scenario import Randomization
     from mjx_push.scenes import objects
 
     physics = Physics() if cone is None else Physics(cone=cone)

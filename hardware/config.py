@@ -19,7 +19,7 @@ import yaml
 
 from mjx_push import frames
 from mjx_push.hardware.robot import pose_to_matrix_np
-from mjx_push.yamlio import read_yaml
+from mjx_push.validation import read_yaml
 
 #: ASSUMPTION -- measure it on your rig. Pose of the sensor frame S (tip centre,
 #: z = central axis) in the UR tool-flange frame for the right-angle TacTip mount:

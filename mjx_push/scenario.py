@@ -177,6 +177,18 @@ class CustomObject(Strict):
             raise ValueError(f"object: {e}") from None
 
 
+def resolve_object(v: Any) -> scene_objects.ObjectSpec:
+    """A scenario's ``object``: a built-in name, a custom object's mapping or an ``ObjectSpec``, checked
+    (``ScenarioError`` naming the field)."""
+    try:
+        got = _object(v)
+    except ValueError as e:
+        raise ScenarioError(f"object: {e}") from None
+    if not isinstance(got, scene_objects.ObjectSpec):
+        raise ScenarioError(f"object: expected a built-in name or a mapping, got {validation.show(v)}")
+    return got
+
+
 Numbers = Annotated[tuple[F32, ...], BeforeValidator(_numbers), Field(min_length=1, max_length=1000)]
 ObjectField = Annotated[scene_objects.ObjectSpec, BeforeValidator(_object)]
 

@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
+from conftest import no_randomization
 
 from mjx_push import control, randomize, trial, twin
 from mjx_push.hardware import config, safety
 from mjx_push.hardware.sim_robot import SimRobot, SimTacTip
 from mjx_push.placement import Placement
-from mjx_push.scenario import Randomization
 
 CONTACT_OVER_NOISE = 1.5  # a pressed frame differs from a free one by more than two free frames do
 
@@ -15,7 +15,7 @@ CONTACT_OVER_NOISE = 1.5  # a pressed frame differs from a free one by more than
 @pytest.fixture()
 def sim(blue_scene):
     spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face"))
-    p = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), Randomization(0, 0, 0, 0, 0, 0), 0)
+    p = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), no_randomization(), 0)
     tw = twin.PushTwin(blue_scene.mj_model, blue_scene.static, trial.TrialConfig())
     tw.reset(np.asarray(p.object_qpos[0]), np.asarray(p.T_start[0]))
     return tw, SimRobot(tw)

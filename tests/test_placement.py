@@ -6,6 +6,8 @@ import pytest
 
 from mjx_push import contact, placement, randomize
 from mjx_push.scenes import objects
+from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import config as rconfig
 
 GAP_TOL_MM = 0.05
 ANGLE_TOL_DEG = 0.5
@@ -240,16 +242,15 @@ def test_set_up_places_like_the_old_algorithm():
     the bisection's boundary (at most 7.5e-9 m over all 710 trials), the quaternions to float32 rounding."""
     import dataclasses
 
-    from mjx_push import reproduce
     from mjx_push.scenes import surfaces
 
-    cfg = reproduce.ReproduceConfig(out="/tmp/unused", experiments=("exp1", "exp2", "exp3"))
+    cfg = rconfig.make_config(out="/tmp/unused", experiments=("exp1", "exp2", "exp3"))
     worst = 0.0
-    for plan in reproduce.plan_units(cfg):
+    for plan in rplan.plan_units(cfg):
         obj = objects.BUILTIN_OBJECTS[plan.object]
         prisms = contact.prism_set(obj.parts)
         scene = type("S", (), {"object": obj, "prisms": prisms})
-        task = reproduce.setup_tasks(plan, cfg.seed, cfg)[0]
+        task = rplan.setup_tasks(plan, cfg.seed, cfg)[0]
         specs, rand, seed = task[1], task[3], task[4]
         got = np.asarray(randomize.draw_params(scene, specs, None, rand, seed).object_qpos, np.float64)
         rng = np.random.default_rng(seed)

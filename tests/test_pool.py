@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_batch
 
 #: Perceived - true contact pose is the oracle's noise draw: equal up to float32 rounding of the sum.
 NOISE_ATOL = 1e-3
@@ -23,7 +24,8 @@ MAX_MOVES = 6
 
 @pytest.fixture(scope="module")
 def runs(blue_scene):
-    from mjx_push import control, experiments, pool, runner, trial
+    from mjx_push import control, experiments, randomize, trial
+    from mjx_push.engine import pool
     from mjx_push.placement import Placement
     from mjx_push.scenario import Randomization
 
@@ -34,7 +36,7 @@ def runs(blue_scene):
              for t, (o, a) in zip(targets, [(0, 0), (10, 0), (-20, 20), (0, -20), (30, -20)])]
     params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 3)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
-    res_b, rec_b = runner.run_params(blue_scene, params, cfg, progress=False)
+    res_b, rec_b = run_batch(blue_scene, params, cfg, progress=False)
     p = pool.Pool(blue_scene.static, cfg, slots=2, chunk_moves=4)
     res_p, rec_p, stats = pool.run(p, blue_scene.mjx_model, blue_scene.prisms, params, progress=False)
     # the same program with three chunks queued ahead of the host's reads (the default is two)

@@ -12,7 +12,8 @@ import pytest
 
 from mjx_push import randomize
 from mjx_push.engine import cache as compile_cache
-from mjx_push.engine import program_store
+from mjx_push.engine import pool
+from mjx_push.engine import store as program_store
 
 
 @pytest.fixture
@@ -66,25 +67,6 @@ def test_store_then_load_gives_the_same_program(store):
     assert again.check_seconds > 0 and gc.isenabled()  # the collector, paused for the check, runs again
 
 
-def test_compile_options_are_stored_and_loaded(store):
-    """An entry keeps the compile options JAX built for the program (JAX's cache loads with them); a loaded
-    program with them runs as the compiled one."""
-    import pickle
-
-    from jax._src.lib import xla_client as xc
-
-    f, args = _program(1.02), _args()
-    first = program_store.load_or_compile("test.f", "options", args, lambda: f.lower(*args))
-    doc = pickle.loads(first.path.read_bytes())
-    assert doc["format"] == program_store.FORMAT and isinstance(doc["compile_options"], bytes)
-    opts = xc.CompileOptions.ParseFromString(doc["compile_options"])
-    assert opts.executable_build_options.num_replicas == 1
-    again = program_store.load_or_compile("test.f", "options", args, lambda: f.lower(*args))
-    assert again.source == "stored"
-    np.testing.assert_array_equal(np.asarray(again.compiled(*args)), np.asarray(f(*args)))
-    assert again.confirmed()
-
-
 def test_the_check_after_the_run_and_a_bad_mode(store, monkeypatch):
     f, args = _program(1.03), _args()
     program_store.load_or_compile("test.f", "mode", args, lambda: f.lower(*args))
@@ -125,8 +107,8 @@ def test_keys_follow_shapes_static_values_and_array_contents(store):
     assert base != key("g", {"gain": 1}, (a, b))
     assert base != key("f", {"gain": 1}, (jnp.zeros(65), b))
     assert base != key("f", {"gain": 1}, (a.astype(jnp.float16), b))
-    assert program_store._stable(np.arange(3)) != program_store._stable(np.arange(1, 4))
-    assert " at 0x" not in program_store._stable(object())
+    assert program_store.stable_text(np.arange(3)) != program_store.stable_text(np.arange(1, 4))
+    assert " at 0x" not in program_store.stable_text(object())
 
 
 def test_a_damaged_entry_is_a_miss(store):
@@ -161,8 +143,10 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
     """The closed-loop pool (two programs, the second compiled for the first's output) through the store."""
     import dataclasses
 
-    from mjx_push import control, experiments, pool, trial
-    from mjx_push.experiments import Randomization
+    from mjx_push import control, experiments, trial
+
+    from mjx_push.engine import pool
+    from mjx_push.scenario import Randomization
     from mjx_push.placement import Placement
 
     start = experiments.STARTS_W["start1"]

@@ -11,8 +11,14 @@ import numpy as np
 import pytest
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
 
-from mjx_push import experiments, report, reproduce, trial
+from mjx_push import experiments, randomize, trial
 from mjx_push.placement import Placement
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import explain, stats, tables, units, write
+from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import run as rrun
+from mjx_push.reproduce import simulate as rsim
 
 R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LEFT_SURFACE, trial.DIVERGED
 
@@ -49,56 +55,56 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
 ])
 def test_invalid_options_name_the_field(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as e:
-        reproduce.main(["--out", str(tmp_path / "out"), *argv])
+        rcli.main(["--out", str(tmp_path / "out"), *argv])
     assert e.value.code == 2
     assert message in capsys.readouterr().err
 
 
 def test_out_is_required(capsys):
     with pytest.raises(SystemExit):
-        reproduce.main(["--quick"])
+        rcli.main(["--quick"])
     assert "--out" in capsys.readouterr().err
 
 
 def test_config_errors_without_the_cli(tmp_path):
-    with pytest.raises(reproduce.ReproduceError, match=r"perception: 'camera' is not one of \['oracle', 'cnn'\]"):
-        reproduce.ReproduceConfig(out=tmp_path, perception="camera")
-    with pytest.raises(reproduce.ReproduceError, match=r"experiment: \['exp4'\] must be a non-empty subset"):
-        reproduce.ReproduceConfig(out=tmp_path, experiments=("exp4",))
+    with pytest.raises(rconfig.ReproduceError, match=r"perception: 'camera' is not one of \['oracle', 'cnn'\]"):
+        rconfig.make_config(out=tmp_path, perception="camera")
+    with pytest.raises(rconfig.ReproduceError, match=r"experiment: \['exp4'\] must be a non-empty subset"):
+        rconfig.make_config(out=tmp_path, experiments=("exp4",))
     (tmp_path / "file").write_text("x")
-    with pytest.raises(reproduce.ReproduceError, match="out: .* is not a folder"):
-        reproduce.ReproduceConfig(out=tmp_path / "file")
+    with pytest.raises(rconfig.ReproduceError, match="out: .* is not a folder"):
+        rconfig.make_config(out=tmp_path / "file")
 
 
 def _config(tmp_path, *argv):
-    return reproduce.config_from_args(reproduce.build_parser().parse_args(["--out", str(tmp_path), *argv]))
+    return rcli.config_from_args(rcli.build_parser().parse_args(["--out", str(tmp_path), *argv]))
 
 
 def test_quick_and_full_plans(tmp_path):
-    quick = reproduce.plan_units(_config(tmp_path, "--quick"))
+    quick = rplan.plan_units(_config(tmp_path, "--quick"))
     sizes = {(u.experiment, u.object): len(u) for u in quick}
     assert sizes == {("exp1", "blue_square"): 21, ("exp2", "blue_square"): 9, ("exp3", "rubiks_cube"): 3,
                      ("map", "blue_square"): 25}
-    assert list(reproduce.group_by_object(quick)) == ["blue_square", "rubiks_cube"], "two compiled programs"
-    full = reproduce.plan_units(_config(tmp_path))
+    assert list(rplan.group_by_object(quick)) == ["blue_square", "rubiks_cube"], "two compiled programs"
+    full = rplan.plan_units(_config(tmp_path))
     n = {e: sum(len(u) for u in full if u.experiment == e) for e in experiments.EXPERIMENTS}
     assert n == {"exp1": 210, "exp2": 450, "exp3": 50, "map": 41 * 41}
     cfg = _config(tmp_path, "--quick", "--trials", "2", "--experiment", "3", "--objects", "mug", "blue_square")
     assert cfg.exp3_objects == ("mug",) and cfg.exp2_objects == ("blue_square",)
-    assert [len(u) for u in reproduce.plan_units(cfg)] == [2], "--trials overrides quick's 3 orientations"
+    assert [len(u) for u in rplan.plan_units(cfg)] == [2], "--trials overrides quick's 3 orientations"
     cfg = _config(tmp_path, "--trials", "2", "--experiment", "2", "--objects", "red_square", "--surfaces", "convex")
-    (unit,) = reproduce.plan_units(cfg)
+    (unit,) = rplan.plan_units(cfg)
     assert len(unit) == 6 and {c["surface"] for c in unit.batch.cells} == {"convex"}, "3 starts x 2 trials, convex only"
 
 
 def test_seeds_per_shard_do_not_depend_on_anything_else():
-    a = reproduce.shard_seed(0, "exp1", "blue_square", 0)
-    assert a == reproduce.shard_seed(0, "exp1", "blue_square", 0)
+    a = rplan.shard_seed(0, "exp1", "blue_square", 0)
+    assert a == rplan.shard_seed(0, "exp1", "blue_square", 0)
     others = [(1, "exp1", "blue_square", 0), (0, "exp2", "blue_square", 0), (0, "exp1", "red_square", 0),
               (0, "exp1", "blue_square", 1)]
-    assert len({a, *(reproduce.shard_seed(*o) for o in others)}) == 5
-    plan = reproduce.plan_units(reproduce.ReproduceConfig(out="x", experiments=("map",), map_grid=(10, 10)))[0]
-    tasks = reproduce.setup_tasks(plan, seed=3)
+    assert len({a, *(rplan.shard_seed(*o) for o in others)}) == 5
+    plan = rplan.plan_units(rconfig.make_config(out="x", experiments=("map",), map_grid=(10, 10)))[0]
+    tasks = rplan.setup_tasks(plan, seed=3)
     assert [len(t[1]) for t in tasks] == [64, 36]
     assert tasks[0][3].offset_jitter_mm == 0 and tasks[0][3].angle_jitter_deg == 0, "the map's grid is exact"
 
@@ -119,25 +125,25 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tmp_path / "all.json")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**planar.to_dict(), "align_clip": -1.0}))
-    with pytest.raises(reproduce.ReproduceError, match="gains: convex=.*bad.json: gains.align_clip: must be >= 0"):
+    with pytest.raises(rconfig.ReproduceError, match="gains: convex=.*bad.json: gains.align_clip: must be >= 0"):
         _config(tmp_path, "--gains", f"convex={bad}")
-    with pytest.raises(reproduce.ReproduceError, match="gains: 'planar' given twice"):
+    with pytest.raises(rconfig.ReproduceError, match="gains: 'planar' given twice"):
         _config(tmp_path, "--gains", f"planar={bad}", f"planar={bad}")
     cfg = _config(tmp_path, "--experiment", "2", "3", "--objects", "blue_square", "mug", "--trials", "1",
                   "--gains", str(tmp_path / "all.json"), f"planar={tmp_path / 'planar.json'}")
-    exp2, exp3 = reproduce.plan_units(cfg)
-    (task,) = reproduce.setup_tasks(exp2, cfg.seed, cfg)
-    p = reproduce.draw_task(task)
+    exp2, exp3 = rplan.plan_units(cfg)
+    (task,) = rplan.setup_tasks(exp2, cfg.seed, cfg)
+    p = rplan.draw_task(task)
     want = {"planar": 0.1, "convex": 0.3, "concave": 0.3}
     np.testing.assert_allclose(p.gains.align_kp, [want[s.surface] for s in exp2.batch.specs], rtol=1e-6)
     np.testing.assert_allclose(p.gains.kp[:, 4], 0.9, err_msg="Experiment 2 keeps the beta servo")
-    (task3,) = reproduce.setup_tasks(exp3, cfg.seed, cfg)
-    p3 = reproduce.draw_task(task3)
+    (task3,) = rplan.setup_tasks(exp3, cfg.seed, cfg)
+    p3 = rplan.draw_task(task3)
     np.testing.assert_allclose(p3.gains.align_kp, 0.1, rtol=1e-6, err_msg="Experiment 3 is planar")
     np.testing.assert_allclose(p3.gains.kp[:, 4], 0.0, err_msg="Experiment 3 zeroes the beta servo on any gains")
     tuned = tmp_path / "tune_out"
     tuned.mkdir()
-    with pytest.raises(reproduce.ReproduceError, match="has no tuned_gains.json, tuned_schedule.json or their _<surface> forms"):
+    with pytest.raises(rconfig.ReproduceError, match="has no tuned_gains.json, tuned_schedule.json or their _<surface> forms"):
         _config(tmp_path, "--gains", str(tuned))
     control.save_gains(planar, tuned / "tuned_gains_planar.json")
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tuned / "tuned_gains_convex.json")
@@ -145,9 +151,9 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     assert dict(from_folder.gains) == {"planar": tuned / "tuned_gains_planar.json",
                                        "convex": tuned / "tuned_gains_convex.json"}
     assert float(from_folder.gains_for("exp2", "concave").align_kp) == pytest.approx(0.2), "no file: Table 1's"
-    with pytest.raises(reproduce.ReproduceError, match="is a folder; a folder gives every surface"):
+    with pytest.raises(rconfig.ReproduceError, match="is a folder; a folder gives every surface"):
         _config(tmp_path, "--gains", f"planar={tuned}")
-    default = reproduce.draw_task(reproduce.setup_tasks(exp2, cfg.seed)[0])
+    default = rplan.draw_task(rplan.setup_tasks(exp2, cfg.seed)[0])
     np.testing.assert_allclose(default.gains.align_kp, control.Gains.paper().align_kp, rtol=1e-6)
     np.testing.assert_array_equal(default.object_qpos, p.object_qpos, err_msg="gains change nothing else")
 
@@ -158,11 +164,11 @@ def test_report_says_whose_gains_ran():
     paper1, paper3 = (experiments.gains_for(e).to_dict() for e in ("exp1", "exp3"))
     unit = lambda e, g: types.SimpleNamespace(meta={"experiment": e, "object": "blue_square",  # noqa: E731
                                                     "perception": "oracle", "gains": g})
-    assert "Table 1's (`Gains.paper()`) for every trial" in report.gains_note([unit("exp1", paper1),
+    assert "Table 1's (`Gains.paper()`) for every trial" in write.gains_note([unit("exp1", paper1),
                                                                              unit("exp3", paper3)])[0]
-    assert report.gains_note([types.SimpleNamespace(meta={"experiment": "exp1"})]) == [], "no metadata: no claim"
+    assert write.gains_note([types.SimpleNamespace(meta={"experiment": "exp1"})]) == [], "no metadata: no claim"
     tuned = {**paper1, "align_kp": 0.1}
-    lines = report.gains_note([unit("exp1", paper1), unit("exp2", {"planar": tuned, "convex": paper1})])
+    lines = write.gains_note([unit("exp1", paper1), unit("exp2", {"planar": tuned, "convex": paper1})])
     assert lines[0].startswith("> **Gains other than Table 1's**") and len(lines) == 3
     assert "blue_square, planar: align_kp=0.1 (Table 1: 0.2)" in lines[1]
 
@@ -180,12 +186,12 @@ def test_exp3_zeroes_the_beta_servo_gains():
 def test_success_thresholds_on_synthetic_trials():
     status = np.array([R, MM, MM, LC, LS, DV, MM, MM])
     dist = np.array([15.0, 35.0, 45.0, 10.0, 5.0, np.nan, 60.0, 40.0])
-    rates = report.success_rates(status, dist)
+    rates = stats.success_rates(status, dist)
     # 20 mm: the reached trial; 40 mm: + 35 and exactly 40 (inclusive); 50 mm: + 45. Failed pushes never count,
     # however close the tip ended.
     assert rates == {20.0: 1 / 8, 40.0: 3 / 8, 50.0: 4 / 8}
-    np.testing.assert_array_equal(report.success_mask(status, dist, 20.0), status == R)
-    assert np.isnan(report.success_rates(np.array([], int), np.array([]))[20.0])
+    np.testing.assert_array_equal(stats.success_mask(status, dist, 20.0), status == R)
+    assert np.isnan(stats.success_rates(np.array([], int), np.array([]))[20.0])
 
 
 def _columns(status, y, dist, **extra):
@@ -198,15 +204,15 @@ def _columns(status, y, dist, **extra):
 
 
 def test_summary_averages_reached_trials_only():
-    s = report.summarize(_columns([R, R, MM, LC], [1.0, 3.0, 99.0, 99.0], [10, 12, 30, 5]))
+    s = stats.summarize(_columns([R, R, MM, LC], [1.0, 3.0, 99.0, 99.0], [10, 12, 30, 5]))
     assert s["trials"] == 4 and s["reached"] == 2
     assert s["y_targ_mean_mm"] == pytest.approx(2.0) and s["y_targ_sd_mm"] == pytest.approx(np.sqrt(2.0))
     assert s["moves_mean"] == pytest.approx(100.5)
     assert (s["n_reached"], s["n_max_moves"], s["n_lost_contact"], s["n_diverged"]) == (2, 1, 1, 0)
     assert s["success_20mm"] == 0.5 and s["success_40mm"] == 0.75
-    one = report.summarize(_columns([R, MM], [4.0, 1.0], [10, 80]))
+    one = stats.summarize(_columns([R, MM], [4.0, 1.0], [10, 80]))
     assert one["y_targ_mean_mm"] == 4.0 and one["y_targ_sd_mm"] is None
-    none = report.summarize(_columns([MM], [1.0], [80]))
+    none = stats.summarize(_columns([MM], [1.0], [80]))
     assert none["y_targ_mean_mm"] is None and none["moves_mean"] is None
 
 
@@ -223,7 +229,7 @@ def test_trial_diagnostics_from_records():
     contact[0, :, 1] = [5, -5, 5, 0.5, 9, -9]  # alpha: flips 5 -> -5 -> 5, then below 1 deg; inactive ignored
     contact[1, :, 1] = 3.0
     y = np.arange(n * m, dtype=float).reshape(n, m)
-    d = report.trial_diagnostics({"status": np.array([R, MM]), "T_object_w": T, "y_targ_mm": np.array([10.0, 100.0]),
+    d = stats.trial_diagnostics({"status": np.array([R, MM]), "T_object_w": T, "y_targ_mm": np.array([10.0, 100.0]),
                                   "distance_mm": np.array([20.0, 55.0])},
                                  {"active": active, "distance_mm": dist, "contact_true": contact, "y_targ_mm": y,
                                   "contact_perceived": contact + [0.1, -0.5, 0.0]})
@@ -237,7 +243,7 @@ def test_trial_diagnostics_from_records():
     np.testing.assert_allclose(d["final_tilt_deg"], [0, 70], atol=1e-6)
     np.testing.assert_array_equal(d["toppled"], [False, True])
     np.testing.assert_allclose(d["object_target_mm"], [0, 100])
-    np.testing.assert_allclose([d[k][0] for k in report.PERCEPTION_ERRORS], [0.1, 0.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose([d[k][0] for k in stats.PERCEPTION_ERRORS], [0.1, 0.5, 0.0], atol=1e-12)
 
 
 def _synthetic_unit(plan, seed, moves=24, perception="oracle"):
@@ -265,8 +271,8 @@ def _synthetic_unit(plan, seed, moves=24, perception="oracle"):
     meta = {"experiment": plan.experiment, "object": plan.object, "perception": perception, "seed": 0,
             "trials_per_cell": 1, "max_moves": moves, "quick": True, "device": "synthetic",
             "wall_s": {"setup": 1.0, "compile": 2.0, "run": 3.0}}
-    cfg = reproduce.ReproduceConfig(out="unused", perception=perception)
-    return reproduce.finished_unit(plan, cfg, res, rec, meta)
+    cfg = rconfig.make_config(out="unused", perception=perception)
+    return rsim.finished_unit(plan, cfg, res, rec, meta)
 
 
 def _agree(csv_rows, json_rows):
@@ -281,21 +287,21 @@ def _agree(csv_rows, json_rows):
 
 
 def test_report_from_synthetic_units(tmp_path):
-    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=1, exp2_objects=("blue_square", "circle"),
+    cfg = rconfig.make_config(out=tmp_path, trials=1, exp2_objects=("blue_square", "circle"),
                                     exp3_objects=("mug", "rubiks_cube"), exp3_trials=2, map_grid=(4, 3))
     raw = tmp_path / "raw"
     raw.mkdir()
-    for i, plan in enumerate(reproduce.plan_units(cfg)):
+    for i, plan in enumerate(rplan.plan_units(cfg)):
         u = _synthetic_unit(plan, i)
-        report.save_unit(raw / f"{u.key}.npz", u)
+        units.save_unit(raw / f"{u.key}.npz", u)
     (tmp_path / "notes.md").write_text("The lead's reading of these numbers.")
-    assert reproduce.main(["--out", str(tmp_path), "--report-only", "--no-progress"]) == 0
+    assert rcli.main(["--out", str(tmp_path), "--report-only", "--no-progress"]) == 0
     doc = json.loads((tmp_path / "results.json").read_text())
     for f in ("fig9_exp1_oracle.png", "fig10_exp2_oracle.png", "fig11_exp3_oracle.png", "map_oracle.png"):
         assert (tmp_path / f).stat().st_size > 20_000, f
-    _agree(report.read_csv(tmp_path / "cells.csv"), doc["cells"])
-    _agree(report.read_csv(tmp_path / "aggregates.csv"), doc["aggregates"])
-    _agree(report.read_csv(tmp_path / "trials.csv"), doc["trials"])
+    _agree(tables.read_csv(tmp_path / "cells.csv"), doc["cells"])
+    _agree(tables.read_csv(tmp_path / "aggregates.csv"), doc["aggregates"])
+    _agree(tables.read_csv(tmp_path / "trials.csv"), doc["trials"])
     assert len(doc["trials"]) == 21 + 18 + 4 + 12
     cells = {(c["experiment"], c["object"], c["surface"], c["start"], c["offset_mm"], c["angle_deg"]): c
              for c in doc["cells"]}
@@ -315,20 +321,19 @@ def test_report_from_synthetic_units(tmp_path):
 
 def test_figures_drawn_in_other_processes_are_the_same_files(tmp_path, monkeypatch):
     """A large run draws its figures in processes started during the trials: the same bytes as drawn here."""
-    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=1, exp2_objects=("circle",), exp3_objects=("mug",),
+    cfg = rconfig.make_config(out=tmp_path, trials=1, exp2_objects=("circle",), exp3_objects=("mug",),
                                     exp3_trials=1, map_grid=(2, 2))
-    units = [_synthetic_unit(plan, i) for i, plan in enumerate(reproduce.plan_units(cfg))]
-    here = report.write_report(tmp_path / "here", units, generated="t")
-    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES", 2)
-    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES_MIN_TRIALS", 1)
-    monkeypatch.setattr(reproduce, "FIGURE_PROCESSES_MIN_CPUS", 1)
-    procs = reproduce._FigureProcesses()
-    procs.start(1)
-    assert procs.executor is not None
+    units = [_synthetic_unit(plan, i) for i, plan in enumerate(rplan.plan_units(cfg))]
+    here = write.write_report(tmp_path / "here", units, generated="t")
+    monkeypatch.setattr(rrun, "FIGURE_PROCESSES", 2)
+    monkeypatch.setattr(rrun, "FIGURE_PROCESSES_MIN_TRIALS", 1)
+    monkeypatch.setattr(rrun, "FIGURE_PROCESSES_MIN_CPUS", 1)
+    procs = rrun.figure_processes(1)
+    assert procs is not None
     try:
-        there = report.write_report(tmp_path / "there", units, generated="t", figure_executor=procs.executor)
+        there = write.write_report(tmp_path / "there", units, generated="t", figure_executor=procs)
     finally:
-        procs.close()
+        procs.shutdown(wait=True)
     assert here["figures"] == there["figures"] and len(here["figures"]) == 4
     for f in list(here["figures"].values()) + ["report.md", "results.json", "trials.csv"]:
         assert (tmp_path / "here" / f).read_bytes() == (tmp_path / "there" / f).read_bytes(), f
@@ -343,7 +348,7 @@ def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
     argv = ["--out", str(out), "--experiment", "1", "map", "--offsets", "0", "--angles", "0", "--trials", "2",
             "--map-grid", "2x1", "--max-moves", str(SMALL_MAX_MOVES), "--chunk", str(SMALL_BATCH),
             "--compile-workers", "0", "--no-progress", "--archive", str(tmp_path / "rep.tar.gz")]
-    assert reproduce.main(argv) == 0
+    assert rcli.main(argv) == 0
     for f in ("report.md", "results.json", "cells.csv", "aggregates.csv", "trials.csv", "fig9_exp1_oracle.png",
               "map_oracle.png", "raw/oracle_exp1_blue_square.npz", "raw/oracle_map_blue_square.npz"):
         assert (out / f).is_file(), f
@@ -352,8 +357,8 @@ def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
     assert all(t["status"] in trial.STATUS_NAMES[1:] for t in doc["trials"])
     assert all(t["moves"] <= SMALL_MAX_MOVES for t in doc["trials"])
     assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, -30.0, 30.0]
-    _agree(report.read_csv(out / "cells.csv"), doc["cells"])
-    _agree(report.read_csv(out / "trials.csv"), doc["trials"])
+    _agree(tables.read_csv(out / "cells.csv"), doc["cells"])
+    _agree(tables.read_csv(out / "trials.csv"), doc["trials"])
     assert {r["max_moves"] for r in doc["runs"]} == {SMALL_MAX_MOVES}
     assert "Experiment 1" in (out / "report.md").read_text()
     import tarfile
@@ -367,11 +372,11 @@ def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
     out = tmp_path / "rep"
     argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
             "--max-moves", "5", "--pool-slots", "2", "--compile-workers", "0", "--no-progress"]
-    assert reproduce.main(argv) == 0
+    assert rcli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
     assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, 10.0, 10.0]
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 5 for t in doc["trials"])
-    unit = report.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
+    unit = units.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
     assert unit.meta["pool_slots"] == 2 and unit.meta["pool_stats"]["trial_moves"] == sum(unit.trials["moves"])
     act = unit.records["active"]
     assert act.shape == (4, 5) and (act.sum(1) == unit.trials["moves"]).all()
@@ -379,82 +384,56 @@ def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
 
 
 def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatch, capsys):
-    """Results of a program whose check fails are thrown away: the group compiles again, reruns, saves once."""
+    """Results of a program whose check fails are thrown away: the engine compiles it again and reruns, and the
+    unit is saved once, from the rerun."""
+    from mjx_push.engine import store
+
+    real = store.load_or_compile
     calls = []
-    real = reproduce._compile
 
-    class Verdict:
-        source = "stored"
-        check_seconds = 1.5
+    def stale(name, static, args, lower, use_store=True, backends=None):
+        entry = real(name, static, args, lower, use_store=False)
+        calls.append(use_store)
+        if use_store:  # what the store would hand back: a loaded program whose check then fails
+            entry.source, entry.lower, entry.digest, entry.check_seconds = "stored", lower, "not-this-one", 1.5
+        return entry
 
-        def __init__(self, ok):
-            self.ok = ok
-
-        def confirmed(self):
-            return self.ok
-
-    def fake(fn, scene, params_chunk, extra, static=None):
-        compiled, _, seconds = real(fn, scene, params_chunk, extra, static) if not calls else calls[0]
-        calls.append((compiled, (), seconds))
-        return compiled, (Verdict(len(calls) > 1),), seconds
-
-    monkeypatch.setattr(reproduce, "_compile", fake)
+    monkeypatch.setattr(store, "load_or_compile", stale)
+    monkeypatch.setattr(store, "store_dir", lambda backends=None: tmp_path / "programs")
     out = tmp_path / "rep"
     argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
-            "--max-moves", "5", "--pool-slots", "2", "--compile-workers", "1", "--no-progress"]
-    assert reproduce.main(argv) == 0
+            "--max-moves", "5", "--pool-slots", "0", "--compile-workers", "1", "--no-progress"]
+    assert rcli.main(argv) == 0
     log = capsys.readouterr().out
-    assert len(calls) == 2 and log.count("the stored program is not the current one") == 1
-    assert log.count("checked in 1.5 s") == 1  # the kept run's check, in its log line
-    assert "loaded stored program" in log
-    unit = report.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
-    assert unit.meta["program"] == "stored" and len(unit.trials["moves"]) == 4
-
-
-def test_pool_slots_by_backend_and_size():
-    from mjx_push.reproduce import CNN_ACCELERATOR_CHUNK, pool_slots
-
-    assert pool_slots(210, None, None, "cpu") == 32 and pool_slots(6, None, None, "cpu") == 2
-    assert pool_slots(210, None, 30, "cpu") == 0  # an explicit chunk means fixed batches
-    assert pool_slots(300, None, None, "gpu") == 0 and pool_slots(5000, None, None, "gpu") == 4096
-    assert pool_slots(710, None, None, "gpu", "cnn") == CNN_ACCELERATOR_CHUNK
-    assert pool_slots(10, 64, None, "gpu") == 10 and pool_slots(10, 0, None, "cpu") == 0
+    assert calls == [True, False] and log.count("the stored program was stale: compiled again and rerun") == 1
+    unit = units.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
+    assert unit.meta["engine"]["rerun_stale_program"] is True and len(unit.trials["moves"]) == 4
 
 
 def test_trial_columns_name_starts_and_yaws():
-    plan = reproduce.UnitPlan(experiments.Batch("exp3", "mug", (
-        experiments.randomize.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
+    plan = rplan.UnitPlan(experiments.Batch("exp3", "mug", (
+        randomize.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
                                      Placement("yaw", 0.0, 33.0)),), ({"yaw_deg": 33.0},)))
-    cols = reproduce.trial_columns(plan, "cnn")
+    cols = rplan.trial_columns(plan, "cnn")
     assert cols["start"].tolist() == ["start2"] and cols["yaw_deg"].tolist() == [33.0]
     assert cols["angle_deg"].tolist() == [0.0] and cols["perception"].tolist() == ["cnn"]
 
 
-def test_default_chunks_bound_the_cnn_batch_on_an_accelerator():
-    from mjx_push.reproduce import CNN_ACCELERATOR_CHUNK, chunk_size
-
-    assert chunk_size(210, None, "cpu") == 30 and chunk_size(210, None, "cpu", "cnn") == 30
-    assert chunk_size(2341, None, "gpu") == 2341
-    c = chunk_size(2341, None, "gpu", "cnn")
-    assert c <= CNN_ACCELERATOR_CHUNK and c * -(-2341 // c) - 2341 < -(-2341 // c)  # balanced: < one pad a chunk
-    assert chunk_size(2341, 100, "gpu", "cnn") == 100
-
-
 def test_faceted_round_shapes_are_told_apart_and_compared():
     from mjx_push.scenes import objects as scene_objects
-    sides = {o: report.round_sides(scene_objects.BUILTIN_OBJECTS[o])
+    sides = {o: explain.round_sides(scene_objects.BUILTIN_OBJECTS[o])
              for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug", "soft_toy")}
     # the circle and the mug's body are smooth cylinders; the soft toy's elliptical body is a 12-gon
     assert sides == {"circle": 0, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 0, "soft_toy": 12}
     t = {"object": np.array(["soft_toy", "soft_toy", "blue_square", "blue_square"]),
          "status": np.array([R, MM, R, R]),
          "alpha_flip_frac": np.array([0.5, 0.6, 0.1, 0.0])}
-    ((head, details),) = report.explain_facets(t)
+    ((head, details),) = explain.explain_facets(t)
     assert "soft_toy (12-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
     assert "(blue_square): 5 %, 100 % reached" in head and "gain_sweep.py" in details[0]
-    assert report.explain_facets({k: v[2:] for k, v in t.items()}) == [], "no round shape, no line"
+    assert explain.explain_facets({k: v[2:] for k, v in t.items()}) == [], "no round shape, no line"
     t["alpha_flip_frac"] = np.array([0.06, 0.06, 0.05, 0.07])
-    ((head, details),) = report.explain_facets(t)
+    ((head, details),) = explain.explain_facets(t)
     assert "zig-zag no more than the others" in details[0], "no facet story where round shapes do not zig-zag"
 
 
@@ -465,7 +444,7 @@ def test_gap_line_places_the_error_by_the_targets_offset_not_its_bearing():
            "zone_entry_bearing_mean_deg": 9.6, "final_bearing_mean_deg": 30.6}
 
     def line(y_final):
-        return next(s for s in report.explain(dict(row, y_targ_mean_mm=y_final), t, 300, "x")[1]
+        return next(s for s in explain.explain(dict(row, y_targ_mean_mm=y_final), t, 300, "x")[1]
                     if s.startswith("Target off the sensor axis"))
 
     assert "the offset held inside the zone" in line(8.8)
@@ -478,9 +457,9 @@ def test_curved_gap_names_the_calibrated_sheet_and_the_error_by_start(tmp_path):
     mean y_targ of each start on it, over the reached trials."""
     from mjx_push.scenes import surfaces
 
-    cfg = reproduce.ReproduceConfig(out=tmp_path, trials=2, experiments=("exp2",), exp2_objects=("red_square",))
-    t = report.concat_trials([_synthetic_unit(p, i) for i, p in enumerate(reproduce.plan_units(cfg))])
-    note = report.surface_note(t, "concave")
+    cfg = rconfig.make_config(out=tmp_path, trials=2, experiments=("exp2",), exp2_objects=("red_square",))
+    t = stats.concat_trials([_synthetic_unit(p, i) for i, p in enumerate(rplan.plan_units(cfg))])
+    note = explain.surface_note(t, "concave")
     spec = surfaces.surface_spec("concave")
     slope = np.degrees(np.arcsin((experiments.TARGET_W[2] - surfaces.WORK_AREA_CENTRE_YZ_MM[1]) / spec.radius_mm))
     assert f"{2 * spec.half_span_mm:.0f} mm sheet" in note and f"{slope:.1f} deg steep at the target" in note
@@ -488,4 +467,4 @@ def test_curved_gap_names_the_calibrated_sheet_and_the_error_by_start(tmp_path):
         sel = (t["surface"] == "concave") & (t["start"] == st) & (t["status"] == trial.REACHED)
         want = f"{st} {np.mean(t['y_targ_mm'][sel]):.2f} mm" if sel.any() else f"{st} n/a mm"
         assert want in note, (want, note)
-    assert "it is calibrated" in note and "it is calibrated" in report.surface_note(t, "convex")
+    assert "it is calibrated" in note and "it is calibrated" in explain.surface_note(t, "convex")

@@ -445,11 +445,10 @@ TURN_RATE_RATIO = (0.6, 1.2)
 
 @pytest.mark.parametrize("obj", ["blue_square", "red_square"])
 def test_pushed_object_turns_like_a_uniform_pressure_base(obj):
-    from mjx_push import runner
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import calibrate
 
-    feet = runner.scene_options(Physics())
+    feet = Physics()
     for off in (10.0, 20.0):
         r = calibrate.turn_c(obj, off, feet)
         assert r.yaw_deg > 0 and r.advance_mm > 15
@@ -458,10 +457,9 @@ def test_pushed_object_turns_like_a_uniform_pressure_base(obj):
 
 def test_corner_support_turns_the_large_square_too_slowly():
     """The 80 mm square on MJX's 4 hfield-mesh corner contacts turns ~half as fast: why feet are the default."""
-    from mjx_push import runner
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import calibrate
 
-    feet = runner.scene_options(Physics())
+    feet = Physics()
     mesh = calibrate.turn_c("blue_square", 10.0, dataclasses.replace(feet, support="mesh"))
     assert mesh.rate_deg_per_mm < 0.7 * calibrate.turn_c("blue_square", 10.0, feet).rate_deg_per_mm

@@ -9,7 +9,11 @@ import pytest
 import yaml
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
 
-from mjx_push import control, experiments, reproduce, schedule
+from mjx_push import control, experiments, schedule
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import write
 
 #: The controller step is float32 and deterministic: the same gains through either step agree to the last bit but
 #: for the blend's ``lam * 0`` (exactly 0), so the tolerance is float32 rounding of a few composed transforms.
@@ -48,7 +52,7 @@ def test_exp3_zeroes_the_beta_servo_in_both_sets():
 
 
 def _config(tmp_path, *argv):
-    return reproduce.config_from_args(reproduce.build_parser().parse_args(["--out", str(tmp_path / "r"), *argv]))
+    return rcli.config_from_args(rcli.build_parser().parse_args(["--out", str(tmp_path / "r"), *argv]))
 
 
 def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
@@ -58,16 +62,16 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
     cfg = _config(tmp_path, "--experiment", "2", "--objects", "blue_square", "--trials", "1", "--gains", str(tuned))
     assert dict(cfg.gains) == {"concave": tuned / "tuned_schedule_concave.json"} and cfg.scheduled
     assert cfg.step_fn() is schedule.scheduled_step
-    (plan,) = reproduce.plan_units(cfg)
-    (task,) = reproduce.setup_tasks(plan, cfg.seed, cfg)
-    p = reproduce.draw_task(task)
+    (plan,) = rplan.plan_units(cfg)
+    (task,) = rplan.setup_tasks(plan, cfg.seed, cfg)
+    p = rplan.draw_task(task)
     assert schedule.is_scheduled(p.gains), "one program for the object: every surface runs as a schedule"
     surfaces = [s.surface for s in plan.batch.specs]
     want_near = [0.47 if s == "concave" else float(PAPER.align_kp) for s in surfaces]
     np.testing.assert_allclose(p.gains.near.align_kp, want_near, rtol=1e-6)
     np.testing.assert_allclose(p.gains.far.align_kp, float(PAPER.align_kp), rtol=1e-6)
     control.save_gains(PAPER, tuned / "tuned_gains_concave.json")
-    with pytest.raises(reproduce.ReproduceError, match="has both tuned_gains_concave.json and tuned_schedule_concave"):
+    with pytest.raises(rconfig.ReproduceError, match="has both tuned_gains_concave.json and tuned_schedule_concave"):
         _config(tmp_path, "--gains", str(tuned))
     plain = _config(tmp_path, "--gains", str(tuned / "tuned_gains_concave.json"))
     assert not plain.scheduled and plain.step_fn() is control.step
@@ -76,12 +80,11 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
 def test_report_names_a_schedules_changes():
     import types
 
-    from mjx_push import report
-
+    
     unit = types.SimpleNamespace(meta={"experiment": "exp2", "object": "circle", "perception": "oracle",
                                        "gains": {"concave": late_alignment(0.47).to_dict(),
                                                  "planar": schedule.ScheduledGains.constant(PAPER).to_dict()}})
-    lines = report.gains_note([unit])
+    lines = write.gains_note([unit])
     assert len(lines) == 3, lines  # the header, the concave line, the blank line: the constant schedule is Table 1's
     assert "circle, concave: schedule (blend at 130 mm, width 15 mm); near.align_kp=0.47 (Table 1: 0.2)" in lines[1]
 

@@ -11,9 +11,15 @@ import math
 
 import numpy as np
 import pytest
+from conftest import no_randomization
 
-from mjx_push import control, randomize, reproduce, runner
+from mjx_push import control, randomize
 from mjx_push.placement import Placement
+from mjx_push.reproduce import explain, stats, units
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import run as rrun
 from mjx_push.scenario import ScenarioError, Sheet, parse_scenario
 from mjx_push.scenes import surfaces
 from mjx_push.tuning import spec as tune_spec
@@ -76,9 +82,9 @@ def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
                          "contact_offset_mm": 0, "trials": 1})
     assert sc.sheet == Sheet(length_mm=900.0) and sc.surface_spec.half_span_mm == 450.0
     default = parse_scenario({"object": "blue_square", "surface": kind, "start": start, "trials": 1})
-    rand = Randomization(0, 0, 0, 0, 0, 0)
-    p = randomize.draw_params(blue_scene, runner.scenario_specs(sc), control.Gains.paper(), rand, 0)
-    p0 = randomize.draw_params(blue_scene, runner.scenario_specs(default), control.Gains.paper(), rand, 0)
+    rand = no_randomization()
+    p = randomize.draw_params(blue_scene, sc.trial_specs(), control.Gains.paper(), rand, 0)
+    p0 = randomize.draw_params(blue_scene, default.trial_specs(), control.Gains.paper(), rand, 0)
     for params, length in ((p, 900.0), (p0, Sheet().length_mm)):
         T_w = randomize.start_matrix(start, "planar")  # the same start on the flat sheet
         rise = np.asarray(params.T_start[0])[:3, 3] - T_w[:3, 3]
@@ -90,7 +96,7 @@ def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
 def test_draw_params_maps_kind_names_through_surfaces(blue_scene):
     spec = randomize.TrialSpec("convex", (0.0, 0.0, 100.0, 0, 0, 0), (0, 200, 400, 0, 0, 0),
                             Placement("face", 0.0, 0.0))
-    rand = Randomization(0, 0, 0, 0, 0, 0)
+    rand = no_randomization()
     bent = surfaces.bent_surfaces(1000.0, 40.0)
     by_name = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), rand, 0, surfaces=bent)
     by_spec = randomize.draw_params(blue_scene, [dataclasses.replace(spec, surface=bent["convex"])],
@@ -128,7 +134,7 @@ def test_tuning_problem_draws_on_the_spec_sheet():
 
 
 def _repro_cfg(tmp_path, *argv):
-    return reproduce.config_from_args(reproduce.build_parser().parse_args(
+    return rcli.config_from_args(rcli.build_parser().parse_args(
         ["--out", str(tmp_path / "out"), "--quick", "--experiment", "2", "--objects", "blue_square",
          "--surfaces", "convex", "--trials", "1", *argv]))
 
@@ -136,37 +142,37 @@ def _repro_cfg(tmp_path, *argv):
 def test_reproduce_sheet_options(tmp_path, capsys):
     cfg = _repro_cfg(tmp_path, "--sheet-length", "800", "--sheet-rise", "40")
     assert cfg.sheet == Sheet(800.0, 40.0)
-    (plan,) = reproduce.plan_units(cfg)
-    (task,) = reproduce.setup_tasks(plan, cfg.seed, cfg)
-    p = reproduce.draw_task(task)
+    (plan,) = rplan.plan_units(cfg)
+    (task,) = rplan.setup_tasks(plan, cfg.seed, cfg)
+    p = rplan.draw_task(task)
     want = surfaces.hfield_data(surfaces.bent_surfaces(800.0, 40.0)["convex"])
     np.testing.assert_allclose(np.asarray(p.hfield_data), np.broadcast_to(want, p.hfield_data.shape), atol=1e-7)
-    cols = reproduce.trial_columns(plan, "oracle", cfg.sheet)
+    cols = rplan.trial_columns(plan, "oracle", cfg.sheet)
     assert set(cols["sheet_length_mm"]) == {800.0} and set(cols["sheet_rise_mm"]) == {40.0}
     with pytest.raises(SystemExit) as e:
-        reproduce.main(["--out", str(tmp_path / "o2"), "--sheet-length", "80"])
+        rcli.main(["--out", str(tmp_path / "o2"), "--sheet-length", "80"])
     assert e.value.code == 2
     assert "sheet.length_mm: must exceed twice rise_mm" in capsys.readouterr().err
 
 
 def test_reproduce_refuses_to_mix_sheets_in_one_folder(tmp_path):
     cfg = _repro_cfg(tmp_path, "--sheet-length", "800")
-    (plan,) = reproduce.plan_units(cfg)
-    cols = reproduce.trial_columns(plan, "oracle", cfg.sheet)
+    (plan,) = rplan.plan_units(cfg)
+    cols = rplan.trial_columns(plan, "oracle", cfg.sheet)
     cols.update(status=np.zeros(len(plan), np.int64), y_targ_mm=np.ones(len(plan)))
     meta = {"experiment": plan.experiment, "object": plan.object, "perception": "oracle",
-            "sheet": dataclasses.asdict(cfg.sheet)}
+            "sheet": cfg.sheet.model_dump()}
     cfg.raw_dir.mkdir(parents=True)
-    reproduce.report.save_unit(cfg.raw_dir / "u.npz", reproduce.report.Unit(meta, cols, {}))
-    reproduce.check_sheet(cfg)  # the same sheet: fine
-    with pytest.raises(reproduce.ReproduceError, match=r"sheet: .* holds results on a sheet of 800 mm rising 45 mm "
+    units.save_unit(cfg.raw_dir / "u.npz", units.Unit(meta, cols, {}))
+    rrun.check_sheet(cfg)  # the same sheet: fine
+    with pytest.raises(rconfig.ReproduceError, match=r"sheet: .* holds results on a sheet of 800 mm rising 45 mm "
                                                          r".*asks for 700 mm rising 45 mm; pass --fresh"):
-        reproduce.check_sheet(_repro_cfg(tmp_path))
-    t = reproduce.report.concat_trials(reproduce.report.load_units(cfg.raw_dir))
-    assert reproduce.report.surface_of(t, t["surface"] == "convex", "convex") == surfaces.bent_surfaces(800.0)["convex"]
-    note = reproduce.report.surface_note(t, "convex")
+        rrun.check_sheet(_repro_cfg(tmp_path))
+    t = stats.concat_trials(units.load_units(cfg.raw_dir))
+    assert explain.surface_of(t, t["surface"] == "convex", "convex") == surfaces.bent_surfaces(800.0)["convex"]
+    note = explain.surface_note(t, "convex")
     assert note.startswith("The surface is a 800 mm sheet") and "set by --sheet-length" in note
-    _, details = reproduce.report.explain(reproduce.report.summarize(t), t, 300, "exp2 convex")
+    _, details = explain.explain(stats.summarize(t), t, 300, "exp2 convex")
     r, d = (400.0**2 + 45.0**2) / 90.0, 400.0 - surfaces.WORK_AREA_CENTRE_YZ_MM[1]  # the arc under the target z 400
     slope = math.degrees(math.atan(d / math.sqrt(r * r - d * d)))
     want = f"Surface: a 800 mm sheet (length set by --sheet-length) bent to a 45 mm rise, {slope:.1f} deg steep"

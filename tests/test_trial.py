@@ -9,13 +9,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import SMALL_BATCH, SMALL_MAX_MOVES
+from conftest import SMALL_BATCH, SMALL_MAX_MOVES, no_randomization, run_batch
 
-from mjx_push import control, engine, frames, randomize, results, runner, trial, twin
+from mjx_push import control, engine, frames, randomize, results, trial, twin
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
 
-NO_RAND = Randomization(0, 0, 0, 0, 0, 0)
+NO_RAND = no_randomization()
 LATERAL_OFFSET_MM = 20.0  # straight push: the object's centre stays this close to the sensor axis
 OBJECT_AGREE_MM = 3.0  # MJX vs C MuJoCo: object position after a few moves
 #: Regression bounds: the simulated loop does not yet reach the paper's accuracy (Experiment 1 on an
@@ -35,14 +35,14 @@ def _params(scene, specs, gains=None, rand=NO_RAND, seed=0):
 
 
 def _run(scene, params, cfg):
-    return runner.run_params(scene, params, cfg, chunk=SMALL_BATCH, progress=False)
+    return run_batch(scene, params, cfg, chunk=SMALL_BATCH, progress=False)
 
 
 def test_tip_friction_scale_multiplies_the_drawn_friction(blue_scene):
     """``Randomization.tip_friction_scale`` scales the calibrated tip friction and leaves every other draw alone."""
     spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("corner"))
     base = _params(blue_scene, [spec], rand=Randomization(), seed=5)
-    assumed = _params(blue_scene, [spec], rand=dataclasses.replace(Randomization(), tip_friction_scale=3.0), seed=5)
+    assumed = _params(blue_scene, [spec], rand=Randomization().replace(tip_friction_scale=3.0), seed=5)
     np.testing.assert_allclose(assumed.tip_friction, 3.0 * base.tip_friction, rtol=1e-6)
     np.testing.assert_array_equal(assumed.surface_friction, base.surface_friction)
     np.testing.assert_array_equal(assumed.object_qpos, base.object_qpos)
@@ -124,7 +124,7 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
     zero = jax.tree.map(jnp.zeros_like, control.Gains.paper()).replace(stop_radius=jnp.array(20.0))
     spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 0.0))
     p = _params(blue_scene, [spec], gains=zero)
-    res, rec = runner.run_params(blue_scene, jax.tree.map(lambda x: x[:1], p), cfg, progress=False)
+    res, rec = run_batch(blue_scene, jax.tree.map(lambda x: x[:1], p), cfg, progress=False)
     p1 = jax.tree.map(lambda x: np.asarray(x[0]), p)
     tw = twin.PushTwin(blue_scene.mj_model, blue_scene.static, cfg)
     tw.reset(p1.object_qpos, p1.T_start)
@@ -139,7 +139,7 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
 
 def test_jvp_wrt_gains_runs_through_a_trial():
     """Forward mode through a whole trial: finite tangents on the pyramidal cone (MJX 3.17's elliptic gives NaN)."""
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import objects
 
     scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))

@@ -14,7 +14,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import contact, engine, reproduce, runner, trial
+from mjx_push import contact, engine, trial
+from mjx_push.reproduce import cli as rcli
+from mjx_push.physics import Physics
+from mjx_push.reproduce import units
 from mjx_push.scenes import builder, objects, union
 
 #: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
@@ -129,7 +132,7 @@ def test_mjx_step_in_the_union_equals_the_own_scene():
     scene = engine.build_union_scene(list(UNION_OBJECTS))
     step = jax.jit(mjx.step)
     for name in UNION_OBJECTS[1:]:  # a cylinder + mesh object, and two meshes (the C test covers every object)
-        own, idx = builder.build_model(name, "planar", runner.scene_options(Physics()))
+        own, idx = builder.build_model(name, "planar", Physics(), visuals=False)
         d = mujoco.MjData(own)
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
@@ -199,13 +202,13 @@ def test_one_program_run_saves_each_object_and_says_so(tmp_path):
     argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_OBJECTS, "--surfaces", "planar",
             "--trials", "1", "--max-moves", "3", "--pool-slots", "2", "--one-program", "--compile-workers", "0",
             "--no-progress"]
-    assert reproduce.main(argv) == 0
+    assert rcli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
     assert [(t["experiment"], t["object"]) for t in doc["trials"]] == ([("exp2", "blue_square")] * 3
                                                                          + [("exp3", "mustard_bottle"), ("exp3", "mug")])
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 3 for t in doc["trials"])
     for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1), ("oracle_exp3_mustard_bottle", 1)):
-        unit = reproduce.report.load_unit(out / "raw" / f"{key}.npz")
+        unit = units.load_unit(out / "raw" / f"{key}.npz")
         assert unit.meta["one_program"] is True and unit.meta["n_trials"] == n
         assert unit.meta["physics"]["timestep_s"] == pytest.approx(0.005)
     text = (out / "report.md").read_text()

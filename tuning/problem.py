@@ -206,10 +206,10 @@ def compiled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: b
     statics and trial configuration share the compiled code.
     """
     del x64  # part of the cache key only: float32 and float64 compile separately
-    kw = {"step_fn": schedule_mod.scheduled_step} if scheduled else {}
+    del scheduled  # part of the cache key only: the trial dispatches on the gains' type
 
     def outputs(model, prisms, p, lp):
-        r, rec = trial.run_trial(model, static, prisms, p, cfg, **kw)
+        r, rec = trial.run_trial(model, static, prisms, p, cfg)
         comps = loss_mod.trial_components(r, rec, p.gains.stop_radius, cfg.max_moves, lp)
         met = {"status": r.status, "moves": r.moves, "y_targ_mm": r.y_targ_mm, "distance_mm": r.distance_mm}
         return comps, met
@@ -237,7 +237,8 @@ def pooled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: boo
     trial's end, give the batch's loss. Cached like :func:`compiled_fns`.
     """
     del x64
-    p = trial_pool.Pool(static, cfg, slots=slots, step_fn=schedule_mod.scheduled_step if scheduled else None)
+    del scheduled
+    p = trial_pool.Pool(static, cfg, slots=slots)
     comps = jax.jit(jax.vmap(lambda d, y, a, r, lp: loss_mod.components(d, y, a, r, cfg.max_moves, lp),
                              in_axes=(0, 0, 0, 0, None)))
     return p, comps

@@ -86,13 +86,14 @@ from typing import Any
 
 import numpy as np
 
-from mjx_push import control, experiments
+from mjx_push import control, experiments, validation
 from mjx_push import placement as placement_mod
 from mjx_push import scenario as scenario_mod
 from mjx_push import schedule as schedule_mod
-from mjx_push.scenario import Physics, Randomization
+from mjx_push.physics import Physics
+from mjx_push.scenario import Randomization
 from mjx_push.scenes import surfaces as scene_surfaces
-from mjx_push.yamlio import read_yaml
+from mjx_push.validation import read_yaml
 
 PRECISIONS = ("float32", "float64")
 TRANSFORMS = ("log", "softplus", "bounded", "identity")
@@ -104,7 +105,7 @@ SCHEDULE_FIELDS = ("blend_radius_mm", "blend_width_mm")
 FROZEN_FIELDS = ("stop_radius",)
 
 
-class SpecError(ValueError):
+class SpecError(validation.InputError):
     """A tuning spec is invalid; the message names the field."""
 
 
@@ -468,8 +469,8 @@ def _group(v, field, default_seed) -> ScenarioGroup:
     objects = []
     for i, o in enumerate(objs):
         try:
-            objects.append(scenario_mod._object(o))
-        except scenario_mod.ScenarioError as e:
+            objects.append(scenario_mod.resolve_object(o))
+        except validation.InputError as e:
             raise SpecError(f"{field}.objects[{i}]: {e}") from None
     names = [o.name for o in objects]
     if len(set(names)) != len(names):
@@ -494,9 +495,9 @@ def _group(v, field, default_seed) -> ScenarioGroup:
     seed = v.get("seed")
     seed = default_seed if seed is None else _int(seed, f"{field}.seed", lo=0)
     try:
-        rand = scenario_mod._dataclass_from(Randomization, v.get("randomization"), f"{field}.randomization")
-    except scenario_mod.ScenarioError as e:
-        raise SpecError(str(e)) from None
+        rand = validation.validate(Randomization, v.get("randomization"), f"{field}.randomization", SpecError)
+    except SpecError:
+        raise
     return ScenarioGroup(
         objects=tuple(objects),
         surfaces=tuple(surfaces),
@@ -668,9 +669,9 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
     seed = _int(d.get("seed", 0), "seed", lo=0, hi=2**31 // 1000 - 1)
     precision = _choice(d.get("precision", "float32"), "precision", PRECISIONS)
     try:
-        physics = scenario_mod._dataclass_from(Physics, d.get("physics"), "physics")
-    except scenario_mod.ScenarioError as e:
-        raise SpecError(str(e)) from None
+        physics = validation.validate(Physics, d.get("physics"), "physics", SpecError)
+    except SpecError:
+        raise
     base = d.get("base_gains", "paper")
     if not isinstance(base, str):
         raise SpecError(f"base_gains: expected 'paper' or a path to a gains file, got {base!r}")
@@ -838,6 +839,8 @@ def spec_to_dict(spec: TuneSpec) -> dict:
     """A JSON-ready summary of the resolved spec (for the report and the output folder)."""
 
     def conv(x):
+        if isinstance(x, validation.Strict):
+            return x.model_dump(mode="json")
         if dataclasses.is_dataclass(x) and not isinstance(x, type):
             if hasattr(x, "parts") and hasattr(x, "mass_kg"):  # an ObjectSpec
                 return x.name

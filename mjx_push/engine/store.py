@@ -78,17 +78,17 @@ def store_dir(backends=None) -> Path | None:
 _ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
 
 
-def _stable(x) -> str:
+def stable_text(x) -> str:
     """A text of ``x`` that is the same in every process (arrays by content, no object addresses)."""
     if isinstance(x, np.ndarray):
         return f"nd{x.dtype}{x.shape}:{hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest()[:16]}"
     if isinstance(getattr(x, "array", None), np.ndarray):  # mjx's hashable wrapper of a static array
-        return _stable(x.array)
+        return stable_text(x.array)
     if isinstance(x, (tuple, list)):
-        return "(" + ",".join(_stable(v) for v in x) + ")"
+        return "(" + ",".join(stable_text(v) for v in x) + ")"
     if isinstance(x, dict):
         items = sorted(x.items(), key=lambda kv: repr(kv[0]))
-        return "{" + ",".join(f"{_stable(k)}:{_stable(v)}" for k, v in items) + "}"
+        return "{" + ",".join(f"{stable_text(k)}:{stable_text(v)}" for k, v in items) + "}"
     if isinstance(x, type):
         return f"{x.__module__}.{x.__qualname__}"
     return _ADDRESS.sub("", repr(x))
@@ -100,7 +100,7 @@ def _tree_text(treedef) -> str:
     if data is None:
         return "*"
     typ, aux = data
-    return f"{_stable(typ)}[{_stable(aux)}]({','.join(_tree_text(c) for c in treedef.children())})"
+    return f"{stable_text(typ)}[{stable_text(aux)}]({','.join(_tree_text(c) for c in treedef.children())})"
 
 
 def _leaf_text(x) -> str:
@@ -140,7 +140,7 @@ def program_key(name: str, static, args) -> str:
     ``jax.ShapeDtypeStruct``s)."""
     leaves, treedef = jax.tree.flatten(args)
     h = hashlib.sha256()
-    for part in (f"format {FORMAT}", name, _stable(static), _tree_text(treedef), ";".join(map(_leaf_text, leaves)),
+    for part in (f"format {FORMAT}", name, stable_text(static), _tree_text(treedef), ";".join(map(_leaf_text, leaves)),
                  source_digest(), _environment()):
         h.update(part.encode())
         h.update(b"\0")

@@ -7,6 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
+import yaml
+
 from mjx_push import experiments as exps
 from mjx_push import validation
 from mjx_push.physics import Physics

@@ -56,7 +56,7 @@ def _runs_table(units) -> str:
                      m.get("max_moves", ""), m.get("seed", ""), m.get("device", ""),
                      " / ".join(f"{w[k]:.0f}" if isinstance(w.get(k), (int, float)) else "-"
                                 for k in ("setup", "compile", "run")),
-                     "quick" if m.get("quick") else "full", _schedule(m)])
+                     "quick" if m.get("quick") else "full", schedule_text(m)])
     return md_table(["perception", "experiment", "object", "trials", "per cell", "max moves", "seed", "device",
                      "batch setup / compile / run (s)", "mode", "schedule"], rows)
 
@@ -65,7 +65,7 @@ def _runs_table(units) -> str:
 DEFAULT_PHYSICS = {k: getattr(Physics(), k) for k in ("timestep_s", "iterations", "ls_iterations")}
 
 
-def _schedule(meta: dict) -> str:
+def schedule_text(meta: dict) -> str:
     """How a batch ran: fixed chunks, or a refilling pool and its use of the slot-moves; in one program for every
     object (``--one-program``); with speed settings other than the default physics."""
     eng = meta.get("engine") or {}
