@@ -12,55 +12,37 @@ from __future__ import annotations
 
 import collections
 import logging
-import math
 import threading
 import time
 from typing import Callable, Optional, Sequence
 
 from . import rtde_protocol as proto
 from .arm import KinematicArm, SimArm
+from .rtde_outputs import build_output_getters
+from .states import (
+    RUNTIME_STOPPED,
+    RUNTIME_PLAYING,
+    RUNTIME_PAUSED,
+    ROBOT_MODE_POWER_OFF,
+    ROBOT_MODE_IDLE,
+    ROBOT_MODE_RUNNING,
+    SAFETY_NORMAL,
+    SAFETY_PROTECTIVE_STOP,
+    SAFETY_BIT_NORMAL,
+    SAFETY_BIT_PROTECTIVE_STOPPED,
+    SAFETY_BIT_STOPPED_DUE_TO_SAFETY,
+    ROBOT_STATUS_POWER_ON,
+    ROBOT_STATUS_PROGRAM_RUNNING,
+)
 
 log = logging.getLogger(__name__)
 
-# Enumerations as ur_rtde and the RTDE guide number them.
-RUNTIME_STOPPING, RUNTIME_STOPPED, RUNTIME_PLAYING, RUNTIME_PAUSING, RUNTIME_PAUSED, RUNTIME_RESUMING = range(6)
-ROBOT_MODE_POWER_OFF = 3
-ROBOT_MODE_IDLE = 5
-ROBOT_MODE_RUNNING = 7
-ROBOT_MODE_NAMES = {
-    -1: "NO_CONTROLLER",
-    0: "DISCONNECTED",
-    1: "CONFIRM_SAFETY",
-    2: "BOOTING",
-    3: "POWER_OFF",
-    4: "POWER_ON",
-    5: "IDLE",
-    6: "BACKDRIVE",
-    7: "RUNNING",
-}
-SAFETY_NORMAL = 1
-SAFETY_PROTECTIVE_STOP = 3
-SAFETY_MODE_NAMES = {
-    1: "NORMAL",
-    2: "REDUCED",
-    3: "PROTECTIVE_STOP",
-    4: "RECOVERY",
-    5: "SAFEGUARD_STOP",
-    6: "SYSTEM_EMERGENCY_STOP",
-    7: "ROBOT_EMERGENCY_STOP",
-    8: "VIOLATION",
-    9: "FAULT",
-}
-SAFETY_BIT_NORMAL = 0
-SAFETY_BIT_PROTECTIVE_STOPPED = 2
-SAFETY_BIT_STOPPED_DUE_TO_SAFETY = 10
-ROBOT_STATUS_POWER_ON = 0
-ROBOT_STATUS_PROGRAM_RUNNING = 1
-JOINT_RUNNING_MODE = 253
-RUNTIME_STATE_NAMES = {0: "STOPPING", 1: "STOPPED", 2: "PLAYING", 3: "PAUSING", 4: "PAUSED", 5: "RESUMING"}
-
 PROGRAM_STOP_DECELERATION = 10.0
 JOINT_HISTORY_LENGTH = 1024
+
+
+#: A blocking statement's poll: called once per cycle, True once it has finished.
+Waiter = Callable[[], bool]
 
 
 class Program:
@@ -126,7 +108,7 @@ class UrController:
         self._settle_hooks: list[Callable[[], None]] = []
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
-        self._getters = self._build_getters()
+        self._getters = build_output_getters(self)
 
     # ----- lifecycle ---------------------------------------------------------
     def add_listener(self, fn: Callable[[float], None]) -> None:
@@ -360,81 +342,6 @@ class UrController:
     def tcp_force(self) -> list[float]:
         raw = self.external_force_torque if self.external_ft_enabled else self.arm.tcp_force()
         return [f - z for f, z in zip(raw, self.ft_zero)]
-
-    def _build_getters(self) -> dict[str, Callable[[], object]]:
-        arm = self.arm
-        zeros6 = [0.0] * 6
-        g: dict[str, Callable[[], object]] = {
-            "timestamp": lambda: self.time,
-            "target_q": arm.q,
-            "target_qd": arm.qd,
-            "target_qdd": lambda: zeros6,
-            "target_current": lambda: zeros6,
-            "target_moment": lambda: zeros6,
-            "actual_q": arm.q,
-            "actual_qd": arm.qd,
-            "actual_qdd": lambda: zeros6,
-            "actual_current": lambda: zeros6,
-            "actual_moment": lambda: zeros6,
-            "joint_control_output": lambda: zeros6,
-            "actual_TCP_pose": arm.tcp_pose,
-            "actual_TCP_speed": arm.tcp_speed,
-            "actual_TCP_force": self.tcp_force,
-            "target_TCP_pose": arm.tcp_pose,
-            "target_TCP_speed": arm.tcp_speed,
-            "actual_digital_input_bits": lambda: self.digital_inputs,
-            "joint_temperatures": lambda: [30.0] * 6,
-            "actual_execution_time": lambda: 0.1,
-            "robot_mode": lambda: self.robot_mode,
-            "joint_mode": lambda: [JOINT_RUNNING_MODE] * 6,
-            "safety_mode": lambda: self.safety_mode,
-            "safety_status": lambda: self.safety_mode,
-            "actual_tool_accelerometer": lambda: [0.0, 0.0, 9.81],
-            "speed_scaling": lambda: 0.0 if self.safety_mode != SAFETY_NORMAL else 1.0,
-            "target_speed_fraction": lambda: self.speed_fraction,
-            "actual_momentum": lambda: 0.0,
-            "actual_main_voltage": lambda: 48.0,
-            "actual_robot_voltage": lambda: 48.0 if self.robot_mode >= ROBOT_MODE_IDLE else 0.0,
-            "actual_robot_current": lambda: 0.5 if self.robot_mode >= ROBOT_MODE_IDLE else 0.0,
-            "actual_joint_voltage": lambda: [48.0] * 6,
-            "actual_digital_output_bits": lambda: self.digital_outputs,
-            "runtime_state": lambda: self.runtime_state,
-            "elbow_position": arm.elbow_position,
-            "elbow_velocity": lambda: [0.0, 0.0, 0.0],
-            "robot_status_bits": self.robot_status_bits,
-            "safety_status_bits": self.safety_status_bits,
-            "standard_analog_output0": lambda: self.analog_outputs[0],
-            "standard_analog_output1": lambda: self.analog_outputs[1],
-            "tcp_force_scalar": lambda: math.sqrt(sum(f * f for f in self.tcp_force()[:3])),
-            "payload": lambda: self.payload_mass,
-            "payload_cog": lambda: self.payload_cog,
-            "payload_inertia": lambda: self.payload_inertia,
-            "ft_raw_wrench": self.tcp_force,
-            "tool_output_voltage": lambda: 0,
-            "tool_temperature": lambda: 30.0,
-            "output_bit_registers0_to_31": lambda: self.output_bits & 0xFFFFFFFF,
-            "output_bit_registers32_to_63": lambda: (self.output_bits >> 32) & 0xFFFFFFFF,
-            "input_bit_registers0_to_31": lambda: self.input_bits & 0xFFFFFFFF,
-            "input_bit_registers32_to_63": lambda: (self.input_bits >> 32) & 0xFFFFFFFF,
-        }
-        for i in range(proto.N_INT_REGISTERS):
-            g[f"output_int_register_{i}"] = lambda i=i: self.output_int[i]
-            g[f"input_int_register_{i}"] = lambda i=i: self.input_int[i]
-        for i in range(proto.N_DOUBLE_REGISTERS):
-            g[f"output_double_register_{i}"] = lambda i=i: self.output_double[i]
-            g[f"input_double_register_{i}"] = lambda i=i: self.input_double[i]
-        for i in range(64, proto.N_BIT_REGISTERS):
-            g[f"output_bit_register_{i}"] = lambda i=i: bool(self.output_bits >> i & 1)
-            g[f"input_bit_register_{i}"] = lambda i=i: bool(self.input_bits >> i & 1)
-        defaults = {"DOUBLE": 0.0, "UINT8": 0, "UINT32": 0, "UINT64": 0, "INT32": 0, "BOOL": False}
-        for name, rtde_type in proto.OUTPUT_FIELDS.items():
-            if name not in g:
-                if rtde_type in proto.VECTOR_LENGTHS:
-                    value = [0.0 if rtde_type.endswith("D") else 0] * proto.VECTOR_LENGTHS[rtde_type]
-                else:
-                    value = defaults[rtde_type]
-                g[name] = lambda value=value: value
-        return g
 
 
 def _set_bit(bits: int, index: int, value: bool) -> int:

@@ -10,15 +10,9 @@ from __future__ import annotations
 import socket
 import threading
 
-from .controller import (
-    ROBOT_MODE_NAMES,
-    RUNTIME_PAUSED,
-    RUNTIME_PLAYING,
-    RUNTIME_STATE_NAMES,
-    SAFETY_MODE_NAMES,
-    UrController,
-)
+from .controller import UrController
 from .netutil import TcpService, recv_lines
+from .states import ROBOT_MODE_NAMES, RUNTIME_PAUSED, RUNTIME_PLAYING, RUNTIME_STATE_NAMES, SAFETY_MODE_NAMES
 
 WELCOME = "Connected: Universal Robots Dashboard Server"
 DASHBOARD_PORT = 29999

@@ -15,9 +15,10 @@ import re
 import socket
 import threading
 
-from .control_script import RtdeControlProgram, ScriptProgram, execute_statement, is_rtde_control_script
+from .control_script import RtdeControlProgram, is_rtde_control_script
 from .controller import UrController
 from .netutil import TcpService, recv_chunks
+from .urscript import ScriptProgram, execute_statement
 
 SCRIPT_PORTS = (30002, 30003)
 _BLOCK_START = re.compile(r"^(def|sec)\s+(\w+)\s*\(\s*\)\s*:")
