@@ -7,6 +7,7 @@ while they wait on the network, so an in-process server would deadlock.
 from __future__ import annotations
 
 import math
+import socket
 import time
 
 import numpy as np
@@ -22,21 +23,13 @@ dashboard_client = pytest.importorskip("dashboard_client")
 
 from mjx_push.hardware.ur_sim import SubprocessServer  # noqa: E402
 from mjx_push.hardware.ur_sim import kinematics as kin  # noqa: E402
+from test_ur_sim_protocol import wait_until  # noqa: E402
 
 HOST = "127.0.0.11"
 HOME_Q = list(kin.UR5_HOME_Q)
 HOME_POSE = kin.matrix_to_pose(kin.forward_kinematics(HOME_Q)).tolist()
 Z_MAX = HOME_POSE[2] + 0.1
 ENVELOPE = f"--envelope=-0.9,-0.9,-0.05,0.9,0.9,{Z_MAX}"
-
-
-def wait_until(predicate, timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
 
 
 def max_error(a, b) -> float:
@@ -203,6 +196,23 @@ def test_stop_script_then_commands_fail_until_reupload(control, receive, at_home
     assert not control.moveL(HOME_POSE, 0.25, 1.2)
     assert control.reuploadScript()
     assert wait_until(control.isProgramRunning)
+
+
+def test_a_runtime_error_ends_the_program_and_a_reupload_moves_again(control, receive, dashboard, at_home):
+    with socket.create_connection((HOST, 30002), timeout=2.0) as sock:  # what sendCustomScript would upload
+        sock.sendall(b"def bad():\n  write_output_integer_register(0, 1e309)\nend\n")
+    assert wait_until(lambda: receive.getRuntimeState() == 1)  # STOPPED
+    assert not receive.getRobotStatus() & 0b10 and not control.isProgramRunning()
+    assert dashboard.programState() == "STOPPED bad"
+    dashboard.send("get last runtime error\n")
+    assert dashboard.receive().startswith("Runtime error in bad: write_output_integer_register: value inf")
+    assert not control.moveL(HOME_POSE, 0.25, 1.2)
+    assert control.reuploadScript()
+    assert wait_until(control.isProgramRunning)
+    target = list(HOME_POSE)
+    target[1] += 0.02
+    assert control.moveL(target, 0.25, 1.2)
+    assert wait_until(lambda: max_error(receive.getActualTCPPose(), target) < 1e-9)
 
 
 def test_watchdog_stops_program_without_kicks(control, at_home):

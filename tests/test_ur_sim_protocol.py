@@ -24,6 +24,16 @@ RAW_HOST = "127.0.0.21"
 HOME_POSE = kin.matrix_to_pose(kin.forward_kinematics(kin.UR5_HOME_Q))
 
 
+def wait_until(predicate, timeout: float = 2.0) -> bool:
+    """Poll ``predicate`` every 5 ms until it holds or ``timeout`` s pass; its last value."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return predicate()
+
+
 # ----- wire format -------------------------------------------------------------
 def test_pack_message_header_is_big_endian_size_including_header():
     assert proto.pack_message(ord("V"), b"\x00\x02") == b"\x00\x05V\x00\x02"
@@ -335,6 +345,22 @@ class RawRtde:
                 raise ConnectionError("server closed the connection")
             self.buffer += data
         raise TimeoutError("no reply")
+
+    def latest(self, want: int) -> bytes:
+        """Payload of the newest message of type ``want`` received so far (waits for one if none is buffered)."""
+        self.sock.setblocking(False)
+        try:
+            while data := self.sock.recv(65536):
+                self.buffer += data
+        except BlockingIOError:
+            pass
+        finally:
+            self.sock.settimeout(2.0)
+        newest = None
+        while (message := self._pop()) is not None:
+            if message[0] == want:
+                newest = message[1]
+        return newest if newest is not None else self.recv(want)[1]
 
     def _pop(self) -> tuple[int, bytes] | None:
         if len(self.buffer) < 3:

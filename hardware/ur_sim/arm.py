@@ -13,6 +13,11 @@ TCP change, ``safety_check(pose) -> reason | None`` (together with the default
 with the arm held at its last safe pose, and ``force_fn(pose) -> 6 floats`` feeds
 ``actual_TCP_force``.  The hooks run on the controller thread while it holds the
 controller lock, so they must be quick and must not call back into the server.
+
+Motion commands refuse (``ValueError``) non-finite targets and speeds,
+accelerations or decelerations that are not finite and positive: the
+controller turns that into a runtime error of the program that sent them,
+instead of a move that never ends.
 """
 
 from __future__ import annotations
@@ -86,6 +91,22 @@ class BoxEnvelope:
         return cls(lower, upper)
 
 
+def _finite(what: str, values, n: int = 6) -> np.ndarray:
+    """``values`` as a float array of ``n`` finite numbers, else ``ValueError`` naming ``what``."""
+    array = np.asarray(values, dtype=float)
+    if array.shape != (n,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} must be {n} finite numbers, got {np.array2string(array, threshold=12)}")
+    return array
+
+
+def _positive(what: str, value: float) -> float:
+    """``value`` as a finite float > 0, else ``ValueError`` naming ``what``."""
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
+    return value
+
+
 class _Trapezoid:
     """Trapezoidal (or triangular) speed profile over a path of ``length``."""
 
@@ -93,12 +114,12 @@ class _Trapezoid:
         self.length = length
         v = max(speed, 1e-9)
         a = max(accel, 1e-9)
-        if v * v / a >= length:
-            v = math.sqrt(a * length)
+        if v * (v / a) >= length:  # no cruise phase (written so that huge v and a cannot overflow)
+            v = math.sqrt(a) * math.sqrt(length)
         self.a = a
         self.v = v
         self.t_acc = v / a
-        self.t_cruise = (length - v * v / a) / v if v > 0 else 0.0
+        self.t_cruise = max(length - v * (v / a), 0.0) / v if v > 0 else 0.0
         self.duration = 2.0 * self.t_acc + self.t_cruise
 
     def at(self, t: float) -> tuple[float, float]:
@@ -209,8 +230,9 @@ class KinematicArm:
 
     def set_tcp(self, offset: Pose) -> None:
         """Change the TCP offset; the flange stays put so the reported TCP pose moves."""
+        offset = _finite("set_tcp: TCP offset", offset)
         flange = kin.pose_to_matrix(self._tcp) @ np.linalg.inv(kin.pose_to_matrix(self._offset))
-        self._offset = np.array(offset, dtype=float)
+        self._offset = offset
         pose = kin.matrix_to_pose(flange @ kin.pose_to_matrix(self._offset))
         pose[3:] = kin.closest_rotvec(pose[3:], self._tcp[3:])
         self._tcp = pose
@@ -242,9 +264,10 @@ class KinematicArm:
 
         A pure reorientation is timed with speed/accel read as rad/s and rad/s^2.
         """
+        target = _finite("move_linear: target pose", target_pose)
+        speed, accel = _positive("move_linear: speed", speed), _positive("move_linear: acceleration", accel)
         if self.protective_stop:
             return
-        target = np.array(target_pose, dtype=float)
         start = self._tcp.copy()
         r0 = kin.rotvec_to_matrix(start[3:])
         r1 = kin.rotvec_to_matrix(target[3:])
@@ -259,9 +282,10 @@ class KinematicArm:
 
     def move_joint(self, target_q: Sequence[float], speed: float, accel: float) -> None:
         """Joint-space move; ``speed``/``accel`` apply to the leading axis."""
+        q1 = _finite("move_joint: target joints", target_q)
+        speed, accel = _positive("move_joint: speed", speed), _positive("move_joint: acceleration", accel)
         if self.protective_stop:
             return
-        q1 = np.array(target_q, dtype=float)
         q0 = self._q.copy()
         length = float(np.max(np.abs(q1 - q0)))
         if length <= 1e-12:
@@ -271,32 +295,37 @@ class KinematicArm:
 
     def speed_linear(self, xd: Sequence[float], accel: float) -> None:
         """Accelerate the TCP twist (base frame, m/s and rad/s) towards ``xd``."""
+        xd, accel = _finite("speed_linear: speed", xd), _positive("speed_linear: acceleration", accel)
         if self.protective_stop:
             return
         current = self._speed.copy() if self._motion and self._motion[0] == "speedl" else np.zeros(6)
-        self._motion = ("speedl", current, np.array(xd, dtype=float), max(accel, 1e-9))
+        self._motion = ("speedl", current, xd, accel)
 
     def speed_joint(self, qd: Sequence[float], accel: float) -> None:
         """Accelerate the joint speeds towards ``qd``."""
+        qd, accel = _finite("speed_joint: speed", qd), _positive("speed_joint: acceleration", accel)
         if self.protective_stop:
             return
         current = self._qd.copy() if self._motion and self._motion[0] == "speedj" else np.zeros(6)
-        self._motion = ("speedj", current, np.array(qd, dtype=float), max(accel, 1e-9))
+        self._motion = ("speedj", current, qd, accel)
 
     def servo_pose(self, pose: Pose, time: float) -> None:
         """Reach ``pose`` in ``time`` seconds at constant velocity (servoL)."""
+        pose, time = _finite("servo_pose: pose", pose), _finite("servo_pose: time", [time], 1)[0]
         if self.protective_stop:
             return
-        self._motion = ("servol", self._tcp.copy(), np.array(pose, dtype=float), max(time, 1e-4), 0.0)
+        self._motion = ("servol", self._tcp.copy(), pose, max(time, 1e-4), 0.0)
 
     def servo_joint(self, q: Sequence[float], time: float) -> None:
         """Reach joints ``q`` in ``time`` seconds at constant velocity (servoJ)."""
+        q, time = _finite("servo_joint: joints", q), _finite("servo_joint: time", [time], 1)[0]
         if self.protective_stop:
             return
-        self._motion = ("servoj", self._q.copy(), np.array(q, dtype=float), max(time, 1e-4), 0.0)
+        self._motion = ("servoj", self._q.copy(), q, max(time, 1e-4), 0.0)
 
     def stop(self, decel: float) -> None:
         """Decelerate to rest at ``decel`` (m/s^2 for tool moves, rad/s^2 for joint moves)."""
+        decel = _positive("stop: deceleration", decel)
         motion = self._motion
         if motion is None:
             return
@@ -304,7 +333,7 @@ class KinematicArm:
         if kind in ("linear", "joint"):
             motion[1].decelerate(decel)
         elif kind in ("speedl", "speedj"):
-            self._motion = (kind, motion[1], np.zeros(6), max(decel, 1e-9))
+            self._motion = (kind, motion[1], np.zeros(6), decel)
         else:
             self._motion = None
 

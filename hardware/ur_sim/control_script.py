@@ -22,7 +22,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import kinematics as kin
-from .controller import Program, UrController, Waiter
+from .controller import Program, ScriptRuntimeError, UrController, Waiter
 from .urscript import DEFAULT_STOP_DECELERATION
 
 READY = 1
@@ -30,6 +30,8 @@ DONE = 2
 STOP_SCRIPT = 255
 # Commands the script's main loop treats as real-time: processed each cycle, then "ready".
 REALTIME_COMMANDS = frozenset({24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71})
+#: Largest register offset: the script addresses registers offset + 0..23 of the 48 (ur_rtde uses 0 or 24).
+MAX_REGISTER_OFFSET = 24
 
 _OFFSET_RE = re.compile(r"global\s+reg_offset_{kind}\s*=\s*(?:#[^\n]*\n)?\s*(\d+)")
 _MOVE_RE = re.compile(
@@ -43,11 +45,17 @@ def is_rtde_control_script(name: str, text: str) -> bool:
 
 
 def register_offsets(text: str) -> tuple[int, int]:
-    """(float, int) register offsets injected by ur_rtde into its script (0 when absent)."""
+    """(float, int) register offsets injected by ur_rtde into its script (0 when absent).
+
+    An offset above :data:`MAX_REGISTER_OFFSET` is a :class:`ScriptRuntimeError` (the program does not compile).
+    """
     found = []
     for kind in ("float", "int"):
         match = re.search(_OFFSET_RE.pattern.format(kind=kind), text)
-        found.append(int(match.group(1)) if match else 0)
+        digits = match.group(1) if match else "0"
+        if len(digits) > 2 or int(digits) > MAX_REGISTER_OFFSET:
+            raise ScriptRuntimeError(f"reg_offset_{kind} = {digits[:20]} is outside 0-{MAX_REGISTER_OFFSET}")
+        found.append(int(digits))
     return found[0], found[1]
 
 
@@ -72,8 +80,11 @@ def parse_move_path(text: str) -> list[PathMove]:
     moves = []
     for match in _MOVE_RE.finditer(body):
         kind, p, values, accel, speed = match.groups()
-        target = [float(v) for v in values.split(",")]
-        moves.append(PathMove(kind, p == "p" or kind == "movep", target, float(accel), float(speed)))
+        try:
+            target = [float(v) for v in values.split(",")]
+            moves.append(PathMove(kind, p == "p" or kind == "movep", target, float(accel), float(speed)))
+        except ValueError:
+            raise ScriptRuntimeError(f"exec_move_path: malformed waypoint {match.group(0)[:80]!r}") from None
     return moves
 
 
@@ -165,8 +176,7 @@ class RtdeControlProgram(Program):
         handler = _COMMANDS.get(cmd)
         waiter = handler(self, ctrl) if handler is not None else None
         if waiter is False:
-            ctrl.log(f"rtde_control: command {cmd} raised a script error")
-            return False
+            raise ScriptRuntimeError(f"command {cmd}: no inverse kinematics solution")
         if waiter is not None:
             self._waiter = waiter
             self._waiting_cmd = cmd

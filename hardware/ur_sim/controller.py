@@ -6,12 +6,18 @@ of simulated time, latch protective stops, step the running program (the
 emulated ur_rtde control script or a small URScript subset), check the RTDE
 watchdog, then hand the cycle to listeners (the RTDE server streams outputs).
 Every state change from any thread happens under ``lock``.
+
+Faults never stop the control loop.  An exception from the running program is
+a URScript runtime error: that program ends (the arm decelerates, runtime state
+STOPPED) and the error stays readable in ``last_runtime_error``; an exception
+from the arm model is an arm fault and latches a protective stop.
 """
 
 from __future__ import annotations
 
 import collections
 import logging
+import math
 import threading
 import time
 from typing import Callable, Optional, Sequence
@@ -39,6 +45,21 @@ log = logging.getLogger(__name__)
 
 PROGRAM_STOP_DECELERATION = 10.0
 JOINT_HISTORY_LENGTH = 1024
+#: Longest error text kept or logged: a message may quote a whole malformed statement.
+MAX_ERROR_CHARS = 300
+#: A fault that recurs every cycle is logged at most this often (s).
+FAULT_LOG_INTERVAL_S = 1.0
+
+
+class ScriptRuntimeError(Exception):
+    """A program statement that cannot run (a register address out of range, ...): the program ends with it."""
+
+
+def describe_error(exc: BaseException) -> str:
+    """The message of a :class:`ScriptRuntimeError`, ``Type: message`` of anything else, cut to
+    :data:`MAX_ERROR_CHARS`."""
+    text = str(exc) if isinstance(exc, ScriptRuntimeError) else f"{type(exc).__name__}: {exc}"
+    return text if len(text) <= MAX_ERROR_CHARS else text[: MAX_ERROR_CHARS - 3] + "..."
 
 
 #: A blocking statement's poll: called once per cycle, True once it has finished.
@@ -104,6 +125,10 @@ class UrController:
         self._watchdog_last = 0.0
         self.joint_history: collections.deque = collections.deque(maxlen=JOINT_HISTORY_LENGTH)
         self.messages: collections.deque = collections.deque(maxlen=256)
+        self.last_runtime_error: Optional[str] = None
+        self.runtime_errors = 0
+        self._fault_log_time = -math.inf
+        self._faults_suppressed = 0
         self._listeners: list[Callable[[float], None]] = []
         self._settle_hooks: list[Callable[[], None]] = []
         self._thread: Optional[threading.Thread] = None
@@ -146,13 +171,16 @@ class UrController:
     def _run(self) -> None:
         next_tick = time.monotonic()
         while not self._stop.is_set():
-            self.step(self.period)
+            try:
+                self.step(self.period)
+            except Exception as exc:  # the control loop outlives any fault
+                self._log_fault(f"control cycle failed: {describe_error(exc)}")
             now = time.monotonic()
             for listener in self._listeners:
                 try:
                     listener(now)
-                except Exception:  # a broken listener must not stop the controller
-                    log.exception("controller listener failed")
+                except Exception as exc:  # a broken listener must not stop the controller
+                    self._log_fault(f"controller listener failed: {describe_error(exc)}")
             next_tick += self.period
             delay = next_tick - time.monotonic()
             if delay > 0:
@@ -166,23 +194,66 @@ class UrController:
         with self.lock:
             self.time += dt
             if self.robot_mode == ROBOT_MODE_RUNNING:
-                self.arm.update(dt)
+                try:
+                    self.arm.update(dt)
+                except Exception as exc:
+                    self._arm_fault(exc)
             self.joint_history.appendleft(self.arm.q())
             if self.arm.protective_stop and self.safety_mode != SAFETY_PROTECTIVE_STOP:
                 self._enter_protective_stop(self.arm.protective_stop_reason or "protective stop")
             if self.program is not None and self.runtime_state == RUNTIME_PLAYING:
-                if not self.program.step(self, dt):
-                    self._end_program()
+                self._step_program(dt)
             if self.watchdog is not None and self.runtime_state == RUNTIME_PLAYING:
                 name, min_frequency = self.watchdog
                 if self.time - self._watchdog_last > 1.0 / min_frequency:
                     self.log(f"RTDE watchdog on {name} expired: stopping program")
                     self.stop_program()
 
+    def _step_program(self, dt: float) -> None:
+        program = self.program
+        try:
+            running = program.step(self, dt)
+        except Exception as exc:  # what URScript calls a runtime error
+            self.fail_program(describe_error(exc))
+            return
+        if not running and self.program is program:
+            self._end_program()
+
     def log(self, text: str) -> None:
         """Record a controller message (what textmsg and the log tab would show)."""
         self.messages.append(text)
         log.info("ur_sim: %s", text)
+
+    def _log_fault(self, text: str) -> None:
+        """Log a fault, at most once per :data:`FAULT_LOG_INTERVAL_S` (one that recurs every cycle)."""
+        now = time.monotonic()
+        if now - self._fault_log_time < FAULT_LOG_INTERVAL_S:
+            self._faults_suppressed += 1
+            return
+        suppressed = f" ({self._faults_suppressed} more since the last report)" if self._faults_suppressed else ""
+        self._fault_log_time, self._faults_suppressed = now, 0
+        self.messages.append(text)
+        log.error("ur_sim: %s%s", text, suppressed)
+
+    def _arm_fault(self, exc: BaseException) -> None:
+        """The arm model raised: halt it with a latched protective stop, as a real arm's fault would."""
+        reason = f"arm fault: {describe_error(exc)}"
+        self._log_fault(reason)
+        try:
+            self.arm.trigger_protective_stop(reason)
+        except Exception:  # the stop below still pauses the program and refuses motion
+            pass
+        if self.safety_mode != SAFETY_PROTECTIVE_STOP:
+            self._enter_protective_stop(reason)
+
+    def record_runtime_error(self, program_name: str, reason: str) -> None:
+        """Remember (``last_runtime_error``) and log a program's runtime or compile error."""
+        text = f"{program_name}: {reason}"[:MAX_ERROR_CHARS]
+        with self.lock:
+            self.last_runtime_error = text
+            self.runtime_errors += 1
+            self.messages.append(f"runtime error in {text}")
+        log.warning("ur_sim: runtime error in %s", text)
 
     # ----- programs ----------------------------------------------------------
     def play_program(self, program: Program) -> bool:
@@ -197,13 +268,28 @@ class UrController:
             self.program = program
             self.runtime_state = RUNTIME_PLAYING
             self.watchdog = None
-            program.start(self)
+            try:
+                program.start(self)
+            except Exception as exc:
+                self.fail_program(describe_error(exc))
+                return False
             return True
+
+    def fail_program(self, reason: str) -> None:
+        """End the running program with a runtime error, as a URScript runtime exception does.
+
+        The arm decelerates, the runtime state goes to STOPPED (RTDE ``runtime_state``,
+        dashboard ``programState``) and ``reason`` stays in ``last_runtime_error``.
+        """
+        with self.lock:
+            name = self.program.name if self.program is not None else self.loaded_program_name
+            self.record_runtime_error(name, reason)
+            self.stop_program()
 
     def stop_program(self) -> None:
         with self.lock:
             if self.program is not None:
-                self.arm.stop(PROGRAM_STOP_DECELERATION)
+                self._stop_arm()
             self.program = None
             self.watchdog = None
             self.runtime_state = RUNTIME_STOPPED
@@ -212,7 +298,7 @@ class UrController:
         with self.lock:
             if self.program is None:
                 return False
-            self.arm.stop(PROGRAM_STOP_DECELERATION)
+            self._stop_arm()
             self.runtime_state = RUNTIME_PAUSED
             return True
 
@@ -224,6 +310,12 @@ class UrController:
                 return False
             self.runtime_state = RUNTIME_PLAYING
             return True
+
+    def _stop_arm(self) -> None:
+        try:
+            self.arm.stop(PROGRAM_STOP_DECELERATION)
+        except Exception as exc:
+            self._arm_fault(exc)
 
     def _end_program(self) -> None:
         self.log(f"program {self.program.name if self.program else ''} finished")
@@ -316,8 +408,9 @@ class UrController:
                     self.input_bits = (self.input_bits & ~(0xFFFFFFFF << 32)) | (int(value) << 32)
                 elif name == "external_force_torque":
                     self.external_force_torque = [float(v) for v in value]
-            if fields.get("speed_slider_mask", 0) and "speed_slider_fraction" in fields:
-                self.speed_fraction = min(max(float(fields["speed_slider_fraction"]), 0.0), 1.0)
+            fraction = float(fields.get("speed_slider_fraction", math.nan))
+            if fields.get("speed_slider_mask", 0) and math.isfinite(fraction):
+                self.speed_fraction = min(max(fraction, 0.0), 1.0)
             for mask_name, value_name, shift in (
                 ("standard_digital_output_mask", "standard_digital_output", 0),
                 ("configurable_digital_output_mask", "configurable_digital_output", 8),

@@ -3,10 +3,15 @@
 ur_rtde compares several replies verbatim ("Starting program", "Stopped",
 "Pausing program", "Protective stop releasing") and extracts the PolyScope
 version with a ``\\d+.\\d+.\\d+.\\d+`` regex, so those strings match PolyScope 5.
+
+A program that ended with a runtime error shows as ``programState`` ``STOPPED
+<name>`` (as on PolyScope); ``get last runtime error`` (a ur_sim extension, not
+a PolyScope command) names the error, where PolyScope would show a popup.
 """
 
 from __future__ import annotations
 
+import logging
 import socket
 import threading
 
@@ -14,8 +19,12 @@ from .controller import UrController
 from .netutil import TcpService, recv_lines
 from .states import ROBOT_MODE_NAMES, RUNTIME_PAUSED, RUNTIME_PLAYING, RUNTIME_STATE_NAMES, SAFETY_MODE_NAMES
 
+log = logging.getLogger(__name__)
+
 WELCOME = "Connected: Universal Robots Dashboard Server"
 DASHBOARD_PORT = 29999
+#: Longest command line (bytes) answered; a longer one is discarded and refused.
+MAX_COMMAND_BYTES = 4096
 
 
 def polyscope_version_line(version: tuple[int, int, int, int]) -> str:
@@ -55,6 +64,9 @@ class DashboardHandler:
                 return f"{RUNTIME_STATE_NAMES[ctrl.runtime_state]} {ctrl.loaded_program_name}"
             if cmd == "running":
                 return f"Program running: {'true' if ctrl.runtime_state == RUNTIME_PLAYING else 'false'}"
+            if cmd == "get last runtime error":
+                error = ctrl.last_runtime_error
+                return "No runtime error" if error is None else f"Runtime error in {error}"
             if cmd == "get loaded program":
                 if ctrl.program is None and ctrl.loaded_program_name == "<unnamed>":
                     return "No program loaded"
@@ -120,13 +132,23 @@ class DashboardServer:
 
     def _serve(self, conn: socket.socket, stop: threading.Event) -> None:
         conn.sendall((WELCOME + "\n").encode())
-        for line in recv_lines(conn, stop):
-            if not line.strip():
+        for line in recv_lines(conn, stop, MAX_COMMAND_BYTES):
+            if line is None:
+                answer = f"could not understand: command longer than {MAX_COMMAND_BYTES} bytes"
+            elif not line.strip():
                 continue
-            answer = self.handler.reply(line)
+            else:
+                answer = self._answer(line)
             conn.sendall((answer + "\n").encode())
             if answer == "Disconnected":
                 break
+
+    def _answer(self, line: str) -> str:
+        try:
+            return self.handler.reply(line)
+        except Exception:  # one failing command must not close the connection
+            log.exception("ur_sim dashboard: command %r failed", line[:200])
+            return f"Failed to execute: {line.strip()[:200]}"
 
     def start(self) -> None:
         self.service.start()

@@ -10,6 +10,9 @@ from typing import Callable
 log = logging.getLogger(__name__)
 
 POLL_S = 0.2
+#: Listen backlog: a burst of connects (a client pool, a test opening many sockets) is queued by the kernel
+#: instead of dropped, which would make each dropped client retry its SYN after a 1 s timeout.
+LISTEN_BACKLOG = max(socket.SOMAXCONN, 1024)
 
 
 class TcpService:
@@ -38,7 +41,7 @@ class TcpService:
         except OSError:
             listener.close()
             raise
-        listener.listen(8)
+        listener.listen(LISTEN_BACKLOG)
         listener.settimeout(POLL_S)
         self.port = listener.getsockname()[1]
         self._listener = listener
@@ -112,13 +115,29 @@ def recv_chunks(conn: socket.socket, stop: threading.Event, timeout_s: float = P
         yield data
 
 
-def recv_lines(conn: socket.socket, stop: threading.Event, max_line: int = 1 << 20):
-    """Yield newline-terminated lines (without the newline) until EOF or stop."""
-    buffer = b""
+def recv_lines(conn: socket.socket, stop: threading.Event, max_line: int = 1 << 16):
+    """Yield newline-terminated lines (without the newline) until EOF or stop.
+
+    A line longer than ``max_line`` bytes is discarded up to its newline and
+    yielded as ``None``, so the caller can refuse it and memory stays bounded.
+    """
+    buffer = bytearray()
+    overlong = False
     for data in recv_chunks(conn, stop):
         buffer += data
-        while b"\n" in buffer:
-            line, buffer = buffer.split(b"\n", 1)
-            yield line.decode("utf-8", "replace").rstrip("\r")
+        while True:
+            end = buffer.find(b"\n")
+            if end < 0:
+                break
+            line = bytes(buffer[:end])
+            del buffer[: end + 1]
+            if overlong:
+                overlong = False
+                yield None
+            elif len(line) > max_line:
+                yield None
+            else:
+                yield line.decode("utf-8", "replace").rstrip("\r")
         if len(buffer) > max_line:
-            buffer = b""
+            buffer.clear()
+            overlong = True

@@ -220,6 +220,11 @@ def struct_for_types(types: Sequence[str]) -> struct.Struct:
         raise ProtocolError(f"unknown RTDE type {exc.args[0]!r}") from None
 
 
+def recipe_payload_size(types: Sequence[str]) -> int:
+    """Bytes of a data package payload (recipe id included) for a recipe of ``types``."""
+    return 1 + struct_for_types(types).size
+
+
 def _flatten(types: Sequence[str], values: Sequence) -> list:
     flat: list = []
     for rtde_type, value in zip(types, values, strict=True):

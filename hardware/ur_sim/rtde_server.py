@@ -9,6 +9,9 @@ recipes stream after every control cycle at their own frequency (at most the
 controller's).  A malformed message is answered with an error text message and
 ignored; an impossible header size (the stream cannot be re-synchronised)
 drops that client only.  A dropped client frees the input fields it owned.
+An output recipe whose data package would not fit RTDE's 16-bit size field is
+refused.  Any other fault in handling a message is logged and answered with an
+error text message; a fault while streaming to one client never starves the others.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import rtde_protocol as proto
-from .controller import UrController
+from .controller import UrController, describe_error
 from .netutil import TcpService
 
 log = logging.getLogger(__name__)
@@ -180,19 +183,29 @@ class RtdeServer:
                 self._text(client, f"unknown message type {msg_type}", proto.ERROR_MESSAGE)
         except proto.ProtocolError as exc:
             self._text(client, f"refused message type {msg_type}: {exc}", proto.ERROR_MESSAGE)
+        except OSError:
+            raise
+        except Exception as exc:  # a fault in one message must not cost the client its connection
+            log.exception("rtde: message type %d from %s failed", msg_type, client.peer)
+            self._text(client, f"could not handle message type {msg_type}: {describe_error(exc)}", proto.ERROR_MESSAGE)
 
     def _setup_outputs(self, client: RtdeClient, payload: bytes) -> None:
         frequency, names = proto.decode_output_setup(payload)
         types = [proto.OUTPUT_FIELDS.get(name, proto.NOT_FOUND) for name in names]
+        fits = proto.NOT_FOUND in types or proto.HEADER_SIZE + proto.recipe_payload_size(types) <= proto.MAX_MESSAGE_SIZE
         ok = (
             bool(names)
             and proto.NOT_FOUND not in types
+            and fits
             and not client.started
             and frequency > 0.0
             and len(client.outputs) < MAX_RECIPES
         )
         if not ok and client.started:
             self._text(client, "output setup refused while synchronisation runs", proto.ERROR_MESSAGE)
+        if not fits:
+            self._text(client, f"output setup refused: a data package of {len(names)} fields would exceed "
+                               f"{proto.MAX_MESSAGE_SIZE} bytes", proto.ERROR_MESSAGE)
         recipe_id = 0
         if ok:
             recipe_id = len(client.outputs) + 1
@@ -247,30 +260,39 @@ class RtdeServer:
         for client in self.clients:
             if not client.started or not client.outputs:
                 continue
-            slack = 0.5 * self.ctrl.period
-            due = [s for s in client.outputs.values() if now + slack >= s.next_due]
-            if not due:
-                continue
-            with self.ctrl.lock:
-                packets = [s.recipe.pack(self.ctrl.read_outputs(s.recipe.names)) for s in due]
-            for stream in due:
-                stream.next_due += stream.period
-                if stream.next_due < now - stream.period:
-                    stream.next_due = now + stream.period
-            frames = b"".join(proto.pack_message(proto.DATA_PACKAGE, p) for p in packets)
-            if not client.send_lock.acquire(timeout=SEND_TIMEOUT_S):
-                continue
             try:
-                if client.started:
-                    client.sock.sendall(frames)
-            except socket.timeout:
-                log.warning("rtde: client %s stopped reading, dropping it", client.peer)
+                self._stream(client, now)
+            except Exception as exc:  # one client's fault must not starve the others
+                log.exception("rtde: streaming to %s failed, dropping it", client.peer)
+                self._text(client, f"output stream failed, closing: {describe_error(exc)}", proto.ERROR_MESSAGE)
                 _drop(client)
-            except OSError:
-                log.debug("rtde: client %s went away", client.peer)
-                _drop(client)
-            finally:
-                client.send_lock.release()
+
+    def _stream(self, client: RtdeClient, now: float) -> None:
+        """Send ``client``'s due output recipes."""
+        slack = 0.5 * self.ctrl.period
+        due = [s for s in client.outputs.values() if now + slack >= s.next_due]
+        if not due:
+            return
+        with self.ctrl.lock:
+            packets = [s.recipe.pack(self.ctrl.read_outputs(s.recipe.names)) for s in due]
+        for stream in due:
+            stream.next_due += stream.period
+            if stream.next_due < now - stream.period:
+                stream.next_due = now + stream.period
+        frames = b"".join(proto.pack_message(proto.DATA_PACKAGE, p) for p in packets)
+        if not client.send_lock.acquire(timeout=SEND_TIMEOUT_S):
+            return
+        try:
+            if client.started:
+                client.sock.sendall(frames)
+        except socket.timeout:
+            log.warning("rtde: client %s stopped reading, dropping it", client.peer)
+            _drop(client)
+        except OSError:
+            log.debug("rtde: client %s went away", client.peer)
+            _drop(client)
+        finally:
+            client.send_lock.release()
 
 
 def _drop(client) -> None:

@@ -106,10 +106,11 @@ class TacTipServer:
     def _handle(self, conn: socket.socket, stop: threading.Event) -> None:
         from .netutil import recv_lines
 
-        for line in recv_lines(conn, stop):
-            if not line.strip():
-                continue
-            conn.sendall(self.reply(line))
+        for line in recv_lines(conn, stop, 1024):
+            if line is None:
+                conn.sendall(encode_reply({"error": "request longer than 1024 bytes; allowed: FRAME, STATE"}))
+            elif line.strip():
+                conn.sendall(self.reply(line))
 
 
 class UrSimTacTip:

@@ -2,7 +2,11 @@
 
 ``ScriptProgram`` runs the plain top-level statements of a program (register
 writes, movel/movej, stopl/stopj, sleep, set_tcp, textmsg); control flow,
-threads and other built-ins are skipped and logged.
+threads and other built-ins are skipped and logged (``UnsupportedStatement``).
+A supported statement that cannot run (a register address outside the real
+controller's range, an integer outside int32, a non-finite number, a division
+by zero, an expression too long or too deep) raises ``ScriptRuntimeError``,
+which ends the program with a runtime error as on a real controller.
 """
 
 from __future__ import annotations
@@ -11,13 +15,71 @@ import ast
 import math
 import operator
 import re
-from typing import Optional
+from typing import Callable, NamedTuple, Optional
 
-from .controller import Program, UrController, Waiter
+from .controller import Program, ScriptRuntimeError, UrController, Waiter
 
 DEFAULT_STOP_DECELERATION = 10.0
+#: Register counts of a PolyScope 5 (e-Series) controller, whose URScript manual gives the addresses
+#: 0-47 for integer and float registers and 0-127 for boolean ones (older CB3 manuals: 0-23 and 0-63;
+#: ur_rtde 1.6.5's upper-range registers need the larger ranges).
+N_INT_REGISTERS = 48
+N_FLOAT_REGISTERS = 48
+N_BOOL_REGISTERS = 128
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+#: Longest expression (characters) and deepest nesting the evaluator accepts; far above any plain
+#: statement ur_rtde sends, far below what would exhaust memory or the Python stack.
+MAX_EXPRESSION_CHARS = 4096
+MAX_EXPRESSION_DEPTH = 100
+
+
+class UnsupportedStatement(ValueError):
+    """Syntax or a function outside the emulated subset: the statement is skipped and logged."""
+
 
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def register_address(fn: str, value, count: int) -> int:
+    """``value`` as a register address of ``fn``, refused unless an integer in ``[0, count)``."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < count:
+        raise ScriptRuntimeError(f"{fn}: register address {_short(value)} is outside 0-{count - 1}")
+    return value
+
+
+def int32_value(fn: str, value) -> int:
+    """``value`` as an integer register value of ``fn``: an integer (or integral float) in int32."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not isinstance(value, int) or isinstance(value, bool) or not INT32_MIN <= value <= INT32_MAX:
+        raise ScriptRuntimeError(f"{fn}: value {_short(value)} is not an integer in [{INT32_MIN}, {INT32_MAX}]")
+    return value
+
+
+def finite_number(fn: str, what: str, value, positive: bool = False) -> float:
+    """``value`` as a finite float (``> 0`` with ``positive``), else a :class:`ScriptRuntimeError`."""
+    if not _is_number(value) or not math.isfinite(value) or (positive and not value > 0):
+        need = "a finite number > 0" if positive else "a finite number"
+        raise ScriptRuntimeError(f"{fn}: {what} must be {need}, got {_short(value)}")
+    return float(value)
+
+
+def number_list(fn: str, what: str, value, n: int = 6) -> list[float]:
+    """``value`` as a list of ``n`` finite floats (a pose or joint vector)."""
+    if not isinstance(value, list) or len(value) != n:
+        raise ScriptRuntimeError(f"{fn}: {what} must be a list of {n} numbers, got {_short(value)}")
+    return [finite_number(fn, what, v) for v in value]
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 class _Evaluator:
@@ -28,22 +90,36 @@ class _Evaluator:
 
     def __call__(self, text: str):
         text = re.sub(r"\bp\[", "[", text.strip())
-        return self._eval(ast.parse(text, mode="eval").body)
+        if len(text) > MAX_EXPRESSION_CHARS:
+            raise ScriptRuntimeError(f"expression of {len(text)} characters is longer than {MAX_EXPRESSION_CHARS}")
+        try:
+            tree = ast.parse(text, mode="eval")
+        except SyntaxError:
+            raise UnsupportedStatement("unsupported syntax") from None
+        except (ValueError, RecursionError, MemoryError) as exc:
+            raise ScriptRuntimeError(f"expression cannot be parsed: {type(exc).__name__}") from None
+        return self._eval(tree.body, 0)
 
-    def _eval(self, node):
+    def _eval(self, node, depth: int):
+        if depth > MAX_EXPRESSION_DEPTH:
+            raise ScriptRuntimeError(f"expression nested deeper than {MAX_EXPRESSION_DEPTH}")
+        depth += 1
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, bool)):
             return node.value
         if isinstance(node, ast.List):
-            return [self._eval(e) for e in node.elts]
+            return [self._eval(e, depth) for e in node.elts]
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-            value = self._eval(node.operand)
+            value = self._number(node.operand, depth)
             return -value if isinstance(node.op, ast.USub) else value
         if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-            return _BINOPS[type(node.op)](self._eval(node.left), self._eval(node.right))
+            left, right = self._number(node.left, depth), self._number(node.right, depth)
+            try:
+                return _BINOPS[type(node.op)](left, right)
+            except (ZeroDivisionError, OverflowError) as exc:
+                raise ScriptRuntimeError(f"arithmetic error: {exc}") from None
         if isinstance(node, ast.Name) and node.id == "pi":
             return math.pi
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and len(node.args) == 1:
-            index = int(self._eval(node.args[0]))
             reads = {
                 "read_output_integer_register": self.ctrl.output_int,
                 "read_output_float_register": self.ctrl.output_double,
@@ -51,8 +127,15 @@ class _Evaluator:
                 "read_input_float_register": self.ctrl.input_double,
             }
             if node.func.id in reads:
-                return reads[node.func.id][index]
-        raise ValueError("unsupported expression")
+                registers = reads[node.func.id]
+                return registers[register_address(node.func.id, self._eval(node.args[0], depth), len(registers))]
+        raise UnsupportedStatement("unsupported expression")
+
+    def _number(self, node, depth: int):
+        value = self._eval(node, depth)
+        if not _is_number(value):
+            raise ScriptRuntimeError(f"arithmetic needs numbers, got {_short(value)}")
+        return value
 
 
 _CALL_RE = re.compile(r"^(\w+)\((.*)\)$")
@@ -93,6 +176,7 @@ class ScriptProgram(Program):
         self._waiter: Optional[Waiter] = None
 
     def step(self, ctrl: UrController, dt: float) -> bool:
+        """Run statements until one blocks; a :class:`ScriptRuntimeError` ends the program (controller)."""
         if self._waiter is not None:
             if not self._waiter():
                 return True
@@ -102,8 +186,8 @@ class ScriptProgram(Program):
             self._index += 1
             try:
                 self._waiter = execute_statement(ctrl, statement, dt)
-            except (ValueError, SyntaxError, TypeError, IndexError, ZeroDivisionError):
-                ctrl.log(f"{self.name}: skipped unsupported statement {statement!r}")
+            except UnsupportedStatement:
+                ctrl.log(f"{self.name}: skipped unsupported statement {_short(statement)}")
                 continue
             if self._waiter is not None:
                 return True
@@ -129,54 +213,125 @@ def _top_level_statements(body: list[str]) -> list[str]:
 
 
 def execute_statement(ctrl: UrController, statement: str, dt: float = 0.0) -> Optional[Waiter]:
-    """Run one URScript statement on the controller; returns a waiter for blocking ones."""
-    evaluate = _Evaluator(ctrl)
+    """Run one URScript statement on the controller; returns a waiter for blocking ones.
+
+    Raises :class:`UnsupportedStatement` for what the subset does not emulate and
+    :class:`ScriptRuntimeError` (or another exception) for what a real controller
+    would stop the program for.
+    """
     match = _CALL_RE.match(statement)
     if not match:
-        raise ValueError("not a call")
+        raise UnsupportedStatement("not a call")
     fn, arg_text = match.groups()
+    handler = _STATEMENTS.get(fn)
+    if handler is None:
+        raise UnsupportedStatement(f"unsupported function {fn}")
     args, kwargs = _split_args(arg_text)
-    arm = ctrl.arm
-    if fn == "write_output_integer_register":
-        ctrl.output_int[int(evaluate(args[0]))] = int(evaluate(args[1]))
-    elif fn == "write_output_float_register":
-        ctrl.output_double[int(evaluate(args[0]))] = float(evaluate(args[1]))
-    elif fn == "write_output_boolean_register":
-        index = int(evaluate(args[0]))
-        value = args[1].strip() == "True" or bool(evaluate(args[1]))
-        ctrl.output_bits = ctrl.output_bits | (1 << index) if value else ctrl.output_bits & ~(1 << index)
-    elif fn in ("movel", "movej", "movep"):
-        target = evaluate(args[0])
-        accel = float(evaluate(kwargs.get("a", args[1] if len(args) > 1 else "1.2")))
-        speed = float(evaluate(kwargs.get("v", args[2] if len(args) > 2 else "0.25")))
-        is_pose = args[0].strip().startswith("p[")
-        if fn == "movej":
-            q = target if not is_pose else arm.inverse_kinematics(target)
-            if q is None:
-                raise ValueError("no inverse kinematics solution")
-            arm.move_joint(q, speed, accel)
-        else:
-            arm.move_linear(target if is_pose else arm.forward_kinematics(target), speed, accel)
-        return lambda: not arm.is_moving()
-    elif fn in ("stopl", "stopj"):
-        arm.stop(float(evaluate(args[0])) if args else DEFAULT_STOP_DECELERATION)
-        return lambda: not arm.is_moving()
-    elif fn == "sleep":
-        remaining = [float(evaluate(args[0]))]
+    return handler(ctrl, _Call(fn, arg_text, args, kwargs, _Evaluator(ctrl)))
 
-        def sleeping() -> bool:
-            remaining[0] -= ctrl.period
-            return remaining[0] <= 0.0
 
-        return sleeping
-    elif fn == "set_tcp":
-        arm.set_tcp(evaluate(args[0]))
-    elif fn == "textmsg":
-        ctrl.log(arg_text)
-    elif fn == "protective_stop":
-        ctrl.trigger_protective_stop("protective_stop() called by the program")
-    elif fn in ("sync", "set_payload", "set_gravity", "popup"):
-        pass
+class _Call(NamedTuple):
+    """One parsed call statement: function name, raw argument text, split arguments, their evaluator."""
+
+    fn: str
+    text: str
+    args: list[str]
+    kwargs: dict[str, str]
+    evaluate: _Evaluator
+
+    def arg(self, i: int, keyword: str = "", default: Optional[str] = None):
+        """The value of positional argument ``i`` (or ``keyword=``, or ``default``); missing: runtime error."""
+        if keyword in self.kwargs:
+            return self.evaluate(self.kwargs[keyword])
+        if i < len(self.args):
+            return self.evaluate(self.args[i])
+        if default is None:
+            raise ScriptRuntimeError(f"{self.fn}: missing argument {i + 1}")
+        return self.evaluate(default)
+
+
+def _write_int(ctrl: UrController, call: _Call) -> None:
+    address = register_address(call.fn, call.arg(0), N_INT_REGISTERS)
+    ctrl.output_int[address] = int32_value(call.fn, call.arg(1))
+
+
+def _write_float(ctrl: UrController, call: _Call) -> None:
+    address = register_address(call.fn, call.arg(0), N_FLOAT_REGISTERS)
+    ctrl.output_double[address] = finite_number(call.fn, "value", call.arg(1))
+
+
+def _write_bool(ctrl: UrController, call: _Call) -> None:
+    address = register_address(call.fn, call.arg(0), N_BOOL_REGISTERS)
+    value = call.arg(1)
+    if not isinstance(value, bool):
+        raise ScriptRuntimeError(f"{call.fn}: value must be True or False, got {_short(value)}")
+    ctrl.output_bits = ctrl.output_bits | (1 << address) if value else ctrl.output_bits & ~(1 << address)
+
+
+def _move(ctrl: UrController, call: _Call) -> Waiter:
+    fn, arm = call.fn, ctrl.arm
+    target = number_list(fn, "target", call.arg(0))
+    accel = finite_number(fn, "a", call.arg(1, "a", "1.2"), positive=True)
+    speed = finite_number(fn, "v", call.arg(2, "v", "0.25"), positive=True)
+    is_pose = call.args[0].strip().startswith("p[")
+    if fn == "movej":
+        q = target if not is_pose else arm.inverse_kinematics(target)
+        if q is None:
+            raise ScriptRuntimeError(f"{fn}: no inverse kinematics solution for {_short(target)}")
+        arm.move_joint(q, speed, accel)
     else:
-        raise ValueError(f"unsupported function {fn}")
+        arm.move_linear(target if is_pose else arm.forward_kinematics(target), speed, accel)
+    return lambda: not arm.is_moving()
+
+
+def _stop(ctrl: UrController, call: _Call) -> Waiter:
+    ctrl.arm.stop(finite_number(call.fn, "a", call.arg(0, "a", str(DEFAULT_STOP_DECELERATION)), positive=True))
+    return lambda: not ctrl.arm.is_moving()
+
+
+def _sleep(ctrl: UrController, call: _Call) -> Waiter:
+    remaining = [finite_number(call.fn, "time", call.arg(0))]
+    if remaining[0] < 0:
+        raise ScriptRuntimeError(f"{call.fn}: time must be >= 0, got {remaining[0]:g}")
+
+    def sleeping() -> bool:
+        remaining[0] -= ctrl.period
+        return remaining[0] <= 0.0
+
+    return sleeping
+
+
+def _set_tcp(ctrl: UrController, call: _Call) -> None:
+    ctrl.arm.set_tcp(number_list(call.fn, "pose", call.arg(0)))
+
+
+def _textmsg(ctrl: UrController, call: _Call) -> None:
+    ctrl.log(call.text)
+
+
+def _protective_stop(ctrl: UrController, call: _Call) -> None:
+    ctrl.trigger_protective_stop("protective_stop() called by the program")
+
+
+def _ignored(ctrl: UrController, call: _Call) -> None:
     return None
+
+
+_STATEMENTS: dict[str, Callable] = {
+    "write_output_integer_register": _write_int,
+    "write_output_float_register": _write_float,
+    "write_output_boolean_register": _write_bool,
+    "movel": _move,
+    "movej": _move,
+    "movep": _move,
+    "stopl": _stop,
+    "stopj": _stop,
+    "sleep": _sleep,
+    "set_tcp": _set_tcp,
+    "textmsg": _textmsg,
+    "protective_stop": _protective_stop,
+    "sync": _ignored,
+    "set_payload": _ignored,
+    "set_gravity": _ignored,
+    "popup": _ignored,
+}
