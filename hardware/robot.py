@@ -64,11 +64,19 @@ def rotvec_to_matrix_np(rv) -> np.ndarray:
 def as_transform(T, name: str = "T") -> np.ndarray:
     """Validate a rigid transform and return it as a float64 ``(4, 4)`` array.
 
-    Raises ``ValueError`` naming ``name`` when the shape is wrong, an entry is
-    not finite, the last row is not ``(0, 0, 0, 1)`` or the rotation block is
-    not a proper rotation (to :data:`ORTHONORMAL_TOL`).
+    Raises ``ValueError`` naming ``name`` when the entries are not real numbers
+    (bools, complex numbers, strings, ``None`` and other objects are refused),
+    the shape is wrong, an entry is not finite, the last row is not
+    ``(0, 0, 0, 1)`` or the rotation block is not a proper rotation (to
+    :data:`ORTHONORMAL_TOL`).
     """
-    T = np.asarray(T, dtype=np.float64)
+    try:
+        raw = np.asarray(T)
+    except (ValueError, TypeError) as e:  # ragged nesting
+        raise ValueError(f"{name} must be a 4x4 transform of real numbers, got {type(T).__name__}: {e}") from None
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be a 4x4 transform of real numbers, got dtype {raw.dtype} of shape {raw.shape}")
+    T = raw.astype(np.float64, copy=False)
     if T.shape != (4, 4):
         raise ValueError(f"{name} must be a 4x4 transform, got shape {T.shape}")
     if not np.all(np.isfinite(T)):

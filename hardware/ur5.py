@@ -38,6 +38,7 @@ from mjx_push.hardware.robot import (
     matrix_to_rotvec_np,
     rotvec_to_matrix_np,
 )
+from mjx_push.hardware.safety import SafetyViolation, motion_scalar
 
 #: Bits of ``getSafetyStatusBits`` that mean the arm is stopped by its safety system.
 SAFETY_STOP_BITS = {
@@ -105,7 +106,11 @@ class UR5(Robot):
     objects with the same methods to test without a robot. On construction
     the controller TCP is set to ``config.tcp_offset`` (see the module
     docstring). Speeds and accelerations are in mm/s and mm/s^2 here and are
-    clamped to ``config.safety``'s caps before they are sent in m/s, m/s^2.
+    clamped to ``config.safety``'s caps before they are sent in m/s, m/s^2;
+    one that is not a finite number > 0 (a bool, an array, zero, NaN, ...)
+    stops the arm and raises :class:`~mjx_push.hardware.safety.SafetyViolation`
+    before anything is sent. A measured pose that is not 6 finite numbers
+    raises ``ValueError``.
     """
 
     def __init__(self, config: RobotConfig | None = None, *, control=None, receive=None):
@@ -157,10 +162,12 @@ class UR5(Robot):
     def _motion(self, speed_mm_s: float | None, accel_mm_s2: float | None) -> tuple[float, float]:
         """Tool speed (m/s) and acceleration (m/s^2) for a move, clamped to the safety caps."""
         s, lim = self.config, self.config.safety
-        v = s.linear_speed_mm_s if speed_mm_s is None else float(speed_mm_s)
-        a = s.linear_accel_mm_s2 if accel_mm_s2 is None else float(accel_mm_s2)
-        if not (v > 0 and a > 0):
-            raise ValueError(f"speed and acceleration must be > 0, got {v} mm/s, {a} mm/s^2")
+        try:
+            v = s.linear_speed_mm_s if speed_mm_s is None else motion_scalar("speed_mm_s", speed_mm_s, "mm/s")
+            a = s.linear_accel_mm_s2 if accel_mm_s2 is None else motion_scalar("accel_mm_s2", accel_mm_s2, "mm/s^2")
+        except SafetyViolation:
+            self.stop()
+            raise
         v = min(v, lim.max_linear_speed_mm_s)
         a = min(a, lim.max_linear_accel_mm_s2)
         return v / geometry.MM_PER_M, a / geometry.MM_PER_M
@@ -202,7 +209,15 @@ class UR5(Robot):
             raise RobotError("UR5 is closed")
         if not self._receive.isConnected():
             raise RobotDisconnected(f"lost the RTDE receive connection to {self.config.ip}")
-        return ur_pose_to_matrix(self._receive.getActualTCPPose())
+        reported = self._receive.getActualTCPPose()
+        try:
+            pose = np.asarray(reported, dtype=np.float64)
+        except (ValueError, TypeError):
+            pose = np.full(0, np.nan)
+        if pose.shape != (6,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"getActualTCPPose: expected 6 finite numbers [x, y, z, rx, ry, rz], got {reported!r:.120}")
+        with np.errstate(over="ignore"):  # an absurd rotation vector overflows float32: refused just below
+            return as_transform(ur_pose_to_matrix(pose), "getActualTCPPose")
 
     def flange_pose(self) -> np.ndarray:
         """Measured tool-flange pose ``^B T_F`` (4x4, mm)."""

@@ -190,3 +190,19 @@ def test_check_frame_age():
     check_frame_age(10.0, 0.1, now=10.05)
     with pytest.raises(FrameTimeout, match="0.200 s old"):
         check_frame_age(10.0, 0.1, now=10.2)
+
+
+def test_implausible_measured_poses_and_endless_approaches_are_refused_with_a_stop():
+    huge = SafetyLimits(workspace_min_mm=(-1e5,) * 3, workspace_max_mm=(1e5,) * 3)
+    far = at_work([0, 0, 0])
+    far[:3, 3] += [20_000.0, 0.0, 0.0]  # 20 m from the base: a corrupt state
+    inner, fake = make_ur5(T0=far)
+    with pytest.raises(SafetyViolation, match="beyond any arm's reach") as e:
+        SafeRobot(inner, huge, W).move_to(far)
+    assert e.value.limit == "measured_pose" and fake.moves() == [] and fake.names()[-1] == "stopL"
+    inner, fake = make_ur5()
+    goal = at_work([0, 0, 0])
+    goal[:3, 3] += [30_000.0, 0.0, 0.0]  # in the huge box, but 1300+ approach steps away
+    with pytest.raises(SafetyViolation, match="more than the allowed 1000") as e:
+        SafeRobot(inner, huge, W).approach(goal)
+    assert e.value.limit == "approach" and fake.moves() == [] and fake.names()[-1] == "stopL"

@@ -9,6 +9,7 @@ import transforms3d.axangles as ax
 
 from mjx_push.hardware.config import RobotConfig, robot_config_from_dict
 from mjx_push.hardware.robot import ProtectiveStop, RobotDisconnected, RobotError
+from mjx_push.hardware.safety import SafetyViolation
 from mjx_push.hardware.ur5 import UR5, matrix_to_ur_pose, safety_stop_reasons
 
 PROTECTIVE_STOP_BIT = 1 << 2
@@ -82,7 +83,8 @@ class _Iface:
 
     # RTDEReceiveInterface
     def getActualTCPPose(self):
-        return list(self._f.tcp_pose)
+        pose = self._f.tcp_pose
+        return list(pose) if isinstance(pose, list) else pose  # tests may plant a corrupt state
 
     def isProtectiveStopped(self):
         return self._f.protective
@@ -139,8 +141,21 @@ def test_speed_and_accel_caps():
     assert v == pytest.approx(0.050) and a == pytest.approx(0.200)
     robot.move_to(start_matrix(), speed_mm_s=10.0)
     assert fake.moves()[-1][2] == pytest.approx(0.010)
-    with pytest.raises(ValueError):
-        robot.move_to(start_matrix(), speed_mm_s=0.0)
+    n = len(fake.moves())
+    for bad in ({"speed_mm_s": 0.0}, {"speed_mm_s": -5.0}, {"speed_mm_s": True}, {"speed_mm_s": np.array([10.0])},
+                {"accel_mm_s2": 0.0}, {"accel_mm_s2": -1.0}, {"accel_mm_s2": float("nan")}):
+        with pytest.raises(SafetyViolation):
+            robot.move_to(start_matrix(), **bad)
+        assert fake.names()[-1] == "stopL", bad
+    assert len(fake.moves()) == n
+
+
+def test_corrupt_measured_pose_is_a_value_error():
+    robot, fake = make_ur5()
+    for bad in ([float("nan")] * 6, [0.1] * 5, None, "pose", [[0.0] * 6]):
+        fake.tcp_pose = bad
+        with pytest.raises(ValueError, match="getActualTCPPose: expected 6 finite numbers"):
+            robot.sensor_pose()
 
 
 def test_tap_along_central_axis():
