@@ -7,6 +7,8 @@ or stalled connects (see the module docstrings of ``controller``,
 
 from __future__ import annotations
 
+import os
+import resource
 import selectors
 import socket
 import struct
@@ -18,6 +20,7 @@ import pytest
 from mjx_push.hardware.ur_sim import KinematicArm, UrController, UrSimServer
 from mjx_push.hardware.ur_sim import rtde_protocol as proto
 from mjx_push.hardware.ur_sim.control_script import RtdeControlProgram
+from mjx_push.hardware.ur_sim.netutil import POLL_S
 from mjx_push.hardware.ur_sim.script_server import MAX_LINE_CHARS, MAX_PROGRAM_LINES, ScriptParser
 from test_ur_sim_protocol import RawRtde, wait_until
 
@@ -300,3 +303,26 @@ def test_a_burst_of_connects_is_accepted_without_syn_retries(server):
             for sock in socks:
                 sock.close()
             selector.close()
+
+
+def test_running_out_of_file_descriptors_does_not_stop_the_accept_loop(server):
+    """accept() failing with EMFILE (too many open connections) once ended the dashboard's accept thread."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    held = []
+    try:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (len(os.listdir("/proc/self/fd")) + 8, hard))
+        for _ in range(16):  # client and server ends share this process's descriptors: both run out
+            try:
+                held.append(socket.create_connection((HOST, 29999), timeout=0.5))
+            except OSError:
+                break
+        time.sleep(3 * POLL_S)  # the accept thread meets EMFILE and must retry, not exit
+    finally:
+        for sock in held:
+            sock.close()
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+    d = Dashboard()
+    try:
+        assert d.ask("robotmode") == "Robotmode: RUNNING"
+    finally:
+        d.close()

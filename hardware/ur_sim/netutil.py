@@ -56,13 +56,24 @@ class TcpService:
                 conn, _ = self._listener.accept()
             except socket.timeout:
                 continue
-            except OSError:
-                break
-            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            thread = threading.Thread(target=self._serve, args=(conn,), name=f"ur_sim-{self.name}-conn", daemon=True)
-            with self._lock:
-                self._connections[conn] = thread
-            thread.start()
+            except OSError as exc:  # closed by stop(), or e.g. out of file descriptors: wait, then accept again
+                if self._stop.is_set():
+                    break
+                log.warning("%s: accept failed (%s); retrying", self.name, exc)
+                self._stop.wait(POLL_S)
+                continue
+            try:
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                thread = threading.Thread(target=self._serve, args=(conn,), name=f"ur_sim-{self.name}-conn",
+                                          daemon=True)
+                with self._lock:
+                    self._connections[conn] = thread
+                thread.start()
+            except (OSError, RuntimeError) as exc:  # the peer already left, or no thread can be started
+                log.warning("%s: could not serve a connection (%s)", self.name, exc)
+                with self._lock:
+                    self._connections.pop(conn, None)
+                conn.close()
 
     def _serve(self, conn: socket.socket) -> None:
         try:

@@ -28,6 +28,7 @@ request gets ``{"error": ...}`` and no image.
 from __future__ import annotations
 
 import json
+import logging
 import socket
 import struct
 import threading
@@ -35,6 +36,8 @@ import time
 from typing import Optional
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 #: Port of the simulated TacTip's frame server (next to the UR ports on the same address).
 TACTIP_PORT = 30100
@@ -110,7 +113,12 @@ class TacTipServer:
             if line is None:
                 conn.sendall(encode_reply({"error": "request longer than 1024 bytes; allowed: FRAME, STATE"}))
             elif line.strip():
-                conn.sendall(self.reply(line))
+                try:
+                    reply = self.reply(line)
+                except Exception as exc:  # a failed render answers an error; the connection serves on
+                    log.exception("ur_sim tactip: request %r failed", line[:100])
+                    reply = encode_reply({"error": f"{type(exc).__name__}: {str(exc)[:200]}"})
+                conn.sendall(reply)
 
 
 class UrSimTacTip:
