@@ -215,7 +215,9 @@ class UR5(Robot):
         except (ValueError, TypeError):
             pose = np.full(0, np.nan)
         if pose.shape != (6,) or not np.all(np.isfinite(pose)):
-            raise ValueError(f"getActualTCPPose: expected 6 finite numbers [x, y, z, rx, ry, rz], got {reported!r:.120}")
+            raise ValueError(
+                f"getActualTCPPose: expected 6 finite numbers [x, y, z, rx, ry, rz], got {reported!r:.120}"
+            )
         with np.errstate(over="ignore"):  # an absurd rotation vector overflows float32: refused just below
             return as_transform(ur_pose_to_matrix(pose), "getActualTCPPose")
 

@@ -61,4 +61,6 @@ def check_frame_age(t_frame: float, max_age_s: float, now: float | None = None) 
     now = time.monotonic() if now is None else now
     age = now - t_frame
     if age > max_age_s:
-        raise FrameTimeout(f"tactile frame is {age:.3f} s old, above the limit {max_age_s:.3f} s by {age - max_age_s:.3f} s")
+        raise FrameTimeout(
+            f"tactile frame is {age:.3f} s old, above the limit {max_age_s:.3f} s by {age - max_age_s:.3f} s"
+        )

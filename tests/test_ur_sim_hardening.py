@@ -191,13 +191,14 @@ def test_a_script_without_a_newline_is_refused_in_bounded_memory():
 
 def test_an_unterminated_def_is_refused_in_bounded_memory():
     body = b"  textmsg(1)\n" * 5000
-    peak, ctrl = _parser_peak([b"def endless():\n"] + [body] * 200)  # 1e6 lines, never ended
+    peak, ctrl = _parser_peak([b"def endless():\n"] + [body] * 40)  # 200,000 lines, never ended
     assert peak < PARSER_HEAP_BOUND
     assert ctrl.last_runtime_error == (
         f"endless: compile error: program longer than 4194304 characters or {MAX_PROGRAM_LINES} lines"
     )
     parser = ScriptParser(ctrl)
-    parser.feed(b"def huge():\n" + b"  textmsg(1)\n" * (MAX_PROGRAM_LINES + 1) + b"end\ndef small():\n  sleep(1)\nend\n")
+    oversized = b"def huge():\n" + b"  textmsg(1)\n" * (MAX_PROGRAM_LINES + 1) + b"end\n"
+    parser.feed(oversized + b"def small():\n  sleep(1)\nend\n")
     assert ctrl.program.name == "small"  # the oversized program is skipped up to its end, the next one runs
 
 

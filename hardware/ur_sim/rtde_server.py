@@ -192,7 +192,8 @@ class RtdeServer:
     def _setup_outputs(self, client: RtdeClient, payload: bytes) -> None:
         frequency, names = proto.decode_output_setup(payload)
         types = [proto.OUTPUT_FIELDS.get(name, proto.NOT_FOUND) for name in names]
-        fits = proto.NOT_FOUND in types or proto.HEADER_SIZE + proto.recipe_payload_size(types) <= proto.MAX_MESSAGE_SIZE
+        size = 0 if proto.NOT_FOUND in types else proto.HEADER_SIZE + proto.recipe_payload_size(types)
+        fits = size <= proto.MAX_MESSAGE_SIZE
         ok = (
             bool(names)
             and proto.NOT_FOUND not in types

@@ -130,7 +130,8 @@ class ScriptParser:
             return
         text = "\n".join(body)
         try:
-            program = RtdeControlProgram(text, name) if is_rtde_control_script(name, text) else ScriptProgram(name, body)
+            rtde_control = is_rtde_control_script(name, text)
+            program = RtdeControlProgram(text, name) if rtde_control else ScriptProgram(name, body)
         except Exception as exc:  # what URScript calls a compile error
             self._compile_error(name, describe_error(exc))
             return
