@@ -463,3 +463,21 @@ def test_corner_support_turns_the_large_square_too_slowly():
     feet = Physics()
     mesh = calibrate.turn_c("blue_square", 10.0, dataclasses.replace(feet, support="mesh"))
     assert mesh.rate_deg_per_mm < 0.7 * calibrate.turn_c("blue_square", 10.0, feet).rate_deg_per_mm
+
+
+@pytest.mark.parametrize("name", ["blue_square", "mustard_bottle", "mug"])
+@pytest.mark.parametrize("kind", surfaces.SURFACE_KINDS)
+def test_shipped_mjcf_is_the_physics_the_simulator_runs(name, kind):
+    """Each exported scene (scenes/mjcf, what a user opens in mujoco.viewer) has the runtime model's options and
+    contact pairs: the default physics config, built the way the engine builds it."""
+    from mjx_push.physics import Physics
+
+    shipped = mujoco.MjModel.from_xml_path(str(export.DEFAULT_OUT / f"{name}_{kind}.xml"))
+    runtime, _ = builder.build_model(name, kind, Physics())
+    for f in ("timestep", "iterations", "ls_iterations", "cone", "impratio", "integrator", "solver", "tolerance"):
+        assert getattr(shipped.opt, f) == getattr(runtime.opt, f), f
+    assert shipped.npair == runtime.npair
+    for f in ("pair_dim", "pair_friction", "pair_solref", "pair_solimp", "pair_margin", "pair_gap"):
+        np.testing.assert_allclose(getattr(shipped, f), getattr(runtime, f), rtol=1e-6, err_msg=f)
+    np.testing.assert_allclose(shipped.body_mass, runtime.body_mass, rtol=1e-6)
+    assert shipped.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and shipped.pair_dim.max() == Physics().tip_condim

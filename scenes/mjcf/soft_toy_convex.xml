@@ -1,9 +1,9 @@
 <mujoco model="mjx_push_soft_toy">
   <!-- mjx_push scene: object soft_toy, convex surface (python -m mjx_push.scenes.export) -->
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" solver="Newton" iterations="4" ls_iterations="6" cone="elliptic" impratio="1" integrator="Euler"/>
+  <option timestep="0.005" solver="Newton" iterations="10" ls_iterations="10" cone="elliptic" impratio="1.0" integrator="Euler"/>
   <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
-  <custom><numeric name="max_contact_points" data="23"/></custom>
+  <custom><numeric name="max_contact_points" data="12"/></custom>
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="visual"><geom group="1" mass="0" density="0"/></default>
@@ -42,8 +42,8 @@
     </body>
   </worldbody>
   <contact>
-    <pair name="tip_soft_toy_part0" geom1="tip" geom2="soft_toy_part0" condim="3" margin="0" gap="0" friction="0.36 0.36 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
-    <pair name="tip_soft_toy_part1" geom1="tip" geom2="soft_toy_part1" condim="3" margin="0" gap="0" friction="0.36 0.36 0.005 0.0001 0.0001" solref="0.015 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="tip_soft_toy_part0" geom1="tip" geom2="soft_toy_part0" condim="4" margin="0" gap="0" friction="0.36 0.36 0.005 0.0001 0.0001" solref="0.045 1" solimp="0.9 0.95 0.001 0.5 2"/>
+    <pair name="tip_soft_toy_part1" geom1="tip" geom2="soft_toy_part1" condim="4" margin="0" gap="0" friction="0.36 0.36 0.005 0.0001 0.0001" solref="0.045 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <pair name="foot0_surface" geom1="surface" geom2="foot0" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <pair name="foot1_surface" geom1="surface" geom2="foot1" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
     <pair name="foot2_surface" geom1="surface" geom2="foot2" condim="3" margin="0" gap="0" friction="0.6 0.6 0.005 0.0001 0.0001" solref="0.065 1" solimp="0.9 0.95 0.001 0.5 2"/>
