@@ -300,10 +300,16 @@ class ObjectSpec:
     tip_friction: float = SKIN_ON_PLASTIC_FRICTION
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
     source: str = ""
+    #: Centre of mass (object frame, mm) when it is known (a mesh's, or measured); None: the parts' at uniform
+    #: density (:func:`object_mass_properties`).
+    com_mm: tuple[float, float, float] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "parts", tuple(self.parts))
         object.__setattr__(self, "rgba", tuple(float(c) for c in self.rgba))
+        if self.com_mm is not None:
+            com = _float_array(self.com_mm, "com_mm", "3 numbers")
+            object.__setattr__(self, "com_mm", tuple(float(c) for c in np.ravel(com)))
         validate_object(self)
 
 
@@ -325,6 +331,24 @@ def validate_object(spec: ObjectSpec) -> None:
             raise ValueError(f"{who}: {fname}: must be a finite number > 0, got {val!r}")
     if len(spec.rgba) != 4 or not all(0.0 <= c <= 1.0 for c in spec.rgba):
         raise ValueError(f"{who}: rgba: must be 4 values in [0, 1], got {spec.rgba!r}")
+    if spec.com_mm is not None:
+        _check_com(spec, who)
+
+
+def _check_com(spec: ObjectSpec, who: str) -> None:
+    """A given centre of mass must be finite, within the parts' height and above the base's support polygon
+    (elsewhere the object would topple at rest)."""
+    com = np.asarray(spec.com_mm)
+    if com.shape != (3,) or not np.all(np.isfinite(com)):
+        raise ValueError(f"{who}: com_mm: must be 3 finite numbers (x, y, z mm), got {spec.com_mm!r}")
+    z_top = max(p.z_max_mm for p in spec.parts)
+    if not 0.0 < com[2] < z_top:
+        raise ValueError(f"{who}: com_mm: z = {com[2]:g} mm must lie within the object's height (0, {z_top:g})")
+    z0 = min(p.z_min_mm for p in spec.parts)
+    base = convex_hull_mm(np.concatenate([np.asarray(p.vertices_mm) for p in spec.parts if p.z_min_mm == z0]))
+    if not _inside_convex(base, com[None, :2])[0]:
+        raise ValueError(f"{who}: com_mm: (x, y) = ({com[0]:g}, {com[1]:g}) mm is outside the base's support "
+                         "polygon; the object would topple")
 
 
 # --- derived geometry ----------------------------------------------------------
@@ -349,15 +373,10 @@ def object_outline_mm(spec: ObjectSpec) -> np.ndarray:
     return convex_hull_mm(np.concatenate([np.asarray(p.vertices_mm) for p in spec.parts]))
 
 
-def object_notch_mm(spec: ObjectSpec, length_mm: float = NOTCH_LENGTH_MM) -> np.ndarray:
-    """Orientation notch ``(2, 2)``: from the outline's crossing of the object's +x axis, inward along -x.
-
-    Row 0 lies on the outline, row 1 ``length_mm`` inside it (at most half-way
-    to the origin), as in the paper's Figure 11 plots.
-    """
-    hull = object_outline_mm(spec)
+def _x_axis_exit(poly) -> float | None:
+    """The farthest ``t > 0`` at which the object's +x axis crosses the boundary of polygon ``poly``, or None."""
     best = None
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
         # Solve a + s (b - a) = (t, 0), s in [0, 1], t > 0.
         dy = b[1] - a[1]
         if abs(dy) < 1e-12:
@@ -367,8 +386,23 @@ def object_notch_mm(spec: ObjectSpec, length_mm: float = NOTCH_LENGTH_MM) -> np.
             t = a[0] + s * (b[0] - a[0])
             if t > 0 and (best is None or t > best):
                 best = t
+    return best
+
+
+def object_notch_mm(spec: ObjectSpec, length_mm: float = NOTCH_LENGTH_MM) -> np.ndarray:
+    """Orientation notch ``(2, 2)``: from the outline's crossing of the object's +x axis, inward along -x.
+
+    Row 0 lies on the outline, row 1 ``length_mm`` inside it (at most half-way
+    to the origin), as in the paper's Figure 11 plots. Where the convex hull's
+    crossing lies on no part (a non-convex object, e.g. an L), the farthest
+    part's crossing is used instead, so the notch stays on the object.
+    """
+    best = _x_axis_exit(object_outline_mm(spec))
     if best is None:
         raise ValueError(f"ObjectSpec {spec.name!r}: outline does not enclose the origin; cannot place the notch")
+    exits = [t for t in (_x_axis_exit(np.asarray(p.vertices_mm)) for p in spec.parts) if t is not None]
+    if exits and max(exits) < best - 1e-9 * max(1.0, best):
+        best = max(exits)
     inner = best - min(length_mm, 0.5 * best)
     return np.array([[best, 0.0], [inner, 0.0]])
 
@@ -409,7 +443,8 @@ def _part_moments(p):
 def object_mass_properties(spec: ObjectSpec) -> MassProperties:
     """Mass, COM and inertia of the union of parts at uniform density (``mass_kg`` split by volume).
 
-    Parts are assumed not to overlap (overlap would be counted twice).
+    Parts are assumed not to overlap (overlap would be counted twice). With ``spec.com_mm`` given, the COM is
+    that point and the inertia the uniform body's about it.
     """
     vols = np.array([p.volume_mm3 for p in spec.parts])
     rho = spec.mass_kg / vols.sum()  # kg / mm^3
@@ -432,6 +467,10 @@ def object_mass_properties(spec: ObjectSpec) -> MassProperties:
     com = m1 / spec.mass_kg
     second_com = m2 - spec.mass_kg * np.outer(com, com)
     inertia = np.trace(second_com) * np.eye(3) - second_com
+    if spec.com_mm is not None:  # the uniform body's inertia about the given centre (parallel axes)
+        d = np.asarray(spec.com_mm) - com
+        inertia = inertia + spec.mass_kg * (float(d @ d) * np.eye(3) - np.outer(d, d))
+        com = np.asarray(spec.com_mm, np.float64)
     return MassProperties(
         mass_kg=float(spec.mass_kg),
         com_mm=com,
