@@ -210,3 +210,29 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
     for f in OBJECT_BODY_FIELDS:
         getattr(model, f)[b] = rows[f]
     return model, index
+
+
+def _most_vertices(spec) -> int:
+    """The largest polygon of ``spec``'s contact geometry (``contact.prism_set`` counts a cylinder as 3)."""
+    return max(3 if isinstance(p, objects_mod.Cylinder) else len(p.vertices_mm) for p in spec.parts)
+
+
+def slot_misfit(u: UnionModel, obj) -> str | None:
+    """Why object ``obj`` (a name or ``ObjectSpec``) cannot be a variant of ``u``'s compiled program without
+    changing its shapes (slots, padded hulls, padded contact geometry), or None if it fits."""
+    spec = obj if isinstance(obj, objects_mod.ObjectSpec) else objects_mod.get_object(obj)
+    ps, cs = _split(spec)
+    if len(ps) > u.mesh_slots or len(cs) > u.cylinder_slots:
+        return (f"{len(ps)} prisms and {len(cs)} cylinders; the union has {u.mesh_slots} mesh and "
+                f"{u.cylinder_slots} cylinder slots")
+    if len(spec.parts) > u.max_parts:
+        return f"{len(spec.parts)} parts; the union's contact geometry has {u.max_parts}"
+    most = max(_most_vertices(s) for s in u.objects)
+    if _most_vertices(spec) > most:
+        return f"a part of {_most_vertices(spec)} vertices; the union's largest has {most}"
+    _, n_faces, n_points, _ = next(iter(u.rows.values()))["mesh_face"].shape
+    own, _ = builder.build_model(spec, "planar", dataclasses.replace(u.options, include_visuals=False))
+    for f, _ in _hulls(own, [_geom_id(own, f"{spec.name}_part{i}") for i, _ in ps]):
+        if f.shape[0] > n_faces or f.shape[1] > n_points:
+            return f"a hull of {f.shape[0]} faces x {f.shape[1]} points; the union pads hulls to {n_faces} x {n_points}"
+    return None
