@@ -20,6 +20,7 @@ import numpy as np
 
 from mjx_push import contact, frames
 from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import polygons as scene_polygons
 from mjx_push.scenes import surfaces as scene_surfaces
 
 PLACEMENT_MODES = ("face", "corner", "yaw")
@@ -41,7 +42,8 @@ class Placement:
     """How the object faces the tip.
 
     ``mode``: ``face`` (the side whose outward normal is nearest the object's
-    -x faces the tip, turned by ``angle_deg``), ``corner`` (the outline vertex
+    -x faces the tip, turned by ``angle_deg``; a side of the largest part, or of
+    the footprint's true outline where several parts rest on the surface), ``corner`` (the outline vertex
     nearest the object's -x direction points at the tip, turned by
     ``angle_deg``), or ``yaw`` (the object's x axis at ``angle_deg`` from the
     sensor's heading; the footprint centroid on the axis). ``offset_mm`` moves
@@ -77,8 +79,11 @@ def _reference(spec, mode):
         k = int(np.argmax(hull @ np.array([-1.0, 0.0]) / np.linalg.norm(hull, axis=1)))
         v = hull[k]
         return v, v / np.linalg.norm(v)
-    part = max(spec.parts, key=lambda p: p.volume_mm3)
-    v = np.asarray(part.vertices_mm, np.float64)
+    z0 = min(p.z_min_mm for p in spec.parts)
+    if sum(p.z_min_mm == z0 for p in spec.parts) > 1:  # a footprint of several parts (a T, an L): its true outline
+        v = scene_polygons.footprint_outline_mm(spec)
+    else:
+        v = np.asarray(max(spec.parts, key=lambda p: p.volume_mm3).vertices_mm, np.float64)
     e = np.roll(v, -1, axis=0) - v
     normals = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1, keepdims=True)
     k = int(np.argmax(normals @ np.array([-1.0, 0.0])))

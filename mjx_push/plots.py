@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjx_push.scenes import objects as scene_objects  # noqa: E402
+from mjx_push.scenes import polygons as scene_polygons  # noqa: E402
 
 STATUS_COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:red", 4: "tab:purple", 5: "black"}
 
@@ -32,12 +33,13 @@ def draw_trial(ax, rec: dict, i: int, obj, target_yz, every: int = 5, colour="ta
     ax.plot(s[:, 1], s[:, 2], "-", color=colour, lw=1.2, label=label)
     ax.plot(o[:, 1], o[:, 2], "--", color=colour, lw=0.8, alpha=0.8)
     if outlines:
-        outline = scene_objects.object_outline_mm(obj)
+        rings = scene_polygons.top_view_outlines_mm(obj)  # the true outline: a T block as a T
         notch = scene_objects.object_notch_mm(obj)
         head = np.asarray(rec["object_heading_deg"][i, :n])
         for k in range(0, n, every):
-            poly = _outline_at(outline, o[k, 1:3], head[k])
-            ax.fill(poly[:, 0], poly[:, 1], facecolor=colour, alpha=0.06, edgecolor=colour, lw=0.5)
+            for ring in rings:
+                poly = _outline_at(ring, o[k, 1:3], head[k])
+                ax.fill(poly[:, 0], poly[:, 1], facecolor=colour, alpha=0.06, edgecolor=colour, lw=0.5)
             nt = _outline_at(notch, o[k, 1:3], head[k])
             ax.plot(nt[:, 0], nt[:, 1], "-", color=colour, lw=0.8)
     return n
