@@ -89,3 +89,19 @@ def test_pushes_in_mjx(name, cfg):
     path = rec["object_pos_w"][0, act]
     travel = np.linalg.norm(path[-1, 1:] - path[0, 1:])  # in the surface plane (work y, z)
     assert travel > MIN_PUSH_MM, travel
+
+
+def test_trajectory_plot_draws_the_true_outline():
+    import matplotlib.pyplot as plt
+
+    from mjx_push import plots
+
+    spec = example("t_block")
+    n = 6
+    rec = {"active": np.ones((1, n), bool), "sensor_pos_w": np.zeros((1, n, 3)),
+           "object_pos_w": np.zeros((1, n, 3)), "object_heading_deg": np.full((1, n), 90.0)}
+    fig, ax = plt.subplots()
+    plots.draw_trial(ax, rec, 0, spec, (200, 400), every=5)
+    xy = ax.patches[0].get_xy()
+    assert len(np.unique(np.round(xy, 6), axis=0)) == 8  # drawn as a T (8 corners), not as its 6-cornered hull
+    plt.close(fig)
