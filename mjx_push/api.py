@@ -49,7 +49,7 @@ def make_scenario(**fields) -> Scenario:
     try:
         return Scenario(**fields)
     except validation.ValidationError as e:
-        raise ScenarioError(validation.describe(e)) from None
+        raise ScenarioError(validation.describe(e, model=Scenario, root="scenario")) from None
 
 
 def run(scenario: Scenario, gains=None, options: RunOptions | None = None, trial_overrides: dict | None = None

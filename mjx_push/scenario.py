@@ -40,6 +40,7 @@ from pydantic import BeforeValidator, ConfigDict, Field, ValidationInfo, field_v
 
 from mjx_push import control, frames, paper, placement, randomize, schedule, trial, validation
 from mjx_push.physics import Physics
+from mjx_push.scenes import object_files
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 from mjx_push.validation import F32, Seed, Strict, Vec6
@@ -132,65 +133,19 @@ def _numbers(v: Any) -> Any:
     return (v,) if isinstance(v, (int, float)) and not isinstance(v, bool) else (tuple(v) if isinstance(v, list) else v)
 
 
-def _object(v: Any) -> Any:
-    """A built-in name or a custom object's mapping as an ``ObjectSpec`` (anything else is left to the type)."""
-    if isinstance(v, str):
-        if v not in scene_objects.BUILTIN_OBJECTS:
-            raise ValueError(f"unknown built-in {validation.show(v)}; allowed: {sorted(scene_objects.BUILTIN_OBJECTS)} "
-                             "or a custom object mapping")
-        return scene_objects.BUILTIN_OBJECTS[v]
-    if isinstance(v, dict):
-        return validation.validate(CustomObject, v, "object").spec()
-    return v
-
-
-class CustomObject(Strict):
-    """A custom object of a scenario file: a convex prism (``vertices_mm``) or a cylinder (``radius_mm``)."""
-
-    name: str = Field("custom", pattern=r"^[A-Za-z][A-Za-z0-9_]*$", max_length=60)
-    vertices_mm: validation.seq(validation.seq(F32)) | None = Field(None, min_length=3, max_length=64)
-    radius_mm: F32 | None = Field(None, ge=2.0, le=500.0)
-    height_mm: F32 = Field(ge=1.0, le=1000.0)
-    mass_kg: F32 = Field(gt=0.0, le=100.0)
-    friction: F32 = Field(gt=0.0, le=5.0)
-    tip_friction: F32 = Field(scene_objects.SKIN_ON_PLASTIC_FRICTION, gt=0.0, le=5.0)
-    rgba: validation.seq(F32) = (0.6, 0.6, 0.6, 1.0)
-
-    @model_validator(mode="after")
-    def _one_shape(self):
-        if (self.vertices_mm is None) == (self.radius_mm is None):
-            raise ValueError("a custom object needs exactly one of vertices_mm (a prism) or radius_mm (a cylinder)")
-        return self
-
-    def spec(self) -> scene_objects.ObjectSpec:
-        """The object, built and checked (``ValueError`` naming the field)."""
-        kw = {"tip_friction": self.tip_friction, "rgba": self.rgba}
-        try:
-            if self.radius_mm is not None:
-                return scene_objects.cylinder_object(self.name, self.radius_mm, self.height_mm, self.mass_kg,
-                                                     self.friction, **kw)
-            if any(len(p) != 2 for p in self.vertices_mm):
-                raise ValueError("vertices_mm: each vertex is an [x, y] pair (mm)")
-            return scene_objects.polygon_prism(self.name, self.vertices_mm, self.height_mm, self.mass_kg,
-                                               self.friction, **kw)
-        except ValueError as e:
-            raise ValueError(f"object: {e}") from None
-
-
-def resolve_object(v: Any) -> scene_objects.ObjectSpec:
-    """A scenario's ``object``: a built-in name, a custom object's mapping or an ``ObjectSpec``, checked
-    (``ScenarioError`` naming the field)."""
+def resolve_object(v: Any, base_dir=None) -> scene_objects.ObjectSpec:
+    """A scenario's ``object`` in any form (:mod:`mjx_push.scenes.object_files`: a built-in name, an object
+    file, a polygon, a cylinder, parts, a mesh) or an ``ObjectSpec``; ``ScenarioError`` names the field."""
+    if isinstance(v, scene_objects.ObjectSpec):
+        return v
     try:
-        got = _object(v)
+        return object_files.object_from_mapping(v, base_dir)
     except ValueError as e:
-        raise ScenarioError(f"object: {e}") from None
-    if not isinstance(got, scene_objects.ObjectSpec):
-        raise ScenarioError(f"object: expected a built-in name or a mapping, got {validation.show(v)}")
-    return got
+        msg = str(e)
+        raise ScenarioError(msg if msg.startswith("object") else f"object: {msg}") from None
 
 
 Numbers = Annotated[tuple[F32, ...], BeforeValidator(_numbers), Field(min_length=1, max_length=1000)]
-ObjectField = Annotated[scene_objects.ObjectSpec, BeforeValidator(_object)]
 
 
 class Scenario(Strict):
@@ -202,7 +157,7 @@ class Scenario(Strict):
 
     name: str = Field("scenario", min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.+-]+$")
     surface: Literal["planar", "convex", "concave"] = "planar"
-    object: ObjectField
+    object: scene_objects.ObjectSpec
     start: Vec6 = paper.STARTS_W["start1"]
     target: Vec6 = paper.TARGET_W
     placement: Literal["face", "corner", "yaw"] = "face"
@@ -217,6 +172,14 @@ class Scenario(Strict):
     randomization: Randomization = Randomization()
     physics: Physics = Physics()
     sheet: Sheet = Sheet()
+
+    @field_validator("object", mode="before")
+    @classmethod
+    def _object(cls, v, info: ValidationInfo):
+        try:
+            return resolve_object(v, (info.context or {}).get("base_dir"))
+        except ScenarioError as e:
+            raise ValueError(str(e).removeprefix("object: ").removeprefix("object.")) from None
 
     @field_validator("start", "target")
     @classmethod
@@ -336,7 +299,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
     try:
         return Scenario.model_validate(d, context={"base_dir": base_dir})
     except validation.ValidationError as e:
-        raise ScenarioError(validation.describe(e)) from None
+        raise ScenarioError(validation.describe(e, model=Scenario, root="scenario")) from None
 
 
 def load_scenario(path) -> Scenario:

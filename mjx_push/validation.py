@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import math
+import re
 import reprlib
 from pathlib import Path
 from typing import Annotated, Any
@@ -47,21 +48,22 @@ def _float32(x: float) -> float:
     return x
 
 
-def _as_tuple(v: Any) -> Any:
+def as_tuple(v: Any) -> Any:
+    """A YAML list as a tuple (the form frozen configs hold); anything else as it is."""
     return tuple(v) if isinstance(v, list) else v
 
 
 #: A finite number representable in float32 (ints accepted; bools, strings and None are not).
 F32 = Annotated[float, AfterValidator(_float32)]
 #: A sequence of them, given as a YAML list.
-Vec = Annotated[tuple[F32, ...], BeforeValidator(_as_tuple)]
-Vec6 = Annotated[tuple[F32, F32, F32, F32, F32, F32], BeforeValidator(_as_tuple)]
+Vec = Annotated[tuple[F32, ...], BeforeValidator(as_tuple)]
+Vec6 = Annotated[tuple[F32, F32, F32, F32, F32, F32], BeforeValidator(as_tuple)]
 Seed = Annotated[int, Field(ge=0, le=SEED_MAX)]
 
 
 def seq(item) -> Any:
     """A tuple of ``item`` given as a YAML list."""
-    return Annotated[tuple[item, ...], BeforeValidator(_as_tuple)]
+    return Annotated[tuple[item, ...], BeforeValidator(as_tuple)]
 
 
 class Strict(BaseModel):
@@ -71,32 +73,131 @@ class Strict(BaseModel):
                               hide_input_in_errors=True)
 
 
+_WRAPPERS = ("function-after", "function-before", "function-wrap")
+
+
+def _clean_loc(loc) -> tuple:
+    return tuple(p for p in loc if p not in _WRAPPERS and not str(p).startswith(("tagged-union", "union[")))
+
+
 def _where(prefix: str, loc) -> str:
     out = prefix
-    for part in loc:
+    for part in _clean_loc(loc):
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("function-after", "function-before", "function-wrap") or str(part).startswith("tagged-union"):
-            continue
         else:
             out = f"{out}.{part}" if out else str(part)
     return out or "input"
 
 
-def describe(e: ValidationError, prefix: str = "") -> str:
-    """The first of pydantic's errors as ``FIELD: message (got VALUE)``."""
-    err = e.errors(include_url=False, include_context=False)[0]
-    where = _where(prefix, err["loc"])
-    msg = err["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+def _submodel(model, loc):
+    """The model class (or None) whose field ``loc`` names, walking nested models and sequences."""
+    field = None
+    for part in _clean_loc(loc):
+        if isinstance(part, int) or model is None:
+            continue
+        field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+        if field is None:
+            return None, None
+        ann = field.annotation
+        nxt = None
+        for t in (ann, *getattr(ann, "__args__", ())):
+            if isinstance(t, type) and issubclass(t, BaseModel):
+                nxt = t
+        model = nxt
+    return model, field
+
+
+def _bounds(field) -> tuple:
+    lo = hi = None
+    lo_open = hi_open = False
+    for m in getattr(field, "metadata", ()):
+        for name, attr, is_lo, is_open in (("Ge", "ge", True, False), ("Gt", "gt", True, True),
+                                           ("Le", "le", False, False), ("Lt", "lt", False, True)):
+            if type(m).__name__ == name:
+                if is_lo:
+                    lo, lo_open = getattr(m, attr), is_open
+                else:
+                    hi, hi_open = getattr(m, attr), is_open
+    return lo, lo_open, hi, hi_open
+
+
+def _num(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _range_text(field, fallback: str) -> str:
+    lo, lo_open, hi, hi_open = _bounds(field)
+    if lo is not None and hi is not None:
+        return f"must be in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}{')' if hi_open else ']'}"
+    return fallback
+
+
+def _choices(expected: str) -> list:
+    quoted = re.findall(r"'((?:[^'\\]|\\.)*)'", expected)
+    return quoted or [int(x) for x in re.findall(r"-?\d+", expected)]
+
+
+def _message(err: dict, field) -> str:
+    kind, ctx, value = err["type"], err.get("ctx") or {}, err.get("input")
+    got = f"got {show(value)}"
+    if kind == "literal_error":
+        return f"{show(value)} is not one of {_choices(str(ctx.get('expected', '')))}"
+    if kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
+        op = {"greater_than_equal": ">=", "greater_than": ">", "less_than_equal": "<=", "less_than": "<"}[kind]
+        bound = next(iter(ctx.values()), "")
+        return f"{_range_text(field, f'must be {op} {bound}')}, {got}"
+    if kind in ("float_type", "float_parsing"):
+        return f"expected a number, {got}"
+    if kind in ("int_type", "int_parsing", "int_from_float"):
+        return f"expected an integer, {got}"
+    if kind == "finite_number":
+        return f"must be a finite number, {got}"
+    if kind in ("bool_type", "bool_parsing"):
+        return f"expected true or false, {got}"
+    if kind in ("string_type",):
+        return f"expected a string, {got}"
+    if kind in ("tuple_type", "list_type"):
+        return f"expected a list, {got}"
+    if kind in ("dict_type", "model_type", "model_attributes_type"):
+        return f"expected a mapping, {got}"
+    if kind == "too_short":
+        n = ctx.get("min_length", 1)
+        return "must not be empty" if n == 1 else f"needs at least {n} items, {got}"
+    if kind == "too_long":
+        return f"at most {ctx.get('max_length')} items, {got}"
+    if kind == "string_pattern_mismatch":
+        return f"must match {ctx.get('pattern')}, {got}"
+    msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
+    if kind == "value_error" and (isinstance(value, (dict, list, tuple)) or str(value) in msg):
+        return msg
+    return f"{msg} ({got})"
+
+
+def describe(e: ValidationError, prefix: str = "", model=None, root: str = "input") -> str:
+    """The first of pydantic's errors as ``FIELD: message``, in this project's words (ranges, allowed values and
+    unknown keys named); ``model``: the validated class, for the allowed keys and a field's whole range;
+    ``root``: what an unknown top-level key is reported under."""
+    errors = e.errors(include_url=False)
+    err = errors[0]
+    loc = _clean_loc(err["loc"])
     if err["type"] == "extra_forbidden":
-        return f"{where}: unknown key"
+        parent = loc[:-1]
+        extra = sorted(str(x["loc"][-1]) for x in errors if x["type"] == "extra_forbidden"
+                       and _clean_loc(x["loc"])[:-1] == parent)
+        sub, _ = _submodel(model, parent) if parent else (model, None)
+        allowed = f"; allowed: {sorted(sub.model_fields)}" if sub is not None and hasattr(sub, "model_fields") else ""
+        return f"{_where(prefix, parent) if parent or prefix else root}: unknown key(s) {extra}{allowed}"
+    where = _where(prefix, loc)
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+        return f"{_where(prefix, loc[:-1])}: too few items (item {loc[-1]} is missing)"
     if err["type"] == "missing":
         return f"{where}: required"
-    if not err["loc"] and err["type"] == "value_error":  # a check across fields names its own fields
+    if not loc and err["type"] == "value_error":  # a check across fields names its own fields
+        msg = err["msg"].removeprefix("Value error, ")
         return f"{prefix}.{msg}" if prefix else msg
-    return f"{where}: {msg} (got {show(err.get('input'))})"
+    _, field = _submodel(model, loc)
+    return f"{where}: {_message(err, field)}"
 
 
 def validate(model: type[BaseModel], data: Any, prefix: str = "", error: type[Exception] = InputError):
@@ -108,7 +209,7 @@ def validate(model: type[BaseModel], data: Any, prefix: str = "", error: type[Ex
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise error(describe(e, prefix)) from None
+        raise error(describe(e, prefix, model)) from None
 
 
 def field_names(model: type[BaseModel]) -> list[str]:

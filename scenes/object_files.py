@@ -25,7 +25,7 @@ import dataclasses
 from pathlib import Path
 
 from mjx_push.scenes import compound, meshes, objects
-from mjx_push.yamlio import read_yaml
+from mjx_push.validation import read_yaml
 
 SHAPE_KEYS = ("vertices_mm", "radius_mm", "parts", "mesh")
 COMMON_KEYS = ("name", "friction", "tip_friction", "mass_kg", "density_g_cm3", "com_mm", "rgba")

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import transforms3d.euler as t3e
+import yaml
 
 from mjx_push import control, frames
 from mjx_push import geometry as g
@@ -38,9 +39,6 @@ class RefController:
         self.e_prev = None
         self.J = 0.0
         self.eps_prev = None
-        self.hold = 0.0  # bearing on entering the approach zone
-        self.J_hold = 0.0  # alignment integral on the last move before the zone
-        self.was_aligning = True
 
     def step(self, T_BS, contact, T_BT):
         g = self.g
@@ -54,20 +52,14 @@ class RefController:
         theta = np.rad2deg(np.arctan2(p[1], p[2]))
         r = np.linalg.norm(p[1:3])  # in the pushing plane (S'' yz), like the bearing
         eps = -theta
-        J_before = self.J
         if abs(eps) <= g["align_int_band"]:  # conditional integration (180 deg: every move, the paper's)
-            self.J = g["align_int_keep"] * self.J + eps
+            self.J = self.J + eps
         deps = 0.0 if self.eps_prev is None else eps - self.eps_prev
         self.eps_prev = eps
-        phi = np.rad2deg(np.arcsin((T_BS @ U1)[2, 1]))  # slope across the push: S'' y against base z (up)
-        v_pid = g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps + g["align_slope"] * phi
+        v_pid = g["align_kp"] * eps + g["align_ki"] * self.J + g["align_kd"] * deps
         v = np.clip(v_pid, -g["align_clip"], g["align_clip"])
-        if r < g["approach_radius"]:  # inside: hold the entry bearing, keep the frozen integral (both 0: the paper's v = 0)
-            if self.was_aligning:
-                self.hold, self.J_hold = theta, J_before
-            v_zone = g["hold_kp"] * (self.hold - theta) + g["zone_integral"] * g["align_ki"] * self.J_hold
-            v = np.clip(v_zone, -g["align_clip"], g["align_clip"])
-        self.was_aligning = r >= g["approach_radius"]
+        if r < g["approach_radius"]:  # the approach zone: target alignment off
+            v = 0.0
         return T_BS @ U1 @ e2t(np.array([0, v, 0, 0, 0, 0])), theta, r
 
 
@@ -96,11 +88,7 @@ def _random_gains(rng):
     d["ki"] = list(rng.uniform(0, 0.3, 6))
     d["kd"] = list(rng.uniform(0, 0.3, 6))
     d["align_ki"] = float(rng.uniform(0, 0.05))
-    d["hold_kp"] = float(rng.uniform(0.05, 0.5))
     d["align_int_band"] = float(rng.uniform(5, 40))
-    d["zone_integral"] = float(rng.uniform(0, 1.5))
-    d["align_slope"] = float(rng.uniform(-0.5, 0.5))
-    d["align_int_keep"] = float(rng.uniform(0.8, 1.0))
     return control.Gains.from_dict(d)
 
 
@@ -223,11 +211,11 @@ def test_target_offset():
 
 
 def test_gains_validation_and_file_round_trip(tmp_path):
-    with pytest.raises(ValueError, match="gains: unknown field"):
+    with pytest.raises(ValueError, match=r"gains: unknown key\(s\) \['kq'\]"):
         control.Gains.from_dict({**control.Gains.paper().to_dict(), "kq": 1})
-    with pytest.raises(ValueError, match=r"gains.kp: expected shape \(6,\)"):
+    with pytest.raises(ValueError, match=r"gains.kp: too few items"):
         control.Gains.from_dict({**control.Gains.paper().to_dict(), "kp": [1, 2]})
-    with pytest.raises(ValueError, match="gains.stop_radius: must be >= 0"):
+    with pytest.raises(ValueError, match="gains.stop_radius: must be > 0"):
         control.Gains.from_dict({**control.Gains.paper().to_dict(), "stop_radius": -1})
     p = tmp_path / "g.json"
     control.save_gains(control.Gains.paper(), p)
@@ -236,96 +224,23 @@ def test_gains_validation_and_file_round_trip(tmp_path):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_bearing_hold_inside_the_approach_zone():
-    """hold_kp = 0 is the paper (v = 0 in the zone); otherwise v holds the bearing of the first move inside."""
-    W = frames.work_frame_matrix()
-    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
-    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
-    targets = [W @ g.pose_to_matrix(jnp.array([0, y, z, 0, 0, 0.0])) for y, z in ((200, 400), (10, 40), (14, 38))]
+@pytest.mark.parametrize("field", sorted(control.REMOVED_FIELDS))
+def test_gains_files_naming_a_removed_extension_are_refused(field, tmp_path):
+    """The extensions that measured no better are gone; an old file naming one says so and what is kept."""
+    p = tmp_path / "old.yaml"
+    p.write_text(yaml.safe_dump({"gains": {**control.Gains.paper().to_dict(), field: 0.0}}))
+    with pytest.raises(ValueError, match=rf"gains.{field}: this field was removed .* align_int_band and gain schedules"):
+        control.load_gains(p)
+
+
+def test_gains_are_checked_in_float32_and_strictly():
     d = control.Gains.paper().to_dict()
-    assert d["hold_kp"] == 0.0
-    d.pop("hold_kp")  # a gains file from before the field existed loads as the paper's controller
-    assert float(control.Gains.from_dict(d).hold_kp) == 0.0
-    for kp in (0.0, 0.3):
-        gains = control.Gains.from_dict({**d, "hold_kp": kp})
-        st = control.init_state()
-        st, out = control.step(gains, st, T, contact, targets[0])  # outside: alignment
-        assert bool(out.aligning)
-        st, out = control.step(gains, st, T, contact, targets[1])  # entering: bearing held, no correction yet
-        assert not bool(out.aligning) and float(out.align) == pytest.approx(0.0, abs=1e-5)
-        assert float(st.hold_bearing) == pytest.approx(float(out.bearing), abs=1e-5)
-        entry = float(out.bearing)
-        st, out = control.step(gains, st, T, contact, targets[2])  # inside: the bearing drifted
-        assert float(st.hold_bearing) == pytest.approx(entry, abs=1e-5)
-        want = np.clip(kp * (entry - float(out.bearing)), -5, 5)
-        assert float(out.align) == pytest.approx(want, abs=1e-4) and (kp == 0) == (abs(want) < 1e-6)
-
-
-def test_zone_integral_keeps_the_frozen_integral_inside_the_zone():
-    """zone_integral = 0 is the paper; otherwise v = zone_integral * align_ki * J of the last move before the zone."""
-    W = frames.work_frame_matrix()
-    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
-    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
-    outside = [W @ g.pose_to_matrix(jnp.array([0, y, 300, 0, 0, 0.0])) for y in (20, 30)]
-    inside = [W @ g.pose_to_matrix(jnp.array([0, y, 40, 0, 0, 0.0])) for y in (5, -8)]
-    d = control.Gains.paper().to_dict()
-    assert d.pop("zone_integral") == 0.0  # files from before the field load as the paper's controller
-    assert float(control.Gains.from_dict(d).zone_integral) == 0.0
-    for share in (0.0, 0.7):
-        gains = control.Gains.from_dict({**d, "align_ki": 0.05, "zone_integral": share})
-        st = control.init_state()
-        for tgt in outside:
-            st, out = control.step(gains, st, T, contact, tgt)
-            assert bool(out.aligning)
-        J = float(st.align_integral)
-        assert abs(J) > 5
-        for tgt in inside:  # the integral keeps summing inside, the kept output does not follow it
-            st, out = control.step(gains, st, T, contact, tgt)
-            assert not bool(out.aligning)
-            assert float(st.hold_integral) == pytest.approx(J, abs=1e-4)
-            assert float(out.align) == pytest.approx(np.clip(share * 0.05 * J, -5, 5), abs=1e-4)
-        assert float(st.align_integral) != pytest.approx(J, abs=1e-3)
-    with pytest.raises(ValueError, match=r"gains.zone_integral: must be >= 0"):
-        control.Gains.from_dict({**d, "zone_integral": -0.5})
-
-
-def test_leaky_alignment_integral():
-    """align_int_keep: J <- keep * J + eps on in-band moves (1 = the paper's sum); out of [0, 1] is refused."""
-    W = frames.work_frame_matrix()
-    T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
-    contact = jnp.array([0, 0, 2, 0, 0, 0.0])
-    targets = [W @ g.pose_to_matrix(jnp.array([0, y, 300, 0, 0, 0.0])) for y in (20, -10, 30)]
-    d = control.Gains.paper().to_dict()
-    assert d.pop("align_int_keep") == 1.0
-    for keep in (1.0, 0.8):
-        gains = control.Gains.from_dict({**d, "align_ki": 0.01, "align_int_keep": keep})
-        st, want = control.init_state(), 0.0
-        for tgt in targets:
-            st, out = control.step(gains, st, T, contact, tgt)
-            want = keep * want - float(out.bearing)
-            assert float(st.align_integral) == pytest.approx(want, abs=1e-3)
-    for bad in (-0.1, 1.5):
-        with pytest.raises(ValueError, match=r"gains.align_int_keep: must be in \[0, 1\]"):
-            control.Gains.from_dict({**d, "align_int_keep": bad})
-
-
-def test_cross_slope_feed_forward():
-    """align_slope: v = align_slope * (slope across the push, deg), the sensor's y axis against the base's up."""
-    W = frames.work_frame_matrix()
-    contact = jnp.array([0, 0, 2, 0, 0, 0.0])  # the reference pose: no servo correction
-    d = {**control.Gains.paper().to_dict(), "align_kp": 0.0, "align_kd": 0.0}
-    assert d.pop("align_slope") == 0.0  # files from before the field load as the paper's controller
-    for phi in (-8.0, 0.0, 5.0):
-        # turned phi about the work z axis (the push direction): the sensor's y axis dips by phi, below horizontal
-        T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, phi]))
-        target = T @ g.pose_to_matrix(jnp.array([0, 0, 300, 0, 0, 0.0]))  # straight ahead: bearing 0
-        for k in (0.0, 0.4):
-            gains = control.Gains.from_dict({**d, "align_slope": k})
-            _, out = control.step(gains, control.init_state(), T, contact, target)
-            assert abs(float(out.bearing)) < 1e-3
-            y_up = float((T @ g.pose_to_matrix(jnp.zeros(6)))[2, 1])
-            assert y_up == pytest.approx(-np.sin(np.deg2rad(phi)), abs=1e-5)
-            assert float(out.align) == pytest.approx(k * -phi, abs=1e-3)
+    for field, value, words in (("align_kp", 1e39, "float32"), ("align_kp", "1.5", "expected a number"),
+                                ("align_kp", True, "expected a number"), ("kp", [0, 0, 0.9, 0.9, "x", 0], r"kp\[4\]"),
+                                ("int_clip", [5, 5, -5, 25, 25, 25], "int_clip: every channel must be >= 0"),
+                                ("align_int_band", 190.0, r"must be in \[0, 180\]")):
+        with pytest.raises(ValueError, match=words):
+            control.Gains.from_dict({**d, field: value})
 
 
 def test_alignment_integral_only_inside_its_band():
@@ -346,5 +261,5 @@ def test_alignment_integral_only_inside_its_band():
         assert float(st.align_integral) == pytest.approx(eps_behind if want_behind else 0.0, abs=1e-3)
         st2, out = control.step(gains, st, T, contact, near_axis)
         assert float(st2.align_integral) - float(st.align_integral) == pytest.approx(-float(out.bearing), abs=1e-4)
-    with pytest.raises(ValueError, match=r"gains.align_int_band: must be >= 0"):
+    with pytest.raises(ValueError, match=r"gains.align_int_band: must be in \[0, 180\]"):
         control.Gains.from_dict({**d, "align_int_band": -1})

@@ -35,13 +35,13 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--map-grid", "3x"], "map_grid: expected N or NxM"),
     (["--map-grid", "0"], "map_grid: must be in [1, 201], got 0"),
     (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
-    (["--surfaces", "convex", "wavy"], "surfaces: ['convex', 'wavy'] must be a non-empty subset of ['planar', "),
+    (["--surfaces", "convex", "wavy"], "exp2_surfaces[1]: 'wavy' is not one of ['planar', 'convex', 'concave']"),
     (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
     (["--chunk", "0"], "chunk: must be in [1,"),
     (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
     (["--pool-slots", "-1"], "pool_slots: must be in [0, 1000000], got -1"),
     (["--pool-slots", "2", "--chunk", "4"], "chunk: sets fixed batches and cannot go with pool_slots=2"),
-    (["--time-limit", "0"], "time_limit_s: must be a number > 0"),
+    (["--time-limit", "0"], "time_limit_s: must be > 0"),
     (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
     (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
     (["--report-only"], "report_only: no saved results in"),
@@ -49,9 +49,11 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--gains", "wavy=/nonexistent/g.json"], "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']"),
     (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
     (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
-    (["--timestep-ms", "50"], "timestep: must be between 0.5 and 20 ms, got 50.0 ms"),
-    (["--solver-iterations", "0", "6"], "solver iterations: must be in [1, 100], got 0"),
-    (["--solver-iterations", "6", "200"], "solver line-search iterations: must be in [1, 100], got 200"),
+    (["--timestep-ms", "50"], "timestep: must be between 0.5 and 20 ms, got 50 ms"),
+    (["--solver-iterations", "0", "6"], "--physics.iterations: must be in [1, 1000], got 0"),
+    (["--solver-iterations", "6", "2000"], "--physics.ls_iterations: must be in [1, 1000], got 2000"),
+    (["--physics", "cone=square"], "--physics.cone: 'square' is not one of ['elliptic', 'pyramidal']"),
+    (["--physics", "bogus=1"], "--physics: unknown key(s) ['bogus']"),
 ])
 def test_invalid_options_name_the_field(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as e:
@@ -69,7 +71,7 @@ def test_out_is_required(capsys):
 def test_config_errors_without_the_cli(tmp_path):
     with pytest.raises(rconfig.ReproduceError, match=r"perception: 'camera' is not one of \['oracle', 'cnn'\]"):
         rconfig.make_config(out=tmp_path, perception="camera")
-    with pytest.raises(rconfig.ReproduceError, match=r"experiment: \['exp4'\] must be a non-empty subset"):
+    with pytest.raises(rconfig.ReproduceError, match=r"experiments\[0\]: 'exp4' is not one of"):
         rconfig.make_config(out=tmp_path, experiments=("exp4",))
     (tmp_path / "file").write_text("x")
     with pytest.raises(rconfig.ReproduceError, match="out: .* is not a folder"):

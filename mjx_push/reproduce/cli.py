@@ -13,6 +13,7 @@ from mjx_push import experiments as exps
 from mjx_push import validation
 from mjx_push.physics import Physics
 from mjx_push.reproduce.config import (
+    TIMESTEP_RANGE_S,
     EXPERIMENT_ARGS,
     FULL,
     QUICK,
@@ -67,12 +68,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--one-program", action="store_true",
                    help="all objects in one compiled program (a union scene) instead of one per object: one "
                         "compile, and on a GPU one batch where per-object batches would queue")
-    p.add_argument("--timestep-ms", type=float, default=Physics.timestep_s * 1000, metavar="MS",
+    p.add_argument("--timestep-ms", type=float, default=Physics().timestep_s * 1000, metavar="MS",
                    help="physics timestep (default 5); each move keeps its duration, so 10 halves the physics steps "
                         "(faster, less accurate: benchmarks/RESULTS.md)")
-    p.add_argument("--solver-iterations", type=int, nargs=2, default=(Physics.iterations, Physics.ls_iterations),
+    p.add_argument("--solver-iterations", type=int, nargs=2, default=(Physics().iterations, Physics().ls_iterations),
                    metavar=("ITER", "LS"), help=f"Newton iterations and line-search iterations (default "
-                                                f"{Physics.iterations} {Physics.ls_iterations})")
+                                                f"{Physics().iterations} {Physics().ls_iterations})")
     p.add_argument("--physics", nargs="+", default=None, metavar="FIELD=VALUE",
                    help="any physics config field (mjx_push.physics.Physics), e.g. cone=pyramidal tip_condim=3")
     p.add_argument("--workers", type=int, default=None, help="set-up worker processes (default: auto)")
@@ -89,11 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gains files instead of Table 1's: FILE for every surface, SURFACE=FILE (planar, convex, "
                         "concave) per surface, or a `mjx-push tune` output folder (its tuned_gains*.json); "
                         "Experiment 3 still zeroes the beta servo")
-    p.add_argument("--sheet-length", type=float, default=Sheet.length_mm, metavar="MM",
-                   help=f"length of the foam sheet bent for the curved surfaces (default {Sheet.length_mm:g}: "
+    p.add_argument("--sheet-length", type=float, default=Sheet().length_mm, metavar="MM",
+                   help=f"length of the foam sheet bent for the curved surfaces (default {Sheet().length_mm:g}: "
                         "calibrated, docs/reproduce.md)")
-    p.add_argument("--sheet-rise", type=float, default=Sheet.rise_mm, metavar="MM",
-                   help=f"rise of the bent sheet (default {Sheet.rise_mm:g}: the paper's)")
+    p.add_argument("--sheet-rise", type=float, default=Sheet().rise_mm, metavar="MM",
+                   help=f"rise of the bent sheet (default {Sheet().rise_mm:g}: the paper's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -122,6 +123,9 @@ def physics_from_args(args: argparse.Namespace) -> Physics:
             fields[key] = validation.parse_yaml(value)
         except (ValueError, yaml.YAMLError):
             raise ReproduceError(f"--physics: {key}: cannot read the value {value!r}") from None
+    lo, hi = TIMESTEP_RANGE_S
+    if not lo * 1000 <= args.timestep_ms <= hi * 1000:
+        raise ReproduceError(f"timestep: must be between {lo * 1000:g} and {hi * 1000:g} ms, got {args.timestep_ms:g} ms")
     fields.setdefault("timestep_s", args.timestep_ms / 1000.0)
     fields.setdefault("iterations", args.solver_iterations[0])
     fields.setdefault("ls_iterations", args.solver_iterations[1])

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import BeforeValidator, Field, field_validator, model_validator
 
 from mjx_push import experiments as exps
 from mjx_push import schedule, validation
@@ -30,6 +30,10 @@ EXP1_MAX_OFFSET_MM = 35.0
 EXP1_MAX_ANGLE_DEG = 45.0
 #: A reproduce run's timestep range (s): each move keeps its duration, so the step sets the physics steps a move.
 TIMESTEP_RANGE_S = (0.0005, 0.02)
+
+
+#: A path given as a ``Path`` or a string.
+LaxPath = Annotated[Path, Field(strict=False)]
 
 
 class ReproduceError(validation.InputError):
@@ -96,7 +100,7 @@ class ReproduceConfig(Strict):
     surface (a surface's own file wins over ``all``); Experiment 3 still zeroes the beta servo's kp and ki.
     """
 
-    out: Path
+    out: LaxPath
     experiments: seq(Literal["exp1", "exp2", "exp3", "map"]) = exps.EXPERIMENTS
     perception: Literal["oracle", "cnn"] = "oracle"
     trials: int = Field(FULL["trials"], ge=1, le=100_000)
@@ -118,12 +122,12 @@ class ReproduceConfig(Strict):
     workers: int | None = Field(None, ge=1, le=1024)
     compile_workers: int | None = Field(None, ge=0, le=64)
     time_limit_s: F32 | None = Field(None, gt=0.0)
-    archive: Path | None = None
+    archive: LaxPath | None = None
     report_only: bool = False
     fresh: bool = False
-    notes: Path | None = None
+    notes: LaxPath | None = None
     progress: bool = True
-    gains: tuple[tuple[str, Path], ...] = ()
+    gains: seq(Annotated[tuple[str, LaxPath], BeforeValidator(validation.as_tuple)]) = ()
     sheet: Sheet = Sheet()
 
     @field_validator("experiments", "exp2_surfaces")
@@ -203,4 +207,4 @@ def make_config(**fields) -> ReproduceConfig:
     try:
         return ReproduceConfig(**fields)
     except validation.ValidationError as e:
-        raise ReproduceError(validation.describe(e)) from None
+        raise ReproduceError(validation.describe(e, model=ReproduceConfig)) from None
