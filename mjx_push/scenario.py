@@ -296,6 +296,7 @@ def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:
         raise ScenarioError(f"scenario: expected a mapping at the top level, got {validation.show(d)}")
     if "object" not in d:
         raise ScenarioError("object: required (a built-in name or a custom object)")
+    d = {**d, "object": resolve_object(d["object"], base_dir)}  # its errors name the object's own fields
     try:
         return Scenario.model_validate(d, context={"base_dir": base_dir})
     except validation.ValidationError as e:

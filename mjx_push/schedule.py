@@ -172,7 +172,10 @@ def load_controller(path, dtype=jnp.float32):
     The one reader of controller files, so every runner takes either kind; a bad file raises
     ``validation.InputError`` naming the file and the field."""
     d = validation.read_yaml(path, validation.InputError, "gains file")
-    return controller_from_dict(d, dtype, where=str(path))
+    try:
+        return controller_from_dict(d, dtype)
+    except validation.InputError as e:
+        raise validation.InputError(f"gains file {path}: {e}") from None
 
 
 def step_fn_for(g):

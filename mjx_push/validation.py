@@ -146,7 +146,7 @@ def _message(err: dict, field) -> str:
     if kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
         op = {"greater_than_equal": ">=", "greater_than": ">", "less_than_equal": "<=", "less_than": "<"}[kind]
         bound = next(iter(ctx.values()), "")
-        return f"{_range_text(field, f'must be {op} {bound}')}, {got}"
+        return f"{_range_text(field, f'must be {op} {_num(bound)}')}, {got}"
     if kind in ("float_type", "float_parsing"):
         return f"expected a number, {got}"
     if kind in ("int_type", "int_parsing", "int_from_float"):
@@ -196,8 +196,12 @@ def describe(e: ValidationError, prefix: str = "", model=None, root: str = "inpu
     if not loc and err["type"] == "value_error":  # a check across fields names its own fields
         msg = err["msg"].removeprefix("Value error, ")
         return f"{prefix}.{msg}" if prefix else msg
-    _, field = _submodel(model, loc)
-    return f"{where}: {_message(err, field)}"
+    sub, field = _submodel(model, loc)
+    msg = _message(err, field)
+    head = re.match(r"^(\w+): ", msg)
+    if err["type"] == "value_error" and head and sub is not None and head.group(1) in sub.model_fields:
+        return f"{where}.{msg}"  # a check across the fields of a nested model names one of them
+    return f"{where}: {msg}"
 
 
 def validate(model: type[BaseModel], data: Any, prefix: str = "", error: type[Exception] = InputError):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
 
-from mjx_push import experiments, randomize, trial
+from mjx_push import experiments, paper, randomize, trial
 from mjx_push.placement import Placement
 from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import config as rconfig
@@ -33,7 +33,7 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--experiment", "2", "--objects", "mug"], "objects: none of the chosen objects is in Experiment 2"),
     (["--objects", "teapot"], "objects: ['teapot'] not allowed; allowed: prisms"),
     (["--map-grid", "3x"], "map_grid: expected N or NxM"),
-    (["--map-grid", "0"], "map_grid: must be in [1, 201], got 0"),
+    (["--map-grid", "0"], "map_grid: each side must be in [1, 201]"),
     (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
     (["--surfaces", "convex", "wavy"], "exp2_surfaces[1]: 'wavy' is not one of ['planar', 'convex', 'concave']"),
     (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
@@ -45,7 +45,7 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
     (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
     (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
     (["--report-only"], "report_only: no saved results in"),
-    (["--gains", "/nonexistent/g.json"], "gains: all=/nonexistent/g.json: gains file not found"),
+    (["--gains", "/nonexistent/g.json"], "gains: all: gains file not found: /nonexistent/g.json"),
     (["--gains", "wavy=/nonexistent/g.json"], "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']"),
     (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
     (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
@@ -127,7 +127,7 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tmp_path / "all.json")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**planar.to_dict(), "align_clip": -1.0}))
-    with pytest.raises(rconfig.ReproduceError, match="gains: convex=.*bad.json: gains.align_clip: must be >= 0"):
+    with pytest.raises(rconfig.ReproduceError, match="gains: convex: gains file .*bad.json: gains.align_clip: must be >= 0"):
         _config(tmp_path, "--gains", f"convex={bad}")
     with pytest.raises(rconfig.ReproduceError, match="gains: 'planar' given twice"):
         _config(tmp_path, "--gains", f"planar={bad}", f"planar={bad}")
@@ -309,7 +309,7 @@ def test_report_from_synthetic_units(tmp_path):
              for c in doc["cells"]}
     assert len([k for k in cells if k[0] == "exp2"]) == 18 and len([k for k in cells if k[0] == "map"]) == 12
     exp1 = next(a for a in doc["aggregates"] if a["experiment"] == "exp1")
-    assert (exp1["paper_y_targ_mean_mm"], exp1["paper_y_targ_sd_mm"]) == experiments.PAPER["exp1"]
+    assert (exp1["paper_y_targ_mean_mm"], exp1["paper_y_targ_sd_mm"]) == paper.RESULTS_MM["exp1"]
     trials1 = [t for t in doc["trials"] if t["experiment"] == "exp1"]
     assert exp1["reached"] == sum(t["status"] == "reached" for t in trials1)
     assert all((t["y_targ_mm"] is None) == (t["status"] != "reached") for t in doc["trials"])
@@ -379,7 +379,8 @@ def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
     assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, 10.0, 10.0]
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 5 for t in doc["trials"])
     unit = units.load_unit(out / "raw" / "oracle_exp1_blue_square.npz")
-    assert unit.meta["pool_slots"] == 2 and unit.meta["pool_stats"]["trial_moves"] == sum(unit.trials["moves"])
+    eng = unit.meta["engine"]
+    assert eng["layout"] == "pool" and eng["width"] == 2 and eng["pool"]["trial_moves"] == sum(unit.trials["moves"])
     act = unit.records["active"]
     assert act.shape == (4, 5) and (act.sum(1) == unit.trials["moves"]).all()
     assert "pool of 2" in (out / "report.md").read_text()

@@ -19,6 +19,7 @@ import pytest
 from mujoco import mjx
 
 from mjx_push import frames
+from mjx_push.physics import Physics
 from mjx_push.scenes import builder, export, objects, surfaces
 from mjx_push.scenes.objects import BUILTIN_OBJECTS, ObjectSpec, Prism
 
@@ -119,7 +120,7 @@ def test_cylinder_geometry_and_recentring():
     pts = objects.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
     assert np.linalg.norm(pts, axis=1).max() < 30.0 and len(pts) == pytest.approx(4000, rel=0.05)
     with pytest.raises(ValueError, match="support"):
-        builder.build_mjcf("circle", "planar", builder.SceneOptions(support="mesh"))
+        builder.build_mjcf("circle", "planar", Physics(support="mesh"))
 
 
 @pytest.mark.parametrize(
@@ -262,8 +263,7 @@ def test_every_scene_builds_and_puts():
             spec = BUILTIN_OBJECTS[name]
             assert len(idx.object_geom_ids) == len(spec.parts)
             assert len(idx.tip_object_pair_ids) == len(spec.parts)
-            assert len(idx.object_surface_pair_ids) == builder.SceneOptions().support_points
-            assert idx.tip_surface_pair_id == -1
+            assert len(idx.object_surface_pair_ids) == Physics().support_points
             assert m.body_mass[idx.object_body_id] == pytest.approx(spec.mass_kg)
             assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
             for p, g in zip(idx.tip_object_pair_ids, idx.object_geom_ids):
@@ -280,9 +280,8 @@ def test_every_scene_builds_and_puts():
             mjx.put_model(m)
 
 
-def test_sensor_frame_and_tip_surface_option():
-    m, idx = builder.build_model("blue_square", "planar", builder.SceneOptions(include_tip_surface_contact=True))
-    assert idx.tip_surface_pair_id >= 0
+def test_sensor_frame():
+    m, idx = builder.build_model("blue_square", "planar")
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, m.body_quat[idx.sensor_body_id])
     R = R.reshape(3, 3)
@@ -290,7 +289,7 @@ def test_sensor_frame_and_tip_surface_option():
     assert np.allclose(R[:, 0], [0, 0, 1], atol=1e-6)  # S +x = work +x = up
     assert np.allclose(m.body_pos[idx.sensor_body_id] * 1000, [-85.0, -330.0, 70.0], atol=1e-4)
     with pytest.raises(ValueError, match="solver"):
-        builder.SceneOptions(solver="PGS")
+        Physics(solver="PGS")
 
 
 def test_export_matches_builder(tmp_path):
@@ -388,11 +387,16 @@ COMPARE_CASES = [
 ]
 
 
+#: The settings the tip's softness was calibrated at (scenes/README.md: 1.5-3 mm at 50-100 mm/s pushes), which
+#: this push's depth bounds assume; the simulator's default physics has a softer, condim-4 tip.
+CALIBRATION = Physics(iterations=4, ls_iterations=6, tip_condim=3, tip_timeconst_s=0.015)
+
+
 @pytest.fixture(scope="module")
 def runs():
     out = {}
     for name, kind in COMPARE_CASES:
-        m, idx = builder.build_model(name, kind)
+        m, idx = builder.build_model(name, kind, CALIBRATION)
         traj = _mocap_trajectory(m, idx)
         out[(name, kind)] = (m, idx, traj, _run_c(m, idx, traj), _mjx_traj(m, idx, traj))
     return out
@@ -430,7 +434,7 @@ def test_mjx_matches_c(runs, case):
 def test_hfield_swap_equals_built_surface(runs):
     """Planar-built model + convex hfield_data == convex-built model, with no recompile."""
     m_conv, idx, traj, _, (q_conv, dep_conv) = runs[("blue_square", "convex")]
-    m_plan, _ = builder.build_model("blue_square", "planar")
+    m_plan, _ = builder.build_model("blue_square", "planar", CALIBRATION)
     n_compiled = _run_mjx._cache_size()
     q_swap, dep_swap = _mjx_traj(m_plan, idx, traj, hfield="convex", qpos0=m_conv.qpos0)
     assert _run_mjx._cache_size() == n_compiled
@@ -461,7 +465,7 @@ def test_corner_support_turns_the_large_square_too_slowly():
     from mjx_push.scenes import calibrate
 
     feet = Physics()
-    mesh = calibrate.turn_c("blue_square", 10.0, dataclasses.replace(feet, support="mesh"))
+    mesh = calibrate.turn_c("blue_square", 10.0, feet.replace(support="mesh"))
     assert mesh.rate_deg_per_mm < 0.7 * calibrate.turn_c("blue_square", 10.0, feet).rate_deg_per_mm
 
 

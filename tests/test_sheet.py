@@ -65,7 +65,7 @@ def test_bent_surfaces_reject_bad_sheets(length, rise, match):
 @pytest.mark.parametrize("sheet, match", [
     ({"length_mm": 200}, r"sheet.length_mm: a 200 mm sheet rising 45 mm ends"),
     ({"rise_mm": 60}, r"sheet.rise_mm: must be in \(0, 45\]"),
-    ({"length_mm": -1}, r"sheet.length_mm: must be >= 0"),
+    ({"length_mm": -1}, r"sheet.length_mm: must be in \(0, 10000\]"),
     ({"length_mm": "long"}, r"sheet.length_mm: expected a number"),
     ({"width_mm": 300}, r"sheet: unknown key\(s\) \['width_mm'\]; allowed: \['length_mm', 'rise_mm'\]"),
     ([800], r"sheet: expected a mapping"),
@@ -116,7 +116,7 @@ TUNE = {
 def test_tuning_spec_sheet():
     assert tune_spec.parse_spec(copy.deepcopy(TUNE)).sheet == Sheet()
     s = tune_spec.parse_spec({**copy.deepcopy(TUNE), "sheet": {"length_mm": 800, "rise_mm": 40}})
-    assert s.sheet == Sheet(800.0, 40.0)
+    assert s.sheet == Sheet(length_mm=800.0, rise_mm=40.0)
     with pytest.raises(tune_spec.SpecError, match=r"sheet.rise_mm: must be in \(0, 45\]"):
         tune_spec.parse_spec({**copy.deepcopy(TUNE), "sheet": {"rise_mm": 50}})
     with pytest.raises(tune_spec.SpecError, match=r"sheet: unknown key\(s\) \['span'\]"):
@@ -141,7 +141,7 @@ def _repro_cfg(tmp_path, *argv):
 
 def test_reproduce_sheet_options(tmp_path, capsys):
     cfg = _repro_cfg(tmp_path, "--sheet-length", "800", "--sheet-rise", "40")
-    assert cfg.sheet == Sheet(800.0, 40.0)
+    assert cfg.sheet == Sheet(length_mm=800.0, rise_mm=40.0)
     (plan,) = rplan.plan_units(cfg)
     (task,) = rplan.setup_tasks(plan, cfg.seed, cfg)
     p = rplan.draw_task(task)

@@ -192,7 +192,7 @@ def test_schedule_file_round_trip(tmp_path):
     back = schedule.load_controller(tmp_path / "s.json")
     assert schedule.is_scheduled(back)
     assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
-    with pytest.raises(ValueError, match="unknown field"):
+    with pytest.raises(ValueError, match=r"unknown key\(s\)"):
         control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file
     with pytest.raises(spec.SpecError, match=r"base_gains: .*s.json is a gain schedule \(near and far sets\); "
                                              r"base_gains takes one plain gains file"):
@@ -265,23 +265,17 @@ def test_bad_extends_name_the_file(tmp_path, files, match):
         spec.parse_spec({**copy.deepcopy(BASE), "extends": "a.yaml"})
 
 
-def test_the_controller_extensions_can_be_freed():
-    """zone_integral, align_slope (signed) and align_int_keep (in [0, 1]) are free-able like Table 1's gains."""
-    d = _with("free", {
-        "align_slope": {"transform": "identity", "scale": 0.1},
-        "align_int_keep": {"transform": "bounded", "bounds": [0.0, 1.0], "init": 0.95},
-        "zone_integral": {"transform": "softplus", "init": 0.5},
-    })
+def test_the_alignment_band_can_be_freed():
+    """align_int_band, the kept extension, is free-able like Table 1's gains (bounded: it is an angle)."""
+    d = _with("free", {"align_int_band": {"transform": "bounded", "bounds": [1.0, 180.0], "init": 15.0}})
     p = params.Parametrization.from_spec(spec.parse_spec(d))
-    assert p.d == 3
+    assert p.d == 1
     g0 = p.gains_for_set(np.asarray(p.theta0()), 0)
-    assert float(g0.align_slope) == 0.0
-    assert float(g0.align_int_keep) == pytest.approx(0.95, abs=1e-5)
-    assert float(g0.zone_integral) == pytest.approx(0.5, abs=1e-5)
-    i = p.names().index("align_slope")
-    theta = np.asarray(p.theta0(), np.float64).copy()
-    theta[i] -= 3.0
-    g = p.gains_for_set(np.asarray(p.project(jnp.asarray(theta, jnp.float32))), 0)
-    assert float(g.align_slope) == pytest.approx(-0.3, abs=1e-5)  # identity: signed, base 0 + scale x theta
+    assert float(g0.align_int_band) == pytest.approx(15.0, abs=1e-3)
     big = p.gains_for_set(np.asarray(p.project(jnp.full(p.d, 50.0))), 0)
-    assert 0.99 < float(big.align_int_keep) <= 1.0  # bounded: never past the paper's full memory
+    assert 179.0 < float(big.align_int_band) <= 180.0  # bounded: never past every move
+
+
+def test_a_spec_naming_a_removed_extension_is_refused():
+    with pytest.raises(spec.SpecError, match=r"free.hold_kp: .*removed"):
+        spec.parse_spec(_with("free", {"hold_kp": {"transform": "identity", "scale": 0.1}}))

@@ -137,7 +137,7 @@ def test_mjx_step_in_the_union_equals_the_own_scene():
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
         assert idx.tip_geom_id in {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}  # pushing
-        mu = trial._with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
+        mu = trial.with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
         friction = _copy_frictions(own, scene.mj_model, np.asarray(mu.pair_friction).copy())
         mu = mu.replace(pair_friction=friction.astype(np.float32))
         mo = mjx.put_model(own)
@@ -173,8 +173,8 @@ def test_union_inputs_are_checked():
         union.build_union(["mug", "mug"])
     with pytest.raises(ValueError, match="objects: need at least one object"):
         union.build_union([])
-    with pytest.raises(ValueError, match="SceneOptions.support: a union scene needs 'feet'"):
-        union.build_union(["blue_square"], builder.SceneOptions(support="mesh"))
+    with pytest.raises(ValueError, match="physics.support: a union scene needs 'feet'"):
+        union.build_union(["blue_square"], Physics(support="mesh"))
 
 
 def test_with_variant_names_the_union_objects():

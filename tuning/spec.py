@@ -543,6 +543,7 @@ def _free(v, schedule_on: bool) -> tuple[FreeEntrySpec, ...]:
     allowed = control.VECTOR_FIELDS + control.SCALAR_FIELDS + (SCHEDULE_FIELDS if schedule_on else ())
     if v is None:
         raise SpecError("free: required (a mapping of gain field -> channels / true / options)")
+    _refuse_removed(v, "free")
     v = _mapping(v, "free", allowed)
     if not v:
         raise SpecError("free: at least one gain must be free")
@@ -594,7 +595,14 @@ def _free(v, schedule_on: bool) -> tuple[FreeEntrySpec, ...]:
     return tuple(out)
 
 
+def _refuse_removed(v, field) -> None:
+    for k in v if isinstance(v, dict) else ():
+        if k in control.REMOVED_FIELDS:
+            raise SpecError(f"{field}.{k}: this field was removed from the controller ({control.REMOVED_FIELDS[k]})")
+
+
 def _gain_overrides(v, field) -> dict:
+    _refuse_removed(v, field)
     v = _mapping(v, field, control.VECTOR_FIELDS + control.SCALAR_FIELDS)
     out = {}
     for k, x in v.items():

@@ -85,7 +85,7 @@ def load_gain_sets(pairs) -> dict:
         try:
             out[key] = schedule.load_controller(path)
         except validation.InputError as e:
-            raise ReproduceError(f"gains: {key}={path}: {e}") from None
+            raise ReproduceError(f"gains: {key}: {e}") from None
     return out
 
 

@@ -19,5 +19,4 @@ gains:
   approach_radius: 60.0
   stop_radius: 20.0
   reference_contact: [0, 0, 2, 0, 0, 0]
-  hold_kp: 0.0
   align_int_band: 15.0
