@@ -83,9 +83,9 @@ SUMMARY_COLUMNS = (
 CELL_COLUMNS = ("experiment", "perception", "object", "surface", "start", "offset_mm", "angle_deg", *SUMMARY_COLUMNS)
 AGGREGATE_COLUMNS = ("experiment", "perception", "level", "group", *SUMMARY_COLUMNS,
                      "paper_y_targ_mean_mm", "paper_y_targ_sd_mm")
-#: Record fields kept in the raw files (enough for the figures and the diagnostics).
+#: Record fields kept in the raw files (enough for the figures, the diagnostics and a video's replay).
 RECORD_FIELDS = ("active", "sensor_pos_w", "object_pos_w", "object_heading_deg", "contact_true", "contact_perceived",
-                 "distance_mm", "y_targ_mm")
+                 "distance_mm", "y_targ_mm", "sensor_quat_w", "object_quat_w")
 #: The paper's CNN test errors (MAE of depth mm, alpha deg, beta deg; Section III.D), which the oracle's noise copies.
 PAPER_CNN_MAE = (0.1, 0.39, 0.34)
 

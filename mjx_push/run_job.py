@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from mjx_push import determinism, perception, plots, results, runner, schedule, trial
+from mjx_push import determinism, perception, plots, results, runner, schedule, trial, trial_record
 from mjx_push.scenario import Scenario
 
 
@@ -77,6 +77,7 @@ def run_scenario(sc: Scenario, out_dir, chunk: int | None = None, progress: bool
         "seed": sc.seed,
         "summary": summary,
         "trials": results.per_trial(res, cells),
+        "replay": trial_record.scene_record(sc),
     })
     results.write_npz(out / "trajectories.npz", **{f"result_{k}": v for k, v in res.items()},
                       **{f"move_{k}": v for k, v in rec.items()},

@@ -261,7 +261,9 @@ def _synthetic_unit(plan, seed, moves=24, perception="oracle"):
            "contact_perceived": contact + rng.normal(0, 0.3, contact.shape),
            "object_heading_deg": rng.normal(0, 10, (n, moves)), "contact_true": contact,
            "distance_mm": np.linalg.norm(sensor[..., 1:] - [200, 400.0], axis=-1),
-           "y_targ_mm": rng.uniform(0, 9, (n, moves))}
+           "y_targ_mm": rng.uniform(0, 9, (n, moves)),
+           "sensor_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1)),
+           "object_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1))}
     meta = {"experiment": plan.experiment, "object": plan.object, "perception": perception, "seed": 0,
             "trials_per_cell": 1, "max_moves": moves, "quick": True, "device": "synthetic",
             "wall_s": {"setup": 1.0, "compile": 2.0, "run": 3.0}}
