@@ -41,6 +41,8 @@ PASSTHROUGH = {
     "replay": ("mjx_push.hardware.replay", "re-run a deploy run log through perception and controller offline"),
     "collect-tactile": ("mjx_push.hardware.collect", "collect a tactile data set on the robot for train-tactile"),
     "ur-sim": ("mjx_push.hardware.ur_sim.server", "serve a simulated UR5 controller (RTDE, dashboard) on loopback"),
+    "video": ("mjx_push.video_cli", "replay recorded trials of a run or reproduce folder as MP4 / GIF videos"),
+    "view": ("mjx_push.view", "open a scenario's simulated model (its physics, trial 0 placed) in mujoco.viewer"),
 }
 
 
@@ -66,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from mjx_push import compile_cache, determinism
+    from mjx_push import compile_cache, determinism, gl
 
+    gl.select_backend()  # headless GL for MuJoCo's renderer (videos), chosen before any command imports mujoco
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     _quiet_imports()
     argv = sys.argv[1:] if argv is None else list(argv)

@@ -4,6 +4,9 @@ import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+from mjx_push import gl  # noqa: E402
+
+gl.select_backend()  # headless GL for MuJoCo's renderer, chosen before any test imports mujoco
 logging.getLogger("absl").setLevel(logging.ERROR)
 
 import dataclasses  # noqa: E402
