@@ -13,6 +13,7 @@ GIF through imageio's Pillow plugin; each is written to a hidden temporary name 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import warnings
@@ -101,7 +102,9 @@ def _checkpoint_configs():
         return pipeline.configs_from_meta(json.load(fh))
 
 
+@functools.lru_cache(maxsize=4)
 def _tactile_fn(render_cfg, pre_params):
+    """The jitted, vmapped frame and CNN input of contact poses on a flat face (one per config: compiled once)."""
     flat = dataset.flat_surface()
 
     def one(label, key):
