@@ -33,7 +33,6 @@ import jax
 import numpy as np
 
 from mjx_push import run_job, trial
-
 from mjx_push.engine import sharding
 
 

@@ -47,8 +47,8 @@ import numpy as np
 
 from mjx_push import control, engine, experiments, randomize, results
 from mjx_push.engine import batch
-from mjx_push.reproduce import stats
 from mjx_push.physics import Physics
+from mjx_push.reproduce import stats
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces

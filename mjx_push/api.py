@@ -24,7 +24,6 @@ from mjx_push.engine.options import RunOptions
 from mjx_push.scenario import Scenario, ScenarioError, load_scenario
 
 
-
 def _examples_dir() -> Path:
     """The example scenario files (package data of ``mjx_push.scenes``)."""
     return Path(scenes.__file__).resolve().parent / "examples"

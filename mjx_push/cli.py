@@ -13,6 +13,7 @@ import sys
 
 from mjx_push import determinism, validation
 from mjx_push.engine import cache as compile_cache
+from mjx_push.viz import gl
 
 #: Subcommands whose own argument parsers live with their code: name -> (module, help).
 PASSTHROUGH = {
@@ -24,6 +25,8 @@ PASSTHROUGH = {
     "replay": ("mjx_push.hardware.replay", "re-run a deploy run log through perception and controller offline"),
     "collect-tactile": ("mjx_push.hardware.collect", "collect a tactile data set on the robot for train-tactile"),
     "ur-sim": ("mjx_push.hardware.ur_sim.server", "serve a simulated UR5 controller (RTDE, dashboard) on loopback"),
+    "video": ("mjx_push.viz.video_cli", "replay recorded trials of a run or reproduce folder as MP4 / GIF videos"),
+    "view": ("mjx_push.viz.view", "open a scenario's simulated model (its physics, trial 0 placed) in mujoco.viewer"),
 }
 
 
@@ -79,6 +82,7 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv=None) -> int:
+    gl.select_backend()  # headless GL for MuJoCo's renderer (videos), chosen before any command imports mujoco
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     logging.getLogger("absl").setLevel(logging.ERROR)
     argv = sys.argv[1:] if argv is None else list(argv)

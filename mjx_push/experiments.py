@@ -38,6 +38,13 @@ class Batch:
     cells: tuple[dict, ...]
 
 
+#: Each experiment's title in reports.
+TITLES = {
+    "exp1": "Experiment 1: contact offset and angle, blue square, planar",
+    "exp2": "Experiment 2: five prisms x three starts x three surfaces",
+    "exp3": "Experiment 3: irregular everyday objects, start 2, planar",
+    "map": "Robustness map: y_targ over contact offset x angle",
+}
 #: The robustness map's grid spans Experiment 1's offsets and angles.
 MAP_OFFSET_RANGE_MM = (EXP1_OFFSETS_MM[0], EXP1_OFFSETS_MM[-1])
 MAP_ANGLE_RANGE_DEG = (EXP1_ANGLES_DEG[0], EXP1_ANGLES_DEG[-1])

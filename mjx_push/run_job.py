@@ -10,8 +10,10 @@ import numpy as np
 from mjx_push import determinism, engine, plots, results, trial
 from mjx_push.engine.options import RunOptions
 from mjx_push.scenario import Scenario
+from mjx_push.viz import html as report_html
+from mjx_push.viz import record as trial_record
 
-OUTPUTS = ("results.json", "trajectories.npz", "trajectories.png")
+OUTPUTS = ("results.json", "trajectories.npz", "trajectories.png", "report.html")
 
 
 def simulate(sc: Scenario, options: RunOptions = RunOptions(), cfg_overrides=None) -> engine.Results:
@@ -35,7 +37,7 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
     summary["engine"] = run.stats
     cells = sc.cells()
     with results.staged_dir(out, OUTPUTS) as tmp:
-        results.write_json(tmp / "results.json", {
+        doc = {
             "scenario": sc.name,
             "object": sc.object.name,
             "surface": sc.surface,
@@ -45,7 +47,9 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
             "seed": sc.seed,
             "summary": summary,
             "trials": results.per_trial(run.results, cells),
-        })
+            "replay": trial_record.scene_record(sc),
+        }
+        results.write_json(tmp / "results.json", doc)
         results.write_npz(tmp / "trajectories.npz", **{f"result_{k}": v for k, v in run.results.items()},
                           **{f"move_{k}": v for k, v in run.records.items()},
                           contact_offset_mm=np.array([c[0] for c in cells]),
@@ -53,6 +57,7 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
         plots.trajectory_figure(tmp / "trajectories.png", run.records, sc.object, (sc.target[1], sc.target[2]),
                                 run.results["status"], run.results["y_targ_mm"],
                                 title=f"{sc.name}: {sc.object.name} on {sc.surface}")
+        report_html.write_run_html(tmp, doc)
     return summary
 
 

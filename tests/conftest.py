@@ -4,6 +4,9 @@ import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+from mjx_push.viz import gl  # noqa: E402
+
+gl.select_backend()  # headless GL for MuJoCo's renderer, chosen before any test imports mujoco
 logging.getLogger("absl").setLevel(logging.ERROR)
 
 import dataclasses  # noqa: E402
@@ -25,9 +28,8 @@ def small_cfg():
 
 @pytest.fixture(scope="session")
 def blue_scene():
-    from mjx_push.scenes import objects
-
     from mjx_push import engine
+    from mjx_push.scenes import objects
 
     return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
 

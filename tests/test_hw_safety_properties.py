@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from test_hw_ur5 import make_ur5
 
 from mjx_push.hardware.config import RobotConfig
 from mjx_push.hardware.robot import Robot
 from mjx_push.hardware.safety import APPROACH_TOL_MM, SafeRobot, SafetyViolation
-from test_hw_ur5 import make_ur5
 
 CFG = RobotConfig()
 W = CFG.work_frame

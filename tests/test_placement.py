@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from mjx_push import contact, placement, randomize
-from mjx_push.scenes import objects
-from mjx_push.reproduce import plan as rplan
 from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import plan as rplan
+from mjx_push.scenes import objects
 
 GAP_TOL_MM = 0.05
 ANGLE_TOL_DEG = 0.5

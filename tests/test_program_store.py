@@ -12,7 +12,6 @@ import pytest
 
 from mjx_push import randomize
 from mjx_push.engine import cache as compile_cache
-from mjx_push.engine import pool
 from mjx_push.engine import store as program_store
 
 
@@ -144,10 +143,9 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
     import dataclasses
 
     from mjx_push import control, experiments, trial
-
     from mjx_push.engine import pool
-    from mjx_push.scenario import Randomization
     from mjx_push.placement import Placement
+    from mjx_push.scenario import Randomization
 
     start = experiments.STARTS_W["start1"]
     specs = [randomize.TrialSpec("planar", start, experiments.TARGET_W, Placement("face", o, 0)) for o in (0, 15, -15)]

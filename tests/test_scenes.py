@@ -8,7 +8,6 @@ compile.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import jax

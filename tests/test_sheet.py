@@ -15,9 +15,9 @@ from conftest import no_randomization
 
 from mjx_push import control, randomize
 from mjx_push.placement import Placement
-from mjx_push.reproduce import explain, stats, units
 from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import explain, stats, units
 from mjx_push.reproduce import plan as rplan
 from mjx_push.reproduce import run as rrun
 from mjx_push.scenario import ScenarioError, Sheet, parse_scenario

@@ -15,8 +15,8 @@ import pytest
 from mujoco import mjx
 
 from mjx_push import contact, engine, trial
-from mjx_push.reproduce import cli as rcli
 from mjx_push.physics import Physics
+from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import units
 from mjx_push.scenes import builder, objects, union
 

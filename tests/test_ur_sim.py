@@ -21,9 +21,10 @@ rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")
 dashboard_client = pytest.importorskip("dashboard_client")
 
+from test_ur_sim_protocol import wait_until  # noqa: E402
+
 from mjx_push.hardware.ur_sim import SubprocessServer  # noqa: E402
 from mjx_push.hardware.ur_sim import kinematics as kin  # noqa: E402
-from test_ur_sim_protocol import wait_until  # noqa: E402
 
 HOST = "127.0.0.11"
 HOME_Q = list(kin.UR5_HOME_Q)

@@ -16,13 +16,13 @@ import time
 import tracemalloc
 
 import pytest
+from test_ur_sim_protocol import RawRtde, wait_until
 
 from mjx_push.hardware.ur_sim import KinematicArm, UrController, UrSimServer
 from mjx_push.hardware.ur_sim import rtde_protocol as proto
 from mjx_push.hardware.ur_sim.control_script import RtdeControlProgram
 from mjx_push.hardware.ur_sim.netutil import POLL_S
 from mjx_push.hardware.ur_sim.script_server import MAX_LINE_CHARS, MAX_PROGRAM_LINES, ScriptParser
-from test_ur_sim_protocol import RawRtde, wait_until
 
 #: Real sockets against an in-process server with timeouts: run apart from the parallel workers.
 pytestmark = pytest.mark.realtime

@@ -13,10 +13,10 @@ from mjx_push import experiments as exps
 from mjx_push import validation
 from mjx_push.physics import Physics
 from mjx_push.reproduce.config import (
-    TIMESTEP_RANGE_S,
     EXPERIMENT_ARGS,
     FULL,
     QUICK,
+    TIMESTEP_RANGE_S,
     ReproduceConfig,
     ReproduceError,
     make_config,
@@ -95,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "calibrated, docs/reproduce.md)")
     p.add_argument("--sheet-rise", type=float, default=Sheet().rise_mm, metavar="MM",
                    help=f"rise of the bent sheet (default {Sheet().rise_mm:g}: the paper's)")
+    p.add_argument("--videos", action="store_true",
+                   help="also render videos of each experiment's median and worst trial (DIR/videos; needs GL: "
+                        "EGL on a GPU, OSMesa on a CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -177,6 +180,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         fresh=bool(args.fresh),
         notes=None if notes is None else Path(notes),
         progress=not args.no_progress,
+        videos=bool(args.videos),
         gains=parse_gains_args(args.gains),
         sheet=parse_sheet({"length_mm": args.sheet_length, "rise_mm": args.sheet_rise}, "sheet", ReproduceError),
     )

@@ -127,6 +127,8 @@ class ReproduceConfig(Strict):
     fresh: bool = False
     notes: LaxPath | None = None
     progress: bool = True
+    #: Also write videos of each experiment's median and worst trial (``DIR/videos``, linked from report.html).
+    videos: bool = False
     gains: seq(Annotated[tuple[str, LaxPath], BeforeValidator(validation.as_tuple)]) = ()
     sheet: Sheet = Sheet()
 

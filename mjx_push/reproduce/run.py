@@ -18,6 +18,8 @@ from mjx_push import results
 from mjx_push.reproduce import figures, plan, tables, units, write
 from mjx_push.reproduce.config import ReproduceConfig, ReproduceError
 from mjx_push.reproduce.simulate import log, simulate
+from mjx_push.viz import html as report_html
+from mjx_push.viz import video
 
 #: Figure processes (Experiments 1, 2, 3 and the map: at most three are drawn for a run of the paper's experiments).
 FIGURE_PROCESSES = 3
@@ -82,6 +84,10 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
         notes = Path(cfg.notes).read_text() if cfg.notes else None
         doc = write.write_report(cfg.out, found, notes_text=notes, command=command, skipped=skipped,
                                  figure_executor=figures)
+        if cfg.videos:
+            log(f"videos: {len(video.reproduce_videos(cfg.out))} written to {cfg.out}/videos")
+        report_html.write_reproduce_html(cfg.out, doc["cells"], doc["aggregates"], doc["trials"], doc["figures"],
+                                         doc["generated"], command)
     finally:
         if figures is not None:
             figures.shutdown(wait=True, cancel_futures=True)

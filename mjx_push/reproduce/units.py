@@ -65,4 +65,4 @@ def load_units(raw_dir) -> list[Unit]:
 
 #: Record fields kept in the raw files (enough for the figures and the diagnostics).
 RECORD_FIELDS = ("active", "sensor_pos_w", "object_pos_w", "object_heading_deg", "contact_true", "contact_perceived",
-                 "distance_mm", "y_targ_mm")
+                 "distance_mm", "y_targ_mm", "sensor_quat_w", "object_quat_w")

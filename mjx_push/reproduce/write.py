@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import datetime
-from pathlib import Path
 
 import numpy as np
 
@@ -31,14 +30,6 @@ from mjx_push.reproduce.stats import (
     trial_rows,
 )
 from mjx_push.reproduce.tables import SUMMARY_HEADER, fmt_mm, md_table, summary_cells, write_csv
-
-EXPERIMENT_TITLES = {
-    "exp1": "Experiment 1: contact offset and angle, blue square, planar",
-    "exp2": "Experiment 2: five prisms x three starts x three surfaces",
-    "exp3": "Experiment 3: irregular everyday objects, start 2, planar",
-    "map": "Robustness map: y_targ over contact offset x angle",
-}
-
 
 PERCEPTION_TITLES = {"oracle": "oracle perception (true contact pose + the paper's CNN error)",
                      "cnn": "CNN perception (rendered TacTip image -> shipped pose CNN)"}
@@ -99,7 +90,7 @@ def _cell_table(cells, keys) -> str:
 
 
 #: The files the report writes (besides the figures), removed before a run that renders them again.
-REPORT_FILES = ("report.md", "results.json", "cells.csv", "aggregates.csv", "trials.csv")
+REPORT_FILES = ("report.md", "report.html", "results.json", "cells.csv", "aggregates.csv", "trials.csv")
 
 
 def write_report(out_dir, units: list, notes_text: str | None = None, command: str | None = None,
@@ -248,7 +239,7 @@ def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, g
             eaggs = [a for a in aggs if a["perception"] == p and a["experiment"] == e]
             max_moves = max(int(u.meta.get("max_moves", 0)) for u in units
                             if u.meta["perception"] == p and u.meta["experiment"] == e)
-            L += [f"### {EXPERIMENT_TITLES[e]}", ""]
+            L += [f"### {experiments.TITLES[e]}", ""]
             if f"{p}_{e}" in figs:
                 L += [f"![{e}]({figs[f'{p}_{e}']})", ""]
             if e == "exp1":
