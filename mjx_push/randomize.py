@@ -21,6 +21,16 @@ from mjx_push import placement as placement_mod
 from mjx_push.scenes import surfaces as scene_surfaces
 
 
+#: The placement jitter is clipped this many standard deviations either side (a scenario's validation tries each
+#: cell's placement there, so a drawn placement always fits).
+JITTER_SDS = 4.0
+
+
+def jitter(rng: np.random.Generator, sd: float) -> float:
+    """One placement jitter: ``N(0, sd)`` clipped to :data:`JITTER_SDS` sds (draws exactly one normal)."""
+    return float(np.clip(rng.normal(0, sd), -JITTER_SDS * sd, JITTER_SDS * sd))
+
+
 def start_matrix(start_w, surface) -> np.ndarray:
     """^B T_S of a work-frame start pose, its height raised by the surface under it (curved surfaces)."""
     p = np.asarray(start_w, np.float64).copy()
@@ -68,8 +78,8 @@ def draw_params(
     for s in specs:
         placements.append(dataclasses.replace(
             s.placement,
-            offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
-            angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg),
+            offset_mm=s.placement.offset_mm + jitter(rng, rand.offset_jitter_mm),
+            angle_deg=s.placement.angle_deg + jitter(rng, rand.angle_jitter_deg),
         ))
         surface = scene_surfaces.resolve(s.surface, surfaces)
         resolved.append(surface)

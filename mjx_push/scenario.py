@@ -47,8 +47,8 @@ from mjx_push.validation import F32, Seed, Strict, Vec6
 
 PERCEPTIONS = ("oracle", "cnn")
 #: The placement is tried this many jitter standard deviations either side of each cell (the draws are clipped
-#: there: :func:`mjx_push.randomize.draw_params`).
-JITTER_SDS = 4.0
+#: there: :func:`mjx_push.randomize.jitter`).
+JITTER_SDS = randomize.JITTER_SDS
 #: The start and the target must be at least this far apart in the pushing plane (mm): twice the stop radius.
 MIN_START_TARGET_MM = 2 * paper.STOP_RADIUS_MM
 #: The most (offset, angle) cells and trials one scenario may ask for.

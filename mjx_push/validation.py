@@ -164,6 +164,8 @@ def _message(err: dict, field) -> str:
     if kind == "too_short":
         n = ctx.get("min_length", 1)
         return "must not be empty" if n == 1 else f"needs at least {n} items, {got}"
+    if kind == "string_too_long":
+        return f"at most {ctx.get('max_length')} characters, {got}"
     if kind == "too_long":
         return f"at most {ctx.get('max_length')} items, {got}"
     if kind == "string_pattern_mismatch":
@@ -249,7 +251,7 @@ def read_text(path, error: type[Exception], what: str, max_bytes: int = MAX_FILE
 def _check_events(text: str) -> None:
     """Nesting depth from the event stream (iterative, so a deep document cannot exhaust the stack)."""
     depth = 0
-    for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+    for ev in yaml.parse(text, Loader=_Loader):
         if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             depth += 1
             if depth > MAX_DEPTH:
@@ -296,15 +298,26 @@ def _reject_non_finite_floats(data, where: str = "") -> None:
             _reject_non_finite_floats(v, f"{where}[{i}]")
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader reading floats as YAML 1.2 does: ``1e5`` and ``-2E-3`` are numbers, not strings."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+][0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
 def parse_yaml(text: str):
     """Parsed YAML with bounded depth and alias expansion and string keys; ``ValueError`` says what is wrong."""
     _check_events(text)
-    node = yaml.compose(text, Loader=yaml.SafeLoader)
+    node = yaml.compose(text, Loader=_Loader)
     if node is None:
         return None
     if _expanded_size(node, {}) > MAX_NODES:
         raise ValueError(f"expands to more than {MAX_NODES} values (nested aliases?)")
-    loader = yaml.SafeLoader("")
+    loader = _Loader("")
     try:
         data = loader.construct_document(node)
     finally:

@@ -42,6 +42,19 @@ def positive(v, field: str) -> float:
     return float(v)
 
 
+#: The sizes (mm) a part's height or radius may have: a scene's contact model and MuJoCo's meshes hold for these.
+SIZE_RANGE_MM = (1.0, 1000.0)
+
+
+def size_mm(v, field: str) -> float:
+    """``v`` as a part size in :data:`SIZE_RANGE_MM`, or ``ValueError`` naming ``field``."""
+    x = positive(v, field)
+    lo, hi = SIZE_RANGE_MM
+    if not lo <= x <= hi:
+        raise ValueError(f"{field}: must be in [{lo:g}, {hi:g}] mm, got {v!r}")
+    return x
+
+
 def numbers(v, field: str, lengths: Sequence[int]) -> tuple[float, ...]:
     """``v`` as a tuple of finite floats of one of ``lengths``, or ``ValueError`` naming ``field``."""
     ok = isinstance(v, (list, tuple)) and len(v) in lengths and all(
@@ -62,7 +75,7 @@ def part_from_mapping(d: Mapping, field: str) -> tuple:
         raise ValueError(f"{field}: needs exactly one of vertices_mm (a prism) or radius_mm (a cylinder)")
     if "height_mm" not in d:
         raise ValueError(f"{field}.height_mm: required")
-    h = positive(d["height_mm"], f"{field}.height_mm")
+    h = size_mm(d["height_mm"], f"{field}.height_mm")
     off = numbers(d.get("offset_mm", [0.0, 0.0, 0.0]), f"{field}.offset_mm", (2, 3)) + (0.0,)
     x, y, z = off[:3]
     if z < 0:
@@ -138,7 +151,7 @@ def compound_object(name: str, parts, friction: float, mass_kg=None, density_g_c
 def polygon_object(name: str, vertices_mm, height_mm: float, friction: float, **kw) -> objects.ObjectSpec:
     """A prism object of any simple footprint ``vertices_mm``, split into convex parts (:func:`compound_object`'s
     keywords)."""
-    h = positive(height_mm, "height_mm")
+    h = size_mm(height_mm, "height_mm")
     return compound_object(name, polygons.footprint_prisms(vertices_mm, 0.0, h), friction, **kw)
 
 

@@ -96,7 +96,7 @@ def _custom(d: dict, shape: str, field: str, base_dir) -> objects.ObjectSpec:
     if shape == "parts":
         return compound.multipart_object(name, d["parts"], d["friction"], **kw)
     if shape == "radius_mm":
-        r, h = compound.positive(d["radius_mm"], "radius_mm"), compound.positive(d["height_mm"], "height_mm")
+        r, h = compound.size_mm(d["radius_mm"], "radius_mm"), compound.size_mm(d["height_mm"], "height_mm")
         return compound.compound_object(name, (objects.Cylinder((0.0, 0.0), r, 0.0, h),), d["friction"], **kw)
     mesh_kw = {k: d[k] for k in ("scale", "tolerance_mm", "levels") if k in d}
     spec, _ = meshes.mesh_object(_path(d["mesh"], "mesh", base_dir), name, d["friction"], **mesh_kw, **kw)
