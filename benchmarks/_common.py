@@ -1,13 +1,14 @@
 """Shared pieces of the benchmark scripts: device facts, time budgets, timing, trial sets and JSON output.
 
 The scripts run from the repository root (``python benchmarks/X.py``), which
-puts this folder on ``sys.path``; each enables the persistent compilation
-cache (``mjx_push.engine.cache``) before anything compiles.
+puts this folder on ``sys.path``; importing this module enables the persistent
+compilation cache (``mjx_push.engine.cache``) before anything compiles. Every
+trial a benchmark runs goes through the engine (``engine.prepare`` /
+``engine.run_trials``); :func:`run_timed` times its compile and run apart.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import json
 import os
@@ -16,18 +17,24 @@ import sys
 import time
 from pathlib import Path
 
-from mjx_push import engine, randomize
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from mjx_push import control, engine, experiments, randomize, trial
 from mjx_push.engine import cache as compile_cache
+from mjx_push.engine import sharding
+from mjx_push.engine.options import RunOptions
+from mjx_push.physics import Physics
+from mjx_push.placement import Placement
+from mjx_push.scenario import Randomization
+from mjx_push.scenes import objects
 
 CACHE_DIR = compile_cache.enable()
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-
 
 def device_info() -> dict:
-    import mujoco
-
     devs = jax.devices()
     return {
         "device": str(devs[0].device_kind),
@@ -108,18 +115,12 @@ def is_oom(e: BaseException) -> bool:
 
 def exp1_specs(n: int):
     """``n`` Experiment 1 trials (blue square, planar, start 1): the 21 offset x angle cells in turn."""
-    from mjx_push import experiments
-    from mjx_push.placement import Placement
-
     cells = [(o, a) for o in experiments.EXP1_OFFSETS_MM for a in experiments.EXP1_ANGLES_DEG]
     return [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
-                             Placement("face", *cells[i % len(cells)])) for i in range(n)]
+                                Placement("face", *cells[i % len(cells)])) for i in range(n)]
 
 
-def blue_scene(physics=None):
-    from mjx_push.physics import Physics
-    from mjx_push.scenes import objects
-
+def blue_scene(physics: Physics | None = None) -> engine.Scene:
     return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
 
 
@@ -129,34 +130,22 @@ def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
     Object placement runs on the host (~0.1-0.2 s a trial), so large batches
     repeat a few drawn trials (their randomised physics and noise keys too).
     """
-    from mjx_push import control
-    from mjx_push.engine import sharding
-    from mjx_push.scenario import Randomization
-
     k = n if distinct is None else max(1, min(n, distinct))
     params = randomize.draw_params(scene, exp1_specs(k), control.Gains.paper(), Randomization(), seed)
     return params if k == n else sharding.tile(params, n)
 
 
 def scene_info(scene) -> dict:
-    """The scene's physics settings and sizes, for the record (the scene builder keeps changing)."""
-    from mujoco import mjx
-
-    from mjx_push.physics import Physics
-
+    """The scene's physics config and model sizes, for the record."""
     m = scene.mj_model
-    d = mjx.make_data(scene.mjx_model)
-    impl = getattr(d, "_impl", d)
-    return {"physics": dataclasses.asdict(Physics()), "timestep_s": float(m.opt.timestep), "nv": int(m.nv),
-            "npair": int(m.npair), "ngeom": int(m.ngeom), "mjx_ncon": int(getattr(impl, "ncon", -1)),
-            "mjx_nefc": int(impl.efc_J.shape[0]) if hasattr(impl, "efc_J") else None,
-            "cone": ("pyramidal", "elliptic")[int(m.opt.cone)], "solver": int(m.opt.solver), "iterations": int(m.opt.iterations), "ls_iterations": int(m.opt.ls_iterations)}
+    return {"physics": scene.physics.to_dict(), "timestep_s": float(m.opt.timestep), "nv": int(m.nv),
+            "npair": int(m.npair), "ngeom": int(m.ngeom), "cone": ("pyramidal", "elliptic")[int(m.opt.cone)],
+            "solver": int(m.opt.solver), "iterations": int(m.opt.iterations),
+            "ls_iterations": int(m.opt.ls_iterations)}
 
 
-def trial_cfg(max_moves: int, **kw):
-    from mjx_push import trial
-
-    return dataclasses.replace(trial.TrialConfig(), max_moves=max_moves, **kw)
+def trial_cfg(max_moves: int, **kw) -> trial.TrialConfig:
+    return trial.TrialConfig(max_moves=max_moves, **kw)
 
 
 def steps_per_trial(cfg) -> int:
@@ -166,6 +155,58 @@ def steps_per_trial(cfg) -> int:
 
 def steps_per_move(cfg) -> int:
     return cfg.move_substeps + cfg.tap_substeps + cfg.settle_substeps + cfg.back_substeps
+
+
+def trial_job(params_np, i: int) -> dict:
+    """Trial ``i`` of host (NumPy) TrialParams as the plain dict ``np_push.CTrial.run`` takes."""
+    p = jax.tree.map(lambda x: x[i], params_np)
+    return {"key": np.asarray(p.key, np.uint32),
+            "gains": {f: np.asarray(getattr(p.gains, f), np.float64) for f in control.VECTOR_FIELDS
+                      + control.SCALAR_FIELDS},
+            "T_start": p.T_start, "T_target": p.T_target, "object_qpos": p.object_qpos,
+            "tip_friction": float(p.tip_friction), "surface_friction": float(p.surface_friction),
+            "mass_scale": float(p.mass_scale), "com_offset_mm": p.com_offset_mm, "hfield_data": p.hfield_data}
+
+
+def oracle_noise(params, max_moves: int) -> np.ndarray:
+    """(n, max_moves, 3) float64: exactly the MJX oracle's draws (``perception.oracle`` with ``fold_in(key, k)``)."""
+
+    def one(key, sd):
+        ks = jax.vmap(lambda k: jax.random.fold_in(key, k))(jnp.arange(max_moves))
+        return jax.vmap(lambda k: jax.random.normal(k, (3,), jnp.float32))(ks) * sd
+
+    return np.asarray(jax.jit(jax.vmap(one))(params.key, params.noise.sd), np.float64)
+
+
+# --- running through the engine --------------------------------------------------------------------
+
+
+def batch_options(chunk: int | None = None, perception: str = "oracle", keep_records: bool = True) -> RunOptions:
+    """Fixed batches of ``chunk`` trials (None: the engine's width for the device), no progress bar."""
+    return RunOptions(perception=perception, layout="batch", chunk=chunk, keep_records=keep_records, progress=False)
+
+
+def fmt_s(seconds: float | None) -> str:
+    """A compile time for a log line (None: the program compiles on its first run, in the run's time)."""
+    return "on first run" if seconds is None else f"{seconds:.1f} s"
+
+
+def run_timed(obj, specs, gains, cfg: trial.TrialConfig, physics: Physics = Physics(),
+              randomization: Randomization = Randomization(), seed: int = 0, options: RunOptions | None = None):
+    """Build the scene, draw ``specs``, compile and run them through the engine, timing each phase apart:
+    ``(results, records, {setup_s, compile_s, run_s, layout, width, program})``."""
+    options = RunOptions(progress=False) if options is None else options
+    t0 = time.perf_counter()
+    scene = engine.build_scene(obj, physics)
+    params = randomize.draw_params(scene, specs, gains, randomization, seed)
+    setup_s = time.perf_counter() - t0
+    program = engine.prepare(scene, cfg, params, options, ahead=True)
+    out = program.run(params)
+    compile_s = out.stats["compile_s"]
+    times = {"setup_s": round(setup_s, 1), "compile_s": None if compile_s is None else round(compile_s, 1),
+             "run_s": round(out.stats["run_s"], 1), "layout": out.stats["layout"], "width": out.stats["width"],
+             "program": out.stats["program"]}
+    return out.results, out.records, times
 
 
 # --- output ----------------------------------------------------------------------------------------

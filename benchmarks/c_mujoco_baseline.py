@@ -23,53 +23,31 @@ is at this (small) batch; the throughput at large batches is
 ``--perception cnn`` puts the tactile CNN in both loops: each C worker renders
 the tactile image and runs the shipped Table 2 network on its one CPU core
 (``np_cnn.CNNPerceiver``: our pipeline on the JAX CPU backend, the MJX trial's
-per-move keys), and the MJX side runs ``run_job.cnn_batch_fn``. This is the
-baseline for issue #6's CNN-in-the-loop target: what a user would run to get
+per-move keys), and the MJX side runs the engine with ``perception="cnn"``. This is the
+baseline for the CNN-in-the-loop speed-up: what a user would run to get
 the CNN's closed loop without MJX.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import multiprocessing as mp
 import os
 import sys
 import time
 
-# Nothing heavy at the top: the spawned worker processes re-import this file.
+import np_push
+import numpy as np
 
-
-def _per_trial_numpy(params_np, i):
-    """Trial ``i`` of host (NumPy) TrialParams as the plain dict ``np_push.CTrial.run`` takes."""
-    import jax
-    import numpy as np
-
-    p = jax.tree.map(lambda x: x[i], params_np)
-    return {"key": np.asarray(p.key, np.uint32),
-        "gains": {f: np.asarray(getattr(p.gains, f), np.float64) for f in p.gains.__dataclass_fields__},
-        "T_start": p.T_start, "T_target": p.T_target, "object_qpos": p.object_qpos,
-        "tip_friction": float(p.tip_friction), "surface_friction": float(p.surface_friction),
-        "mass_scale": float(p.mass_scale), "com_offset_mm": p.com_offset_mm, "hfield_data": p.hfield_data,
-    }
-
-
-def oracle_noise(params, max_moves: int):
-    """(n, max_moves, 3) float64: exactly the MJX oracle's draws (``perception.oracle`` with ``fold_in(key, k)``)."""
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-
-    def one(key, sd):
-        ks = jax.vmap(lambda k: jax.random.fold_in(key, k))(jnp.arange(max_moves))
-        return jax.vmap(lambda k: jax.random.normal(k, (3,), jnp.float32))(ks) * sd
-
-    return np.asarray(jax.jit(jax.vmap(one))(params.key, params.noise.sd), np.float64)
+# Nothing heavy at the top (JAX, the engine): the spawned worker processes re-import this file.
 
 
 def summarize(status, y_targ, moves) -> dict:
-    import numpy as np
+    from mjx_push import results  # noqa: PLC0415 - imports JAX: kept out of the spawned workers (module comment)
 
-
-    return results.summarize({"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ), "moves": np.asarray(moves)})
+    return results.summarize({"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ),
+                              "moves": np.asarray(moves)})
 
 
 def main(argv=None) -> int:
@@ -96,28 +74,23 @@ def main(argv=None) -> int:
         a.n, a.max_moves, a.workers = 2, 3, min(2, a.workers)
     n = a.n or 8 * a.workers
 
-    import dataclasses
-    import multiprocessing as mp
+    # JAX and the engine load here, not at the top: the spawned workers re-import this file (module comment).
+    import _common as C  # noqa: PLC0415 - see the comment above
+    import jax  # noqa: PLC0415 - see the comment above
 
-    import _common as C  # enables the compilation cache before jax compiles anything
-    import jax
-    import np_push
-    import numpy as np
-
-    from mjx_push import frames, runner, trial
+    from mjx_push import engine, frames, trial  # noqa: PLC0415 - see the comment above
+    from mjx_push.physics import Physics  # noqa: PLC0415 - see the comment above
 
     budget = C.Budget(a.budget_s)
     info = C.device_info()
     C.print_device(info)
     cfg = C.trial_cfg(a.max_moves)
     t = time.perf_counter()
-    from mjx_push.physics import Physics
-
     scene = C.blue_scene(Physics(cone=a.cone) if a.cone else None)
     params = C.draw(scene, n, a.seed)
-    noise = oracle_noise(params, a.max_moves)
+    noise = C.oracle_noise(params, a.max_moves)
     params_np = jax.tree.map(np.asarray, params)
-    jobs = [(_per_trial_numpy(params_np, i), noise[i]) for i in range(n)]
+    jobs = [(C.trial_job(params_np, i), noise[i]) for i in range(n)]
     setup_s = time.perf_counter() - t
     print(f"setup {setup_s:.1f} s: {n} Experiment 1 trials, max {a.max_moves} moves, "
           f"{C.steps_per_move(cfg)} physics steps a move", flush=True)
@@ -177,33 +150,31 @@ def main(argv=None) -> int:
     if not a.no_mjx:
         est = 60.0 if info["backend"] != "cpu" else 0.0
         if budget.allows(est):
-            if cnn:
-                from mjx_push import run_job
-
-                fn, extra = run_job.cnn_batch_fn(scene, cfg)
-            else:
-                fn, extra = runner._batch_fn(scene.static, cfg), None
-            pd = jax.device_put(params)
-            compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, pd, extra)
+            # one batch of the n trials (the CNN: chunks within the engine's memory cap for the device)
+            options = C.batch_options(None if cnn else n, a.perception, keep_records=False)
+            program = engine.prepare(scene, cfg, params, options, ahead=True)
+            compile_s = program.compile_s
             t = time.perf_counter()
-            res, _rec = runner.run_params(scene, pd, cfg, chunk=n, progress=False, batch_fn=compiled, extra=extra)
+            res = program.run(params).results
             run_s = time.perf_counter() - t
-            out["mjx"] = {"batch": n, "lower_s": lower_s, "compile_s": compile_s, "run_s": run_s,
+            out["mjx"] = {"batch": n, "chunk": program.layout.width, "program": program.source,
+                          "compile_s": compile_s, "run_s": run_s,
                           "trials_per_s": n / run_s, "steps_per_s": n * C.steps_per_trial(cfg) / run_s,
                           "summary": summarize(res["status"], res["y_targ_mm"], res["moves"])}
             same = np.asarray(res["status"]) == np.asarray(status)
             both = (np.asarray(res["status"]) == trial.REACHED) & (np.asarray(status) == trial.REACHED)
             c_obj = np.array([r["T_object_w"][:3, 3] for r in c_res])
+            c_y = np.array([r["y_targ_mm"] for r in c_res])
+            obj_diff = np.linalg.norm(np.asarray(res["T_object_w"])[:, :3, 3] - c_obj, axis=-1)
             out["agreement"] = {
                 "same_status_fraction": float(same.mean()),
                 "reached_both": int(both.sum()),
                 "mean_abs_y_targ_diff_mm_reached_both": float(np.mean(np.abs(np.asarray(res["y_targ_mm"])[both]
-                                                                       - np.array([r["y_targ_mm"] for r in c_res])[both])))
-                if both.any() else None,
-                "mean_final_object_pos_diff_mm": float(np.mean(np.linalg.norm(np.asarray(res["T_object_w"])[:, :3, 3] - c_obj, axis=-1))),
+                                                                             - c_y[both]))) if both.any() else None,
+                "mean_final_object_pos_diff_mm": float(np.mean(obj_diff)),
             }
             m = out["mjx"]
-            print(f"MJX ({info['device']}), batch {n}: lower {lower_s:.1f} s, compile {compile_s:.1f} s, run {run_s:.2f} s "
+            print(f"MJX ({info['device']}), batch {n}: compile {C.fmt_s(compile_s)}, run {run_s:.2f} s "
                   f"= {m['trials_per_s']:.3g} trials/s at this batch", flush=True)
             print(f"  MJX:      {_fmt(m['summary'])}", flush=True)
             print(f"  agreement: {out['agreement']}", flush=True)
@@ -216,8 +187,6 @@ def main(argv=None) -> int:
 
 
 def _timed_run(job):
-    import np_push
-
     t = time.perf_counter()
     r = np_push.worker_run(job)
     r["seconds"] = time.perf_counter() - t

@@ -37,21 +37,27 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import sys
 import time
 from pathlib import Path
 
 import _common
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
-from mjx_push import control, engine, experiments, randomize, results
+from mjx_push import control, engine, experiments, randomize, results, schedule
 from mjx_push.engine import batch
-from mjx_push.reproduce import stats
+from mjx_push.engine.options import RunOptions
 from mjx_push.physics import Physics
+from mjx_push.reproduce import stats
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
+
+matplotlib.use("Agg")  # PNG files only, whatever the display
 
 
 def _set(d: dict, name: str, key: str, value: str) -> None:
@@ -140,13 +146,12 @@ def parse_variant(text: str):
             _set(far, name, key, value)
     if not scheduled:
         return name, control.Gains.from_dict(far)
-    from mjx_push import schedule
-
     near = {k: (list(v) if isinstance(v, list) else v) for k, v in far.items()}
     for key, value in near_items:
         _set(near, name, key, value)
     try:
-        return name, schedule.ScheduledGains.from_dict({"near": near, "far": far, "blend_radius_mm": blend["blend_radius"],
+        return name, schedule.ScheduledGains.from_dict({"near": near, "far": far,
+                                                        "blend_radius_mm": blend["blend_radius"],
                                                         "blend_width_mm": blend["blend_width"]})
     except ValueError as e:
         raise SystemExit(f"--variant {name}: {e}") from None
@@ -215,20 +220,15 @@ def main(argv=None) -> int:
         # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
         bases = {L: randomize.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(),
                                        args.seed) for L in spans}
-        scheduled_fn = None
         n = len(b.specs)
         runs = [[v] for v in runs_of] if not args.together else [runs_of]
         for run in runs:
             t0 = time.perf_counter()
             params = batch.concat_trees([scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n))
                                           for _, g, sc, L in run])
-            fn = None
-            if not isinstance(run[0][1], control.Gains):  # a schedule: the controller hook, compiled once per object
-                from mjx_push import schedule, trial
-
-                scheduled_fn = scheduled_fn or trial.make_batch_fn(scene.static, cfg, step_fn=schedule.scheduled_step)
-                fn = scheduled_fn
-            res_all, rec_all = runner.run_params(scene, params, cfg, progress=False, batch_fn=fn)
+            # the engine picks the controller from the gains' type: one program for plain gains, one for schedules
+            ran = engine.run_trials(scene, params, cfg, RunOptions(progress=False))
+            res_all, rec_all = ran.results, ran.records
             wall = time.perf_counter() - t0
             for k, (name, gains, sc, L) in enumerate(run):
                 res = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in res_all.items()}
@@ -248,7 +248,8 @@ def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
         ((key, values),) = grid.items()
         for surface in dict.fromkeys(r["surface"] for r in rows):
             mean = grid_table_1d([r for r in rows if r["surface"] == surface], key, values)
-            print(f"mean y_targ (mm), {surface}, all objects: " + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean)))
+            print(f"mean y_targ (mm), {surface}, all objects: "
+                  + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean, strict=True)))
         paths = plot_line(rows, grid, out)
     elif len(grid) == 2:
         paths = plot_grid(rows, grid, out)
@@ -283,8 +284,9 @@ def merge(paths: list[str], out: Path, best: str | None = None) -> int:
                                                  "grid": grid, "rows": rows})
     if len(grid) == 2:
         for surface in dict.fromkeys(r["surface"] for r in rows):
-            print(f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} {list(grid.values())[1]}")
-            for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface)):
+            print(f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} "
+                  f"{list(grid.values())[1]}")
+            for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface), strict=True):
                 print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
     _plots(rows, grid, out)
     if best:
@@ -304,14 +306,12 @@ def write_best(rows: list[dict], surface: str, path: Path) -> str:
     name = min(full, key=lambda v: full[v]["y_targ_mean_mm"])
     gains = next(r["gains"] for r in rows if r["variant"] == name)
     if "near" in gains:  # a schedule's to_dict
-        from mjx_push import schedule
-
         results.write_json(path, schedule.ScheduledGains.from_dict(gains).to_dict())
     else:
         control.save_gains(control.Gains.from_dict(gains), path)
     t = full[name]
-    print(f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} trials "
-          f"-> {path}", flush=True)
+    print(f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} "
+          f"trials -> {path}", flush=True)
     return name
 
 
@@ -339,12 +339,12 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
         for st in dict.fromkeys(starts[m]):
             if st:
                 ss = results.summarize({k: v[starts[m] == st] for k, v in part.items()})
-                by_start[st] = {"reached": ss["reached"], "trials": ss["trials"], "y_targ_mean_mm": ss["y_targ_mean_mm"]}
+                by_start[st] = {k: ss[k] for k in ("reached", "trials", "y_targ_mean_mm")}
         diag = stats.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
         zz = float(np.nanmean(diag["alpha_flip_frac"]))
         span = None if surface == "planar" else half_span_mm or scene_surfaces.DEFAULT_HALF_SPAN_MM
-        rows.append({"variant": name, "gains": gains.to_dict(), "scales": scales, "object": obj, "surface": str(surface),
-                     "half_span_mm": span,
+        rows.append({"variant": name, "gains": gains.to_dict(), "scales": scales, "object": obj,
+                     "surface": str(surface), "half_span_mm": span,
                      **s, "by_start": by_start, "zigzag_frac": zz, "wall_s": round(wall, 1)})
         mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
         acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
@@ -353,7 +353,8 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
               f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)", flush=True)
         if len(by_start) > 1:
             print("    by start: " + ", ".join(
-                f"{k} {v['reached']}/{v['trials']} " + ("n/a" if v["y_targ_mean_mm"] is None else f"{v['y_targ_mean_mm']:.2f} mm")
+                f"{k} {v['reached']}/{v['trials']} "
+                + ("n/a" if v["y_targ_mean_mm"] is None else f"{v['y_targ_mean_mm']:.2f} mm")
                 for k, v in by_start.items()), flush=True)
 
 
@@ -373,8 +374,6 @@ def parse_grid(items: list[str]) -> dict[str, list[str]]:
 
 def grid_variants(grid: dict[str, list[str]]) -> list[str]:
     """The cross product of ``grid``'s values as ``--variant`` texts, named by their values."""
-    import itertools
-
     keys = list(grid)
     if not keys:
         return []
@@ -384,7 +383,7 @@ def grid_variants(grid: dict[str, list[str]]) -> list[str]:
 
 def _grid_name(keys, values) -> str:
     """A grid cell's variant name (and its ``--variant`` body): ``field=v,field=v``."""
-    return ",".join(f"{k}={v}" for k, v in zip(keys, values))
+    return ",".join(f"{k}={v}" for k, v in zip(keys, values, strict=True))
 
 
 def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np.ndarray:
@@ -402,11 +401,6 @@ def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np
 
 def plot_grid(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[Path]:
     """One heat map a surface of :func:`grid_table`, each cell labelled with its value."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     (k0, v0), (k1, v1) = grid.items()
     paths = []
     for surface in dict.fromkeys(r["surface"] for r in rows):
@@ -427,8 +421,6 @@ def plot_grid(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[P
 
 def _save(fig, path: Path) -> Path:
     """Lay out, write (80 dpi) and close ``fig``."""
-    import matplotlib.pyplot as plt
-
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -438,11 +430,6 @@ def _save(fig, path: Path) -> Path:
 def plot_line(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[Path]:
     """For a one-key grid: mean y_targ (reached trials) against the key's value, a line an object and
     the all-object mean (weighted by reached trials), one plot a surface."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ((key, values),) = grid.items()
     x = [float(v) for v in values]
     paths = []
@@ -491,14 +478,9 @@ def variant_table(rows: list[dict]) -> dict[str, dict[str, dict]]:
 
 def plot_variants(rows: list[dict], out: Path) -> Path:
     """Named variants (no grid): DIR/gain_variants.png, the pooled mean y_targ +- sd a variant, a panel a surface."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     table = variant_table(rows)
     fig, axes = plt.subplots(1, len(table), figsize=(4.5 * len(table), 4.5), squeeze=False)
-    for ax, (surface, t) in zip(axes[0], table.items()):
+    for ax, (surface, t) in zip(axes[0], table.items(), strict=True):
         names = list(t)
         mean = [np.nan if t[v]["y_targ_mean_mm"] is None else t[v]["y_targ_mean_mm"] for v in names]
         sd = [0.0 if t[v]["y_targ_sd_mm"] is None else t[v]["y_targ_sd_mm"] for v in names]

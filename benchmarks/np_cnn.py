@@ -43,12 +43,13 @@ class CNNPerceiver:
     """
 
     def __init__(self, prisms: dict, checkpoint: str | None = None):
-        import jax
-        import jax.numpy as jnp
+        # JAX loads here, not at the top: a worker process calls configure_cpu() before it builds a perceiver.
+        import jax  # noqa: PLC0415 - see the comment above
+        import jax.numpy as jnp  # noqa: PLC0415
 
-        from mjx_push import contact, geometry
-        from mjx_push.tactile import pipeline
-        from mjx_push.tactile.train import load_checkpoint
+        from mjx_push import contact, geometry  # noqa: PLC0415
+        from mjx_push.tactile import pipeline  # noqa: PLC0415
+        from mjx_push.tactile.train import load_checkpoint  # noqa: PLC0415
 
         graphdef, self.state, meta = pipeline.load_default() if checkpoint is None else load_checkpoint(checkpoint)
         estimate = pipeline.make_estimator(graphdef, meta)

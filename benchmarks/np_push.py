@@ -19,6 +19,7 @@ import math
 import time
 
 import mujoco
+import np_cnn
 import numpy as np
 
 from mjx_push import surface_follow
@@ -89,24 +90,17 @@ def translate_z(T, dz) -> np.ndarray:
 # --- controller, as mjx_push.control ------------------------------------------------------------
 
 GAIN_FIELDS = ("kp", "ki", "kd", "int_clip", "align_kp", "align_ki", "align_kd", "align_clip",
-               "approach_radius", "stop_radius", "reference_contact", "hold_kp", "align_int_band",
-               "zone_integral", "align_slope", "align_int_keep")
-#: Fields a gains mapping may leave out, as ``control.OPTIONAL_DEFAULTS`` (this module stays free of JAX).
-OPTIONAL_DEFAULTS = {"hold_kp": 0.0, "align_int_band": 180.0, "zone_integral": 0.0, "align_slope": 0.0,
-                     "align_int_keep": 1.0}
+               "approach_radius", "stop_radius", "reference_contact", "align_int_band")
 
 
 def gains_from(g) -> dict:
-    """A ``control.Gains`` (or mapping) as a dict of float64 NumPy arrays."""
-    if isinstance(g, dict):
-        g = {**OPTIONAL_DEFAULTS, **g}
+    """A ``control.Gains`` (or a mapping of every field) as a dict of float64 NumPy arrays."""
     get = (lambda f: g[f]) if isinstance(g, dict) else (lambda f: getattr(g, f))
     return {f: np.asarray(get(f), np.float64) for f in GAIN_FIELDS}
 
 
 def init_state() -> dict:
-    return {"integral": np.zeros(6), "e_prev": np.zeros(6), "align_integral": 0.0, "eps_prev": 0.0, "started": False,
-            "hold_bearing": 0.0, "was_aligning": True, "hold_integral": 0.0}
+    return {"integral": np.zeros(6), "e_prev": np.zeros(6), "align_integral": 0.0, "eps_prev": 0.0, "started": False}
 
 
 def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
@@ -127,24 +121,14 @@ def control_step(g: dict, state: dict, T_BS, contact_pose, T_BT):
     distance = math.sqrt(float(p_T[1] ** 2 + p_T[2] ** 2) + _TINY)
     eps = 0.0 - bearing
     in_band = abs(eps) <= float(g["align_int_band"])
-    align_integral = float(g["align_int_keep"]) * state["align_integral"] + eps if in_band else state["align_integral"]
+    align_integral = state["align_integral"] + eps if in_band else state["align_integral"]
     deps = eps - state["eps_prev"] if state["started"] else 0.0
-    T_BS1 = T_BS @ U1  # the servo-corrected pose S''
-    cross_slope = math.degrees(math.asin(min(max(float(T_BS1[2, 1]), -1.0), 1.0)))
-    v_raw = (float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
-             + float(g["align_slope"]) * cross_slope)
+    v_raw = float(g["align_kp"]) * eps + float(g["align_ki"]) * align_integral + float(g["align_kd"]) * deps
     v_clipped = min(max(v_raw, -float(g["align_clip"])), float(g["align_clip"]))
     aligning = distance >= float(g["approach_radius"])
-    entering = state.get("was_aligning", True) and not aligning
-    hold = bearing if entering else state.get("hold_bearing", 0.0)
-    hold_int = state["align_integral"] if entering else state.get("hold_integral", 0.0)
-    v_zone = float(g["hold_kp"]) * (hold - bearing) + float(g["zone_integral"]) * float(g["align_ki"]) * hold_int
-    v_hold = min(max(v_zone, -float(g["align_clip"])), float(g["align_clip"]))
-    v = v_clipped if aligning else v_hold
-    U2 = pose_to_matrix([0.0, v, 0.0, 0.0, 0.0, 0.0])
-    T_cmd = T_BS1 @ U2
-    new = {"integral": integral, "e_prev": e, "align_integral": align_integral, "eps_prev": eps, "started": True,
-           "hold_bearing": hold, "was_aligning": aligning, "hold_integral": hold_int}
+    v = v_clipped if aligning else 0.0
+    T_cmd = T_BS @ U1 @ pose_to_matrix([0.0, v, 0.0, 0.0, 0.0, 0.0])
+    new = {"integral": integral, "e_prev": e, "align_integral": align_integral, "eps_prev": eps, "started": True}
     out = {"matrix": T_cmd, "bearing": bearing, "distance": distance, "aligning": aligning, "error": e,
            "servo": u, "align": v}
     return new, out
@@ -210,7 +194,8 @@ def contact_pose(T_BS, T_BO, prisms: dict, tip_radius_mm: float = 20.0) -> np.nd
     ``circle_mm``."""
     c_obj = (inverse(T_BO) @ np.append(T_BS[:3, 3], 1.0))[:3]
     best = None
-    for verts, nv, zr, circ in zip(prisms["verts_mm"], prisms["nverts"], prisms["z_range_mm"], prisms["circle_mm"]):
+    for verts, nv, zr, circ in zip(prisms["verts_mm"], prisms["nverts"], prisms["z_range_mm"], prisms["circle_mm"],
+                                  strict=True):
         d, n = _prism_sdf(np.asarray(verts, np.float64), int(nv), np.asarray(zr, np.float64),
                           np.asarray(circ, np.float64), c_obj)
         if best is None or d < best[0]:
@@ -261,12 +246,14 @@ class CTrial:
         self.T_BW = np.asarray(T_BW, np.float64)
         self.T_WB = inverse(self.T_BW)
         self.prisms = {k: np.asarray(v) for k, v in prisms.items()}
-        self._orig = {k: getattr(mj_model, k).copy() for k in ("pair_friction", "body_mass", "body_inertia", "body_ipos", "hfield_data")}
+        fields = ("pair_friction", "body_mass", "body_inertia", "body_ipos", "hfield_data")
+        self._orig = {k: getattr(mj_model, k).copy() for k in fields}
         self.perceive = perceive
         self.steps = 0
         self.physics_s = 0.0
 
-    def _apply(self, p: dict) -> None:
+    def apply(self, p: dict) -> None:
+        """Set the C model to trial ``p``'s randomised physics (from the scene's own values, so trials don't stack)."""
         m, st, o = self.m, self.st, self._orig
         for k, v in o.items():
             getattr(m, k)[:] = v
@@ -278,18 +265,20 @@ class CTrial:
         m.body_ipos[b] += np.asarray(p["com_offset_mm"], np.float64) / 1000.0
         m.hfield_data[:] = np.asarray(p["hfield_data"], np.float32)
 
-    def _follow(self, T0, T1, n) -> None:
+    def follow(self, T0, T1, n) -> None:
+        """Step the physics ``n`` times, the tip's mocap body on the trial's smooth move from T0 to T1 (mm)."""
         t = time.perf_counter()
         pos, quat = waypoints(T0, T1, n)
         mid = self.st["mocap_id"]
-        for q_p, q_q in zip(pos, quat):
+        for q_p, q_q in zip(pos, quat, strict=True):
             self.d.mocap_pos[mid] = q_p
             self.d.mocap_quat[mid] = q_q
             mujoco.mj_step(self.m, self.d)
         self.steps += n
         self.physics_s += time.perf_counter() - t
 
-    def _object_matrix(self):
+    def object_matrix(self):
+        """^B T_O (mm) of the object now."""
         return free_body_matrix_mm(self.d.qpos, self.st["object_qpos_adr"])
 
     def run(self, p: dict, noise, record: bool = False) -> dict:
@@ -301,7 +290,7 @@ class CTrial:
         """
         recs = {"contact_true": [], "sensor_pos_w": [], "object_pos_w": []} if record else None
         cfg, st = self.cfg, self.st
-        self._apply(p)
+        self.apply(p)
         g = gains_from(p["gains"])
         mujoco.mj_resetData(self.m, self.d)
         a = st["object_qpos_adr"]
@@ -310,7 +299,7 @@ class CTrial:
         T_target = np.asarray(p["T_target"], np.float64)
         self.steps = 0
         self.physics_s = 0.0
-        self._follow(T_start, T_start, cfg["initial_settle_substeps"])
+        self.follow(T_start, T_start, cfg["initial_settle_substeps"])
         ctrl = init_state()
         perceive_s = 0.0
         T_robot, T_cmd = T_start, T_start
@@ -326,10 +315,10 @@ class CTrial:
             k = moves
             T_fwd = translate_z(T_cmd, cfg["tap_forward_mm"])
             T_back = translate_z(T_fwd, -cfg["tap_back_mm"])
-            self._follow(T_robot, T_cmd, cfg["move_substeps"])
-            self._follow(T_cmd, T_fwd, cfg["tap_substeps"])
-            self._follow(T_fwd, T_fwd, cfg["settle_substeps"])
-            T_BO_fwd = self._object_matrix()
+            self.follow(T_robot, T_cmd, cfg["move_substeps"])
+            self.follow(T_cmd, T_fwd, cfg["tap_substeps"])
+            self.follow(T_fwd, T_fwd, cfg["settle_substeps"])
+            T_BO_fwd = self.object_matrix()
             c_true = contact_pose(T_fwd, T_BO_fwd, self.prisms, st["tip_radius_mm"])
             if self.perceive is None:
                 c_seen = oracle(c_true, noise[k])
@@ -337,14 +326,15 @@ class CTrial:
                 t_p = time.perf_counter()
                 c_seen = self.perceive(T_fwd, T_BO_fwd, p["key"], k)
                 perceive_s += time.perf_counter() - t_p
-            self._follow(T_fwd, T_back, cfg["back_substeps"])
-            T_BO = self._object_matrix()
+            self.follow(T_fwd, T_back, cfg["back_substeps"])
+            T_BO = self.object_matrix()
             distance, y_targ = target_offset(T_back, T_target)
             ctrl, out = control_step(g, ctrl, T_back, c_seen, T_target)
             if cfg["follow_surface"]:
                 out["matrix"] = hold(out["matrix"])
             speed = float(np.linalg.norm(self.d.qvel[qa : qa + 3]))
-            finite = bool(np.all(np.isfinite(self.d.qpos)) and np.all(np.isfinite(out["matrix"])) and np.all(np.isfinite(c_seen)))
+            finite = bool(np.all(np.isfinite(self.d.qpos)) and np.all(np.isfinite(out["matrix"]))
+                          and np.all(np.isfinite(c_seen)))
             step_mm = float(np.linalg.norm(out["matrix"][:3, 3] - T_back[:3, 3]))
             diverged = (not finite) or speed > cfg["diverged_speed_m_s"] or step_mm > cfg["diverged_step_mm"]
             o = T_BO[:3, 3]
@@ -371,7 +361,7 @@ class CTrial:
                 recs["contact_true"].append(c_true[2:5])
                 recs["sensor_pos_w"].append((self.T_WB @ T_back)[:3, 3])
                 recs["object_pos_w"].append((self.T_WB @ T_BO)[:3, 3])
-        T_Ow = self.T_WB @ self._object_matrix()
+        T_Ow = self.T_WB @ self.object_matrix()
         r = {"status": status, "moves": moves, "y_targ_mm": y_targ, "distance_mm": distance,
              "T_object_w": T_Ow, "T_sensor_w": self.T_WB @ T_robot, "physics_steps": self.steps,
              "physics_s": self.physics_s, "perceive_s": perceive_s}
@@ -411,8 +401,6 @@ def worker_warm(job) -> float:
             _WORKER.run(*job)
         else:
             if _WORKER.perceive is None:
-                import np_cnn
-
                 np_cnn.configure_cpu()
                 _WORKER.perceive = np_cnn.CNNPerceiver(*_CNN)
             _WORKER.perceive(np.eye(4), np.eye(4), job[0]["key"], 0)

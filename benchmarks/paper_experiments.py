@@ -1,4 +1,4 @@
-"""Run the paper's experiments as MJX batches (one jitted batch per object) and print per-cell tables.
+"""Run the paper's experiments through the engine (one program per object) and print per-cell tables.
 
     python benchmarks/paper_experiments.py --out DIR [--experiments exp1 exp2 exp3] [--trials 10] [--max-moves 300]
 
@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import sys
 import time
 from pathlib import Path
 
+import _common as C
 import jax
 import numpy as np
 
-from mjx_push import control, experiments, results, runner, trial
+from mjx_push import control, experiments, results
 from mjx_push.physics import Physics
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
@@ -40,12 +40,12 @@ def main(argv=None) -> int:
     batches = []
     for e in args.experiments:
         batches += getattr(experiments, e)(args.trials)
-    cfg = dataclasses.replace(trial.TrialConfig(), max_moves=args.max_moves)
+    cfg = C.trial_cfg(args.max_moves)
     summary = []
     t_all = time.perf_counter()
     for b in batches:
-        res, rec, times = runner.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
-                                           cfg, Physics(), Randomization(), args.seed)
+        res, rec, times = C.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
+                                      cfg, Physics(), Randomization(), args.seed)
         if b.experiment in args.npz:
             results.write_npz(out / f"{b.experiment}_{b.object}.npz", **{f"result_{k}": v for k, v in res.items()},
                               **{f"move_{k}": v for k, v in rec.items()})
@@ -60,9 +60,10 @@ def main(argv=None) -> int:
             m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
             acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
             bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-            print(f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  success {s['success_rate']*100:5.1f}%  {bad}", flush=True)
+            print(f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  "
+                  f"success {s['success_rate'] * 100:5.1f}%  {bad}", flush=True)
         print(f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {times['setup_s']} s, "
-              f"compile {times['compile_s']} s, run {times['run_s']} s", flush=True)
+              f"compile {C.fmt_s(times['compile_s'])}, run {times['run_s']} s", flush=True)
         results.write_json(out / "summary.json", {"device": jax.devices()[0].device_kind, "max_moves": args.max_moves,
                                                    "cells": summary, "wall_s": round(time.perf_counter() - t_all, 1)})
     return 0

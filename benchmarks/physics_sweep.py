@@ -3,8 +3,9 @@
     python benchmarks/physics_sweep.py --out DIR --variant base: --variant patch8:tip_condim=6,tip_rolling_mm=8 \
         [--experiment exp1] [--trials 10] [--max-moves 300]
 
-Each ``--variant NAME:key=value,...`` overrides fields of ``mjx_push.scenario.Physics``
-(empty after the colon: the defaults). Every variant builds and compiles its own
+Each ``--variant NAME:key=value,...`` overrides scalar fields of ``mjx_push.physics.Physics``
+(empty after the colon: the defaults; each value is read as a number where it is one, else as text, and
+checked against the field's range). Every variant builds and compiles its own
 scene (the fields are static model structure), runs the same trials with the same
 seed and ``Gains.paper()``, and prints success rate, mean +- sd y_targ over reached
 trials, status counts, the mean observed contact depth and the timings. Writes
@@ -14,17 +15,27 @@ DIR/physics_sweep.json.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
+import _common as C
 import jax
 import numpy as np
 
-from mjx_push import control, experiments, results, runner, trial
+from mjx_push import control, experiments, results, validation
 from mjx_push.physics import Physics
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects as scene_objects
+
+
+def _value(text: str):
+    """``text`` as an int, else a float, else itself (Physics validates the type and the range)."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
 
 
 def parse_variant(text: str) -> tuple[str, Physics]:
@@ -32,15 +43,16 @@ def parse_variant(text: str) -> tuple[str, Physics]:
     name, _, body = text.partition(":")
     if not name:
         raise SystemExit(f"--variant {text!r}: expected NAME:key=value,...")
-    fields = {f.name: f for f in dataclasses.fields(Physics)}
     kw = {}
     for item in filter(None, body.split(",")):
         k, _, v = item.partition("=")
-        if k not in fields:
-            raise SystemExit(f"--variant {name}: unknown Physics field {k!r}; allowed: {sorted(fields)}")
-        default = getattr(Physics(), k)
-        kw[k] = type(default)(v)
-    return name, dataclasses.replace(Physics(), **kw)
+        if k not in Physics.model_fields:
+            raise SystemExit(f"--variant {name}: unknown Physics field {k!r}; allowed: {sorted(Physics.model_fields)}")
+        kw[k] = _value(v)
+    try:
+        return name, validation.validate(Physics, {**Physics().model_dump(), **kw}, f"--variant {name}")
+    except validation.InputError as e:
+        raise SystemExit(str(e)) from None
 
 
 def main(argv=None) -> int:
@@ -57,16 +69,16 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     device = jax.devices()[0].device_kind
     print(f"device: {device} ({jax.default_backend()}), jax {jax.__version__}", flush=True)
-    cfg = dataclasses.replace(trial.TrialConfig(), max_moves=args.max_moves)
+    cfg = C.trial_cfg(args.max_moves)
     rows = []
     for name, phys in variants:
         for b in getattr(experiments, args.experiment)(args.trials):
-            res, rec, times = runner.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
-                                               cfg, phys, Randomization(), args.seed)
+            res, rec, times = C.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
+                                          cfg, phys, Randomization(), args.seed)
             s = results.summarize(res)
             active = np.asarray(rec["active"], bool)
             mean_depth = float(np.mean(np.asarray(rec["contact_true"])[..., 0][active]))
-            row = {"variant": name, "physics": dataclasses.asdict(phys), "object": b.object, **s,
+            row = {"variant": name, "physics": phys.to_dict(), "object": b.object, **s,
                    "mean_depth_mm": mean_depth, **times}
             rows.append(row)
             m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
@@ -74,7 +86,7 @@ def main(argv=None) -> int:
             bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
             print(f"{name:12s} {b.object:14s} success {s['success_rate']*100:5.1f}%  y_targ {acc} mm  "
                   f"depth {mean_depth:.2f} mm  {bad}  "
-                  f"(setup {row['setup_s']} s, compile {row['compile_s']} s, run {row['run_s']} s)", flush=True)
+                  f"(setup {row['setup_s']} s, compile {C.fmt_s(row['compile_s'])}, run {row['run_s']} s)", flush=True)
             results.write_json(out / "physics_sweep.json", {"device": device, "experiment": args.experiment,
                                                             "max_moves": args.max_moves, "seed": args.seed,
                                                             "rows": rows})

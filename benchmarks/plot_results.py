@@ -22,6 +22,11 @@ import json
 import sys
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
+
+matplotlib.use("Agg")  # PNG files only, whatever the display
+
 TARGETS = {"oracle_vs_c": 5.0, "cnn_vs_c": 20.0, "ceiling_fraction": 0.8}
 
 
@@ -95,14 +100,6 @@ def derive(b: dict) -> dict:
 
 
 def plot(b: dict, png_dir: Path) -> list[str]:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("plot_results: matplotlib missing, no PNGs", file=sys.stderr)
-        return []
     png_dir.mkdir(parents=True, exist_ok=True)
     written = []
     dev = next((v.get("info", {}).get("device") for v in b.values() if v.get("info")), "?")
@@ -121,13 +118,16 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         if st:
             ax.plot([r["batch"] for r in st], [r["steps_per_s"] for r in st], "o-", label="raw mjx.step (ceiling)")
         for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"])
+            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1),
+                          key=lambda r: r["batch"])
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["steps_per_s"] for r in rows], mk, label=f"closed loop, {perc}")
         cb = baselines(b).get("oracle", {})
         if cb.get("steps_per_s"):
-            ax.axhline(cb["steps_per_s"], color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
-        ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="physics steps / s", title=f"Push scene on {dev}")
+            ax.axhline(cb["steps_per_s"], color="k", ls="--", lw=1,
+                       label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
+        ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="physics steps / s",
+               title=f"Push scene on {dev}")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         save(fig, "throughput.png")
@@ -135,7 +135,8 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
         ref = b["closed_loop"].get("ref_moves")
         for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"])
+            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1),
+                          key=lambda r: r["batch"])
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["trials_per_s_ref"] for r in rows], mk, label=f"MJX, {perc}")
         bases = baselines(b)
@@ -159,12 +160,14 @@ def plot(b: dict, png_dir: Path) -> list[str]:
     mrows = [r for r in mem.get("analysis", []) if r.get("total_bytes")]
     if mrows:
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
-        ax.plot([r["batch"] for r in mrows], [r["total_bytes"] / 2**30 for r in mrows], "o-", label="compiled: args + out + temp")
+        ax.plot([r["batch"] for r in mrows], [r["total_bytes"] / 2**30 for r in mrows], "o-",
+                label="compiled: args + out + temp")
         probes = mem.get("bisection", {}).get("probes", [])
         for ok, mk, lab in ((True, "g^", "ran"), (False, "rx", "out of memory")):
             pts = [p for p in probes if p.get("fits") is ok]
             if pts:
-                ax.plot([p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk, label=f"probe: {lab}")
+                ax.plot([p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk,
+                        label=f"probe: {lab}")
         model = mem.get("model", {})
         per_full = model.get("bytes_per_trial", {}).get(str(mem.get("max_moves")))
         if per_full:
@@ -184,7 +187,8 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         for r in tu:
             dev_mm = r.get("final_object_dev_mm_mean")
             ax.plot(r["trials_per_s"], dev_mm if dev_mm is not None else 0.0, "o")
-            ax.annotate(r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            ax.annotate(r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
         ax.set(xscale="log", xlabel="trials / s (this batch)", ylabel="mean final object deviation vs reference (mm)",
                title=f"MJX speed settings on {dev}")
         ax.grid(True, alpha=0.3)

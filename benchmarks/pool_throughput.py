@@ -1,13 +1,14 @@
-"""Real push trials per second: a fixed batch (every trial plays max_moves) against a refilling pool (``mjx_push.engine.pool``).
+"""Real push trials per second: the engine's fixed batch (every trial plays max_moves) against its refilling pool.
 
     python benchmarks/pool_throughput.py --n 64 --width 16 --max-moves 300 --out pool.json
     python benchmarks/pool_throughput.py --quick --out /tmp/pool.json        # CPU smoke run
 
 The same Experiment 1 trials (blue square, planar foam, start 1, randomised,
-``--seed``) run twice at the same parallel width W (``--width``): as the
-fixed batch ``reproduce`` and ``run`` use (chunks of W trials, each chunk
-playing all ``max_moves`` moves), and as a pool of W slots that starts the
-next trial in a slot as soon as its trial ends. Compile and run times are
+``--seed``) run twice through the engine at the same parallel width W
+(``--width``): in its ``batch`` layout (chunks of W trials, each chunk
+playing all ``max_moves`` moves) and in its ``pool`` layout
+(``mjx_push.engine.pool``: W slots, the next trial started in a slot as soon
+as its trial ends). Compile and run times are
 reported apart, with trials/s of real trials, the slot utilisation (moves that
 advanced a running trial / slot-moves played) and both sides' y_targ and
 status counts (the same trials; contact physics is chaotic in the last float
@@ -29,44 +30,37 @@ import sys
 import time
 
 import _common as C
+import numpy as np
+
+from mjx_push import engine, results
+from mjx_push.engine.options import RunOptions
 
 
 def run_batch(scene, params, cfg, width, moves):
-    """The fixed batch on ``moves`` moves; ``run_s`` scaled to ``cfg.max_moves`` by physics steps."""
-    import dataclasses
-
-    from mjx_push import runner
-
-    short = dataclasses.replace(cfg, max_moves=moves)
-    fn = runner._batch_fn(scene.static, short)
-    sub = C.jax.tree.map(lambda x: x[:width], params)
-    compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, sub, None)
-    t = time.perf_counter()
-    res, _ = runner.run_params(scene, params, short, chunk=width, progress=False, batch_fn=compiled)
-    measured = time.perf_counter() - t
+    """The fixed batch (the engine's ``batch`` layout, chunks of ``width``) on ``moves`` moves; ``run_s`` scaled to
+    ``cfg.max_moves`` by physics steps."""
+    short = C.trial_cfg(moves)
+    program = engine.prepare(scene, short, params, C.batch_options(width, keep_records=False), ahead=True)
+    out = program.run(params)
+    measured = out.stats["run_s"]
     scale = C.steps_per_trial(cfg) / C.steps_per_trial(short)
-    return res, {"lower_s": lower_s, "compile_s": compile_s, "run_s": measured * scale, "measured_run_s": measured,
-                 "measured_moves": moves, "scaled_by": scale}
+    return out.results, {"program": program.source, "compile_s": program.compile_s, "run_s": measured * scale,
+                         "measured_run_s": measured, "measured_moves": moves, "scaled_by": scale}
 
 
 def run_pool(scene, params, cfg, width, chunk_moves):
-    from mjx_push.engine import pool
-
-    p = pool.Pool(scene.static, cfg, slots=width, chunk_moves=chunk_moves, keep_records=False)
-    t = time.perf_counter()
-    compiled = p.compile(scene.mjx_model, scene.prisms, params)
-    compile_s = time.perf_counter() - t
-    t = time.perf_counter()
-    res, _, stats = pool.run(compiled, scene.mjx_model, scene.prisms, params, progress=False)
-    run_s = time.perf_counter() - t
-    return res, {"compile_s": compile_s, "run_s": run_s, **stats}
+    """The refilling pool of ``width`` slots (the engine's ``pool`` layout)."""
+    options = RunOptions(layout="pool", slots=width, chunk_moves=chunk_moves, keep_records=False, progress=False)
+    program = engine.prepare(scene, cfg, params, options, ahead=True)
+    out = program.run(params)
+    return out.results, {"program": program.source, "compile_s": program.compile_s, "run_s": out.stats["run_s"],
+                         **out.stats["pool"]}
 
 
 def side(res, timing, n, steps_per_move, full=True):
-
     if not full:
         return {**timing, "trials_per_s": n / timing["run_s"], "summary": None}
-    trial_moves = int(C.np.asarray(res["moves"]).sum())
+    trial_moves = int(np.asarray(res["moves"]).sum())
     return {**timing, "trials_per_s": n / timing["run_s"], "trial_moves": trial_moves,
             "trial_steps_per_s": trial_moves * steps_per_move / timing["run_s"], "summary": results.summarize(res)}
 
@@ -77,7 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=64, help="trials (default 64)")
     ap.add_argument("--width", type=int, default=16, help="trials side by side: batch chunk = pool slots (default 16)")
     ap.add_argument("--distinct", type=int, default=256,
-                    help="trials drawn and tiled to --n (placement runs on the host at ~0.1-0.2 s a trial; default 256)")
+                    help="trials drawn and tiled to --n (placement runs on the host at ~0.1-0.2 s a trial; "
+                         "default 256)")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--chunk-moves", type=int, default=25, help="pool iterations per jitted call (default 25)")
     ap.add_argument("--batch-moves", type=int, default=None,
@@ -95,20 +90,22 @@ def main(argv=None) -> int:
     scene = C.blue_scene()
     t0 = time.perf_counter()
     params = C.draw(scene, a.n, a.seed, distinct=a.distinct)
-    print(f"set-up: {min(a.n, a.distinct)} distinct trials tiled to {a.n} in {time.perf_counter() - t0:.1f} s", flush=True)
+    print(f"set-up: {min(a.n, a.distinct)} distinct trials tiled to {a.n} in {time.perf_counter() - t0:.1f} s",
+          flush=True)
     cfg = C.trial_cfg(a.max_moves)
     spm = C.steps_per_move(cfg)
-    out = {"benchmark": "pool_throughput", "info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width, "distinct": min(a.n, a.distinct), "max_moves": a.max_moves,
+    out = {"benchmark": "pool_throughput", "info": info, "scene": C.scene_info(scene), "n": a.n, "width": a.width,
+           "distinct": min(a.n, a.distinct), "max_moves": a.max_moves,
            "chunk_moves": a.chunk_moves, "seed": a.seed}
     full = a.batch_moves == a.max_moves
     res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)
     out["batch"] = side(res_b, t_b, a.n, spm, full)
     scaled = "" if full else f" (scaled from {t_b['measured_run_s']:.2f} s for {a.batch_moves} moves)"
-    print(f"batch: compile {t_b['compile_s']:.1f} s, run {t_b['run_s']:.1f} s{scaled}, "
+    print(f"batch: compile {C.fmt_s(t_b['compile_s'])}, run {t_b['run_s']:.1f} s{scaled}, "
           f"{out['batch']['trials_per_s']:.3f} trials/s", flush=True)
     C.write_json(a.out, out)
     # the pool should take at most ~0.6 of the batch's run (Experiment 1 trials end near move 125 of 300)
-    if not budget.allows(1.5 * t_b["compile_s"] + 0.6 * t_b["run_s"]):
+    if not budget.allows(1.5 * (t_b["compile_s"] or 0.0) + 0.6 * t_b["run_s"]):
         print(f"budget: {budget.left():.0f} s left, too little for the pool side; skipped", flush=True)
         out["skipped"] = ["pool"]
         C.write_json(a.out, out)
@@ -116,7 +113,7 @@ def main(argv=None) -> int:
     res_p, t_p = run_pool(scene, params, cfg, a.width, a.chunk_moves)
     out["pool"] = side(res_p, t_p, a.n, spm)
     out["speedup"] = out["pool"]["trials_per_s"] / out["batch"]["trials_per_s"]
-    print(f"pool: compile {t_p['compile_s']:.1f} s, run {t_p['run_s']:.1f} s, "
+    print(f"pool: compile {C.fmt_s(t_p['compile_s'])}, run {t_p['run_s']:.1f} s, "
           f"{out['pool']['trials_per_s']:.3f} trials/s, utilisation {t_p['utilisation']:.2f} "
           f"({t_p['iterations']} iterations x {a.width} slots)", flush=True)
     for k in ("batch", "pool") if full else ("pool",):

@@ -9,9 +9,11 @@ Phases, each a fresh process on one empty compile cache:
 
     python benchmarks/program_store.py [--perception oracle] [--slots 16] [--full] [--out FILE.json]
 
-Prints and writes each phase's program source, compile-or-load seconds, run seconds, check seconds and whether its
-trials equal the compile phase's (y_targ, moves). The store is off on the CPU backend (see program_store), so on a
-CPU every phase compiles.
+Each phase prepares the program through the engine (``engine.prepare``, as ``reproduce`` does) and runs it
+(``Program.run``, which waits for a stored program's check before it returns). Prints and writes each phase's
+program source, compile-or-load seconds, run seconds (the check's wait included), check seconds and whether its
+trials equal the compile phase's (y_targ, moves). The store is off on the CPU backend (``mjx_push.engine.store``),
+so on a CPU every phase compiles.
 """
 
 from __future__ import annotations
@@ -26,47 +28,42 @@ import tempfile
 import time
 from pathlib import Path
 
+import jax
+import numpy as np
+
+from mjx_push import engine, trial
+from mjx_push.engine import cache as compile_cache
 from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import simulate as rsim
 
 PHASES = ("compile", "load", "resave", "load2")
 
 
 def _phase(a) -> dict:
+    """One phase in this (fresh) process: prepare the one-program pool through the engine, run it, keep its trials."""
     t_start = time.perf_counter()
-    import dataclasses
-
-    import jax
-    import numpy as np
-
-    from mjx_push import pool as pool_mod
-    from mjx_push import trial
-    from mjx_push.engine import cache as compile_cache
-
     compile_cache.enable(a.cache)
     argv = ["--one-program", "--perception", a.perception, "--out", str(Path(a.work) / "unused"),
-            "--pool-slots", str(a.slots)] + ([] if a.full else ["--quick"])
+            "--pool-slots", str(a.slots), "--no-progress"] + ([] if a.full else ["--quick"])
     cfg = rcli.config_from_args(rcli.build_parser().parse_args(argv))
     plans = rplan.plan_units(cfg)
-    tcfg = trial.for_timestep(dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves),
-                              cfg.physics.timestep_s)
-    g = reproduce.plan_groups(cfg, plans, tcfg, jax.default_backend())[0]
-    reproduce.fill_params(cfg, g, reproduce.set_up(cfg, plans, False)[0])
+    tcfg = trial.for_timestep(trial.TrialConfig(max_moves=cfg.max_moves), cfg.physics.timestep_s)
+    g = rsim.plan_groups(cfg, plans)[0]
+    rsim.fill_params(cfg, g, rplan.set_up(cfg, plans, False)[0])
+    program = engine.prepare(g.scene, tcfg, g.params, rsim.run_options(cfg), ahead=True)
+    source, programs_s = program.source, [round(e.seconds, 2) for e in program.entries]
     t0 = time.perf_counter()
-    cp = g.fn.compile(g.scene.mjx_model, g.scene.prisms, g.compile_args(), g.extra)
-    t_compile = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res, _, stats = pool_mod.run(cp, g.scene.mjx_model, g.scene.prisms, g.params, g.extra, progress=False)
+    out = program.run(g.params)
     t_run = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    ok = cp.confirmed()
-    t_check_wait = time.perf_counter() - t0
+    res, st = out.results, out.stats
     np.savez(Path(a.work) / f"{a.phase}.npz", y=res["y_targ_mm"], moves=res["moves"])
-    return {"phase": a.phase, "device": jax.devices()[0].device_kind, "trials": g.n, "slots": g.chunk,
-            "source": cp.source, "compile_or_load_s": round(t_compile, 2),
-            "programs_s": [round(p.seconds, 2) for p in cp.programs], "run_s": round(t_run, 2),
-            "iterations": stats["iterations"], "check_wait_s": round(t_check_wait, 2), "confirmed": ok,
-            "y_targ_mean_mm": float(np.mean(res["y_targ_mm"])), "process_s": round(time.perf_counter() - t_start, 2)}
+    return {"phase": a.phase, "device": jax.devices()[0].device_kind, "trials": g.n, "slots": st["width"],
+            "layout": st["layout"], "source": source, "compile_or_load_s": round(program.compile_s or 0.0, 2),
+            "programs_s": programs_s, "run_s": round(t_run, 2),
+            "iterations": st["pool"]["iterations"] if st["pool"] else None, "check_s": st["check_s"],
+            "confirmed": not st["rerun_stale_program"], "y_targ_mean_mm": float(np.mean(res["y_targ_mm"])),
+            "process_s": round(time.perf_counter() - t_start, 2)}
 
 
 def main(argv=None) -> int:
@@ -105,8 +102,6 @@ def main(argv=None) -> int:
             print(json.dumps(row), flush=True)
             if "error" in row:
                 break
-        import numpy as np
-
         ref = np.load(work / "compile.npz") if (work / "compile.npz").exists() else None
         for row in rows:
             f = work / f"{row['phase']}.npz"
@@ -119,7 +114,7 @@ def main(argv=None) -> int:
         shutil.rmtree(work, ignore_errors=True)
     for row in rows:
         print(f"{row['phase']:8s} {row.get('source', '-'):8s} compile/load {row.get('compile_or_load_s', '-')} s, "
-              f"run {row.get('run_s', '-')} s, check wait {row.get('check_wait_s', '-')} s, confirmed "
+              f"run {row.get('run_s', '-')} s, check {row.get('check_s', '-')} s, confirmed "
               f"{row.get('confirmed', '-')}, same trials {row.get('same_trials_as_compile', '-')}, "
               f"process wall {row['wall_s']} s")
     if a.out:

@@ -74,15 +74,15 @@ if [ "$PART" = cnn ]; then
   # in MJX with the CNN (accuracy side by side); then MJX's CNN throughput at its largest batch; the oracle baseline last.
   run c_mujoco_baseline_cnn 200 python benchmarks/c_mujoco_baseline.py --perception cnn --n "${CNN_C_N:-32}" \
       --max-moves 300 --out "$W/cbase_cnn.json"
-  run closed_loop 200 python benchmarks/closed_loop.py --sizes 16384 --cnn-sizes 16384 --cnn-chunk 1024 \
+  run closed_loop 200 python benchmarks/closed_loop.py --sizes 16384 --cnn-sizes 16384 \
       --perception cnn --max-moves 3 --ref-moves 300 --reps 1 --out "$W/closed.json"
   run c_mujoco_baseline 90 python benchmarks/c_mujoco_baseline.py --n 64 --max-moves 300 --no-mjx --out "$W/cbase.json"
 fi
 if [ "$PART" = main ] || [ "$PART" = all ]; then
-  # CNN batches above 1024 run the network 1024 images at a time (--cnn-chunk: 2048 at once does not fit an H100);
+  # CNN batches run in chunks within the engine's memory cap for the card (each row names its chunk);
   # oracle and CNN at the same sizes, so the CNN's own cost is the difference.
   run closed_loop 220 python benchmarks/closed_loop.py --sizes 16384 4096 1024 65536 --cnn-sizes 16384 1024 4096 \
-      --cnn-chunk 1024 --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" \
+      --perception oracle cnn --max-moves 3 --ref-moves 300 --reps 1 --step-json "$W/step.json" \
       --out "$W/closed.json"
   # the closed loop's first two oracle programs again: loaded from the compilation cache, not compiled
   run memory 60 python benchmarks/memory.py --sizes 16384 65536 --analysis-moves 3 --max-moves 300 --out "$W/memory.json"

@@ -1,11 +1,13 @@
 """Time the set-up of `mjx-push reproduce`: drawing (placing and randomising) trials on the CPU.
 
 Shard mode (default) draws the shards of one experiment one after the other in this process: the first shard
-includes the set-up's JAX compiles (start matrices, trial keys); later ones are the steady per-trial cost. ``--plan`` times the whole ``reproduce.set_up`` of the 710 trials of Experiments 1-3 (or ``--experiments``)
+includes the set-up's JAX compiles (start matrices, trial keys); later ones are the steady per-trial cost.
+``--plan`` times the whole ``reproduce.plan.set_up`` of the 710 trials of Experiments 1-3 (or ``--experiments``)
 with each ``--workers`` count, and the bare start of a pool of that many worker processes that import the set-up
 modules (what each worker pays before its first shard); ``--save`` keeps the drawn trials (NPZ), ``--compare``
 reports each array's largest difference from such a file; ``--beside-scenes`` times instead the set-up (the first
 ``--workers``) in a thread while the main thread builds the one-program scene, as ``reproduce.simulate`` runs them.
+``import_s`` is a fresh process's import of JAX and the set-up modules (``python -c``, interpreter start included).
 
     python benchmarks/setup_time.py [--experiment exp1] [--object blue_square] [--shards 2] [--out FILE.json]
     python benchmarks/setup_time.py --plan [--workers 1 2] [--beside-scenes] [--save FILE.npz] [--compare FILE.npz]
@@ -15,41 +17,51 @@ reports each array's largest difference from such a file; ``--beside-scenes`` ti
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import concurrent.futures as cf
+import importlib
 import json
+import multiprocessing as mp
+import os
+import subprocess
 import sys
 import time
+from pathlib import Path
 
+import jax
 import numpy as np
 
 from mjx_push.reproduce import config as rconfig
 from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import simulate as rsim
+
+#: What a set-up worker imports before its first shard.
+SETUP_MODULES = ("mjx_push.reproduce.plan", "mjx_push.randomize")
 
 
 def _import_setup(_):
     """What a set-up worker imports before its first shard (run in the pool)."""
-    import importlib
-
-    return [importlib.import_module(f"mjx_push.{m}").__name__ for m in ("reproduce", "runner")]
+    return [importlib.import_module(m).__name__ for m in SETUP_MODULES]
 
 
 def time_spawn(workers: int) -> float:
     """Seconds to start ``workers`` spawned processes that have each imported the set-up modules."""
-    import multiprocessing as mp
-    import os
-
-    
-    os.environ["JAX_PLATFORMS"] = "cpu"
     t = time.perf_counter()
-    with mp.get_context("spawn").Pool(workers, initializer=reproduce._worker_init) as pool:
+    with rplan.spawning_on_cpu(), mp.get_context("spawn").Pool(workers, initializer=rplan.worker_init) as pool:
         pool.map(_import_setup, range(workers), chunksize=1)
+    return time.perf_counter() - t
+
+
+def time_import() -> float:
+    """Seconds a fresh CPU process takes to import JAX and the set-up modules (interpreter start included)."""
+    code = "import jax; " + "; ".join(f"import {m}" for m in SETUP_MODULES)
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "JAX_PLATFORMS": "cpu"},
+                   capture_output=True)
     return time.perf_counter() - t
 
 
 def flat_params(params_of: dict, plans: list) -> dict:
     """``{experiment/object/field: array}`` of set-up's drawn trials (the plans in order)."""
-    import jax
-
     out = {}
     for p in plans:
         leaves = jax.tree_util.tree_leaves_with_path(params_of[id(p)])
@@ -75,17 +87,12 @@ def compare(a: dict, b: dict) -> dict:
 
 def beside_scenes(cfg, plans):
     """As ``reproduce.simulate`` runs them in a fresh process: the set-up in a thread while this one builds the
-    one-program scene and its pool of a slot a trial (no compile). ``(params_of, timings)``."""
-    import concurrent.futures as cf
-
-    from mjx_push import trial
-
-    cfg = dataclasses.replace(cfg, one_program=True, pool_slots=sum(len(p) for p in plans))
-    tcfg = dataclasses.replace(trial.TrialConfig(), max_moves=cfg.max_moves)
+    one-program scene (no compile). ``(params_of, timings)``."""
+    cfg = cfg.model_copy(update={"one_program": True, "pool_slots": sum(len(p) for p in plans)})
     t = time.perf_counter()
     with cf.ThreadPoolExecutor(1) as ex:
-        drawn = ex.submit(lambda: (reproduce.set_up(cfg, plans, False)[0], time.perf_counter() - t))
-        reproduce.plan_groups(cfg, plans, tcfg, "cpu")
+        drawn = ex.submit(lambda: (rplan.set_up(cfg, plans, False)[0], time.perf_counter() - t))
+        rsim.plan_groups(cfg, plans)
         t_scenes = time.perf_counter() - t
         params_of, t_setup = drawn.result()
     print(f"beside the scenes ({cfg.workers} process(es)): set-up done at {t_setup:.2f} s, scenes at {t_scenes:.2f} s",
@@ -95,21 +102,20 @@ def beside_scenes(cfg, plans):
 
 
 def plan_mode(a) -> dict:
-    
-    cfg = rconfig.make_config(out="/tmp/setup_time_unused", perception="cnn", experiments=tuple(a.experiments))
+    cfg = rconfig.make_config(out=Path("/tmp/setup_time_unused"), perception="cnn", experiments=tuple(a.experiments))
     plans = rplan.plan_units(cfg)
     n = sum(len(p) for p in plans)
     rows = []
     for w in [] if a.beside_scenes else a.workers:
         spawn = time_spawn(w) if w > 1 else 0.0
         t = time.perf_counter()
-        params_of, used = reproduce.set_up(dataclasses.replace(cfg, workers=w), plans, progress=False)
+        params_of, used = rplan.set_up(cfg.model_copy(update={"workers": w}), plans, progress=False)
         dt = time.perf_counter() - t
         rows.append({"workers": used, "trials": n, "set_up_s": round(dt, 2), "spawn_import_s": round(spawn, 2)})
         print(f"set-up of {n} trials, {used} process(es): {dt:.2f} s (a bare pool's spawn and imports "
               f"{spawn:.2f} s)", flush=True)
     if a.beside_scenes:
-        params_of, row = beside_scenes(dataclasses.replace(cfg, workers=a.workers[0]), plans)
+        params_of, row = beside_scenes(cfg.model_copy(update={"workers": a.workers[0]}), plans)
         rows.append(row)
     doc = {"experiments": list(a.experiments), "runs": rows}
     flat = flat_params(params_of, plans)
@@ -123,8 +129,7 @@ def plan_mode(a) -> dict:
 
 
 def shard_mode(a, ap) -> dict:
-    
-    cfg = rconfig.make_config(out="/tmp/setup_time_unused", experiments=(a.experiment,))
+    cfg = rconfig.make_config(out=Path("/tmp/setup_time_unused"), experiments=(a.experiment,))
     plans = [p for p in rplan.plan_units(cfg) if a.object in (None, p.object)]
     if not plans:
         ap.error(f"--object: {a.object!r} is not in {a.experiment}")
@@ -158,14 +163,8 @@ def main(argv=None) -> int:
         ap.error(f"--shards: must be >= 1, got {a.shards}")
     if min(a.workers) < 1:
         ap.error(f"--workers: must be >= 1, got {min(a.workers)}")
-    t0 = time.perf_counter()
-    import importlib
-
-    import jax
-
     jax.config.update("jax_platforms", "cpu")
-    importlib.import_module("mjx_push.reproduce")
-    t_import = time.perf_counter() - t0
+    t_import = time_import()
     doc = plan_mode(a) if a.plan else shard_mode(a, ap)
     doc = {**doc, "import_s": round(t_import, 2), "cpu": jax.devices("cpu")[0].device_kind}
     if a.out:

@@ -18,14 +18,20 @@ surface, every variant, the paper's mean ± se as a band).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
 from pathlib import Path
 
+import gain_sweep
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mjx_push import paper as paper_mod
+
+matplotlib.use("Agg")  # PNG files only, whatever the display
 
 CURVED = ("convex", "concave")
 
@@ -33,8 +39,6 @@ CURVED = ("convex", "concave")
 def table(rows: list[dict]) -> dict:
     """``{variant: {surface: {half_span: pooled}}}`` over the curved rows, each variant's objects pooled exactly
     (``gain_sweep.variant_table``) with the standard error of the pooled mean."""
-    import gain_sweep
-
     groups: dict = {}
     for r in rows:
         if r["surface"] in CURVED and r.get("half_span_mm") is not None:
@@ -52,7 +56,7 @@ def table(rows: list[dict]) -> dict:
 
 def crossing(spans, means, target: float) -> float | None:
     """The half-span where the piecewise-linear curve through (spans, means) first meets ``target``."""
-    for (a, ma), (b, mb) in zip(zip(spans, means), zip(spans[1:], means[1:])):
+    for (a, ma), (b, mb) in itertools.pairwise(zip(spans, means, strict=True)):
         if (ma - target) * (mb - target) <= 0 and ma != mb:
             return float(a + (target - ma) * (b - a) / (mb - ma))
     return None
@@ -78,8 +82,6 @@ def joint_fit(curves: dict, paper: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    from mjx_push import experiments
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweeps", nargs="+", help="gain_sweep.json files of --half-spans runs (the same trials)")
     ap.add_argument("--out", required=True)
@@ -96,11 +98,11 @@ def main(argv=None) -> int:
         raise SystemExit(f"--reference: no curved rows with a half_span_mm for variant {args.reference!r}; "
                          f"variants there: {sorted(tab)}")
     # the paper's mean, sd and the se of its 150-trial mean, per surface
-    paper = {s: (*experiments.PAPER[f"exp2_{s}"], experiments.PAPER[f"exp2_{s}"][1] / math.sqrt(150)) for s in CURVED}
+    paper = {s: (*paper_mod.RESULTS_MM[f"exp2_{s}"], paper_mod.RESULTS_MM[f"exp2_{s}"][1] / math.sqrt(150))
+             for s in CURVED}
     ref = tab[args.reference]
-    out = {"reference": args.reference, "paper": paper, "table": {v: {s: {str(L): p for L, p in c.items()}
-                                                                       for s, c in surf.items()} for v, surf in tab.items()},
-           "crossing_half_span_mm": {}}
+    by_span = {v: {s: {str(L): p for L, p in c.items()} for s, c in surf.items()} for v, surf in tab.items()}
+    out = {"reference": args.reference, "paper": paper, "table": by_span, "crossing_half_span_mm": {}}
     for s, c in ref.items():
         spans = list(c)
         out["crossing_half_span_mm"][s] = crossing(spans, [c[L]["mean_mm"] for L in spans], paper[s][0])
@@ -127,21 +129,16 @@ def main(argv=None) -> int:
 
 
 def _plot(tab: dict, paper: dict, out: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(1, len(CURVED), figsize=(5 * len(CURVED), 3.8), sharey=True)
-    for ax, s in zip(axes, CURVED):
+    for ax, s in zip(axes, CURVED, strict=True):
         for v, surf in tab.items():
             c = surf.get(s, {})
             pts = [(L, p["mean_mm"], p["se_mm"]) for L, p in c.items() if p["mean_mm"] is not None]
             if pts:
-                L, m, e = map(np.array, zip(*pts))
+                L, m, e = map(np.array, zip(*pts, strict=True))
                 ax.errorbar(2 * L, m, yerr=e, marker="o", capsize=3, label=v)
         ax.axhspan(paper[s][0] - paper[s][2], paper[s][0] + paper[s][2], color="0.8", label="paper ± se")
-        ax.axhline(3.0, color="k", ls=":", lw=1, label="issue #7: 3 mm")
+        ax.axhline(3.0, color="k", ls=":", lw=1, label="target: 3 mm")
         j = out.get("joint", {}).get("half_span_mm")
         if j is not None:
             ax.axvline(2 * j, color="C3", ls="--", lw=1, label=f"joint fit {2 * j:.0f} mm")

@@ -6,7 +6,7 @@
 
 Every setting runs the same ``--n`` Experiment 1 trials (same seed: same
 placements, randomised physics and perception-noise keys) for
-``--max-moves`` moves as one batch. Per setting: compile time, run time,
+``--max-moves`` moves as one batch through the engine (``engine.prepare``). Per setting: compile time, run time,
 trials/s and physics steps/s at that batch, speed-up over ``default``, and
 accuracy against ``reference`` (the most accurate setting: half the
 timestep, twice the substeps, 30 Newton / 30 line-search iterations): final
@@ -19,13 +19,14 @@ final object positions, the object position deviation after
 Settings (``SETTINGS``): solver Newton/CG, iterations / line-search
 iterations, timestep with substeps scaled to keep the same motion, sparse
 Jacobian, and the contact set (support spheres under the object, the mesh
-footprint instead, the tip's contact dimensionality). Contact pairs need no
+footprint instead, the tip's contact dimensionality), each a field of the
+physics config (``mjx_push.physics.Physics``). Contact pairs need no
 filtering: the scene collides only through explicit ``<pair>``s, and the
 builder already caps MJX's candidate contacts (``max_contact_points``). A
-setting whose option the scene builder does not have is recorded as
-unavailable. ``--xla-flags`` runs ``default`` again in a child process per
-flag set (XLA flags must be set before jax starts). ``--repeat-check`` runs
-each setting's compiled batch a second time and reports how far its trials
+setting the physics config refuses is recorded as unavailable. ``--xla-flags``
+runs ``default`` again in a child process per flag set (XLA flags must be set
+before jax starts). ``--repeat-check`` runs each setting's prepared program
+a second time and reports how far its trials
 are from the first run's: bit for bit on the CPU; on a GPU, unordered
 reductions can part them (``--xla-flags=--xla_gpu_deterministic_ops=true``
 is XLA's switch against that, at a cost this measures).
@@ -42,18 +43,15 @@ import sys
 import tempfile
 import time
 
-import _common as C  # noqa: I001 - enables the compilation cache before jax compiles anything
-import jax
+import _common as C
 import mujoco
 import numpy as np
 from mujoco import mjx
 
-from mjx_push import contact, engine, results, runner, trial
+from mjx_push import engine, results, trial
 from mjx_push.physics import Physics
-from mjx_push.scenes import builder as scene_builder
-from mjx_push.scenes import objects as scene_objects
 
-#: name -> overrides: SceneOptions fields (scenes/builder.py), plus "dt_scale" (timestep x, substeps / x) and "jacobian".
+#: name -> overrides: Physics fields, plus "dt_scale" (timestep x, substeps / x) and "jacobian" (the C model's).
 SETTINGS = {
     "reference": {"dt_scale": 0.5, "iterations": 30, "ls_iterations": 30},
     "default": {},
@@ -74,29 +72,27 @@ DEFAULT_ORDER = ["reference", "default", "newton_4_6", "dt_10ms", "cg_10_10", "s
                  "sparse_jacobian", "support_mesh", "tip_condim_3", "dt_7.5ms", "newton_10_4", "cg_30_30"]
 
 
+JACOBIANS = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}
+
+
 def build_scene(overrides: dict):
-    """``engine.build_scene`` for the blue square with the setting's options applied."""
+    """The blue square's engine scene with the setting's physics; ``(scene, dt_scale)``."""
     ov = dict(overrides)
     dt_scale = ov.pop("dt_scale", 1.0)
     jac = ov.pop("jacobian", None)
-    obj = scene_objects.BUILTIN_OBJECTS["blue_square"]
-    opts = runner.scene_options(Physics())
-    missing = [k for k in ov if k not in {f.name for f in dataclasses.fields(opts)}]
+    missing = [k for k in ov if k not in Physics.model_fields]
     if missing:
-        raise KeyError(f"SceneOptions has no field(s) {missing}")
-    opts = dataclasses.replace(opts, timestep_s=opts.timestep_s * dt_scale, **ov)
-    m, index = scene_builder.build_model(obj, "planar", opts)
-    if jac is not None:
-        m.opt.jacobian = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}[jac]
-    return engine.Scene(m, mjx.put_model(m), runner._static(index, opts), contact.prism_set(obj.parts), obj), dt_scale
+        raise KeyError(f"Physics has no field(s) {missing}")
+    physics = Physics().replace(timestep_s=Physics().timestep_s * dt_scale, **ov)
+    scene = C.blue_scene(physics)
+    if jac is not None:  # not a Physics field: set on the C model, then put on the device again
+        scene.mj_model.opt.jacobian = JACOBIANS[jac]
+        scene = dataclasses.replace(scene, mjx_model=mjx.put_model(scene.mj_model))
+    return scene, dt_scale
 
 
 def scaled_cfg(max_moves: int, dt_scale: float):
     return trial.for_timestep(trial.TrialConfig(max_moves=max_moves), trial.BASE_TIMESTEP_S * dt_scale)
-
-
-def _host(tree) -> dict:
-    return {k: np.asarray(v) for k, v in dataclasses.asdict(tree).items()}
 
 
 def _final_diff(res: dict, other: dict):
@@ -126,20 +122,19 @@ def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, d
                 repeat_check: bool = False):
     scene, dt_scale = build_scene(overrides)
     cfg = scaled_cfg(max_moves, dt_scale)
-    params = jax.device_put(C.draw(scene, n, seed, distinct=distinct))
-    fn = trial.make_batch_fn(scene.static, cfg)
-    compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, scene.prisms, params, None)
-    first_s, run_s, (r, rc) = C.timed(compiled, scene.mjx_model, scene.prisms, params, None, reps=reps)
-    res = _host(r)
-    rec = _host(rc)
+    params = C.draw(scene, n, seed, distinct=distinct)
+    program = engine.prepare(scene, cfg, params, C.batch_options(n), ahead=True)
+    first_s, run_s, ran = C.timed(program.run, params, reps=reps)
+    res, rec = ran.results, ran.records
     steps = C.steps_per_trial(cfg)
-    row = {"name": name, "overrides": overrides, "scene": C.scene_info(scene), "timestep_s": float(scene.mj_model.opt.timestep),
-           "steps_per_move": C.steps_per_move(cfg), "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s,
-           "run_s": run_s,
-           "trials_per_s": n / run_s, "steps_per_s": n * steps / run_s, "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
+    row = {"name": name, "overrides": overrides, "scene": C.scene_info(scene),
+           "timestep_s": float(scene.mj_model.opt.timestep), "steps_per_move": C.steps_per_move(cfg),
+           "program": program.source, "compile_s": program.compile_s, "first_run_s": first_s, "run_s": run_s,
+           "trials_per_s": n / run_s, "steps_per_s": n * steps / run_s,
+           "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
            "summary": results.summarize(res)}
     if repeat_check:
-        row["repeat"] = repeat_diff(res, _host(C.block(compiled(scene.mjx_model, scene.prisms, params, None))[0]))
+        row["repeat"] = repeat_diff(res, program.run(params).results)
     return row, res, rec
 
 
@@ -157,13 +152,15 @@ def compare(row, res, rec, ref, early: int) -> dict:
 def _print_repeat(name: str, r: dict) -> None:
     dy = r["y_targ_abs_diff_mm_max"]
     print(f"{name}: run again: {100 * r['bitwise_identical_fraction']:.0f} % of trials bit for bit, same status "
-          f"{100 * r['same_status_fraction']:.0f} %, final object {r['final_object_diff_mm_mean']:.3g} mm apart on average "
-          f"(max {r['final_object_diff_mm_max']:.3g}), y_targ max diff {dy if dy is None else round(dy, 3)} mm", flush=True)
+          f"{100 * r['same_status_fraction']:.0f} %, final object {r['final_object_diff_mm_mean']:.3g} mm apart on "
+          f"average (max {r['final_object_diff_mm_max']:.3g}), y_targ max diff {dy if dy is None else round(dy, 3)} mm",
+          flush=True)
 
 
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
-    ap.add_argument("--settings", nargs="+", default=None, help=f"from {list(SETTINGS)}, run in this order (default: all)")
+    ap.add_argument("--settings", nargs="+", default=None,
+                    help=f"from {list(SETTINGS)}, run in this order (default: all)")
     ap.add_argument("--n", type=int, default=64, help="trials per setting (one batch)")
     ap.add_argument("--distinct", type=int, default=None, help="drawn trials tiled to --n (default: all drawn)")
     ap.add_argument("--max-moves", type=int, default=150)
@@ -174,7 +171,8 @@ def main(argv=None) -> int:
                          "write it as --xla-flags=--xla_flag=value")
     ap.add_argument("--repeat-check", action="store_true",
                     help="run each setting's compiled batch once more and report how its trials differ from the "
-                         "first run (run-to-run determinism, e.g. against --xla-flags=--xla_gpu_deterministic_ops=true)")
+                         "first run (run-to-run determinism, e.g. against "
+                         "--xla-flags=--xla_gpu_deterministic_ops=true)")
     ap.add_argument("--save-raw", default=None, help=argparse.SUPPRESS)  # child mode: write res of one setting
     a = ap.parse_args(argv)
     if a.quick:
@@ -216,11 +214,14 @@ def main(argv=None) -> int:
             np.savez(a.save_raw, **{f"res_{k}": v for k, v in res.items()}, **{f"rec_{k}": v for k, v in rec.items()})
         s, v = row["summary"], row["vs_reference"]
         m = s["y_targ_mean_mm"]
-        print(f"{name:16s} compile {row['compile_s']:6.1f} s  run {row['run_s']:7.2f} s  {row['trials_per_s']:8.3g} trials/s  "
-              f"y_targ {m if m is None else round(m, 2)} +- {s['y_targ_sd_mm'] if s['y_targ_sd_mm'] is None else round(s['y_targ_sd_mm'], 2)} mm  "
-              f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: same status {100 * v['same_status_fraction']:.0f} %, "
-              f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, final {v['final_object_dev_mm_mean']:.1f} mm",
-              flush=True)
+        sd = s["y_targ_sd_mm"]
+        print(f"{name:16s} compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:7.2f} s  "
+              f"{row['trials_per_s']:8.3g} trials/s  "
+              f"y_targ {m if m is None else round(m, 2)} +- {sd if sd is None else round(sd, 2)} mm  "
+              f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: "
+              f"same status {100 * v['same_status_fraction']:.0f} %, "
+              f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, "
+              f"final {v['final_object_dev_mm_mean']:.1f} mm", flush=True)
         if "repeat" in row:
             _print_repeat(name, row["repeat"])
         est = (time.perf_counter() - t) * 1.2
@@ -264,9 +265,10 @@ def main(argv=None) -> int:
         out["rows"].append(row)
         if "repeat" in row:
             _print_repeat(row["name"], row["repeat"])
-        print(f"{row['name']}: compile {row['compile_s']:.1f} s  run {row['run_s']:.2f} s  {row['trials_per_s']:.3g} trials/s  "
-              f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  (child wall {time.perf_counter() - t:.0f} s)",
-              flush=True)
+        print(f"{row['name']}: compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:.2f} s  "
+              f"{row['trials_per_s']:.3g} trials/s  "
+              f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  "
+              f"(child wall {time.perf_counter() - t:.0f} s)", flush=True)
         est = time.perf_counter() - t
         C.write_json(a.out, out)
     out["wall_s"] = budget.elapsed()

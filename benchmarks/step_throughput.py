@@ -9,10 +9,12 @@ physics applied exactly as in the trial (``trial.trial_model``: friction,
 mass, centre of mass, heightfield as per-trial model fields). A rollout is
 the trial's physics without its controller, perception and records: the
 trial's initial settle (``trial.initial_data``), then ``--moves`` of the
-trial's move played open-loop (``trial._simulate`` with the trial's
-waypoints: move, 10 mm tap, settle, 5 mm back-off, ``steps_per_move``
-physics steps), advancing 5 mm a move straight into the object, so contacts
-and the solver work as in a push. The physics steps of a rollout are those
+trial's move played open-loop (``mjx.step`` per waypoint of the trial's
+cosine profile, ``motion.profile``: move, 10 mm tap, settle, 5 mm back-off,
+``steps_per_move`` physics steps), advancing 5 mm a move straight into the
+object, so contacts and the solver work as in a push. It runs no trial (no
+controller, no perception), so it is the one program here that the engine
+does not build. The physics steps of a rollout are those
 of a ``--moves``-move trial, so ``closed_loop.py --max-moves`` with the same
 number compares like with like. Prints and writes, per batch size: compile
 time, first-run and best-run time, physics steps/s (batch x steps / best run).
@@ -31,12 +33,41 @@ import argparse
 import sys
 import time
 
-import _common as C  # noqa: I001 - enables the compilation cache before jax compiles anything
+import _common as C
 import jax
 import jax.numpy as jnp
+from mujoco import mjx
 
-from mjx_push import engine
-from mjx_push.engine import sharding, trial
+from mjx_push import engine, geometry, motion, trial
+from mjx_push.engine import sharding
+from mjx_push.physics import Physics
+from mjx_push.scenes import objects
+
+
+def along_z(T, dz):
+    """``T`` moved ``dz`` mm along its own z axis (the sensor's central axis)."""
+    return T.at[:3, 3].add(dz * T[:3, 2])
+
+
+def straight_move(T0, T1, n: int):
+    """Mocap positions (m) and quaternions of ``n`` substeps from T0 to T1 (mm): the trial's cosine profile."""
+    s = jnp.asarray(motion.profile(n), T0.dtype)[:, None]
+    p0, q0 = geometry.matrix_mm_to_mujoco(T0)
+    p1, q1 = geometry.matrix_mm_to_mujoco(T1)
+    q1 = jnp.where(jnp.dot(q0, q1) < 0, -q1, q1)
+    q = (1 - s) * q0 + s * q1
+    return (1 - s) * p0 + s * p1, q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def follow(model, d, mocap_id: int, pos, quat):
+    """One ``mjx.step`` per waypoint, the tip's mocap body on the waypoints."""
+
+    def sub(d, wp):
+        p, q = wp
+        d = d.replace(mocap_pos=d.mocap_pos.at[mocap_id].set(p), mocap_quat=d.mocap_quat.at[mocap_id].set(q))
+        return mjx.step(model, d), None
+
+    return jax.lax.scan(sub, d, (pos, quat))[0]
 
 
 def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int):
@@ -49,14 +80,14 @@ def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int
         adv = jnp.asarray(cfg.tap_forward_mm - cfg.tap_back_mm, dt)
 
         def move(d, k):
-            T_cmd = trial._translate_z(p.T_start, adv * k.astype(dt))
-            T_fwd = trial._translate_z(T_cmd, jnp.asarray(cfg.tap_forward_mm, dt))
-            T_back = trial._translate_z(T_fwd, jnp.asarray(-cfg.tap_back_mm, dt))
-            parts = [trial._waypoints(T_cmd, T_cmd, cfg.move_substeps), trial._waypoints(T_cmd, T_fwd, cfg.tap_substeps),
-                     trial._waypoints(T_fwd, T_fwd, cfg.settle_substeps), trial._waypoints(T_fwd, T_back, cfg.back_substeps)]
+            T_cmd = along_z(p.T_start, adv * k.astype(dt))
+            T_fwd = along_z(T_cmd, jnp.asarray(cfg.tap_forward_mm, dt))
+            T_back = along_z(T_fwd, jnp.asarray(-cfg.tap_back_mm, dt))
+            parts = [straight_move(T_cmd, T_cmd, cfg.move_substeps), straight_move(T_cmd, T_fwd, cfg.tap_substeps),
+                     straight_move(T_fwd, T_fwd, cfg.settle_substeps), straight_move(T_fwd, T_back, cfg.back_substeps)]
             pos = jnp.concatenate([q[0] for q in parts])
             quat = jnp.concatenate([q[1] for q in parts])
-            return trial._simulate(model, d, static.mocap_id, pos, quat), None
+            return follow(model, d, static.mocap_id, pos, quat), None
 
         d, _ = jax.lax.scan(move, d, jnp.arange(n_moves))
         return d.qpos
@@ -68,7 +99,8 @@ def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096, 65536],
                     help="batch sizes, run in this order (put the important ones first when on a budget)")
-    ap.add_argument("--moves", type=int, default=3, help="open-loop moves after the settle (steps_per_move physics steps each)")
+    ap.add_argument("--moves", type=int, default=3,
+                    help="open-loop moves after the settle (steps_per_move physics steps each)")
     ap.add_argument("--reps", type=int, default=2, help="timed runs after the first (best is reported)")
     ap.add_argument("--distinct", type=int, default=21, help="distinct drawn trials, tiled to the batch size")
     ap.add_argument("--scene", choices=("own", "union", "both"), default="own",
@@ -88,8 +120,6 @@ def main(argv=None) -> int:
     if a.scene in ("own", "both"):
         scenes["own"] = (own, base)
     if a.scene in ("union", "both"):
-        from mjx_push.scenes import objects
-
         union = engine.build_union_scene(list(objects.BUILTIN_OBJECTS), Physics())
         scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
     setup_s = time.perf_counter() - t

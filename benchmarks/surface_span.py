@@ -16,10 +16,12 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as C
+import numpy as np
 
-import numpy as np  # noqa: E402
-from _common import device_info, print_device, write_json  # noqa: E402
+from mjx_push import experiments, randomize, trial
+from mjx_push.placement import Placement
+from mjx_push.scenes import objects, surfaces
 
 
 def _mean(values):
@@ -27,10 +29,6 @@ def _mean(values):
 
 
 def main(argv=None) -> int:
-    from mjx_push import experiments, runner, trial
-    from mjx_push.placement import Placement
-    from mjx_push.scenes import objects, surfaces
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--objects", nargs="+", default=list(objects.PRISM_OBJECTS), choices=objects.PRISM_OBJECTS)
@@ -47,8 +45,8 @@ def main(argv=None) -> int:
         specs_of = {(k, L): surfaces.SurfaceSpec(kind=k, half_span_mm=L) for k in args.surfaces for L in args.spans}
     except ValueError as e:
         ap.error(f"--spans: {e}")
-    info = device_info()
-    print_device(info)
+    info = C.device_info()
+    C.print_device(info)
     cfg = trial.TrialConfig(max_moves=args.max_moves)
     rows = []
     for name in args.objects:
@@ -57,11 +55,12 @@ def main(argv=None) -> int:
             for start in experiments.STARTS_W:
                 for _ in range(args.trials):
                     specs.append(randomize.TrialSpec(surf, experiments.STARTS_W[start], experiments.TARGET_W,
-                                                  Placement("corner")))
+                                                     Placement("corner")))
                     labels.append((kind, L, start))
-        res, _, timing = runner.run_timed(objects.get_object(name), specs, experiments.gains_for("exp2"), cfg,
-                                          seed=args.seed)
-        print(f"{name}: {len(specs)} trials, compile {timing['compile_s']} s, run {timing['run_s']} s", flush=True)
+        res, _, timing = C.run_timed(objects.get_object(name), specs, experiments.gains_for("exp2"), cfg,
+                                     seed=args.seed)
+        print(f"{name}: {len(specs)} trials, compile {C.fmt_s(timing['compile_s'])}, run {timing['run_s']} s",
+              flush=True)
         for i, (kind, L, start) in enumerate(labels):
             rows.append({"object": name, "surface": kind, "half_span_mm": L, "start": start,
                          "status": trial.STATUS_NAMES[int(res["status"][i])], "y_targ_mm": float(res["y_targ_mm"][i]),
@@ -84,7 +83,7 @@ def main(argv=None) -> int:
               f"{row['slope_at_target_deg']:4.1f} deg): reached {len(ok)}/{len(sel)}, y_targ {mean} mm ({starts})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "surface_span.json", {**info, "argv": sys.argv[1:] if argv is None else list(argv),
+    C.write_json(out / "surface_span.json", {**info, "argv": sys.argv[1:] if argv is None else list(argv),
                                            "summary": summary, "trials": rows})
     return 0
 

@@ -30,53 +30,50 @@ import math
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as C
+import jax
+import np_push
+import numpy as np
 
-import numpy as np  # noqa: E402
+from mjx_push import control, experiments, frames, randomize
+from mjx_push.physics import Physics
+from mjx_push.placement import Placement
+from mjx_push.scenario import Randomization
 
 PHASES = ("move", "tap", "settle", "back")
 
 
 def _lateral_in_object(tr, T_BS_mm) -> tuple[float, float]:
     """(tip-centre y in the object frame (mm), object yaw (deg))."""
-    T_BO = tr._object_matrix()
+    T_BO = tr.object_matrix()
     L = np.linalg.inv(T_BO) @ T_BS_mm
     return float(L[1, 3]), math.degrees(math.atan2(T_BO[1, 0], T_BO[0, 0]))
 
 
 def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
-    import jax
-    import np_push
-    from c_mujoco_baseline import _per_trial_numpy, oracle_noise
-
-    from mjx_push import control, experiments, frames, runner
-    from mjx_push.placement import Placement
-    from mjx_push.physics import Physics
-    from mjx_push.scenario import Randomization
-    from mjx_push.scenes import objects
-
     physics = Physics() if cone is None else Physics(cone=cone)
-    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics)
+    scene = C.blue_scene(physics)
     m = scene.mj_model
     if tip_srf is not None:
         m.pair_solreffriction[list(scene.static.tip_object_pair_ids)] = tip_srf
     if tip_solimp is not None:
         m.pair_solimp[list(scene.static.tip_object_pair_ids)] = tip_solimp
     n_moves = moves[1] + 1
-    cfg = dataclasses.replace(runner.trial.TrialConfig(), max_moves=n_moves)
+    cfg = C.trial_cfg(n_moves)
     quiet = Randomization(friction_rel_sd=0, mass_rel_sd=0, com_offset_sd_mm=0, offset_jitter_mm=0,
                           angle_jitter_deg=0, perception_noise_scale=0)
-    spec = randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("face", 0.0, 0.0))
+    spec = randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
+                               Placement("face", 0.0, 0.0))
     params = randomize.draw_params(scene, [spec], control.Gains.paper(), quiet, seed)
-    noise = oracle_noise(params, n_moves)
-    job = _per_trial_numpy(jax.tree.map(np.asarray, params), 0)
+    noise = C.oracle_noise(params, n_moves)
+    job = C.trial_job(jax.tree.map(np.asarray, params), 0)
     prisms = np_push.prism_arrays(scene.prisms)
     tr = np_push.CTrial(m, dataclasses.asdict(scene.static), dataclasses.asdict(cfg),
                         np.asarray(frames.work_frame_matrix(), np.float64), prisms)
     after = {}  # (move, phase) -> (lateral mm, yaw deg)
     commands = []
     calls = [0]
-    follow = tr._follow
+    follow = tr.follow
 
     def traced_follow(T0, T1, n):
         follow(T0, T1, n)
@@ -94,7 +91,7 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
         commands.append(float(out["align"]))
         return state, out
 
-    tr._follow = traced_follow
+    tr.follow = traced_follow
     np_push.control_step = traced_step
     try:
         res = tr.run(job, noise[0])
@@ -116,7 +113,8 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
          ("v_cmd_mm", "lateral_move_mm", "lateral_contact_mm", "rolling_mm", "creep_mm")}
     signed = {key: float(np.mean([r[key] for r in rows])) for key in
               ("lateral_tap_mm", "lateral_settle_mm", "lateral_back_mm")}
-    return {"cone": physics.cone, "tip_solreffriction": tip_srf, "tip_solimp": tip_solimp, "moves": list(moves), "status": int(res["status"]),
+    return {"cone": physics.cone, "tip_solreffriction": tip_srf, "tip_solimp": tip_solimp, "moves": list(moves),
+            "status": int(res["status"]),
             "trial_moves": int(res["moves"]), "y_targ_mm": float(res["y_targ_mm"]), "mean_abs": a,
             "mean_signed_by_phase": signed, "rows": rows}
 
@@ -137,7 +135,8 @@ def main(argv=None) -> int:
     print(f"  mean |v| commanded {m['v_cmd_mm']:.2f} mm, lateral change in the move {m['lateral_move_mm']:.2f} mm, "
           f"in contact {m['lateral_contact_mm']:.2f} mm (rolling {m['rolling_mm']:.2f}, creep {m['creep_mm']:.2f})")
     s = r["mean_signed_by_phase"]
-    print(f"  signed lateral change by contact phase: tap {s['lateral_tap_mm']:+.2f}, settle {s['lateral_settle_mm']:+.2f}, "
+    print(f"  signed lateral change by contact phase: tap {s['lateral_tap_mm']:+.2f}, "
+          f"settle {s['lateral_settle_mm']:+.2f}, "
           f"back {s['lateral_back_mm']:+.2f} mm")
     if a.out:
         Path(a.out).write_text(json.dumps(r, indent=1))

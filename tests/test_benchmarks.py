@@ -4,6 +4,7 @@ The MJX benchmark scripts are not run here: each compiles MJX programs
 (20-60 s apiece on a 2-core CPU); run them with ``--quick`` by hand.
 """
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -37,11 +38,7 @@ def _random_gains(rng):
         d[f] = float(rng.uniform(0, 1))
     d["align_clip"] = float(rng.uniform(1, 10))
     d["approach_radius"] = float(rng.uniform(0, 400))
-    d["hold_kp"] = float(rng.uniform(0, 1))
     d["align_int_band"] = float(rng.uniform(5, 60))
-    d["zone_integral"] = float(rng.uniform(0, 1.5))
-    d["align_slope"] = float(rng.uniform(-0.5, 0.5))
-    d["align_int_keep"] = float(rng.uniform(0.8, 1.0))
     d["reference_contact"] = [0, 0, float(rng.uniform(1, 3)), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), 0]
     return control.Gains.from_dict(d)
 
@@ -56,9 +53,10 @@ def test_status_codes_match_the_trial():
 
 
 def test_numpy_controller_knows_every_gains_field():
-    """The NumPy port's field list and optional defaults are control's (a new Gains field must reach both)."""
+    """The NumPy port's field list is control's (a new Gains field must reach both), and none it removed."""
     assert set(np_push.GAIN_FIELDS) == set(control.VECTOR_FIELDS + control.SCALAR_FIELDS)
-    assert np_push.OPTIONAL_DEFAULTS == control.OPTIONAL_DEFAULTS
+    assert not set(np_push.GAIN_FIELDS) & set(control.REMOVED_FIELDS)
+    assert set(np_push.init_state()) == {f.name for f in dataclasses.fields(control.ControllerState)}
 
 
 def test_numpy_controller_matches_control_step():
@@ -73,13 +71,10 @@ def test_numpy_controller_matches_control_step():
         st = control.ControllerState(
             jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32), jnp.asarray(rng.uniform(-5, 5, 6), jnp.float32),
             jnp.asarray(rng.uniform(-50, 50), jnp.float32), jnp.asarray(rng.uniform(-50, 50), jnp.float32),
-            jnp.asarray(started), jnp.asarray(rng.uniform(-40, 40), jnp.float32), jnp.asarray(bool(i % 2)),
-            jnp.asarray(rng.uniform(-200, 200), jnp.float32))
+            jnp.asarray(started))
         new_j, out_j = step(g, st, jnp.asarray(T_BS, jnp.float32), jnp.asarray(c), jnp.asarray(T_BT, jnp.float32))
         st_np = {"integral": np.asarray(st.integral, np.float64), "e_prev": np.asarray(st.e_prev, np.float64),
-                 "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started,
-                 "hold_bearing": float(st.hold_bearing), "was_aligning": bool(st.was_aligning),
-                 "hold_integral": float(st.hold_integral)}
+                 "align_integral": float(st.align_integral), "eps_prev": float(st.eps_prev), "started": started}
         new_n, out_n = np_push.control_step(np_push.gains_from(g), st_np, T_BS, c.astype(np.float64), T_BT)
         np.testing.assert_allclose(out_n["matrix"], np.asarray(out_j.matrix), atol=ATOL_MM)
         np.testing.assert_allclose(out_n["error"], np.asarray(out_j.error), atol=ATOL_DEG)
@@ -90,7 +85,6 @@ def test_numpy_controller_matches_control_step():
         assert out_n["aligning"] == bool(out_j.aligning)
         np.testing.assert_allclose(new_n["integral"], np.asarray(new_j.integral), atol=ATOL_DEG)
         np.testing.assert_allclose(new_n["align_integral"], float(new_j.align_integral), atol=5e-3)
-        np.testing.assert_allclose(new_n["hold_integral"], float(new_j.hold_integral), atol=5e-3)
         d_n = np_push.target_offset(T_BS, T_BT)
         d_j = control.target_offset(jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BT, jnp.float32))
         np.testing.assert_allclose(d_n, np.asarray(d_j, np.float64), rtol=1e-5, atol=ATOL_MM)
@@ -108,8 +102,8 @@ def test_numpy_contact_pose_matches_contact(name):
     for _ in range(40):
         T_BO = np.asarray(geometry.pose_to_matrix(jnp.asarray(
             np.concatenate([rng.uniform(-50, 50, 3), [0, 0], rng.uniform(-180, 180, 1)]), jnp.float32)), np.float64)
-        T_BS = np.asarray(geometry.pose_to_matrix(jnp.asarray(
-            np.concatenate([T_BO[:3, 3] + rng.uniform(-80, 80, 3), rng.uniform(-180, 180, 3)]), jnp.float32)), np.float64)
+        p_BS = np.concatenate([T_BO[:3, 3] + rng.uniform(-80, 80, 3), rng.uniform(-180, 180, 3)])
+        T_BS = np.asarray(geometry.pose_to_matrix(jnp.asarray(p_BS, jnp.float32)), np.float64)
         j = np.asarray(fn(jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BO, jnp.float32)), np.float64)
         n = np_push.contact_pose(T_BS, T_BO, prisms_np, 20.0)
         np.testing.assert_allclose(n[2], j[2], atol=5e-3)
@@ -118,9 +112,8 @@ def test_numpy_contact_pose_matches_contact(name):
 
 
 def test_c_trial_runs_the_mjx_move(blue_scene):
-    """A few closed-loop moves in C MuJoCo with the NumPy controller: pushes towards the target, undoes randomisation."""
-    import dataclasses
-
+    """A few closed-loop moves in C MuJoCo with the NumPy controller: pushes towards the target, undoes
+    randomisation."""
     from mjx_push import frames
     from mjx_push.placement import Placement
     from mjx_push.scenario import Randomization
@@ -141,7 +134,7 @@ def test_c_trial_runs_the_mjx_move(blue_scene):
     assert r["status"] == np_push.MAX_MOVES and r["moves"] == 6
     assert 380.0 < r["distance_mm"] < 447.0, "six ~5 mm moves towards the target, 447 mm away at the start"
     assert r["physics_steps"] == cfg.initial_settle_substeps + 6 * 52
-    ct._apply({**job, "mass_scale": 1.0, "com_offset_mm": np.zeros(3)})
+    ct.apply({**job, "mass_scale": 1.0, "com_offset_mm": np.zeros(3)})
     assert float(blue_scene.mj_model.body_mass[blue_scene.static.object_body_id]) == pytest.approx(mass0)
 
 
@@ -149,12 +142,14 @@ def test_plot_results_writes_pngs(tmp_path):
     import plot_results
 
     step = {"benchmark": "step_throughput", "info": {"device": "cpu"}, "moves": 3, "rows": [
-        {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1}, {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2}]}
+        {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1},
+        {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2}]}
     closed = {"benchmark": "closed_loop", "info": {"device": "cpu"}, "ref_moves": 300, "max_moves": 3, "rows": [
         {"perception": "oracle", "batch": 1, "steps_per_s": 5e2, "trials_per_s_ref": 0.03, "compile_s": 1, "run_s": 1},
         {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1},
         {"perception": "cnn", "batch": 8, "steps_per_s": 1e3, "trials_per_s_ref": 0.06, "compile_s": 1, "run_s": 1}]}
-    cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"}, "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
+    cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"},
+             "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
     cbase_cnn = {"benchmark": "c_mujoco_baseline", "perception": "cnn", "info": {"device": "cpu"},
                  "c_mujoco": {"trials_per_s": 0.002, "workers": 2}}
     pool = {"benchmark": "pool_throughput", "info": {"device": "cpu"}, "width": 8, "speedup": 2.0,
@@ -170,7 +165,8 @@ def test_plot_results_writes_pngs(tmp_path):
     all_ = json.loads(combined.read_text())
     assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline",
                                        "c_mujoco_baseline:cbase", "pool_throughput"}
-    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5), "the oracle baseline, whatever the order"
+    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5), \
+        "the oracle baseline, whatever the order"
     cnn = all_["derived"]["cnn_vs_c"]
     assert cnn["speedup"] == pytest.approx(0.06 / 0.002) and cnn["target_met"], "judged against C MuJoCo + CNN"
     assert cnn["speedup_vs_c_oracle"] == pytest.approx(0.06 / 0.5)
@@ -243,7 +239,8 @@ def test_setup_time_times_a_shard_and_rejects_bad_counts(tmp_path):
 
 
 def test_tip_creep_splits_each_move_and_elliptic_creeps_less():
-    """tip_creep.py: the contact phases add up, and the pyramidal cone's soft friction creeps more than the elliptic's."""
+    """tip_creep.py: the contact phases add up, and the pyramidal cone's soft friction creeps more than the
+    elliptic's."""
     import tip_creep
 
     pyr = tip_creep.probe("pyramidal", moves=(20, 30))
@@ -311,7 +308,8 @@ def test_gain_sweep_half_spans_bend_only_the_curved_surfaces():
     assert gain_sweep.with_half_span(specs, None) == specs
     got = gain_sweep.with_half_span(specs, 370.0)
     assert got[0] == specs[0]
-    assert [g.surface for g in got[1:]] == [surfaces.SurfaceSpec(kind=k, half_span_mm=370.0) for k in ("convex", "concave")]
+    want = [surfaces.SurfaceSpec(kind=k, half_span_mm=370.0) for k in ("convex", "concave")]
+    assert [g.surface for g in got[1:]] == want
     assert [g.start_w for g in got] == [s.start_w for s in specs]
     with pytest.raises(SystemExit, match="--half-spans: .*half_span_mm"):
         gain_sweep.main(["--out", "/nonexistent/x", "--variant", "paper:", "--half-spans", "40"])
@@ -353,7 +351,7 @@ def test_gain_sweep_best_writes_the_lowest_mean_variant_that_reached_every_trial
 def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_path):
     import sheet_calibration as sc
 
-    from mjx_push import experiments
+    from mjx_push import paper
 
     rng = np.random.default_rng(1)
     # the paper variant's convex mean falls linearly from 9 mm (half-span 300) to 3 mm (400); concave from 7 to 3
@@ -365,7 +363,7 @@ def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_
             for obj in ("blue_square", "circle"):
                 y = rng.normal(mean, 0.05, 40 if obj == "circle" else 20)
                 raw.setdefault((surface, L), []).extend(y)
-                rows.append({"variant": "paper@%g" % L, "surface": surface, "half_span_mm": L, "object": obj,
+                rows.append({"variant": f"paper@{L:g}", "surface": surface, "half_span_mm": L, "object": obj,
                              "reached": len(y), "trials": len(y) + 1, "y_targ_mean_mm": float(y.mean()),
                              "y_targ_sd_mm": float(y.std(ddof=1))})
     rows.append({"variant": "paper", "surface": "planar", "half_span_mm": None, "object": "circle", "reached": 3,
@@ -383,7 +381,7 @@ def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_
     path.write_text(json.dumps({"rows": rows}))
     assert sc.main([str(path), "--out", str(tmp_path / "cal")]) == 0
     out = json.loads((tmp_path / "cal" / "calibration.json").read_text())
-    want = {s: 300 + (m0 - experiments.PAPER[f"exp2_{s}"][0]) / ((m0 - m1) / 100.0) for s, (m0, m1) in slope.items()}
+    want = {s: 300 + (m0 - paper.RESULTS_MM[f"exp2_{s}"][0]) / ((m0 - m1) / 100.0) for s, (m0, m1) in slope.items()}
     for s in slope:
         assert out["crossing_half_span_mm"][s] == pytest.approx(want[s], abs=1.5)  # noise of 0.05 mm a trial
     assert min(want.values()) - 1 <= out["joint"]["half_span_mm"] <= max(want.values()) + 1
@@ -453,13 +451,14 @@ def test_gain_sweep_scale_keys_multiply_trial_inputs(tmp_path):
     np.testing.assert_allclose(p.mass_scale, [2.0, 2.2])
     rows = [{"variant": "scale.tip_friction=0.5", "object": o, "surface": "planar", "reached": n, "y_targ_mean_mm": y}
             for o, n, y in (("a", 3, 2.0), ("b", 1, 6.0))]
-    rows.append({"variant": "scale.tip_friction=1", "object": "a", "surface": "planar", "reached": 0, "y_targ_mean_mm": None})
+    rows.append({"variant": "scale.tip_friction=1", "object": "a", "surface": "planar", "reached": 0,
+                 "y_targ_mean_mm": None})
     line = gain_sweep.grid_table_1d(rows, "scale.tip_friction", ["0.5", "1"])
     assert line[0] == pytest.approx(3.0) and np.isnan(line[1])  # weighted by reached trials
     (png,) = gain_sweep.plot_line(rows, {"scale.tip_friction": ["0.5", "1"]}, tmp_path)
     assert png.name == "gain_line_planar.png" and png.stat().st_size > 1000
-    for bad, msg in (("x:scale.gravity=2", "not a scalable trial input"), ("x:scale.tip_friction=rough", "not a number"),
-                     ("x:scale.tip_friction=0", "must be > 0")):
+    for bad, msg in (("x:scale.gravity=2", "not a scalable trial input"),
+                     ("x:scale.tip_friction=rough", "not a number"), ("x:scale.tip_friction=0", "must be > 0")):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_full(bad)
 
@@ -490,7 +489,6 @@ def test_cnn_perceiver_matches_the_mjx_trials_perception(blue_scene):
 
 def test_a_failed_cnn_warm_up_breaks_the_barrier(blue_scene, tmp_path, monkeypatch):
     """A worker whose CNN cannot be built raises and breaks the barrier, so the others raise instead of waiting."""
-    import dataclasses
     import threading
 
     import np_cnn
@@ -505,7 +503,7 @@ def test_a_failed_cnn_warm_up_breaks_the_barrier(blue_scene, tmp_path, monkeypat
                         np_push.prism_arrays(blue_scene.prisms), cnn=True, cnn_checkpoint=str(tmp_path / "none"),
                         barrier=barrier)
     job = ({"key": np.zeros(2, np.uint32)}, None)
-    with pytest.raises(Exception):
+    with pytest.raises(FileNotFoundError, match="config.json"):
         np_push.worker_warm(job)
     assert barrier.broken
 
