@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mjx_push import schedule, validation
+from mjx_push import mjx_adapter, schedule, validation
 from mjx_push.scenario import load_scenario
 
 KINDS = ("scenario", "gains", "spec")
@@ -64,6 +64,7 @@ def main(argv=None) -> int:
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--kind", choices=KINDS, default=None, help="the files' kind (default: told from the keys)")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
+    mjx_adapter.import_mjx_quietly()
     bad = 0
     for f in args.files:
         try:

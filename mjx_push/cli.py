@@ -11,10 +11,12 @@ import importlib
 import logging
 import sys
 
-from mjx_push import determinism, validation
+from mjx_push import determinism, mjx_adapter, validation
 from mjx_push.engine import cache as compile_cache
 from mjx_push.viz import gl
 
+#: Subcommands that never import JAX or MJX (the simulated robot controller starts in a fraction of a second).
+LIGHT_COMMANDS = ("ur-sim",)
 #: Subcommands whose own argument parsers live with their code: name -> (module, help).
 PASSTHROUGH = {
     "check": ("mjx_push.check", "validate scenario, gains and tuning spec files without simulating"),
@@ -37,6 +39,11 @@ def _cmd_run(args) -> int:
     from mjx_push.scenario import load_scenario  # noqa: PLC0415
 
     sc = load_scenario(args.scenario)
+    if args.pool_slots is not None and args.pool_slots < 0:
+        raise validation.InputError(f"--pool-slots: must be an integer >= 0 (0: fixed batches), got {args.pool_slots}")
+    if args.pool_slots and args.chunk is not None:
+        raise validation.InputError(f"--chunk: sets fixed batches and cannot go with --pool-slots {args.pool_slots}; "
+                                    "give one of them (--pool-slots 0 for fixed batches)")
     if args.trials is not None:
         if args.trials < 1:
             raise validation.InputError(f"--trials: must be an integer >= 1, got {args.trials}")
@@ -45,7 +52,7 @@ def _cmd_run(args) -> int:
         options = RunOptions(chunk=args.chunk, slots=args.pool_slots or None, progress=not args.no_progress,
                              layout="batch" if args.pool_slots == 0 else "auto")
     except validation.ValidationError as e:
-        raise validation.InputError("--" + validation.describe(e).replace("_", "-").replace("slots", "pool-slots"))
+        raise validation.InputError("--" + validation.describe(e, model=RunOptions)) from None
     summary = run_job.run_scenario(sc, args.out, options)
     print(f"{sc.name}: {run_job.format_summary(summary)}")
     print(f"wrote {args.out}/results.json, trajectories.npz, trajectories.png")
@@ -90,11 +97,13 @@ def main(argv=None) -> int:
     if deterministic:
         argv = argv[1:]
     name = argv[0] if argv else "mjx-push"
+    if name not in LIGHT_COMMANDS:
+        mjx_adapter.import_mjx_quietly()
     try:
         if deterministic or determinism.requested():
             determinism.enable()
         return _dispatch(argv)
-    except validation.InputError as e:
+    except (validation.InputError, determinism.DeterminismError) as e:
         print(f"mjx-push {name}: error: {e}", file=sys.stderr)
     except OSError as e:
         print(f"mjx-push {name}: error: {validation.show(e.filename) if e.filename else ''} "

@@ -143,6 +143,9 @@ def save_gains(gains: Gains, path) -> None:
 def load_gains(path, dtype=jnp.float32) -> Gains:
     """Read a gains file written by :func:`save_gains` (JSON or YAML) or by hand."""
     d = validation.read_yaml(path, validation.InputError, "gains file")
+    if isinstance(d, dict) and ("schedule" in d or "near" in d or "far" in d):
+        raise validation.InputError(f"{path}: a gain schedule, not one gain set; read it with "
+                                    "schedule.load_controller")
     if isinstance(d, dict) and isinstance(d.get("gains"), dict):
         d = d["gains"]
     return Gains.from_dict(d, dtype=dtype, where=f"{path}: gains")

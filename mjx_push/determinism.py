@@ -19,10 +19,16 @@ from __future__ import annotations
 import os
 import sys
 
+from mjx_push import validation
+
 ENV = "MJX_PUSH_DETERMINISTIC"
 FLAG = "--xla_gpu_deterministic_ops=true"
 _ON = {"1", "true", "yes", "on"}
 _OFF = {"0", "false", "no", "off", ""}
+
+
+class DeterminismError(RuntimeError):
+    """The deterministic mode was asked for after JAX created its backend."""
 
 
 def requested() -> bool:
@@ -33,7 +39,7 @@ def requested() -> bool:
         return True
     if v in _OFF:
         return False
-    raise ValueError(f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)")
+    raise validation.InputError(f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)")
 
 
 def active() -> bool:
@@ -47,7 +53,7 @@ def enable() -> None:
     if active():
         return
     if _backend_started():
-        raise RuntimeError("mjx_push.determinism.enable() must run before jax creates its backend "
+        raise DeterminismError("mjx_push.determinism.enable() must run before jax creates its backend "
                            "(set MJX_PUSH_DETERMINISTIC=1 or XLA_FLAGS=--xla_gpu_deterministic_ops=true instead)")
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + FLAG).strip()
 

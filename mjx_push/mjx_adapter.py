@@ -6,7 +6,10 @@ message naming both, so an upgrade fails loudly at the adapter instead of silent
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import importlib.metadata
+import io
 
 #: The releases the private accesses below were written against.
 MJX_VERSION = "3.17.0"
@@ -42,6 +45,13 @@ def with_mesh_hulls(model, faces, face_normals):
     for k in range(len(faces)):
         convex[k] = convex[k].replace(face=faces[k], face_normal=face_normals[k])
     return model.replace(_impl=model._impl.replace(mesh_convex=tuple(convex)))
+
+
+def import_mjx_quietly() -> None:
+    """Import ``mujoco.mjx`` with its import-time prints (the optional Warp backend it cannot find) kept off
+    stdout, so that commands whose stdout is their output stay clean."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        importlib.import_module("mujoco.mjx")
 
 
 def reset_compilation_cache() -> None:

@@ -231,7 +231,7 @@ def slot_misfit(u: UnionModel, obj) -> str | None:
     if _most_vertices(spec) > most:
         return f"a part of {_most_vertices(spec)} vertices; the union's largest has {most}"
     _, n_faces, n_points, _ = next(iter(u.rows.values()))["mesh_face"].shape
-    own, _ = builder.build_model(spec, "planar", dataclasses.replace(u.physics, include_visuals=False))
+    own, _ = builder.build_model(spec, "planar", u.physics, visuals=False)
     for f, _ in _hulls(own, [_geom_id(own, f"{spec.name}_part{i}") for i, _ in ps]):
         if f.shape[0] > n_faces or f.shape[1] > n_points:
             return f"a hull of {f.shape[0]} faces x {f.shape[1]} points; the union pads hulls to {n_faces} x {n_points}"

@@ -72,7 +72,7 @@ def test_the_check_command_prints_a_line_per_file_and_exits_2(files):
     out = subprocess.run([sys.executable, "-m", "mjx_push.check", *[str(files / n) for n in names]],
                          capture_output=True, text=True, timeout=120, env={**os.environ, "JAX_PLATFORMS": "cpu"})
     assert out.returncode == 2 and "Traceback" not in out.stdout + out.stderr
-    lines = out.stdout.strip().splitlines()
+    lines = out.stdout.strip().splitlines()  # MJX's import-time prints are kept off stdout
     assert len(lines) == len(names) and lines[0] == f"{files / 'ok.yaml'}: ok"
     assert all(": error: " in line for line in lines[1:])
     assert "not UTF-8 text" in lines[1] and "is a folder" in lines[2] and "not found" in lines[3]

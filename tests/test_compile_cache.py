@@ -71,4 +71,4 @@ def test_cli_main_enables_the_cache_first():
     from mjx_push import cli
 
     src = inspect.getsource(cli.main)
-    assert src.index("compile_cache.enable()") < src.index("build_parser()")
+    assert src.index("compile_cache.enable()") < src.index("_dispatch(argv)")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import shapely
 
-from mjx_push import contact, control, placement, runner, trial
+from mjx_push import contact, control, engine, placement, randomize, trial
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import objects
 from mjx_push.scenes.object_files import object_from_mapping
@@ -61,7 +61,7 @@ def test_decomposed_sdf_is_the_true_distance(name):
 def test_face_placement_meets_the_true_outline():
     """The face placement of a multi-part footprint faces a side of its outline (the T's back: 200 mm)."""
     spec = example("t_block")
-    T_BS = runner.start_matrix((0, 0, 0, 0, 0, 0), "planar")
+    T_BS = randomize.start_matrix((0, 0, 0, 0, 0, 0), "planar")
     _, T_BO = placement.place_object(T_BS, spec, "planar", placement.Placement("face"))
     tip_obj = np.linalg.inv(T_BO) @ np.r_[T_BS[:3, 3], 1.0]
     back_x = np.asarray(spec.parts[0].vertices_mm)[:, 0].min()
@@ -77,10 +77,11 @@ def cfg():
 @pytest.mark.parametrize("name", ["t_block", "l_shape", "l_bracket"])
 def test_pushes_in_mjx(name, cfg):
     spec = example(name)
-    scene = runner.build_scene(spec)
-    specs = [runner.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), placement.Placement("face"))]
-    params = runner.draw_params(scene, specs, control.Gains.paper(), Randomization(), 0)
-    res, rec = runner.run_params(scene, params, cfg, progress=False)
+    scene = engine.build_scene(spec)
+    specs = [randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), placement.Placement("face"))]
+    params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), 0)
+    out = engine.run_trials(scene, params, cfg, engine.RunOptions(layout="batch", progress=False))
+    res, rec = out.results, out.records
     assert res["status"][0] in (trial.RUNNING, trial.MAX_MOVES, trial.REACHED), trial.STATUS_NAMES[res["status"][0]]
     assert np.all(np.isfinite(rec["object_pos_w"]))
     act = rec["active"][0]

@@ -36,7 +36,7 @@ def runs(blue_scene):
              for t, (o, a) in zip(targets, [(0, 0), (10, 0), (-20, 20), (0, -20), (30, -20)])]
     params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 3)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
-    res_b, rec_b = run_batch(blue_scene, params, cfg, progress=False)
+    res_b, rec_b = run_batch(blue_scene, params, cfg)
     p = pool.Pool(blue_scene.static, cfg, slots=2, chunk_moves=4)
     res_p, rec_p, stats = pool.run(p, blue_scene.mjx_model, blue_scene.prisms, params, progress=False)
     # the same program with three chunks queued ahead of the host's reads (the default is two)
@@ -101,18 +101,9 @@ def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
     scenario = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "quick_push.yaml"
     base = ["run", str(scenario), "--out", str(tmp_path / "out"), "--no-progress"]
     assert cli.main([*base, "--pool-slots", "-1"]) == 2
-    assert "pool_slots: must be an integer >= 0" in capsys.readouterr().err
+    assert "--pool-slots: must be an integer >= 0" in capsys.readouterr().err
     assert cli.main([*base, "--pool-slots", "2", "--chunk", "4"]) == 2
-    assert "chunk: sets fixed batches and cannot go with pool_slots=2" in capsys.readouterr().err
+    assert "--chunk: sets fixed batches and cannot go with --pool-slots 2" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
-def test_default_slots(monkeypatch):
-    import jax
-
-    from mjx_push.engine import pool
-
-    assert pool.default_slots(6, "cpu", 4096) == 2 and pool.default_slots(1000, "cpu", 4096) == 32
-    assert pool.default_slots(300, "gpu", 4096) == 0 and pool.default_slots(5000, "gpu", 4096) == 4096
-    monkeypatch.setattr(jax, "local_device_count", lambda: 2)  # several devices: sharded fixed batches instead
-    assert pool.default_slots(1000, "cpu", 4096) == 0

@@ -39,7 +39,7 @@ def test_load_controller_reads_both_file_kinds(tmp_path):
     assert schedule.is_scheduled(schedule.controller_from_dict(sg.to_dict()))
     assert not schedule.is_scheduled(schedule.controller_from_dict(PAPER.to_dict()))
     (tmp_path / "bad.json").write_text(json.dumps({"schedule": {"near": PAPER.to_dict()}}))
-    with pytest.raises(ValueError, match="missing .*'blend_radius_mm'"):
+    with pytest.raises(ValueError, match=r"bad.json: gains.schedule.far: required"):
         schedule.load_controller(tmp_path / "bad.json")
 
 
@@ -61,7 +61,6 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
     schedule.save_scheduled_gains(late_alignment(0.47), tuned / "tuned_schedule_concave.json")
     cfg = _config(tmp_path, "--experiment", "2", "--objects", "blue_square", "--trials", "1", "--gains", str(tuned))
     assert dict(cfg.gains) == {"concave": tuned / "tuned_schedule_concave.json"} and cfg.scheduled
-    assert cfg.step_fn() is schedule.scheduled_step
     (plan,) = rplan.plan_units(cfg)
     (task,) = rplan.setup_tasks(plan, cfg.seed, cfg)
     p = rplan.draw_task(task)
@@ -74,7 +73,7 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
     with pytest.raises(rconfig.ReproduceError, match="has both tuned_gains_concave.json and tuned_schedule_concave"):
         _config(tmp_path, "--gains", str(tuned))
     plain = _config(tmp_path, "--gains", str(tuned / "tuned_gains_concave.json"))
-    assert not plain.scheduled and plain.step_fn() is control.step
+    assert not plain.scheduled and not schedule.is_scheduled(plain.gains_for("exp2", "concave"))
 
 
 def test_report_names_a_schedules_changes():

@@ -23,6 +23,7 @@ from PIL import Image, ImageSequence
 from scipy.spatial.transform import Rotation, Slerp
 
 from mjx_push import cli, frames, reproduce, run_job, trial
+from mjx_push.engine.options import RunOptions
 from mjx_push.scenario import load_scenario
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.tactile import preprocess as pre
@@ -49,7 +50,7 @@ def folders(tmp_path_factory):
     path = base / "tiny.yaml"
     path.write_text(yaml.safe_dump({"name": "tiny", "object": "blue_square", "contact_offset_mm": [0, 10],
                                     "trials": 2, "max_moves": MOVES}))
-    run_job.run_scenario(load_scenario(path), base / "run", chunk=2, progress=False)
+    run_job.run_scenario(load_scenario(path), base / "run", RunOptions(chunk=2, progress=False))
     rep = base / "rep"
     assert reproduce.main(["--out", str(rep), "--experiment", "1", "--offsets", "0", "--angles", "0", "--trials", "2",
                            "--max-moves", str(MOVES), "--chunk", "2", "--compile-workers", "0", "--no-progress"]) == 0

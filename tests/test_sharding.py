@@ -79,8 +79,8 @@ _TWO_DEVICES = textwrap.dedent(
     """
     import dataclasses, jax, numpy as np
     assert len(jax.devices()) == 2, jax.devices()
-    from mjx_push import control, trial
-    from mjx_push.engine import sharding
+    from mjx_push import control, engine, randomize, trial
+    from mjx_push.engine import batch, programs, sharding
     from mjx_push.placement import Placement
     from mjx_push.scenes import objects
     from mjx_push.scenario import Randomization
@@ -92,9 +92,14 @@ _TWO_DEVICES = textwrap.dedent(
     params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), 3)
     # One device, chunks of 2 (trials 0-1, then 2 padded with a repeat) against the 3 trials padded to 4 and
     # split over 2 devices (0-1 | 2 + repeat): the same per-device batch, so the same arithmetic.
-    one = run_batch(scene, params, cfg, chunk=2, progress=False, shard=False)
-    two = run_batch(scene, params, cfg, progress=False)          # default: sharded, 2 devices visible
-    fn = sharding.cached_sharded_batch_fn(programs.batch_fn(scene.static, cfg, "oracle"))
+    base = programs.batch_fn(scene.static, cfg, "oracle")
+    run = lambda chunk, shard: batch.run_chunks(base, scene.mjx_model, scene.prisms, batch.padded(params, chunk), chunk,
+                                                3, progress=False, shard=shard)  # noqa: E731
+    one = run(2, False)
+    two = engine.run_trials(scene, params, cfg, engine.RunOptions(progress=False))  # default: sharded over 2
+    two = (two.results, two.records)
+    assert run(4, True)[0]["status"].tolist() == two[0]["status"].tolist()
+    fn = sharding.cached_sharded_batch_fn(base)
     assert fn.mesh.devices.size == 2
     res, _ = fn(scene.mjx_model, scene.prisms, params, None)
     assert len(res.status.sharding.device_set) == 2, res.status.sharding

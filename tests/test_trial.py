@@ -35,7 +35,7 @@ def _params(scene, specs, gains=None, rand=NO_RAND, seed=0):
 
 
 def _run(scene, params, cfg):
-    return run_batch(scene, params, cfg, chunk=SMALL_BATCH, progress=False)
+    return run_batch(scene, params, cfg, chunk=SMALL_BATCH)
 
 
 def test_tip_friction_scale_multiplies_the_drawn_friction(blue_scene):
@@ -124,7 +124,7 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
     zero = jax.tree.map(jnp.zeros_like, control.Gains.paper()).replace(stop_radius=jnp.array(20.0))
     spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 0.0))
     p = _params(blue_scene, [spec], gains=zero)
-    res, rec = run_batch(blue_scene, jax.tree.map(lambda x: x[:1], p), cfg, progress=False)
+    res, rec = run_batch(blue_scene, jax.tree.map(lambda x: x[:1], p), cfg)
     p1 = jax.tree.map(lambda x: np.asarray(x[0]), p)
     tw = twin.PushTwin(blue_scene.mj_model, blue_scene.static, cfg)
     tw.reset(p1.object_qpos, p1.T_start)

@@ -192,7 +192,7 @@ def test_schedule_file_round_trip(tmp_path):
     back = schedule.load_controller(tmp_path / "s.json")
     assert schedule.is_scheduled(back)
     assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
-    with pytest.raises(ValueError, match=r"unknown key\(s\)"):
+    with pytest.raises(ValueError, match=r"a gain schedule, not one gain set"):
         control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file
     with pytest.raises(spec.SpecError, match=r"base_gains: .*s.json is a gain schedule \(near and far sets\); "
                                              r"base_gains takes one plain gains file"):

@@ -50,7 +50,7 @@ RUN_COLUMNS = (
 
 
 def environment() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.PackageLoader("mjx_push", "templates"),
+    return jinja2.Environment(loader=jinja2.PackageLoader("mjx_push.viz", "templates"),
                               autoescape=jinja2.select_autoescape(["html", "j2"]), undefined=jinja2.StrictUndefined,
                               trim_blocks=True, lstrip_blocks=True)
 

@@ -63,8 +63,8 @@ def object_from_dict(d: dict) -> scene_objects.ObjectSpec:
 
 def scene_record(sc: Scenario) -> dict:
     """What a replay needs of a scenario besides the move records (results.json's ``replay`` entry)."""
-    return {"object": object_to_dict(sc.object), "surface": sc.surface, "sheet": dataclasses.asdict(sc.sheet),
-            "target_w": [float(v) for v in sc.target], "physics": dataclasses.asdict(sc.physics)}
+    return {"object": object_to_dict(sc.object), "surface": sc.surface, "sheet": sc.sheet.model_dump(),
+            "target_w": [float(v) for v in sc.target], "physics": sc.physics.to_dict()}
 
 
 # --- trials ---------------------------------------------------------------------------------------------------
