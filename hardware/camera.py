@@ -28,8 +28,9 @@ from typing import Any, Mapping
 import cv2
 import numpy as np
 
-from mjx_push.hardware.config import ConfigError, _number, load_yaml_config, save_yaml_config
+from mjx_push.hardware.config import ConfigError, checked_number, load_yaml_config, save_yaml_config
 from mjx_push.hardware.safety import FrameTimeout
+from mjx_push.tactile.preprocess import PreprocessParams, preprocess_cv
 
 
 class CameraError(RuntimeError):
@@ -79,9 +80,9 @@ class CameraCalibration:
         object.__setattr__(self, "width", w)
         object.__setattr__(self, "height", h)
         if self.fps is not None:
-            object.__setattr__(self, "fps", _number("camera.fps", self.fps, lo=0.0, lo_open=True))
+            object.__setattr__(self, "fps", checked_number("camera.fps", self.fps, lo=0.0, lo_open=True))
         if self.exposure is not None:
-            object.__setattr__(self, "exposure", _number("camera.exposure", self.exposure))
+            object.__setattr__(self, "exposure", checked_number("camera.exposure", self.exposure))
         crop = self.crop
         if isinstance(crop, (str, Mapping)) or not hasattr(crop, "__len__") or len(crop) != 4:
             raise ConfigError(f"camera.crop: expected [x0, y0, x1, y1] (px), got {crop!r}")
@@ -91,7 +92,7 @@ class CameraCalibration:
                 f"camera.crop: expected 0 <= x0 < x1 <= width ({w}) and 0 <= y0 < y1 <= height ({h}), got {list(crop)}"
             )
         object.__setattr__(self, "crop", (x0, y0, x1, y1))
-        object.__setattr__(self, "threshold", _number("camera.threshold", self.threshold, lo=0.0, hi=255.0))
+        object.__setattr__(self, "threshold", checked_number("camera.threshold", self.threshold, lo=0.0, hi=255.0))
         object.__setattr__(self, "size", _int("camera.size", self.size, 1, min(x1 - x0, y1 - y0)))
         if not isinstance(self.preprocess_extra, Mapping) or not all(isinstance(k, str) for k in self.preprocess_extra):
             raise ConfigError(f"camera.preprocess_extra: expected a mapping of keyword arguments, got {self.preprocess_extra!r}")
@@ -112,8 +113,6 @@ class CameraCalibration:
 
     def to_preprocess_params(self):
         """``mjx_push.tactile.preprocess.PreprocessParams`` built from this calibration."""
-        from mjx_push.tactile.preprocess import PreprocessParams
-
         return PreprocessParams(**self.preprocess_kwargs())
 
     def to_dict(self) -> dict:
@@ -277,8 +276,6 @@ class TacTipCamera:
         """:meth:`latest` preprocessed for the CNN: ``(size, size)`` float32 in [0, 1], and its stamp."""
         if self.calibration is None:
             raise CameraError("processed() needs a CameraCalibration (pass calibration=...)")
-        from mjx_push.tactile.preprocess import preprocess_cv
-
         if self._params is None:
             self._params = self.calibration.to_preprocess_params()
         frame, t = self.latest(timeout_s, newer_than)

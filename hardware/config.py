@@ -35,8 +35,11 @@ class ConfigError(ValueError):
     """A configuration value or key is invalid; the message names the field."""
 
 
-def _number(where: str, value: Any, *, lo: float | None = None, hi: float | None = None, lo_open=False) -> float:
-    """A finite float in the given range, else :class:`ConfigError` naming ``where``."""
+def checked_number(where: str, value: Any, *, lo: float | None = None, hi: float | None = None, lo_open=False) -> float:
+    """A finite float in the given range, else :class:`ConfigError` naming ``where`` and the allowed range.
+
+    The one range check of every configuration number (robot, safety and camera fields).
+    """
     bounds = []
     if lo is not None:
         bounds.append(f"{'>' if lo_open else '>='} {lo:g}")
@@ -55,7 +58,7 @@ def _vector(where: str, value: Any, n: int) -> tuple[float, ...]:
     """A length-``n`` tuple of finite floats, else :class:`ConfigError`."""
     if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__len__") or len(value) != n:
         raise ConfigError(f"{where}: expected a list of {n} finite numbers, got {value!r}")
-    return tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
+    return tuple(checked_number(f"{where}[{i}]", v) for i, v in enumerate(value))
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,7 @@ class SafetyLimits:
             ("max_linear_speed_mm_s", None),
             ("max_linear_accel_mm_s2", None),
         ):
-            v = _number(f"safety.{name}", getattr(self, name), lo=0.0, hi=hi_, lo_open=True)
+            v = checked_number(f"safety.{name}", getattr(self, name), lo=0.0, hi=hi_, lo_open=True)
             object.__setattr__(self, name, v)
 
 
@@ -132,7 +135,7 @@ class RobotConfig:
             "stop_accel_mm_s2": None,
         }
         for name, cap in caps.items():
-            v = _number(f"robot.{name}", getattr(self, name), lo=0.0, hi=cap, lo_open=True)
+            v = checked_number(f"robot.{name}", getattr(self, name), lo=0.0, hi=cap, lo_open=True)
             object.__setattr__(self, name, v)
 
     @property

@@ -1,12 +1,11 @@
 """Robot and camera configuration files: defaults, round trips, errors naming the field."""
 
-import sys
-import types
 from pathlib import Path
 
 import pytest
 
 from mjx_push import frames
+from mjx_push.hardware import camera
 from mjx_push.hardware.aruco import load_tracking_camera
 from mjx_push.hardware.camera import (
     CameraCalibration,
@@ -107,15 +106,13 @@ def test_camera_calibration_errors(data, words):
 
 
 def test_camera_calibration_builds_preprocess_params(monkeypatch):
-    """PreprocessParams is built by keyword, from a lazily imported module."""
+    """PreprocessParams is built by keyword."""
 
     class PreprocessParams:
         def __init__(self, **kw):
             self.kw = kw
 
-    fake = types.ModuleType("mjx_push.tactile.preprocess")
-    fake.PreprocessParams = PreprocessParams
-    monkeypatch.setitem(sys.modules, "mjx_push.tactile.preprocess", fake)
+    monkeypatch.setattr(camera, "PreprocessParams", PreprocessParams)
     cal = CameraCalibration(crop=(0, 0, 480, 480), threshold=90, size=64, preprocess_extra={"adaptive": True})
     assert cal.to_preprocess_params().kw == {
         "crop": (0, 0, 480, 480),
