@@ -25,7 +25,12 @@ from typing import Optional
 
 import numpy as np
 
+from mjx_push import control, schedule
+from mjx_push.hardware.perceivers import CNNPerception
+from mjx_push.hardware.push_control import controller_step, hold_work_height, target_offset
 from mjx_push.hardware.robot import rotation_angle_deg
+from mjx_push.hardware.runlog import read_run
+from mjx_push.tactile import preprocess as pre
 
 
 @dataclass(frozen=True)
@@ -69,40 +74,51 @@ class ReplayReport:
     def ok(self) -> bool:
         return not self.mismatches
 
-    def _bump(self, key, value):
+    def bump(self, key: str, value) -> None:
+        """Raise the largest difference seen for ``key`` (a :class:`ReplayTolerance` field) to ``value``."""
         self.max_diff[key] = max(self.max_diff[key], float(value))
 
 
-def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
-    """Replay the run directory ``path`` (see the module docstring); ``checkpoint`` overrides the logged one."""
-    from mjx_push import control, schedule
-    from mjx_push.hardware.deploy import CNNPerception, controller_step, hold_work_height, target_offset
-    from mjx_push.hardware.runlog import read_run
-    from mjx_push.tactile import preprocess as pre
+@dataclass(frozen=True)
+class _Setup:
+    """What a run logged about its set-up that every move's replay needs."""
 
-    run = read_run(path)
-    meta = run.meta
-    rep = ReplayReport()
-    gains = schedule.controller_from_dict(meta["gains"])  # a gain set or a schedule, as the run logged it
-    T_target = np.asarray(meta["T_base_target"], np.float64)
-    stop_radius = float(np.asarray(gains.stop_radius))
-    # Logs written before hold_height existed held no height.
-    hold = bool(meta.get("deploy", {}).get("hold_height", False))
-    T_start = np.asarray(meta["T_base_start"], np.float64)
-    W = np.asarray(meta["work_frame"], np.float64)
-    pmeta = meta["perception"]
-    params = pre.PreprocessParams.from_dict(pmeta["preprocess"])
-    cnn = None
-    if pmeta["kind"] == "cnn":
-        cnn = CNNPerception(checkpoint or pmeta["checkpoint"])
-        if cnn.digest != pmeta.get("sha256"):
-            rep.notes.append(f"checkpoint {cnn.checkpoint} differs from the one the run used "
-                             f"(sha256 {cnn.digest[:12]} vs {str(pmeta.get('sha256'))[:12]})")
-        if cnn.params.to_dict() != params.to_dict():
-            rep.mismatches.append(f"preprocessing: checkpoint {cnn.params.to_dict()} vs run {params.to_dict()}")
-    else:
+    gains: object
+    T_start: np.ndarray
+    T_target: np.ndarray
+    W: np.ndarray
+    stop_radius: float
+    hold: bool
+    params: pre.PreprocessParams
+
+    @classmethod
+    def from_meta(cls, meta: dict) -> _Setup:
+        gains = schedule.controller_from_dict(meta["gains"])  # a gain set or a schedule, as the run logged it
+        return cls(gains=gains, T_start=np.asarray(meta["T_base_start"], np.float64),
+                   T_target=np.asarray(meta["T_base_target"], np.float64),
+                   W=np.asarray(meta["work_frame"], np.float64), stop_radius=float(np.asarray(gains.stop_radius)),
+                   # Logs written before hold_height existed held no height.
+                   hold=bool(meta.get("deploy", {}).get("hold_height", False)),
+                   params=pre.PreprocessParams.from_dict(meta["perception"]["preprocess"]))
+
+
+def _perception(pmeta: dict, checkpoint: Optional[str], params, rep: ReplayReport) -> Optional[CNNPerception]:
+    """The run's CNN (``checkpoint`` overrides it), checked against the logged one; None for a non-CNN run."""
+    if pmeta["kind"] != "cnn":
         rep.notes.append(f"perception {pmeta['kind']!r} is not a function of the frame: the logged predictions "
                          "drive the controller (preprocessing and controller checked)")
+        return None
+    cnn = CNNPerception(checkpoint or pmeta["checkpoint"])
+    if cnn.digest != pmeta.get("sha256"):
+        rep.notes.append(f"checkpoint {cnn.checkpoint} differs from the one the run used "
+                         f"(sha256 {cnn.digest[:12]} vs {str(pmeta.get('sha256'))[:12]})")
+    if cnn.params.to_dict() != params.to_dict():
+        rep.mismatches.append(f"preprocessing: checkpoint {cnn.params.to_dict()} vs run {params.to_dict()}")
+    return cnn
+
+
+def _check_log(run, rep: ReplayReport) -> None:
+    """Notes on an empty or unfinished log; a mismatch where the summary's move count disagrees with the log."""
     if not run.moves:
         rep.notes.append("the log holds no moves")
     if run.summary is None:
@@ -110,64 +126,89 @@ def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = Re
     elif run.summary.get("moves") is not None and run.summary["moves"] != len(run.moves):
         rep.mismatches.append(f"summary says {run.summary['moves']} moves, the log holds {len(run.moves)}")
 
+
+def _prediction(run, k: int, where: str, params, cnn, tol: ReplayTolerance, rep: ReplayReport) -> np.ndarray:
+    """Move ``k``'s frame preprocessed again and perceived again (logged prediction without a CNN), compared."""
+    logged_img = run.processed(k)
+    frame = run.frame(k)
+    if frame is not None:
+        img = pre.preprocess_cv(frame, params)
+        d = float(np.max(np.abs(img - logged_img))) if img.shape == logged_img.shape else math.inf
+        rep.bump("image", d)
+        if d > tol.image:
+            rep.mismatches.append(f"{where}: preprocessed image differs from the log by {d:.3g} "
+                                  f"(tolerance {tol.image:g})")
+    else:
+        img = logged_img
+    logged_pred = np.asarray(run.moves[k]["prediction"], np.float64)
+    if cnn is None:
+        return logged_pred
+    pred = cnn(img)
+    dz, da = abs(pred[0] - logged_pred[0]), float(np.max(np.abs(pred[1:] - logged_pred[1:])))
+    rep.bump("prediction_mm", dz)
+    rep.bump("prediction_deg", da)
+    if dz > tol.prediction_mm or da > tol.prediction_deg:
+        rep.mismatches.append(f"{where}: prediction {np.round(pred, 4).tolist()} vs logged "
+                              f"{np.round(logged_pred, 4).tolist()} (|dz| {dz:.3g} mm, |d angle| {da:.3g} deg; "
+                              f"tolerance {tol.prediction_mm:g} mm, {tol.prediction_deg:g} deg)")
+    return pred
+
+
+def _check_stop(rec: dict, where: str, T_sensor, setup: _Setup, tol: ReplayTolerance, rep: ReplayReport) -> None:
+    """The stop test again: the distance to the target and whether the run should have stopped here."""
+    dist, _ = target_offset(T_sensor, setup.T_target)
+    dd = abs(dist - float(rec["distance_mm"]))
+    rep.bump("distance_mm", dd)
+    if dd > tol.distance_mm:
+        rep.mismatches.append(f"{where}: distance {dist:.4f} mm vs logged {rec['distance_mm']:.4f} mm")
+    reached = dist < setup.stop_radius
+    if reached != (rec.get("event") == "reached"):
+        rep.mismatches.append(f"{where}: the replay {'stops' if reached else 'does not stop'} here "
+                              f"(distance {dist:.2f} mm, stop radius {setup.stop_radius:g} mm) but the log "
+                              f"{'stopped' if rec.get('event') == 'reached' else 'went on'}")
+
+
+def _replay_move(run, k: int, state, cnn, setup: _Setup, tol: ReplayTolerance, rep: ReplayReport):
+    """Replay move ``k`` against its record; returns the controller state after it."""
+    rec = run.moves[k]
+    rep.moves += 1
+    where = f"move {rec.get('move', k)}"
+    if rec.get("move") != k:
+        rep.mismatches.append(f"{where}: out of order (expected move {k})")
+    pred = _prediction(run, k, where, setup.params, cnn, tol, rep)
+    T_sensor = np.asarray(rec["sensor"], np.float64)
+    _check_stop(rec, where, T_sensor, setup, tol, rep)
+    if rec.get("command") is None:
+        if rec.get("event") is None:
+            rep.mismatches.append(f"{where}: no command logged and no event to explain it")
+        if k != len(run.moves) - 1:
+            rep.mismatches.append(f"{where}: moves follow a move that ended the run ({rec.get('event')})")
+        return state
+    state, _, T_cmd = controller_step(setup.gains, state, T_sensor, pred, setup.T_target)
+    if setup.hold:
+        T_cmd = hold_work_height(T_cmd, setup.T_start, setup.W)
+    logged = np.asarray(rec["command"], np.float64)
+    dmm = float(np.linalg.norm(T_cmd[:3, 3] - logged[:3, 3]))
+    ddeg = rotation_angle_deg(T_cmd[:3, :3], logged[:3, :3])
+    rep.commands += 1
+    rep.bump("command_mm", dmm)
+    rep.bump("command_deg", ddeg)
+    if dmm > tol.command_mm or ddeg > tol.command_deg:
+        rep.mismatches.append(f"{where}: command differs from the log by {dmm:.4g} mm and {ddeg:.4g} deg "
+                              f"(tolerance {tol.command_mm:g} mm, {tol.command_deg:g} deg)")
+    return state
+
+
+def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
+    """Replay the run directory ``path`` (see the module docstring); ``checkpoint`` overrides the logged one."""
+    run = read_run(path)
+    rep = ReplayReport()
+    setup = _Setup.from_meta(run.meta)
+    cnn = _perception(run.meta["perception"], checkpoint, setup.params, rep)
+    _check_log(run, rep)
     state = control.init_state()
-    for k, rec in enumerate(run.moves):
-        rep.moves += 1
-        where = f"move {rec.get('move', k)}"
-        if rec.get("move") != k:
-            rep.mismatches.append(f"{where}: out of order (expected move {k})")
-        logged_img = run.processed(k)
-        frame = run.frame(k)
-        if frame is not None:
-            img = pre.preprocess_cv(frame, params)
-            d = float(np.max(np.abs(img - logged_img))) if img.shape == logged_img.shape else math.inf
-            rep._bump("image", d)
-            if d > tol.image:
-                rep.mismatches.append(f"{where}: preprocessed image differs from the log by {d:.3g} "
-                                      f"(tolerance {tol.image:g})")
-        else:
-            img = logged_img
-        logged_pred = np.asarray(rec["prediction"], np.float64)
-        if cnn is not None:
-            pred = cnn(img)
-            dz, da = abs(pred[0] - logged_pred[0]), float(np.max(np.abs(pred[1:] - logged_pred[1:])))
-            rep._bump("prediction_mm", dz)
-            rep._bump("prediction_deg", da)
-            if dz > tol.prediction_mm or da > tol.prediction_deg:
-                rep.mismatches.append(f"{where}: prediction {np.round(pred, 4).tolist()} vs logged "
-                                      f"{np.round(logged_pred, 4).tolist()} (|dz| {dz:.3g} mm, |d angle| {da:.3g} deg; "
-                                      f"tolerance {tol.prediction_mm:g} mm, {tol.prediction_deg:g} deg)")
-        else:
-            pred = logged_pred
-        T_sensor = np.asarray(rec["sensor"], np.float64)
-        dist, _ = target_offset(T_sensor, T_target)
-        dd = abs(dist - float(rec["distance_mm"]))
-        rep._bump("distance_mm", dd)
-        if dd > tol.distance_mm:
-            rep.mismatches.append(f"{where}: distance {dist:.4f} mm vs logged {rec['distance_mm']:.4f} mm")
-        reached = dist < stop_radius
-        if reached != (rec.get("event") == "reached"):
-            rep.mismatches.append(f"{where}: the replay {'stops' if reached else 'does not stop'} here "
-                                  f"(distance {dist:.2f} mm, stop radius {stop_radius:g} mm) but the log "
-                                  f"{'stopped' if rec.get('event') == 'reached' else 'went on'}")
-        if rec.get("command") is None:
-            if rec.get("event") is None:
-                rep.mismatches.append(f"{where}: no command logged and no event to explain it")
-            if k != len(run.moves) - 1:
-                rep.mismatches.append(f"{where}: moves follow a move that ended the run ({rec.get('event')})")
-            continue
-        state, _, T_cmd = controller_step(gains, state, T_sensor, pred, T_target)
-        if hold:
-            T_cmd = hold_work_height(T_cmd, T_start, W)
-        logged = np.asarray(rec["command"], np.float64)
-        dmm = float(np.linalg.norm(T_cmd[:3, 3] - logged[:3, 3]))
-        ddeg = rotation_angle_deg(T_cmd[:3, :3], logged[:3, :3])
-        rep.commands += 1
-        rep._bump("command_mm", dmm)
-        rep._bump("command_deg", ddeg)
-        if dmm > tol.command_mm or ddeg > tol.command_deg:
-            rep.mismatches.append(f"{where}: command differs from the log by {dmm:.4g} mm and {ddeg:.4g} deg "
-                                  f"(tolerance {tol.command_mm:g} mm, {tol.command_deg:g} deg)")
+    for k in range(len(run.moves)):
+        state = _replay_move(run, k, state, cnn, setup, tol, rep)
     return rep
 
 

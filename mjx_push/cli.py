@@ -21,7 +21,7 @@ PASSTHROUGH = {
     "reproduce": ("mjx_push.reproduce.cli", "reproduce the paper's Experiments 1-3 and write a report with figures"),
     "tune": ("mjx_push.tuning.cli", "tune the controller gains by gradient on randomised scenarios"),
     "train-tactile": ("mjx_push.tactile.train", "render the flat-surface data sets and train the pose CNN"),
-    "deploy": ("mjx_push.hardware.deploy", "run the controller on a robot (a UR5 at an IP address, or sim)"),
+    "deploy": ("mjx_push.hardware.deploy_cli", "run the controller on a robot (a UR5 at an IP address, or sim)"),
     "replay": ("mjx_push.hardware.replay", "re-run a deploy run log through perception and controller offline"),
     "collect-tactile": ("mjx_push.hardware.collect", "collect a tactile data set on the robot for train-tactile"),
     "ur-sim": ("mjx_push.hardware.ur_sim.server", "serve a simulated UR5 controller (RTDE, dashboard) on loopback"),

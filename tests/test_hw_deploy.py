@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mjx_push import control
-from mjx_push.hardware import deploy
+from mjx_push.hardware import deploy, deploy_cli, deploy_config, perceivers, push_control
 from mjx_push.hardware.config import ConfigError, RobotConfig, SafetyLimits
 from mjx_push.hardware.robot import ProtectiveStop, Robot, RobotDisconnected, pose_to_matrix_np
 from mjx_push.hardware.runlog import RunLog, read_run
@@ -19,9 +19,9 @@ from mjx_push.tactile.preprocess import PreprocessParams
 
 CFG = RobotConfig()
 W = CFG.work_frame
-START = deploy.DEFAULT_START
-TARGET = deploy.DEFAULT_TARGET
-FAST = deploy.DeployConfig(max_moves=5)
+START = deploy_config.DEFAULT_START
+TARGET = deploy_config.DEFAULT_TARGET
+FAST = deploy_config.DeployConfig(max_moves=5)
 #: The twin renders each frame on request, so its render time is the frame's age: generous limits keep
 #: these tests steady on a loaded CI machine (the timeout tests below use fakes and the defaults).
 LENIENT = dict(frame_timeout_s=10.0, max_frame_age_s=5.0)
@@ -31,7 +31,7 @@ POSE_TOL_MM = 1e-5
 
 @pytest.fixture(scope="module")
 def cnn():
-    p = deploy.CNNPerception()  # the shipped checkpoint
+    p = perceivers.CNNPerception()  # the shipped checkpoint
     p.warm_up()
     return p
 
@@ -55,7 +55,7 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
     robot, cam = sim
     log = RunLog(tmp_path / "run")
     res = deploy.run_deploy(robot, cam, control.Gains.paper(), cnn, START, TARGET, CFG.safety, log,
-                            deploy.DeployConfig(max_moves=10, **LENIENT), W)
+                            deploy_config.DeployConfig(max_moves=10, **LENIENT), W)
     assert (res.status, res.exit_code, res.moves) == ("max_moves", 1, 10), res.message
     run = read_run(tmp_path / "run")
     assert len(run.moves) == 10 and run.summary["status"] == "max_moves"
@@ -82,8 +82,9 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
 def test_deploy_reaches_a_near_target_with_the_oracle(sim, tmp_path):
     robot, cam = sim
     target = (0.0, 0.0, 100.0, 0.0, 0.0, 0.0)  # 100 mm straight ahead: ~20 moves
-    res = deploy.run_deploy(robot, cam, control.Gains.paper(), deploy.OraclePerception(cam), START, target,
-                            CFG.safety, RunLog(tmp_path / "run"), deploy.DeployConfig(max_moves=40, **LENIENT), W)
+    res = deploy.run_deploy(robot, cam, control.Gains.paper(), perceivers.OraclePerception(cam), START, target,
+                            CFG.safety, RunLog(tmp_path / "run"), deploy_config.DeployConfig(max_moves=40, **LENIENT),
+                            W)
     assert (res.status, res.exit_code) == ("reached", 0), res.message
     assert res.distance_mm < 20.0 and 10 < res.moves < 40
     run = read_run(tmp_path / "run")
@@ -160,7 +161,7 @@ class FakePerception:
 
 
 def start_pose():
-    return W @ deploy.pose_to_matrix_np(START)
+    return W @ pose_to_matrix_np(START)
 
 
 def run_fake(tmp_path, robot=None, camera=None, perception=None, gains=None, config=FAST, limits=CFG.safety):
@@ -223,9 +224,9 @@ def test_refused_command_never_reaches_the_robot(tmp_path):
 
 def test_workspace_refusal_before_the_first_move(tmp_path):
     box = SafetyLimits(workspace_min_mm=(-10, -150, -100), workspace_max_mm=(60, 350, 300))  # target beyond z 300
-    res, robot, run = run_fake(tmp_path, limits=box, config=deploy.DeployConfig(max_moves=60))
+    res, robot, run = run_fake(tmp_path, limits=box, config=deploy_config.DeployConfig(max_moves=60))
     assert res.status == "safety_refusal" and "workspace" in res.message
-    assert all(deploy.work_pose(T, W)[2] <= 300.0 for T in robot.moves())
+    assert all(push_control.work_pose(T, W)[2] <= 300.0 for T in robot.moves())
 
 
 def test_ctrl_c_stops_first(tmp_path):
@@ -275,7 +276,7 @@ def test_ctrl_c_and_protective_stop_through_the_ur5_driver(tmp_path):
 
 
 def test_dry_run_moves_nothing(capsys):
-    robot = KinematicRobot(deploy._lifted(start_pose(), 80.0, W))
+    robot = KinematicRobot(push_control.lifted(start_pose(), 80.0, W))
     lines = []
     res = deploy.dry_run(robot, FakeCamera(), control.Gains.paper(), FakePerception(), START, TARGET, CFG.safety,
                          FAST, W, say=lines.append)
@@ -302,9 +303,9 @@ def test_dry_run_reports_a_refused_plan():
 
 def test_deploy_config_errors_name_the_field():
     with pytest.raises(ConfigError, match=r"deploy.max_moves: expected an integer >= 1, got 0"):
-        deploy.DeployConfig(max_moves=0)
+        deploy_config.DeployConfig(max_moves=0)
     with pytest.raises(ConfigError, match=r"deploy.min_depth_mm"):
-        deploy.DeployConfig(min_depth_mm=7.0, max_depth_mm=6.0)
+        deploy_config.DeployConfig(min_depth_mm=7.0, max_depth_mm=6.0)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -315,28 +316,28 @@ def test_deploy_config_errors_name_the_field():
     (["--robot", "sim", "--camera", "0", "--log", "L"], "--robot sim renders its own TacTip frames"),
 ])
 def test_cli_usage_errors(argv, message, capsys):
-    assert deploy.main(argv) == 2
+    assert deploy_cli.main(argv) == 2
     assert message in capsys.readouterr().err
 
 
 def test_cli_refuses_a_used_log_directory(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "meta.json").write_text("{}")
-    assert deploy.main(["--robot", "sim", "--log", str(tmp_path / "run")]) == 2
+    assert deploy_cli.main(["--robot", "sim", "--log", str(tmp_path / "run")]) == 2
     assert "not empty" in capsys.readouterr().err
 
 
 def test_cli_sim_oracle_run_and_dry_run(tmp_path, capsys):
     log = tmp_path / "run"
-    code = deploy.main(["--robot", "sim", "--perception", "oracle", "--max-moves", "3", "--log", str(log), "--quiet",
-                        "--frame-timeout-s", "10", "--max-frame-age-s", "5"])
+    code = deploy_cli.main(["--robot", "sim", "--perception", "oracle", "--max-moves", "3", "--log", str(log),
+                            "--quiet", "--frame-timeout-s", "10", "--max-frame-age-s", "5"])
     out = capsys.readouterr()
     assert code == 1 and "stopped after 3 moves" in out.err
     meta = json.loads((log / "meta.json").read_text())
     assert meta["robot"] == "sim" and meta["sim"]["object"] == "blue_square"
     assert meta["command"].startswith("mjx-push deploy")
     assert len(read_run(log).moves) == 3
-    assert deploy.main(["--robot", "sim", "--perception", "oracle", "--dry-run"]) == 0
+    assert deploy_cli.main(["--robot", "sim", "--perception", "oracle", "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "dry run (nothing moves)" in out and "nothing was moved" in out
 
@@ -346,7 +347,7 @@ def test_hold_work_height_moves_a_command_only_along_the_surface_normal():
     W_tilt = pose_to_matrix_np((-85.0, -330.0, 70.0, 170.0, -80.0, 5.0))
     T_start = W_tilt @ pose_to_matrix_np((3.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     T_cmd = W_tilt @ pose_to_matrix_np((-4.0, 12.0, 30.0, 10.0, 5.0, 0.0))
-    held_w = np.linalg.inv(W_tilt) @ deploy.hold_work_height(T_cmd, T_start, W_tilt)
+    held_w = np.linalg.inv(W_tilt) @ push_control.hold_work_height(T_cmd, T_start, W_tilt)
     cmd_w = np.linalg.inv(W_tilt) @ T_cmd
     assert held_w[0, 3] == pytest.approx(3.0, abs=POSE_TOL_MM)
     np.testing.assert_allclose(held_w[1:3, 3], cmd_w[1:3, 3], atol=POSE_TOL_MM)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mjx_push import control
-from mjx_push.hardware import deploy, replay
+from mjx_push.hardware import deploy, deploy_config, perceivers, replay
 from mjx_push.hardware.config import RobotConfig
 from mjx_push.hardware.runlog import RunLog, read_run
 from mjx_push.hardware.sim_robot import SimRobot, SimTacTip, build_push_twin
@@ -18,13 +18,14 @@ CFG = RobotConfig()
 
 
 def record(path, scene, perception_kind, moves):
-    tw, scene, _, _ = build_push_twin("blue_square", deploy.DEFAULT_START, scene=scene)
+    tw, scene, _, _ = build_push_twin("blue_square", deploy_config.DEFAULT_START, scene=scene)
     cam = SimTacTip(tw, scene.prisms)
     cam.warm_up()
-    perception = deploy.CNNPerception() if perception_kind == "cnn" else deploy.OraclePerception(cam)
+    perception = perceivers.CNNPerception() if perception_kind == "cnn" else perceivers.OraclePerception(cam)
     perception.warm_up()
-    res = deploy.run_deploy(SimRobot(tw), cam, control.Gains.paper(), perception, deploy.DEFAULT_START,
-                            deploy.DEFAULT_TARGET, CFG.safety, RunLog(path), deploy.DeployConfig(max_moves=moves, frame_timeout_s=10.0, max_frame_age_s=5.0),
+    res = deploy.run_deploy(SimRobot(tw), cam, control.Gains.paper(), perception, deploy_config.DEFAULT_START,
+                            deploy_config.DEFAULT_TARGET, CFG.safety, RunLog(path),
+                            deploy_config.DeployConfig(max_moves=moves, frame_timeout_s=10.0, max_frame_age_s=5.0),
                             CFG.work_frame)
     assert res.moves == moves, res.message
     return path

@@ -92,7 +92,7 @@ def test_report_names_a_schedules_changes():
 def test_deploy_step_blends_the_gains_at_the_distance():
     """The robot's controller step with a schedule equals ``control.step`` with the hand-blended gains."""
     from mjx_push import geometry
-    from mjx_push.hardware import deploy
+    from mjx_push.hardware import push_control
 
     sg = late_alignment(0.6)
     T_target = np.asarray(geometry.pose_to_matrix(np.array([0, 0, 400, 0, 0, 0], np.float32)), np.float64)
@@ -101,14 +101,14 @@ def test_deploy_step_blends_the_gains_at_the_distance():
         lam = 1.0 / (1.0 + np.exp(-(z_mm - 130.0) / 15.0))
         want = PAPER.replace(align_kp=np.float32(0.6 + lam * (float(PAPER.align_kp) - 0.6)))
         contact = np.asarray(PAPER.reference_contact)[2:5] + np.array([0.5, 2.0, -1.0])
-        _, out, T_cmd = deploy.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
-        _, ref, T_ref = deploy.controller_step(want, control.init_state(), T_sensor, contact, T_target)
+        _, out, T_cmd = push_control.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
+        _, ref, T_ref = push_control.controller_step(want, control.init_state(), T_sensor, contact, T_target)
         np.testing.assert_allclose(T_cmd, T_ref, rtol=STEP_RTOL, atol=STEP_ATOL_MM)
         assert float(out.align) == pytest.approx(float(ref.align), rel=1e-5)
-    _, far_out, _ = deploy.controller_step(PAPER, control.init_state(), T_sensor, contact, T_target)
-    _, near_out, _ = deploy.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
+    _, far_out, _ = push_control.controller_step(PAPER, control.init_state(), T_sensor, contact, T_target)
+    _, near_out, _ = push_control.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
     assert abs(float(near_out.align) - float(far_out.align)) < 0.05, "300 mm away the schedule runs the far set"
-    deploy.warm_up_controller(sg)
+    push_control.warm_up_controller(sg)
 
 
 def test_cli_run_with_a_schedule_file(tmp_path):
