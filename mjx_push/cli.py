@@ -23,7 +23,7 @@ PASSTHROUGH = {
     "train-tactile": ("mjx_push.tactile.train", "render the flat-surface data sets and train the pose CNN"),
     "deploy": ("mjx_push.hardware.deploy_cli", "run the controller on a robot (a UR5 at an IP address, or sim)"),
     "replay": ("mjx_push.hardware.replay", "re-run a deploy run log through perception and controller offline"),
-    "collect-tactile": ("mjx_push.hardware.collect", "collect a tactile data set on the robot for train-tactile"),
+    "collect-tactile": ("mjx_push.hardware.collect_cli", "collect a tactile data set on the robot for train-tactile"),
     "ur-sim": ("mjx_push.hardware.ur_sim.server", "serve a simulated UR5 controller (RTDE, dashboard) on loopback"),
     "video": ("mjx_push.viz.video_cli", "replay recorded trials of a run or reproduce folder as MP4 / GIF videos"),
     "view": ("mjx_push.viz.view", "open a scenario's simulated model (its physics, trial 0 placed) in mujoco.viewer"),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mjx_push import contact
-from mjx_push.hardware import collect
+from mjx_push.hardware import collect, collect_cli, collect_sim
 from mjx_push.hardware.config import SafetyLimits
 from mjx_push.hardware.robot import pose_to_matrix_np
 from mjx_push.hardware.safety import SafeRobot, SafetyViolation
@@ -20,7 +20,7 @@ def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("collect") / "data"
     argv = ["--robot", "sim", "--out", str(out), "--n-train", "16", "--n-val", "8", "--n-test", "8", "--size", "64",
             "--quiet"]
-    assert collect.main(argv) == 0
+    assert collect_cli.main(argv) == 0
     return out
 
 
@@ -51,7 +51,7 @@ def test_train_tactile_reads_it_and_records_its_preprocessing(data_dir, tmp_path
 
 def test_the_slide_ends_at_the_labelled_contact_pose():
     F = pose_to_matrix_np(collect.SIM_SURFACE_POSE)
-    rig = collect.FlatSurfaceSim(F)
+    rig = collect_sim.FlatSurfaceSim(F)
     label, offset = (3.2, -12.0, 7.5), (2.0, -1.0)
     T_above, T_start, T_label, T_lift, shear = collect.sample_poses(F, label, offset, 10.0)
     for T in (T_above, T_start, T_label):
@@ -67,7 +67,7 @@ def test_the_slide_ends_at_the_labelled_contact_pose():
 
 def test_collection_refuses_to_press_deeper_than_the_box():
     F = pose_to_matrix_np(collect.SIM_SURFACE_POSE)
-    rig = collect.FlatSurfaceSim(F)
+    rig = collect_sim.FlatSurfaceSim(F)
     box = SafetyLimits(workspace_min_mm=(-40, -40, -60), workspace_max_mm=(40, 40, 3.0))  # 3 mm deep at most
     safe = SafeRobot(rig, box, F)
     camera = rig.camera()
@@ -86,11 +86,11 @@ def test_collection_refuses_to_press_deeper_than_the_box():
 ])
 def test_cli_usage_errors(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert collect.main(argv) == 2
+    assert collect_cli.main(argv) == 2
     assert message in capsys.readouterr().err
 
 
 def test_cli_refuses_to_overwrite(data_dir, capsys):
     argv = ["--robot", "sim", "--out", str(data_dir), "--n-train", "2", "--n-val", "2", "--n-test", "2"]
-    assert collect.main(argv) == 2
+    assert collect_cli.main(argv) == 2
     assert "pass --overwrite" in capsys.readouterr().err
