@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 FORMAT = "mjx_push.deploy_run/1"
@@ -99,8 +100,6 @@ class RunLog:
 
     def move(self, record: dict, frame: np.ndarray | None, processed: np.ndarray) -> None:
         """Append one move: its record (JSON) and its images; durable when this returns."""
-        import cv2
-
         k = int(record["move"])
         rec = dict(record)
         rec["processed"] = f"processed/move_{k:04d}.npy"
@@ -140,8 +139,6 @@ class Run:
 
     def frame(self, k: int) -> np.ndarray | None:
         """The raw camera frame of move ``k`` as written (uint8), or None when only processed images were kept."""
-        import cv2
-
         name = self.moves[k].get("frame")
         if not name:
             return None

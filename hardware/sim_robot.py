@@ -10,13 +10,17 @@ camera would deliver from the twin's actual contact geometry.
 from __future__ import annotations
 
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import engine, geometry, twin
+from mjx_push import contact, engine, frames, geometry, trial, twin
+from mjx_push import placement as placement_mod
 from mjx_push.hardware.robot import Robot, RobotDisconnected
+from mjx_push.scenes import objects
+from mjx_push.tactile import render
 
 
 class SimRobot(Robot):
@@ -60,15 +64,11 @@ class SimRobot(Robot):
 @functools.lru_cache(maxsize=8)
 def _render_fn(cfg):
     """Jitted ``render(cfg, T_OS, prisms, 0 shear, key)``, one per render config (prisms are an argument)."""
-    from mjx_push.tactile import render
-
     return jax.jit(lambda T_OS, prisms, key: render.render(cfg, T_OS, prisms, jnp.zeros(2, jnp.float32), key))
 
 
 @functools.lru_cache(maxsize=1)
 def _contact_fn():
-    from mjx_push import contact
-
     return jax.jit(lambda T_BS, T_BO, prisms: contact.contact_pose(T_BS, T_BO, prisms)[0])
 
 
@@ -84,8 +84,6 @@ class TacTipRenderer:
     """
 
     def __init__(self, prisms, render_cfg=None, seed: int = 0):
-        from mjx_push.tactile import render
-
         self.prisms = prisms
         self.cfg = render_cfg or render.RenderConfig()
         self._render = _render_fn(self.cfg)
@@ -133,8 +131,6 @@ class SimTacTip:
         The simulated rig stands still while it renders, so the frame shows the world as it is at the stamp;
         the render's own time (over 0.5 s on a loaded 2-core CPU) is simulation overhead, not frame age.
         """
-        import time
-
         T_BS, T_BO = self.tw.T.copy(), self.tw.object_matrix()
         img = self.frame()
         self.last_info = {"T_base_sensor": T_BS.tolist(), "T_base_object": T_BO.tolist(),
@@ -153,8 +149,6 @@ class SimTacTip:
 
 def lifted(T_base_sensor, lift_mm: float, work_frame=None) -> np.ndarray:
     """``T_base_sensor`` moved ``lift_mm`` up the work frame's x axis (the surface normal), orientation kept."""
-    from mjx_push import frames
-
     W = np.asarray(frames.work_frame_matrix() if work_frame is None else work_frame, np.float64)
     T = np.asarray(T_base_sensor, np.float64).copy()
     T[:3, 3] += float(lift_mm) * W[:3, 0]
@@ -173,10 +167,6 @@ def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.
     (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
     base frame).
     """
-    from mjx_push import frames, trial
-    from mjx_push import placement as placement_mod
-    from mjx_push.scenes import objects
-
     spec = objects.get_object(object_name)
     if scene is None:
         scene = engine.build_scene(spec)

@@ -117,8 +117,8 @@ class UR5(Robot):
         self.config = config or RobotConfig()
         if control is None or receive is None:
             try:
-                import rtde_control
-                import rtde_receive
+                import rtde_control  # noqa: PLC0415 - optional dependency, absent on machines without a robot
+                import rtde_receive  # noqa: PLC0415 - optional dependency, absent on machines without a robot
             except ImportError as e:
                 raise RobotError("UR5 needs the ur_rtde package (pip install ur_rtde)") from e
             try:
