@@ -8,6 +8,7 @@ rather than distinct ports; the ports can still be overridden for other clients.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import importlib
 import logging
 import os
@@ -146,30 +147,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def build_twin(args):
-    """``(arm, tactip_server)`` for ``--twin``: the push twin as the arm and its TacTip frame server (not started)."""
-    from mjx_push.hardware.config import parse_pose
-    from mjx_push.hardware.sim_robot import TacTipRenderer
-    from mjx_push.placement import Placement
-
-    from .tactip import TACTIP_PORT, TacTipServer
-    from .twin_arm import TwinLimits, build_twin_arm
-
-    arm, scene = build_twin_arm(
-        args.twin,
-        parse_pose(args.twin_start, "--twin-start"),
-        Placement(args.twin_placement, args.twin_offset_mm, args.twin_angle_deg),
-        args.twin_lift_mm,
-        None if args.twin_mount_pose is None else parse_pose(args.twin_mount_pose, "--twin-mount-pose"),
-        envelope=args.envelope,
-        limits=TwinLimits(args.twin_max_force_n, args.twin_max_indent_mm),
-    )
-    server = TacTipServer(arm, TacTipRenderer(scene.prisms, seed=args.seed), args.host,
-                          TACTIP_PORT if args.tactip_port is None else args.tactip_port)
-    server.warm_up()
-    return arm, server
-
-
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run the simulator until interrupted (``mjx-push ur-sim`` / ``python -m mjx_push.hardware.ur_sim``)."""
     _die_with_parent()
@@ -187,11 +164,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                          "configure your arm's own envelope")
         arm = load_arm_factory(args.arm)()
     elif args.twin is not None:
-        from mjx_push.hardware.config import ConfigError
+        # the twin's MuJoCo, MJX and JAX load only with --twin: the kinematic ur-sim starts in a fraction of a second
+        from .twin_arm import build_twin  # noqa: PLC0415 - heavy, and only for --twin
 
         try:
             arm, tactip = build_twin(args)
-        except (ConfigError, ValueError) as e:
+        except ValueError as e:  # bad --twin-* values (a ConfigError is a ValueError)
             parser.error(str(e))
     else:
         arm = KinematicArm(envelope=args.envelope)
@@ -283,8 +261,6 @@ def _die_with_parent() -> None:
     if parent is None:
         return
     try:
-        import ctypes
-
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass

@@ -37,6 +37,11 @@ from typing import Optional
 
 import numpy as np
 
+from mjx_push.hardware.camera import CameraError
+from mjx_push.hardware.safety import FrameTimeout
+
+from .netutil import TcpService, recv_lines
+
 log = logging.getLogger(__name__)
 
 #: Port of the simulated TacTip's frame server (next to the UR ports on the same address).
@@ -64,8 +69,6 @@ class TacTipServer:
     """Serves frames of ``arm`` (a :class:`~.twin_arm.TwinArm`) rendered by ``renderer`` (a ``TacTipRenderer``)."""
 
     def __init__(self, arm, renderer, host: str = "127.0.0.1", port: int = TACTIP_PORT):
-        from .netutil import TcpService
-
         self.arm = arm
         self.renderer = renderer
         self.index = 0
@@ -107,8 +110,6 @@ class TacTipServer:
         return encode_reply(dict(header, index=index, shape=list(img.shape), dtype="uint8"), img.tobytes())
 
     def _handle(self, conn: socket.socket, stop: threading.Event) -> None:
-        from .netutil import recv_lines
-
         for line in recv_lines(conn, stop, 1024):
             if line is None:
                 conn.sendall(encode_reply({"error": "request longer than 1024 bytes; allowed: FRAME, STATE"}))
@@ -141,8 +142,6 @@ class UrSimTacTip:
         self.last_info: Optional[dict] = None
 
     def _connect(self) -> socket.socket:
-        from mjx_push.hardware.camera import CameraError
-
         if self._sock is None:
             try:
                 self._sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout_s)
@@ -154,9 +153,6 @@ class UrSimTacTip:
 
     def request(self, what: str, timeout_s: float = 2.0) -> tuple[dict, Optional[np.ndarray]]:
         """Send ``FRAME`` or ``STATE``; returns ``(header, image or None)``."""
-        from mjx_push.hardware.camera import CameraError
-        from mjx_push.hardware.safety import FrameTimeout
-
         sock = self._connect()
         sock.settimeout(timeout_s)
         try:

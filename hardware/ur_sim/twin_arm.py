@@ -15,8 +15,8 @@ the arm halts before), and the tip-object contact force above
 ``max_tip_force_n`` (checked after every physics step). Both latch like a
 real protective stop (ur_rtde commands fail until ``unlock protective stop``).
 
-Built by :func:`build_twin_arm` for ``mjx-push ur-sim --twin OBJECT``; the
-server then also serves the TacTip's frames (:mod:`.tactip`).
+Built by :func:`build_twin_arm`; :func:`build_twin` builds it for ``mjx-push
+ur-sim --twin OBJECT`` with the server of the TacTip's frames (:mod:`.tactip`).
 """
 
 from __future__ import annotations
@@ -28,11 +28,18 @@ from typing import Optional
 import mujoco
 import numpy as np
 
+from mjx_push import frames
 from mjx_push import twin as twin_mod
+from mjx_push.hardware.config import DEFAULT_TCP_OFFSET_POSE, parse_pose
+from mjx_push.hardware.robot import pose_to_matrix_np
+from mjx_push.hardware.sim_robot import TacTipRenderer, build_push_twin
 from mjx_push.motion import quat_from_matrix
+from mjx_push.placement import Placement
+from mjx_push.scenes import surfaces
 
 from . import kinematics as kin
 from .arm import BoxEnvelope, KinematicArm
+from .tactip import TACTIP_PORT, TacTipServer
 
 
 def _mm_matrix(ur_pose) -> np.ndarray:
@@ -115,9 +122,6 @@ class TwinArm(KinematicArm):
     # ----- safety ---------------------------------------------------------------
     def _check_candidate(self, tcp_pose) -> Optional[str]:
         """Refuse a candidate TCP pose whose tip would dip into the foam."""
-        from mjx_push import frames
-        from mjx_push.scenes import surfaces
-
         flange = kin.pose_to_matrix(tcp_pose) @ np.linalg.inv(kin.pose_to_matrix(self._offset))
         flange[:3, 3] *= 1000.0
         p_w = frames.base_point_to_work_np((flange @ self.mount)[:3, 3])
@@ -168,10 +172,6 @@ def build_twin_arm(
     by UR5 inverse kinematics of the flange for ``mount_pose``, default the
     robot config's assumed right-angle mount ``^F p_S``).
     """
-    from mjx_push.hardware.config import DEFAULT_TCP_OFFSET_POSE
-    from mjx_push.hardware.robot import pose_to_matrix_np
-    from mjx_push.hardware.sim_robot import build_push_twin
-
     tw, scene, T_start, T_home = build_push_twin(object_name, start_w, placement, home_lift_mm)
     mount = pose_to_matrix_np(DEFAULT_TCP_OFFSET_POSE if mount_pose is None else mount_pose)
     flange = T_home @ np.linalg.inv(mount)
@@ -183,3 +183,20 @@ def build_twin_arm(
     arm = TwinArm(tw, mount, q0, envelope=envelope, limits=limits)
     tw.T = arm.sensor_matrix()
     return arm, scene
+
+
+def build_twin(args):
+    """``(arm, tactip_server)`` for ``--twin``: the push twin as the arm and its TacTip frame server (not started)."""
+    arm, scene = build_twin_arm(
+        args.twin,
+        parse_pose(args.twin_start, "--twin-start"),
+        Placement(args.twin_placement, args.twin_offset_mm, args.twin_angle_deg),
+        args.twin_lift_mm,
+        None if args.twin_mount_pose is None else parse_pose(args.twin_mount_pose, "--twin-mount-pose"),
+        envelope=args.envelope,
+        limits=TwinLimits(args.twin_max_force_n, args.twin_max_indent_mm),
+    )
+    server = TacTipServer(arm, TacTipRenderer(scene.prisms, seed=args.seed), args.host,
+                          TACTIP_PORT if args.tactip_port is None else args.tactip_port)
+    server.warm_up()
+    return arm, server
