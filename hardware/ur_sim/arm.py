@@ -29,6 +29,7 @@ from typing import Callable, Optional, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from . import kinematics as kin
+from .motion_profiles import PathMotion, step_towards
 
 Pose = Sequence[float]
 SafetyCheck = Callable[[list], Optional[str]]
@@ -105,73 +106,6 @@ def _positive(what: str, value: float) -> float:
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
     return value
-
-
-class _Trapezoid:
-    """Trapezoidal (or triangular) speed profile over a path of ``length``."""
-
-    def __init__(self, length: float, speed: float, accel: float):
-        self.length = length
-        v = max(speed, 1e-9)
-        a = max(accel, 1e-9)
-        if v * (v / a) >= length:  # no cruise phase (written so that huge v and a cannot overflow)
-            v = math.sqrt(a) * math.sqrt(length)
-        self.a = a
-        self.v = v
-        self.t_acc = v / a
-        self.t_cruise = max(length - v * (v / a), 0.0) / v if v > 0 else 0.0
-        self.duration = 2.0 * self.t_acc + self.t_cruise
-
-    def at(self, t: float) -> tuple[float, float]:
-        if t <= 0.0:
-            return 0.0, 0.0
-        a, v = self.a, self.v
-        if t < self.t_acc:
-            return 0.5 * a * t * t, a * t
-        if t < self.t_acc + self.t_cruise:
-            return 0.5 * v * self.t_acc + v * (t - self.t_acc), v
-        if t < self.duration:
-            left = self.duration - t
-            return self.length - 0.5 * a * left * left, a * left
-        return self.length, 0.0
-
-
-class _Deceleration:
-    """Constant deceleration from ``(s0, v0)`` to rest, never beyond the path end."""
-
-    def __init__(self, s0: float, v0: float, decel: float, length: float):
-        self.s0, self.v0, self.d, self.length = s0, v0, max(decel, 1e-9), length
-        self.duration = v0 / self.d
-
-    def at(self, t: float) -> tuple[float, float]:
-        t = min(max(t, 0.0), self.duration)
-        s = self.s0 + self.v0 * t - 0.5 * self.d * t * t
-        v = self.v0 - self.d * t
-        if s >= self.length:
-            return self.length, 0.0
-        return s, v
-
-
-class _PathMotion:
-    """A move along a fixed 1-D parametrised path (linear in tool or joint space)."""
-
-    def __init__(self, length: float, speed: float, accel: float):
-        self.length = length
-        self.profile: _Trapezoid | _Deceleration = _Trapezoid(length, speed, accel)
-        self.t = 0.0
-        self.s, self.sd = 0.0, 0.0
-
-    def advance(self, dt: float) -> None:
-        self.t += dt
-        self.s, self.sd = self.profile.at(self.t)
-
-    @property
-    def done(self) -> bool:
-        return self.t >= self.profile.duration
-
-    def decelerate(self, decel: float) -> None:
-        self.profile = _Deceleration(self.s, self.sd, decel, self.length)
-        self.t = 0.0
 
 
 class KinematicArm:
@@ -278,7 +212,7 @@ class KinematicArm:
             self._motion = None
             self._tcp = target
             return
-        self._motion = ("linear", _PathMotion(length, speed, accel), start, r0, rel, target)
+        self._motion = ("linear", PathMotion(length, speed, accel), start, r0, rel, target)
 
     def move_joint(self, target_q: Sequence[float], speed: float, accel: float) -> None:
         """Joint-space move; ``speed``/``accel`` apply to the leading axis."""
@@ -291,7 +225,7 @@ class KinematicArm:
         if length <= 1e-12:
             self._motion = None
             return
-        self._motion = ("joint", _PathMotion(length, speed, accel), q0, q1)
+        self._motion = ("joint", PathMotion(length, speed, accel), q0, q1)
 
     def speed_linear(self, xd: Sequence[float], accel: float) -> None:
         """Accelerate the TCP twist (base frame, m/s and rad/s) towards ``xd``."""
@@ -358,66 +292,61 @@ class KinematicArm:
             self._speed = np.zeros(6)
             return
         kind = motion[0]
-        new_q: Optional[np.ndarray] = None
-        new_tcp: Optional[np.ndarray] = None
-        finished = False
-        exact = False
-        if kind == "linear":
-            path, start, r0, rel, target = motion[1:]
-            path.advance(dt)
-            finished = path.done
-            if finished and path.s >= path.length - 1e-12:
-                new_tcp, exact = target.copy(), True
-            else:
-                f = path.s / path.length
-                pose = np.empty(6)
-                pose[:3] = start[:3] + f * (target[:3] - start[:3])
-                pose[3:] = kin.matrix_to_rotvec(r0 @ kin.rotvec_to_matrix(f * rel))
-                new_tcp = pose
-        elif kind == "joint":
-            path, q0, q1 = motion[1:]
-            path.advance(dt)
-            finished = path.done
-            new_q = q0 + (path.s / path.length) * (q1 - q0)
-        elif kind == "speedl":
-            current, target, accel = motion[1:]
-            current = _approach(current, target, accel * dt)
-            self._motion = ("speedl", current, target, accel)
-            finished = not np.any(target) and not np.any(current)
-            pose = self._tcp.copy()
-            pose[:3] += current[:3] * dt
-            if np.any(current[3:]):
-                rot = kin.rotvec_to_matrix(current[3:] * dt) @ kin.rotvec_to_matrix(pose[3:])
-                pose[3:] = kin.matrix_to_rotvec(rot)
-            else:
-                exact = True
-            new_tcp = pose
-        elif kind == "speedj":
-            current, target, accel = motion[1:]
-            current = _approach(current, target, accel * dt)
-            self._motion = ("speedj", current, target, accel)
-            finished = not np.any(target) and not np.any(current)
-            new_q = self._q + current * dt
-        elif kind in ("servol", "servoj"):
-            start, target, duration, elapsed = motion[1:]
-            elapsed = min(elapsed + dt, duration)
-            self._motion = (kind, start, target, duration, elapsed)
-            f = elapsed / duration
-            finished = elapsed >= duration
-            if kind == "servoj":
-                new_q = start + f * (target - start)
-            elif finished:
-                new_tcp, exact = target.copy(), True
-            else:
-                r0 = kin.rotvec_to_matrix(start[3:])
-                rel = kin.matrix_to_rotvec(r0.T @ kin.rotvec_to_matrix(target[3:]))
-                pose = np.empty(6)
-                pose[:3] = start[:3] + f * (target[:3] - start[:3])
-                pose[3:] = kin.matrix_to_rotvec(r0 @ kin.rotvec_to_matrix(f * rel))
-                new_tcp = pose
+        if kind in ("linear", "joint"):
+            new_q, new_tcp, finished, exact = self._step_path(motion, dt)
+        elif kind in ("speedl", "speedj"):
+            new_q, new_tcp, finished, exact = self._step_speed(motion, dt)
+        else:
+            new_q, new_tcp, finished, exact = self._step_servo(motion, dt)
         self._commit(new_q, new_tcp, dt, exact)
         if finished and self._motion is not None and self._motion[0] == kind:
             self._motion = None
+
+    # Each step returns the candidate (joints or None, TCP pose or None, finished, exact) of its motion kind.
+    def _step_path(self, motion: tuple, dt: float):
+        """moveL / moveJ: along the path by its speed profile."""
+        path = motion[1]
+        path.advance(dt)
+        if motion[0] == "joint":
+            q0, q1 = motion[2:]
+            return q0 + (path.s / path.length) * (q1 - q0), None, path.done, False
+        start, r0, rel, target = motion[2:]
+        if path.done and path.s >= path.length - 1e-12:
+            return None, target.copy(), True, True
+        return None, _interpolated_pose(start, target, r0, rel, path.s / path.length), path.done, False
+
+    def _step_speed(self, motion: tuple, dt: float):
+        """speedL / speedJ: the speed towards its target by the acceleration, the pose by the speed."""
+        kind, current, target, accel = motion
+        current = step_towards(current, target, accel * dt)
+        self._motion = (kind, current, target, accel)
+        finished = not np.any(target) and not np.any(current)
+        if kind == "speedj":
+            return self._q + current * dt, None, finished, False
+        pose = self._tcp.copy()
+        pose[:3] += current[:3] * dt
+        exact = False
+        if np.any(current[3:]):
+            rot = kin.rotvec_to_matrix(current[3:] * dt) @ kin.rotvec_to_matrix(pose[3:])
+            pose[3:] = kin.matrix_to_rotvec(rot)
+        else:
+            exact = True
+        return None, pose, finished, exact
+
+    def _step_servo(self, motion: tuple, dt: float):
+        """servoL / servoJ: constant velocity to the target in the commanded time."""
+        kind, start, target, duration, elapsed = motion
+        elapsed = min(elapsed + dt, duration)
+        self._motion = (kind, start, target, duration, elapsed)
+        f = elapsed / duration
+        finished = elapsed >= duration
+        if kind == "servoj":
+            return start + f * (target - start), None, finished, False
+        if finished:
+            return None, target.copy(), True, True
+        r0 = kin.rotvec_to_matrix(start[3:])
+        rel = kin.matrix_to_rotvec(r0.T @ kin.rotvec_to_matrix(target[3:]))
+        return None, _interpolated_pose(start, target, r0, rel, f), False, False
 
     def _commit(
         self, new_q: Optional[np.ndarray], new_tcp: Optional[np.ndarray], dt: float, exact: bool
@@ -456,10 +385,10 @@ class KinematicArm:
             self.on_tcp_moved(candidate)
 
 
-def _approach(current: np.ndarray, target: np.ndarray, max_step: float) -> np.ndarray:
-    """Move ``current`` towards ``target`` by at most ``max_step`` (vector norm)."""
-    delta = target - current
-    norm = float(np.linalg.norm(delta))
-    if norm <= max_step:
-        return target.copy()
-    return current + delta * (max_step / norm)
+def _interpolated_pose(start: np.ndarray, target: np.ndarray, r0: np.ndarray, rel: np.ndarray, f: float):
+    """The pose a fraction ``f`` of the way from ``start`` to ``target``: position linear, rotation ``r0`` then
+    ``f`` of the relative rotation vector ``rel``."""
+    pose = np.empty(6)
+    pose[:3] = start[:3] + f * (target[:3] - start[:3])
+    pose[3:] = kin.matrix_to_rotvec(r0 @ kin.rotvec_to_matrix(f * rel))
+    return pose
