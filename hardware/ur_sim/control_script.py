@@ -22,7 +22,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import kinematics as kin
-from .controller import Program, ScriptRuntimeError, UrController, Waiter
+from .controller import UrController
+from .program import Program, ScriptRuntimeError, Waiter
 from .urscript import DEFAULT_STOP_DECELERATION
 
 READY = 1

@@ -24,58 +24,31 @@ from typing import Callable, Optional, Sequence
 
 from . import rtde_protocol as proto
 from .arm import KinematicArm, SimArm
+from .program import MAX_ERROR_CHARS, Program, describe_error
+from .rtde_inputs import apply_inputs
 from .rtde_outputs import build_output_getters
 from .states import (
-    RUNTIME_STOPPED,
-    RUNTIME_PLAYING,
-    RUNTIME_PAUSED,
-    ROBOT_MODE_POWER_OFF,
     ROBOT_MODE_IDLE,
+    ROBOT_MODE_POWER_OFF,
     ROBOT_MODE_RUNNING,
-    SAFETY_NORMAL,
-    SAFETY_PROTECTIVE_STOP,
+    ROBOT_STATUS_POWER_ON,
+    ROBOT_STATUS_PROGRAM_RUNNING,
+    RUNTIME_PAUSED,
+    RUNTIME_PLAYING,
+    RUNTIME_STOPPED,
     SAFETY_BIT_NORMAL,
     SAFETY_BIT_PROTECTIVE_STOPPED,
     SAFETY_BIT_STOPPED_DUE_TO_SAFETY,
-    ROBOT_STATUS_POWER_ON,
-    ROBOT_STATUS_PROGRAM_RUNNING,
+    SAFETY_NORMAL,
+    SAFETY_PROTECTIVE_STOP,
 )
 
 log = logging.getLogger(__name__)
 
 PROGRAM_STOP_DECELERATION = 10.0
 JOINT_HISTORY_LENGTH = 1024
-#: Longest error text kept or logged: a message may quote a whole malformed statement.
-MAX_ERROR_CHARS = 300
 #: A fault that recurs every cycle is logged at most this often (s).
 FAULT_LOG_INTERVAL_S = 1.0
-
-
-class ScriptRuntimeError(Exception):
-    """A program statement that cannot run (a register address out of range, ...): the program ends with it."""
-
-
-def describe_error(exc: BaseException) -> str:
-    """The message of a :class:`ScriptRuntimeError`, ``Type: message`` of anything else, cut to
-    :data:`MAX_ERROR_CHARS`."""
-    text = str(exc) if isinstance(exc, ScriptRuntimeError) else f"{type(exc).__name__}: {exc}"
-    return text if len(text) <= MAX_ERROR_CHARS else text[: MAX_ERROR_CHARS - 3] + "..."
-
-
-#: A blocking statement's poll: called once per cycle, True once it has finished.
-Waiter = Callable[[], bool]
-
-
-class Program:
-    """A running URScript program; ``step`` returns False once the program has ended."""
-
-    name = "<unnamed>"
-
-    def start(self, ctrl: "UrController") -> None:
-        """Called once, under the lock, when the program starts playing."""
-
-    def step(self, ctrl: "UrController", dt: float) -> bool:
-        raise NotImplementedError
 
 
 class UrController:
@@ -392,38 +365,10 @@ class UrController:
                 self.watchdog = None
 
     def write_inputs(self, names: Sequence[str], values: Sequence) -> None:
-        """Apply one RTDE input data package."""
+        """Apply one RTDE input data package (:func:`~.rtde_inputs.apply_inputs`); it feeds the watchdog."""
         with self.lock:
             fields = dict(zip(names, values))
-            for name, value in fields.items():
-                if name.startswith("input_int_register_"):
-                    self.input_int[int(name.rsplit("_", 1)[1])] = int(value)
-                elif name.startswith("input_double_register_"):
-                    self.input_double[int(name.rsplit("_", 1)[1])] = float(value)
-                elif name.startswith("input_bit_register_"):
-                    self.input_bits = _set_bit(self.input_bits, int(name.rsplit("_", 1)[1]), bool(value))
-                elif name == "input_bit_registers0_to_31":
-                    self.input_bits = (self.input_bits & ~0xFFFFFFFF) | int(value)
-                elif name == "input_bit_registers32_to_63":
-                    self.input_bits = (self.input_bits & ~(0xFFFFFFFF << 32)) | (int(value) << 32)
-                elif name == "external_force_torque":
-                    self.external_force_torque = [float(v) for v in value]
-            fraction = float(fields.get("speed_slider_fraction", math.nan))
-            if fields.get("speed_slider_mask", 0) and math.isfinite(fraction):
-                self.speed_fraction = min(max(fraction, 0.0), 1.0)
-            for mask_name, value_name, shift in (
-                ("standard_digital_output_mask", "standard_digital_output", 0),
-                ("configurable_digital_output_mask", "configurable_digital_output", 8),
-                ("tool_digital_output_mask", "tool_digital_output", 16),
-            ):
-                mask = int(fields.get(mask_name, 0)) << shift
-                if mask and value_name in fields:
-                    self.digital_outputs = (self.digital_outputs & ~mask) | ((int(fields[value_name]) << shift) & mask)
-            mask = int(fields.get("standard_analog_output_mask", 0))
-            for i in range(2):
-                key = f"standard_analog_output_{i}"
-                if mask & (1 << i) and key in fields:
-                    self.analog_outputs[i] = float(fields[key])
+            apply_inputs(self, fields)
             if self.watchdog is not None and self.watchdog[0] in fields:
                 self._watchdog_last = self.time
 
@@ -436,6 +381,3 @@ class UrController:
         raw = self.external_force_torque if self.external_ft_enabled else self.arm.tcp_force()
         return [f - z for f, z in zip(raw, self.ft_zero)]
 
-
-def _set_bit(bits: int, index: int, value: bool) -> int:
-    return bits | (1 << index) if value else bits & ~(1 << index)

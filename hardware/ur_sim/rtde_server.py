@@ -24,8 +24,9 @@ import time
 from dataclasses import dataclass, field
 
 from . import rtde_protocol as proto
-from .controller import UrController, describe_error
+from .controller import UrController
 from .netutil import TcpService
+from .program import describe_error
 
 log = logging.getLogger(__name__)
 

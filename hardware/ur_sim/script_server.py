@@ -18,8 +18,9 @@ import socket
 import threading
 
 from .control_script import RtdeControlProgram, is_rtde_control_script
-from .controller import UrController, describe_error
+from .controller import UrController
 from .netutil import TcpService, recv_chunks
+from .program import describe_error
 from .urscript import ScriptProgram, UnsupportedStatement, execute_statement
 
 log = logging.getLogger(__name__)

@@ -17,7 +17,8 @@ import operator
 import re
 from typing import Callable, NamedTuple, Optional
 
-from .controller import Program, ScriptRuntimeError, UrController, Waiter
+from .controller import UrController
+from .program import Program, ScriptRuntimeError, Waiter
 
 DEFAULT_STOP_DECELERATION = 10.0
 #: Register counts of a PolyScope 5 (e-Series) controller, whose URScript manual gives the addresses
