@@ -38,6 +38,7 @@ class DashboardHandler:
     def __init__(self, ctrl: UrController):
         self.ctrl = ctrl
 
+    # PolyScope's dashboard commands with their verbatim replies, one branch each: a flat table, past 60 lines.
     def reply(self, line: str) -> str:
         """The reply line to one command line; ``quit`` replies ``Disconnected``."""
         ctrl = self.ctrl
