@@ -157,7 +157,7 @@ def _camera_arg(args, sim: bool) -> str:
 def _sim_rig(args, start_w, config: DeployConfig, cnn, desc: dict):
     """``--robot sim``: the twin's robot and TacTip (rendered as the checkpoint's training images were)."""
     # MuJoCo's twin and MJX (which warns on import about GPU back ends it lacks) load only for --robot sim
-    from mjx_push.hardware.sim_robot import SimRobot, SimTacTip, build_push_twin  # noqa: PLC0415
+    from mjx_push.hardware.sim_robot import SimRobot, SimTacTip, build_push_twin  # noqa: PLC0415 - only for --robot sim
 
     tw, scene, _, _ = build_push_twin(args.object, start_w, Placement(args.placement, args.offset_mm,
                                                                      args.angle_deg), config.approach_lift_mm)
