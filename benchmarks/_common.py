@@ -29,7 +29,7 @@ from mjx_push.engine.options import RunOptions
 from mjx_push.physics import Physics
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 
 CACHE_DIR = compile_cache.enable()
 
@@ -121,7 +121,7 @@ def exp1_specs(n: int):
 
 
 def blue_scene(physics: Physics | None = None) -> engine.Scene:
-    return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], physics or Physics())
+    return engine.build_scene(catalog.BUILTIN_OBJECTS["blue_square"], physics or Physics())
 
 
 def draw(scene, n: int, seed: int = 0, distinct: int | None = None):

@@ -54,7 +54,7 @@ from mjx_push.engine.options import RunOptions
 from mjx_push.physics import Physics
 from mjx_push.reproduce import stats
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 from mjx_push.scenes import surfaces as scene_surfaces
 
 matplotlib.use("Agg")  # PNG files only, whatever the display
@@ -214,7 +214,7 @@ def main(argv=None) -> int:
     cfg = _common.trial_cfg(args.max_moves)
     rows = []
     for b in batches:
-        scene = engine.build_scene(scene_objects.BUILTIN_OBJECTS[b.object], Physics())
+        scene = engine.build_scene(catalog.BUILTIN_OBJECTS[b.object], Physics())
         surfaces = np.array([c.get("surface", "planar") for c in b.cells])
         starts = np.array([str(c.get("start", "")) for c in b.cells])
         # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant

@@ -22,7 +22,7 @@ import numpy as np
 from mjx_push import control, experiments, results
 from mjx_push.physics import Physics
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 
 def main(argv=None) -> int:
@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     summary = []
     t_all = time.perf_counter()
     for b in batches:
-        res, rec, times = C.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
+        res, rec, times = C.run_timed(catalog.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
                                       cfg, Physics(), Randomization(), args.seed)
         if b.experiment in args.npz:
             results.write_npz(out / f"{b.experiment}_{b.object}.npz", **{f"result_{k}": v for k, v in res.items()},

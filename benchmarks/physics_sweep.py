@@ -25,7 +25,7 @@ import numpy as np
 from mjx_push import control, experiments, results, validation
 from mjx_push.physics import Physics
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 
 def _value(text: str):
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     rows = []
     for name, phys in variants:
         for b in getattr(experiments, args.experiment)(args.trials):
-            res, rec, times = C.run_timed(scene_objects.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
+            res, rec, times = C.run_timed(catalog.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
                                           cfg, phys, Randomization(), args.seed)
             s = results.summarize(res)
             active = np.asarray(rec["active"], bool)

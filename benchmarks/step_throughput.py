@@ -41,7 +41,7 @@ from mujoco import mjx
 from mjx_push import engine, geometry, motion, trial
 from mjx_push.engine import sharding
 from mjx_push.physics import Physics
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 
 
 def along_z(T, dz):
@@ -120,7 +120,7 @@ def main(argv=None) -> int:
     if a.scene in ("own", "both"):
         scenes["own"] = (own, base)
     if a.scene in ("union", "both"):
-        union = engine.build_union_scene(list(objects.BUILTIN_OBJECTS), Physics())
+        union = engine.build_union_scene(list(catalog.BUILTIN_OBJECTS), Physics())
         scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
     setup_s = time.perf_counter() - t
     steps = C.steps_per_trial(cfg)

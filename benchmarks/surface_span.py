@@ -21,7 +21,7 @@ import numpy as np
 
 from mjx_push import experiments, randomize, trial
 from mjx_push.placement import Placement
-from mjx_push.scenes import objects, surfaces
+from mjx_push.scenes import catalog, surfaces
 
 
 def _mean(values):
@@ -31,7 +31,7 @@ def _mean(values):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--objects", nargs="+", default=list(objects.PRISM_OBJECTS), choices=objects.PRISM_OBJECTS)
+    ap.add_argument("--objects", nargs="+", default=list(catalog.PRISM_OBJECTS), choices=catalog.PRISM_OBJECTS)
     ap.add_argument("--surfaces", nargs="+", default=["convex", "concave"], choices=["convex", "concave"])
     ap.add_argument("--spans", nargs="+", type=float, default=[300.0, 450.0, 600.0],
                     help="half_span_mm values (must exceed the 45 mm rise)")
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
                     specs.append(randomize.TrialSpec(surf, experiments.STARTS_W[start], experiments.TARGET_W,
                                                      Placement("corner")))
                     labels.append((kind, L, start))
-        res, _, timing = C.run_timed(objects.get_object(name), specs, experiments.gains_for("exp2"), cfg,
+        res, _, timing = C.run_timed(catalog.get_object(name), specs, experiments.gains_for("exp2"), cfg,
                                      seed=args.seed)
         print(f"{name}: {len(specs)} trials, compile {C.fmt_s(timing['compile_s'])}, run {timing['run_s']} s",
               flush=True)

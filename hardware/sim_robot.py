@@ -17,6 +17,7 @@ import numpy as np
 
 from mjx_push import engine, geometry, twin
 from mjx_push.hardware.robot import Robot, RobotDisconnected
+from mjx_push.scenes import catalog
 
 
 class SimRobot(Robot):
@@ -175,9 +176,8 @@ def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.
     """
     from mjx_push import frames, trial
     from mjx_push import placement as placement_mod
-    from mjx_push.scenes import objects
 
-    spec = objects.get_object(object_name)
+    spec = catalog.get_object(object_name)
     if scene is None:
         scene = engine.build_scene(spec)
     elif scene.object.name != spec.name:

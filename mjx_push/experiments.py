@@ -18,7 +18,7 @@ import numpy as np
 from mjx_push import control, paper, randomize, schedule
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 from mjx_push.scenes import surfaces as scene_surfaces
 
 TARGET_W = paper.TARGET_W
@@ -67,7 +67,7 @@ def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> l
     return [Batch("exp1", "blue_square", tuple(specs), tuple(cells))]
 
 
-def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACES,
+def exp2(trials: int = 10, objects=catalog.PRISM_OBJECTS, surfaces=SURFACES,
          starts=tuple(STARTS_W)) -> list[Batch]:
     out = []
     for name in objects:
@@ -82,11 +82,11 @@ def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACE
     return out
 
 
-def exp3(trials: int = 10, seed: int = 3, objects=scene_objects.IRREGULAR_OBJECTS) -> list[Batch]:
+def exp3(trials: int = 10, seed: int = 3, objects=catalog.IRREGULAR_OBJECTS) -> list[Batch]:
     # Orientations are drawn for the built-in objects in their fixed order (then any others), so a run of a
     # subset (e.g. one process per object) gets the same orientations for each object as the full run.
     rng = np.random.default_rng(seed)
-    order = list(scene_objects.IRREGULAR_OBJECTS) + [n for n in objects if n not in scene_objects.IRREGULAR_OBJECTS]
+    order = list(catalog.IRREGULAR_OBJECTS) + [n for n in objects if n not in catalog.IRREGULAR_OBJECTS]
     yaws_of = {name: rng.uniform(-180.0, 180.0, trials) for name in order}
     out = []
     for name in objects:

@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mjx_push.scenes import objects as scene_objects  # noqa: E402
+from mjx_push.scenes import footprint
 from mjx_push.scenes import polygons as scene_polygons  # noqa: E402
 
 STATUS_COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:red", 4: "tab:purple", 5: "black"}
@@ -34,7 +34,7 @@ def draw_trial(ax, rec: dict, i: int, obj, target_yz, every: int = 5, colour="ta
     ax.plot(o[:, 1], o[:, 2], "--", color=colour, lw=0.8, alpha=0.8)
     if outlines:
         rings = scene_polygons.top_view_outlines_mm(obj)  # the true outline: a T block as a T
-        notch = scene_objects.object_notch_mm(obj)
+        notch = footprint.object_notch_mm(obj)
         head = np.asarray(rec["object_heading_deg"][i, :n])
         for k in range(0, n, every):
             for ring in rings:

@@ -20,7 +20,6 @@ from mjx_push import frames, perception, trial
 from mjx_push import placement as placement_mod
 from mjx_push.scenes import surfaces as scene_surfaces
 
-
 #: The placement jitter is clipped this many standard deviations either side (a scenario's validation tries each
 #: cell's placement there, so a drawn placement always fits).
 JITTER_SDS = 4.0

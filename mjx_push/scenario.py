@@ -40,7 +40,7 @@ from pydantic import BeforeValidator, ConfigDict, Field, ValidationInfo, field_v
 
 from mjx_push import control, frames, paper, placement, randomize, schedule, trial, validation
 from mjx_push.physics import Physics
-from mjx_push.scenes import object_files
+from mjx_push.scenes import footprint, object_files
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 from mjx_push.validation import F32, Seed, Strict, Vec6
@@ -268,7 +268,7 @@ def check_runs(sc: Scenario) -> None:
                          "has no cylinder-heightfield collider); use 'feet'")
     if sc.physics.support == "feet":
         try:
-            scene_objects.support_points_mm(sc.object, sc.physics.support_points)
+            footprint.support_points_mm(sc.object, sc.physics.support_points)
         except ValueError as e:
             raise ValueError(f"physics.support_points: {e}") from None
     check_placements(sc)

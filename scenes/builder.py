@@ -6,7 +6,7 @@ The MuJoCo world frame is the robot base frame B (z up, metres). A scene has
   surfaces, see :mod:`surfaces`);
 * ``object``: one body with a free joint whose parts are convex mesh geoms
   (inline vertices) and whose mass properties are an explicit ``<inertial>``
-  (uniform density over the parts, :func:`objects.object_mass_properties`);
+  (uniform density over the parts, :func:`footprint.object_mass_properties`);
   by default it stands on the surface just in front of the tip at the work
   origin, its +x axis along work +z (the trial code sets qpos itself);
 * ``sensor``: a mocap body whose frame is the sensor frame S (origin at the
@@ -31,6 +31,7 @@ import numpy as np
 
 from mjx_push import frames, geometry
 from mjx_push.physics import Physics
+from mjx_push.scenes import catalog, footprint
 from mjx_push.scenes import objects as objects_mod
 from mjx_push.scenes import surfaces as surfaces_mod
 from mjx_push.scenes.objects import ObjectSpec
@@ -66,8 +67,8 @@ def resolve_object(obj) -> ObjectSpec:
     if isinstance(obj, ObjectSpec):
         return obj
     if isinstance(obj, str):
-        return objects_mod.get_object(obj)
-    raise ValueError(f"obj: must be an ObjectSpec or a built-in name {sorted(objects_mod.BUILTIN_OBJECTS)}, got {obj!r}")
+        return catalog.get_object(obj)
+    raise ValueError(f"obj: must be an ObjectSpec or a built-in name {sorted(catalog.BUILTIN_OBJECTS)}, got {obj!r}")
 
 
 def _work_to_base_mm(p_w) -> np.ndarray:
@@ -145,7 +146,7 @@ def _feet(spec, o: Physics) -> np.ndarray:
     """Support sphere centres ``(n, 3)`` in metres (object frame); empty unless ``o.support == "feet"``."""
     if o.support != "feet":
         return np.zeros((0, 3))
-    xy = objects_mod.support_points_mm(spec, int(o.support_points))
+    xy = footprint.support_points_mm(spec, int(o.support_points))
     z = min(p.z_min_mm for p in spec.parts) + o.foot_radius_mm
     return np.column_stack([xy, np.full(len(xy), z)]) / 1000.0
 
@@ -200,7 +201,7 @@ def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: boo
         raise ValueError(f"physics.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
                          f"collider; use support='feet'")
     ext = surfaces_mod.surface_extent()
-    mp = objects_mod.object_mass_properties(spec)
+    mp = footprint.object_mass_properties(spec)
     I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
     sensor_pos, sensor_quat = default_sensor_pose_b(s)
     obj_pos, obj_quat = default_object_pose_b(spec, s, o.tip_radius_mm)
@@ -256,7 +257,7 @@ def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: boo
         a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
           f'pos="{_f(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>')
     if visuals:
-        notch = objects_mod.object_notch_mm(spec) / 1000.0
+        notch = footprint.object_notch_mm(spec) / 1000.0
         z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
         mid = notch.mean(0)
         half = abs(notch[0, 0] - notch[1, 0]) / 2

@@ -29,8 +29,7 @@ import mujoco
 import numpy as np
 
 from mjx_push.physics import Physics
-from mjx_push.scenes import builder
-from mjx_push.scenes import objects as objects_mod
+from mjx_push.scenes import builder, footprint
 
 
 @dataclass(frozen=True)
@@ -139,7 +138,7 @@ def _yaw_deg(qpos, adr) -> float:
 
 def friction_lever_mm(obj="blue_square", n: int = 200) -> float:
     """Mean distance of the base from its centroid under a uniform pressure (mm): c in the limit-surface model."""
-    pts = objects_mod.footprint_samples_mm(builder.resolve_object(obj), n * n)
+    pts = footprint.footprint_samples_mm(builder.resolve_object(obj), n * n)
     return float(np.linalg.norm(pts - pts.mean(0), axis=1).mean())
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from mjx_push.physics import Physics
 from mjx_push.scenes import builder
-from mjx_push.scenes.objects import BUILTIN_OBJECTS
+from mjx_push.scenes.catalog import BUILTIN_OBJECTS
 from mjx_push.scenes.surfaces import SURFACE_KINDS
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "mjcf"

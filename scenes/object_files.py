@@ -2,7 +2,7 @@
 
 Forms (every length in mm)::
 
-    object: blue_square                                  # a built-in (objects.BUILTIN_OBJECTS)
+    object: blue_square                                  # a built-in (catalog.BUILTIN_OBJECTS)
     object: objects/t_block.yaml                         # an object file holding one of the mappings below
     object: {name: blue_square, friction: 0.4}           # a built-in with its mass or frictions changed
     object: {name: ell, vertices_mm: [[0, 0], [80, 0], [80, 30], [30, 30], [30, 100], [0, 100]],
@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from mjx_push.scenes import compound, meshes, objects
+from mjx_push.scenes import catalog, compound, meshes, objects
 from mjx_push.validation import read_yaml
 
 SHAPE_KEYS = ("vertices_mm", "radius_mm", "parts", "mesh")
@@ -40,10 +40,10 @@ class ObjectError(ValueError):
 
 
 def _builtin(name: str, field: str) -> objects.ObjectSpec:
-    if name not in objects.BUILTIN_OBJECTS:
-        raise ObjectError(f"{field}: unknown built-in {name!r}; allowed: {sorted(objects.BUILTIN_OBJECTS)}, a path "
+    if name not in catalog.BUILTIN_OBJECTS:
+        raise ObjectError(f"{field}: unknown built-in {name!r}; allowed: {sorted(catalog.BUILTIN_OBJECTS)}, a path "
                           f"to an object file ({'/'.join(OBJECT_FILE_SUFFIXES)}) or a mapping")
-    return objects.BUILTIN_OBJECTS[name]
+    return catalog.BUILTIN_OBJECTS[name]
 
 
 def _path(value, field: str, base_dir) -> Path:

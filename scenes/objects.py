@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -280,7 +280,8 @@ def skin_friction(assumed: float) -> float:
 #: The TacTip skin on hard plastic: the default tip friction of every object (assumed 1.0, calibrated).
 SKIN_ON_PLASTIC_FRICTION = skin_friction(1.0)
 #: How an object's ``source`` names the calibration after its assumed skin coefficient.
-_CALIBRATED = f"(x {SKIN_FRICTION_CALIBRATION:g} calibrated)"
+#: How a built-in's source text marks the calibrated skin friction.
+CALIBRATED_NOTE = f"(x {SKIN_FRICTION_CALIBRATION:g} calibrated)"
 
 
 @dataclass(frozen=True)
@@ -346,7 +347,7 @@ def _check_com(spec: ObjectSpec, who: str) -> None:
         raise ValueError(f"{who}: com_mm: z = {com[2]:g} mm must lie within the object's height (0, {z_top:g})")
     z0 = min(p.z_min_mm for p in spec.parts)
     base = convex_hull_mm(np.concatenate([np.asarray(p.vertices_mm) for p in spec.parts if p.z_min_mm == z0]))
-    if not _inside_convex(base, com[None, :2])[0]:
+    if not inside_convex(base, com[None, :2])[0]:
         raise ValueError(f"{who}: com_mm: (x, y) = ({com[0]:g}, {com[1]:g}) mm is outside the base's support "
                          "polygon; the object would topple")
 
@@ -373,171 +374,11 @@ def object_outline_mm(spec: ObjectSpec) -> np.ndarray:
     return convex_hull_mm(np.concatenate([np.asarray(p.vertices_mm) for p in spec.parts]))
 
 
-def _x_axis_exit(poly) -> float | None:
-    """The farthest ``t > 0`` at which the object's +x axis crosses the boundary of polygon ``poly``, or None."""
-    best = None
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        # Solve a + s (b - a) = (t, 0), s in [0, 1], t > 0.
-        dy = b[1] - a[1]
-        if abs(dy) < 1e-12:
-            continue
-        s = -a[1] / dy
-        if -1e-12 <= s <= 1 + 1e-12:
-            t = a[0] + s * (b[0] - a[0])
-            if t > 0 and (best is None or t > best):
-                best = t
-    return best
-
-
-def object_notch_mm(spec: ObjectSpec, length_mm: float = NOTCH_LENGTH_MM) -> np.ndarray:
-    """Orientation notch ``(2, 2)``: from the outline's crossing of the object's +x axis, inward along -x.
-
-    Row 0 lies on the outline, row 1 ``length_mm`` inside it (at most half-way
-    to the origin), as in the paper's Figure 11 plots. Where the convex hull's
-    crossing lies on no part (a non-convex object, e.g. an L), the farthest
-    part's crossing is used instead, so the notch stays on the object.
-    """
-    best = _x_axis_exit(object_outline_mm(spec))
-    if best is None:
-        raise ValueError(f"ObjectSpec {spec.name!r}: outline does not enclose the origin; cannot place the notch")
-    exits = [t for t in (_x_axis_exit(np.asarray(p.vertices_mm)) for p in spec.parts) if t is not None]
-    if exits and max(exits) < best - 1e-9 * max(1.0, best):
-        best = max(exits)
-    inner = best - min(length_mm, 0.5 * best)
-    return np.array([[best, 0.0], [inner, 0.0]])
-
-
-@dataclass(frozen=True)
-class MassProperties:
-    """Rigid-body mass properties in the object frame (mm, kg)."""
-
-    mass_kg: float
-    com_mm: np.ndarray = field(repr=False)  # (3,)
-    inertia_com_kg_mm2: np.ndarray = field(repr=False)  # (3, 3) about the COM, object axes
-    part_masses_kg: tuple[float, ...] = ()
-
-
-def _polygon_moments(v: np.ndarray):
-    """Area integrals of 1, x, y, x^2, y^2, xy over a CCW polygon."""
-    x, y = v[:, 0], v[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    c = x * yn - xn * y
-    a = c.sum() / 2
-    sx = ((x + xn) * c).sum() / 6
-    sy = ((y + yn) * c).sum() / 6
-    sxx = ((x * x + x * xn + xn * xn) * c).sum() / 12
-    syy = ((y * y + y * yn + yn * yn) * c).sum() / 12
-    sxy = ((x * yn + 2 * x * y + 2 * xn * yn + xn * y) * c).sum() / 24
-    return a, sx, sy, sxx, syy, sxy
-
-
-def _part_moments(p):
-    """Area integrals of 1, x, y, x^2, y^2, xy over a part's cross-section (exact for both part types)."""
-    if isinstance(p, Cylinder):
-        (cx, cy), a = p.centre_mm, p.area_mm2
-        q = a * p.radius_mm**2 / 4.0  # integral of x'^2 (or y'^2) over a disc about its centre
-        return a, a * cx, a * cy, a * cx * cx + q, a * cy * cy + q, a * cx * cy
-    return _polygon_moments(np.asarray(p.vertices_mm))
-
-
-def object_mass_properties(spec: ObjectSpec) -> MassProperties:
-    """Mass, COM and inertia of the union of parts at uniform density (``mass_kg`` split by volume).
-
-    Parts are assumed not to overlap (overlap would be counted twice). With ``spec.com_mm`` given, the COM is
-    that point and the inertia the uniform body's about it.
-    """
-    vols = np.array([p.volume_mm3 for p in spec.parts])
-    rho = spec.mass_kg / vols.sum()  # kg / mm^3
-    m1 = np.zeros(3)  # first moments
-    m2 = np.zeros((3, 3))  # second moments  integral r r^T dm
-    for p in spec.parts:
-        a, sx, sy, sxx, syy, sxy = _part_moments(p)
-        z0, z1 = p.z_min_mm, p.z_max_mm
-        h = z1 - z0
-        sz1 = (z1**2 - z0**2) / 2
-        sz2 = (z1**3 - z0**3) / 3
-        m1 += rho * np.array([h * sx, h * sy, a * sz1])
-        m2 += rho * np.array(
-            [
-                [h * sxx, h * sxy, sx * sz1],
-                [h * sxy, h * syy, sy * sz1],
-                [sx * sz1, sy * sz1, a * sz2],
-            ]
-        )
-    com = m1 / spec.mass_kg
-    second_com = m2 - spec.mass_kg * np.outer(com, com)
-    inertia = np.trace(second_com) * np.eye(3) - second_com
-    if spec.com_mm is not None:  # the uniform body's inertia about the given centre (parallel axes)
-        d = np.asarray(spec.com_mm) - com
-        inertia = inertia + spec.mass_kg * (float(d @ d) * np.eye(3) - np.outer(d, d))
-        com = np.asarray(spec.com_mm, np.float64)
-    return MassProperties(
-        mass_kg=float(spec.mass_kg),
-        com_mm=com,
-        inertia_com_kg_mm2=inertia,
-        part_masses_kg=tuple(float(rho * v) for v in vols),
-    )
-
-
-def _inside_convex(v: np.ndarray, pts: np.ndarray) -> np.ndarray:
+def inside_convex(v: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Which of ``pts`` (k, 2) lie strictly inside the counter-clockwise convex polygon ``v``."""
     e = np.roll(v, -1, axis=0) - v
     rel = pts[:, None, :] - v[None]
     return np.all(e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0] > 1e-9, axis=1)
-
-
-def _inside_part(p, pts: np.ndarray) -> np.ndarray:
-    """Which of ``pts`` (k, 2) lie strictly inside a part's cross-section."""
-    if isinstance(p, Cylinder):
-        return np.linalg.norm(pts - p.centroid_mm, axis=1) < p.radius_mm
-    return _inside_convex(np.asarray(p.vertices_mm, np.float64), pts)
-
-
-def _part_bounds(p) -> tuple[np.ndarray, np.ndarray]:
-    if isinstance(p, Cylinder):
-        return p.centroid_mm - p.radius_mm, p.centroid_mm + p.radius_mm
-    v = np.asarray(p.vertices_mm, np.float64)
-    return v.min(0), v.max(0)
-
-
-def footprint_samples_mm(spec: ObjectSpec, n: int = 4000) -> np.ndarray:
-    """About ``n`` points on a uniform grid over the footprint of the parts resting on the surface (mm)."""
-    z0 = min(p.z_min_mm for p in spec.parts)
-    ground = [p for p in spec.parts if p.z_min_mm == z0]
-    bounds = [_part_bounds(p) for p in ground]
-    lo = np.min([b[0] for b in bounds], axis=0)
-    hi = np.max([b[1] for b in bounds], axis=0)
-    h = np.sqrt(sum(p.area_mm2 for p in ground) / n)
-    gx, gy = (np.arange(lo[i] + h / 2, hi[i], h) for i in range(2))
-    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), -1).reshape(-1, 2)
-    return grid[np.any([_inside_part(p, grid) for p in ground], axis=0)]
-
-
-def support_points_mm(spec: ObjectSpec, n: int = 9, iterations: int = 50) -> np.ndarray:
-    """``n`` points (object xy, mm) that share the object's weight evenly, as a foam bed carries a flat base.
-
-    The footprint of the parts resting on the surface (lowest ``z_min_mm``) is
-    sampled on a fine grid and split into ``n`` compact cells of about equal
-    area by k-means (deterministic: farthest-point start); the cell centroids
-    are the points. Each stands for an equal share of the footprint, so the
-    friction moment of the base approaches that of a uniform pressure (80 mm
-    square, 9 points: mean lever arm 28.6 mm vs 30.5 mm uniform; its 4 corners
-    alone, all that MJX's hfield-mesh collider keeps, give 56.6 mm).
-    """
-    if n < 3:
-        raise ValueError(f"n: must be >= 3, got {n!r}")
-    pts = footprint_samples_mm(spec)
-    if len(pts) < n:
-        raise ValueError(f"{spec.name}: footprint too small for {n} support points")
-    cen = [pts[np.argmin(np.linalg.norm(pts - pts.mean(0), axis=1))]]
-    for _ in range(n - 1):
-        d = np.min(np.linalg.norm(pts[:, None] - np.asarray(cen)[None], axis=2), axis=1)
-        cen.append(pts[np.argmax(d)])
-    cen = np.asarray(cen)
-    for _ in range(iterations):
-        label = np.argmin(np.linalg.norm(pts[:, None] - cen[None], axis=2), axis=1)
-        cen = np.stack([pts[label == k].mean(0) for k in range(n)])
-    return cen
 
 
 def polygon_prism(
@@ -575,157 +416,3 @@ def cylinder_object(
         raise ValueError(f"height_mm: must be > 0, got {height_mm!r}")
     part = Cylinder((0.0, 0.0), radius_mm, 0.0, float(height_mm))
     return ObjectSpec(name, (part,), mass_kg, friction, tip_friction, tuple(rgba), source)
-
-
-# --- built-in objects ----------------------------------------------------------
-
-#: Prism height (mm): assumed; the paper shows ~50 mm tall plastic prisms (Figure 6).
-PRISM_HEIGHT_MM = 50.0
-#: Effective density of the 3D-printed plastic prisms (kg/mm^3): assumed
-#: 0.5 g/cm^3 (PLA at partial infill); the paper gives no masses.
-PRISM_DENSITY_KG_PER_MM3 = 0.5e-6
-#: Plastic-on-PE-foam sliding coefficient (assumed, 0.4-0.6 typical).
-PLASTIC_ON_FOAM_FRICTION = 0.5
-
-
-def _prism_object(name, vertices, rgba, source) -> ObjectSpec:
-    """A built-in prism of Experiments 1-2 from its polygon, or a :class:`Cylinder` when ``vertices`` is a radius."""
-    if isinstance(vertices, (int, float)):
-        part = Cylinder((0.0, 0.0), float(vertices), 0.0, PRISM_HEIGHT_MM)
-    else:
-        part = Prism(vertices, 0.0, PRISM_HEIGHT_MM)
-    mass = round(part.volume_mm3 * PRISM_DENSITY_KG_PER_MM3, 3)
-    return ObjectSpec(
-        name,
-        recentre_parts((part,)),
-        mass,
-        PLASTIC_ON_FOAM_FRICTION,
-        SKIN_ON_PLASTIC_FRICTION,
-        rgba,
-        source,
-    )
-
-
-_PRISM_NOTE = (
-    "paper: prism-shaped plastic object of Experiments 1-2 (Figure 6, no dimensions given); "
-    "assumed: {dims}, 50 mm tall, mass from 0.5 g/cm^3 (3D-printed plastic), foam friction 0.5, skin friction 1.0 " + _CALIBRATED
-)
-
-
-def _builtin_objects() -> dict[str, ObjectSpec]:
-    objs: dict[str, ObjectSpec] = {}
-    objs["blue_square"] = _prism_object(
-        "blue_square",
-        regular_polygon(4, 40.0 * math.sqrt(2), 45.0),
-        (0.15, 0.35, 0.85, 1.0),
-        _PRISM_NOTE.format(dims="80 x 80 mm square (largest prism, ~60 mm approach zone - 20 mm tip)"),
-    )
-    objs["red_square"] = _prism_object(
-        "red_square",
-        regular_polygon(4, 30.0 * math.sqrt(2), 45.0),
-        (0.85, 0.15, 0.15, 1.0),
-        _PRISM_NOTE.format(dims="60 x 60 mm square (paper: smaller than the blue square)"),
-    )
-    objs["yellow_triangle"] = _prism_object(
-        "yellow_triangle",
-        regular_polygon(3, 80.0 / math.sqrt(3), 0.0),
-        (0.95, 0.8, 0.1, 1.0),
-        _PRISM_NOTE.format(dims="equilateral triangle, 80 mm sides"),
-    )
-    objs["circle"] = _prism_object(
-        "circle",
-        40.0,
-        (0.2, 0.65, 0.3, 1.0),
-        _PRISM_NOTE.format(dims="80 mm diameter cylinder"),
-    )
-    objs["hexagon"] = _prism_object(
-        "hexagon",
-        regular_polygon(6, 40.0, 0.0),
-        (0.6, 0.35, 0.75, 1.0),
-        _PRISM_NOTE.format(dims="regular hexagon, 80 mm across corners"),
-    )
-
-    # Irregular everyday objects of Experiment 3 (paper Figure 7): shapes and
-    # masses are assumed (YCB-like where a YCB counterpart exists).
-    mustard = (
-        Prism(rounded_rectangle(95.0, 58.0, 15.0), 0.0, 150.0),
-        Prism(regular_polygon(8, 17.0, 22.5), 150.0, 190.0),
-    )
-    objs["mustard_bottle"] = ObjectSpec(
-        "mustard_bottle",
-        recentre_parts(mustard),
-        0.603,
-        0.45,
-        skin_friction(0.9),
-        (0.95, 0.8, 0.05, 1.0),
-        "paper: plastic mustard bottle (Fig. 7a); assumed YCB 006-like: 95 x 58 mm rounded-rectangle body "
-        "150 mm tall + 34 mm cap to 190 mm, YCB mass 0.603 kg, uniform density; foam friction 0.45, skin 0.9 " + _CALIBRATED,
-    )
-    spray = (
-        Cylinder((0.0, 0.0), 36.0, 0.0, 170.0),
-        Prism(((-20.0, -15.0), (40.0, -15.0), (40.0, 15.0), (-20.0, 15.0)), 170.0, 230.0),
-    )
-    objs["spray_bottle"] = ObjectSpec(
-        "spray_bottle",
-        recentre_parts(spray),
-        0.25,
-        0.4,
-        skin_friction(0.8),
-        (0.75, 0.85, 0.95, 0.6),
-        "paper: transparent spray bottle (Fig. 7b); assumed: 72 mm round body (a cylinder) 170 mm tall, "
-        "60 x 30 mm trigger head to 230 mm pointing +x, 0.25 kg (part-filled), PET on foam 0.4, skin 0.8 " + _CALIBRATED,
-    )
-    mug = (
-        Cylinder((0.0, 0.0), 41.0, 0.0, 95.0),
-        Prism(((40.5, -7.0), (72.0, -7.0), (72.0, 7.0), (40.5, 7.0)), 15.0, 80.0),
-    )
-    objs["mug"] = ObjectSpec(
-        "mug",
-        recentre_parts(mug),
-        0.35,
-        0.55,
-        skin_friction(0.9),
-        (0.92, 0.92, 0.88, 1.0),
-        "paper: ceramic mug (Fig. 7c); assumed: 82 mm round body (a cylinder) 95 mm tall + solid 14 mm wide "
-        "handle block (its convex hull) reaching 72 mm from the axis at z 15-80 mm on +x, 0.35 kg, "
-        "foam friction 0.55, skin 0.9 " + _CALIBRATED + "; solid (not hollow) inertia",
-    )
-    toy = (
-        Prism(tuple((45.0 * math.cos(2 * math.pi * k / 12), 35.0 * math.sin(2 * math.pi * k / 12)) for k in range(12)), 0.0, 60.0),
-        Cylinder((0.0, 0.0), 30.0, 60.0, 110.0),
-    )
-    objs["soft_toy"] = ObjectSpec(
-        "soft_toy",
-        recentre_parts(toy),
-        0.06,
-        0.6,
-        skin_friction(1.2),
-        (0.85, 0.55, 0.3, 1.0),
-        "paper: foam soft toy (Fig. 7d); assumed: 90 x 70 mm elliptical body (12-gon) 60 mm tall + 60 mm head "
-        "(a 60 mm cylinder) to 110 mm, 0.06 kg; rigid here (its compliance is not modelled), foam friction 0.6, skin 1.2 " + _CALIBRATED,
-    )
-    objs["rubiks_cube"] = ObjectSpec(
-        "rubiks_cube",
-        recentre_parts((Prism(regular_polygon(4, 28.5 * math.sqrt(2), 45.0), 0.0, 57.0),)),
-        0.1,
-        0.45,
-        skin_friction(0.9),
-        (0.9, 0.9, 0.9, 1.0),
-        "paper: Rubik's cube (Fig. 7e); assumed: standard 57 mm cube, 0.1 kg, ABS on foam 0.45, skin 0.9 " + _CALIBRATED,
-    )
-    return objs
-
-
-#: The paper's five prisms (Experiments 1-2) and five everyday objects (Experiment 3).
-BUILTIN_OBJECTS: dict[str, ObjectSpec] = _builtin_objects()
-
-PRISM_OBJECTS = ("blue_square", "red_square", "yellow_triangle", "circle", "hexagon")
-IRREGULAR_OBJECTS = ("mustard_bottle", "spray_bottle", "mug", "soft_toy", "rubiks_cube")
-
-
-def get_object(name: str) -> ObjectSpec:
-    """Built-in object by name, or ``ValueError`` listing the allowed names."""
-    try:
-        return BUILTIN_OBJECTS[name]
-    except KeyError:
-        raise ValueError(f"object: unknown built-in object {name!r}; allowed: {sorted(BUILTIN_OBJECTS)}") from None

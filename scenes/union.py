@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from mjx_push.physics import Physics
-from mjx_push.scenes import builder
+from mjx_push.scenes import builder, catalog
 from mjx_push.scenes import objects as objects_mod
 from mjx_push.trial import OBJECT_BODY_FIELDS
 
@@ -220,7 +220,7 @@ def _most_vertices(spec) -> int:
 def slot_misfit(u: UnionModel, obj) -> str | None:
     """Why object ``obj`` (a name or ``ObjectSpec``) cannot be a variant of ``u``'s compiled program without
     changing its shapes (slots, padded hulls, padded contact geometry), or None if it fits."""
-    spec = obj if isinstance(obj, objects_mod.ObjectSpec) else objects_mod.get_object(obj)
+    spec = obj if isinstance(obj, objects_mod.ObjectSpec) else catalog.get_object(obj)
     ps, cs = _split(spec)
     if len(ps) > u.mesh_slots or len(cs) > u.cylinder_slots:
         return (f"{len(ps)} prisms and {len(cs)} cylinders; the union has {u.mesh_slots} mesh and "

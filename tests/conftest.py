@@ -4,6 +4,7 @@ import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+from mjx_push.scenes import catalog
 from mjx_push.viz import gl  # noqa: E402
 
 gl.select_backend()  # headless GL for MuJoCo's renderer, chosen before any test imports mujoco
@@ -29,9 +30,8 @@ def small_cfg():
 @pytest.fixture(scope="session")
 def blue_scene():
     from mjx_push import engine
-    from mjx_push.scenes import objects
 
-    return engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
+    return engine.build_scene(catalog.BUILTIN_OBJECTS["blue_square"])
 
 
 #: Every randomisation off: a trial is its nominal set-up.

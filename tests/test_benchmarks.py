@@ -22,7 +22,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import np_push  # noqa: E402
 
 from mjx_push import contact, control, geometry, randomize, trial  # noqa: E402
-from mjx_push.scenes import objects  # noqa: E402
+from mjx_push.scenes import (
+    catalog,  # noqa: E402
+)
 
 #: float32 JAX vs float64 NumPy on poses of a few hundred mm.
 ATOL_MM = 2e-3
@@ -92,9 +94,9 @@ def test_numpy_controller_matches_control_step():
 
 @pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "circle", "mug", "mustard_bottle"])
 def test_numpy_contact_pose_matches_contact(name):
-    if name not in objects.BUILTIN_OBJECTS:
+    if name not in catalog.BUILTIN_OBJECTS:
         pytest.skip(f"no built-in {name}")
-    obj = objects.BUILTIN_OBJECTS[name]
+    obj = catalog.BUILTIN_OBJECTS[name]
     prisms = contact.prism_set(obj.parts)
     prisms_np = np_push.prism_arrays(prisms)
     rng = np.random.default_rng(1)

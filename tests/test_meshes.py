@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from mjx_push.scenes import example_meshes, meshes, objects
+from mjx_push.scenes import example_meshes, footprint, meshes, objects
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "objects" / "l_bracket.stl"
 #: A bottle of revolution: (radius, z) profile, mm; 48 sections around.
@@ -33,7 +33,7 @@ def test_l_bracket_is_exact():
     # the centre of mass is the mesh's (trimesh), in the object frame (footprint centroid at the origin)
     m = trimesh.load(EXAMPLE)
     want = np.asarray(m.center_mass) - np.r_[m.bounds[0, :2] + [30, 40], m.bounds[0, 2]]
-    np.testing.assert_allclose(objects.object_mass_properties(spec).com_mm, want, atol=1e-9)
+    np.testing.assert_allclose(footprint.object_mass_properties(spec).com_mm, want, atol=1e-9)
 
 
 def test_committed_mesh_is_the_generators(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import shapely
 
-from mjx_push.scenes import compound, objects, union
+from mjx_push.scenes import catalog, compound, footprint, objects, union
 from mjx_push.scenes.object_files import ObjectError, object_from_mapping
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
@@ -23,10 +23,10 @@ def example(name):
 
 
 def test_every_form():
-    assert object_from_mapping("mug") is objects.BUILTIN_OBJECTS["mug"]
+    assert object_from_mapping("mug") is catalog.BUILTIN_OBJECTS["mug"]
     tweaked = object_from_mapping({"name": "blue_square", "friction": 0.3, "mass_kg": 0.2})
     assert (tweaked.friction, tweaked.mass_kg) == (0.3, 0.2)
-    assert tweaked.parts == objects.BUILTIN_OBJECTS["blue_square"].parts
+    assert tweaked.parts == catalog.BUILTIN_OBJECTS["blue_square"].parts
     ell = object_from_mapping({"name": "ell", "vertices_mm": L_SHAPE, "height_mm": 50, "mass_kg": 0.2, "friction": 0.5})
     assert len(ell.parts) == 2 and ell.mass_kg == 0.2
     can = object_from_mapping({"name": "can", "radius_mm": 33, "height_mm": 120, "mass_kg": 0.2, "friction": 0.4})
@@ -67,7 +67,7 @@ def _voxel_mass_properties(spec, com_mm):
 def test_parts_list_mass_properties_and_a_given_centre_of_mass():
     u = example("u_channel")
     np.testing.assert_allclose(u.mass_kg, (90 * 25 + 2 * 25 * 55) * 45 * 0.5e-6, rtol=MASS_RTOL)
-    mp = objects.object_mass_properties(u)
+    mp = footprint.object_mass_properties(u)
     com, inertia = _voxel_mass_properties(u, mp.com_mm)
     np.testing.assert_allclose(mp.com_mm, com, atol=1e-9)
     np.testing.assert_allclose(mp.inertia_com_kg_mm2, inertia, rtol=INERTIA_RTOL, atol=1e-6 * np.abs(inertia).max())
@@ -75,7 +75,7 @@ def test_parts_list_mass_properties_and_a_given_centre_of_mass():
     parts = [{"vertices_mm": [[0, 0], [90, 0], [90, 25], [0, 25]], "height_mm": 45}]
     given = compound.multipart_object("bar", parts, 0.5, mass_kg=0.1, com_mm=[50, 12.5, 20])
     np.testing.assert_allclose(given.com_mm, [5, 0, 20])
-    mp = objects.object_mass_properties(given)
+    mp = footprint.object_mass_properties(given)
     _, inertia = _voxel_mass_properties(given, np.array([5.0, 0.0, 20.0]))
     np.testing.assert_allclose(mp.inertia_com_kg_mm2, inertia, rtol=INERTIA_RTOL, atol=1e-6 * np.abs(inertia).max())
 

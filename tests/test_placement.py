@@ -7,7 +7,7 @@ import pytest
 from mjx_push import contact, placement, randomize
 from mjx_push.reproduce import config as rconfig
 from mjx_push.reproduce import plan as rplan
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog, objects
 
 GAP_TOL_MM = 0.05
 ANGLE_TOL_DEG = 0.5
@@ -20,7 +20,7 @@ def _start(surface="planar", pose=(0, 0, 0, 0, 0, 0)):
 @pytest.mark.parametrize("name", ["blue_square", "yellow_triangle", "circle", "mug"])
 @pytest.mark.parametrize("mode", ["face", "corner", "yaw"])
 def test_object_just_touches_tip(name, mode):
-    spec = objects.BUILTIN_OBJECTS[name]
+    spec = catalog.BUILTIN_OBJECTS[name]
     T = _start()
     pl = placement.Placement(mode=mode, angle_deg=30.0 if mode == "yaw" else 0.0)
     _, T_BO = placement.place_object(T, spec, "planar", pl)
@@ -31,7 +31,7 @@ def test_object_just_touches_tip(name, mode):
 
 
 def test_face_mode_is_perpendicular_and_angle_turns_it():
-    spec = objects.BUILTIN_OBJECTS["blue_square"]
+    spec = catalog.BUILTIN_OBJECTS["blue_square"]
     T = _start()
     prisms = contact.prism_set(spec.parts)
     for angle in (-20.0, 0.0, 20.0):
@@ -41,7 +41,7 @@ def test_face_mode_is_perpendicular_and_angle_turns_it():
 
 
 def test_offset_moves_object_sideways():
-    spec = objects.BUILTIN_OBJECTS["blue_square"]
+    spec = catalog.BUILTIN_OBJECTS["blue_square"]
     T = _start()
     _, T0 = placement.place_object(T, spec, "planar", placement.Placement("face", 0.0, 0.0))
     _, T1 = placement.place_object(T, spec, "planar", placement.Placement("face", 20.0, 0.0))
@@ -51,7 +51,7 @@ def test_offset_moves_object_sideways():
 
 
 def test_corner_mode_points_a_vertex_at_the_tip():
-    spec = objects.BUILTIN_OBJECTS["blue_square"]
+    spec = catalog.BUILTIN_OBJECTS["blue_square"]
     T = _start()
     _, T_BO = placement.place_object(T, spec, "planar", placement.Placement("corner"))
     outline = objects.object_outline_mm(spec)
@@ -61,7 +61,7 @@ def test_corner_mode_points_a_vertex_at_the_tip():
 
 
 def test_curved_surface_rests_on_it():
-    spec = objects.BUILTIN_OBJECTS["red_square"]
+    spec = catalog.BUILTIN_OBJECTS["red_square"]
     T = _start("convex")
     _, T_BO = placement.place_object(T, spec, "convex", placement.Placement("face"))
     top, n = placement.surface_point_b_mm("convex", T_BO[:2, 3])
@@ -70,7 +70,7 @@ def test_curved_surface_rests_on_it():
 
 
 def test_offset_too_large_is_refused():
-    spec = objects.BUILTIN_OBJECTS["red_square"]
+    spec = catalog.BUILTIN_OBJECTS["red_square"]
     with pytest.raises(ValueError, match="does not cross the sensor axis"):
         placement.place_object(_start(), spec, "planar", placement.Placement("face", 200.0))
 
@@ -100,11 +100,11 @@ def test_cylinder_sdf_is_the_exact_circle():
     assert float(d_box[0]) == pytest.approx(5.0, abs=SDF_TOL_MM)
 
 
-@pytest.mark.parametrize("name", sorted(objects.BUILTIN_OBJECTS))
+@pytest.mark.parametrize("name", sorted(catalog.BUILTIN_OBJECTS))
 def test_numpy_distance_matches_the_jax_sdf(name):
     """Placement's NumPy distance is :func:`contact.sdf`'s to float32 rounding (XLA's codegen order), on points
     inside, near and far from every built-in object."""
-    ps = contact.prism_set(objects.BUILTIN_OBJECTS[name].parts)
+    ps = contact.prism_set(catalog.BUILTIN_OBJECTS[name].parts)
     pts = np.random.default_rng(0).normal(0.0, 60.0, (4000, 3)).astype(np.float32)
     d_jax = np.asarray(contact.sdf(ps, jnp.asarray(pts))[0])
     np.testing.assert_allclose(contact.distance_np(ps, pts), d_jax, rtol=0, atol=5e-5)
@@ -247,7 +247,7 @@ def test_set_up_places_like_the_old_algorithm():
     cfg = rconfig.make_config(out="/tmp/unused", experiments=("exp1", "exp2", "exp3"))
     worst = 0.0
     for plan in rplan.plan_units(cfg):
-        obj = objects.BUILTIN_OBJECTS[plan.object]
+        obj = catalog.BUILTIN_OBJECTS[plan.object]
         prisms = contact.prism_set(obj.parts)
         scene = type("S", (), {"object": obj, "prisms": prisms})
         task = rplan.setup_tasks(plan, cfg.seed, cfg)[0]
@@ -276,7 +276,7 @@ def test_trial_keys_are_jax_random_split():
 
 def test_shard_placement_equals_one_trial_at_a_time():
     """The trials of a shard placed together start where each one alone does (the same NumPy values)."""
-    spec = objects.BUILTIN_OBJECTS["mustard_bottle"]
+    spec = catalog.BUILTIN_OBJECTS["mustard_bottle"]
     poses = [(0, 0, 0, 0, 0, 0), (0, -30, 40, 0, 0, 0), (0, 20, -30, 0, 0, 0)]
     surfaces = ["planar", "convex", "concave"]
     pls = [placement.Placement("yaw", 0.0, 30.0), placement.Placement("corner", 5.0, -10.0),

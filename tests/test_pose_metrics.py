@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mjx_push import pose_metrics
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 from mjx_push.scenes.object_files import object_from_mapping
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
@@ -41,7 +41,7 @@ def test_heading_and_yaw_error():
 
 
 def test_coverage_against_analytic_overlaps():
-    square = objects.BUILTIN_OBJECTS["blue_square"]  # 80 x 80 mm
+    square = catalog.BUILTIN_OBJECTS["blue_square"]  # 80 x 80 mm
     assert pose_metrics.coverage(square, (10, 20, 90), (10, 20, 90)) == pytest.approx(1.0, rel=AREA_RTOL)
     assert pose_metrics.coverage(square, (10, 20, 0), (10, 20, 90)) == pytest.approx(1.0, rel=AREA_RTOL)  # 4-fold
     # shifted by 20 mm along a side: the overlap is 60 x 80 of 80 x 80

@@ -19,6 +19,7 @@ from mjx_push.reproduce import explain, stats, tables, units, write
 from mjx_push.reproduce import plan as rplan
 from mjx_push.reproduce import run as rrun
 from mjx_push.reproduce import simulate as rsim
+from mjx_push.scenes import catalog
 
 R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LEFT_SURFACE, trial.DIVERGED
 
@@ -425,8 +426,7 @@ def test_trial_columns_name_starts_and_yaws():
 
 
 def test_faceted_round_shapes_are_told_apart_and_compared():
-    from mjx_push.scenes import objects as scene_objects
-    sides = {o: explain.round_sides(scene_objects.BUILTIN_OBJECTS[o])
+    sides = {o: explain.round_sides(catalog.BUILTIN_OBJECTS[o])
              for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug", "soft_toy")}
     # the circle and the mug's body are smooth cylinders; the soft toy's elliptical body is a 12-gon
     assert sides == {"circle": 0, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 0, "soft_toy": 12}

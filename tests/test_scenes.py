@@ -19,8 +19,9 @@ from mujoco import mjx
 
 from mjx_push import frames
 from mjx_push.physics import Physics
-from mjx_push.scenes import builder, export, objects, surfaces
-from mjx_push.scenes.objects import BUILTIN_OBJECTS, ObjectSpec, Prism
+from mjx_push.scenes import builder, catalog, export, footprint, objects, surfaces
+from mjx_push.scenes.catalog import BUILTIN_OBJECTS
+from mjx_push.scenes.objects import ObjectSpec, Prism
 
 # --- tolerances ------------------------------------------------------------------
 
@@ -58,7 +59,7 @@ def test_builtin_object_names():
     }
     assert isinstance(BUILTIN_OBJECTS["circle"].parts[0], objects.Cylinder)
     assert len(BUILTIN_OBJECTS["mug"].parts) == 2
-    for name in objects.PRISM_OBJECTS:
+    for name in catalog.PRISM_OBJECTS:
         spec = BUILTIN_OBJECTS[name]
         assert np.ptp(objects.object_outline_mm(spec), axis=0).max() <= 80.0 + 1e-9, name
 
@@ -116,7 +117,7 @@ def test_cylinder_geometry_and_recentring():
     off = objects.recentre_parts((c, Prism(((40.0, -5.0), (60.0, -5.0), (60.0, 5.0), (40.0, 5.0)), 0.0, 20.0)))
     assert np.allclose(objects.footprint_centroid_mm(off), 0.0, atol=1e-9)
     assert isinstance(off[0], objects.Cylinder) and off[0].radius_mm == 30.0
-    pts = objects.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
+    pts = footprint.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
     assert np.linalg.norm(pts, axis=1).max() < 30.0 and len(pts) == pytest.approx(4000, rel=0.05)
     with pytest.raises(ValueError, match="support"):
         builder.build_mjcf("circle", "planar", Physics(support="mesh"))
@@ -154,7 +155,7 @@ def test_outline_and_notch():
     sq = BUILTIN_OBJECTS["blue_square"]
     outline = objects.object_outline_mm(sq)
     assert outline.shape == (4, 2) and objects.polygon_area_mm2(outline) == pytest.approx(6400.0)
-    notch = objects.object_notch_mm(sq)
+    notch = footprint.object_notch_mm(sq)
     assert notch.shape == (2, 2)
     assert notch[0] == pytest.approx([40.0, 0.0]) and notch[1, 0] < 40.0
     mug_outline = objects.object_outline_mm(BUILTIN_OBJECTS["mug"])
@@ -165,7 +166,7 @@ def test_outline_and_notch():
 def test_mass_properties_match_mujoco(name):
     """Explicit inertial == what MuJoCo computes from the same meshes and cylinder geoms at uniform density."""
     spec = BUILTIN_OBJECTS[name]
-    mp = objects.object_mass_properties(spec)
+    mp = footprint.object_mass_properties(spec)
     rho = spec.mass_kg / sum(p.volume_mm3 for p in spec.parts) * 1e9  # kg/m^3
     meshes = "".join(
         f'<mesh name="p{i}" vertex="{builder._f(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)

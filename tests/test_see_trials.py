@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from mjx_push import cli, frames, reproduce, run_job, trial
 from mjx_push.scenario import load_scenario
+from mjx_push.scenes import catalog
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.tactile import preprocess as pre
 from mjx_push.viz import html as report_html
@@ -60,7 +61,7 @@ def folders(tmp_path_factory):
 
 
 def test_object_descriptions_round_trip():
-    specs = list(scene_objects.BUILTIN_OBJECTS.values())
+    specs = list(catalog.BUILTIN_OBJECTS.values())
     specs.append(scene_objects.cylinder_object("can", 33.0, 120.0, 0.2, 0.4, rgba=(0.1, 0.2, 0.3, 1.0)))
     for spec in specs:
         back = trial_record.object_from_dict(json.loads(json.dumps(trial_record.object_to_dict(spec))))

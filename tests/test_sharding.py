@@ -85,7 +85,7 @@ _TWO_DEVICES = textwrap.dedent(
     from mjx_push.scenes import objects
     from mjx_push.scenario import Randomization
 
-    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"])
+    scene = engine.build_scene(catalog.BUILTIN_OBJECTS["blue_square"])
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=3)
     specs = [randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", off, ang))
              for off, ang in ((-10.0, 0.0), (0.0, 20.0), (10.0, -20.0))]

@@ -14,6 +14,7 @@ from conftest import SMALL_BATCH, SMALL_MAX_MOVES, no_randomization, run_batch
 from mjx_push import control, engine, frames, randomize, results, trial, twin
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
+from mjx_push.scenes import catalog
 
 NO_RAND = no_randomization()
 LATERAL_OFFSET_MM = 20.0  # straight push: the object's centre stays this close to the sensor axis
@@ -49,7 +50,7 @@ def test_tip_friction_scale_multiplies_the_drawn_friction(blue_scene):
     # the calibrated default: the prisms' skin coefficient 1.0 x 0.3, randomised by +-10 % (clipped to [0.5, 1.5])
     from mjx_push.scenes import objects
 
-    assert objects.BUILTIN_OBJECTS["blue_square"].tip_friction == pytest.approx(objects.SKIN_FRICTION_CALIBRATION)
+    assert catalog.BUILTIN_OBJECTS["blue_square"].tip_friction == pytest.approx(objects.SKIN_FRICTION_CALIBRATION)
     assert np.all((base.tip_friction > 0.15) & (base.tip_friction < 0.45))
 
 
@@ -140,9 +141,8 @@ def test_mjx_trial_matches_c_mujoco_twin(blue_scene):
 def test_jvp_wrt_gains_runs_through_a_trial():
     """Forward mode through a whole trial: finite tangents on the pyramidal cone (MJX 3.17's elliptic gives NaN)."""
     from mjx_push.physics import Physics
-    from mjx_push.scenes import objects
 
-    scene = engine.build_scene(objects.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))
+    scene = engine.build_scene(catalog.BUILTIN_OBJECTS["blue_square"], Physics(cone="pyramidal"))
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=2, initial_settle_substeps=4)
     spec = randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 10.0, 5.0))
     p = jax.tree.map(lambda x: x[0], _params(scene, [spec]))

@@ -18,7 +18,7 @@ from mjx_push import contact, engine, trial
 from mjx_push.physics import Physics
 from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import units
-from mjx_push.scenes import builder, objects, union
+from mjx_push.scenes import builder, catalog, objects, union
 
 #: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
 #: steps ends equal to rounding.
@@ -35,7 +35,7 @@ UNION_OBJECTS = ("blue_square", "mug", "mustard_bottle")
 
 @pytest.fixture(scope="module")
 def all_union():
-    return union.build_union(list(objects.BUILTIN_OBJECTS))
+    return union.build_union(list(catalog.BUILTIN_OBJECTS))
 
 
 def _pair_ids(m):
@@ -63,7 +63,7 @@ def _copy_frictions(own, union_model, friction):
     return friction
 
 
-@pytest.mark.parametrize("name", list(objects.BUILTIN_OBJECTS))
+@pytest.mark.parametrize("name", list(catalog.BUILTIN_OBJECTS))
 def test_c_mujoco_union_push_equals_the_objects_own_scene(all_union, name):
     own, idx = builder.build_model(name, "convex")
     um, _ = union.object_model(all_union, name, "convex")
@@ -86,7 +86,7 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
     assert (all_union.mesh_slots, all_union.cylinder_slots) == (2, 1) and m.nmesh == 2  # mustard bottle: 2 prisms
     slots = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"union_part{k}") for k in range(3)]
     seen_parked = set()
-    for name, spec in objects.BUILTIN_OBJECTS.items():
+    for name, spec in catalog.BUILTIN_OBJECTS.items():
         own, _ = builder.build_model(name, "planar")
         rows = all_union.rows[name]
         prisms = [i for i, p in enumerate(spec.parts) if not isinstance(p, objects.Cylinder)]
@@ -117,7 +117,7 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
                 np.testing.assert_array_equal(rows["geom_pos"][mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, gname)],
                                               own.geom_pos[i])
     assert seen_parked == {0, 1, 2}  # every slot is left empty by some object
-    assert all_union.max_parts == max(len(o.parts) for o in objects.BUILTIN_OBJECTS.values())
+    assert all_union.max_parts == max(len(o.parts) for o in catalog.BUILTIN_OBJECTS.values())
 
 
 def test_pad_hull_rejects_a_hull_too_big():
@@ -159,13 +159,13 @@ def test_padded_prisms_have_the_same_signed_distance():
     pts[:, 2] = rng.uniform(-10, 120, 64)
     sdf = jax.jit(contact.sdf)
     for name in ("blue_square", "mug", "yellow_triangle"):
-        parts = objects.BUILTIN_OBJECTS[name].parts
+        parts = catalog.BUILTIN_OBJECTS[name].parts
         d0, n0 = sdf(contact.prism_set(parts), pts)
         d1, n1 = sdf(contact.prism_set(parts, max_verts=12, max_parts=3), pts)
         np.testing.assert_allclose(np.asarray(d1), np.asarray(d0), rtol=0, atol=SDF_TOL_MM)
         np.testing.assert_allclose(np.asarray(n1), np.asarray(n0), rtol=0, atol=SDF_TOL_MM)
     with pytest.raises(ValueError, match="max_parts=1 is smaller than the object's 2 parts"):
-        contact.prism_set(objects.BUILTIN_OBJECTS["mug"].parts, max_parts=1)
+        contact.prism_set(catalog.BUILTIN_OBJECTS["mug"].parts, max_parts=1)
 
 
 def test_union_inputs_are_checked():

@@ -27,7 +27,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_push import engine, randomize, trial
-from mjx_push import schedule as schedule_mod
 from mjx_push.engine import pool as trial_pool
 from mjx_push.scenes import surfaces as scene_surfaces
 

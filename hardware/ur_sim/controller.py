@@ -26,19 +26,19 @@ from . import rtde_protocol as proto
 from .arm import KinematicArm, SimArm
 from .rtde_outputs import build_output_getters
 from .states import (
-    RUNTIME_STOPPED,
-    RUNTIME_PLAYING,
-    RUNTIME_PAUSED,
-    ROBOT_MODE_POWER_OFF,
     ROBOT_MODE_IDLE,
+    ROBOT_MODE_POWER_OFF,
     ROBOT_MODE_RUNNING,
-    SAFETY_NORMAL,
-    SAFETY_PROTECTIVE_STOP,
+    ROBOT_STATUS_POWER_ON,
+    ROBOT_STATUS_PROGRAM_RUNNING,
+    RUNTIME_PAUSED,
+    RUNTIME_PLAYING,
+    RUNTIME_STOPPED,
     SAFETY_BIT_NORMAL,
     SAFETY_BIT_PROTECTIVE_STOPPED,
     SAFETY_BIT_STOPPED_DUE_TO_SAFETY,
-    ROBOT_STATUS_POWER_ON,
-    ROBOT_STATUS_PROGRAM_RUNNING,
+    SAFETY_NORMAL,
+    SAFETY_PROTECTIVE_STOP,
 )
 
 log = logging.getLogger(__name__)

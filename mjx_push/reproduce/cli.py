@@ -24,7 +24,7 @@ from mjx_push.reproduce.config import (
 )
 from mjx_push.reproduce.run import run
 from mjx_push.scenario import Sheet, parse_sheet
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -142,13 +142,13 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         [e for e in exps.EXPERIMENTS if e in {EXPERIMENT_ARGS[a] for a in args.experiment}]
     exp2_objects, exp3_objects = base["exp2_objects"], base["exp3_objects"]
     if args.objects is not None:
-        known = set(scene_objects.PRISM_OBJECTS) | set(scene_objects.IRREGULAR_OBJECTS)
+        known = set(catalog.PRISM_OBJECTS) | set(catalog.IRREGULAR_OBJECTS)
         bad = [o for o in args.objects if o not in known]
         if bad:
-            raise ReproduceError(f"objects: {bad} not allowed; allowed: prisms {list(scene_objects.PRISM_OBJECTS)}, "
-                                 f"irregular objects {list(scene_objects.IRREGULAR_OBJECTS)}")
-        exp2_objects = tuple(o for o in args.objects if o in scene_objects.PRISM_OBJECTS)
-        exp3_objects = tuple(o for o in args.objects if o in scene_objects.IRREGULAR_OBJECTS)
+            raise ReproduceError(f"objects: {bad} not allowed; allowed: prisms {list(catalog.PRISM_OBJECTS)}, "
+                                 f"irregular objects {list(catalog.IRREGULAR_OBJECTS)}")
+        exp2_objects = tuple(o for o in args.objects if o in catalog.PRISM_OBJECTS)
+        exp3_objects = tuple(o for o in args.objects if o in catalog.IRREGULAR_OBJECTS)
     notes = args.notes
     if notes is None and (Path(args.out) / "notes.md").is_file():
         notes = Path(args.out) / "notes.md"

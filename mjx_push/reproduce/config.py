@@ -12,7 +12,7 @@ from mjx_push import experiments as exps
 from mjx_push import schedule, validation
 from mjx_push.physics import Physics
 from mjx_push.scenario import Sheet
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 from mjx_push.validation import F32, Seed, Strict, seq
 
 EXPERIMENT_ARGS = {"1": "exp1", "2": "exp2", "3": "exp3", "map": "map"}
@@ -23,8 +23,8 @@ EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Exp
 #: compiled programs (the blue square's is shared with Experiment 1 and the map).
 QUICK = {"trials": 1, "exp3_trials": 3, "max_moves": 200, "exp2_objects": ("blue_square",),
          "exp3_objects": ("rubiks_cube",), "map_grid": (5, 5)}
-FULL = {"trials": 10, "exp3_trials": None, "max_moves": 300, "exp2_objects": scene_objects.PRISM_OBJECTS,
-        "exp3_objects": scene_objects.IRREGULAR_OBJECTS, "map_grid": (41, 41)}
+FULL = {"trials": 10, "exp3_trials": None, "max_moves": 300, "exp2_objects": catalog.PRISM_OBJECTS,
+        "exp3_objects": catalog.IRREGULAR_OBJECTS, "map_grid": (41, 41)}
 #: Limits of Experiment 1's placements: the blue square's face is 80 mm wide (the tip must meet it).
 EXP1_MAX_OFFSET_MM = 35.0
 EXP1_MAX_ANGLE_DEG = 45.0
@@ -110,8 +110,8 @@ class ReproduceConfig(Strict):
     max_moves: int = Field(FULL["max_moves"], ge=1, le=100_000)
     exp1_offsets: seq(F32) = exps.EXP1_OFFSETS_MM
     exp1_angles: seq(F32) = exps.EXP1_ANGLES_DEG
-    exp2_objects: seq(Literal[scene_objects.PRISM_OBJECTS]) = FULL["exp2_objects"]
-    exp3_objects: seq(Literal[scene_objects.IRREGULAR_OBJECTS]) = FULL["exp3_objects"]
+    exp2_objects: seq(Literal[catalog.PRISM_OBJECTS]) = FULL["exp2_objects"]
+    exp3_objects: seq(Literal[catalog.IRREGULAR_OBJECTS]) = FULL["exp3_objects"]
     exp2_surfaces: seq(Literal["planar", "convex", "concave"]) = exps.SURFACES
     map_grid: tuple[int, int] = FULL["map_grid"]
     map_surface: Literal["planar", "convex", "concave"] = "planar"

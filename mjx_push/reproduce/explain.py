@@ -16,6 +16,7 @@ from mjx_push.reproduce.stats import (
     summarize,
 )
 from mjx_push.reproduce.tables import fmt_mm, fmt_n, pct, status_text
+from mjx_push.scenes import catalog
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
@@ -228,7 +229,7 @@ def explain_facets(t: dict) -> list:
     """
     obj = np.asarray(t["object"])
     names = list(dict.fromkeys(obj.tolist()))
-    sides = {o: round_sides(scene_objects.BUILTIN_OBJECTS[o]) for o in names if o in scene_objects.BUILTIN_OBJECTS}
+    sides = {o: round_sides(catalog.BUILTIN_OBJECTS[o]) for o in names if o in catalog.BUILTIN_OBJECTS}
     round_ = [o for o, n in sides.items() if n]
     other = [o for o, n in sides.items() if not n]
     if not round_ or not other:
@@ -259,7 +260,7 @@ def explain_irregular(t: dict) -> list:
     out = []
     for o, m in by_value(t, "object").items():
         row = summarize(subset(t, m))
-        spec = scene_objects.BUILTIN_OBJECTS.get(o)
+        spec = catalog.BUILTIN_OBJECTS.get(o)
         s = f"**{o}**"
         if spec:
             h = max(p.z_max_mm for p in spec.parts)

@@ -20,7 +20,7 @@ from mjx_push import experiments, paper, plots, trial  # noqa: E402
 from mjx_push.reproduce.stats import summarize  # noqa: E402
 from mjx_push.reproduce.tables import fmt_mm  # noqa: E402
 from mjx_push.reproduce.units import Unit  # noqa: E402
-from mjx_push.scenes import objects as scene_objects  # noqa: E402
+from mjx_push.scenes import catalog
 from mjx_push.scenes import surfaces as scene_surfaces  # noqa: E402
 
 TARGET_YZ = (experiments.TARGET_W[1], experiments.TARGET_W[2])
@@ -114,7 +114,7 @@ def fig10(path, units: list[Unit], title_suffix: str = "") -> None:
     fig, axes = plt.subplots(len(surfaces), len(objs), figsize=size, dpi=DPI, squeeze=False, sharex=True, sharey=True)
     pts = []
     for c, u in enumerate(units):
-        spec = scene_objects.BUILTIN_OBJECTS[u.meta["object"]]
+        spec = catalog.BUILTIN_OBJECTS[u.meta["object"]]
         surf = np.asarray(u.trials["surface"])
         start = np.asarray(u.trials["start"])
         for r, s in enumerate(surfaces):
@@ -156,7 +156,7 @@ def fig11(path, units: list[Unit], per_object: int = 5, title_suffix: str = "") 
                              squeeze=False, sharex=True, sharey=True)
     pts = []
     for r, u in enumerate(units):
-        spec = scene_objects.BUILTIN_OBJECTS[u.meta["object"]]
+        spec = catalog.BUILTIN_OBJECTS[u.meta["object"]]
         for c in range(cols):
             ax = axes[r, c]
             if c >= len(u):

@@ -27,7 +27,7 @@ from mjx_push import experiments as exps
 from mjx_push.engine import batch
 from mjx_push.reproduce.config import ReproduceConfig
 from mjx_push.scenario import Sheet
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 #: Trials per randomisation shard (the unit of parallel set-up and of seeding).
 SHARD_TRIALS = 64
@@ -133,7 +133,7 @@ def setup_tasks(plan: UnitPlan, seed: int, cfg: "ReproduceConfig | None" = None)
 @functools.lru_cache(maxsize=None)
 def _placement_scene(name: str):
     """What :func:`randomize.draw_params` needs of a scene (the object and its prism set): no MJCF, no device model."""
-    obj = scene_objects.BUILTIN_OBJECTS[name]
+    obj = catalog.BUILTIN_OBJECTS[name]
     return types.SimpleNamespace(object=obj, prisms=contact.prism_set(obj.parts))
 
 

@@ -23,7 +23,7 @@ from mjx_push.physics import Physics
 from mjx_push.reproduce import plan as plan_mod
 from mjx_push.reproduce import stats, tables, units
 from mjx_push.reproduce.config import ReproduceConfig
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 #: Pool moves between host checks: a run ends at most this many moves after its last trial, and each check
 #: costs a host round trip.
@@ -32,12 +32,12 @@ POOL_CHUNK_MOVES = 10
 
 @functools.lru_cache(maxsize=None)
 def scene_of(name: str, physics: Physics = Physics()):
-    return engine.build_scene(scene_objects.BUILTIN_OBJECTS[name], physics)
+    return engine.build_scene(catalog.BUILTIN_OBJECTS[name], physics)
 
 
 @functools.lru_cache(maxsize=None)
 def union_scene_of(names: tuple[str, ...], physics: Physics = Physics()):
-    return engine.build_union_scene([scene_objects.BUILTIN_OBJECTS[n] for n in names], physics)
+    return engine.build_union_scene([catalog.BUILTIN_OBJECTS[n] for n in names], physics)
 
 
 def default_compile_workers() -> int:

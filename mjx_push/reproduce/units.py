@@ -10,7 +10,7 @@ import numpy as np
 
 from mjx_push import experiments, results
 from mjx_push.reproduce.stats import trial_diagnostics
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 
 
 @dataclasses.dataclass
@@ -58,7 +58,7 @@ def load_units(raw_dir) -> list[Unit]:
     units = [load_unit(p) for p in sorted(Path(raw_dir).glob("*.npz"))]
     order = {e: i for i, e in enumerate(experiments.EXPERIMENTS)}
     perc = {"oracle": 0, "cnn": 1}
-    objs = {o: i for i, o in enumerate(scene_objects.BUILTIN_OBJECTS)}
+    objs = {o: i for i, o in enumerate(catalog.BUILTIN_OBJECTS)}
     return sorted(units, key=lambda u: (perc.get(u.meta["perception"], 9), order.get(u.meta["experiment"], 9),
                                         objs.get(u.meta["object"], 99), u.meta["object"]))
 

@@ -18,6 +18,7 @@ import numpy as np
 from mjx_push import experiments, trial
 from mjx_push.reproduce import units
 from mjx_push.scenario import Physics, Scenario, Sheet
+from mjx_push.scenes import catalog
 from mjx_push.scenes import objects as scene_objects
 
 #: The move-record fields a replay needs (``trial.MoveRecord``'s names).
@@ -179,7 +180,7 @@ def unit_set(unit: units.Unit) -> TrialSet:
     surfaces = tuple(sheets[str(s)] for s in unit.trials["surface"])
     return TrialSet(f"{m['perception']} {m['experiment']} {m['object']}", f"{unit.key}_",
                     f"{m['perception']}_{m['experiment']}",
-                    scene_objects.get_object(m["object"]), physics, surfaces,
+                    catalog.get_object(m["object"]), physics, surfaces,
                     np.asarray(experiments.TARGET_W, np.float64), np.asarray(unit.trials["status"]),
                     np.asarray(unit.trials["y_targ_mm"], np.float64),
                     np.asarray(unit.trials["distance_end_mm"], np.float64), unit.records)

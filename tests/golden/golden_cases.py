@@ -7,7 +7,7 @@ import numpy as np
 from mjx_push import control, engine, experiments, randomize, trial
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 
 MAX_MOVES = 60
 #: Near targets, so that most golden trials reach theirs inside MAX_MOVES.
@@ -33,7 +33,7 @@ def specs_of(name: str):
 def run_case(name: str, layout: str = "batch") -> dict:
     """The case's per-trial status, moves, y_targ and final work-frame sensor and object poses (float32 bits)."""
     obj, specs, seed = specs_of(name)
-    scene = engine.build_scene(objects.get_object(obj))
+    scene = engine.build_scene(catalog.get_object(obj))
     params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
     cfg = trial.TrialConfig(max_moves=MAX_MOVES)
     res = engine.run_trials(scene, params, cfg, engine.RunOptions(layout=layout, progress=False)).results
