@@ -58,7 +58,8 @@ class SceneIndex:
 # --- formatting helpers --------------------------------------------------------
 
 
-def _f(v) -> str:
+def fmt_numbers(v) -> str:
+    """Numbers as MJCF text (7 significant digits)."""
     return " ".join(f"{float(x):.7g}" for x in np.ravel(v))
 
 
@@ -159,11 +160,11 @@ def prism_mesh_vertices_m(part) -> np.ndarray:
     return np.concatenate([bottom, top]) / 1000.0
 
 
-def _part_geom(name: str, part) -> str:
+def part_geom_attrs(name: str, part) -> str:
     """The geom attributes of one part: a mesh for a prism, a cylinder geom (metres) for a cylinder."""
     if isinstance(part, objects_mod.Cylinder):
         centre_m = np.array([*part.centre_mm, 0.5 * (part.z_min_mm + part.z_max_mm)]) / 1000.0
-        return f'type="cylinder" size="{_f([part.radius_mm / 1000.0, part.height_mm / 2000.0])}" pos="{_f(centre_m)}"'
+        return f'type="cylinder" size="{fmt_numbers([part.radius_mm / 1000.0, part.height_mm / 2000.0])}" pos="{fmt_numbers(centre_m)}"'
     return f'type="mesh" mesh="{name}"'
 
 
@@ -176,10 +177,86 @@ def _hfield_elevation_xml(surface: SurfaceSpec) -> str:
 
 def _friction5(mu: float, rolling_m: float = 0.0001) -> str:
     # sliding, sliding, torsional, rolling, rolling (only the first two matter at condim 3)
-    return _f([mu, mu, 0.005, rolling_m, rolling_m])
+    return fmt_numbers([mu, mu, 0.005, rolling_m, rolling_m])
 
 
 # --- the builder ---------------------------------------------------------------
+
+
+def _head(spec, s: SurfaceSpec, o: Physics, union: bool, most_parts: int) -> list[str]:
+    # The model name is static in mjx.Model: keep the surface kind out of it so that scenes differing only in
+    # surface share one compiled step.
+    L = [f'<mujoco model="mjx_push_{"union" if union else spec.name}">',
+         f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->",
+         '  <compiler angle="radian" autolimits="true"/>',
+         f'  <option timestep="{o.timestep_s!r}" solver="{o.solver}" iterations="{int(o.iterations)}" '
+         f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio!r}" integrator="{o.integrator}"/>',
+         '  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>']
+    if o.support == "feet":
+        L.append(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, most_parts)}"/></custom>')
+    return L + ["  <default>", '    <geom contype="0" conaffinity="0"/>',
+                '    <default class="visual"><geom group="1" mass="0" density="0"/></default>', "  </default>"]
+
+
+def _assets(s: SurfaceSpec, named) -> list[str]:
+    ext = surfaces_mod.surface_extent()
+    L = ["  <asset>", f'    <hfield name="surface" nrow="{ext.nrow}" ncol="{ext.ncol}" size="{fmt_numbers(ext.size_m)}" '
+                      f'elevation="{_hfield_elevation_xml(s)}"/>']
+    L += [f'    <mesh name="{name}" vertex="{fmt_numbers(prism_mesh_vertices_m(part))}"/>' for name, part, _ in named
+          if not isinstance(part, objects_mod.Cylinder)]
+    return L + ['    <material name="foam" rgba="0.78 0.8 0.82 1"/>', "  </asset>"]
+
+
+def _object_body(spec, s: SurfaceSpec, o: Physics, named, feet, visuals: bool) -> list[str]:
+    mp = footprint.object_mass_properties(spec)
+    I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
+    obj_pos, obj_quat = default_object_pose_b(spec, s, o.tip_radius_mm)
+    L = [f'    <body name="object" pos="{fmt_numbers(obj_pos)}" quat="{fmt_numbers(obj_quat)}">', '      <freejoint name="object"/>',
+         f'      <inertial pos="{fmt_numbers(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
+         f'fullinertia="{fmt_numbers([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>']
+    L += [f'      <geom name="{name}" {part_geom_attrs(name, part)} rgba="{fmt_numbers(owner.rgba)}"/>'
+          for name, part, owner in named]
+    L += [f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
+          f'pos="{fmt_numbers(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>' for i, p in enumerate(feet)]
+    if visuals:
+        notch = footprint.object_notch_mm(spec) / 1000.0
+        z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
+        mid = notch.mean(0)
+        half = abs(notch[0, 0] - notch[1, 0]) / 2
+        L.append(f'      <geom name="notch" class="visual" type="box" pos="{fmt_numbers([mid[0], mid[1], z_top])}" '
+                 f'size="{fmt_numbers([half, 0.0015, 0.0005])}" rgba="0.05 0.05 0.05 1"/>')
+    return L + ["    </body>"]
+
+
+def _sensor_body(s: SurfaceSpec, o: Physics, visuals: bool) -> list[str]:
+    sensor_pos, sensor_quat = default_sensor_pose_b(s)
+    r = o.tip_radius_mm / 1000.0
+    L = [f'    <body name="sensor" mocap="true" pos="{fmt_numbers(sensor_pos)}" quat="{fmt_numbers(sensor_quat)}">',
+         f'      <geom name="tip" type="sphere" size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>']
+    if visuals:  # TacTip skin base, camera housing and the right-angle bracket up (+x_S) to the flange
+        L += [f'      <geom name="skin_base" class="visual" type="cylinder" fromto="0 0 0 0 0 {-r:.7g}" '
+              f'size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>',
+              f'      <geom name="housing" class="visual" type="cylinder" fromto="0 0 {-r:.7g} 0 0 {-r - 0.06:.7g}" '
+              'size="0.022" rgba="0.9 0.9 0.9 1"/>',
+              f'      <geom name="mount" class="visual" type="box" pos="0.06 0 {-r - 0.07:.7g}" size="0.06 0.022 0.008" '
+              'rgba="0.3 0.3 0.35 1"/>',
+              '      <geom name="flange" class="visual" type="cylinder" fromto="0.12 0 -0.09 0.14 0 -0.09" '
+              'size="0.032" rgba="0.6 0.6 0.65 1"/>']
+    return L + ["    </body>"]
+
+
+def _pairs(spec, s: SurfaceSpec, o: Physics, named, feet) -> list[str]:
+    common = f'condim="{o.condim}" margin="0" gap="0"'
+    tip_common = f'condim="{o.tip_condim}" margin="0" gap="0"'
+    L = ["  <contact>"]
+    L += [f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
+          f'friction="{_friction5(owner.tip_friction, o.tip_rolling_mm / 1000.0)}" '
+          f'solref="{fmt_numbers(o.tip_solref)}" solimp="{fmt_numbers(o.tip_solimp)}"/>' for name, _, owner in named]
+    support = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else [n for n, _, _ in named]
+    L += [f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} '
+          f'friction="{_friction5(spec.friction)}" solref="{fmt_numbers(s.solref)}" solimp="{fmt_numbers(s.solimp)}"/>'
+          for name in support]
+    return L + ["  </contact>"]
 
 
 def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: bool = True) -> str:
@@ -196,103 +273,22 @@ def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: boo
     spec = resolve_object(obj)
     others = [resolve_object(o) for o in also]
     s = surfaces_mod.surface_spec(surface)
-    o = physics
-    if o.support != "feet" and objects_mod.has_cylinder(spec):
+    if physics.support != "feet" and objects_mod.has_cylinder(spec):
         raise ValueError(f"physics.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
                          f"collider; use support='feet'")
-    ext = surfaces_mod.surface_extent()
-    mp = footprint.object_mass_properties(spec)
-    I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
-    sensor_pos, sensor_quat = default_sensor_pose_b(s)
-    obj_pos, obj_quat = default_object_pose_b(spec, s, o.tip_radius_mm)
-    r_tip = o.tip_radius_mm / 1000.0
     owners = [spec] + [x for x in others if x.name != spec.name]
     named = [(f"{x.name}_part{i}", part, x) for x in owners for i, part in enumerate(x.parts)]
-    parts = [n for n, _, _ in named]
-    most_parts = max(len(x.parts) for x in owners)
-
-    L: list[str] = []
-    a = L.append
-    # The model name is static in mjx.Model: keep the surface kind out of it so
-    # that scenes differing only in surface share one compiled step.
-    a(f'<mujoco model="mjx_push_{spec.name if not others else "union"}">')
-    a(f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->")
-    a('  <compiler angle="radian" autolimits="true"/>')
-    a(
-        f'  <option timestep="{o.timestep_s!r}" solver="{o.solver}" iterations="{int(o.iterations)}" '
-        f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio!r}" integrator="{o.integrator}"/>'
-    )
-    a('  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>')
-    if o.support == "feet":
-        a(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, most_parts)}"/></custom>')
-    a("  <default>")
-    a('    <geom contype="0" conaffinity="0"/>')
-    a('    <default class="visual"><geom group="1" mass="0" density="0"/></default>')
-    a("  </default>")
-    a("  <asset>")
-    a(
-        f'    <hfield name="surface" nrow="{ext.nrow}" ncol="{ext.ncol}" size="{_f(ext.size_m)}" '
-        f'elevation="{_hfield_elevation_xml(s)}"/>'
-    )
-    for name, part, _ in named:
-        if not isinstance(part, objects_mod.Cylinder):
-            a(f'    <mesh name="{name}" vertex="{_f(prism_mesh_vertices_m(part))}"/>')
-    a('    <material name="foam" rgba="0.78 0.8 0.82 1"/>')
-    a("  </asset>")
-    a("  <worldbody>")
+    feet = _feet(spec, physics)
+    ext = surfaces_mod.surface_extent()
+    world = ["  <worldbody>"]
     if visuals:
-        a('    <light name="top" pos="0.1 -0.43 1.2" dir="0 0 -1" directional="true"/>')
-        a('    <camera name="overview" pos="0.115 -0.43 1.1" xyaxes="0 -1 0 1 0 0"/>')
-    a(f'    <geom name="surface" type="hfield" hfield="surface" pos="{_f(ext.geom_pos_b_m)}" material="foam"/>')
-    a(f'    <body name="object" pos="{_f(obj_pos)}" quat="{_f(obj_quat)}">')
-    a('      <freejoint name="object"/>')
-    a(
-        f'      <inertial pos="{_f(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
-        f'fullinertia="{_f([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>'
-    )
-    for name, part, owner in named:
-        a(f'      <geom name="{name}" {_part_geom(name, part)} rgba="{_f(owner.rgba)}"/>')
-    feet = _feet(spec, o)
-    for i, p in enumerate(feet):
-        a(f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
-          f'pos="{_f(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>')
-    if visuals:
-        notch = footprint.object_notch_mm(spec) / 1000.0
-        z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
-        mid = notch.mean(0)
-        half = abs(notch[0, 0] - notch[1, 0]) / 2
-        a(
-            f'      <geom name="notch" class="visual" type="box" pos="{_f([mid[0], mid[1], z_top])}" '
-            f'size="{_f([half, 0.0015, 0.0005])}" rgba="0.05 0.05 0.05 1"/>'
-        )
-    a("    </body>")
-    a(f'    <body name="sensor" mocap="true" pos="{_f(sensor_pos)}" quat="{_f(sensor_quat)}">')
-    a(f'      <geom name="tip" type="sphere" size="{r_tip:.7g}" rgba="0.1 0.1 0.1 1"/>')
-    if visuals:
-        # TacTip skin base, camera housing and the right-angle bracket up (+x_S) to the flange.
-        a(f'      <geom name="skin_base" class="visual" type="cylinder" fromto="0 0 0 0 0 {-r_tip:.7g}" size="{r_tip:.7g}" rgba="0.1 0.1 0.1 1"/>')
-        a(f'      <geom name="housing" class="visual" type="cylinder" fromto="0 0 {-r_tip:.7g} 0 0 {-r_tip - 0.06:.7g}" size="0.022" rgba="0.9 0.9 0.9 1"/>')
-        a(f'      <geom name="mount" class="visual" type="box" pos="0.06 0 {-r_tip - 0.07:.7g}" size="0.06 0.022 0.008" rgba="0.3 0.3 0.35 1"/>')
-        a('      <geom name="flange" class="visual" type="cylinder" fromto="0.12 0 -0.09 0.14 0 -0.09" size="0.032" rgba="0.6 0.6 0.65 1"/>')
-    a("    </body>")
-    a("  </worldbody>")
-    a("  <contact>")
-    common = f'condim="{o.condim}" margin="0" gap="0"'
-    tip_common = f'condim="{o.tip_condim}" margin="0" gap="0"'
-    for name, _, owner in named:
-        a(
-            f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
-            f'friction="{_friction5(owner.tip_friction, o.tip_rolling_mm / 1000.0)}" '
-            f'solref="{_f(o.tip_solref)}" solimp="{_f(o.tip_solimp)}"/>'
-        )
-    support_geoms = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else parts
-    for name in support_geoms:
-        a(
-            f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} friction="{_friction5(spec.friction)}" '
-            f'solref="{_f(s.solref)}" solimp="{_f(s.solimp)}"/>'
-        )
-    a("  </contact>")
-    a("</mujoco>")
+        world += ['    <light name="top" pos="0.1 -0.43 1.2" dir="0 0 -1" directional="true"/>',
+                  '    <camera name="overview" pos="0.115 -0.43 1.1" xyaxes="0 -1 0 1 0 0"/>']
+    world.append(f'    <geom name="surface" type="hfield" hfield="surface" pos="{fmt_numbers(ext.geom_pos_b_m)}" '
+                 'material="foam"/>')
+    L = (_head(spec, s, physics, bool(others), max(len(x.parts) for x in owners)) + _assets(s, named) + world
+         + _object_body(spec, s, physics, named, feet, visuals) + _sensor_body(s, physics, visuals)
+         + ["  </worldbody>"] + _pairs(spec, s, physics, named, feet) + ["</mujoco>"])
     return "\n".join(L) + "\n"
 
 

@@ -169,10 +169,10 @@ def test_mass_properties_match_mujoco(name):
     mp = footprint.object_mass_properties(spec)
     rho = spec.mass_kg / sum(p.volume_mm3 for p in spec.parts) * 1e9  # kg/m^3
     meshes = "".join(
-        f'<mesh name="p{i}" vertex="{builder._f(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
+        f'<mesh name="p{i}" vertex="{builder.fmt_numbers(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
         if isinstance(p, objects.Prism)
     )
-    geoms = "".join(f'<geom {builder._part_geom(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
+    geoms = "".join(f'<geom {builder.part_geom_attrs(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
     xml = f'<mujoco><asset>{meshes}</asset><worldbody><body><freejoint/>{geoms}</body></worldbody></mujoco>'
     m = mujoco.MjModel.from_xml_string(xml)
     assert m.body_mass[1] == pytest.approx(spec.mass_kg, rel=1e-6)

@@ -21,6 +21,52 @@ from mjx_push.scenes import objects as scene_objects
 from mjx_push.scenes import surfaces as scene_surfaces
 
 
+def _max_moves_line(t: dict, status, max_moves: int) -> str:
+    """Where the trials that ran out of moves got to: stuck near the target, or never near it."""
+    mm = status == trial.MAX_MOVES
+    dmin = np.asarray(t["min_distance_mm"], np.float64)
+    close = mm & (dmin < paper.APPROACH_RADIUS_MM)
+    far = mm & ~(dmin < paper.APPROACH_RADIUS_MM)
+    s = (f"Of the {int(mm.sum())} max_moves trials, {int(close.sum())} came inside the "
+         f"{paper.APPROACH_RADIUS_MM:.0f} mm approach zone (target alignment off) but never within 20 mm")
+    if close.any():
+        s += f" (median closest approach {fmt_n(nanmedian(dmin[close]))}: circling or stalled near the target)"
+    if far.any():
+        s += f"; {int(far.sum())} never reached the zone (median closest approach {fmt_n(nanmedian(dmin[far]))})"
+    rm = np.asarray(t["moves"])[status == trial.REACHED]
+    if len(rm):
+        s += (f". Reached trials needed {np.median(rm):.0f} moves (median; max {rm.max()}) of the {max_moves} "
+              "allowed")
+        if max_moves < 1.5 * np.max(rm):
+            s += ", so some max_moves trials may only have been cut short"
+    return s + "."
+
+
+def _zone_line(row: dict) -> str | None:
+    """Where the target's offset from the sensor axis arose: before the approach zone, or inside it."""
+    ye, be, bs = (row.get(k) for k in ("zone_entry_y_targ_mean_mm", "zone_entry_bearing_mean_deg",
+                                        "final_bearing_mean_deg"))
+    yf = row["y_targ_mean_mm"]
+    if None in (ye, be, bs, yf):
+        return None
+    # With alignment off, a straight push keeps the target's offset from the axis while its bearing grows
+    # as the distance shrinks (60 -> 20 mm: about 3x), so the offset, not the bearing, says where the error arose.
+    s = (f"Target off the sensor axis (reached trials, mean): {ye:.2f} mm (bearing {be:.1f} deg) on entering the "
+         f"{paper.APPROACH_RADIUS_MM:.0f} mm approach zone, where target alignment switches off, and {yf:.2f} mm "
+         f"(bearing {bs:.1f} deg) at the stop: ")
+    if abs(yf - ye) < OFFSET_HELD_MM:
+        s += ("the offset held inside the zone (its bearing grew only because the distance shrank), so the "
+              "error was made before it, by the alignment loop")
+    elif yf > ye:
+        s += (f"{ye:.2f} mm of it was there before the zone (the alignment loop's) and {yf - ye:.2f} mm grew "
+              "inside it, where only tactile servoing steers (the pushed object turned the sensor)")
+    else:
+        s += "the error was made before the zone, by the alignment loop, and shrank inside it"
+    return s + "."
+
+
+
+
 def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
     """One aggregate's gap to the paper, generated from its numbers: ``[headline, [details...]]``."""
     n, r = row["trials"], row["reached"]
@@ -41,47 +87,16 @@ def explain(row: dict, t: dict, max_moves: int, label: str) -> list:
                    + (f"; {row['n_toppled']} objects ended toppled (tilt > {TOPPLED_DEG:.0f} deg)"
                       if row["n_toppled"] else "")
                    + ".")
-    mm = status == trial.MAX_MOVES
-    if mm.any():
-        dmin = np.asarray(t["min_distance_mm"], np.float64)
-        close = mm & (dmin < paper.APPROACH_RADIUS_MM)
-        far = mm & ~(dmin < paper.APPROACH_RADIUS_MM)
-        s = (f"Of the {int(mm.sum())} max_moves trials, {int(close.sum())} came inside the "
-             f"{paper.APPROACH_RADIUS_MM:.0f} mm approach zone (target alignment off) but never within 20 mm")
-        if close.any():
-            s += f" (median closest approach {fmt_n(nanmedian(dmin[close]))}: circling or stalled near the target)"
-        if far.any():
-            s += f"; {int(far.sum())} never reached the zone (median closest approach {fmt_n(nanmedian(dmin[far]))})"
-        rm = np.asarray(t["moves"])[status == trial.REACHED]
-        if len(rm):
-            s += (f". Reached trials needed {np.median(rm):.0f} moves (median; max {rm.max()}) of the {max_moves} "
-                  "allowed")
-            if max_moves < 1.5 * np.max(rm):
-                s += ", so some max_moves trials may only have been cut short"
-        out.append(s + ".")
+    if (status == trial.MAX_MOVES).any():
+        out.append(_max_moves_line(t, status, max_moves))
     lc = status == trial.LOST_CONTACT
     if lc.any():
         frac = nanmean(np.asarray(t["out_of_contact_frac"])[lc])
         out.append(f"{int(lc.sum())} trial(s) lost contact ({trial.TrialConfig().lost_contact_moves} observations in a "
                    f"row without touching the object); before that, {pct(frac)} of their observations had no contact.")
-    ye, be, bs = (row.get(k) for k in ("zone_entry_y_targ_mean_mm", "zone_entry_bearing_mean_deg",
-                                        "final_bearing_mean_deg"))
-    yf = row["y_targ_mean_mm"]
-    if None not in (ye, be, bs, yf):
-        # With alignment off, a straight push keeps the target's offset from the axis while its bearing grows
-        # as the distance shrinks (60 -> 20 mm: about 3x), so the offset, not the bearing, says where the error arose.
-        s = (f"Target off the sensor axis (reached trials, mean): {ye:.2f} mm (bearing {be:.1f} deg) on entering the "
-             f"{paper.APPROACH_RADIUS_MM:.0f} mm approach zone, where target alignment switches off, and {yf:.2f} mm "
-             f"(bearing {bs:.1f} deg) at the stop: ")
-        if abs(yf - ye) < OFFSET_HELD_MM:
-            s += ("the offset held inside the zone (its bearing grew only because the distance shrank), so the "
-                  "error was made before it, by the alignment loop")
-        elif yf > ye:
-            s += (f"{ye:.2f} mm of it was there before the zone (the alignment loop's) and {yf - ye:.2f} mm grew "
-                  "inside it, where only tactile servoing steers (the pushed object turned the sensor)")
-        else:
-            s += "the error was made before the zone, by the alignment loop, and shrank inside it"
-        out.append(s + ".")
+    zone = _zone_line(row)
+    if zone:
+        out.append(zone)
     if row.get("depth_error_mm") is not None:
         errs = ", ".join(f"{row[k]:.2f}" for k in PERCEPTION_ERRORS)
         out.append(f"Perception error at the observations (mean |perceived - true| of depth mm, alpha deg, beta deg): "

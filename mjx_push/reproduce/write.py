@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+from pathlib import Path
 
 import numpy as np
 
@@ -93,6 +94,40 @@ def _cell_table(cells, keys) -> str:
 REPORT_FILES = ("report.md", "report.html", "results.json", "cells.csv", "aggregates.csv", "trials.csv")
 
 
+#: What results.json says its numbers mean.
+DEFINITIONS_JSON = {
+    "y_targ_mm": "lateral distance of the target from the sensor's central axis in the pushing plane "
+                 "(|y| of the target in the sensor frame) at the end; statistics over reached trials",
+    "distance_end_mm": "distance from the tip centre to the target in the pushing plane after the last move",
+    "success_rmm": "fraction of trials ending reached or max_moves with distance_end_mm <= r",
+    "thresholds_mm": list(THRESHOLDS_MM),
+    "y_targ_sd": "ddof=1; null below 2 reached trials",
+}
+
+
+def draw_figures(out: Path, units: list, draw) -> dict[str, str]:
+    """Figures 9-11 and the map of each perception, through ``draw(fn, path, units, title_suffix=...)``; returns
+    ``{key: file name}``."""
+    figs: dict[str, str] = {}
+    for p in [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]:
+        sel = lambda e: [u for u in units if u.meta["perception"] == p and u.meta["experiment"] == e]  # noqa: E731
+        suffix = f" ({p})"
+        for u in sel("exp1")[:1]:
+            if u.records:
+                figs[f"{p}_exp1"] = f"fig9_exp1_{p}.png"
+                draw(figures.fig9, out / figs[f"{p}_exp1"], u, title_suffix=suffix)
+        if sel("exp2") and all(u.records for u in sel("exp2")):
+            figs[f"{p}_exp2"] = f"fig10_exp2_{p}.png"
+            draw(figures.fig10, out / figs[f"{p}_exp2"], sel("exp2"), title_suffix=suffix)
+        if sel("exp3") and all(u.records for u in sel("exp3")):
+            figs[f"{p}_exp3"] = f"fig11_exp3_{p}.png"
+            draw(figures.fig11, out / figs[f"{p}_exp3"], sel("exp3"), title_suffix=suffix)
+        for u in sel("map")[:1]:
+            figs[f"{p}_map"] = f"map_{p}.png"
+            draw(figures.robustness_map, out / figs[f"{p}_map"], u, title_suffix=suffix)
+    return figs
+
+
 def write_report(out_dir, units: list, notes_text: str | None = None, command: str | None = None,
                  skipped=(), generated: str | None = None, figure_executor=None) -> dict:
     """Write results.json, the CSVs, the PNGs and report.md for ``units``; returns the results.json content.
@@ -111,43 +146,10 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
     generated = generated or datetime.datetime.now().astimezone().isoformat(timespec="seconds")
     t = concat_trials(units)
     cells, aggs, trows = cell_rows(t), aggregate_rows(t), trial_rows(t)
-    percs = [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]
-    figs: dict[str, str] = {}
-    for p in percs:
-        sel = lambda e: [u for u in units if u.meta["perception"] == p and u.meta["experiment"] == e]  # noqa: E731
-        suffix = f" ({p})"
-        for u in sel("exp1")[:1]:
-            if u.records:
-                figs[f"{p}_exp1"] = f"fig9_exp1_{p}.png"
-                draw(figures.fig9, out / figs[f"{p}_exp1"], u, title_suffix=suffix)
-        if sel("exp2") and all(u.records for u in sel("exp2")):
-            figs[f"{p}_exp2"] = f"fig10_exp2_{p}.png"
-            draw(figures.fig10, out / figs[f"{p}_exp2"], sel("exp2"), title_suffix=suffix)
-        if sel("exp3") and all(u.records for u in sel("exp3")):
-            figs[f"{p}_exp3"] = f"fig11_exp3_{p}.png"
-            draw(figures.fig11, out / figs[f"{p}_exp3"], sel("exp3"), title_suffix=suffix)
-        for u in sel("map")[:1]:
-            figs[f"{p}_map"] = f"map_{p}.png"
-            draw(figures.robustness_map, out / figs[f"{p}_map"], u, title_suffix=suffix)
-    doc = {
-        "generated": generated,
-        "command": command,
-        "definitions": {
-            "y_targ_mm": "lateral distance of the target from the sensor's central axis in the pushing plane "
-                         "(|y| of the target in the sensor frame) at the end; "
-                         "statistics over reached trials",
-            "distance_end_mm": "distance from the tip centre to the target in the pushing plane after the last move",
-            "success_rmm": "fraction of trials ending reached or max_moves with distance_end_mm <= r",
-            "thresholds_mm": list(THRESHOLDS_MM),
-            "y_targ_sd": "ddof=1; null below 2 reached trials",
-        },
-        "runs": [u.meta for u in units],
-        "skipped": list(skipped),
-        "aggregates": aggs,
-        "cells": cells,
-        "trials": trows,
-        "figures": figs,
-    }
+    figs = draw_figures(out, units, draw)
+    doc = {"generated": generated, "command": command, "definitions": DEFINITIONS_JSON,
+           "runs": [u.meta for u in units], "skipped": list(skipped), "aggregates": aggs, "cells": cells,
+           "trials": trows, "figures": figs}
     results.write_json(out / "results.json", doc)
     write_csv(out / "cells.csv", cells, CELL_COLUMNS)
     write_csv(out / "aggregates.csv", aggs, AGGREGATE_COLUMNS)
@@ -204,12 +206,11 @@ def gains_note(units) -> list[str]:
             *lines, ""]
 
 
-def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, generated) -> str:
+def _preamble(units, command, skipped, generated) -> list[str]:
     quick = any(u.meta.get("quick") for u in units)
     modes = {bool(u.meta.get("quick")) for u in units}
     L = ["# Lloyd & Lepora's pushing experiments, reproduced in MJX", ""]
-    L.append(f"Generated {generated}" + (f" by `{command}`" if command else "") + ".")
-    L.append("")
+    L += [f"Generated {generated}" + (f" by `{command}`" if command else "") + ".", ""]
     if quick:
         L += ["> **Quick run.** Few trials per cell, a shorter move budget and a subset of the objects: every table "
               "and figure is produced, but the statistics are not comparable to the paper's. The full run (on a GPU, "
@@ -218,68 +219,81 @@ def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, g
         L += ["> **Mixed runs**: this folder holds quick and full results (see *Runs*); compare rows with care.", ""]
     if skipped:
         L += ["> **Not run** (time limit): " + ", ".join(skipped) + ".", ""]
-    L += gains_note(units)
+    return L + gains_note(units)
+
+
+def _experiment_section(e, sub, ecells, eaggs, max_moves, fig) -> tuple[list[str], list]:
+    """One experiment's lines of a perception's results, and its gap explanations."""
+    L, gaps = [f"### {experiments.TITLES[e]}", ""], []
+    if fig:
+        L += [f"![{e}]({fig})", ""]
+    if e == "exp1":
+        L += [_cell_table(ecells, ["offset_mm", "angle_deg"]), ""]
+        gaps += ["Experiment 1:", explain(eaggs[0], sub, max_moves, "Experiment 1")]
+    elif e == "exp2":
+        os_rows = [a for a in eaggs if a["level"] == "object_surface"]
+        L += ["Per object and surface (all starts):", "",
+              md_table(["object / surface", *SUMMARY_HEADER], [[a["group"], *summary_cells(a)] for a in os_rows]),
+              "", "<details><summary>Per object, surface and start</summary>", "",
+              _cell_table(ecells, ["object", "surface", "start"]), "", "</details>", ""]
+        gaps.append("Experiment 2, per surface:")
+        gaps += [explain(a, subset(sub, np.asarray(sub["surface"]) == a["group"]), max_moves,
+                         f"Experiment 2, {a['group']}") for a in eaggs if a["level"] == "surface"]
+        curved = explain_curved(sub)
+        if curved:
+            gaps += ["Curved surfaces against the planar one (Experiment 2):", *curved]
+        gaps += explain_facets(sub)
+    elif e == "exp3":
+        L += [_cell_table(ecells, ["object"]), ""]
+        gaps += ["Experiment 3:", explain(eaggs[0], sub, max_moves, "Experiment 3")]
+        gaps += ["Irregular objects, one by one (Experiment 3):", *explain_irregular(sub)]
+        gaps += explain_facets(sub)
+    elif e == "map":
+        L += [f"- {x}" for x in explain_map(sub)] + [""]
+    return L, gaps
+
+
+def _gap_lines(gaps) -> list[str]:
+    L = ["### Gaps to the paper (generated from the numbers)", ""]
+    for g in gaps:
+        if isinstance(g, str):
+            L += ["", g, ""]
+        else:
+            L.append(f"- {g[0]}")
+            L += [f"  - {d}" for d in g[1]]
+    return L + ["", "The paper's own explanations of its curved-surface gap (Section V): controller goals that "
+                "cannot all be met on a slope (worst for the circle), second-order curvature effects the first-order "
+                "derivative term cannot correct, and support forces that shift as an object turns (the blue square "
+                "rocking on two corners on the concave surface).", ""]
+
+
+def _results(p, units, t, cells, aggs, figs) -> list[str]:
+    """One perception's results: each experiment's tables and figure, then the gaps to the paper."""
+    L, gaps = [f"## Results: {PERCEPTION_TITLES.get(p, p)}", ""], []
+    tp, te = np.asarray(t["perception"]), np.asarray(t["experiment"])
+    for e in experiments.EXPERIMENTS:
+        m = (tp == p) & (te == e)
+        if not m.any():
+            continue
+        ecells = [c for c in cells if c["perception"] == p and c["experiment"] == e]
+        eaggs = [a for a in aggs if a["perception"] == p and a["experiment"] == e]
+        max_moves = max(int(u.meta.get("max_moves", 0)) for u in units
+                        if u.meta["perception"] == p and u.meta["experiment"] == e)
+        lines, g = _experiment_section(e, subset(t, m), ecells, eaggs, max_moves, figs.get(f"{p}_{e}"))
+        L += lines
+        gaps += g
+    return L + (_gap_lines(gaps) if gaps else [])
+
+
+def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, generated) -> str:
+    L = _preamble(units, command, skipped, generated)
     L += ["## Runs", "", "One row per (perception, experiment, object); each object's trials of all experiments ran as "
           "one vmapped batch (compile and run times are the batch's), in fixed chunks or through a pool of slots that "
           "starts the next trial as one ends (*schedule*; `mjx_push.engine.pool`).", "", _runs_table(units), ""]
     L += ["## Summary beside the paper", "", _summary_table(aggs), ""]
     L += ["## Definitions", "", DEFINITIONS]
-    percs = [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]
-    tp = np.asarray(t["perception"])
-    te = np.asarray(t["experiment"])
-    for p in percs:
-        L += [f"## Results: {PERCEPTION_TITLES.get(p, p)}", ""]
-        gaps = []
-        for e in experiments.EXPERIMENTS:
-            m = (tp == p) & (te == e)
-            if not m.any():
-                continue
-            sub = subset(t, m)
-            ecells = [c for c in cells if c["perception"] == p and c["experiment"] == e]
-            eaggs = [a for a in aggs if a["perception"] == p and a["experiment"] == e]
-            max_moves = max(int(u.meta.get("max_moves", 0)) for u in units
-                            if u.meta["perception"] == p and u.meta["experiment"] == e)
-            L += [f"### {experiments.TITLES[e]}", ""]
-            if f"{p}_{e}" in figs:
-                L += [f"![{e}]({figs[f'{p}_{e}']})", ""]
-            if e == "exp1":
-                L += [_cell_table(ecells, ["offset_mm", "angle_deg"]), ""]
-                gaps += ["Experiment 1:", explain(eaggs[0], sub, max_moves, "Experiment 1")]
-            elif e == "exp2":
-                os_rows = [a for a in eaggs if a["level"] == "object_surface"]
-                L += ["Per object and surface (all starts):", "",
-                      md_table(["object / surface", *SUMMARY_HEADER],
-                               [[a["group"], *summary_cells(a)] for a in os_rows]),
-                      "", "<details><summary>Per object, surface and start</summary>", "",
-                      _cell_table(ecells, ["object", "surface", "start"]), "", "</details>", ""]
-                gaps.append("Experiment 2, per surface:")
-                for a in eaggs:
-                    if a["level"] == "surface":
-                        gaps.append(explain(a, subset(sub, np.asarray(sub["surface"]) == a["group"]), max_moves,
-                                            f"Experiment 2, {a['group']}"))
-                curved = explain_curved(sub)
-                if curved:
-                    gaps += ["Curved surfaces against the planar one (Experiment 2):", *curved]
-                gaps += explain_facets(sub)
-            elif e == "exp3":
-                L += [_cell_table(ecells, ["object"]), ""]
-                gaps += ["Experiment 3:", explain(eaggs[0], sub, max_moves, "Experiment 3")]
-                gaps += ["Irregular objects, one by one (Experiment 3):", *explain_irregular(sub)]
-                gaps += explain_facets(sub)
-            elif e == "map":
-                L += [f"- {x}" for x in explain_map(sub)] + [""]
-        if gaps:
-            L += ["### Gaps to the paper (generated from the numbers)", ""]
-            for g in gaps:
-                if isinstance(g, str):
-                    L += ["", g, ""]
-                else:
-                    L.append(f"- {g[0]}")
-                    L += [f"  - {d}" for d in g[1]]
-            L += ["", "The paper's own explanations of its curved-surface gap (Section V): controller goals that "
-                  "cannot all be met on a slope (worst for the circle), second-order curvature effects the first-order "
-                  "derivative term cannot correct, and support forces that shift as an object turns (the blue square "
-                  "rocking on two corners on the concave surface).", ""]
+    for p in [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]:
+        L += _results(p, units, t, cells, aggs, figs)
     L += [notes_section(notes_text), ""]
     L += ["## Files", "",
           "- `results.json`: runs, definitions, `aggregates`, `cells`, `trials` (the CSVs hold the same rows)",
