@@ -19,7 +19,7 @@ import numpy as np
 from mjx_push import contact, engine, frames, geometry, trial, twin
 from mjx_push import placement as placement_mod
 from mjx_push.hardware.robot import Robot, RobotDisconnected
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 from mjx_push.tactile import render
 
 
@@ -167,7 +167,7 @@ def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.
     (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
     base frame).
     """
-    spec = objects.get_object(object_name)
+    spec = catalog.get_object(object_name)
     if scene is None:
         scene = engine.build_scene(spec)
     elif scene.object.name != spec.name:
