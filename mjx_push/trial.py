@@ -454,6 +454,13 @@ def trial_result(c: TrialState, scene: SceneStatic) -> TrialResult:
     )
 
 
+def params_as(p: TrialParams, dtype) -> TrialParams:
+    """``p`` with its floating leaves in ``dtype`` (the model's): a float64 model (``jax_enable_x64``) with
+    params drawn in float32 then runs in float64 throughout, and the scan's carry keeps one dtype."""
+    cast = lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x  # noqa: E731
+    return jax.tree.map(cast, p)
+
+
 def run_trial(
     model: mjx.Model,
     scene: SceneStatic,
@@ -462,14 +469,18 @@ def run_trial(
     cfg: TrialConfig,
     perceive: PerceiveFn | None = None,
     step_fn: Callable | None = None,
+    remat: bool = False,
 ):
     """Run one push sequence; returns ``(TrialResult, MoveRecord)`` with records stacked over moves.
 
     ``step_fn(gains, state, T_BS, contact, T_BT) -> (state, ControlOutput)`` replaces
     ``control.step`` (e.g. ``mjx_push.schedule.scheduled_step``, whose
     ``p.gains`` is a ``ScheduledGains``; it must expose ``stop_radius``).
+    ``remat``: recompute each move in reverse mode instead of storing its internals (``jax.checkpoint``), so
+    a backward pass holds one move's intermediates at a time.
     """
     step_fn = control.step if step_fn is None else step_fn
+    p = params_as(p, model.opt.timestep.dtype)
     perceive = default_perceive(p) if perceive is None else perceive
     model = trial_model(model, scene, p)
     prisms = trial_prisms(prisms, p)
@@ -478,7 +489,8 @@ def run_trial(
     def one_move(c: TrialState, _):
         return move(model, scene, prisms, p, cfg, perceive, step_fn, c)
 
-    final, records = jax.lax.scan(one_move, carry0, None, length=cfg.max_moves)
+    final, records = jax.lax.scan(jax.checkpoint(one_move) if remat else one_move, carry0, None,
+                                  length=cfg.max_moves)
     return trial_result(final, scene), records
 
 
