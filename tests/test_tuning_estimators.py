@@ -20,8 +20,12 @@ def test_estimators_agree_with_central_fd_on_a_smooth_problem(n_sets):
     theta = np.random.default_rng(0).normal(0, 0.3, pr.param.d)
     fd = estimators.estimate(pr, "fd", theta, rows, sigma=1e-2)
     pw = estimators.estimate(pr, "pathwise", theta, rows)
+    rev = estimators.estimate(pr, "pathwise", theta, rows, reverse=True)
     sm = estimators.estimate(pr, "smoothed", theta, rows, sigma=0.05, pairs=128, rng=np.random.default_rng(1))
     np.testing.assert_allclose(pw.grad, fd.grad, rtol=2e-3, atol=2e-3)
+    np.testing.assert_allclose(rev.grad, pw.grad, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(rev.per_trial, pw.per_trial, rtol=1e-5, atol=1e-6)
+    assert rev.vjp_rows == rows.n and rev.jvp_rows == 0 and rev.value == pytest.approx(pw.value, rel=1e-6)
     assert estimators.cosine(sm.grad, fd.grad) > 0.97
     assert estimators.rel_error(sm.grad, fd.grad) < 0.25
     # Rows only for the coordinates a trial depends on (its gain set's block).
@@ -123,3 +127,29 @@ def test_loss_is_continuous_at_the_stop_radius_and_masks_nan():
                                   jnp.array(20.0), 10, LP)
     val, tan = jax.jvp(f, (jnp.array(1.0),), (jnp.array(1.0),))
     assert np.all(np.isfinite(np.asarray(val))) and np.all(np.isfinite(np.asarray(tan)))
+
+
+class _NaNRows(problem.ToyProblem):
+    """A toy whose first row's derivative (forward or reverse) is NaN, as a diverged trial's can be."""
+
+    def evaluate_jvp(self, theta_rows, tangent_rows, rows, smoothing=None):
+        ev, d = super().evaluate_jvp(theta_rows, tangent_rows, rows, smoothing)
+        d[rows.trial == rows.trial[0]] = np.nan
+        return ev, d
+
+    def evaluate_grad(self, theta_rows, rows, smoothing=None):
+        ev, g = super().evaluate_grad(theta_rows, rows, smoothing)
+        g[0] = np.nan
+        return ev, g
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_non_finite_derivatives_are_masked_and_counted(reverse):
+    """A trial with a NaN derivative drops out of the mean (counted in n_bad); the rest is the clean mean."""
+    pr, clean = _NaNRows(d=3), problem.ToyProblem(d=3)
+    rows = pr.check_rows(8)
+    theta = np.full(3, 0.1)
+    got = estimators.estimate(pr, "pathwise", theta, rows, reverse=reverse)
+    ref = estimators.estimate(clean, "pathwise", theta, rows.take(np.arange(1, rows.n)), reverse=reverse)
+    assert got.n_bad == 1 and np.all(np.isfinite(got.grad))
+    np.testing.assert_allclose(got.grad, ref.grad, rtol=1e-6)

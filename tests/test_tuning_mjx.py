@@ -25,7 +25,7 @@ TINY = {
     "check": {"settings": 2, "trials": 1, "pairs": 2},
     "optimizer": {"learning_rate": 0.1, "schedule": "constant"},
     "batch_size": 2, "steps": 2, "chunk": 4, "fast_compile": True, "primal_via_jvp": True,
-    "physics": {"cone": "pyramidal"},  # forward mode (pathwise, primal_via_jvp) needs the pyramidal cone
+    "physics": {"cone": "pyramidal"},  # the physics these tests were first written for
 }
 
 
@@ -54,12 +54,12 @@ def test_pathwise_matches_central_fd_through_mjx_when_the_servo_is_off(tmp_path)
     assert estimators.rel_error(pw.grad, fd.grad) < 0.05, (pw.grad, fd.grad)
 
 
-def test_elliptic_cone_problem_has_no_forward_mode():
-    """The default (elliptic) cone's tangents are NaN in MJX 3.17: the problem says so, so ``auto`` skips pathwise."""
+def test_both_cones_have_derivatives():
+    """Derivatives trace through mjx_adapter, finite on the default elliptic cone too (test_tuning_gradients.py)."""
     d = copy.deepcopy(TINY)
     d.pop("physics")
     pr = problem.MJXProblem(spec.parse_spec(d), log=lambda m: None)
-    assert pr.spec.physics.cone == "elliptic" and not pr.has_jvp
+    assert pr.spec.physics.cone == "elliptic" and pr.has_jvp and pr.has_vjp
     assert problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None).has_jvp
 
 

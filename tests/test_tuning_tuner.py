@@ -29,10 +29,9 @@ def _run(out, sp, **kw):
     return tuner.tune(sp, out, problem=problem.ToyProblem(d=3, wobble=0.1), progress=False, echo=False, **kw)
 
 
-@pytest.mark.parametrize("estimator", ["smoothed", "pathwise"])
-def test_tuner_descends_and_writes_outputs(tmp_path, estimator):
-    # a pathwise spec names the pyramidal cone (the default elliptic one has no MJX forward mode)
-    final = _run(tmp_path, _spec(estimator={"name": estimator, "sigma": 0.1, "pairs": 4}, physics={"cone": "pyramidal"}))
+@pytest.mark.parametrize("estimator, mode", [("smoothed", "forward"), ("pathwise", "forward"), ("pathwise", "reverse")])
+def test_tuner_descends_and_writes_outputs(tmp_path, estimator, mode):
+    final = _run(tmp_path, _spec(estimator={"name": estimator, "sigma": 0.1, "pairs": 4, "mode": mode}))
     hist = json.loads((tmp_path / "history.json").read_text())
     assert final["steps_done"] == 6 and final["estimator"] == estimator
     assert hist["heldout_value"][-1] < hist["heldout_value"][0]
@@ -120,3 +119,21 @@ def test_zero_steps_only_evaluates_the_base_gains(tmp_path):
     assert allrow["loss_diff_mean"] == 0.0  # base_gains is the paper's: both sides are the same trials and gains
     report = (tmp_path / "report.md").read_text()
     assert "No training steps" in report and "`paper`" in report and "No estimator check" in report
+
+
+class _NaNFirstTrial(problem.ToyProblem):
+    """Every step's first trial has NaN forward-mode derivatives, as a diverged trial can."""
+
+    def evaluate_jvp(self, theta_rows, tangent_rows, rows, smoothing=None):
+        ev, d = super().evaluate_jvp(theta_rows, tangent_rows, rows, smoothing)
+        d[rows.trial == rows.trial[0]] = np.nan
+        return ev, d
+
+
+def test_non_finite_derivatives_never_reach_the_optimiser(tmp_path):
+    sp = _spec(estimator={"name": "pathwise"}, check={"enabled": False}, steps=3)
+    tuner.tune(sp, tmp_path, problem=_NaNFirstTrial(d=3, wobble=0.1), progress=False, echo=False)
+    log = (tmp_path / "log.txt").read_text()
+    assert log.count("1 non-finite row(s) masked") == 3, log
+    hist = json.loads((tmp_path / "history.json").read_text())
+    assert np.all(np.isfinite(np.asarray(hist["theta"], float))) and np.all(np.isfinite(hist["grad_norm"]))

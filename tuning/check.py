@@ -8,8 +8,8 @@ smoothing scale ``estimator.sigma``, the scale of an optimiser step): cosine
 similarity and relative error ``|g - g_fd| / |g_fd|``, plus each one's cost in
 trial evaluations and wall time. Each also gets its signal-to-noise ratio (``|g| / |se|``) and
 the cosine ceiling its noise and the reference's allow (:func:`estimators.cosine_ceiling`): with a
-reference whose SNR is below 1 a low cosine says little, and the check says so. FD at a smaller step ``fd_step_small`` is
-compared with the reference too: when the two disagree the objective is not
+reference whose SNR is below 1 a low cosine says little, and the check says so. FD at a smaller step
+``fd_step_small`` is compared with the reference too: when the two disagree the objective is not
 smooth at that scale (contact events, status changes), which is when pathwise
 derivatives cannot be trusted.
 
@@ -17,7 +17,9 @@ Decision (``estimator: auto``): pathwise if at *every* setting its cosine is
 ``>= min_cosine`` and its relative error ``<= max_rel_error``; otherwise the
 smoothed estimator (whose target, the gradient of the Gaussian-smoothed
 objective, is well defined for any objective). The report flags the smoothed
-estimator when its cosine falls below ``smoothed_min_cosine``.
+estimator when its cosine falls below ``smoothed_min_cosine``. Pathwise derivatives are taken in the spec's
+``estimator.mode`` (forward or reverse); a spec that trains with ``smoothed_pathwise`` has it checked too, by
+the pathwise criteria.
 """
 
 from __future__ import annotations
@@ -61,12 +63,7 @@ def run_check(problem, spec, log=print) -> dict:
     wall = {"fd": t_plain * n_fd / (n_fd + n_sm), "smoothed": t_plain * n_sm / (n_fd + n_sm)}
     log(f"check: FD and smoothed at {len(settings)} setting(s): {n_fd} + {n_sm} rows, {t_plain:.1f} s")
     if problem.has_jvp:
-        pw_plans = [est.pathwise_plan(problem, th, rows) for th in settings]
-        t0 = time.perf_counter()
-        res["pathwise"] = execute(problem, pw_plans, spec.primal_via_jvp)
-        wall["pathwise"] = time.perf_counter() - t0
-        log(f"check: pathwise at {len(settings)} setting(s): {sum(p.rows.n for p in pw_plans)} forward-mode rows, "
-            f"{wall['pathwise']:.1f} s")
+        _derivative_checks(problem, es, settings, rows, spec.primal_via_jvp, res, wall, log)
     per = []
     for k, th in enumerate(settings):
         fd, fd_s, value = res["fd"][3 * k], res["fd"][3 * k + 1], res["fd"][3 * k + 2]
@@ -81,7 +78,7 @@ def run_check(problem, spec, log=print) -> dict:
             "fd_small_rel_error": est.rel_error(fd_s.grad, fd.grad),
             "fd_snr": est.snr(fd),
         }
-        for name in ("smoothed", "pathwise"):
+        for name in ("smoothed", "pathwise", "smoothed_pathwise"):
             if name not in res:
                 continue
             g = res[name][k]
@@ -94,11 +91,14 @@ def run_check(problem, spec, log=print) -> dict:
         "fd": {"rows_per_gradient": res["fd"][0].rows, "wall_s_per_gradient": wall["fd"] / (2 * n_set)},
         "smoothed": {"rows_per_gradient": res["smoothed"][0].rows, "wall_s_per_gradient": wall["smoothed"] / n_set},
     }
-    if "pathwise" in res:
-        cost["pathwise"] = {"jvp_rows_per_gradient": res["pathwise"][0].jvp_rows,
-                            "wall_s_per_gradient": wall["pathwise"] / n_set}
-    pw_ok = "pathwise" in res and all(
-        e["pathwise"]["cosine"] >= cs.min_cosine and e["pathwise"]["rel_error"] <= cs.max_rel_error for e in per)
+    for name in ("pathwise", "smoothed_pathwise"):
+        if name in res:
+            g0 = res[name][0]
+            cost[name] = {"jvp_rows_per_gradient": g0.jvp_rows, "vjp_rows_per_gradient": g0.vjp_rows,
+                          "wall_s_per_gradient": wall[name] / n_set}
+    passes = {name: name in res and all(e[name]["cosine"] >= cs.min_cosine and e[name]["rel_error"] <= cs.max_rel_error
+                                        for e in per) for name in ("pathwise", "smoothed_pathwise")}
+    pw_ok = passes["pathwise"]
     sm_ok = all(e["smoothed"]["cosine"] >= cs.smoothed_min_cosine for e in per)
     if es.name == "auto":
         chosen = "pathwise" if pw_ok else "smoothed"
@@ -107,7 +107,7 @@ def run_check(problem, spec, log=print) -> dict:
                ("pathwise fails the check" if "pathwise" in res else "no forward mode") + f"; smoothed {sm_note}")
     else:
         chosen = es.name
-        ok = {"pathwise": pw_ok, "smoothed": sm_ok, "fd": True}[chosen]
+        ok = {**passes, "smoothed": sm_ok, "fd": True}[chosen]
         why = f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
     noisy = [k for k, e in enumerate(per) if e["fd_snr"] < 1.0]
     if noisy:
@@ -125,6 +125,7 @@ def run_check(problem, spec, log=print) -> dict:
         "cost": cost,
         "noisy_reference_settings": noisy,
         "pathwise_passes": bool(pw_ok),
+        "smoothed_pathwise_passes": bool(passes["smoothed_pathwise"]) if "smoothed_pathwise" in res else None,
         "smoothed_passes": bool(sm_ok),
         "chosen": chosen,
         "reason": why,
@@ -134,11 +135,25 @@ def run_check(problem, spec, log=print) -> dict:
     return out
 
 
+def _derivative_checks(problem, es, settings, rows, primal_via_jvp, res, wall, log):
+    """Pathwise (forward or reverse mode, as ``es.mode``) and, when the spec trains with it, smoothed pathwise."""
+    names = ["pathwise"] + (["smoothed_pathwise"] if es.name == "smoothed_pathwise" else [])
+    rng = np.random.default_rng(0)
+    for name in names:
+        plans = [est.spec_plan(problem, es, name, th, rows, rng) for th in settings]
+        t0 = time.perf_counter()
+        res[name] = execute(problem, plans, primal_via_jvp)
+        wall[name] = time.perf_counter() - t0
+        kind = "reverse-mode" if es.mode == "reverse" else "forward-mode"
+        log(f"check: {name} at {len(settings)} setting(s): {sum(p.rows.n for p in plans)} {kind} rows, "
+            f"{wall[name]:.1f} s")
+
+
 def format_check(c: dict) -> str:
     parts = []
     for k, e in enumerate(c["settings"]):
         s = f"setting {k}: F={e['objective']:.3g}"
-        for name in ("pathwise", "smoothed"):
+        for name in ("pathwise", "smoothed_pathwise", "smoothed"):
             if name in e:
                 s += f", {name} cos {e[name]['cosine']:.2f} rel {e[name]['rel_error']:.2f}"
         s += f", fd(h/4) cos {e['fd_small_cosine']:.2f}"

@@ -4,10 +4,13 @@ Every estimator evaluates the *same* trials (same placements, physics draws and
 perception-noise keys: common random numbers), so their differences are the
 estimators', not the batch's:
 
-* :func:`pathwise_plan` -- forward mode: one ``jax.jvp`` row per (trial, free
-  coordinate that trial depends on), i.e. ``jacfwd`` spread over rows so that one
-  compiled function serves any number of coordinates. Exact derivative of the
-  simulated (piecewise smooth) objective; blind to status changes and jumps.
+* :func:`pathwise_plan` -- the exact derivative of the simulated (piecewise smooth) objective, blind to
+  status changes and jumps. Forward mode: one ``jax.jvp`` row per (trial, free coordinate that trial
+  depends on), i.e. ``jacfwd`` spread over rows so that one compiled function serves any number of
+  coordinates. Reverse mode (``reverse=True``): one backward pass per trial for every coordinate.
+  ``smoothing`` (the ``smoothed_pathwise`` estimator): contacts from distance in the derivatives only
+  (:class:`mjx_push.mjx_adapter.ContactSmoothing`), so separated tip-object pairs carry a gradient too;
+  the simulated trials, and the objective's value, are unchanged.
 * :func:`smoothed_plan` -- antithetic Gaussian perturbations: ``pairs`` draws
   ``eps ~ N(0, I)`` per trial, rows at ``theta +- sigma eps``, and
   ``g = mean (L(theta + sigma eps) - L(theta - sigma eps)) / (2 sigma) * eps``: an
@@ -21,7 +24,8 @@ With per-surface gain sets a trial depends only on its set's block of ``theta``;
 rows are made only for the coordinates a trial depends on (and perturbations are
 zero elsewhere), which is exact and saves rows. Each plan's ``finish`` turns the
 scores into a :class:`GradResult`; :func:`~mjx_push.tuning.problem.execute` runs
-several plans in one primal and one jvp call.
+several plans in one primal, one jvp and one vjp call. Rows whose loss or derivative is not finite
+are dropped from the mean and counted (``n_bad``), so no NaN reaches the optimiser.
 """
 
 from __future__ import annotations
@@ -30,9 +34,11 @@ import dataclasses
 
 import numpy as np
 
+from mjx_push import mjx_adapter
+
 from .problem import Eval, Plan, Rows, execute
 
-ESTIMATOR_NAMES = ("pathwise", "smoothed", "fd")
+ESTIMATOR_NAMES = ("pathwise", "smoothed_pathwise", "smoothed", "fd")
 
 
 @dataclasses.dataclass
@@ -46,10 +52,12 @@ class GradResult:
     n_bad: int  # rows dropped for non-finite scores or tangents
     per_trial: np.ndarray | None = None  # (B, d) per-trial contributions (pathwise / fd), for diagnostics
     eval: Eval | None = None
+    vjp_rows: int = 0  # reverse-mode trial evaluations
 
     def summary(self) -> dict:
         return {"name": self.name, "value": float(self.value), "grad": self.grad.tolist(),
-                "se": self.se.tolist(), "rows": self.rows, "jvp_rows": self.jvp_rows, "n_bad": self.n_bad}
+                "se": self.se.tolist(), "rows": self.rows, "jvp_rows": self.jvp_rows, "vjp_rows": self.vjp_rows,
+                "n_bad": self.n_bad}
 
 
 def _tile(theta, n):
@@ -61,26 +69,46 @@ def value_plan(theta, rows: Rows, label="value") -> Plan:
     return Plan(_tile(theta, rows.n), rows, None, lambda ev, d: ev, label)
 
 
-def pathwise_plan(problem, theta, rows: Rows) -> Plan:
-    """Forward-mode rows: trial ``i`` x coordinate ``j`` (where ``i`` depends on ``j``), tangent ``e_j``."""
+def _masked_mean(name, J, vals, ok, ev, rows=0, jvp_rows=0, vjp_rows=0) -> GradResult:
+    """The mean of the per-trial derivatives ``J`` (B, d) over the trials ``ok`` (finite loss and derivative)."""
+    B, d = J.shape
+    J = np.where(ok[:, None], J, 0.0)
+    n = int(ok.sum())
+    grad = J.sum(0) / max(n, 1)
+    se = J[ok].std(0, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(d)
+    val = float(np.mean(vals[ok])) if n else float("nan")
+    return GradResult(name, val, grad, se, rows, jvp_rows, B - n, J, ev, vjp_rows)
+
+
+def pathwise_plan(problem, theta, rows: Rows, reverse: bool = False,
+                  smoothing: mjx_adapter.ContactSmoothing | None = None) -> Plan:
+    """Exact derivatives of each trial's loss: forward-mode rows (trial ``i`` x coordinate ``j`` that ``i``
+    depends on, tangent ``e_j``) or, with ``reverse``, one reverse-mode row per trial."""
     d = len(theta)
     aff = problem.param.affects(rows.set_idx)  # (B, d)
+    B = rows.n
+    name = "pathwise" if smoothing is None else "smoothed_pathwise"
+    if reverse:
+        def finish_rev(ev: Eval, dtheta):
+            J = np.where(aff, dtheta, 0.0)
+            ok = np.all(np.isfinite(J), 1) & np.isfinite(ev.loss)
+            return _masked_mean(name, J, ev.loss, ok, ev, vjp_rows=B)
+
+        return Plan(_tile(theta, B), rows, None, finish_rev, name, grad=True, smoothing=smoothing)
     ti, tj = np.nonzero(aff)
     tang = np.zeros((len(ti), d))
     tang[np.arange(len(ti)), tj] = 1.0
-    B = rows.n
 
     def finish(ev: Eval, dloss):
         J = np.zeros((B, d))
-        ok = np.isfinite(dloss)
-        J[ti[ok], tj[ok]] = dloss[ok]
+        J[ti, tj] = dloss
+        ok = np.isfinite(J).all(1)
         first = np.unique(ti, return_index=True)[1]
-        vals = ev.loss[first]
-        good = np.isfinite(vals)
-        return GradResult("pathwise", float(np.mean(vals[good])), J.mean(0), J.std(0, ddof=1) / np.sqrt(B)
-                          if B > 1 else np.zeros(d), 0, len(ti), int((~ok).sum()), J, ev.take(first))
+        vals = np.full(B, np.nan)
+        vals[ti[first]] = ev.loss[first]
+        return _masked_mean(name, J, vals, ok & np.isfinite(vals), ev.take(first), jvp_rows=len(ti))
 
-    return Plan(_tile(theta, len(ti)), rows.take(ti), tang, finish, "pathwise")
+    return Plan(_tile(theta, len(ti)), rows.take(ti), tang, finish, name, smoothing=smoothing)
 
 
 def smoothed_plan(problem, theta, rows: Rows, sigma: float, pairs: int, rng: np.random.Generator) -> Plan:
@@ -135,10 +163,24 @@ def fd_plan(problem, theta, rows: Rows, h: float) -> Plan:
     return Plan(thetas, r, None, finish, f"fd(h={h:g})")
 
 
-def make_plan(problem, name: str, theta, rows: Rows, sigma: float, pairs: int, rng) -> Plan:
-    """The training estimator ``name`` (``pathwise`` | ``smoothed`` | ``fd``, step ``sigma``) as a plan."""
+def smoothing_of(es) -> mjx_adapter.ContactSmoothing:
+    """The contact smoothing an :class:`~mjx_push.tuning.spec.EstimatorSpec` asks for."""
+    return mjx_adapter.ContactSmoothing(es.smoothing_mm, es.smoothing_strength)
+
+
+def spec_plan(problem, es, name: str, theta, rows: Rows, rng) -> Plan:
+    """The training estimator ``name`` with the settings of ``es`` (an ``EstimatorSpec``) as a plan."""
+    smoothing = smoothing_of(es) if name == "smoothed_pathwise" else None
+    return make_plan(problem, name, theta, rows, es.sigma, es.pairs, rng, es.mode == "reverse", smoothing)
+
+
+def make_plan(problem, name: str, theta, rows: Rows, sigma: float, pairs: int, rng, reverse: bool = False,
+              smoothing: mjx_adapter.ContactSmoothing | None = None) -> Plan:
+    """The training estimator ``name`` (one of :data:`ESTIMATOR_NAMES`, step ``sigma``) as a plan."""
     if name == "pathwise":
-        return pathwise_plan(problem, theta, rows)
+        return pathwise_plan(problem, theta, rows, reverse)
+    if name == "smoothed_pathwise":
+        return pathwise_plan(problem, theta, rows, reverse, smoothing or mjx_adapter.ContactSmoothing(2.0))
     if name == "smoothed":
         return smoothed_plan(problem, theta, rows, sigma, pairs, rng)
     if name == "fd":
@@ -147,10 +189,12 @@ def make_plan(problem, name: str, theta, rows: Rows, sigma: float, pairs: int, r
 
 
 def estimate(problem, name: str, theta, rows: Rows, sigma: float = 0.1, pairs: int = 2, rng=None,
-             primal_via_jvp: bool = False) -> GradResult:
+             primal_via_jvp: bool = False, reverse: bool = False,
+             smoothing: mjx_adapter.ContactSmoothing | None = None) -> GradResult:
     """One gradient estimate (a convenience around :func:`make_plan` and ``execute``)."""
     rng = rng if rng is not None else np.random.default_rng(0)
-    return execute(problem, [make_plan(problem, name, theta, rows, sigma, pairs, rng)], primal_via_jvp)[0]
+    plan = make_plan(problem, name, theta, rows, sigma, pairs, rng, reverse, smoothing)
+    return execute(problem, [plan], primal_via_jvp)[0]
 
 
 def cosine(a, b) -> float:

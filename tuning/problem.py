@@ -26,13 +26,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mjx_push import mjx_adapter, runner, trial
 from mjx_push import pool as trial_pool
-from mjx_push import runner, trial
+from mjx_push import schedule as schedule_mod
 from mjx_push.scenes import surfaces as scene_surfaces
 
+from . import grad_engine
 from . import loss as loss_mod
 from . import params as params_mod
-from mjx_push import schedule as schedule_mod
 
 
 @dataclasses.dataclass
@@ -80,34 +81,42 @@ class Plan:
     theta: np.ndarray  # (N, d)
     rows: Rows
     tangent: np.ndarray | None  # (N, d) for forward-mode rows, None for plain ones
-    finish: Callable  # (Eval, dloss (N,) | None) -> result
+    finish: Callable  # (Eval, dloss (N,) | dloss/dtheta (N, d) | None) -> result
     label: str = ""
+    grad: bool = False  # reverse-mode rows: finish gets each row's dloss/dtheta (N, d)
+    smoothing: mjx_adapter.ContactSmoothing | None = None  # contacts from distance in the derivatives only
+
+
+def _kind(p: Plan, primal_via_jvp: bool) -> str:
+    if p.grad:
+        return "vjp"
+    return "jvp" if (p.tangent is not None or primal_via_jvp) else "primal"
 
 
 def execute(problem, plans: list[Plan], primal_via_jvp: bool = False) -> list:
-    """Evaluate every plan's rows in one primal call and one jvp call; returns each plan's ``finish`` result."""
-    groups = {"primal": [], "jvp": []}
+    """Evaluate every plan's rows in one call per kind (primal, jvp, vjp) and smoothing; returns each plan's
+    ``finish`` result."""
+    groups = {}
     for i, p in enumerate(plans):
-        use_jvp = p.tangent is not None or primal_via_jvp
-        groups["jvp" if use_jvp else "primal"].append(i)
+        groups.setdefault((_kind(p, primal_via_jvp), p.smoothing), []).append(i)
     out = [None] * len(plans)
-    for kind, idx in groups.items():
-        if not idx:
-            continue
+    for (kind, smoothing), idx in groups.items():
         theta = np.concatenate([plans[i].theta for i in idx])
         rows = Rows.concat([plans[i].rows for i in idx])
-        if kind == "jvp":
+        if kind == "vjp":
+            ev, deriv = problem.evaluate_grad(theta, rows, smoothing=smoothing)
+        elif kind == "jvp":
             tan = np.concatenate([plans[i].tangent if plans[i].tangent is not None
                                   else np.zeros_like(plans[i].theta) for i in idx])
-            ev, dcomps = problem.evaluate_jvp(theta, tan, rows)
-            dloss = dcomps @ problem.weights
+            ev, dcomps = problem.evaluate_jvp(theta, tan, rows, smoothing=smoothing)
+            deriv = dcomps @ problem.weights
         else:
-            ev, dloss = problem.evaluate(theta, rows), None
+            ev, deriv = problem.evaluate(theta, rows), None
         o = 0
         for i in idx:
             n = plans[i].rows.n
             sl = slice(o, o + n)
-            d = None if (dloss is None or plans[i].tangent is None) else dloss[sl]
+            d = None if (deriv is None or (kind == "jvp" and plans[i].tangent is None)) else deriv[sl]
             out[i] = plans[i].finish(ev.take(sl), d)
             o += n
     return out
@@ -154,7 +163,11 @@ class Problem:
     def evaluate(self, theta_rows, rows: Rows) -> Eval:
         raise NotImplementedError
 
-    def evaluate_jvp(self, theta_rows, tangent_rows, rows: Rows):
+    def evaluate_jvp(self, theta_rows, tangent_rows, rows: Rows, smoothing=None):
+        raise NotImplementedError
+
+    def evaluate_grad(self, theta_rows, rows: Rows, smoothing=None):
+        """``(Eval, dloss/dtheta (N, d))``: each row's loss gradient by reverse mode."""
         raise NotImplementedError
 
     def evaluate_gains(self, gains, rows: Rows) -> Eval:
@@ -195,38 +208,34 @@ class _Compiled:
         return c(*args)
 
 
+def _compile_options(fast_compile: bool):
+    return FAST_COMPILE_OPTIONS if (fast_compile and jax.default_backend() == "cpu") else None
+
+
 @functools.lru_cache(maxsize=16)
 def compiled_fns(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: bool, x64: bool,
-                 fast_compile: bool = False):
+                 fast_compile: bool = False, smoothing: mjx_adapter.ContactSmoothing | None = None):
     """Jitted ``primal(model, prisms, params, lp)`` and ``jvp(model, prisms, params, gains_tangent, lp)``.
 
     Both are vmapped over the leading trial axis of ``params`` and return per-trial
     loss components ``(N, 5)``, metrics (status, moves, y_targ_mm, distance_mm) and,
-    for ``jvp``, the components' tangents. Cached: problems with the same scene
-    statics and trial configuration share the compiled code.
+    for ``jvp``, the components' tangents (:mod:`~mjx_push.tuning.grad_engine`, with ``smoothing`` in the
+    tangents only). Cached: problems with the same scene statics and trial configuration share the compiled code.
     """
     del x64  # part of the cache key only: float32 and float64 compile separately
-    kw = {"step_fn": schedule_mod.scheduled_step} if scheduled else {}
+    opts = _compile_options(fast_compile)
+    return (_Compiled(grad_engine.primal_program(static, cfg, scheduled), opts),
+            _Compiled(grad_engine.jvp_program(static, cfg, scheduled, smoothing), opts))
 
-    def outputs(model, prisms, p, lp):
-        r, rec = trial.run_trial(model, static, prisms, p, cfg, **kw)
-        comps = loss_mod.trial_components(r, rec, p.gains.stop_radius, cfg.max_moves, lp)
-        met = {"status": r.status, "moves": r.moves, "y_targ_mm": r.y_targ_mm, "distance_mm": r.distance_mm}
-        return comps, met
 
-    def primal(model, prisms, p, lp):
-        return jax.vmap(lambda q: outputs(model, prisms, q, lp))(p)
-
-    def with_jvp(model, prisms, p, gt, lp):
-        def one(q, t):
-            comps, dcomps, met = jax.jvp(lambda g: outputs(model, prisms, q.replace(gains=g), lp), (q.gains,), (t,),
-                                         has_aux=True)
-            return comps, met, dcomps
-
-        return jax.vmap(one)(p, gt)
-
-    opts = FAST_COMPILE_OPTIONS if (fast_compile and jax.default_backend() == "cpu") else None
-    return _Compiled(primal, opts), _Compiled(with_jvp, opts)
+@functools.lru_cache(maxsize=16)
+def reverse_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, scheduled: bool, x64: bool,
+               fast_compile: bool = False, smoothing: mjx_adapter.ContactSmoothing | None = None,
+               checkpoint_steps: bool = False):
+    """Jitted ``grad(model, prisms, params, lp, weights) -> (components, metrics, dloss/dgains)``, reverse mode."""
+    del x64
+    return _Compiled(grad_engine.vjp_program(static, cfg, scheduled, smoothing, checkpoint_steps),
+                     _compile_options(fast_compile))
 
 
 @functools.lru_cache(maxsize=16)
@@ -271,8 +280,9 @@ class MJXProblem(Problem):
         self.jvp_chunk = spec.jvp_chunk
         self.primal_via_jvp = spec.primal_via_jvp
         self.pool_slots = spec.pool_slots
-        #: MJX 3.17's elliptic cone gives NaN forward-mode tangents: pathwise only on the pyramidal cone.
-        self.has_jvp = spec.physics.cone == "pyramidal"
+        #: Derivatives trace through mjx_adapter (finite on either cone), which needs the MJX it was written for.
+        self.has_jvp = self.has_vjp = mjx_adapter.supported()
+        self.checkpoint_steps = False  # reverse mode: also rematerialise each physics step (less memory)
         self.objects = spec.objects()
         self.scenes = [_scene(o, spec.physics, self.x64) for o in self.objects]
         self.lp = loss_mod.LossParams.from_spec(spec.loss, self.dtype)
@@ -322,20 +332,22 @@ class MJXProblem(Problem):
         self._gains_rows = jax.jit(jax.vmap(gfn, in_axes=(None, 0, 0)))
         self._gains_rows_jvp = jax.jit(jax.vmap(
             lambda a, th, t, s: jax.jvp(lambda x: gfn(a, x, s), (th,), (t,)), in_axes=(None, 0, 0, 0)))
+        self._gains_rows_vjp = jax.jit(jax.vmap(
+            lambda a, th, s, ct: jax.vjp(lambda x: gfn(a, x, s), th)[1](ct)[0], in_axes=(None, 0, 0, 0)))
         self.setup_s = time.perf_counter() - t0
         log(f"pool: {len(self.train_ids)} train + {len(self.heldout_ids)} held-out trials of "
             f"{', '.join(names)} placed in {self.setup_s:.1f} s; theta has {self.param.d} coordinates")
 
     # --- evaluation ---------------------------------------------------------------
 
-    def _run(self, gains_rows, rows: Rows, tangents=None):
-        """Score ``rows`` with per-row gains (and gains tangents): chunked calls, one compiled fn per object."""
+    def _run(self, gains_rows, rows: Rows, tangents=None, smoothing=None, reverse: bool = False):
+        """Score ``rows`` with per-row gains: chunked calls, one compiled fn per object. With ``tangents`` also
+        the components' tangents ``(N, K)``; with ``reverse`` each row's dloss/dgains (a gains pytree of rows)."""
         want_tangents = tangents is not None
-        if not want_tangents and self.primal_via_jvp:
+        if not want_tangents and not reverse and self.primal_via_jvp:
             tangents = jax.tree.map(jnp.zeros_like, gains_rows)
         N = rows.n
-        C = self.chunk if tangents is None else self.jvp_chunk
-        K = len(loss_mod.COMPONENTS)
+        C = self.chunk if (tangents is None and not reverse) else self.jvp_chunk
         pending = []
         for oi in range(len(self.objects)):
             sel = np.nonzero(self.obj_of[rows.trial] == oi)[0]
@@ -345,29 +357,44 @@ class MJXProblem(Problem):
                 p = jax.tree.map(lambda x: x[self.local[rows.trial[pad]]], self.pool[oi])
                 g = jax.tree.map(lambda x: x[pad], gains_rows)
                 p = p.replace(gains=g, key=jnp.asarray(rows.key[pad], jnp.uint32))
-                scene = self.scenes[oi]
-                if tangents is None and self.pool_slots:
-                    res = self._run_pool(oi, p)
-                elif tangents is None:
-                    res = self.fns[oi][0](scene.mjx_model, scene.prisms, p, self.lp)
-                else:
-                    gt = jax.tree.map(lambda x: x[pad], tangents)
-                    res = self.fns[oi][1](scene.mjx_model, scene.prisms, p, gt, self.lp)
-                pending.append((part, res))
+                gt = None if tangents is None else jax.tree.map(lambda x: x[pad], tangents)
+                pending.append((part, self._call(oi, p, gt, smoothing, reverse)))
+        K = len(loss_mod.COMPONENTS)
         comps = np.zeros((N, K))
-        dcomps = np.zeros((N, K)) if tangents is not None else None
-        met = {k: np.zeros(N, np.float64) for k in ("status", "moves", "y_targ_mm", "distance_mm")}
+        met = {k: np.zeros(N, np.float64) for k in grad_engine.METRICS}
+        deriv = None
+        if reverse:
+            deriv = jax.tree.map(lambda x: np.zeros((N,) + np.shape(x)[1:]), gains_rows)
+        elif tangents is not None:
+            deriv = np.zeros((N, K))
         for part, res in pending:
             n = len(part)
             comps[part] = np.asarray(res[0], np.float64)[:n]
             for k in met:
                 met[k][part] = np.asarray(res[1][k], np.float64)[:n]
-            if tangents is not None:
-                dcomps[part] = np.asarray(res[2], np.float64)[:n]
+            if reverse:
+                jax.tree.map(lambda out, r: out.__setitem__(part, np.asarray(r, np.float64)[:n]), deriv, res[2])
+            elif tangents is not None:
+                deriv[part] = np.asarray(res[2], np.float64)[:n]
         met["status"] = met["status"].astype(int)
         met["moves"] = met["moves"].astype(int)
         ev = Eval(comps, comps @ self.weights, met)
-        return (ev, dcomps) if want_tangents else ev
+        return (ev, deriv) if (want_tangents or reverse) else ev
+
+    def _call(self, oi: int, p: trial.TrialParams, gt, smoothing, reverse: bool):
+        """One chunk through object ``oi``'s compiled function of the right kind."""
+        scene, spec = self.scenes[oi], self.spec
+        if reverse:
+            fn = reverse_fn(scene.static, self.cfg, self.param.scheduled, self.x64, spec.fast_compile, smoothing,
+                            self.checkpoint_steps)
+            return fn(scene.mjx_model, scene.prisms, p, self.lp, jnp.asarray(self.weights, self.dtype))
+        if gt is None:
+            if self.pool_slots:
+                return self._run_pool(oi, p)
+            return self.fns[oi][0](scene.mjx_model, scene.prisms, p, self.lp)
+        fns = self.fns[oi] if smoothing is None else \
+            compiled_fns(scene.static, self.cfg, self.param.scheduled, self.x64, spec.fast_compile, smoothing)
+        return fns[1](scene.mjx_model, scene.prisms, p, gt, self.lp)
 
     def _run_pool(self, oi: int, p: trial.TrialParams):
         """One chunk's plain objective through the trial pool: ``(components, metrics)`` like the batch's."""
@@ -384,11 +411,19 @@ class MJXProblem(Problem):
         g = self._gains_rows(self.arrays, th, jnp.asarray(rows.set_idx, jnp.int32))
         return self._run(g, rows)
 
-    def evaluate_jvp(self, theta_rows, tangent_rows, rows: Rows):
+    def evaluate_jvp(self, theta_rows, tangent_rows, rows: Rows, smoothing=None):
         th = jnp.asarray(np.asarray(theta_rows), self.dtype)
         tn = jnp.asarray(np.asarray(tangent_rows), self.dtype)
         g, gt = self._gains_rows_jvp(self.arrays, th, tn, jnp.asarray(rows.set_idx, jnp.int32))
-        return self._run(g, rows, gt)
+        return self._run(g, rows, gt, smoothing=smoothing)
+
+    def evaluate_grad(self, theta_rows, rows: Rows, smoothing=None):
+        """``(Eval, dloss/dtheta (N, d))`` by reverse mode: one backward pass a row, for every coordinate."""
+        th = jnp.asarray(np.asarray(theta_rows), self.dtype)
+        s = jnp.asarray(rows.set_idx, jnp.int32)
+        ev, dg = self._run(self._gains_rows(self.arrays, th, s), rows, smoothing=smoothing, reverse=True)
+        dg = jax.tree.map(lambda x: jnp.asarray(x, self.dtype), dg)
+        return ev, np.asarray(self._gains_rows_vjp(self.arrays, th, s, dg), np.float64)
 
     def evaluate_gains(self, gains, rows: Rows) -> Eval:
         """Every row with the same ``gains`` (a ``control.Gains``; scheduled problems: near = far = it)."""
@@ -455,6 +490,9 @@ class ToyProblem(Problem):
 
         self._f = jax.jit(jax.vmap(one))
         self._jvp = jax.jit(jax.vmap(lambda th, tn, s, c, u: jax.jvp(lambda x: one(x, s, c, u), (th,), (tn,))))
+        w = jnp.asarray(self.weights, jnp.float32)
+        self._grad = jax.jit(jax.vmap(lambda th, s, c, u: jax.value_and_grad(
+            lambda x: (lambda v: (v @ w, v))(one(x, s, c, u)), has_aux=True)(th)))
 
     def _metrics(self, comps):
         val = comps[:, 0]
@@ -482,11 +520,19 @@ class ToyProblem(Problem):
         comps = np.asarray(self._f(*self._inputs(theta_rows, rows)), np.float64)[: rows.n]
         return Eval(comps, comps @ self.weights, self._metrics(comps))
 
-    def evaluate_jvp(self, theta_rows, tangent_rows, rows):
+    def evaluate_jvp(self, theta_rows, tangent_rows, rows, smoothing=None):
+        """Forward mode (the toy has no contacts: ``smoothing`` changes nothing)."""
         self.calls += 1
         c, dc = self._jvp(*self._inputs(theta_rows, rows, tangent_rows))
         comps = np.asarray(c, np.float64)[: rows.n]
         return Eval(comps, comps @ self.weights, self._metrics(comps)), np.asarray(dc, np.float64)[: rows.n]
+
+    def evaluate_grad(self, theta_rows, rows, smoothing=None):
+        """Reverse mode (``smoothing`` changes nothing here either)."""
+        self.calls += 1
+        (_, c), g = self._grad(*self._inputs(theta_rows, rows))
+        comps = np.asarray(c, np.float64)[: rows.n]
+        return Eval(comps, comps @ self.weights, self._metrics(comps)), np.asarray(g, np.float64)[: rows.n]
 
     def evaluate_gains(self, gains, rows):
         # "paper" gains of the toy problem: theta = 0.

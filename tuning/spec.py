@@ -11,7 +11,7 @@ values::
     seed: 0                       # master seed: trial pools, per-step batches, perturbations
     precision: float32            # float32 | float64 (jax_enable_x64 for the whole job)
     max_moves: 250                # moves per trial (static: one compile)
-    physics: {}                   # scenario.Physics keys (timestep_s, iterations, cone, ...); pathwise needs cone: pyramidal
+    physics: {}                   # scenario.Physics keys (timestep_s, iterations, cone, ...)
     base_gains: paper             # paper | path to a gains file: the starting point (theta = 0)
 
     train:                        # a scenario group, or a list of them
@@ -49,14 +49,17 @@ values::
            fail_scale_mm: 5.0}
     optimizer: {name: adam, learning_rate: 0.05, clip_norm: 1.0, schedule: cosine, warmup_steps: 0,
                 final_fraction: 0.1, b1: 0.9, b2: 0.999}
-    estimator: {name: auto, sigma: 0.1, pairs: 2}   # auto | pathwise | smoothed | fd
+    estimator: {name: auto, sigma: 0.1, pairs: 2, mode: forward, smoothing_mm: 2.0, smoothing_strength: 0.01}
+      # name: auto | pathwise | smoothed_pathwise | smoothed | fd; mode (pathwise, smoothed_pathwise): forward
+      # (one jvp row per trial and coordinate) | reverse (one backward pass per trial, for every coordinate);
+      # smoothing_mm / smoothing_strength (smoothed_pathwise): width and impedance of contacts from distance
     check: {enabled: true, settings: 3, radius: 0.2, trials: 8, pairs: 8, fd_step: null, fd_step_small: null,
             min_cosine: 0.9, max_rel_error: 0.5, smoothed_min_cosine: 0.5}
     batch_size: 16                # training trials per step (drawn from the train pool)
     steps: 20
     eval_every: 1                 # held-out objective every this many steps
     chunk: 8                      # trials per jitted call (pad to it: one compile); GPU: ~1024-4096
-    jvp_chunk: null               # trials per forward-mode call (default: chunk)
+    jvp_chunk: null               # trials per forward- or reverse-mode call (default: chunk)
     primal_via_jvp: false         # evaluate plain objectives with the jvp function (one compile, slower runs)
     pool_slots: 0                 # > 0: plain objectives run each chunk through this many refilling slots
                                   #   (mjx_push.pool: trials cost the moves they take; ~2.3x on a CPU)
@@ -97,7 +100,8 @@ from mjx_push import schedule as schedule_mod
 
 PRECISIONS = ("float32", "float64")
 TRANSFORMS = ("log", "softplus", "bounded", "identity")
-ESTIMATORS = ("auto", "pathwise", "smoothed", "fd")
+ESTIMATORS = ("auto", "pathwise", "smoothed_pathwise", "smoothed", "fd")
+DERIVATIVE_MODES = ("forward", "reverse")
 OPTIMIZERS = ("adam", "sgd")
 LR_SCHEDULES = ("constant", "cosine", "warmup_cosine")
 SCHEDULE_FIELDS = ("blend_radius_mm", "blend_width_mm")
@@ -259,17 +263,26 @@ class OptimizerSpec:
 
 @dataclasses.dataclass(frozen=True)
 class EstimatorSpec:
-    """The training gradient: ``auto`` (whatever the check supports), ``pathwise``, ``smoothed`` or ``fd``.
+    """The training gradient: ``auto`` (whatever the check supports), ``pathwise``, ``smoothed_pathwise``,
+    ``smoothed`` or ``fd``.
 
     ``sigma``: sd of the Gaussian perturbations of ``theta`` (smoothed) and the
     default finite-difference step; ``pairs``: antithetic pairs per training trial.
+    ``mode``: how pathwise derivatives are taken, ``forward`` or ``reverse`` (about one backward pass per
+    trial whatever the number of coordinates). ``smoothing_mm`` and ``smoothing_strength``: the contacts from
+    distance of ``smoothed_pathwise`` (``mjx_adapter.ContactSmoothing``; derivatives only).
     """
 
     name: str = "auto"
     sigma: float = 0.1
     pairs: int = 2
+    mode: str = "forward"
+    smoothing_mm: float = 2.0
+    smoothing_strength: float = 0.01
 
-    _CHECKS = {"name": ("choice", ESTIMATORS), "sigma": ("num", 0.0, 10.0, True), "pairs": ("int", 1, 4096)}
+    _CHECKS = {"name": ("choice", ESTIMATORS), "sigma": ("num", 0.0, 10.0, True), "pairs": ("int", 1, 4096),
+               "mode": ("choice", DERIVATIVE_MODES), "smoothing_mm": ("num", 0.0, 100.0, True),
+               "smoothing_strength": ("num", 0.0, 0.5, True)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -698,10 +711,6 @@ def parse_spec(d: dict, base_dir: Path | None = None, source: str | None = None)
             where = f"heldout[{i}]" if isinstance(d.get("heldout"), list) else "heldout"
             raise SpecError(f"{where}.seed: {g.seed} is also a train group's seed; held-out draws must differ")
     est = _simple(EstimatorSpec, d.get("estimator"), "estimator")
-    if est.name == "pathwise" and physics.cone != "pyramidal":
-        raise SpecError(f"estimator.name: 'pathwise' needs physics.cone 'pyramidal' (MJX 3.17's elliptic cone gives "
-                        f"NaN forward-mode tangents), got cone {physics.cone!r}; allowed with it: "
-                        f"{[e for e in ESTIMATORS if e != 'pathwise']}")
     chk = _simple(CheckSpec, d.get("check"), "check")
     steps = _int(d.get("steps", 20), "steps", lo=0, hi=1_000_000)
     opt = _simple(OptimizerSpec, d.get("optimizer"), "optimizer")

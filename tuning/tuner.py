@@ -200,8 +200,9 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
         chk = check_mod.run_check(problem, spec, log) if spec.check.enabled else check_mod.unchecked(spec)
         write_json(out / "check.json", chk)
     name = chk["chosen"]
-    if name == "pathwise" and not problem.has_jvp:
-        raise RuntimeError("estimator pathwise: this problem has no forward mode")
+    if name in ("pathwise", "smoothed_pathwise") and not problem.has_jvp:
+        raise RuntimeError(f"estimator {name}: this problem has no derivatives (mjx_adapter refuses this MJX)")
+    derivative = name in ("pathwise", "smoothed_pathwise")
 
     # 2. Training state: fresh or the last checkpoint.
     ckpt = Checkpoints(ck_dir)
@@ -219,7 +220,8 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
     update = _update_fn(spec.optimizer, spec.steps, pp.theta_lo, pp.theta_hi, pp.n_sets)
     ho_rows = problem.rows(problem.heldout_ids)
     rows_per_step = spec.batch_size * (2 * spec.estimator.pairs if name == "smoothed" else
-                                       problem.param.d0 if name == "pathwise" else 2 * problem.param.d0)
+                                       (1 if spec.estimator.mode == "reverse" else problem.param.d0) if derivative
+                                       else 2 * problem.param.d0)
     step_times = [t for t in hist["wall_s"][:step0] if np.isfinite(t)]
     stopped_by_budget = False
     bar = None
@@ -235,7 +237,7 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
             break
         if spec.time_budget_s is not None and step_times:
             t_step = float(np.mean(step_times))
-            c_step = spec.jvp_chunk if (name == "pathwise" or spec.primal_via_jvp) else spec.chunk
+            c_step = spec.jvp_chunk if (derivative or spec.primal_via_jvp) else spec.chunk
             c_final = spec.jvp_chunk if spec.primal_via_jvp else spec.chunk
             chunks_final = math.ceil(2 * ho_rows.n / c_final)
             chunks_step = max(1, math.ceil(rows_per_step / c_step))
@@ -249,7 +251,7 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
         rows = problem.step_rows(step, spec.batch_size)
         rng = np.random.default_rng([spec.seed, 13, step])
         th_np = np.asarray(theta, np.float64)
-        plans = [est.make_plan(problem, name, th_np, rows, spec.estimator.sigma, spec.estimator.pairs, rng)]
+        plans = [est.spec_plan(problem, spec.estimator, name, th_np, rows, rng)]
         do_eval = step % spec.eval_every == 0
         if do_eval:
             plans.append(est.value_plan(th_np, ho_rows, "heldout"))
@@ -257,10 +259,13 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
         g = results[0]
         if fault is not None:
             fault("evaluated", step)
-        grad = jnp.asarray(np.nan_to_num(g.grad), dtype)
+        # rows with non-finite scores or derivatives are already out of the mean (g.n_bad); a coordinate that is
+        # still not finite is zeroed, never stepped on
+        bad_coords = int(np.sum(~np.isfinite(g.grad)))
+        grad = jnp.asarray(np.where(np.isfinite(g.grad), g.grad, 0.0), dtype)
         theta, opt_state = update(grad, opt_state, theta)
         hist["train_value"][step] = g.value
-        hist["grad_norm"][step] = float(np.linalg.norm(g.grad))
+        hist["grad_norm"][step] = float(np.linalg.norm(np.asarray(grad)))
         hist["lr"][step] = float(lr_fn(step))
         if do_eval:
             hist["heldout_value"][step], hist["heldout_reached"][step], hist["heldout_y_targ_mm"][step] = \
@@ -276,6 +281,9 @@ def tune(spec, out_dir, resume: bool = False, problem=None, progress: bool = Tru
         msg = f"step {step + 1}/{spec.steps}: objective {g.value:.3f} ({name})"
         if do_eval:
             msg += f", held-out {hist['heldout_value'][step]:.3f} ({hist['heldout_reached'][step] * 100:.0f} % reached)"
+        if g.n_bad or bad_coords:
+            msg += f", {g.n_bad} non-finite row(s) masked"
+            msg += f", {bad_coords} coordinate(s) zeroed" if bad_coords else ""
         log(msg + f", |g| {hist['grad_norm'][step]:.3g}, {hist['wall_s'][step]:.1f} s")
         if bar is not None:
             post = {"obj": f"{g.value:.3f}"}
