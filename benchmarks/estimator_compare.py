@@ -16,7 +16,8 @@ per-batch cosine with each reference, and cost per gradient (wall seconds after 
 evaluations). Prints JSON (``--out`` writes it):
 
     python benchmarks/estimator_compare.py --batch 2 --batches 3 --moves 6 --fast-compile --out /tmp/ec.json  # CPU
-    python benchmarks/estimator_compare.py --batch 128 512 --batches 8 --moves 250 --chunk 512 --out ec.json  # GPU
+    python benchmarks/estimator_compare.py --batch 64 256 --batches 4 --moves 60 --ref-samples 2 --chunk 1024 \
+        --out ec.json                                                                                     # GPU
 """
 
 from __future__ import annotations
@@ -122,7 +123,8 @@ def summarize(results: list, times: list, refs: dict) -> dict:
     return out
 
 
-def run(args) -> dict:
+def run(args, write=lambda out: None) -> dict:
+    """Every estimator at every batch size; ``write(partial results)`` after the references and each item."""
     K, Bmax = args.batches, max(args.batch)
     problem = problem_mod.MJXProblem(build_spec(args, K * Bmax), log=lambda m: print(m, flush=True))
     ids = problem.train_ids[: K * Bmax]
@@ -131,20 +133,23 @@ def run(args) -> dict:
     theta = np.zeros(problem.param.d)
     all_rows = problem.rows(ids)
     rng = np.random.default_rng([args.seed, 3])
+    h = args.fd_step or args.sigma
+    plans = {"fd": lambda: est.fd_plan(problem, theta, all_rows, h),
+             "fd_smoothed": lambda: smoothed_fd_plan(problem, theta, all_rows, args.sigma, h, args.ref_samples, rng)}
     t = time.perf_counter()
-    refs = dict(zip(("fd", "fd_smoothed"), problem_mod.execute(problem, [
-        est.fd_plan(problem, theta, all_rows, args.fd_step or args.sigma),
-        smoothed_fd_plan(problem, theta, all_rows, args.sigma, args.fd_step or args.sigma, args.ref_samples, rng)])))
+    refs = dict(zip(args.references, problem_mod.execute(problem, [plans[k]() for k in args.references])))
     out = {"coordinates": problem.param.names(), "reference_s": time.perf_counter() - t,
            "references": {k: {"grad": r.grad, "se": r.se, "rows": r.rows, "value": r.value} for k, r in refs.items()},
            "estimators": {}}
     print(json.dumps({"references": out["references"]}, default=_jsonable), flush=True)
+    write(out)
     for B in args.batch:
         batches = [problem.rows(ids[k * B:(k + 1) * B]) for k in range(K)]
         for name in args.estimators:
             res, times = _timed_estimates(problem, name, theta, batches, args)
             out["estimators"].setdefault(str(B), {})[name] = s = summarize(res, times, refs)
             print(json.dumps({"batch": B, "estimator": name, **s}, default=_jsonable), flush=True)
+            write(out)
     return out
 
 
@@ -165,6 +170,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--pairs", type=int, default=4, help="antithetic pairs per trial (smoothed)")
     ap.add_argument("--fd-step", type=float, default=None, help="reference FD step (default: --sigma)")
     ap.add_argument("--ref-samples", type=int, default=4, help="shared eps draws a trial for fd_smoothed")
+    ap.add_argument("--references", nargs="+", default=["fd", "fd_smoothed"], choices=["fd", "fd_smoothed"])
     ap.add_argument("--smoothing-mm", type=float, default=2.0)
     ap.add_argument("--smoothing-strength", type=float, default=0.01)
     ap.add_argument("--precision", default="float32", choices=["float32", "float64"])
@@ -177,12 +183,15 @@ def main(argv=None) -> dict:
         ap.error("--batches: at least 2 (the variance across batches)")
     info = _common.device_info()
     _common.print_device(info)
+    head = {"device": info, "config": vars(args)}
+
+    def write(out):  # after every item, so that a run stopped by a time limit keeps what it measured
+        if args.out:
+            Path(args.out).write_text(json.dumps({**head, **out}, indent=1, default=_jsonable) + "\n")
+
     with jax.enable_x64(args.precision == "float64"):
-        res = {"device": info, "config": vars(args), **run(args)}
-    text = json.dumps(res, indent=1, default=_jsonable)
-    print(text)
-    if args.out:
-        Path(args.out).write_text(text + "\n")
+        res = {**head, **run(args, write)}
+    print(json.dumps(res, indent=1, default=_jsonable))
     return res
 
 

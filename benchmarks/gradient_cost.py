@@ -11,7 +11,7 @@ persistent compilation cache of ``benchmarks/_common.py`` may hold the programs)
 with ``--out``):
 
     python benchmarks/gradient_cost.py --batch 2 --moves 4 --out /tmp/gradient_cost_cpu.json        # CPU, tiny
-    python benchmarks/gradient_cost.py --batch 256 --moves 250 --checkpoint-steps --out gradient_cost.json  # GPU
+    python benchmarks/gradient_cost.py --batch 256 --moves 60 --checkpoint-steps --out gradient_cost.json   # GPU
 """
 
 from __future__ import annotations
@@ -42,9 +42,9 @@ def _flat_index(field, channel) -> int:
     return schedule.field_offset(field) + (0 if channel is None else channel)
 
 
-def _median_time(fn, reps: int):
-    """``(median seconds of reps calls, last output)`` after one warm call."""
-    out = _common.block(fn())
+def _median_time(fn, reps: int, warm: bool = True):
+    """``(median seconds of reps calls, last output)``, after one untimed call if ``warm``."""
+    out = _common.block(fn()) if warm else None
     times = []
     for _ in range(reps):
         t = time.perf_counter()
@@ -94,14 +94,16 @@ def measure(args) -> dict:
     t_rev, (comps, _, dg) = _median_time(lambda: r_c(*r_args), args.repeat)
     out["device_peak_bytes_after_reverse"] = _device_peak()
     g_rev = np.asarray(jax.vmap(schedule.gains_to_flat)(dg), np.float64).mean(0)
+    # forward mode: one call per entry, each timed once; a gradient over the first n entries costs their sum
+    t_entry, g_fwd_all = [], []
+    for j in range(max(args.gains)):
+        tj = tangent(j)
+        t, res = _median_time(lambda: f_c(scene.mjx_model, scene.prisms, params, tj, lp), args.repeat, warm=j == 0)
+        t_entry.append(t)
+        g_fwd_all.append(float(np.mean(np.asarray(res[2], np.float64) @ np.asarray(w, np.float64))))
     rows = []
     for n in args.gains:
-        t_fwd, g_fwd = 0.0, np.zeros(n)
-        for j in range(n):
-            tj = tangent(j)
-            t, res = _median_time(lambda: f_c(scene.mjx_model, scene.prisms, params, tj, lp), args.repeat)
-            t_fwd += t
-            g_fwd[j] = float(np.mean(np.asarray(res[2], np.float64) @ np.asarray(w, np.float64)))
+        t_fwd, g_fwd = float(np.sum(t_entry[:n])), np.asarray(g_fwd_all[:n])
         g_r = g_rev[[_flat_index(*ENTRIES[j]) for j in range(n)]]
         rows.append({"free_gains": n, "forward_s": t_fwd, "reverse_s": t_rev, "forward_over_reverse": t_fwd / t_rev,
                      "reverse_vs_forward_rel_error": float(np.linalg.norm(g_r - g_fwd) / max(np.linalg.norm(g_fwd),
@@ -120,7 +122,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--batch", type=int, default=2, help="trials per gradient")
     ap.add_argument("--moves", type=int, default=4, help="max_moves of each trial")
     ap.add_argument("--gains", type=int, nargs="+", default=[1, 2, 4, 8, 16, 28], help="numbers of free entries")
-    ap.add_argument("--repeat", type=int, default=1, help="timed calls per measurement (median), after a warm call")
+    ap.add_argument("--repeat", type=int, default=1, help="timed calls per measurement (median)")
     ap.add_argument("--checkpoint-steps", action="store_true", help="reverse mode: rematerialise each physics step")
     ap.add_argument("--out", default=None, help="JSON file to write")
     ap.add_argument("--precision", default="float32", choices=["float32", "float64"])
