@@ -11,7 +11,7 @@ import importlib
 import logging
 import sys
 
-from mjx_push import determinism, mjx_adapter, validation
+from mjx_push import determinism, quiet, validation
 from mjx_push.engine import cache as compile_cache
 from mjx_push.viz import gl
 
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         argv = argv[1:]
     name = argv[0] if argv else "mjx-push"
     if name not in LIGHT_COMMANDS:
-        mjx_adapter.import_mjx_quietly()
+        quiet.import_mjx()
     try:
         if deterministic or determinism.requested():
             determinism.enable()

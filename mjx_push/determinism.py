@@ -59,5 +59,8 @@ def enable() -> None:
 
 
 def _backend_started() -> bool:
-    xb = sys.modules.get("jax._src.xla_bridge")
-    return bool(xb is not None and xb.backends_are_initialized())
+    if "jax" not in sys.modules:  # no backend without jax, and nothing here imports it
+        return False
+    from mjx_push import mjx_adapter  # noqa: PLC0415 - only where jax is imported already
+
+    return mjx_adapter.backends_started()

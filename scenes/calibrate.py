@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from mjx_push import mjx_adapter
 from mjx_push.physics import Physics
 from mjx_push.scenes import builder, footprint
 
@@ -192,7 +193,7 @@ def _mjx_rollout():
             travel = jnp.maximum(0, k - n_settle + 1) * dt * speed / 1000.0
             d = d.replace(mocap_pos=d.mocap_pos.at[mocap_id].set(start + travel * axis))
             d = mjx.step(mx, d)
-            c = d._impl.contact
+            c = mjx_adapter.contacts(d)
             on_obj = jnp.isin(c.geom, obj_geoms).any(1)
             tip = on_obj & (c.geom == tip_geom).any(1)
             surf = on_obj & (c.geom == surf_geom).any(1)

@@ -34,6 +34,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from mjx_push import mjx_adapter
 from mjx_push.physics import Physics
 from mjx_push.scenes import builder, catalog
 from mjx_push.scenes import objects as objects_mod
@@ -115,12 +116,10 @@ def _compute_every_frame(model: mujoco.MjModel, b: int) -> None:
 
 def _hulls(own: mujoco.MjModel, geoms: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
     """``(faces, face normals)`` of the convex hull MJX builds for each mesh geom (``mjx.put_model``'s)."""
-    from mujoco.mjx._src import mesh as mjx_mesh
-
     out = []
     for g in geoms:
-        c = mjx_mesh.convex(own, int(own.geom_dataid[g]))
-        out.append((np.asarray(c.face, np.float64), np.asarray(c.face_normal, np.float64)))
+        face, normal = mjx_adapter.mesh_hull(own, int(own.geom_dataid[g]))
+        out.append((np.asarray(face, np.float64), np.asarray(normal, np.float64)))
     return out
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import frames
+from mjx_push import frames, mjx_adapter
 from mjx_push.physics import Physics
 from mjx_push.scenes import builder, catalog, export, footprint, objects, surfaces
 from mjx_push.scenes.catalog import BUILTIN_OBJECTS
@@ -357,7 +357,7 @@ def _run_mjx(mx, d0, traj, tip_geom, obj_geoms):
     def body(d, p):
         d = d.replace(mocap_pos=d.mocap_pos.at[0].set(p))
         d = mjx.step(mx, d)
-        c = d._impl.contact
+        c = mjx_adapter.contacts(d)
         tip = (c.geom == tip_geom).any(1) & jnp.isin(c.geom, obj_geoms).any(1)
         return d, (d.qpos, jnp.max(jnp.where(tip, -c.dist, 0.0)))
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import contact, engine, trial
+from mjx_push import contact, engine, mjx_adapter, trial
 from mjx_push.physics import Physics
 from mjx_push.reproduce import cli as rcli
 from mjx_push.reproduce import units
@@ -91,7 +91,7 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
         rows = all_union.rows[name]
         prisms = [i for i, p in enumerate(spec.parts) if not isinstance(p, objects.Cylinder)]
         cyls = [i for i, p in enumerate(spec.parts) if isinstance(p, objects.Cylinder)]
-        hulls = mjx.put_model(own)._impl.mesh_convex
+        hulls = mjx_adapter.mesh_convex(mjx.put_model(own))
         for k, g in enumerate(slots):
             part = (prisms + [None] * (2 - len(prisms)))[k] if k < 2 else (cyls + [None])[0]
             if part is None:

@@ -17,7 +17,6 @@ import sys
 import warnings
 from pathlib import Path
 
-from mjx_push import mjx_adapter
 
 ENV = "MJX_PUSH_CACHE_DIR"
 DEFAULT_DIR = Path("~/.cache/mjx_push/jax")
@@ -74,7 +73,7 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
 
     for k, v in settings.items():
         jax.config.update(k, v)
-    mjx_adapter.reset_compilation_cache()  # an earlier compilation may have set the cache up without a folder
+    _reset()  # an earlier compilation may have set the cache up without a folder
     return d
 
 
@@ -83,4 +82,13 @@ def disable() -> None:
     import jax  # lazily, as in enable()
 
     jax.config.update("jax_compilation_cache_dir", None)
-    mjx_adapter.reset_compilation_cache()
+    _reset()
+
+
+def _reset() -> None:
+    """Make JAX re-read its cache settings (``jax.experimental.compilation_cache``'s reset, where it exists)."""
+    from jax.experimental.compilation_cache import compilation_cache  # noqa: PLC0415 - only once jax is imported
+
+    reset = getattr(compilation_cache, "reset_cache", None)
+    if reset is not None:
+        reset()

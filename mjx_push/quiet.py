@@ -1,0 +1,14 @@
+"""MJX's import-time prints (the optional Warp backend it cannot find) kept off stdout, so that commands whose
+stdout is their output (``mjx-push check``) stay clean."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import io
+
+
+def import_mjx() -> None:
+    """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        importlib.import_module("mujoco.mjx")
