@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import control, mjx_adapter, runner, trial
+from mjx_push import control, engine, mjx_adapter, randomize, trial
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects
+from mjx_push.scenes import catalog
 
 GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
 sys.path.insert(0, str(GOLDEN_DIR))
@@ -115,8 +115,8 @@ def test_trials_traced_with_the_patch_are_bit_identical_to_unpatched_mjx(name, f
     inside the adapter: same statuses, moves, y_targ and final poses to the bit. ``hexagon_convex`` (a convex and a
     concave trial) also runs the solver's fixed-trip loop of the reverse-mode programs in place of its while loop."""
     obj, specs, seed = specs_of(name)
-    scene = runner.build_scene(objects.get_object(obj))
-    params = runner.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
+    scene = engine.build_scene(catalog.get_object(obj))
+    params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
     one = mjx_adapter.traced_with(lambda m, pr, p: trial.run_trial(m, scene.static, pr, p, cfg)[0],
                                   fixed_iterations=fixed)
