@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import perception
+from mjx_push import paper, perception
 from mjx_push.tactile import cnn, pipeline
 from mjx_push.tactile import preprocess as pre
 from mjx_push.tactile.train import load_checkpoint
@@ -87,7 +87,7 @@ class OraclePerception:
     def __init__(self, camera, params=None, noise_scale: float = 1.0, seed: int = 0):
         self.camera = camera
         self.params = params or pre.PreprocessParams()
-        self.sd = np.asarray(perception.PAPER_CNN_MAE, np.float64) * perception.MAE_TO_SD * float(noise_scale)
+        self.sd = np.asarray(paper.CNN_MAE, np.float64) * perception.MAE_TO_SD * float(noise_scale)
         self.seed = int(seed)
         self._rng = np.random.default_rng(seed)
 

@@ -15,8 +15,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-#: The paper's held-back test MAE of its pose CNN: z [mm], alpha [deg], beta [deg].
-PAPER_CNN_MAE = (0.1, 0.39, 0.34)
+from mjx_push import geometry
+from mjx_push.paper import CNN_MAE
+
+#: A zero-mean Gaussian's sd from its mean absolute error.
 MAE_TO_SD = math.sqrt(math.pi / 2)
 
 
@@ -28,7 +30,7 @@ class OracleNoise:
 
     @classmethod
     def paper(cls, scale=1.0) -> "OracleNoise":
-        return cls(jnp.asarray(PAPER_CNN_MAE, jnp.float32) * MAE_TO_SD * scale)
+        return cls(jnp.asarray(CNN_MAE, jnp.float32) * MAE_TO_SD * scale)
 
 
 def cnn_factory(estimate):
@@ -44,8 +46,6 @@ def cnn_factory(estimate):
         del params
 
         def perceive(contact_true, T_BS, T_BO, key):
-            from mjx_push import geometry
-
             T_OS = geometry.compose(geometry.inverse(T_BO), T_BS)
             zab = estimate(state, T_OS, prisms, jnp.zeros(2, T_BS.dtype), key)
             zero = jnp.zeros((), contact_true.dtype)

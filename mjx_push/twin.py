@@ -9,10 +9,12 @@ cross-check of the MJX trial.
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_push import trial
+from mjx_push import contact, control, perception, surface_follow, trial
 from mjx_push.motion import free_body_matrix_mm, waypoints
 
 
@@ -92,11 +94,6 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
     and CoM applied here; the surface must already be set). Returns
     ``(status, moves, y_targ_mm, distance_mm)`` with ``trial`` status codes.
     """
-    import jax
-    import jax.numpy as jnp
-
-    from mjx_push import contact, control, perception, surface_follow
-
     step_fn = step_fn or jax.jit(control.step)
     contact_fn = contact_fn or jax.jit(lambda T, O, pr: contact.contact_pose(T, O, pr)[0])
     noise_fn = noise_fn or jax.jit(perception.oracle)

@@ -348,7 +348,7 @@ def build_model(obj, surface, physics: Physics = Physics(), also=(), visuals: bo
 
 def with_surface(mjx_model, surface):
     """An MJX model with its heightfield replaced by ``surface`` (same compiled structure, no recompile)."""
-    import jax
+    import jax  # noqa: PLC0415 - the C MuJoCo workers that import the builder never load JAX
 
     old = mjx_model.hfield_data
     # Same dtype and placement (committed, like mjx.put_model's arrays) so that

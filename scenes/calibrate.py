@@ -25,8 +25,11 @@ import datetime
 import platform
 from dataclasses import dataclass
 
+import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
+from mujoco import mjx
 
 from mjx_push import mjx_adapter
 from mjx_push.physics import Physics
@@ -184,9 +187,6 @@ def turn_c(obj="blue_square", offset_mm=10.0, options=Physics(), speed_mm_s=67.0
 
 def _mjx_rollout():
     """``jit(run)(mx, start, axis, n_settle, speeds)``: the push protocol in MJX, vmapped over speeds."""
-    import jax
-    import jax.numpy as jnp
-    from mujoco import mjx
 
     def run(mx, start, axis, speed, n_settle, n_total, dt, mocap_id, tip_geom, surf_geom, obj_geoms, qvel_adr):
         def body(d, k):
@@ -221,8 +221,6 @@ def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics
     share one compile. For the rest protocol the tip stays 5 mm back
     (``speed = 0``) and the drift is measured over ``hold_s`` after ``settle_s``.
     """
-    import jax.numpy as jnp
-    from mujoco import mjx
 
     roll = _mjx_rollout()
     pushes, rests = [], {}

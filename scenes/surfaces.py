@@ -187,7 +187,7 @@ def height_mm(surface, y_w, z_w) -> np.ndarray:
 
 def height_mm_jnp(surface, y_w, z_w):
     """:func:`height_mm` in ``jax.numpy`` (jit/vmap/grad friendly; ``surface`` is static)."""
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # noqa: PLC0415 - NumPy set-up and C MuJoCo workers import surfaces without JAX
 
     z_w = jnp.asarray(z_w)
     if not jnp.issubdtype(z_w.dtype, jnp.floating):
@@ -232,7 +232,7 @@ def tip_clearance_mm(surface, x_w, y_w, z_w, radius_mm: float = 20.0):
 
 def tip_clearance_mm_jnp(surface, x_w, y_w, z_w, radius_mm: float = 20.0):
     """:func:`tip_clearance_mm` in ``jax.numpy`` (``surface`` is static)."""
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # noqa: PLC0415 - NumPy set-up and C MuJoCo workers import surfaces without JAX
 
     z_w = jnp.asarray(z_w)
     if not jnp.issubdtype(z_w.dtype, jnp.floating):

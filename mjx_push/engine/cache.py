@@ -17,7 +17,6 @@ import sys
 import warnings
 from pathlib import Path
 
-
 ENV = "MJX_PUSH_CACHE_DIR"
 DEFAULT_DIR = Path("~/.cache/mjx_push/jax")
 OFF_WORDS = frozenset({"off", "0", "false", "no", "none", ""})
@@ -69,7 +68,7 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
         for k, v in settings.items():
             os.environ[k.upper()] = str(v).lower() if isinstance(v, bool) else str(v)
         return d
-    import jax  # only where the caller has imported it already (above): the cache needs no JAX import of its own
+    import jax  # noqa: PLC0415 - only once the caller imported it (above): the cache imports no JAX itself
 
     for k, v in settings.items():
         jax.config.update(k, v)
@@ -79,7 +78,7 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
 
 def disable() -> None:
     """Turn the persistent cache off for the rest of the process."""
-    import jax  # lazily, as in enable()
+    import jax  # noqa: PLC0415 - lazily, as in enable()
 
     jax.config.update("jax_compilation_cache_dir", None)
     _reset()

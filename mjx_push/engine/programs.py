@@ -17,7 +17,7 @@ from mjx_push.engine import pool as pool_mod
 @functools.lru_cache(maxsize=1)
 def cnn():
     """``(estimator, weights, meta)`` of the shipped tactile CNN, loaded once."""
-    from mjx_push.tactile import pipeline
+    from mjx_push.tactile import pipeline  # noqa: PLC0415 - Flax and Orbax load only for the CNN
 
     graphdef, state, meta = pipeline.load_default()
     return pipeline.make_estimator(graphdef, meta), state, meta

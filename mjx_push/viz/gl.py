@@ -49,7 +49,7 @@ def _fix(backend: str) -> str:
 
 def make_renderer(model, height: int, width: int):
     """A ``mujoco.Renderer`` of ``height x width`` pixels, or :class:`GLUnavailable` saying why and what to do."""
-    import mujoco  # here, not at the top: select_backend must be able to run before mujoco is imported
+    import mujoco  # noqa: PLC0415 - select_backend must be able to run before mujoco is imported
 
     backend = os.environ.get("MUJOCO_GL", "glfw").lower()
     if not hasattr(mujoco, "Renderer"):  # the back end's GL library failed to load when mujoco was imported
