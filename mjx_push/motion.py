@@ -1,6 +1,6 @@
 """Smooth straight robot moves as mocap waypoints, in NumPy (no JAX: C MuJoCo twins and CPU worker processes).
 
-The NumPy twin of ``trial._waypoints``: the same cosine speed profile and the
+The NumPy twin of ``tap.waypoints``: the same cosine speed profile and the
 same normalised linear quaternion blend, so a C MuJoCo scene driven by these
 waypoints plays the MJX trial's moves step for step.
 """
