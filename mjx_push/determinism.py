@@ -3,10 +3,8 @@
 On the CPU a seed gives the same trials bit for bit. On a GPU, XLA's
 scatter-adds and reductions sum in no fixed order, and a contact-rich push
 amplifies the last-bit differences: two runs of one command part by
-millimetres trial by trial (256 trials on an H100 moved their final object
-poses by 1.7 mm on average, ``benchmarks/RESULTS.md``). XLA's
-``--xla_gpu_deterministic_ops=true`` fixes the order; on that H100 it made
-the repeat bit for bit and the batch 1.8x slower.
+millimetres trial by trial. XLA's ``--xla_gpu_deterministic_ops=true`` fixes
+the order, at a price in speed (``benchmarks/RESULTS.md`` has both figures).
 
 Turn it on with ``mjx-push --deterministic COMMAND ...`` or
 ``MJX_PUSH_DETERMINISTIC=1``; call :func:`enable` before jax creates its

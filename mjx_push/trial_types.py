@@ -49,7 +49,7 @@ class TrialConfig:
     left_surface_margin_mm: float = 30.0
     #: The paper's assumption that the tip moves parallel to the surface (:mod:`mjx_push.surface_follow`):
     #: every commanded pose keeps the start's height above the surface. False: tactile servoing alone sets
-    #: the height (the tip sank ~16 mm towards the convex foam over a push; results before 2026-12-15).
+    #: the height (the tip then sinks towards the convex foam over a push).
     follow_surface: bool = True
 
 

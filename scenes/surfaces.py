@@ -13,8 +13,8 @@ is 45 mm higher at the edges than at the centre. Everything else is assumed:
   former the height holds its edge value (convex: the flat table level;
   concave: the rim, 45 mm up). The length is calibrated, not given: it is
   where Table 1's gains give the real robot's curved results in simulation
-  (``benchmarks/sheet_calibration.py``; ``benchmarks/RESULTS.md``, *The bent
-  sheet's length, calibrated*). Until 2026-12-22 it was an assumed 600 mm;
+  (``benchmarks/sheet_calibration.py``; ``benchmarks/results/HISTORY.md``, *The bent
+  sheet's length, calibrated*). An earlier, assumed length was 600 mm;
   ``SurfaceSpec(kind, half_span_mm=300)`` is that surface;
 * the planar surface lies at work ``x = SURFACE_LEVEL_W_MM = -25`` mm, so the
   20 mm tip centred at the work origin clears it by 5 mm;
@@ -54,7 +54,7 @@ WORK_AREA_CENTRE_YZ_MM = (100.0, 200.0)
 #: Paper: convex rises / concave edges rise 45 mm.
 PAPER_SAGITTA_MM = 45.0
 #: Half-length of the bent sheet along work z, mm: calibrated (a 700 mm sheet: Table 1's gains give the paper's
-#: convex and concave means there, ``benchmarks/sheet_calibration.py``); the assumed 600 mm sheet before 2026-12-22.
+#: convex and concave means there, ``benchmarks/sheet_calibration.py``); an assumed 600 mm sheet before the calibration.
 DEFAULT_HALF_SPAN_MM = 350.0
 
 #: Heightfield coverage in work coordinates (mm): 800 x 800 mm around the work area.

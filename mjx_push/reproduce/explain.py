@@ -227,12 +227,11 @@ def surface_note(t: dict, kind: str) -> str:
             f"that rises {spec.sagitta_mm:.0f} mm ({rise}), {slope:.1f} deg steep at the target"
             + ("" if calibrated else " (sheet length set by --sheet-length)") + ". "
             + ("The paper does not give the sheet's length: it is calibrated, the length at which Table 1's gains give "
-               "the real robot's convex and concave means (`benchmarks/sheet_calibration.py`; `benchmarks/RESULTS.md`, "
+               "the real robot's convex and concave means (`benchmarks/sheet_calibration.py`; `benchmarks/results/HISTORY.md`, "
                "*The bent sheet's length, calibrated*). " if calibrated else "")
             + f"By start: {', '.join(parts) or 'n/a'}. The diagonal approaches (starts 1 and 3) cross that slope near "
-            "the target, and the error grows with it: on the 600 mm sheet assumed before the calibration, Table 1's "
-            "gains gave 9.0-9.4 mm convex and 6.0-6.4 mm concave (`benchmarks/RESULTS.md`, *The curved surfaces "
-            "against the bent sheet's length*).")
+            "the target, and the error grows with it (`benchmarks/results/HISTORY.md`, *The curved surfaces against the "
+            "bent sheet's length*).")
 
 
 def explain_facets(t: dict) -> list:
