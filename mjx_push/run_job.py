@@ -7,7 +7,7 @@ import time
 import jax
 import numpy as np
 
-from mjx_push import determinism, engine, plots, results, trial
+from mjx_push import determinism, engine, plots, results, target_pose, trial
 from mjx_push.engine.options import RunOptions
 from mjx_push.scenario import Scenario
 from mjx_push.viz import html as report_html
@@ -36,6 +36,7 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
     summary["xla_deterministic_ops"] = determinism.active()
     summary["engine"] = run.stats
     cells = sc.cells()
+    trials, summary = target_pose.scored(sc, run.results, results.per_trial(run.results, cells), summary)
     with results.staged_dir(out, OUTPUTS) as tmp:
         doc = {
             "scenario": sc.name,
@@ -46,7 +47,7 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
             "perception": sc.perception,
             "seed": sc.seed,
             "summary": summary,
-            "trials": results.per_trial(run.results, cells),
+            "trials": trials,
             "replay": trial_record.scene_record(sc),
         }
         results.write_json(tmp / "results.json", doc)
@@ -65,4 +66,5 @@ def format_summary(summary: dict) -> str:
     m, s = summary["y_targ_mean_mm"], summary["y_targ_sd_mm"]
     acc = f"{m:.2f} ± {s:.2f} mm" if m is not None else "n/a"
     counts = ", ".join(f"{k} {v}" for k, v in summary["status_counts"].items() if v and k != trial.STATUS_NAMES[0])
-    return f"y_targ {acc} over reached trials; success {summary['success_rate'] * 100:.1f} % ({counts})"
+    line = f"y_targ {acc} over reached trials; success {summary['success_rate'] * 100:.1f} % ({counts})"
+    return line + (f"\n{target_pose.format_scores(summary['target_pose'])}" if "target_pose" in summary else "")

@@ -10,6 +10,7 @@ Example (every key but ``object`` optional; defaults are the paper's Experiment 
     #  object: {name: can, radius_mm: 33, height_mm: 120, mass_kg: 0.2, friction: 0.4}
     start: [0, 0, 0, 0, 0, 0]       # sensor start, work frame (mm, deg); (y, z) on the foam:
     target: [0, 200, 400, 0, 0, 0]  #   y in [-300, 500], z in [-200, 600] mm (scenes.surfaces.surface_extent)
+    target_heading_deg: 45          # optional: the object's goal heading, scored at the end (mjx_push.target_pose)
     placement: face                 # face | corner | yaw
     contact_offset_mm: [-10, 0, 10] # a number or a list (a grid with the angles)
     contact_angle_deg: 0            # a number or a list
@@ -160,6 +161,9 @@ class Scenario(Strict):
     object: scene_objects.ObjectSpec
     start: Vec6 = paper.STARTS_W["start1"]
     target: Vec6 = paper.TARGET_W
+    #: The object's goal heading (deg, as the trial records' ``object_heading_deg``): scores each trial's final
+    #: yaw error, goal distance and Push-T coverage (``mjx_push.target_pose``); None: not scored.
+    target_heading_deg: F32 | None = Field(None, ge=-180.0, le=180.0)
     placement: Literal["face", "corner", "yaw"] = "face"
     contact_offset_mm: Numbers = (0.0,)
     contact_angle_deg: Numbers = (0.0,)

@@ -47,6 +47,11 @@ RUN_COLUMNS = (
     Column("distance_mm", "final distance mm", 1), Column("moves", "moves"),
     Column("contact_offset_mm", "offset mm", 1), Column("contact_angle_deg", "angle deg", 1),
 )
+#: A run's trial columns when its scenario has a target heading (``mjx_push.target_pose``).
+TARGET_POSE_COLUMNS = (
+    Column("yaw_error_deg", "yaw error deg", 1), Column("object_goal_mm", "object to goal mm", 1),
+    Column("coverage", "coverage", 3),
+)
 
 
 def environment() -> jinja2.Environment:
@@ -184,10 +189,11 @@ def run_context(folder, doc: dict) -> dict:
     for r in rows:
         cells.setdefault((r.get("contact_offset_mm"), r.get("contact_angle_deg")), []).append(r)
     entries = []
+    columns = RUN_COLUMNS + (TARGET_POSE_COLUMNS if rows and "coverage" in rows[0] else ())
     for (o, a), rs in cells.items():
         title = f"offset {o:g} mm, angle {a:g} deg" if o is not None else "all trials"
-        trials = [_trial_entry(r, RUN_COLUMNS, _video(folder, trial_record.video_stem("", r["trial"]))) for r in rs]
-        entries.append({"title": title, "summary": _summary_text(_run_summary(rs)), "columns": RUN_COLUMNS,
+        trials = [_trial_entry(r, columns, _video(folder, trial_record.video_stem("", r["trial"]))) for r in rs]
+        entries.append({"title": title, "summary": _summary_text(_run_summary(rs)), "columns": columns,
                         "trials": trials, "open": True})
     s = tables.summary_cells(_run_summary(rows))
     figs = [{"src": "trajectories.png", "caption": "sensor (solid) and object (dashed) paths from above"}] \
