@@ -1,8 +1,7 @@
-"""Objects of your own simulate: the T block, an L shape and a mesh object each build a scene, are placed in front
-of the tip and pushed in MJX on the CPU; the decomposed objects' contact distance is the footprint's true
-distance (shapely)."""
+"""Objects of your own in the contact model: the decomposed objects' contact distance is the footprint's true
+distance (shapely), the face placement meets the true outline, and the figures draw it (their pushes in MJX:
+``tests/test_object_scenarios.py``)."""
 
-import dataclasses
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -10,17 +9,13 @@ import numpy as np
 import pytest
 import shapely
 
-from mjx_push import contact, control, engine, placement, randomize, trial
-from mjx_push.scenario import Randomization
+from mjx_push import contact, placement, randomize
 from mjx_push.scenes import objects
 from mjx_push.scenes.object_files import object_from_mapping
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
 #: The float32 SDF against shapely's float64 distance, for points up to ~150 mm out.
 SDF_ATOL_MM = 2e-3
-PUSH_MOVES = 10
-#: After 10 moves (10 mm forward, 5 mm back each) the pushed object has moved along the push, not stayed put.
-MIN_PUSH_MM = 15.0
 
 
 def example(name):
@@ -67,29 +62,6 @@ def test_face_placement_meets_the_true_outline():
     back_x = np.asarray(spec.parts[0].vertices_mm)[:, 0].min()
     np.testing.assert_allclose(tip_obj[0], back_x - 20.5, atol=0.05)  # 20 mm tip + the 0.5 mm gap, off the back
     assert abs(tip_obj[1]) < 0.05
-
-
-@pytest.fixture(scope="module")
-def cfg():
-    return dataclasses.replace(trial.TrialConfig(), max_moves=PUSH_MOVES)
-
-
-@pytest.mark.parametrize("name", ["t_block", "l_shape", "l_bracket"])
-def test_pushes_in_mjx(name, cfg):
-    spec = example(name)
-    scene = engine.build_scene(spec)
-    specs = [randomize.TrialSpec("planar", (0, 0, 0, 0, 0, 0), (0, 200, 400, 0, 0, 0), placement.Placement("face"))]
-    params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), 0)
-    out = engine.run_trials(scene, params, cfg, engine.RunOptions(layout="batch", progress=False))
-    res, rec = out.results, out.records
-    assert res["status"][0] in (trial.RUNNING, trial.MAX_MOVES, trial.REACHED), trial.STATUS_NAMES[res["status"][0]]
-    assert np.all(np.isfinite(rec["object_pos_w"]))
-    act = rec["active"][0]
-    depth = rec["contact_true"][0, act, 0]
-    assert np.mean(depth > 0) > 0.8, depth  # the tip stays on the object
-    path = rec["object_pos_w"][0, act]
-    travel = np.linalg.norm(path[-1, 1:] - path[0, 1:])  # in the surface plane (work y, z)
-    assert travel > MIN_PUSH_MM, travel
 
 
 def test_trajectory_plot_draws_the_true_outline():
