@@ -69,7 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="YAML",
                    help="robot config (hardware/configs/ur5_tactip.yaml): frames, TCP, speeds, safety limits; "
                         "--robot IP overrides its ip")
-    p.add_argument("--object", default="blue_square", help="--robot sim: the built-in object to push")
+    p.add_argument("--object", default="blue_square",
+                   help="--robot sim: the object to push: a built-in name or an object file, as a scenario's "
+                        "object: names it (e.g. scenes/examples/objects/t_block.yaml; docs/objects.md)")
     p.add_argument("--placement", default="face", choices=("face", "corner", "yaw"),
                    help="--robot sim: object placement")
     p.add_argument("--offset-mm", type=float, default=0.0, help="--robot sim: contact offset (mm)")
@@ -157,14 +159,18 @@ def _camera_arg(args, sim: bool) -> str:
 def _sim_rig(args, start_w, config: DeployConfig, cnn, desc: dict):
     """``--robot sim``: the twin's robot and TacTip (rendered as the checkpoint's training images were)."""
     # MuJoCo's twin and MJX (which warns on import about GPU back ends it lacks) load only for --robot sim
-    from mjx_push.hardware.sim_robot import SimRobot, SimTacTip, build_push_twin  # noqa: PLC0415 - only for --robot sim
+    from mjx_push.hardware import sim_robot  # noqa: PLC0415 - only for --robot sim
 
-    tw, scene, _, _ = build_push_twin(args.object, start_w, Placement(args.placement, args.offset_mm,
-                                                                     args.angle_deg), config.approach_lift_mm)
-    robot = SimRobot(tw)
-    camera = SimTacTip(tw, scene.prisms, cnn.render_cfg if cnn is not None else None, seed=args.seed)
-    desc["sim"] = {"object": args.object, "placement": args.placement, "offset_mm": args.offset_mm,
-                   "angle_deg": args.angle_deg, "seed": args.seed}
+    try:
+        spec = sim_robot.push_object(args.object)
+    except ValueError as e:
+        raise ConfigError(f"--object: {str(e).removeprefix('object: ')}") from None
+    where = Placement(args.placement, args.offset_mm, args.angle_deg)
+    tw, scene, _, _ = sim_robot.build_push_twin(spec, start_w, where, config.approach_lift_mm)
+    robot = sim_robot.SimRobot(tw)
+    camera = sim_robot.SimTacTip(tw, scene.prisms, cnn.render_cfg if cnn is not None else None, seed=args.seed)
+    desc["sim"] = {"object": spec.name, "object_arg": args.object, "placement": args.placement,
+                   "offset_mm": args.offset_mm, "angle_deg": args.angle_deg, "seed": args.seed}
     return robot, camera
 
 

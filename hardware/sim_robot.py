@@ -19,7 +19,8 @@ import numpy as np
 from mjx_push import contact, engine, frames, geometry, trial, twin
 from mjx_push import placement as placement_mod
 from mjx_push.hardware.robot import Robot, RobotDisconnected
-from mjx_push.scenes import catalog
+from mjx_push.scenes import object_files
+from mjx_push.scenes import objects as scene_objects
 from mjx_push.tactile import render
 
 
@@ -155,9 +156,18 @@ def lifted(T_base_sensor, lift_mm: float, work_frame=None) -> np.ndarray:
     return T
 
 
-def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
+def push_object(obj) -> scene_objects.ObjectSpec:
+    """The object a sim robot pushes: an ``ObjectSpec``, a built-in name or an object file (``.yaml``, relative
+    to the working folder; ``scenes/examples/objects/t_block.yaml``), as a scenario's ``object:`` names it."""
+    if isinstance(obj, scene_objects.ObjectSpec):
+        return obj
+    return object_files.object_from_mapping(obj)
+
+
+def build_push_twin(object_name="blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
                     home_lift_mm: float = 40.0, trial_cfg=None, scene=None):
-    """The planar push scene in C MuJoCo with ``object_name`` placed in front of the tip at ``start_w``.
+    """The planar push scene in C MuJoCo with ``object_name`` (:func:`push_object`: a built-in name, an object
+    file or an ``ObjectSpec``) placed in front of the tip at ``start_w``.
 
     ``start_w``: the sensor's start pose in the paper's work frame (mm, deg);
     ``placement``: a :class:`mjx_push.placement.Placement` (default: a face
@@ -167,11 +177,11 @@ def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.
     (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
     base frame).
     """
-    spec = catalog.get_object(object_name)
+    spec = push_object(object_name)
     if scene is None:
         scene = engine.build_scene(spec)
     elif scene.object.name != spec.name:
-        raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {object_name!r}")
+        raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {spec.name!r}")
     T_start = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(start_w, jnp.float32)), np.float64)
     qpos, _ = placement_mod.place_object(T_start, spec, "planar", placement or placement_mod.Placement("face"),
                                          scene.prisms)

@@ -124,7 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
         "simulated TacTip's frames are served on --tactip-port (see hardware/README.md)",
     )
     twin.add_argument("--twin", default=None, metavar="OBJECT",
-                      help="built-in object to push, e.g. blue_square (mjx_push.scenes.objects)")
+                      help="object to push: a built-in name (blue_square) or an object file "
+                           "(scenes/examples/objects/t_block.yaml; docs/objects.md)")
     twin.add_argument("--twin-start", default="0,0,0,0,0,0", metavar="POSE",
                       help="work-frame start pose the object is placed in front of (mm, deg; default start 1). "
                            "Pass the same --start to mjx-push deploy")

@@ -15,6 +15,7 @@ import numpy as np
 
 from mjx_push import engine, frames
 from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import polygons as scene_polygons
 from mjx_push.scenes import surfaces as scene_surfaces
 from mjx_push.viz import gl
 from mjx_push.viz.record import RecordedTrial
@@ -67,11 +68,12 @@ def on_foam_m(surface, yz_w_mm) -> np.ndarray:
     return frames.work_point_to_base_np(np.column_stack([x, yz])) / 1000.0
 
 
-def outline_yz(obj, pos_w_mm, quat_w) -> np.ndarray:
-    """The object's outline ``(m, 2)`` at one recorded pose, in work ``(y, z)`` (its base in the foam's plane)."""
+def outline_yz(obj, pos_w_mm, quat_w, ring=None) -> np.ndarray:
+    """The object's outline ``(m, 2)`` at one recorded pose, in work ``(y, z)`` (its base in the foam's plane):
+    ``ring`` (object xy, mm; one of ``polygons.top_view_outlines_mm``), or the convex hull."""
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, np.asarray(quat_w, np.float64))
-    o = scene_objects.object_outline_mm(obj)
+    o = scene_objects.object_outline_mm(obj) if ring is None else np.asarray(ring, np.float64)
     pts = np.column_stack([o, np.zeros(len(o))]) @ R.reshape(3, 3).T + pos_w_mm
     return pts[:, 1:3]
 
@@ -89,8 +91,9 @@ class Overlay:
 def overlay(rt: RecordedTrial, outline_every: int = 10, ring_points: int = 48) -> Overlay:
     mv = rt.moves
     every = sorted(set(range(0, rt.n_moves, outline_every)) | {rt.n_moves - 1})  # the final pose too
-    loops = tuple((k, on_foam_m(rt.surface, outline_yz(rt.object, mv["object_pos_w"][k], mv["object_quat_w"][k])))
-                  for k in every)
+    rings = scene_polygons.top_view_outlines_mm(rt.object)  # the true outline: a T block as a T, not its hull
+    loops = tuple((k, on_foam_m(rt.surface, outline_yz(rt.object, mv["object_pos_w"][k], mv["object_quat_w"][k], r)))
+                  for k in every for r in rings)
     a = np.linspace(0, 2 * np.pi, ring_points + 1)
     ring = np.asarray(rt.target_w[1:3]) + TARGET_RADIUS_MM * np.column_stack([np.cos(a), np.sin(a)])
     sensor = on_foam_m(rt.surface, mv["sensor_pos_w"][:, 1:3]) + [0, 0, LIFT_MM / 1000]  # above the object's path
