@@ -55,8 +55,11 @@ def device_info() -> dict:
 
 
 def print_device(info: dict) -> None:
-    print(f"device: {info['device']} ({info['backend']}) x{info['device_count']}, jax {info['jax']}, "
-          f"mujoco {info['mujoco']}, {info['cpu_count']} CPU cores, compile cache {info['compile_cache']}", flush=True)
+    print(
+        f"device: {info['device']} ({info['backend']}) x{info['device_count']}, jax {info['jax']}, "
+        f"mujoco {info['mujoco']}, {info['cpu_count']} CPU cores, compile cache {info['compile_cache']}",
+        flush=True,
+    )
 
 
 class Budget:
@@ -116,8 +119,12 @@ def is_oom(e: BaseException) -> bool:
 def exp1_specs(n: int):
     """``n`` Experiment 1 trials (blue square, planar, start 1): the 21 offset x angle cells in turn."""
     cells = [(o, a) for o in experiments.EXP1_OFFSETS_MM for a in experiments.EXP1_ANGLES_DEG]
-    return [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], experiments.TARGET_W,
-                                Placement("face", *cells[i % len(cells)])) for i in range(n)]
+    return [
+        randomize.TrialSpec(
+            "planar", experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("face", *cells[i % len(cells)])
+        )
+        for i in range(n)
+    ]
 
 
 def blue_scene(physics: Physics | None = None) -> engine.Scene:
@@ -138,10 +145,17 @@ def draw(scene, n: int, seed: int = 0, distinct: int | None = None):
 def scene_info(scene) -> dict:
     """The scene's physics config and model sizes, for the record."""
     m = scene.mj_model
-    return {"physics": scene.physics.to_dict(), "timestep_s": float(m.opt.timestep), "nv": int(m.nv),
-            "npair": int(m.npair), "ngeom": int(m.ngeom), "cone": ("pyramidal", "elliptic")[int(m.opt.cone)],
-            "solver": int(m.opt.solver), "iterations": int(m.opt.iterations),
-            "ls_iterations": int(m.opt.ls_iterations)}
+    return {
+        "physics": scene.physics.to_dict(),
+        "timestep_s": float(m.opt.timestep),
+        "nv": int(m.nv),
+        "npair": int(m.npair),
+        "ngeom": int(m.ngeom),
+        "cone": ("pyramidal", "elliptic")[int(m.opt.cone)],
+        "solver": int(m.opt.solver),
+        "iterations": int(m.opt.iterations),
+        "ls_iterations": int(m.opt.ls_iterations),
+    }
 
 
 def trial_cfg(max_moves: int, **kw) -> trial.TrialConfig:
@@ -160,12 +174,20 @@ def steps_per_move(cfg) -> int:
 def trial_job(params_np, i: int) -> dict:
     """Trial ``i`` of host (NumPy) TrialParams as the plain dict ``np_push.CTrial.run`` takes."""
     p = jax.tree.map(lambda x: x[i], params_np)
-    return {"key": np.asarray(p.key, np.uint32),
-            "gains": {f: np.asarray(getattr(p.gains, f), np.float64) for f in control.VECTOR_FIELDS
-                      + control.SCALAR_FIELDS},
-            "T_start": p.T_start, "T_target": p.T_target, "object_qpos": p.object_qpos,
-            "tip_friction": float(p.tip_friction), "surface_friction": float(p.surface_friction),
-            "mass_scale": float(p.mass_scale), "com_offset_mm": p.com_offset_mm, "hfield_data": p.hfield_data}
+    return {
+        "key": np.asarray(p.key, np.uint32),
+        "gains": {
+            f: np.asarray(getattr(p.gains, f), np.float64) for f in control.VECTOR_FIELDS + control.SCALAR_FIELDS
+        },
+        "T_start": p.T_start,
+        "T_target": p.T_target,
+        "object_qpos": p.object_qpos,
+        "tip_friction": float(p.tip_friction),
+        "surface_friction": float(p.surface_friction),
+        "mass_scale": float(p.mass_scale),
+        "com_offset_mm": p.com_offset_mm,
+        "hfield_data": p.hfield_data,
+    }
 
 
 def oracle_noise(params, max_moves: int) -> np.ndarray:
@@ -191,8 +213,16 @@ def fmt_s(seconds: float | None) -> str:
     return "on first run" if seconds is None else f"{seconds:.1f} s"
 
 
-def run_timed(obj, specs, gains, cfg: trial.TrialConfig, physics: Physics = Physics(),
-              randomization: Randomization = Randomization(), seed: int = 0, options: RunOptions | None = None):
+def run_timed(
+    obj,
+    specs,
+    gains,
+    cfg: trial.TrialConfig,
+    physics: Physics = Physics(),
+    randomization: Randomization = Randomization(),
+    seed: int = 0,
+    options: RunOptions | None = None,
+):
     """Build the scene, draw ``specs``, compile and run them through the engine, timing each phase apart:
     ``(results, records, {setup_s, compile_s, run_s, layout, width, program})``."""
     options = RunOptions(progress=False) if options is None else options
@@ -203,9 +233,14 @@ def run_timed(obj, specs, gains, cfg: trial.TrialConfig, physics: Physics = Phys
     program = engine.prepare(scene, cfg, params, options, ahead=True)
     out = program.run(params)
     compile_s = out.stats["compile_s"]
-    times = {"setup_s": round(setup_s, 1), "compile_s": None if compile_s is None else round(compile_s, 1),
-             "run_s": round(out.stats["run_s"], 1), "layout": out.stats["layout"], "width": out.stats["width"],
-             "program": out.stats["program"]}
+    times = {
+        "setup_s": round(setup_s, 1),
+        "compile_s": None if compile_s is None else round(compile_s, 1),
+        "run_s": round(out.stats["run_s"], 1),
+        "layout": out.stats["layout"],
+        "width": out.stats["width"],
+        "program": out.stats["program"],
+    }
     return out.results, out.records, times
 
 
@@ -241,7 +276,11 @@ def write_json(path, obj) -> None:
 def base_args(ap, default_budget=None):
     ap.add_argument("--out", default=None, help="JSON file to write")
     ap.add_argument("--quick", action="store_true", help="tiny sizes (CPU smoke run, ~1-2 min)")
-    ap.add_argument("--budget-s", type=float, default=default_budget,
-                    help="wall-clock budget: items that would not fit are skipped and listed")
+    ap.add_argument(
+        "--budget-s",
+        type=float,
+        default=default_budget,
+        help="wall-clock budget: items that would not fit are skipped and listed",
+    )
     ap.add_argument("--seed", type=int, default=0)
     return ap

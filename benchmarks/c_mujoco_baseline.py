@@ -46,8 +46,9 @@ import numpy as np
 def summarize(status, y_targ, moves) -> dict:
     from mjx_push import results  # noqa: PLC0415 - imports JAX: kept out of the spawned workers (module comment)
 
-    return results.summarize({"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ),
-                              "moves": np.asarray(moves)})
+    return results.summarize(
+        {"status": np.asarray(status), "y_targ_mm": np.asarray(y_targ), "moves": np.asarray(moves)}
+    )
 
 
 def main(argv=None) -> int:
@@ -60,11 +61,19 @@ def main(argv=None) -> int:
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--workers", type=int, default=os.cpu_count())
     ap.add_argument("--no-mjx", action="store_true", help="C MuJoCo only")
-    ap.add_argument("--perception", choices=("oracle", "cnn"), default="oracle",
-                    help="cnn: the shipped tactile CNN in both loops (C side: one CPU core a worker)")
+    ap.add_argument(
+        "--perception",
+        choices=("oracle", "cnn"),
+        default="oracle",
+        help="cnn: the shipped tactile CNN in both loops (C side: one CPU core a worker)",
+    )
     ap.add_argument("--cnn-checkpoint", default=None, help="checkpoint folder for --perception cnn (default: shipped)")
-    ap.add_argument("--cone", choices=("pyramidal", "elliptic"), default=None,
-                    help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)")
+    ap.add_argument(
+        "--cone",
+        choices=("pyramidal", "elliptic"),
+        default=None,
+        help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)",
+    )
     a = ap.parse_args(argv)
     if a.cnn_checkpoint is not None and not os.path.isfile(os.path.join(a.cnn_checkpoint, "config.json")):
         ap.error(f"--cnn-checkpoint {a.cnn_checkpoint}: not a checkpoint folder (no config.json in it)")
@@ -92,10 +101,21 @@ def main(argv=None) -> int:
     params_np = jax.tree.map(np.asarray, params)
     jobs = [(C.trial_job(params_np, i), noise[i]) for i in range(n)]
     setup_s = time.perf_counter() - t
-    print(f"setup {setup_s:.1f} s: {n} Experiment 1 trials, max {a.max_moves} moves, "
-          f"{C.steps_per_move(cfg)} physics steps a move", flush=True)
-    out = {"benchmark": "c_mujoco_baseline", "perception": a.perception, "info": info, "n": n, "max_moves": a.max_moves,
-           "steps_per_move": C.steps_per_move(cfg), "setup_s": setup_s, "scene": C.scene_info(scene)}
+    print(
+        f"setup {setup_s:.1f} s: {n} Experiment 1 trials, max {a.max_moves} moves, "
+        f"{C.steps_per_move(cfg)} physics steps a move",
+        flush=True,
+    )
+    out = {
+        "benchmark": "c_mujoco_baseline",
+        "perception": a.perception,
+        "info": info,
+        "n": n,
+        "max_moves": a.max_moves,
+        "steps_per_move": C.steps_per_move(cfg),
+        "setup_s": setup_s,
+        "scene": C.scene_info(scene),
+    }
 
     # --- C MuJoCo + NumPy on every core ---
     static = dataclasses.asdict(scene.static)
@@ -124,26 +144,37 @@ def main(argv=None) -> int:
     core_s = float(sum(r["seconds"] for r in c_res))
     phys_s = float(sum(r["physics_s"] for r in c_res))
     out["c_mujoco"] = {
-        "workers": a.workers, "pool_start_s": start_s, "wall_s": c_wall, "trials_per_s": n / c_wall,
-        "moves_per_s": float(moves.sum()) / c_wall, "steps_per_s": steps / c_wall,
-        "core_s_per_trial": core_s / n, "us_per_step_one_core": 1e6 * core_s / steps,
-        "us_per_step_physics_only": 1e6 * phys_s / steps, "physics_fraction_of_core_time": phys_s / core_s,
+        "workers": a.workers,
+        "pool_start_s": start_s,
+        "wall_s": c_wall,
+        "trials_per_s": n / c_wall,
+        "moves_per_s": float(moves.sum()) / c_wall,
+        "steps_per_s": steps / c_wall,
+        "core_s_per_trial": core_s / n,
+        "us_per_step_one_core": 1e6 * core_s / steps,
+        "us_per_step_physics_only": 1e6 * phys_s / steps,
+        "physics_fraction_of_core_time": phys_s / core_s,
         "warm_up_s_max": float(max(warm_s)),
         "summary": summarize(status, [r["y_targ_mm"] for r in c_res], moves),
     }
     cs = out["c_mujoco"]
-    print(f"C MuJoCo, {a.workers} processes: {n} trials in {c_wall:.2f} s = {cs['trials_per_s']:.3g} trials/s, "
-          f"{cs['steps_per_s']:.4g} steps/s ({cs['us_per_step_one_core']:.1f} us a step on one core, "
-          f"{cs['us_per_step_physics_only']:.1f} us of it in mj_step and mocap updates); "
-          f"pool start {start_s:.1f} s", flush=True)
+    print(
+        f"C MuJoCo, {a.workers} processes: {n} trials in {c_wall:.2f} s = {cs['trials_per_s']:.3g} trials/s, "
+        f"{cs['steps_per_s']:.4g} steps/s ({cs['us_per_step_one_core']:.1f} us a step on one core, "
+        f"{cs['us_per_step_physics_only']:.1f} us of it in mj_step and mocap updates); "
+        f"pool start {start_s:.1f} s",
+        flush=True,
+    )
     print(f"  C MuJoCo: {_fmt(cs['summary'])}", flush=True)
     if cnn:
         perc_s = float(sum(r["perceive_s"] for r in c_res))
         cs["perceive_ms_per_frame"] = 1e3 * perc_s / float(moves.sum())
         cs["perceive_fraction_of_core_time"] = perc_s / core_s
-        print(f"CNN on one core a worker: {cs['perceive_ms_per_frame']:.1f} ms a frame (render + preprocess + CNN), "
-              f"{100 * cs['perceive_fraction_of_core_time']:.1f} % of the core time; jit {cs['warm_up_s_max']:.1f} s",
-              flush=True)
+        print(
+            f"CNN on one core a worker: {cs['perceive_ms_per_frame']:.1f} ms a frame (render + preprocess + CNN), "
+            f"{100 * cs['perceive_fraction_of_core_time']:.1f} % of the core time; jit {cs['warm_up_s_max']:.1f} s",
+            flush=True,
+        )
     C.write_json(a.out, out)
 
     # --- the same trials in MJX ---
@@ -157,10 +188,16 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             res = program.run(params).results
             run_s = time.perf_counter() - t
-            out["mjx"] = {"batch": n, "chunk": program.layout.width, "program": program.source,
-                          "compile_s": compile_s, "run_s": run_s,
-                          "trials_per_s": n / run_s, "steps_per_s": n * C.steps_per_trial(cfg) / run_s,
-                          "summary": summarize(res["status"], res["y_targ_mm"], res["moves"])}
+            out["mjx"] = {
+                "batch": n,
+                "chunk": program.layout.width,
+                "program": program.source,
+                "compile_s": compile_s,
+                "run_s": run_s,
+                "trials_per_s": n / run_s,
+                "steps_per_s": n * C.steps_per_trial(cfg) / run_s,
+                "summary": summarize(res["status"], res["y_targ_mm"], res["moves"]),
+            }
             same = np.asarray(res["status"]) == np.asarray(status)
             both = (np.asarray(res["status"]) == trial.REACHED) & (np.asarray(status) == trial.REACHED)
             c_obj = np.array([r["T_object_w"][:3, 3] for r in c_res])
@@ -169,13 +206,19 @@ def main(argv=None) -> int:
             out["agreement"] = {
                 "same_status_fraction": float(same.mean()),
                 "reached_both": int(both.sum()),
-                "mean_abs_y_targ_diff_mm_reached_both": float(np.mean(np.abs(np.asarray(res["y_targ_mm"])[both]
-                                                                             - c_y[both]))) if both.any() else None,
+                "mean_abs_y_targ_diff_mm_reached_both": float(
+                    np.mean(np.abs(np.asarray(res["y_targ_mm"])[both] - c_y[both]))
+                )
+                if both.any()
+                else None,
                 "mean_final_object_pos_diff_mm": float(np.mean(obj_diff)),
             }
             m = out["mjx"]
-            print(f"MJX ({info['device']}), batch {n}: compile {C.fmt_s(compile_s)}, run {run_s:.2f} s "
-                  f"= {m['trials_per_s']:.3g} trials/s at this batch", flush=True)
+            print(
+                f"MJX ({info['device']}), batch {n}: compile {C.fmt_s(compile_s)}, run {run_s:.2f} s "
+                f"= {m['trials_per_s']:.3g} trials/s at this batch",
+                flush=True,
+            )
             print(f"  MJX:      {_fmt(m['summary'])}", flush=True)
             print(f"  agreement: {out['agreement']}", flush=True)
         else:

@@ -43,8 +43,13 @@ def memory_row(compiled) -> dict:
         return {}
     if m is None:
         return {}
-    keys = ("argument_size_in_bytes", "output_size_in_bytes", "temp_size_in_bytes", "alias_size_in_bytes",
-            "generated_code_size_in_bytes")
+    keys = (
+        "argument_size_in_bytes",
+        "output_size_in_bytes",
+        "temp_size_in_bytes",
+        "alias_size_in_bytes",
+        "generated_code_size_in_bytes",
+    )
     return {k: int(getattr(m, k, 0) or 0) for k in keys}
 
 
@@ -81,29 +86,48 @@ def run_one(scene, cfg, perception, base, B, reps):
     status = np.asarray(out.results["status"])
     steps = C.steps_per_trial(cfg)
     return {
-        "perception": perception, "batch": B, "chunk": program.layout.width, "devices": jax.local_device_count(),
-        "max_moves": cfg.max_moves, "program": program.source,
-        "compile_s": program.compile_s, "first_run_s": first_s, "run_s": best_s,
-        "trials_per_s": B / best_s, "moves_per_s": B * cfg.max_moves / best_s,
-        "steps_per_s": B * steps / best_s, "physics_steps_per_trial": steps,
+        "perception": perception,
+        "batch": B,
+        "chunk": program.layout.width,
+        "devices": jax.local_device_count(),
+        "max_moves": cfg.max_moves,
+        "program": program.source,
+        "compile_s": program.compile_s,
+        "first_run_s": first_s,
+        "run_s": best_s,
+        "trials_per_s": B / best_s,
+        "moves_per_s": B * cfg.max_moves / best_s,
+        "steps_per_s": B * steps / best_s,
+        "physics_steps_per_trial": steps,
         "status_counts": {n: int(np.sum(status == i)) for i, n in enumerate(trial.STATUS_NAMES)},
-        "memory_analysis": memory_row(program.compiled), "device_memory": device_memory(),
+        "memory_analysis": memory_row(program.compiled),
+        "device_memory": device_memory(),
     }
 
 
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
-    ap.add_argument("--sizes", type=int, nargs="+", default=[256, 1024, 4096, 16384],
-                    help="batch sizes, run in this order (important ones first when on a budget)")
+    ap.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=[256, 1024, 4096, 16384],
+        help="batch sizes, run in this order (important ones first when on a budget)",
+    )
     ap.add_argument("--perception", nargs="+", default=["oracle"], choices=["oracle", "cnn"])
     ap.add_argument("--cnn-sizes", type=int, nargs="+", default=None, help="batch sizes for cnn (default: --sizes)")
     ap.add_argument("--max-moves", type=int, default=5)
-    ap.add_argument("--ref-moves", type=int, default=300,
-                    help="trial length for trials_per_s_ref (paper_experiments: 300)")
+    ap.add_argument(
+        "--ref-moves", type=int, default=300, help="trial length for trials_per_s_ref (paper_experiments: 300)"
+    )
     ap.add_argument("--reps", type=int, default=1, help="timed runs after the first (best is reported)")
     ap.add_argument("--distinct", type=int, default=21)
-    ap.add_argument("--devices", type=int, default=None,
-                    help="check that this many local devices run (the engine splits every batch over all of them)")
+    ap.add_argument(
+        "--devices",
+        type=int,
+        default=None,
+        help="check that this many local devices run (the engine splits every batch over all of them)",
+    )
     ap.add_argument("--step-json", default=None, help="step_throughput.py output, for ceiling_fraction")
     a = ap.parse_args(argv)
     if a.quick:
@@ -113,8 +137,10 @@ def main(argv=None) -> int:
     info = C.device_info()
     C.print_device(info)
     if a.devices is not None and a.devices != jax.local_device_count():
-        ap.error(f"--devices {a.devices}: the engine uses every local device ({jax.local_device_count()} here); "
-                 "choose them with CUDA_VISIBLE_DEVICES")
+        ap.error(
+            f"--devices {a.devices}: the engine uses every local device ({jax.local_device_count()} here); "
+            "choose them with CUDA_VISIBLE_DEVICES"
+        )
     cfg = C.trial_cfg(a.max_moves)
     ref_cfg = C.trial_cfg(a.ref_moves)
     t = time.perf_counter()
@@ -123,14 +149,26 @@ def main(argv=None) -> int:
     base = C.draw(scene, min(a.distinct, biggest), a.seed)
     setup_s = time.perf_counter() - t
     ceil = ceilings(a.step_json, a.max_moves)
-    out = {"benchmark": "closed_loop", "info": info, "max_moves": a.max_moves, "ref_moves": a.ref_moves,
-           "steps_per_move": C.steps_per_move(cfg), "setup_s": setup_s, "scene": C.scene_info(scene), "rows": [],
-           "skipped": []}
-    print(f"setup {setup_s:.1f} s; {C.steps_per_trial(cfg)} physics steps a trial ({a.max_moves} moves); "
-          f"a {a.ref_moves}-move trial has {C.steps_per_trial(ref_cfg)}", flush=True)
+    out = {
+        "benchmark": "closed_loop",
+        "info": info,
+        "max_moves": a.max_moves,
+        "ref_moves": a.ref_moves,
+        "steps_per_move": C.steps_per_move(cfg),
+        "setup_s": setup_s,
+        "scene": C.scene_info(scene),
+        "rows": [],
+        "skipped": [],
+    }
+    print(
+        f"setup {setup_s:.1f} s; {C.steps_per_trial(cfg)} physics steps a trial ({a.max_moves} moves); "
+        f"a {a.ref_moves}-move trial has {C.steps_per_trial(ref_cfg)}",
+        flush=True,
+    )
     # Items round-robin over the perceptions, each in its --sizes order (the important ones first on a budget).
-    lists = [[(perc, B) for B in (a.cnn_sizes if (perc == "cnn" and a.cnn_sizes) else a.sizes)]
-             for perc in a.perception]
+    lists = [
+        [(perc, B) for B in (a.cnn_sizes if (perc == "cnn" and a.cnn_sizes) else a.sizes)] for perc in a.perception
+    ]
     items = [lst[i] for i in range(max(map(len, lists))) for lst in lists if i < len(lst)]
     est = {}
     failed = set()
@@ -139,10 +177,12 @@ def main(argv=None) -> int:
             continue
         e = est.get(perception, max(est.values(), default=0.0))  # a new perception: guess from the others
         if not budget.allows(e):
-            out["skipped"].append({"perception": perception, "batch": B,
-                                   "reason": f"budget ({budget.left():.0f} s left)"})
-            print(f"{perception} batch {B}: skipped (budget: {budget.left():.0f} s left, ~{e:.0f} s needed)",
-                  flush=True)
+            out["skipped"].append(
+                {"perception": perception, "batch": B, "reason": f"budget ({budget.left():.0f} s left)"}
+            )
+            print(
+                f"{perception} batch {B}: skipped (budget: {budget.left():.0f} s left, ~{e:.0f} s needed)", flush=True
+            )
             continue
         t_item = time.perf_counter()
         try:
@@ -165,10 +205,13 @@ def main(argv=None) -> int:
         out["rows"].append(row)
         frac = f"  {100 * row['ceiling_fraction']:5.1f} % of raw step" if "ceiling_fraction" in row else ""
         compiled = "on first run" if row["compile_s"] is None else f"{row['compile_s']:6.1f} s ({row['program']})"
-        print(f"{perception} batch {B:6d} (chunks of {row['chunk']}) x{row['devices']}: compile {compiled}  "
-              f"first run {row['first_run_s']:7.3f} s  run {row['run_s']:7.3f} s  "
-              f"{row['moves_per_s']:10.4g} trial-moves/s  {row['steps_per_s']:10.4g} steps/s  "
-              f"{row['trials_per_s_ref']:8.4g} {a.ref_moves}-move trials/s{frac}", flush=True)
+        print(
+            f"{perception} batch {B:6d} (chunks of {row['chunk']}) x{row['devices']}: compile {compiled}  "
+            f"first run {row['first_run_s']:7.3f} s  run {row['run_s']:7.3f} s  "
+            f"{row['moves_per_s']:10.4g} trial-moves/s  {row['steps_per_s']:10.4g} steps/s  "
+            f"{row['trials_per_s_ref']:8.4g} {a.ref_moves}-move trials/s{frac}",
+            flush=True,
+        )
         C.write_json(a.out, out)
         est[perception] = (time.perf_counter() - t_item) + row["run_s"] * (a.reps + 1) * 3
     out["wall_s"] = budget.elapsed()

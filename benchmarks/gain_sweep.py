@@ -64,16 +64,20 @@ def _set(d: dict, name: str, key: str, value: str) -> None:
     """``d[field]`` (or element ``i`` of a 6-vector for ``field.i``) = float(value), with errors naming the key."""
     field, _, index = key.partition(".")
     if field not in d:
-        raise SystemExit(f"--variant {name}: unknown gain field {field!r}; allowed: {sorted(d)} "
-                         "(and near.<field>, blend_radius, blend_width)")
+        raise SystemExit(
+            f"--variant {name}: unknown gain field {field!r}; allowed: {sorted(d)} "
+            "(and near.<field>, blend_radius, blend_width)"
+        )
     try:
         v = float(value)
     except ValueError:
         raise SystemExit(f"--variant {name}: {key}={value!r} is not a number") from None
     if isinstance(d[field], list):
         if not index.isdigit() or not 0 <= int(index) < len(d[field]):
-            raise SystemExit(f"--variant {name}: {field} is a {len(d[field])}-vector: write {field}.i=value, "
-                             f"i in 0..{len(d[field]) - 1}")
+            raise SystemExit(
+                f"--variant {name}: {field} is a {len(d[field])}-vector: write {field}.i=value, "
+                f"i in 0..{len(d[field]) - 1}"
+            )
         d[field][int(index)] = v
     elif index:
         raise SystemExit(f"--variant {name}: {field} is a scalar, got an index in {key!r}")
@@ -95,10 +99,12 @@ def split_scales(text: str) -> tuple[str, dict[str, float]]:
         if not key.startswith("scale."):
             keep.append(item)
             continue
-        leaf = key[len("scale."):]
+        leaf = key[len("scale.") :]
         if leaf not in SCALABLE:
-            raise SystemExit(f"--variant {name}: scale.{leaf}: not a scalable trial input; allowed: "
-                             f"{', '.join('scale.' + k for k in SCALABLE)}")
+            raise SystemExit(
+                f"--variant {name}: scale.{leaf}: not a scalable trial input; allowed: "
+                f"{', '.join('scale.' + k for k in SCALABLE)}"
+            )
         try:
             f = float(value)
         except ValueError:
@@ -134,7 +140,7 @@ def parse_variant(text: str):
     for item in filter(None, body.split(",")):
         key, _, value = item.partition("=")
         if key.startswith("near."):
-            near_items.append((key[len("near."):], value))
+            near_items.append((key[len("near.") :], value))
             scheduled = True
         elif key in blend:
             try:
@@ -150,9 +156,9 @@ def parse_variant(text: str):
     for key, value in near_items:
         _set(near, name, key, value)
     try:
-        return name, schedule.ScheduledGains.from_dict({"near": near, "far": far,
-                                                        "blend_radius_mm": blend["blend_radius"],
-                                                        "blend_width_mm": blend["blend_width"]})
+        return name, schedule.ScheduledGains.from_dict(
+            {"near": near, "far": far, "blend_radius_mm": blend["blend_radius"], "blend_width_mm": blend["blend_width"]}
+        )
     except ValueError as e:
         raise SystemExit(f"--variant {name}: {e}") from None
 
@@ -161,23 +167,49 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--variant", action="append", default=[], help="NAME:field=value,... (Gains fields)")
-    ap.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
-                    help="cross product of these values as variants (repeatable)")
+    ap.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="FIELD=V1,V2,...",
+        help="cross product of these values as variants (repeatable)",
+    )
     ap.add_argument("--together", action="store_true", help="every variant of an object in one batch")
     ap.add_argument("--experiment", default="exp2", choices=["exp1", "exp2", "exp3"])
     ap.add_argument("--objects", nargs="+", default=None, help="restrict to these objects")
-    ap.add_argument("--surfaces", nargs="+", default=None, choices=experiments.SURFACES,
-                    help="Experiment 2's surfaces (default all)")
+    ap.add_argument(
+        "--surfaces",
+        nargs="+",
+        default=None,
+        choices=experiments.SURFACES,
+        help="Experiment 2's surfaces (default all)",
+    )
     ap.add_argument("--trials", type=int, default=2, help="trials per cell")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--half-spans", type=float, nargs="+", default=None, metavar="MM",
-                    help="half-lengths of the bent sheet for the curved surfaces (default: the scene's own)")
-    ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
-                    help="join these gain_sweep.json files (same grid) and plot them; no simulation")
-    ap.add_argument("--best", default=None, choices=experiments.SURFACES, metavar="SURFACE",
-                    help="with --merge: write DIR/best_<SURFACE>.json, the gains of the variant with the lowest mean "
-                         "y_targ there among those that reached every trial")
+    ap.add_argument(
+        "--half-spans",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="MM",
+        help="half-lengths of the bent sheet for the curved surfaces (default: the scene's own)",
+    )
+    ap.add_argument(
+        "--merge",
+        nargs="+",
+        default=None,
+        metavar="JSON",
+        help="join these gain_sweep.json files (same grid) and plot them; no simulation",
+    )
+    ap.add_argument(
+        "--best",
+        default=None,
+        choices=experiments.SURFACES,
+        metavar="SURFACE",
+        help="with --merge: write DIR/best_<SURFACE>.json, the gains of the variant with the lowest mean "
+        "y_targ there among those that reached every trial",
+    )
     args = ap.parse_args(argv)
     if args.best and not args.merge:
         raise SystemExit("--best: only with --merge (it chooses among finished runs)")
@@ -199,13 +231,17 @@ def main(argv=None) -> int:
             except ValueError as e:
                 raise SystemExit(f"--half-spans: {e}") from None
     runs_of = [(f"{name}@{L:g}" if len(spans) > 1 else name, g, sc, L) for L in spans for name, g, sc in variants]
-    batches = (experiments.exp2(args.trials, surfaces=tuple(args.surfaces)) if args.surfaces
-               else getattr(experiments, args.experiment)(args.trials))
+    batches = (
+        experiments.exp2(args.trials, surfaces=tuple(args.surfaces))
+        if args.surfaces
+        else getattr(experiments, args.experiment)(args.trials)
+    )
     if args.objects is not None:
         unknown = sorted(set(args.objects) - {b.object for b in batches})
         if unknown:
-            raise SystemExit(f"--objects: {unknown} not in {args.experiment}; its objects: "
-                             f"{sorted({b.object for b in batches})}")
+            raise SystemExit(
+                f"--objects: {unknown} not in {args.experiment}; its objects: {sorted({b.object for b in batches})}"
+            )
         batches = [b for b in batches if b.object in args.objects]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -218,26 +254,40 @@ def main(argv=None) -> int:
         surfaces = np.array([c.get("surface", "planar") for c in b.cells])
         starts = np.array([str(c.get("start", "")) for c in b.cells])
         # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
-        bases = {L: randomize.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(),
-                                       args.seed) for L in spans}
+        bases = {
+            L: randomize.draw_params(
+                scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(), args.seed
+            )
+            for L in spans
+        }
         n = len(b.specs)
         runs = [[v] for v in runs_of] if not args.together else [runs_of]
         for run in runs:
             t0 = time.perf_counter()
-            params = batch.concat_trees([scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n))
-                                          for _, g, sc, L in run])
+            params = batch.concat_trees(
+                [scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n)) for _, g, sc, L in run]
+            )
             # the engine picks the controller from the gains' type: one program for plain gains, one for schedules
             ran = engine.run_trials(scene, params, cfg, RunOptions(progress=False))
             res_all, rec_all = ran.results, ran.records
             wall = time.perf_counter() - t0
             for k, (name, gains, sc, L) in enumerate(run):
-                res = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in res_all.items()}
-                rec = {key: np.asarray(v)[k * n:(k + 1) * n] for key, v in rec_all.items()}
+                res = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in res_all.items()}
+                rec = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in rec_all.items()}
                 _rows(rows, name, gains, sc, b.object, surfaces, starts, res, rec, wall, half_span_mm=L)
-            results.write_json(out / "gain_sweep.json", {**info, "experiment": args.experiment,
-                                                         "trials_per_cell": args.trials, "max_moves": args.max_moves,
-                                                         "seed": args.seed, "together": args.together,
-                                                         "grid": grid, "rows": rows})
+            results.write_json(
+                out / "gain_sweep.json",
+                {
+                    **info,
+                    "experiment": args.experiment,
+                    "trials_per_cell": args.trials,
+                    "max_moves": args.max_moves,
+                    "seed": args.seed,
+                    "together": args.together,
+                    "grid": grid,
+                    "rows": rows,
+                },
+            )
     _plots(rows, grid, out)
     return 0
 
@@ -248,8 +298,10 @@ def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
         ((key, values),) = grid.items()
         for surface in dict.fromkeys(r["surface"] for r in rows):
             mean = grid_table_1d([r for r in rows if r["surface"] == surface], key, values)
-            print(f"mean y_targ (mm), {surface}, all objects: "
-                  + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean, strict=True)))
+            print(
+                f"mean y_targ (mm), {surface}, all objects: "
+                + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean, strict=True))
+            )
         paths = plot_line(rows, grid, out)
     elif len(grid) == 2:
         paths = plot_grid(rows, grid, out)
@@ -257,9 +309,15 @@ def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
         paths = []
     if not grid and len({r["variant"] for r in rows}) > 1:
         for surface, table in variant_table(rows).items():
-            print(f"pooled over objects, {surface}: " + ", ".join(
-                f"{v} {t['reached']}/{t['trials']} {t['y_targ_mean_mm']:.2f} +- {t['y_targ_sd_mm']:.2f} mm"
-                if t["reached"] else f"{v} 0/{t['trials']}" for v, t in table.items()))
+            print(
+                f"pooled over objects, {surface}: "
+                + ", ".join(
+                    f"{v} {t['reached']}/{t['trials']} {t['y_targ_mean_mm']:.2f} +- {t['y_targ_sd_mm']:.2f} mm"
+                    if t["reached"]
+                    else f"{v} 0/{t['trials']}"
+                    for v, t in table.items()
+                )
+            )
         paths.append(plot_variants(rows, out))
     for path in paths:
         print(f"wrote {path}")
@@ -279,13 +337,21 @@ def merge(paths: list[str], out: Path, best: str | None = None) -> int:
     rows = [row for r in runs for row in r["rows"]]
     out.mkdir(parents=True, exist_ok=True)
     grid = runs[0].get("grid", {})
-    results.write_json(out / "gain_sweep.json", {**{k: runs[0].get(k) for k in keep},
-                                                 "device": runs[0].get("device"), "merged_from": list(paths),
-                                                 "grid": grid, "rows": rows})
+    results.write_json(
+        out / "gain_sweep.json",
+        {
+            **{k: runs[0].get(k) for k in keep},
+            "device": runs[0].get("device"),
+            "merged_from": list(paths),
+            "grid": grid,
+            "rows": rows,
+        },
+    )
     if len(grid) == 2:
         for surface in dict.fromkeys(r["surface"] for r in rows):
-            print(f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} "
-                  f"{list(grid.values())[1]}")
+            print(
+                f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} {list(grid.values())[1]}"
+            )
             for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface), strict=True):
                 print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
     _plots(rows, grid, out)
@@ -310,8 +376,11 @@ def write_best(rows: list[dict], surface: str, path: Path) -> str:
     else:
         control.save_gains(control.Gains.from_dict(gains), path)
     t = full[name]
-    print(f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} "
-          f"trials -> {path}", flush=True)
+    print(
+        f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} "
+        f"trials -> {path}",
+        flush=True,
+    )
     return name
 
 
@@ -328,8 +397,19 @@ def with_half_span(specs: list, half_span_mm: float | None) -> list:
     return out
 
 
-def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.ndarray, starts: np.ndarray,
-          res: dict, rec: dict, wall: float, half_span_mm: float | None = None) -> None:
+def _rows(
+    rows: list,
+    name: str,
+    gains,
+    scales: dict,
+    obj: str,
+    surfaces: np.ndarray,
+    starts: np.ndarray,
+    res: dict,
+    rec: dict,
+    wall: float,
+    half_span_mm: float | None = None,
+) -> None:
     """Append (and print) one row per surface of one variant's trials of one object (with a per-start split)."""
     for surface in dict.fromkeys(surfaces):
         m = surfaces == surface
@@ -343,19 +423,38 @@ def _rows(rows: list, name: str, gains, scales: dict, obj: str, surfaces: np.nda
         diag = stats.trial_diagnostics(part, {k: np.asarray(v)[m] for k, v in rec.items()})
         zz = float(np.nanmean(diag["alpha_flip_frac"]))
         span = None if surface == "planar" else half_span_mm or scene_surfaces.DEFAULT_HALF_SPAN_MM
-        rows.append({"variant": name, "gains": gains.to_dict(), "scales": scales, "object": obj,
-                     "surface": str(surface), "half_span_mm": span,
-                     **s, "by_start": by_start, "zigzag_frac": zz, "wall_s": round(wall, 1)})
+        rows.append(
+            {
+                "variant": name,
+                "gains": gains.to_dict(),
+                "scales": scales,
+                "object": obj,
+                "surface": str(surface),
+                "half_span_mm": span,
+                **s,
+                "by_start": by_start,
+                "zigzag_frac": zz,
+                "wall_s": round(wall, 1),
+            }
+        )
         mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
         acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
         bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-        print(f"{name:12s} {obj:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
-              f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)", flush=True)
+        print(
+            f"{name:12s} {obj:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
+            f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)",
+            flush=True,
+        )
         if len(by_start) > 1:
-            print("    by start: " + ", ".join(
-                f"{k} {v['reached']}/{v['trials']} "
-                + ("n/a" if v["y_targ_mean_mm"] is None else f"{v['y_targ_mean_mm']:.2f} mm")
-                for k, v in by_start.items()), flush=True)
+            print(
+                "    by start: "
+                + ", ".join(
+                    f"{k} {v['reached']}/{v['trials']} "
+                    + ("n/a" if v["y_targ_mean_mm"] is None else f"{v['y_targ_mean_mm']:.2f} mm")
+                    for k, v in by_start.items()
+                ),
+                flush=True,
+            )
 
 
 def parse_grid(items: list[str]) -> dict[str, list[str]]:
@@ -377,8 +476,9 @@ def grid_variants(grid: dict[str, list[str]]) -> list[str]:
     keys = list(grid)
     if not keys:
         return []
-    return [f"{_grid_name(keys, combo)}:{_grid_name(keys, combo)}"
-            for combo in itertools.product(*(grid[k] for k in keys))]
+    return [
+        f"{_grid_name(keys, combo)}:{_grid_name(keys, combo)}" for combo in itertools.product(*(grid[k] for k in keys))
+    ]
 
 
 def _grid_name(keys, values) -> str:
@@ -469,10 +569,20 @@ def variant_table(rows: list[dict]) -> dict[str, dict[str, dict]]:
             hit = [r for r in sel if r["reached"]]
             m = sum(r["y_targ_mean_mm"] * r["reached"] for r in hit) / n if n else None
             # sum of squares about the pooled mean: within-row (n_i - 1) sd_i^2 plus between-row n_i (m_i - m)^2
-            ss = sum((r["reached"] - 1) * r["y_targ_sd_mm"] ** 2 + r["reached"] * (r["y_targ_mean_mm"] - m) ** 2
-                     for r in hit) if n else None
-            out[surface][v] = {"trials": sum(r["trials"] for r in sel), "reached": n, "y_targ_mean_mm": m,
-                               "y_targ_sd_mm": None if not n else (ss / (n - 1)) ** 0.5 if n > 1 else 0.0}
+            ss = (
+                sum(
+                    (r["reached"] - 1) * r["y_targ_sd_mm"] ** 2 + r["reached"] * (r["y_targ_mean_mm"] - m) ** 2
+                    for r in hit
+                )
+                if n
+                else None
+            )
+            out[surface][v] = {
+                "trials": sum(r["trials"] for r in sel),
+                "reached": n,
+                "y_targ_mean_mm": m,
+                "y_targ_sd_mm": None if not n else (ss / (n - 1)) ** 0.5 if n > 1 else 0.0,
+            }
     return out
 
 

@@ -49,8 +49,13 @@ def analysis(compiled) -> dict:
         return {}
     keys = ("argument_size_in_bytes", "output_size_in_bytes", "temp_size_in_bytes", "alias_size_in_bytes")
     arg, out, tmp, alias = (int(getattr(m, k, 0) or 0) for k in keys)
-    return {"argument_bytes": arg, "output_bytes": out, "temp_bytes": tmp, "alias_bytes": alias,
-            "total_bytes": arg + out + tmp - alias}
+    return {
+        "argument_bytes": arg,
+        "output_bytes": out,
+        "temp_bytes": tmp,
+        "alias_bytes": alias,
+        "total_bytes": arg + out + tmp - alias,
+    }
 
 
 def mem_stats() -> dict:
@@ -86,24 +91,38 @@ def fit(rows):
 
 
 def probe_cfg(moves: int) -> trial.TrialConfig:
-    return trial.TrialConfig(max_moves=moves, move_substeps=1, tap_substeps=1, settle_substeps=1, back_substeps=1,
-                             initial_settle_substeps=1)
+    return trial.TrialConfig(
+        max_moves=moves, move_substeps=1, tap_substeps=1, settle_substeps=1, back_substeps=1, initial_settle_substeps=1
+    )
 
 
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument("--sizes", type=int, nargs="+", default=[4096, 16384])
-    ap.add_argument("--analysis-moves", type=int, default=5,
-                    help="moves of the analysed programs (closed_loop.py's --max-moves)")
+    ap.add_argument(
+        "--analysis-moves", type=int, default=5, help="moves of the analysed programs (closed_loop.py's --max-moves)"
+    )
     ap.add_argument("--max-moves", type=int, default=300, help="trial length the per-trial bytes are given for")
     ap.add_argument("--bisect", action="store_true", help="find the largest batch by real runs on the device")
     ap.add_argument("--probe-moves", type=int, default=1)
     ap.add_argument("--max-probes", type=int, default=4)
-    ap.add_argument("--probe-sizes", type=int, nargs="+", default=None, metavar="B",
-                    help="batches to probe first, in order (default 0.9x and 1.1x the prediction), e.g. what an "
-                         "earlier run left between its largest run and smallest failure")
-    ap.add_argument("--probe-fractions", type=float, nargs="+", default=None, metavar="F",
-                    help="the same as fractions of the predicted largest probe batch (after --probe-sizes)")
+    ap.add_argument(
+        "--probe-sizes",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="B",
+        help="batches to probe first, in order (default 0.9x and 1.1x the prediction), e.g. what an "
+        "earlier run left between its largest run and smallest failure",
+    )
+    ap.add_argument(
+        "--probe-fractions",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="F",
+        help="the same as fractions of the predicted largest probe batch (after --probe-sizes)",
+    )
     ap.add_argument("--distinct", type=int, default=21)
     a = ap.parse_args(argv)
     if a.quick:
@@ -119,10 +138,18 @@ def main(argv=None) -> int:
     cfg = C.trial_cfg(a.analysis_moves)
     rec_move = record_bytes_per_move()
     stats0 = mem_stats()
-    out = {"benchmark": "memory", "info": info, "analysis_moves": a.analysis_moves, "max_moves": a.max_moves,
-           "record_bytes_per_trial_move": rec_move, "scene": C.scene_info(scene),
-           "bytes_limit": stats0.get("bytes_limit"),
-           "bytes_in_use_at_start": stats0.get("bytes_in_use"), "analysis": [], "skipped": []}
+    out = {
+        "benchmark": "memory",
+        "info": info,
+        "analysis_moves": a.analysis_moves,
+        "max_moves": a.max_moves,
+        "record_bytes_per_trial_move": rec_move,
+        "scene": C.scene_info(scene),
+        "bytes_limit": stats0.get("bytes_limit"),
+        "bytes_in_use_at_start": stats0.get("bytes_in_use"),
+        "analysis": [],
+        "skipped": [],
+    }
     print(f"records: {rec_move} bytes a trial a move; device limit {stats0.get('bytes_limit')} bytes", flush=True)
     for B in a.sizes:
         if not budget.allows(0 if not out["analysis"] else out["analysis"][-1]["compile_s"] * 1.2):
@@ -130,13 +157,21 @@ def main(argv=None) -> int:
             continue
         program = prepared(scene, cfg, base, B)
         compile_s = program.compile_s or 0.0
-        row = {"batch": B, "moves": a.analysis_moves, "program": program.source, "compile_s": compile_s,
-               **analysis(program.compiled)}
+        row = {
+            "batch": B,
+            "moves": a.analysis_moves,
+            "program": program.source,
+            "compile_s": compile_s,
+            **analysis(program.compiled),
+        }
         out["analysis"].append(row)
         if row.get("total_bytes"):
-            print(f"batch {B:7d}: args {row['argument_bytes'] / B:8.0f}  out {row['output_bytes'] / B:8.0f}  "
-                  f"temp {row['temp_bytes'] / B:8.0f}  total {row['total_bytes'] / B:8.0f} bytes a trial "
-                  f"(compile {compile_s:.1f} s)", flush=True)
+            print(
+                f"batch {B:7d}: args {row['argument_bytes'] / B:8.0f}  out {row['output_bytes'] / B:8.0f}  "
+                f"temp {row['temp_bytes'] / B:8.0f}  total {row['total_bytes'] / B:8.0f} bytes a trial "
+                f"(compile {compile_s:.1f} s)",
+                flush=True,
+            )
         del program
         C.write_json(a.out, out)
     per, fixed = fit(out["analysis"])
@@ -146,13 +181,17 @@ def main(argv=None) -> int:
         full = per + (a.max_moves - a.analysis_moves) * rec_move
         model = {"bytes_per_trial": {a.analysis_moves: per, a.max_moves: full}, "fixed_bytes": fixed}
         if avail:
-            model["predicted_max_batch"] = {m: int((avail - max(fixed, 0.0)) // b)
-                                            for m, b in model["bytes_per_trial"].items()}
+            model["predicted_max_batch"] = {
+                m: int((avail - max(fixed, 0.0)) // b) for m, b in model["bytes_per_trial"].items()
+            }
         out["model"] = model
-        print(f"per trial: {per / 1024:.1f} KiB at {a.analysis_moves} moves, "
-              f"{model['bytes_per_trial'][a.max_moves] / 1024:.1f} KiB at {a.max_moves} moves; "
-              f"fixed {fixed / 2**20:.1f} MiB; "
-              f"predicted largest batch {model.get('predicted_max_batch')}", flush=True)
+        print(
+            f"per trial: {per / 1024:.1f} KiB at {a.analysis_moves} moves, "
+            f"{model['bytes_per_trial'][a.max_moves] / 1024:.1f} KiB at {a.max_moves} moves; "
+            f"fixed {fixed / 2**20:.1f} MiB; "
+            f"predicted largest batch {model.get('predicted_max_batch')}",
+            flush=True,
+        )
     C.write_json(a.out, out)
 
     if a.bisect and per and avail:
@@ -207,10 +246,12 @@ def main(argv=None) -> int:
             probe["wall_s"] = time.perf_counter() - t
             est = probe["wall_s"] * 1.5
             bis["probes"].append(probe)
-            print(f"probe batch {B:9d}: {'ran' if probe['fits'] else 'OUT OF MEMORY'} "
-                  f"(compile {probe.get('compile_s') or 0:.1f} s, run {probe.get('run_s', 0):.2f} s, "
-                  f"peak {probe['peak_bytes']})",
-                  flush=True)
+            print(
+                f"probe batch {B:9d}: {'ran' if probe['fits'] else 'OUT OF MEMORY'} "
+                f"(compile {probe.get('compile_s') or 0:.1f} s, run {probe.get('run_s', 0):.2f} s, "
+                f"peak {probe['peak_bytes']})",
+                flush=True,
+            )
             C.write_json(a.out, out)
         bis["largest_ran"] = lo or None
         bis["smallest_failed"] = hi

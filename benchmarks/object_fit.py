@@ -34,8 +34,12 @@ def mesh_fits(tmp: Path) -> list[dict]:
     bottle = tmp / "bottle.stl"
     trimesh.creation.revolve(np.asarray(BOTTLE_PROFILE, float), sections=48).export(bottle)
     rows = []
-    for path, tol in [(ROOT / "scenes/examples/objects/l_bracket.stl", 1.0), (bottle, 1.0), (bottle, 2.0),
-                      (bottle, 4.0)]:
+    for path, tol in [
+        (ROOT / "scenes/examples/objects/l_bracket.stl", 1.0),
+        (bottle, 1.0),
+        (bottle, 2.0),
+        (bottle, 4.0),
+    ]:
         t0 = time.perf_counter()
         try:
             _, fit = meshes.mesh_object(path, "m", 0.5, tolerance_mm=tol)
@@ -56,13 +60,17 @@ def threshold(f, lo: float, hi: float, level: float, steps: int = 60) -> float:
 
 def push_t() -> dict:
     t = object_from_mapping("objects/t_block.yaml", ROOT / "scenes" / "examples")
-    cov = {"yaw_deg": lambda a: pose_metrics.coverage(t, (0, 0, a), (0, 0, 0)),
-           "along_stem_mm": lambda d: pose_metrics.coverage(t, (d, 0, 0), (0, 0, 0)),
-           "across_stem_mm": lambda d: pose_metrics.coverage(t, (0, d, 0), (0, 0, 0))}
+    cov = {
+        "yaw_deg": lambda a: pose_metrics.coverage(t, (0, 0, a), (0, 0, 0)),
+        "along_stem_mm": lambda d: pose_metrics.coverage(t, (d, 0, 0), (0, 0, 0)),
+        "across_stem_mm": lambda d: pose_metrics.coverage(t, (0, d, 0), (0, 0, 0)),
+    }
     out = {}
     for name, f in cov.items():
-        out[name] = {f"{level:.2f}": round(threshold(f, 0.0, 90.0, level), 3)
-                     for level in (pose_metrics.DIFFUSION_POLICY_COVERAGE, pose_metrics.MANISKILL_COVERAGE)}
+        out[name] = {
+            f"{level:.2f}": round(threshold(f, 0.0, 90.0, level), 3)
+            for level in (pose_metrics.DIFFUSION_POLICY_COVERAGE, pose_metrics.MANISKILL_COVERAGE)
+        }
         out[name]["coverage_at"] = {x: round(f(x), 4) for x in (2.0, 5.0, 10.0, 20.0)}
     return out
 

@@ -44,11 +44,21 @@ def main(argv=None) -> int:
     summary = []
     t_all = time.perf_counter()
     for b in batches:
-        res, rec, times = C.run_timed(catalog.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
-                                      cfg, Physics(), Randomization(), args.seed)
+        res, rec, times = C.run_timed(
+            catalog.BUILTIN_OBJECTS[b.object],
+            b.specs,
+            control.Gains.paper(),
+            cfg,
+            Physics(),
+            Randomization(),
+            args.seed,
+        )
         if b.experiment in args.npz:
-            results.write_npz(out / f"{b.experiment}_{b.object}.npz", **{f"result_{k}": v for k, v in res.items()},
-                              **{f"move_{k}": v for k, v in rec.items()})
+            results.write_npz(
+                out / f"{b.experiment}_{b.object}.npz",
+                **{f"result_{k}": v for k, v in res.items()},
+                **{f"move_{k}": v for k, v in rec.items()},
+            )
         groups = collections.defaultdict(list)
         for i, c in enumerate(b.cells):
             key = tuple(sorted((k, v) for k, v in c.items() if k != "yaw_deg"))
@@ -60,12 +70,25 @@ def main(argv=None) -> int:
             m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
             acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
             bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-            print(f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  "
-                  f"success {s['success_rate'] * 100:5.1f}%  {bad}", flush=True)
-        print(f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {times['setup_s']} s, "
-              f"compile {C.fmt_s(times['compile_s'])}, run {times['run_s']} s", flush=True)
-        results.write_json(out / "summary.json", {"device": jax.devices()[0].device_kind, "max_moves": args.max_moves,
-                                                   "cells": summary, "wall_s": round(time.perf_counter() - t_all, 1)})
+            print(
+                f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  "
+                f"success {s['success_rate'] * 100:5.1f}%  {bad}",
+                flush=True,
+            )
+        print(
+            f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {times['setup_s']} s, "
+            f"compile {C.fmt_s(times['compile_s'])}, run {times['run_s']} s",
+            flush=True,
+        )
+        results.write_json(
+            out / "summary.json",
+            {
+                "device": jax.devices()[0].device_kind,
+                "max_moves": args.max_moves,
+                "cells": summary,
+                "wall_s": round(time.perf_counter() - t_all, 1),
+            },
+        )
     return 0
 
 

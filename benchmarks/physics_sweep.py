@@ -73,23 +73,40 @@ def main(argv=None) -> int:
     rows = []
     for name, phys in variants:
         for b in getattr(experiments, args.experiment)(args.trials):
-            res, rec, times = C.run_timed(catalog.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(),
-                                          cfg, phys, Randomization(), args.seed)
+            res, rec, times = C.run_timed(
+                catalog.BUILTIN_OBJECTS[b.object], b.specs, control.Gains.paper(), cfg, phys, Randomization(), args.seed
+            )
             s = results.summarize(res)
             active = np.asarray(rec["active"], bool)
             mean_depth = float(np.mean(np.asarray(rec["contact_true"])[..., 0][active]))
-            row = {"variant": name, "physics": phys.to_dict(), "object": b.object, **s,
-                   "mean_depth_mm": mean_depth, **times}
+            row = {
+                "variant": name,
+                "physics": phys.to_dict(),
+                "object": b.object,
+                **s,
+                "mean_depth_mm": mean_depth,
+                **times,
+            }
             rows.append(row)
             m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
             acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
             bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-            print(f"{name:12s} {b.object:14s} success {s['success_rate']*100:5.1f}%  y_targ {acc} mm  "
-                  f"depth {mean_depth:.2f} mm  {bad}  "
-                  f"(setup {row['setup_s']} s, compile {C.fmt_s(row['compile_s'])}, run {row['run_s']} s)", flush=True)
-            results.write_json(out / "physics_sweep.json", {"device": device, "experiment": args.experiment,
-                                                            "max_moves": args.max_moves, "seed": args.seed,
-                                                            "rows": rows})
+            print(
+                f"{name:12s} {b.object:14s} success {s['success_rate'] * 100:5.1f}%  y_targ {acc} mm  "
+                f"depth {mean_depth:.2f} mm  {bad}  "
+                f"(setup {row['setup_s']} s, compile {C.fmt_s(row['compile_s'])}, run {row['run_s']} s)",
+                flush=True,
+            )
+            results.write_json(
+                out / "physics_sweep.json",
+                {
+                    "device": device,
+                    "experiment": args.experiment,
+                    "max_moves": args.max_moves,
+                    "seed": args.seed,
+                    "rows": rows,
+                },
+            )
     return 0
 
 

@@ -64,24 +64,36 @@ def derive(b: dict) -> dict:
         if not rows:
             continue
         best = max(rows, key=lambda r: r["trials_per_s_ref"])
-        d = {"best_batch": best["batch"], "mjx_trials_per_s": best["trials_per_s_ref"],
-             "ref_moves": b["closed_loop"].get("ref_moves"), "target": TARGETS[f"{perc}_vs_c"]}
+        d = {
+            "best_batch": best["batch"],
+            "mjx_trials_per_s": best["trials_per_s_ref"],
+            "ref_moves": b["closed_loop"].get("ref_moves"),
+            "target": TARGETS[f"{perc}_vs_c"],
+        }
         if c_tps:
             d.update(c_trials_per_s=c_tps, c_workers=base.get("workers"), speedup=best["trials_per_s_ref"] / c_tps)
             d["target_met"] = d["speedup"] >= d["target"]
         same = bases.get(perc, {}) if perc != "oracle" else {}
         if same.get("trials_per_s"):
             # like for like: the C trials run the same CNN on the CPU; the target is judged on this one
-            d.update(speedup_vs_c_oracle=d.get("speedup"), c_same_perception_trials_per_s=same["trials_per_s"],
-                     speedup=best["trials_per_s_ref"] / same["trials_per_s"], baseline="C MuJoCo + CNN on CPU")
+            d.update(
+                speedup_vs_c_oracle=d.get("speedup"),
+                c_same_perception_trials_per_s=same["trials_per_s"],
+                speedup=best["trials_per_s_ref"] / same["trials_per_s"],
+                baseline="C MuJoCo + CNN on CPU",
+            )
             d["target_met"] = d["speedup"] >= d["target"]
         out[f"{perc}_vs_c"] = d
     pool = b.get("pool_throughput", {}).get("pool", {})
     if pool.get("trials_per_s"):
         # real trials on both sides: a pool's trials, like C MuJoCo's, cost the moves they take
-        d = {"width": b["pool_throughput"].get("width"), "pool_trials_per_s": pool["trials_per_s"],
-             "utilisation": pool.get("utilisation"), "pool_vs_batch": b["pool_throughput"].get("speedup"),
-             "target": TARGETS["oracle_vs_c"]}
+        d = {
+            "width": b["pool_throughput"].get("width"),
+            "pool_trials_per_s": pool["trials_per_s"],
+            "utilisation": pool.get("utilisation"),
+            "pool_vs_batch": b["pool_throughput"].get("speedup"),
+            "target": TARGETS["oracle_vs_c"],
+        }
         if c_tps:
             d.update(c_trials_per_s=c_tps, speedup=pool["trials_per_s"] / c_tps)
             d["target_met"] = d["speedup"] >= d["target"]
@@ -89,13 +101,22 @@ def derive(b: dict) -> dict:
     st = b.get("step_throughput", {})
     same_moves = st.get("moves") is not None and st.get("moves") == b.get("closed_loop", {}).get("max_moves")
     steps = {r["batch"]: r["steps_per_s"] for r in st.get("rows", []) if r.get("steps_per_s")} if same_moves else {}
-    frac = [{"batch": r["batch"], "closed_steps_per_s": r["steps_per_s"], "raw_steps_per_s": steps[r["batch"]],
-             "fraction": r["steps_per_s"] / steps[r["batch"]]}
-            for r in cl if r.get("perception") == "oracle" and r.get("steps_per_s") and r["batch"] in steps
-            and r.get("devices", 1) == 1]
+    frac = [
+        {
+            "batch": r["batch"],
+            "closed_steps_per_s": r["steps_per_s"],
+            "raw_steps_per_s": steps[r["batch"]],
+            "fraction": r["steps_per_s"] / steps[r["batch"]],
+        }
+        for r in cl
+        if r.get("perception") == "oracle" and r.get("steps_per_s") and r["batch"] in steps and r.get("devices", 1) == 1
+    ]
     if frac:
-        out["oracle_ceiling_fraction"] = {"rows": frac, "target": TARGETS["ceiling_fraction"],
-                                          "best": max(f["fraction"] for f in frac)}
+        out["oracle_ceiling_fraction"] = {
+            "rows": frac,
+            "target": TARGETS["ceiling_fraction"],
+            "best": max(f["fraction"] for f in frac),
+        }
     return out
 
 
@@ -118,16 +139,23 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         if st:
             ax.plot([r["batch"] for r in st], [r["steps_per_s"] for r in st], "o-", label="raw mjx.step (ceiling)")
         for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1),
-                          key=lambda r: r["batch"])
+            rows = sorted(
+                (r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"]
+            )
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["steps_per_s"] for r in rows], mk, label=f"closed loop, {perc}")
         cb = baselines(b).get("oracle", {})
         if cb.get("steps_per_s"):
-            ax.axhline(cb["steps_per_s"], color="k", ls="--", lw=1,
-                       label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
-        ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="physics steps / s",
-               title=f"Push scene on {dev}")
+            ax.axhline(
+                cb["steps_per_s"], color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores"
+            )
+        ax.set(
+            xscale="log",
+            yscale="log",
+            xlabel="batch size (trials)",
+            ylabel="physics steps / s",
+            title=f"Push scene on {dev}",
+        )
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         save(fig, "throughput.png")
@@ -135,8 +163,9 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
         ref = b["closed_loop"].get("ref_moves")
         for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1),
-                          key=lambda r: r["batch"])
+            rows = sorted(
+                (r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"]
+            )
             if rows:
                 ax.plot([r["batch"] for r in rows], [r["trials_per_s_ref"] for r in rows], mk, label=f"MJX, {perc}")
         bases = baselines(b)
@@ -151,8 +180,13 @@ def plot(b: dict, png_dir: Path) -> list[str]:
             ax.axhline(20 * c, color="C2", ls=":", lw=1, label="20x C + CNN (CNN target)")
         elif cb.get("trials_per_s"):
             ax.axhline(20 * cb["trials_per_s"], color="C2", ls=":", lw=1, label="20x C (CNN target)")
-        ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel=f"trials / s ({ref}-move trials)",
-               title=f"Closed-loop push trials on {dev}")
+        ax.set(
+            xscale="log",
+            yscale="log",
+            xlabel="batch size (trials)",
+            ylabel=f"trials / s ({ref}-move trials)",
+            title=f"Closed-loop push trials on {dev}",
+        )
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         save(fig, "trials.png")
@@ -160,24 +194,38 @@ def plot(b: dict, png_dir: Path) -> list[str]:
     mrows = [r for r in mem.get("analysis", []) if r.get("total_bytes")]
     if mrows:
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
-        ax.plot([r["batch"] for r in mrows], [r["total_bytes"] / 2**30 for r in mrows], "o-",
-                label="compiled: args + out + temp")
+        ax.plot(
+            [r["batch"] for r in mrows],
+            [r["total_bytes"] / 2**30 for r in mrows],
+            "o-",
+            label="compiled: args + out + temp",
+        )
         probes = mem.get("bisection", {}).get("probes", [])
         for ok, mk, lab in ((True, "g^", "ran"), (False, "rx", "out of memory")):
             pts = [p for p in probes if p.get("fits") is ok]
             if pts:
-                ax.plot([p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk,
-                        label=f"probe: {lab}")
+                ax.plot(
+                    [p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk, label=f"probe: {lab}"
+                )
         model = mem.get("model", {})
         per_full = model.get("bytes_per_trial", {}).get(str(mem.get("max_moves")))
         if per_full:
             bs = [r["batch"] for r in mrows]
-            ax.plot(bs, [(per_full * b + max(model.get("fixed_bytes", 0), 0)) / 2**30 for b in bs], "--",
-                    label=f"model, {mem.get('max_moves')}-move trials")
+            ax.plot(
+                bs,
+                [(per_full * b + max(model.get("fixed_bytes", 0), 0)) / 2**30 for b in bs],
+                "--",
+                label=f"model, {mem.get('max_moves')}-move trials",
+            )
         if mem.get("bytes_limit"):
             ax.axhline(mem["bytes_limit"] / 2**30, color="k", ls="--", lw=1, label="device limit")
-        ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="GiB",
-               title=f"Closed-loop memory ({mem.get('analysis_moves')} moves compiled) on {dev}")
+        ax.set(
+            xscale="log",
+            yscale="log",
+            xlabel="batch size (trials)",
+            ylabel="GiB",
+            title=f"Closed-loop memory ({mem.get('analysis_moves')} moves compiled) on {dev}",
+        )
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         save(fig, "memory.png")
@@ -187,10 +235,15 @@ def plot(b: dict, png_dir: Path) -> list[str]:
         for r in tu:
             dev_mm = r.get("final_object_dev_mm_mean")
             ax.plot(r["trials_per_s"], dev_mm if dev_mm is not None else 0.0, "o")
-            ax.annotate(r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
-        ax.set(xscale="log", xlabel="trials / s (this batch)", ylabel="mean final object deviation vs reference (mm)",
-               title=f"MJX speed settings on {dev}")
+            ax.annotate(
+                r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3), textcoords="offset points"
+            )
+        ax.set(
+            xscale="log",
+            xlabel="trials / s (this batch)",
+            ylabel="mean final object deviation vs reference (mm)",
+            title=f"MJX speed settings on {dev}",
+        )
         ax.grid(True, alpha=0.3)
         save(fig, "speed_tuning.png")
     return written

@@ -44,8 +44,16 @@ def _phase(a) -> dict:
     """One phase in this (fresh) process: prepare the one-program pool through the engine, run it, keep its trials."""
     t_start = time.perf_counter()
     compile_cache.enable(a.cache)
-    argv = ["--one-program", "--perception", a.perception, "--out", str(Path(a.work) / "unused"),
-            "--pool-slots", str(a.slots), "--no-progress"] + ([] if a.full else ["--quick"])
+    argv = [
+        "--one-program",
+        "--perception",
+        a.perception,
+        "--out",
+        str(Path(a.work) / "unused"),
+        "--pool-slots",
+        str(a.slots),
+        "--no-progress",
+    ] + ([] if a.full else ["--quick"])
     cfg = rcli.config_from_args(rcli.build_parser().parse_args(argv))
     plans = rplan.plan_units(cfg)
     tcfg = trial.for_timestep(trial.TrialConfig(max_moves=cfg.max_moves), cfg.physics.timestep_s)
@@ -58,12 +66,22 @@ def _phase(a) -> dict:
     t_run = time.perf_counter() - t0
     res, st = out.results, out.stats
     np.savez(Path(a.work) / f"{a.phase}.npz", y=res["y_targ_mm"], moves=res["moves"])
-    return {"phase": a.phase, "device": jax.devices()[0].device_kind, "trials": g.n, "slots": st["width"],
-            "layout": st["layout"], "source": source, "compile_or_load_s": round(program.compile_s or 0.0, 2),
-            "programs_s": programs_s, "run_s": round(t_run, 2),
-            "iterations": st["pool"]["iterations"] if st["pool"] else None, "check_s": st["check_s"],
-            "confirmed": not st["rerun_stale_program"], "y_targ_mean_mm": float(np.mean(res["y_targ_mm"])),
-            "process_s": round(time.perf_counter() - t_start, 2)}
+    return {
+        "phase": a.phase,
+        "device": jax.devices()[0].device_kind,
+        "trials": g.n,
+        "slots": st["width"],
+        "layout": st["layout"],
+        "source": source,
+        "compile_or_load_s": round(program.compile_s or 0.0, 2),
+        "programs_s": programs_s,
+        "run_s": round(t_run, 2),
+        "iterations": st["pool"]["iterations"] if st["pool"] else None,
+        "check_s": st["check_s"],
+        "confirmed": not st["rerun_stale_program"],
+        "y_targ_mean_mm": float(np.mean(res["y_targ_mm"])),
+        "process_s": round(time.perf_counter() - t_start, 2),
+    }
 
 
 def main(argv=None) -> int:
@@ -88,8 +106,20 @@ def main(argv=None) -> int:
         for phase in PHASES:
             if phase == "resave":
                 shutil.rmtree(cache / "programs", ignore_errors=True)
-            cmd = [sys.executable, __file__, "--phase", phase, "--cache", str(cache), "--work", str(work),
-                   "--perception", a.perception, "--slots", str(a.slots)] + (["--full"] if a.full else [])
+            cmd = [
+                sys.executable,
+                __file__,
+                "--phase",
+                phase,
+                "--cache",
+                str(cache),
+                "--work",
+                str(work),
+                "--perception",
+                a.perception,
+                "--slots",
+                str(a.slots),
+            ] + (["--full"] if a.full else [])
             t0 = time.perf_counter()
             env = {**os.environ, "MJX_PUSH_CACHE_DIR": str(cache)}
             p = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -107,16 +137,19 @@ def main(argv=None) -> int:
             f = work / f"{row['phase']}.npz"
             if ref is not None and f.exists():
                 got = np.load(f)
-                row["same_trials_as_compile"] = bool(np.array_equal(got["y"], ref["y"])
-                                                     and np.array_equal(got["moves"], ref["moves"]))
+                row["same_trials_as_compile"] = bool(
+                    np.array_equal(got["y"], ref["y"]) and np.array_equal(got["moves"], ref["moves"])
+                )
                 row["max_y_targ_diff_mm"] = float(np.max(np.abs(got["y"] - ref["y"])))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     for row in rows:
-        print(f"{row['phase']:8s} {row.get('source', '-'):8s} compile/load {row.get('compile_or_load_s', '-')} s, "
-              f"run {row.get('run_s', '-')} s, check {row.get('check_s', '-')} s, confirmed "
-              f"{row.get('confirmed', '-')}, same trials {row.get('same_trials_as_compile', '-')}, "
-              f"process wall {row['wall_s']} s")
+        print(
+            f"{row['phase']:8s} {row.get('source', '-'):8s} compile/load {row.get('compile_or_load_s', '-')} s, "
+            f"run {row.get('run_s', '-')} s, check {row.get('check_s', '-')} s, confirmed "
+            f"{row.get('confirmed', '-')}, same trials {row.get('same_trials_as_compile', '-')}, "
+            f"process wall {row['wall_s']} s"
+        )
     if a.out:
         with open(a.out, "w") as f:
             json.dump({"perception": a.perception, "slots": a.slots, "full": a.full, "phases": rows}, f, indent=1)

@@ -55,8 +55,9 @@ def time_import() -> float:
     """Seconds a fresh CPU process takes to import JAX and the set-up modules (interpreter start included)."""
     code = "import jax; " + "; ".join(f"import {m}" for m in SETUP_MODULES)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "JAX_PLATFORMS": "cpu"},
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "-c", code], check=True, env={**os.environ, "JAX_PLATFORMS": "cpu"}, capture_output=True
+    )
     return time.perf_counter() - t
 
 
@@ -95,10 +96,16 @@ def beside_scenes(cfg, plans):
         rsim.plan_groups(cfg, plans)
         t_scenes = time.perf_counter() - t
         params_of, t_setup = drawn.result()
-    print(f"beside the scenes ({cfg.workers} process(es)): set-up done at {t_setup:.2f} s, scenes at {t_scenes:.2f} s",
-          flush=True)
-    return params_of, {"beside_scenes": True, "workers": cfg.workers, "set_up_done_s": round(t_setup, 2),
-                       "scenes_done_s": round(t_scenes, 2)}
+    print(
+        f"beside the scenes ({cfg.workers} process(es)): set-up done at {t_setup:.2f} s, scenes at {t_scenes:.2f} s",
+        flush=True,
+    )
+    return params_of, {
+        "beside_scenes": True,
+        "workers": cfg.workers,
+        "set_up_done_s": round(t_setup, 2),
+        "scenes_done_s": round(t_scenes, 2),
+    }
 
 
 def plan_mode(a) -> dict:
@@ -112,8 +119,10 @@ def plan_mode(a) -> dict:
         params_of, used = rplan.set_up(cfg.model_copy(update={"workers": w}), plans, progress=False)
         dt = time.perf_counter() - t
         rows.append({"workers": used, "trials": n, "set_up_s": round(dt, 2), "spawn_import_s": round(spawn, 2)})
-        print(f"set-up of {n} trials, {used} process(es): {dt:.2f} s (a bare pool's spawn and imports "
-              f"{spawn:.2f} s)", flush=True)
+        print(
+            f"set-up of {n} trials, {used} process(es): {dt:.2f} s (a bare pool's spawn and imports {spawn:.2f} s)",
+            flush=True,
+        )
     if a.beside_scenes:
         params_of, row = beside_scenes(cfg.model_copy(update={"workers": a.workers[0]}), plans)
         rows.append(row)
@@ -139,8 +148,14 @@ def shard_mode(a, ap) -> dict:
         t = time.perf_counter()
         rplan.draw_task(task)
         dt = time.perf_counter() - t
-        rows.append({"shard": k, "trials": len(task[1]), "seconds": round(dt, 3),
-                     "ms_per_trial": round(1000 * dt / len(task[1]), 1)})
+        rows.append(
+            {
+                "shard": k,
+                "trials": len(task[1]),
+                "seconds": round(dt, 3),
+                "ms_per_trial": round(1000 * dt / len(task[1]), 1),
+            }
+        )
         print(f"shard {k}: {len(task[1])} trials in {dt:.2f} s ({rows[-1]['ms_per_trial']} ms a trial)", flush=True)
     return {"experiment": a.experiment, "object": plans[0].object, "shards": rows}
 
@@ -153,8 +168,11 @@ def main(argv=None) -> int:
     ap.add_argument("--plan", action="store_true", help="time the whole set-up of --experiments instead")
     ap.add_argument("--experiments", nargs="+", default=["exp1", "exp2", "exp3"], help="--plan's experiments")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="--plan's process counts (default 1 2)")
-    ap.add_argument("--beside-scenes", action="store_true",
-                    help="--plan: time the set-up (the first --workers) beside building the one-program scene instead")
+    ap.add_argument(
+        "--beside-scenes",
+        action="store_true",
+        help="--plan: time the set-up (the first --workers) beside building the one-program scene instead",
+    )
     ap.add_argument("--save", default=None, help="--plan: write the drawn trials here (NPZ)")
     ap.add_argument("--compare", default=None, help="--plan: the largest differences from this --save file")
     ap.add_argument("--out", default=None, help="also write the timings here (JSON)")

@@ -49,8 +49,12 @@ def table(rows: list[dict]) -> dict:
         t = gain_sweep.variant_table(rs)[s][v]
         n, sd = t["reached"], t["y_targ_sd_mm"]
         out.setdefault(v, {}).setdefault(s, {})[L] = {
-            "reached": n, "trials": t["trials"], "mean_mm": t["y_targ_mean_mm"], "sd_mm": sd,
-            "se_mm": sd / math.sqrt(n) if n else None}
+            "reached": n,
+            "trials": t["trials"],
+            "mean_mm": t["y_targ_mean_mm"],
+            "sd_mm": sd,
+            "se_mm": sd / math.sqrt(n) if n else None,
+        }
     return out
 
 
@@ -77,8 +81,12 @@ def joint_fit(curves: dict, paper: dict) -> dict:
         z[s] = (m - paper[s][0]) / np.hypot(se, paper[s][2])
         cost += z[s] ** 2
     i = int(np.argmin(cost))
-    return {"half_span_mm": float(grid[i]), "chi2": float(cost[i]), "z": {s: float(v[i]) for s, v in z.items()},
-            "spans": spans}
+    return {
+        "half_span_mm": float(grid[i]),
+        "chi2": float(cost[i]),
+        "z": {s: float(v[i]) for s, v in z.items()},
+        "spans": spans,
+    }
 
 
 def main(argv=None) -> int:
@@ -95,11 +103,14 @@ def main(argv=None) -> int:
             raise SystemExit(f"{p}: not a readable gain_sweep.json ({e})") from None
     tab = table(rows)
     if args.reference not in tab:
-        raise SystemExit(f"--reference: no curved rows with a half_span_mm for variant {args.reference!r}; "
-                         f"variants there: {sorted(tab)}")
+        raise SystemExit(
+            f"--reference: no curved rows with a half_span_mm for variant {args.reference!r}; "
+            f"variants there: {sorted(tab)}"
+        )
     # the paper's mean, sd and the se of its 150-trial mean, per surface
-    paper = {s: (*paper_mod.RESULTS_MM[f"exp2_{s}"], paper_mod.RESULTS_MM[f"exp2_{s}"][1] / math.sqrt(150))
-             for s in CURVED}
+    paper = {
+        s: (*paper_mod.RESULTS_MM[f"exp2_{s}"], paper_mod.RESULTS_MM[f"exp2_{s}"][1] / math.sqrt(150)) for s in CURVED
+    }
     ref = tab[args.reference]
     by_span = {v: {s: {str(L): p for L, p in c.items()} for s, c in surf.items()} for v, surf in tab.items()}
     out = {"reference": args.reference, "paper": paper, "table": by_span, "crossing_half_span_mm": {}}
@@ -109,17 +120,27 @@ def main(argv=None) -> int:
     out["joint"] = joint_fit({s: c for s, c in ref.items() if all(p["mean_mm"] is not None for p in c.values())}, paper)
     for v, surf in tab.items():
         for s, c in surf.items():
-            print(f"{v:10s} {s:8s} " + "  ".join(
-                f"{L:g}: " + ("n/a" if p["mean_mm"] is None else f"{p['mean_mm']:.2f} ± {p['se_mm']:.2f}")
-                + f" ({p['reached']}/{p['trials']})" for L, p in c.items()))
+            print(
+                f"{v:10s} {s:8s} "
+                + "  ".join(
+                    f"{L:g}: "
+                    + ("n/a" if p["mean_mm"] is None else f"{p['mean_mm']:.2f} ± {p['se_mm']:.2f}")
+                    + f" ({p['reached']}/{p['trials']})"
+                    for L, p in c.items()
+                )
+            )
     for s in CURVED:
         x = out["crossing_half_span_mm"].get(s)
-        print(f"paper {s}: {paper[s][0]:.2f} ± {paper[s][2]:.2f} (se); {args.reference} meets it at half-span "
-              + ("none of the measured spans" if x is None else f"{x:.0f} mm"))
+        print(
+            f"paper {s}: {paper[s][0]:.2f} ± {paper[s][2]:.2f} (se); {args.reference} meets it at half-span "
+            + ("none of the measured spans" if x is None else f"{x:.0f} mm")
+        )
     if out["joint"]:
         j = out["joint"]
-        print(f"joint fit: half-span {j['half_span_mm']:.0f} mm (sheet {2 * j['half_span_mm']:.0f} mm), chi2 "
-              f"{j['chi2']:.2f}, z " + ", ".join(f"{s} {v:+.2f}" for s, v in j["z"].items()))
+        print(
+            f"joint fit: half-span {j['half_span_mm']:.0f} mm (sheet {2 * j['half_span_mm']:.0f} mm), chi2 "
+            f"{j['chi2']:.2f}, z " + ", ".join(f"{s} {v:+.2f}" for s, v in j["z"].items())
+        )
     d = Path(args.out)
     d.mkdir(parents=True, exist_ok=True)
     (d / "calibration.json").write_text(json.dumps(out, indent=1))

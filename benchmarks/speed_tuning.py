@@ -68,8 +68,21 @@ SETTINGS = {
     "support_mesh": {"support": "mesh"},
     "tip_condim_3": {"tip_condim": 3},
 }
-DEFAULT_ORDER = ["reference", "default", "newton_4_6", "dt_10ms", "cg_10_10", "support_points_5", "newton_6_6",
-                 "sparse_jacobian", "support_mesh", "tip_condim_3", "dt_7.5ms", "newton_10_4", "cg_30_30"]
+DEFAULT_ORDER = [
+    "reference",
+    "default",
+    "newton_4_6",
+    "dt_10ms",
+    "cg_10_10",
+    "support_points_5",
+    "newton_6_6",
+    "sparse_jacobian",
+    "support_mesh",
+    "tip_condim_3",
+    "dt_7.5ms",
+    "newton_10_4",
+    "cg_30_30",
+]
 
 
 JACOBIANS = {"sparse": mujoco.mjtJacobian.mjJAC_SPARSE, "dense": mujoco.mjtJacobian.mjJAC_DENSE}
@@ -112,14 +125,26 @@ def repeat_diff(res: dict, again: dict) -> dict:
     contact-rich push amplifies them (``--repeat-check``)."""
     same_status, d, dy = _final_diff(res, again)
     same_bits = np.all(np.asarray(res["T_object_w"]) == np.asarray(again["T_object_w"]), axis=(-2, -1))
-    return {"bitwise_identical_fraction": float(np.mean(same_bits)), "same_status_fraction": same_status,
-            "final_object_diff_mm_mean": float(np.mean(d)), "final_object_diff_mm_max": float(np.max(d)),
-            "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None,
-            "y_targ_abs_diff_mm_max": float(dy.max()) if len(dy) else None}
+    return {
+        "bitwise_identical_fraction": float(np.mean(same_bits)),
+        "same_status_fraction": same_status,
+        "final_object_diff_mm_mean": float(np.mean(d)),
+        "final_object_diff_mm_max": float(np.max(d)),
+        "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None,
+        "y_targ_abs_diff_mm_max": float(dy.max()) if len(dy) else None,
+    }
 
 
-def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, distinct: int, reps: int = 0,
-                repeat_check: bool = False):
+def run_setting(
+    name: str,
+    overrides: dict,
+    n: int,
+    max_moves: int,
+    seed: int,
+    distinct: int,
+    reps: int = 0,
+    repeat_check: bool = False,
+):
     scene, dt_scale = build_scene(overrides)
     cfg = scaled_cfg(max_moves, dt_scale)
     params = C.draw(scene, n, seed, distinct=distinct)
@@ -127,12 +152,21 @@ def run_setting(name: str, overrides: dict, n: int, max_moves: int, seed: int, d
     first_s, run_s, ran = C.timed(program.run, params, reps=reps)
     res, rec = ran.results, ran.records
     steps = C.steps_per_trial(cfg)
-    row = {"name": name, "overrides": overrides, "scene": C.scene_info(scene),
-           "timestep_s": float(scene.mj_model.opt.timestep), "steps_per_move": C.steps_per_move(cfg),
-           "program": program.source, "compile_s": program.compile_s, "first_run_s": first_s, "run_s": run_s,
-           "trials_per_s": n / run_s, "steps_per_s": n * steps / run_s,
-           "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
-           "summary": results.summarize(res)}
+    row = {
+        "name": name,
+        "overrides": overrides,
+        "scene": C.scene_info(scene),
+        "timestep_s": float(scene.mj_model.opt.timestep),
+        "steps_per_move": C.steps_per_move(cfg),
+        "program": program.source,
+        "compile_s": program.compile_s,
+        "first_run_s": first_s,
+        "run_s": run_s,
+        "trials_per_s": n / run_s,
+        "steps_per_s": n * steps / run_s,
+        "sim_s_per_s": n * steps * scene.mj_model.opt.timestep / run_s,
+        "summary": results.summarize(res),
+    }
     if repeat_check:
         row["repeat"] = repeat_diff(res, program.run(params).results)
     return row, res, rec
@@ -143,36 +177,52 @@ def compare(row, res, rec, ref, early: int) -> dict:
     same_status, d, dy = _final_diff(res, rres)
     k = min(early, rec["object_pos_w"].shape[1]) - 1
     de = np.linalg.norm(np.asarray(rec["object_pos_w"])[:, k] - np.asarray(rrec["object_pos_w"])[:, k], axis=-1)
-    return {"same_status_fraction": same_status, "final_object_dev_mm_mean": float(np.mean(d)),
-            "final_object_dev_mm_max": float(np.max(d)), f"object_dev_mm_after_{k + 1}_moves_mean": float(np.mean(de)),
-            "object_dev_mm_early_mean": float(np.mean(de)), "early_moves": k + 1,
-            "reached_both": len(dy), "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None}
+    return {
+        "same_status_fraction": same_status,
+        "final_object_dev_mm_mean": float(np.mean(d)),
+        "final_object_dev_mm_max": float(np.max(d)),
+        f"object_dev_mm_after_{k + 1}_moves_mean": float(np.mean(de)),
+        "object_dev_mm_early_mean": float(np.mean(de)),
+        "early_moves": k + 1,
+        "reached_both": len(dy),
+        "y_targ_abs_diff_mm_mean": float(dy.mean()) if len(dy) else None,
+    }
 
 
 def _print_repeat(name: str, r: dict) -> None:
     dy = r["y_targ_abs_diff_mm_max"]
-    print(f"{name}: run again: {100 * r['bitwise_identical_fraction']:.0f} % of trials bit for bit, same status "
-          f"{100 * r['same_status_fraction']:.0f} %, final object {r['final_object_diff_mm_mean']:.3g} mm apart on "
-          f"average (max {r['final_object_diff_mm_max']:.3g}), y_targ max diff {dy if dy is None else round(dy, 3)} mm",
-          flush=True)
+    print(
+        f"{name}: run again: {100 * r['bitwise_identical_fraction']:.0f} % of trials bit for bit, same status "
+        f"{100 * r['same_status_fraction']:.0f} %, final object {r['final_object_diff_mm_mean']:.3g} mm apart on "
+        f"average (max {r['final_object_diff_mm_max']:.3g}), y_targ max diff {dy if dy is None else round(dy, 3)} mm",
+        flush=True,
+    )
 
 
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
-    ap.add_argument("--settings", nargs="+", default=None,
-                    help=f"from {list(SETTINGS)}, run in this order (default: all)")
+    ap.add_argument(
+        "--settings", nargs="+", default=None, help=f"from {list(SETTINGS)}, run in this order (default: all)"
+    )
     ap.add_argument("--n", type=int, default=64, help="trials per setting (one batch)")
     ap.add_argument("--distinct", type=int, default=None, help="drawn trials tiled to --n (default: all drawn)")
     ap.add_argument("--max-moves", type=int, default=150)
     ap.add_argument("--early-moves", type=int, default=10)
     ap.add_argument("--reps", type=int, default=0, help="timed runs after the first (best is reported; 0: the first)")
-    ap.add_argument("--xla-flags", action="append", default=[],
-                    help="an XLA_FLAGS set to try on 'default' in a child process; repeat for more; "
-                         "write it as --xla-flags=--xla_flag=value")
-    ap.add_argument("--repeat-check", action="store_true",
-                    help="run each setting's compiled batch once more and report how its trials differ from the "
-                         "first run (run-to-run determinism, e.g. against "
-                         "--xla-flags=--xla_gpu_deterministic_ops=true)")
+    ap.add_argument(
+        "--xla-flags",
+        action="append",
+        default=[],
+        help="an XLA_FLAGS set to try on 'default' in a child process; repeat for more; "
+        "write it as --xla-flags=--xla_flag=value",
+    )
+    ap.add_argument(
+        "--repeat-check",
+        action="store_true",
+        help="run each setting's compiled batch once more and report how its trials differ from the "
+        "first run (run-to-run determinism, e.g. against "
+        "--xla-flags=--xla_gpu_deterministic_ops=true)",
+    )
     ap.add_argument("--save-raw", default=None, help=argparse.SUPPRESS)  # child mode: write res of one setting
     a = ap.parse_args(argv)
     if a.quick:
@@ -185,8 +235,15 @@ def main(argv=None) -> int:
     budget = C.Budget(a.budget_s)
     info = C.device_info()
     C.print_device(info)
-    out = {"benchmark": "speed_tuning", "info": info, "n": a.n, "max_moves": a.max_moves, "seed": a.seed,
-           "rows": [], "skipped": []}
+    out = {
+        "benchmark": "speed_tuning",
+        "info": info,
+        "n": a.n,
+        "max_moves": a.max_moves,
+        "seed": a.seed,
+        "rows": [],
+        "skipped": [],
+    }
     ref_name = "reference" if "reference" in a.settings else a.settings[0]
     order = [ref_name] + [s for s in a.settings if s != ref_name]
     out["reference"] = ref_name
@@ -199,8 +256,9 @@ def main(argv=None) -> int:
             continue
         t = time.perf_counter()
         try:
-            row, res, rec = run_setting(name, SETTINGS[name], a.n, a.max_moves, a.seed, a.distinct, a.reps,
-                                        a.repeat_check)
+            row, res, rec = run_setting(
+                name, SETTINGS[name], a.n, a.max_moves, a.seed, a.distinct, a.reps, a.repeat_check
+            )
         except (KeyError, ValueError) as e:  # an option this scene builder does not have, or refuses
             out["skipped"].append({"name": name, "reason": f"unavailable: {e}"})
             print(f"{name}: unavailable ({e})", flush=True)
@@ -215,13 +273,16 @@ def main(argv=None) -> int:
         s, v = row["summary"], row["vs_reference"]
         m = s["y_targ_mean_mm"]
         sd = s["y_targ_sd_mm"]
-        print(f"{name:16s} compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:7.2f} s  "
-              f"{row['trials_per_s']:8.3g} trials/s  "
-              f"y_targ {m if m is None else round(m, 2)} +- {sd if sd is None else round(sd, 2)} mm  "
-              f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: "
-              f"same status {100 * v['same_status_fraction']:.0f} %, "
-              f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, "
-              f"final {v['final_object_dev_mm_mean']:.1f} mm", flush=True)
+        print(
+            f"{name:16s} compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:7.2f} s  "
+            f"{row['trials_per_s']:8.3g} trials/s  "
+            f"y_targ {m if m is None else round(m, 2)} +- {sd if sd is None else round(sd, 2)} mm  "
+            f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: "
+            f"same status {100 * v['same_status_fraction']:.0f} %, "
+            f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, "
+            f"final {v['final_object_dev_mm_mean']:.1f} mm",
+            flush=True,
+        )
         if "repeat" in row:
             _print_repeat(name, row["repeat"])
         est = (time.perf_counter() - t) * 1.2
@@ -237,9 +298,26 @@ def main(argv=None) -> int:
             continue
         with tempfile.TemporaryDirectory() as td:
             env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
-            cmd = [sys.executable, os.path.abspath(__file__), "--settings", "default", "--n", str(a.n), "--max-moves",
-                   str(a.max_moves), "--seed", str(a.seed), "--early-moves", str(a.early_moves), "--reps", str(a.reps),
-                   "--out", f"{td}/o.json", "--save-raw", f"{td}/raw.npz"]
+            cmd = [
+                sys.executable,
+                os.path.abspath(__file__),
+                "--settings",
+                "default",
+                "--n",
+                str(a.n),
+                "--max-moves",
+                str(a.max_moves),
+                "--seed",
+                str(a.seed),
+                "--early-moves",
+                str(a.early_moves),
+                "--reps",
+                str(a.reps),
+                "--out",
+                f"{td}/o.json",
+                "--save-raw",
+                f"{td}/raw.npz",
+            ]
             if a.distinct:
                 cmd += ["--distinct", str(a.distinct)]
             if a.quick:
@@ -265,10 +343,13 @@ def main(argv=None) -> int:
         out["rows"].append(row)
         if "repeat" in row:
             _print_repeat(row["name"], row["repeat"])
-        print(f"{row['name']}: compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:.2f} s  "
-              f"{row['trials_per_s']:.3g} trials/s  "
-              f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  "
-              f"(child wall {time.perf_counter() - t:.0f} s)", flush=True)
+        print(
+            f"{row['name']}: compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:.2f} s  "
+            f"{row['trials_per_s']:.3g} trials/s  "
+            f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  "
+            f"(child wall {time.perf_counter() - t:.0f} s)",
+            flush=True,
+        )
         est = time.perf_counter() - t
         C.write_json(a.out, out)
     out["wall_s"] = budget.elapsed()

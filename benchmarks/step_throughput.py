@@ -83,8 +83,12 @@ def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int
             T_cmd = along_z(p.T_start, adv * k.astype(dt))
             T_fwd = along_z(T_cmd, jnp.asarray(cfg.tap_forward_mm, dt))
             T_back = along_z(T_fwd, jnp.asarray(-cfg.tap_back_mm, dt))
-            parts = [straight_move(T_cmd, T_cmd, cfg.move_substeps), straight_move(T_cmd, T_fwd, cfg.tap_substeps),
-                     straight_move(T_fwd, T_fwd, cfg.settle_substeps), straight_move(T_fwd, T_back, cfg.back_substeps)]
+            parts = [
+                straight_move(T_cmd, T_cmd, cfg.move_substeps),
+                straight_move(T_cmd, T_fwd, cfg.tap_substeps),
+                straight_move(T_fwd, T_fwd, cfg.settle_substeps),
+                straight_move(T_fwd, T_back, cfg.back_substeps),
+            ]
             pos = jnp.concatenate([q[0] for q in parts])
             quat = jnp.concatenate([q[1] for q in parts])
             return follow(model, d, static.mocap_id, pos, quat), None
@@ -97,14 +101,24 @@ def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int
 
 def main(argv=None) -> int:
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096, 65536],
-                    help="batch sizes, run in this order (put the important ones first when on a budget)")
-    ap.add_argument("--moves", type=int, default=3,
-                    help="open-loop moves after the settle (steps_per_move physics steps each)")
+    ap.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=[1, 16, 256, 4096, 65536],
+        help="batch sizes, run in this order (put the important ones first when on a budget)",
+    )
+    ap.add_argument(
+        "--moves", type=int, default=3, help="open-loop moves after the settle (steps_per_move physics steps each)"
+    )
     ap.add_argument("--reps", type=int, default=2, help="timed runs after the first (best is reported)")
     ap.add_argument("--distinct", type=int, default=21, help="distinct drawn trials, tiled to the batch size")
-    ap.add_argument("--scene", choices=("own", "union", "both"), default="own",
-                    help="the blue square's own scene, the union scene of every built-in object, or both")
+    ap.add_argument(
+        "--scene",
+        choices=("own", "union", "both"),
+        default="own",
+        help="the blue square's own scene, the union scene of every built-in object, or both",
+    )
     a = ap.parse_args(argv)
     if a.quick:
         a.sizes, a.moves, a.reps, a.distinct = [2, 8], 2, 1, 4
@@ -124,18 +138,31 @@ def main(argv=None) -> int:
         scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
     setup_s = time.perf_counter() - t
     steps = C.steps_per_trial(cfg)
-    out = {"benchmark": "step_throughput", "info": info, "moves": a.moves, "steps_per_move": spm,
-           "steps_per_rollout": steps, "setup_s": setup_s, "scene": C.scene_info(own), "rows": [], "skipped": []}
+    out = {
+        "benchmark": "step_throughput",
+        "info": info,
+        "moves": a.moves,
+        "steps_per_move": spm,
+        "steps_per_rollout": steps,
+        "setup_s": setup_s,
+        "scene": C.scene_info(own),
+        "rows": [],
+        "skipped": [],
+    }
     if "union" in scenes:
         out["union_scene"] = C.scene_info(scenes["union"][0])
-    print(f"setup {setup_s:.1f} s; {steps} physics steps a rollout ({cfg.initial_settle_substeps} settling + "
-          f"{a.moves} moves x {spm})", flush=True)
+    print(
+        f"setup {setup_s:.1f} s; {steps} physics steps a rollout ({cfg.initial_settle_substeps} settling + "
+        f"{a.moves} moves x {spm})",
+        flush=True,
+    )
     est = 0.0
     for B in a.sizes:
         for name, (scene, scene_base) in scenes.items():
             if not budget.allows(est):
-                out["skipped"].append({"batch": B, "scene": name,
-                                       "reason": f"budget ({budget.left():.0f} s left, ~{est:.0f} s needed)"})
+                out["skipped"].append(
+                    {"batch": B, "scene": name, "reason": f"budget ({budget.left():.0f} s left, ~{est:.0f} s needed)"}
+                )
                 print(f"batch {B} ({name}): skipped (budget)", flush=True)
                 continue
             t_item = time.perf_counter()
@@ -150,12 +177,23 @@ def main(argv=None) -> int:
                 out["rows"].append({"batch": B, "scene": name, "oom": True, "error": str(e)[:300]})
                 print(f"batch {B} ({name}): out of memory", flush=True)
                 continue
-            row = {"batch": B, "scene": name, "lower_s": lower_s, "compile_s": compile_s, "first_run_s": first_s,
-                   "run_s": best_s, "steps_per_s": B * steps / best_s, "step_latency_ms": 1e3 * best_s / steps}
+            row = {
+                "batch": B,
+                "scene": name,
+                "lower_s": lower_s,
+                "compile_s": compile_s,
+                "first_run_s": first_s,
+                "run_s": best_s,
+                "steps_per_s": B * steps / best_s,
+                "step_latency_ms": 1e3 * best_s / steps,
+            }
             out["rows"].append(row)
-            print(f"batch {B:6d} {name:5s}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run "
-                  f"{first_s:7.3f} s  run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  "
-                  f"({row['step_latency_ms']:.3f} ms a batched step)", flush=True)
+            print(
+                f"batch {B:6d} {name:5s}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run "
+                f"{first_s:7.3f} s  run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  "
+                f"({row['step_latency_ms']:.3f} ms a batched step)",
+                flush=True,
+            )
             C.write_json(a.out, out)
             est = (time.perf_counter() - t_item) * 1.3 + best_s * (a.reps + 1) * 3  # next size: bigger runs
         got = {r["scene"]: r for r in out["rows"] if r["batch"] == B and not r.get("oom")}

@@ -23,9 +23,10 @@ import jax  # noqa: E402
 import mujoco  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
-from mjx_push import run_job, video  # noqa: E402
+from mjx_push import run_job  # noqa: E402
 from mjx_push.scenario import load_scenario  # noqa: E402
-from mjx_push.viz import record as trial_record
+from mjx_push.viz import record as trial_record  # noqa: E402
+from mjx_push.viz import video  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,7 +52,7 @@ def main(argv=None) -> int:
     run_job.run_scenario(dataclasses.replace(sc, trials=1), out / "run", progress=False)
     t_run = time.perf_counter() - t0
     ts = trial_record.load_run(out / "run")
-    (s, i), = trial_record.pick([ts], "median")
+    ((s, i),) = trial_record.pick([ts], "median")
     rt = s.trial(i)
     options = video.VideoOptions(width=args.width, frames_per_move=args.frames_per_move, gif=True)
     t1 = time.perf_counter()
@@ -66,13 +67,25 @@ def main(argv=None) -> int:
     paths = video.write_video(counted(), out / "bench.mp4", options.fps, out / "bench.gif", options.gif_width)
     t_video = time.perf_counter() - t1
     renderer = gl_renderer_name(mujoco.MjModel.from_xml_string("<mujoco/>"))
-    print(json.dumps({
-        "command": " ".join([sys.executable, *sys.argv]), "jax_device": str(jax.devices()[0].device_kind),
-        "mujoco_gl": gl.select_backend(), "gl_renderer": renderer, "mujoco": mujoco.__version__,
-        "trial_moves": rt.n_moves, "frames": n, "frame_width": 2 * options.width,
-        "run_s": round(t_run, 1), "video_s": round(t_video, 1), "frames_per_s": round(n / t_video, 2),
-        "bytes": {p.name: p.stat().st_size for p in paths},
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "command": " ".join([sys.executable, *sys.argv]),
+                "jax_device": str(jax.devices()[0].device_kind),
+                "mujoco_gl": gl.select_backend(),
+                "gl_renderer": renderer,
+                "mujoco": mujoco.__version__,
+                "trial_moves": rt.n_moves,
+                "frames": n,
+                "frame_width": 2 * options.width,
+                "run_s": round(t_run, 1),
+                "video_s": round(t_video, 1),
+                "frames_per_s": round(n / t_video, 2),
+                "bytes": {p.name: p.stat().st_size for p in paths},
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

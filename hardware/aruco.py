@@ -14,9 +14,9 @@ marker image, z out of the marker face (towards the camera). Units: mm.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
 
 import cv2
 import numpy as np
@@ -51,7 +51,9 @@ class TrackingCamera:
             raise ConfigError(f"tracking_camera.K: expected a 3x3 intrinsic matrix with fx, fy > 0, got {self.K!r}")
         dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
         if dist.size not in (4, 5, 8, 12, 14) or not np.all(np.isfinite(dist)):
-            raise ConfigError(f"tracking_camera.dist: expected 4, 5, 8, 12 or 14 finite coefficients, got {self.dist!r}")
+            raise ConfigError(
+                f"tracking_camera.dist: expected 4, 5, 8, 12 or 14 finite coefficients, got {self.dist!r}"
+            )
         try:
             T = as_transform(self.T_base_camera, "T_base_camera")
         except ValueError as e:
@@ -105,7 +107,9 @@ def estimate_marker_pose(corners, length_mm: float, K, dist) -> tuple[np.ndarray
     """``^C T_M`` (4x4, mm) of a square marker from its 4 image corners, and the RMS reprojection error (px)."""
     obj = marker_object_points(length_mm)
     img = np.asarray(corners, dtype=np.float64).reshape(4, 2)
-    ok, rvec, tvec = cv2.solvePnP(obj, img, np.asarray(K, np.float64), np.asarray(dist, np.float64), flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    ok, rvec, tvec = cv2.solvePnP(
+        obj, img, np.asarray(K, np.float64), np.asarray(dist, np.float64), flags=cv2.SOLVEPNP_IPPE_SQUARE
+    )
     if not ok:
         raise RuntimeError("solvePnP failed on the marker corners")
     proj, _ = cv2.projectPoints(obj, rvec, tvec, np.asarray(K, np.float64), np.asarray(dist, np.float64))
@@ -197,7 +201,9 @@ def sample_depth(depth_mm: np.ndarray, uv, window: int = 5) -> float | None:
 
 def deproject(uv, depth_mm: float, K, dist) -> np.ndarray:
     """Camera-frame point (mm) of pixel ``uv`` at z-depth ``depth_mm`` (undistorted with ``dist``)."""
-    pt = cv2.undistortPoints(np.asarray(uv, dtype=np.float64).reshape(1, 1, 2), np.asarray(K, np.float64), np.asarray(dist, np.float64))
+    pt = cv2.undistortPoints(
+        np.asarray(uv, dtype=np.float64).reshape(1, 1, 2), np.asarray(K, np.float64), np.asarray(dist, np.float64)
+    )
     x, y = pt.reshape(2)
     return depth_mm * np.array([x, y, 1.0])
 
@@ -237,7 +243,7 @@ class MarkerDetector:
         if ids is None:
             return out
         cam = self.camera
-        for c, i in zip(corners, ids.reshape(-1)):
+        for c, i in zip(corners, ids.reshape(-1), strict=True):
             c = c.reshape(4, 2).astype(np.float64)
             if self.edge_refine:
                 c = refine_corners_by_edges(grey, c, cells=self._cells)
@@ -269,7 +275,9 @@ class ObjectTracker:
         clock: Callable[[], float] | None = None,
     ):
         self.detector = detector
-        self.marker_to_object = {int(k): as_transform(v, f"marker_to_object[{k}]") for k, v in (marker_to_object or {}).items()}
+        self.marker_to_object = {
+            int(k): as_transform(v, f"marker_to_object[{k}]") for k, v in (marker_to_object or {}).items()
+        }
         self.ids = None if ids is None else {int(i) for i in ids}
         self._clock = clock
         self._log: dict[int, tuple[list[float], list[np.ndarray]]] = {}
@@ -283,7 +291,9 @@ class ObjectTracker:
             if self.ids is None or i in self.ids
         }
 
-    def update(self, image: np.ndarray, t: float | None = None, depth_mm: np.ndarray | None = None) -> dict[int, np.ndarray]:
+    def update(
+        self, image: np.ndarray, t: float | None = None, depth_mm: np.ndarray | None = None
+    ) -> dict[int, np.ndarray]:
         """Detect, log under time ``t`` (s; default the clock) and return the object poses."""
         if t is None:
             if self._clock is None:

@@ -21,9 +21,10 @@ import os
 import threading
 import time
 import types
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
@@ -73,7 +74,9 @@ class CameraCalibration:
 
     def __post_init__(self):
         dev = self.device
-        if isinstance(dev, bool) or not (isinstance(dev, (int, np.integer)) and dev >= 0 or isinstance(dev, str) and dev.strip()):
+        if isinstance(dev, bool) or not (
+            isinstance(dev, (int, np.integer)) and dev >= 0 or isinstance(dev, str) and dev.strip()
+        ):
             raise ConfigError(f"camera.device: expected a capture index >= 0 or a video path, got {dev!r}")
         w = _int("camera.width", self.width, 1)
         h = _int("camera.height", self.height, 1)
@@ -95,7 +98,9 @@ class CameraCalibration:
         object.__setattr__(self, "threshold", checked_number("camera.threshold", self.threshold, lo=0.0, hi=255.0))
         object.__setattr__(self, "size", _int("camera.size", self.size, 1, min(x1 - x0, y1 - y0)))
         if not isinstance(self.preprocess_extra, Mapping) or not all(isinstance(k, str) for k in self.preprocess_extra):
-            raise ConfigError(f"camera.preprocess_extra: expected a mapping of keyword arguments, got {self.preprocess_extra!r}")
+            raise ConfigError(
+                f"camera.preprocess_extra: expected a mapping of keyword arguments, got {self.preprocess_extra!r}"
+            )
         clash = sorted({"crop", "threshold", "size", "frame_size"} & set(self.preprocess_extra))
         if clash:
             raise ConfigError(f"camera.preprocess_extra: {clash} come from the calibration's own fields, not extras")
@@ -289,7 +294,7 @@ class TacTipCamera:
         self._cap.release()
 
     @classmethod
-    def from_calibration(cls, calibration: CameraCalibration, **kwargs) -> "TacTipCamera":
+    def from_calibration(cls, calibration: CameraCalibration, **kwargs) -> TacTipCamera:
         """Open ``calibration.device`` with ``calibration`` applied."""
         return cls(calibration.device, calibration=calibration, **kwargs)
 

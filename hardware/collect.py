@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -97,7 +97,7 @@ def collect_split(
     offsets,
     params,
     config: CollectConfig = CollectConfig(),
-    on_frame: Optional[Callable[[int, np.ndarray], None]] = None,
+    on_frame: Callable[[int, np.ndarray], None] | None = None,
     say: Callable[[str], None] = lambda m: None,
 ) -> dict:
     """Collect one split on ``robot`` (a :class:`SafeRobot` unless you know better): see the module docstring.
@@ -113,8 +113,9 @@ def collect_split(
     t0 = time.monotonic()
     try:
         for i in range(n):
-            T_above, T_start, T_label, T_lift, shear = sample_poses(T_base_surface, labels[i], offsets[i],
-                                                                    config.clearance_mm)
+            T_above, T_start, T_label, T_lift, shear = sample_poses(
+                T_base_surface, labels[i], offsets[i], config.clearance_mm
+            )
             (approach or robot.move_to)(T_above)
             robot.move_to(T_start)
             robot.move_to(T_label)

@@ -39,26 +39,42 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mjx-push collect-tactile",
         description="Collect labelled TacTip images on a flat surface (Sobol poses z in [1, 5] mm, alpha, beta "
-                    "in [-20, 20] deg, each slid into place from a random offset) into a data set that "
-                    "`mjx-push train-tactile --data DIR` trains or fine-tunes the pose CNN on.",
+        "in [-20, 20] deg, each slid into place from a random offset) into a data set that "
+        "`mjx-push train-tactile --data DIR` trains or fine-tunes the pose CNN on.",
         epilog="exit codes: 0 done, 2 usage/config, 3 safety refusal, 5 camera, 6 protective stop, "
-               "7 robot disconnected/error, 130 Ctrl-C",
+        "7 robot disconnected/error, 130 Ctrl-C",
     )
     p.add_argument("--robot", required=True, help="the UR controller's IP address, or 'sim' (simulated rig)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (train.npz, val.npz, test.npz)")
-    p.add_argument("--config", default=None, metavar="YAML",
-                   help="robot config for the VERTICAL mount (its TCP offset, speeds, and a workspace box around "
-                        "the collection surface: the work frame of this file is the box's frame). Required "
-                        "with an IP; --robot IP overrides its ip")
-    p.add_argument("--surface-pose", default=None, metavar="POSE",
-                   help="base-frame pose (mm, deg) of the tip centre touching the surface, z into it. "
-                        f"Required with an IP; sim default {','.join(f'{v:g}' for v in SIM_SURFACE_POSE)}")
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="YAML",
+        help="robot config for the VERTICAL mount (its TCP offset, speeds, and a workspace box around "
+        "the collection surface: the work frame of this file is the box's frame). Required "
+        "with an IP; --robot IP overrides its ip",
+    )
+    p.add_argument(
+        "--surface-pose",
+        default=None,
+        metavar="POSE",
+        help="base-frame pose (mm, deg) of the tip centre touching the surface, z into it. "
+        f"Required with an IP; sim default {','.join(f'{v:g}' for v in SIM_SURFACE_POSE)}",
+    )
     p.add_argument("--camera", default=None, help="capture index or video file (required with an IP)")
-    p.add_argument("--camera-calibration", default=None, metavar="YAML",
-                   help="camera calibration: device settings and the crop/threshold/size used for the images "
-                        "(hardware/configs/tactip_camera.yaml); the data set records them")
-    p.add_argument("--size", type=int, default=None,
-                   help="CNN input side (px) without a calibration (128 = the default CNN, 64 = --config small)")
+    p.add_argument(
+        "--camera-calibration",
+        default=None,
+        metavar="YAML",
+        help="camera calibration: device settings and the crop/threshold/size used for the images "
+        "(hardware/configs/tactip_camera.yaml); the data set records them",
+    )
+    p.add_argument(
+        "--size",
+        type=int,
+        default=None,
+        help="CNN input side (px) without a calibration (128 = the default CNN, 64 = --config small)",
+    )
     p.add_argument("--n-train", type=int, default=2000)
     p.add_argument("--n-val", type=int, default=2000)
     p.add_argument("--n-test", type=int, default=2000)
@@ -69,7 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace existing splits in DIR")
     p.add_argument("--quiet", action="store_true")
     return p
-
 
 
 def _preprocess_params(args):
@@ -107,8 +122,9 @@ def _collect(args, argv, opened: list, say) -> int:
             raise ConfigError(f"--{name.replace('_', '-')}: expected an integer >= 1, got {getattr(args, name)}")
     if not sim and (args.config is None or args.surface_pose is None or args.camera is None):
         raise ConfigError("--robot IP needs --config (vertical mount), --surface-pose and --camera")
-    cfg = CollectConfig(clearance_mm=args.clearance_mm,
-                        settle_s=(0.0 if sim else 0.1) if args.settle_s is None else args.settle_s)
+    cfg = CollectConfig(
+        clearance_mm=args.clearance_mm, settle_s=(0.0 if sim else 0.1) if args.settle_s is None else args.settle_s
+    )
     surface_pose = parse_pose(args.surface_pose, "--surface-pose") if args.surface_pose else SIM_SURFACE_POSE
     T_BF = pose_to_matrix_np(surface_pose)
     cal, params = _preprocess_params(args)
@@ -132,21 +148,28 @@ def _collect(args, argv, opened: list, say) -> int:
         def keep(i, frame, d=frames_dir):
             cv2.imwrite(os.path.join(d, f"{i:04d}.png"), np.asarray(frame))
 
-        data = collect_split(safe, camera, T_BF, s["labels"], s["shear_mm"], params, cfg,
-                             keep if frames_dir else None, say)
-        meta = {"source": "sim" if sim else "robot", "robot": args.robot, "split": split, "seed": args.seed,
-                "preprocess": params.to_dict(), "surface_pose": list(surface_pose),
-                "clearance_mm": cfg.clearance_mm, "data": data_cfg.to_dict(),
-                "robot_config": robot_config_to_dict(rcfg),
-                "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                "command": "mjx-push collect-tactile " + " ".join(sys.argv[1:] if argv is None else list(argv))}
+        data = collect_split(
+            safe, camera, T_BF, s["labels"], s["shear_mm"], params, cfg, keep if frames_dir else None, say
+        )
+        meta = {
+            "source": "sim" if sim else "robot",
+            "robot": args.robot,
+            "split": split,
+            "seed": args.seed,
+            "preprocess": params.to_dict(),
+            "surface_pose": list(surface_pose),
+            "clearance_mm": cfg.clearance_mm,
+            "data": data_cfg.to_dict(),
+            "robot_config": robot_config_to_dict(rcfg),
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+            "command": "mjx-push collect-tactile " + " ".join(sys.argv[1:] if argv is None else list(argv)),
+        }
         path = os.path.join(args.out, f"{split}.npz")
         tmp = os.path.join(args.out, f".{split}.tmp.npz")
         ds.save_split(tmp, data, meta)
         os.replace(tmp, path)
         say(f"wrote {path}")
-    say(f"done: train with `mjx-push train-tactile --data {args.out} --out RUN` "
-        f"(--config small for 64 px images)")
+    say(f"done: train with `mjx-push train-tactile --data {args.out} --out RUN` (--config small for 64 px images)")
     return 0
 
 

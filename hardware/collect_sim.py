@@ -68,7 +68,7 @@ class FlatSurfaceSim(Robot):
     def close(self) -> None:
         self.closed = True
 
-    def camera(self, render_cfg=None, seed: int = 0) -> "FlatSurfaceTacTip":
+    def camera(self, render_cfg=None, seed: int = 0) -> FlatSurfaceTacTip:
         return FlatSurfaceTacTip(self, render_cfg, seed)
 
 
@@ -97,9 +97,14 @@ class FlatSurfaceTacTip:
         t = time.monotonic()
         T_OS = inverse_np(self.rig.T_base_object) @ self.rig.T
         self.frames += 1
-        img = np.asarray(self._render(jnp.asarray(T_OS, jnp.float32), self.rig.prisms,
-                                      jnp.asarray(self.rig.shear, jnp.float32),
-                                      jax.random.fold_in(self._key, self.frames)))
+        img = np.asarray(
+            self._render(
+                jnp.asarray(T_OS, jnp.float32),
+                self.rig.prisms,
+                jnp.asarray(self.rig.shear, jnp.float32),
+                jax.random.fold_in(self._key, self.frames),
+            )
+        )
         self.last_info = {"T_object_sensor": T_OS.tolist(), "shear_mm": self.rig.shear.tolist()}
         return img, t
 

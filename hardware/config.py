@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -83,11 +84,9 @@ class SafetyLimits:
     def __post_init__(self):
         lo = _vector("safety.workspace_min_mm", self.workspace_min_mm, 3)
         hi = _vector("safety.workspace_max_mm", self.workspace_max_mm, 3)
-        for axis, a, b in zip("xyz", lo, hi):
+        for axis, a, b in zip("xyz", lo, hi, strict=True):
             if not a < b:
-                raise ConfigError(
-                    f"safety.workspace_min_mm/workspace_max_mm: {axis} min {a:g} must be < max {b:g}"
-                )
+                raise ConfigError(f"safety.workspace_min_mm/workspace_max_mm: {axis} min {a:g} must be < max {b:g}")
         object.__setattr__(self, "workspace_min_mm", lo)
         object.__setattr__(self, "workspace_max_mm", hi)
         for name, hi_ in (

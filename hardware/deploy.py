@@ -28,7 +28,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import time
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
@@ -76,11 +76,15 @@ def _sim_info(info: dict | None, T_target, work_frame) -> dict | None:
     W = np.asarray(work_frame, np.float64)
     o_w = W[:3, :3].T @ (T_BO[:3, 3] - W[:3, 3])
     t_w = W[:3, :3].T @ (np.asarray(T_target)[:3, 3] - W[:3, 3])
-    return {"T_base_object": T_BO, "contact": info.get("contact"),
-            "object_w_mm": o_w, "object_target_yz_mm": float(np.linalg.norm(o_w[1:] - t_w[1:]))}
+    return {
+        "T_base_object": T_BO,
+        "contact": info.get("contact"),
+        "object_w_mm": o_w,
+        "object_target_yz_mm": float(np.linalg.norm(o_w[1:] - t_w[1:])),
+    }
 
 
-def _stop_quietly(robot: Robot) -> Optional[str]:
+def _stop_quietly(robot: Robot) -> str | None:
     try:
         robot.stop()
         return None
@@ -88,7 +92,7 @@ def _stop_quietly(robot: Robot) -> Optional[str]:
         return f"{type(e).__name__}: {e}"
 
 
-def _known_stop(e: BaseException, robot: Robot) -> Optional[tuple[str, str]]:
+def _known_stop(e: BaseException, robot: Robot) -> tuple[str, str] | None:
     """``(status, message)`` of a stop the loop knows, with the robot stopped; None for any other error."""
     if isinstance(e, SafetyViolation):  # SafeRobot has stopped the robot; the command never reached it
         return "safety_refusal", f"SAFETY STOP: command refused ({e.limit}): {e}; robot stopped"
@@ -105,11 +109,15 @@ def _known_stop(e: BaseException, robot: Robot) -> Optional[tuple[str, str]]:
 
 def _core_meta(gains, perception, start_w, target_w, T_start, T_target, limits, config, work_frame) -> dict:
     return {
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
         "gains": gains.to_dict(),
-        "start_w": list(start_w), "target_w": list(target_w),
-        "T_base_start": T_start, "T_base_target": T_target, "work_frame": np.asarray(work_frame, np.float64),
-        "limits": dataclasses.asdict(limits), "deploy": dataclasses.asdict(config),
+        "start_w": list(start_w),
+        "target_w": list(target_w),
+        "T_base_start": T_start,
+        "T_base_target": T_target,
+        "work_frame": np.asarray(work_frame, np.float64),
+        "limits": dataclasses.asdict(limits),
+        "deploy": dataclasses.asdict(config),
         "perception": perception.describe(),
     }
 
@@ -131,8 +139,16 @@ class _PushRun:
 
     def finish(self, status: str, message: str) -> DeployResult:
         """The run's result, written to the log's summary."""
-        res = DeployResult(status, EXIT_CODES[status], message, self.moves, self.distance, self.y,
-                           time.monotonic() - self.t_run, None if self.log is None else str(self.log.path))
+        res = DeployResult(
+            status,
+            EXIT_CODES[status],
+            message,
+            self.moves,
+            self.distance,
+            self.y,
+            time.monotonic() - self.t_run,
+            None if self.log is None else str(self.log.path),
+        )
         if self.log is not None:
             self.log.finish(dataclasses.asdict(res))
         return res
@@ -141,16 +157,21 @@ class _PushRun:
         """Approach the start pose, then push until the target is reached or ``max_moves`` have run."""
         for T in approach_targets(self.T_start, self.config, self.W):
             self.safe.approach(T)
-        self.say(f"at the start pose {work_pose(self.safe.sensor_pose(), self.W)} (work frame); "
-                 f"pushing to {list(self.target_w)}")
+        self.say(
+            f"at the start pose {work_pose(self.safe.sensor_pose(), self.W)} (work frame); "
+            f"pushing to {list(self.target_w)}"
+        )
         ctrl, T_cmd = control.init_state(), self.T_start
         for k in range(self.config.max_moves):
             step = self.move(k, ctrl, T_cmd)
             if isinstance(step, DeployResult):
                 return step
             ctrl, T_cmd = step
-        return self.finish("max_moves", f"stopped after {self.config.max_moves} moves (max moves) without "
-                                        f"reaching the target: distance {self.distance:.1f} mm")
+        return self.finish(
+            "max_moves",
+            f"stopped after {self.config.max_moves} moves (max moves) without "
+            f"reaching the target: distance {self.distance:.1f} mm",
+        )
 
     def tap(self) -> tuple[np.ndarray, dict]:
         """Tap, grabbing the first camera frame taken after the tip arrived forward: ``(T_fwd, shot)``."""
@@ -160,8 +181,13 @@ class _PushRun:
             t_arrive = time.monotonic()
             frame, t_frame = self.camera.latest(timeout_s=self.config.frame_timeout_s, newer_than=t_arrive)
             check_frame_age(t_frame, self.config.max_frame_age_s)
-            shot.update(frame=frame, t_frame=t_frame, t_arrive=t_arrive,
-                        info=getattr(self.camera, "last_info", None), t_grabbed=time.monotonic())
+            shot.update(
+                frame=frame,
+                t_frame=t_frame,
+                t_arrive=t_arrive,
+                info=getattr(self.camera, "last_info", None),
+                t_grabbed=time.monotonic(),
+            )
 
         T_fwd = self.safe.tap(self.config.tap_forward_mm, self.config.tap_back_mm, on_contact=grab)
         return T_fwd, shot
@@ -182,9 +208,16 @@ class _PushRun:
         dist, y = target_offset(T_back, self.T_target)
         self.distance, self.y = dist, y
         rec = {
-            "move": k, "prediction": pred, "sensor_contact": T_fwd, "sensor": T_back,
-            "sensor_w": work_pose(T_back, self.W), "distance_mm": dist, "y_targ_mm": y,
-            "frame_age_s": shot["t_grabbed"] - shot["t_frame"], "command": None, "event": None,
+            "move": k,
+            "prediction": pred,
+            "sensor_contact": T_fwd,
+            "sensor": T_back,
+            "sensor_w": work_pose(T_back, self.W),
+            "distance_mm": dist,
+            "y_targ_mm": y,
+            "frame_age_s": shot["t_grabbed"] - shot["t_frame"],
+            "command": None,
+            "event": None,
             "sim": _sim_info(shot["info"], self.T_target, self.W),
         }
         timings = {"move": t1 - t0, "tap": t2 - t1, "preprocess": t3 - t2, "perception": t4 - t3}
@@ -198,8 +231,11 @@ class _PushRun:
 
         if dist < self.stop_radius:
             write("reached")
-            return self.finish("reached", f"reached the target in {k + 1} moves: distance {dist:.1f} mm "
-                                          f"< stop radius {self.stop_radius:g} mm, y_targ {y:.2f} mm")
+            return self.finish(
+                "reached",
+                f"reached the target in {k + 1} moves: distance {dist:.1f} mm "
+                f"< stop radius {self.stop_radius:g} mm, y_targ {y:.2f} mm",
+            )
         try:
             self.monitor.update(pred[0])
         except LostContact:
@@ -210,11 +246,19 @@ class _PushRun:
         if self.config.hold_height:
             T_cmd = hold_work_height(T_cmd, self.T_start, self.W)
         timings["control"] = time.monotonic() - t5
-        rec.update(command=T_cmd, command_w=work_pose(T_cmd, self.W), bearing_deg=float(out.bearing),
-                   aligning=bool(out.aligning), align_mm=float(out.align), servo_error=np.asarray(out.error))
+        rec.update(
+            command=T_cmd,
+            command_w=work_pose(T_cmd, self.W),
+            bearing_deg=float(out.bearing),
+            aligning=bool(out.aligning),
+            align_mm=float(out.align),
+            servo_error=np.asarray(out.error),
+        )
         write()
-        self.say(f"move {k + 1}: distance {dist:6.1f} mm, contact z {pred[0]:.2f} mm alpha {pred[1]:+.2f} "
-                 f"beta {pred[2]:+.2f} deg, bearing {float(out.bearing):+.2f} deg ({time.monotonic() - t0:.2f} s)")
+        self.say(
+            f"move {k + 1}: distance {dist:6.1f} mm, contact z {pred[0]:.2f} mm alpha {pred[1]:+.2f} "
+            f"beta {pred[2]:+.2f} deg, bearing {float(out.bearing):+.2f} deg ({time.monotonic() - t0:.2f} s)"
+        )
         return ctrl, T_cmd
 
 
@@ -229,8 +273,8 @@ def run_deploy(
     log=None,
     config: DeployConfig = DeployConfig(),
     work_frame=None,
-    meta: Optional[dict] = None,
-    say: Optional[Callable[[str], None]] = None,
+    meta: dict | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> DeployResult:
     """Push from ``start_w`` to ``target_w`` (work frame, mm / deg) on ``robot``, logging every move to ``log``.
 
@@ -245,11 +289,16 @@ def run_deploy(
     owns (and closes) ``robot`` and ``camera``. ``say`` receives one line per
     move (default: silent).
     """
-    run = _PushRun(robot, camera, gains, perception, start_w, target_w, limits, log, config, work_frame,
-                   say or (lambda msg: None))
+    run = _PushRun(
+        robot, camera, gains, perception, start_w, target_w, limits, log, config, work_frame, say or (lambda msg: None)
+    )
     if log is not None:
-        log.start(dict(meta or {}, **_core_meta(gains, perception, start_w, target_w, run.T_start, run.T_target,
-                                                limits, config, run.W)))
+        log.start(
+            dict(
+                meta or {},
+                **_core_meta(gains, perception, start_w, target_w, run.T_start, run.T_target, limits, config, run.W),
+            )
+        )
     try:
         return run.push()
     except (Exception, KeyboardInterrupt) as e:
@@ -306,22 +355,34 @@ def dry_run(
         _say_approach(safe, T_now, T_start, config, W, say)
         frame, t = camera.latest(timeout_s=config.frame_timeout_s)
         pred = perception(preprocess_cv(frame, perception.params))
-        say(f"  camera frame {np.asarray(frame).shape}, perception ({perception.kind}) now: z {pred[0]:.2f} mm, "
-            f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)")
+        say(
+            f"  camera frame {np.asarray(frame).shape}, perception ({perception.kind}) now: z {pred[0]:.2f} mm, "
+            f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)"
+        )
         ref = np.asarray(schedule.reference_contact(gains), np.float64)[2:5]
         _, out, T_cmd = controller_step(gains, control.init_state(), T_start, ref, T_target)
         if config.hold_height:
             T_cmd = hold_work_height(T_cmd, T_start, W)
         check_command(T_start, T_cmd, limits, W)
         dist, _ = target_offset(T_start, T_target)
-        say(f"  first push move (contact at the reference pose): to {work_pose(T_cmd, W)}, "
-            f"bearing {float(out.bearing):+.2f} deg, target {dist:.1f} mm away: within the safety limits")
-        say(f"  then up to {config.max_moves} moves of tap {config.tap_forward_mm:g} mm / back "
-            f"{config.tap_back_mm:g} mm until the target is within {float(np.asarray(gains.stop_radius)):g} mm")
+        say(
+            f"  first push move (contact at the reference pose): to {work_pose(T_cmd, W)}, "
+            f"bearing {float(out.bearing):+.2f} deg, target {dist:.1f} mm away: within the safety limits"
+        )
+        say(
+            f"  then up to {config.max_moves} moves of tap {config.tap_forward_mm:g} mm / back "
+            f"{config.tap_back_mm:g} mm until the target is within {float(np.asarray(gains.stop_radius)):g} mm"
+        )
         return DeployResult("dry_run", 0, "dry run: nothing was moved", 0, dist, None, time.monotonic() - t0)
     except SafetyViolation as e:
-        return DeployResult("safety_refusal", EXIT_CODES["safety_refusal"],
-                            f"dry run: the plan is refused ({e.limit}): {e}", 0, duration_s=time.monotonic() - t0)
+        return DeployResult(
+            "safety_refusal",
+            EXIT_CODES["safety_refusal"],
+            f"dry run: the plan is refused ({e.limit}): {e}",
+            0,
+            duration_s=time.monotonic() - t0,
+        )
     except FrameTimeout as e:
-        return DeployResult("camera", EXIT_CODES["camera"], f"dry run: camera frame timeout: {e}", 0,
-                            duration_s=time.monotonic() - t0)
+        return DeployResult(
+            "camera", EXIT_CODES["camera"], f"dry run: camera frame timeout: {e}", 0, duration_s=time.monotonic() - t0
+        )

@@ -39,64 +39,133 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mjx-push deploy",
         description="Push an object to a target with the paper's controller on a UR5 (or the simulated twin): "
-                    "every move taps, reads the TacTip, runs the CNN and the jitted controller, and is logged.",
+        "every move taps, reads the TacTip, runs the CNN and the jitted controller, and is logged.",
         epilog="exit codes: 0 reached, 1 max moves without reaching, 2 usage/config, 3 safety refusal, "
-               "4 lost contact, 5 camera, 6 protective stop, 7 robot disconnected/error, 130 Ctrl-C",
+        "4 lost contact, 5 camera, 6 protective stop, 7 robot disconnected/error, 130 Ctrl-C",
     )
-    p.add_argument("--robot", required=True,
-                   help="'sim' (the C MuJoCo twin in this process) or the UR controller's IP address "
-                        "(a real UR5, or `mjx-push ur-sim` on a loopback address)")
-    p.add_argument("--camera", default=None,
-                   help="TacTip camera: a capture index, a device or video file, or 'sim': the simulated TacTip "
-                        "(rendered here for --robot sim; fetched from the ur-sim twin at the robot's address "
-                        "otherwise). Default: sim for --robot sim; required with an IP")
-    p.add_argument("--camera-calibration", default=None, metavar="YAML",
-                   help="camera calibration (hardware/configs/tactip_camera.yaml): device settings; its crop, "
-                        "threshold and size must equal the checkpoint's preprocessing")
+    p.add_argument(
+        "--robot",
+        required=True,
+        help="'sim' (the C MuJoCo twin in this process) or the UR controller's IP address "
+        "(a real UR5, or `mjx-push ur-sim` on a loopback address)",
+    )
+    p.add_argument(
+        "--camera",
+        default=None,
+        help="TacTip camera: a capture index, a device or video file, or 'sim': the simulated TacTip "
+        "(rendered here for --robot sim; fetched from the ur-sim twin at the robot's address "
+        "otherwise). Default: sim for --robot sim; required with an IP",
+    )
+    p.add_argument(
+        "--camera-calibration",
+        default=None,
+        metavar="YAML",
+        help="camera calibration (hardware/configs/tactip_camera.yaml): device settings; its crop, "
+        "threshold and size must equal the checkpoint's preprocessing",
+    )
     p.add_argument("--tactip-port", type=int, default=None, help="ur-sim TacTip frame port (default 30100)")
-    p.add_argument("--gains", default="paper", help="gains file (JSON/YAML, control.save_gains), a schedule file "
-                   "(mjx-push tune's tuned_schedule*.json) or 'paper' (Table 1)")
-    p.add_argument("--checkpoint", default=None, metavar="DIR",
-                   help="CNN checkpoint directory (train-tactile output); default: the shipped one")
-    p.add_argument("--perception", choices=("cnn", "oracle"), default="cnn",
-                   help="cnn (default), or oracle: the simulation's true contact + the paper's CNN error "
-                        "(--camera sim only; fast, for tests)")
-    p.add_argument("--start", default=",".join(f"{v:g}" for v in DEFAULT_START), metavar="POSE",
-                   help="start pose x,y,z,alpha,beta,gamma in the work frame (mm, deg); default start 1 (0,0,0,0,0,0). "
-                        "A pose starting with '-' needs '=': --start=-5,0,0,0,0,0")
-    p.add_argument("--target", default=",".join(f"{v:g}" for v in DEFAULT_TARGET), metavar="POSE",
-                   help="target pose in the work frame (mm, deg); default the paper's 0,200,400,0,0,0")
-    p.add_argument("--config", default=None, metavar="YAML",
-                   help="robot config (hardware/configs/ur5_tactip.yaml): frames, TCP, speeds, safety limits; "
-                        "--robot IP overrides its ip")
-    p.add_argument("--object", default="blue_square",
-                   help="--robot sim: the object to push: a built-in name or an object file, as a scenario's "
-                        "object: names it (e.g. scenes/examples/objects/t_block.yaml; docs/objects.md)")
-    p.add_argument("--placement", default="face", choices=("face", "corner", "yaw"),
-                   help="--robot sim: object placement")
+    p.add_argument(
+        "--gains",
+        default="paper",
+        help="gains file (JSON/YAML, control.save_gains), a schedule file "
+        "(mjx-push tune's tuned_schedule*.json) or 'paper' (Table 1)",
+    )
+    p.add_argument(
+        "--checkpoint",
+        default=None,
+        metavar="DIR",
+        help="CNN checkpoint directory (train-tactile output); default: the shipped one",
+    )
+    p.add_argument(
+        "--perception",
+        choices=("cnn", "oracle"),
+        default="cnn",
+        help="cnn (default), or oracle: the simulation's true contact + the paper's CNN error "
+        "(--camera sim only; fast, for tests)",
+    )
+    p.add_argument(
+        "--start",
+        default=",".join(f"{v:g}" for v in DEFAULT_START),
+        metavar="POSE",
+        help="start pose x,y,z,alpha,beta,gamma in the work frame (mm, deg); default start 1 (0,0,0,0,0,0). "
+        "A pose starting with '-' needs '=': --start=-5,0,0,0,0,0",
+    )
+    p.add_argument(
+        "--target",
+        default=",".join(f"{v:g}" for v in DEFAULT_TARGET),
+        metavar="POSE",
+        help="target pose in the work frame (mm, deg); default the paper's 0,200,400,0,0,0",
+    )
+    p.add_argument(
+        "--config",
+        default=None,
+        metavar="YAML",
+        help="robot config (hardware/configs/ur5_tactip.yaml): frames, TCP, speeds, safety limits; "
+        "--robot IP overrides its ip",
+    )
+    p.add_argument(
+        "--object",
+        default="blue_square",
+        help="--robot sim: the object to push: a built-in name or an object file, as a scenario's "
+        "object: names it (e.g. scenes/examples/objects/t_block.yaml; docs/objects.md)",
+    )
+    p.add_argument(
+        "--placement", default="face", choices=("face", "corner", "yaw"), help="--robot sim: object placement"
+    )
     p.add_argument("--offset-mm", type=float, default=0.0, help="--robot sim: contact offset (mm)")
     p.add_argument("--angle-deg", type=float, default=0.0, help="--robot sim: contact angle (deg)")
     p.add_argument("--max-moves", type=int, default=DeployConfig.max_moves, help="push moves before giving up (250)")
-    p.add_argument("--no-hold-height", action="store_true",
-                   help="leave the sensor's height to the tactile servo (default: every command keeps the start's "
-                        "height above the planar surface, as the simulator does)")
-    p.add_argument("--frame-timeout-s", type=float, default=DeployConfig.frame_timeout_s,
-                   help="wait this long for a camera frame after each tap (1 s)")
-    p.add_argument("--max-frame-age-s", type=float, default=DeployConfig.max_frame_age_s,
-                   help="refuse frames older than this (0.5 s; --camera sim renders on request, so its render "
-                        "time counts: raise it on a loaded machine)")
-    p.add_argument("--min-depth-mm", type=float, default=DeployConfig.min_depth_mm,
-                   help="smallest perceived contact depth that counts as in contact (0.5 mm)")
-    p.add_argument("--max-depth-mm", type=float, default=DeployConfig.max_depth_mm,
-                   help="largest perceived contact depth that counts as in contact (6 mm)")
-    p.add_argument("--lost-contact-moves", type=int, default=DeployConfig.lost_contact_moves,
-                   help="moves in a row with the perceived depth outside [min, max] that stop the run (3)")
-    p.add_argument("--approach-lift-mm", type=float, default=DeployConfig.approach_lift_mm,
-                   help="approach the start from this far above it (40 mm; 0 = straight)")
+    p.add_argument(
+        "--no-hold-height",
+        action="store_true",
+        help="leave the sensor's height to the tactile servo (default: every command keeps the start's "
+        "height above the planar surface, as the simulator does)",
+    )
+    p.add_argument(
+        "--frame-timeout-s",
+        type=float,
+        default=DeployConfig.frame_timeout_s,
+        help="wait this long for a camera frame after each tap (1 s)",
+    )
+    p.add_argument(
+        "--max-frame-age-s",
+        type=float,
+        default=DeployConfig.max_frame_age_s,
+        help="refuse frames older than this (0.5 s; --camera sim renders on request, so its render "
+        "time counts: raise it on a loaded machine)",
+    )
+    p.add_argument(
+        "--min-depth-mm",
+        type=float,
+        default=DeployConfig.min_depth_mm,
+        help="smallest perceived contact depth that counts as in contact (0.5 mm)",
+    )
+    p.add_argument(
+        "--max-depth-mm",
+        type=float,
+        default=DeployConfig.max_depth_mm,
+        help="largest perceived contact depth that counts as in contact (6 mm)",
+    )
+    p.add_argument(
+        "--lost-contact-moves",
+        type=int,
+        default=DeployConfig.lost_contact_moves,
+        help="moves in a row with the perceived depth outside [min, max] that stop the run (3)",
+    )
+    p.add_argument(
+        "--approach-lift-mm",
+        type=float,
+        default=DeployConfig.approach_lift_mm,
+        help="approach the start from this far above it (40 mm; 0 = straight)",
+    )
     p.add_argument("--dry-run", action="store_true", help=DRY_RUN_HELP)
     p.add_argument("--log", default=None, metavar="RUNDIR", help="run log directory (required unless --dry-run)")
-    p.add_argument("--frames", choices=("raw", "processed"), default="raw",
-                   help="log the raw camera frames as PNG (default) or only the preprocessed CNN inputs")
+    p.add_argument(
+        "--frames",
+        choices=("raw", "processed"),
+        default="raw",
+        help="log the raw camera frames as PNG (default) or only the preprocessed CNN inputs",
+    )
     p.add_argument("--overwrite", action="store_true", help="reuse a non-empty run log directory")
     p.add_argument("--seed", type=int, default=0, help="sim: frame nuisance and oracle noise seed")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
@@ -115,15 +184,22 @@ def _check_calibration(cal, params) -> None:
         raise ConfigError(
             "--camera-calibration: preprocessing differs from the checkpoint's training preprocessing in "
             + ", ".join(f"{k} (calibration {got[k]}, checkpoint {want[k]})" for k in diff)
-            + ": use the calibration the training images were collected with, or retrain")
+            + ": use the calibration the training images were collected with, or retrain"
+        )
 
 
 def _loop_config(args) -> DeployConfig:
     """The loop's settings from the flags; ``--log`` is required unless ``--dry-run``."""
-    config = DeployConfig(max_moves=args.max_moves, frame_timeout_s=args.frame_timeout_s,
-                          max_frame_age_s=args.max_frame_age_s, min_depth_mm=args.min_depth_mm,
-                          max_depth_mm=args.max_depth_mm, lost_contact_moves=args.lost_contact_moves,
-                          approach_lift_mm=args.approach_lift_mm, hold_height=not args.no_hold_height)
+    config = DeployConfig(
+        max_moves=args.max_moves,
+        frame_timeout_s=args.frame_timeout_s,
+        max_frame_age_s=args.max_frame_age_s,
+        min_depth_mm=args.min_depth_mm,
+        max_depth_mm=args.max_depth_mm,
+        lost_contact_moves=args.lost_contact_moves,
+        approach_lift_mm=args.approach_lift_mm,
+        hold_height=not args.no_hold_height,
+    )
     if args.log is None and not args.dry_run:
         raise ConfigError("--log RUNDIR is required (every move is logged), unless --dry-run")
     return config
@@ -135,8 +211,10 @@ def _robot_config(args, sim: bool) -> RobotConfig:
     if not sim:
         rcfg = dataclasses.replace(rcfg, ip=args.robot)
     if sim and tuple(rcfg.work_frame_pose) != tuple(frames.WORK_FRAME_POSE):
-        raise ConfigError(f"robot.work_frame_pose: --robot sim is built around the paper's work frame "
-                          f"{list(frames.WORK_FRAME_POSE)}, got {list(rcfg.work_frame_pose)}")
+        raise ConfigError(
+            f"robot.work_frame_pose: --robot sim is built around the paper's work frame "
+            f"{list(frames.WORK_FRAME_POSE)}, got {list(rcfg.work_frame_pose)}"
+        )
     return rcfg
 
 
@@ -144,11 +222,14 @@ def _camera_arg(args, sim: bool) -> str:
     """``--camera`` (default ``sim`` for ``--robot sim``), checked against the robot and perception flags."""
     camera_arg = args.camera if args.camera is not None else ("sim" if sim else None)
     if camera_arg is None:
-        raise ConfigError("--camera is required with --robot IP: a capture index, a video file, or 'sim' "
-                          "(the simulated TacTip of `mjx-push ur-sim --twin`)")
+        raise ConfigError(
+            "--camera is required with --robot IP: a capture index, a video file, or 'sim' "
+            "(the simulated TacTip of `mjx-push ur-sim --twin`)"
+        )
     if sim and camera_arg != "sim":
-        raise ConfigError(f"--camera {camera_arg}: --robot sim renders its own TacTip frames; "
-                          "leave --camera out or pass --camera sim")
+        raise ConfigError(
+            f"--camera {camera_arg}: --robot sim renders its own TacTip frames; leave --camera out or pass --camera sim"
+        )
     if args.perception == "oracle" and camera_arg != "sim":
         raise ConfigError("--perception oracle: needs --camera sim (the simulation knows the true contact)")
     if args.tactip_port is not None and not (camera_arg == "sim" and not sim):
@@ -169,8 +250,14 @@ def _sim_rig(args, start_w, config: DeployConfig, cnn, desc: dict):
     tw, scene, _, _ = sim_robot.build_push_twin(spec, start_w, where, config.approach_lift_mm)
     robot = sim_robot.SimRobot(tw)
     camera = sim_robot.SimTacTip(tw, scene.prisms, cnn.render_cfg if cnn is not None else None, seed=args.seed)
-    desc["sim"] = {"object": spec.name, "object_arg": args.object, "placement": args.placement,
-                   "offset_mm": args.offset_mm, "angle_deg": args.angle_deg, "seed": args.seed}
+    desc["sim"] = {
+        "object": spec.name,
+        "object_arg": args.object,
+        "placement": args.placement,
+        "offset_mm": args.offset_mm,
+        "angle_deg": args.angle_deg,
+        "seed": args.seed,
+    }
     return robot, camera
 
 
@@ -188,8 +275,12 @@ def _deploy(args, argv, closers: list):
     cnn = CNNPerception(args.checkpoint) if args.perception == "cnn" else None
     if cnn is not None and args.camera_calibration:
         _check_calibration(load_camera_calibration(args.camera_calibration), cnn.params)
-    desc: dict = {"command": "mjx-push deploy " + " ".join(sys.argv[1:] if argv is None else list(argv)),
-                  "robot": args.robot, "camera": camera_arg, "robot_config": robot_config_to_dict(rcfg)}
+    desc: dict = {
+        "command": "mjx-push deploy " + " ".join(sys.argv[1:] if argv is None else list(argv)),
+        "robot": args.robot,
+        "camera": camera_arg,
+        "robot_config": robot_config_to_dict(rcfg),
+    }
     if sim:
         robot, camera = _sim_rig(args, start_w, config, cnn, desc)
     else:
@@ -204,10 +295,10 @@ def _deploy(args, argv, closers: list):
         camera.warm_up()
     say = (lambda m: None) if args.quiet else (lambda m: print(m, flush=True))
     if args.dry_run:
-        return dry_run(robot, camera, gains, perception, start_w, target_w, rcfg.safety, config,
-                       rcfg.work_frame, say)
-    return run_deploy(robot, camera, gains, perception, start_w, target_w, rcfg.safety, log, config,
-                      rcfg.work_frame, desc, say)
+        return dry_run(robot, camera, gains, perception, start_w, target_w, rcfg.safety, config, rcfg.work_frame, say)
+    return run_deploy(
+        robot, camera, gains, perception, start_w, target_w, rcfg.safety, log, config, rcfg.work_frame, desc, say
+    )
 
 
 def main(argv=None) -> int:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
 
 from mjx_push.hardware.config import ConfigError
 
@@ -89,7 +88,7 @@ class DeployResult:
     exit_code: int
     message: str
     moves: int
-    distance_mm: Optional[float] = None
-    y_targ_mm: Optional[float] = None
+    distance_mm: float | None = None
+    y_targ_mm: float | None = None
     duration_s: float = 0.0
-    log_path: Optional[str] = None
+    log_path: str | None = None

@@ -51,8 +51,9 @@ class CNNPerception:
     def __init__(self, checkpoint=None):
         self.checkpoint = os.path.abspath(checkpoint or pipeline.DEFAULT_CHECKPOINT)
         if not os.path.isfile(os.path.join(self.checkpoint, "config.json")):
-            raise FileNotFoundError(f"--checkpoint: no config.json in {self.checkpoint} "
-                                    "(expected a train-tactile output directory)")
+            raise FileNotFoundError(
+                f"--checkpoint: no config.json in {self.checkpoint} (expected a train-tactile output directory)"
+            )
         self.digest = checkpoint_digest(self.checkpoint)
         key = (self.checkpoint, self.digest)
         if key not in _CNN_CACHE:  # one load and one compile per checkpoint and process
@@ -70,8 +71,12 @@ class CNNPerception:
         self(np.zeros((self.params.size, self.params.size), np.float32))
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "checkpoint": self.checkpoint, "sha256": self.digest,
-                "preprocess": self.params.to_dict()}
+        return {
+            "kind": self.kind,
+            "checkpoint": self.checkpoint,
+            "sha256": self.digest,
+            "preprocess": self.params.to_dict(),
+        }
 
 
 class OraclePerception:

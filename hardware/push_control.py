@@ -41,8 +41,9 @@ def controller_step(gains, state, T_base_sensor, prediction, T_base_target):
     step = scheduled if schedule.is_scheduled(gains) else plain
     z, a, b = (float(v) for v in prediction)
     contact = jnp.asarray([0.0, 0.0, z, a, b, 0.0], jnp.float32)
-    state, out = step(gains, state, jnp.asarray(T_base_sensor, jnp.float32), contact,
-                      jnp.asarray(T_base_target, jnp.float32))
+    state, out = step(
+        gains, state, jnp.asarray(T_base_sensor, jnp.float32), contact, jnp.asarray(T_base_target, jnp.float32)
+    )
     return state, out, np.asarray(out.matrix, np.float64)
 
 

@@ -21,7 +21,6 @@ import argparse
 import math
 import sys
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -66,8 +65,16 @@ class ReplayReport:
     moves: int = 0
     commands: int = 0
     mismatches: list[str] = field(default_factory=list)
-    max_diff: dict = field(default_factory=lambda: {"image": 0.0, "prediction_mm": 0.0, "prediction_deg": 0.0,
-                                                    "command_mm": 0.0, "command_deg": 0.0, "distance_mm": 0.0})
+    max_diff: dict = field(
+        default_factory=lambda: {
+            "image": 0.0,
+            "prediction_mm": 0.0,
+            "prediction_deg": 0.0,
+            "command_mm": 0.0,
+            "command_deg": 0.0,
+            "distance_mm": 0.0,
+        }
+    )
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -94,24 +101,32 @@ class _Setup:
     @classmethod
     def from_meta(cls, meta: dict) -> _Setup:
         gains = schedule.controller_from_dict(meta["gains"])  # a gain set or a schedule, as the run logged it
-        return cls(gains=gains, T_start=np.asarray(meta["T_base_start"], np.float64),
-                   T_target=np.asarray(meta["T_base_target"], np.float64),
-                   W=np.asarray(meta["work_frame"], np.float64), stop_radius=float(np.asarray(gains.stop_radius)),
-                   # Logs written before hold_height existed held no height.
-                   hold=bool(meta.get("deploy", {}).get("hold_height", False)),
-                   params=pre.PreprocessParams.from_dict(meta["perception"]["preprocess"]))
+        return cls(
+            gains=gains,
+            T_start=np.asarray(meta["T_base_start"], np.float64),
+            T_target=np.asarray(meta["T_base_target"], np.float64),
+            W=np.asarray(meta["work_frame"], np.float64),
+            stop_radius=float(np.asarray(gains.stop_radius)),
+            # Logs written before hold_height existed held no height.
+            hold=bool(meta.get("deploy", {}).get("hold_height", False)),
+            params=pre.PreprocessParams.from_dict(meta["perception"]["preprocess"]),
+        )
 
 
-def _perception(pmeta: dict, checkpoint: Optional[str], params, rep: ReplayReport) -> Optional[CNNPerception]:
+def _perception(pmeta: dict, checkpoint: str | None, params, rep: ReplayReport) -> CNNPerception | None:
     """The run's CNN (``checkpoint`` overrides it), checked against the logged one; None for a non-CNN run."""
     if pmeta["kind"] != "cnn":
-        rep.notes.append(f"perception {pmeta['kind']!r} is not a function of the frame: the logged predictions "
-                         "drive the controller (preprocessing and controller checked)")
+        rep.notes.append(
+            f"perception {pmeta['kind']!r} is not a function of the frame: the logged predictions "
+            "drive the controller (preprocessing and controller checked)"
+        )
         return None
     cnn = CNNPerception(checkpoint or pmeta["checkpoint"])
     if cnn.digest != pmeta.get("sha256"):
-        rep.notes.append(f"checkpoint {cnn.checkpoint} differs from the one the run used "
-                         f"(sha256 {cnn.digest[:12]} vs {str(pmeta.get('sha256'))[:12]})")
+        rep.notes.append(
+            f"checkpoint {cnn.checkpoint} differs from the one the run used "
+            f"(sha256 {cnn.digest[:12]} vs {str(pmeta.get('sha256'))[:12]})"
+        )
     if cnn.params.to_dict() != params.to_dict():
         rep.mismatches.append(f"preprocessing: checkpoint {cnn.params.to_dict()} vs run {params.to_dict()}")
     return cnn
@@ -136,8 +151,9 @@ def _prediction(run, k: int, where: str, params, cnn, tol: ReplayTolerance, rep:
         d = float(np.max(np.abs(img - logged_img))) if img.shape == logged_img.shape else math.inf
         rep.bump("image", d)
         if d > tol.image:
-            rep.mismatches.append(f"{where}: preprocessed image differs from the log by {d:.3g} "
-                                  f"(tolerance {tol.image:g})")
+            rep.mismatches.append(
+                f"{where}: preprocessed image differs from the log by {d:.3g} (tolerance {tol.image:g})"
+            )
     else:
         img = logged_img
     logged_pred = np.asarray(run.moves[k]["prediction"], np.float64)
@@ -148,9 +164,11 @@ def _prediction(run, k: int, where: str, params, cnn, tol: ReplayTolerance, rep:
     rep.bump("prediction_mm", dz)
     rep.bump("prediction_deg", da)
     if dz > tol.prediction_mm or da > tol.prediction_deg:
-        rep.mismatches.append(f"{where}: prediction {np.round(pred, 4).tolist()} vs logged "
-                              f"{np.round(logged_pred, 4).tolist()} (|dz| {dz:.3g} mm, |d angle| {da:.3g} deg; "
-                              f"tolerance {tol.prediction_mm:g} mm, {tol.prediction_deg:g} deg)")
+        rep.mismatches.append(
+            f"{where}: prediction {np.round(pred, 4).tolist()} vs logged "
+            f"{np.round(logged_pred, 4).tolist()} (|dz| {dz:.3g} mm, |d angle| {da:.3g} deg; "
+            f"tolerance {tol.prediction_mm:g} mm, {tol.prediction_deg:g} deg)"
+        )
     return pred
 
 
@@ -163,9 +181,11 @@ def _check_stop(rec: dict, where: str, T_sensor, setup: _Setup, tol: ReplayToler
         rep.mismatches.append(f"{where}: distance {dist:.4f} mm vs logged {rec['distance_mm']:.4f} mm")
     reached = dist < setup.stop_radius
     if reached != (rec.get("event") == "reached"):
-        rep.mismatches.append(f"{where}: the replay {'stops' if reached else 'does not stop'} here "
-                              f"(distance {dist:.2f} mm, stop radius {setup.stop_radius:g} mm) but the log "
-                              f"{'stopped' if rec.get('event') == 'reached' else 'went on'}")
+        rep.mismatches.append(
+            f"{where}: the replay {'stops' if reached else 'does not stop'} here "
+            f"(distance {dist:.2f} mm, stop radius {setup.stop_radius:g} mm) but the log "
+            f"{'stopped' if rec.get('event') == 'reached' else 'went on'}"
+        )
 
 
 def _replay_move(run, k: int, state, cnn, setup: _Setup, tol: ReplayTolerance, rep: ReplayReport):
@@ -194,12 +214,14 @@ def _replay_move(run, k: int, state, cnn, setup: _Setup, tol: ReplayTolerance, r
     rep.bump("command_mm", dmm)
     rep.bump("command_deg", ddeg)
     if dmm > tol.command_mm or ddeg > tol.command_deg:
-        rep.mismatches.append(f"{where}: command differs from the log by {dmm:.4g} mm and {ddeg:.4g} deg "
-                              f"(tolerance {tol.command_mm:g} mm, {tol.command_deg:g} deg)")
+        rep.mismatches.append(
+            f"{where}: command differs from the log by {dmm:.4g} mm and {ddeg:.4g} deg "
+            f"(tolerance {tol.command_mm:g} mm, {tol.command_deg:g} deg)"
+        )
     return state
 
 
-def replay_run(path, checkpoint: Optional[str] = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
+def replay_run(path, checkpoint: str | None = None, tol: ReplayTolerance = ReplayTolerance()) -> ReplayReport:
     """Replay the run directory ``path`` (see the module docstring); ``checkpoint`` overrides the logged one."""
     run = read_run(path)
     rep = ReplayReport()
@@ -217,18 +239,29 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mjx-push replay",
         description="Re-run a deploy run log (mjx-push deploy --log RUNDIR) through preprocessing, the CNN and the "
-                    "jitted controller offline, and report any difference from the logged predictions and commands.",
+        "jitted controller offline, and report any difference from the logged predictions and commands.",
         epilog="exit codes: 0 everything reproduces within the tolerances, 1 mismatch, 2 unreadable log",
     )
     p.add_argument("run", metavar="RUNDIR", help="run log directory")
     p.add_argument("--checkpoint", default=None, metavar="DIR", help="CNN checkpoint (default: the one the run logged)")
-    p.add_argument("--tol-mm", type=float, default=d.command_mm,
-                   help="tolerance on commanded position, prediction depth and distance "
-                        f"(mm, default {d.command_mm:g})")
-    p.add_argument("--tol-deg", type=float, default=d.command_deg,
-                   help=f"tolerance on commanded orientation and predicted angles (deg, default {d.command_deg:g})")
-    p.add_argument("--tol-image", type=float, default=d.image,
-                   help=f"tolerance per pixel of the preprocessed image (default {d.image:g})")
+    p.add_argument(
+        "--tol-mm",
+        type=float,
+        default=d.command_mm,
+        help=f"tolerance on commanded position, prediction depth and distance (mm, default {d.command_mm:g})",
+    )
+    p.add_argument(
+        "--tol-deg",
+        type=float,
+        default=d.command_deg,
+        help=f"tolerance on commanded orientation and predicted angles (deg, default {d.command_deg:g})",
+    )
+    p.add_argument(
+        "--tol-image",
+        type=float,
+        default=d.image,
+        help=f"tolerance per pixel of the preprocessed image (default {d.image:g})",
+    )
     return p
 
 
@@ -236,8 +269,14 @@ def main(argv=None) -> int:
     """``mjx-push replay``: returns 0 (reproduced), 1 (mismatch) or 2 (unreadable log)."""
     args = build_parser().parse_args(argv)
     try:
-        tol = ReplayTolerance(image=args.tol_image, prediction_mm=args.tol_mm, prediction_deg=args.tol_deg,
-                              command_mm=args.tol_mm, command_deg=args.tol_deg, distance_mm=args.tol_mm)
+        tol = ReplayTolerance(
+            image=args.tol_image,
+            prediction_mm=args.tol_mm,
+            prediction_deg=args.tol_deg,
+            command_mm=args.tol_mm,
+            command_deg=args.tol_deg,
+            distance_mm=args.tol_mm,
+        )
         rep = replay_run(args.run, args.checkpoint, tol)
     except (FileNotFoundError, ValueError, KeyError) as e:
         print(f"mjx-push replay: error: {args.run}: {type(e).__name__}: {e}", file=sys.stderr)
@@ -246,13 +285,17 @@ def main(argv=None) -> int:
         print(f"note: {note}")
     diffs = ", ".join(f"{k} {v:.3g}" for k, v in rep.max_diff.items())
     if rep.ok:
-        print(f"replay {args.run}: {rep.moves} moves, {rep.commands} commands reproduced within "
-              f"{tol.command_mm:g} mm / {tol.command_deg:g} deg (largest differences: {diffs})")
+        print(
+            f"replay {args.run}: {rep.moves} moves, {rep.commands} commands reproduced within "
+            f"{tol.command_mm:g} mm / {tol.command_deg:g} deg (largest differences: {diffs})"
+        )
         return 0
     for line in rep.mismatches:
         print(f"MISMATCH {line}", file=sys.stderr)
-    print(f"replay {args.run}: {len(rep.mismatches)} mismatch(es) in {rep.moves} moves "
-          f"(largest differences: {diffs})", file=sys.stderr)
+    print(
+        f"replay {args.run}: {len(rep.mismatches)} mismatch(es) in {rep.moves} moves (largest differences: {diffs})",
+        file=sys.stderr,
+    )
     return 1
 
 

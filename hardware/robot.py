@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import numpy as np

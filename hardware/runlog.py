@@ -76,8 +76,9 @@ class RunLog:
             raise FileExistsError(f"run log {self.path} exists and is not a directory")
         if self.path.is_dir() and any(self.path.iterdir()):
             if not overwrite:
-                raise FileExistsError(f"run log directory {self.path} is not empty: "
-                                      "choose a new one or pass --overwrite")
+                raise FileExistsError(
+                    f"run log directory {self.path} is not empty: choose a new one or pass --overwrite"
+                )
             for name in ("meta.json", "moves.jsonl", "summary.json"):
                 (self.path / name).unlink(missing_ok=True)
             for sub in ("frames", "processed"):
@@ -94,8 +95,9 @@ class RunLog:
         (self.path / "processed").mkdir(exist_ok=True)
         if self.frames == "raw":
             (self.path / "frames").mkdir(exist_ok=True)
-        _write_atomic(self.path / "meta.json", json.dumps(plain(dict(meta, format=FORMAT, frames=self.frames)),
-                                                          indent=1) + "\n")
+        _write_atomic(
+            self.path / "meta.json", json.dumps(plain(dict(meta, format=FORMAT, frames=self.frames)), indent=1) + "\n"
+        )
         self._fh = open(self.path / "moves.jsonl", "a")
 
     def move(self, record: dict, frame: np.ndarray | None, processed: np.ndarray) -> None:

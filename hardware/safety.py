@@ -17,7 +17,7 @@ This layer does not replace the controller's own safety configuration
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -57,7 +57,9 @@ MAX_APPROACH_STEPS = 1000
 class SafetyViolation(Exception):
     """A command broke a safety limit. ``limit`` names it; ``value``, ``bound`` and ``excess`` quantify it."""
 
-    def __init__(self, message: str, *, limit: str, value: float = math.nan, bound: float = math.nan, excess: float = math.nan):
+    def __init__(
+        self, message: str, *, limit: str, value: float = math.nan, bound: float = math.nan, excess: float = math.nan
+    ):
         super().__init__(message)
         self.limit = limit
         self.value = value
@@ -84,7 +86,9 @@ def _in_work_frame(T, work_frame) -> np.ndarray:
 def workspace_distance(T, limits: SafetyLimits, work_frame) -> float:
     """Distance (mm) of the tip centre of ``T`` from the work-frame box (0 inside)."""
     p = _in_work_frame(T, work_frame)
-    gap = np.maximum(np.asarray(limits.workspace_min_mm) - p, 0.0) + np.maximum(p - np.asarray(limits.workspace_max_mm), 0.0)
+    gap = np.maximum(np.asarray(limits.workspace_min_mm) - p, 0.0) + np.maximum(
+        p - np.asarray(limits.workspace_max_mm), 0.0
+    )
     return float(np.linalg.norm(gap))
 
 
@@ -142,13 +146,17 @@ def check_measured_pose(T_measured) -> np.ndarray:
         raise SafetyViolation(
             f"measured_pose: the tip centre is {distance:.6g} mm from the base origin, beyond any arm's reach "
             f"(allowed: <= {MAX_MEASURED_DISTANCE_MM:g} mm)",
-            limit="measured_pose", value=distance, bound=MAX_MEASURED_DISTANCE_MM,
+            limit="measured_pose",
+            value=distance,
+            bound=MAX_MEASURED_DISTANCE_MM,
         )
     if distance < BASE_CLEARANCE_MM:
         raise SafetyViolation(
             f"measured_pose: the tip centre is {distance:.3f} mm from the base origin, inside the robot's base "
             f"(allowed: >= {BASE_CLEARANCE_MM:g} mm; an all-zero pose means no robot state was received)",
-            limit="measured_pose", value=distance, bound=BASE_CLEARANCE_MM,
+            limit="measured_pose",
+            value=distance,
+            bound=BASE_CLEARANCE_MM,
         )
     return T
 
@@ -235,8 +243,9 @@ def check_tap(forward_mm, back_mm) -> tuple[float, float]:
     return out[0], out[1]
 
 
-def interpolate_steps(T_from, T_to, max_translation_mm: float, max_rotation_deg: float,
-                      max_steps: int | None = None) -> list[np.ndarray]:
+def interpolate_steps(
+    T_from, T_to, max_translation_mm: float, max_rotation_deg: float, max_steps: int | None = None
+) -> list[np.ndarray]:
     """Split the move ``T_from -> T_to`` into equal steps within the per-move limits.
 
     Translation is interpolated linearly and rotation along the geodesic
@@ -254,8 +263,9 @@ def interpolate_steps(T_from, T_to, max_translation_mm: float, max_rotation_deg:
         raise ValueError(f"interpolate_steps: the distance {dist} mm cannot be split into steps")
     n = max(1, math.ceil(dist / (max_translation_mm * margin)), math.ceil(turn / (max_rotation_deg * margin)))
     if max_steps is not None and n > max_steps:
-        raise ValueError(f"interpolate_steps: {dist:.6g} mm and {turn:.3f} deg need {n} steps, "
-                         f"more than the allowed {max_steps}")
+        raise ValueError(
+            f"interpolate_steps: {dist:.6g} mm and {turn:.3f} deg need {n} steps, more than the allowed {max_steps}"
+        )
     rv = matrix_to_rotvec_np(A[:3, :3].T @ B[:3, :3])
     steps = []
     for k in range(1, n):
@@ -285,7 +295,7 @@ class SafeRobot(Robot):
         self.work_frame = np.array(as_transform(work_frame, "work_frame"))
 
     @classmethod
-    def from_config(cls, inner: Robot, config: RobotConfig) -> "SafeRobot":
+    def from_config(cls, inner: Robot, config: RobotConfig) -> SafeRobot:
         """Wrap ``inner`` with ``config.safety`` and ``config.work_frame``."""
         return cls(inner, config.safety, config.work_frame)
 
@@ -353,7 +363,7 @@ class SafeRobot(Robot):
         (v, a), steps = self._guard(check)
         for T in steps:
             T_now = self._measured()
-            self._guard(lambda: self._check_approach_step(T_now, T))
+            self._guard(lambda T_now=T_now, T=T: self._check_approach_step(T_now, T))
             self.inner.move_to(T, speed_mm_s=v, accel_mm_s2=a)
 
     def plan_approach(self, T_base_sensor_mm, T_from=None) -> list[np.ndarray]:

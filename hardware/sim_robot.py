@@ -93,14 +93,19 @@ class TacTipRenderer:
 
     def frame(self, T_base_sensor, T_base_object, index: int) -> np.ndarray:
         """The frame for sensor ``^B T_S`` and object ``^B T_O`` (4x4, mm); ``index`` picks the nuisance draw."""
-        T_OS = geometry.compose(geometry.inverse(jnp.asarray(T_base_object, jnp.float32)),
-                                jnp.asarray(T_base_sensor, jnp.float32))
+        T_OS = geometry.compose(
+            geometry.inverse(jnp.asarray(T_base_object, jnp.float32)), jnp.asarray(T_base_sensor, jnp.float32)
+        )
         return np.asarray(self._render(T_OS, self.prisms, jax.random.fold_in(self._key, index)))
 
     def true_contact(self, T_base_sensor, T_base_object) -> np.ndarray:
         """The real contact pose ``(6,)`` (mm, deg) of the tip on the object."""
-        return np.asarray(self._contact(jnp.asarray(T_base_sensor, jnp.float32),
-                                        jnp.asarray(T_base_object, jnp.float32), self.prisms), np.float64)
+        return np.asarray(
+            self._contact(
+                jnp.asarray(T_base_sensor, jnp.float32), jnp.asarray(T_base_object, jnp.float32), self.prisms
+            ),
+            np.float64,
+        )
 
 
 class SimTacTip:
@@ -134,8 +139,11 @@ class SimTacTip:
         """
         T_BS, T_BO = self.tw.T.copy(), self.tw.object_matrix()
         img = self.frame()
-        self.last_info = {"T_base_sensor": T_BS.tolist(), "T_base_object": T_BO.tolist(),
-                          "contact": self.renderer.true_contact(T_BS, T_BO).tolist()}
+        self.last_info = {
+            "T_base_sensor": T_BS.tolist(),
+            "T_base_object": T_BO.tolist(),
+            "contact": self.renderer.true_contact(T_BS, T_BO).tolist(),
+        }
         return img, time.monotonic()
 
     def warm_up(self) -> None:
@@ -164,8 +172,14 @@ def push_object(obj) -> scene_objects.ObjectSpec:
     return object_files.object_from_mapping(obj)
 
 
-def build_push_twin(object_name="blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
-                    home_lift_mm: float = 40.0, trial_cfg=None, scene=None):
+def build_push_twin(
+    object_name="blue_square",
+    start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    placement=None,
+    home_lift_mm: float = 40.0,
+    trial_cfg=None,
+    scene=None,
+):
     """The planar push scene in C MuJoCo with ``object_name`` (:func:`push_object`: a built-in name, an object
     file or an ``ObjectSpec``) placed in front of the tip at ``start_w``.
 
@@ -183,8 +197,9 @@ def build_push_twin(object_name="blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0,
     elif scene.object.name != spec.name:
         raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {spec.name!r}")
     T_start = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(start_w, jnp.float32)), np.float64)
-    qpos, _ = placement_mod.place_object(T_start, spec, "planar", placement or placement_mod.Placement("face"),
-                                         scene.prisms)
+    qpos, _ = placement_mod.place_object(
+        T_start, spec, "planar", placement or placement_mod.Placement("face"), scene.prisms
+    )
     tw = twin.PushTwin(scene.mj_model, scene.static, trial_cfg or trial.TrialConfig())
     T_home = lifted(T_start, home_lift_mm)
     tw.reset(qpos, T_home)

@@ -65,7 +65,9 @@ def _np(x) -> np.ndarray:
 
 
 def matrix_to_ur_pose(T_mm) -> np.ndarray:
-    """4x4 transform(s) ``(..., 4, 4)`` in mm to UR poses ``(..., 6)``: metres and rotation vector (rad, angle in [0, pi])."""
+    """4x4 transform(s) ``(..., 4, 4)`` in mm to UR poses ``(..., 6)``.
+
+    A UR pose is metres and a rotation vector (rad, angle in [0, pi])."""
     T = _np(T_mm)
     return np.concatenate([T[..., :3, 3] / geometry.MM_PER_M, matrix_to_rotvec_np(T[..., :3, :3])], -1)
 
@@ -157,7 +159,9 @@ class UR5(Robot):
             raise RobotDisconnected(f"lost the RTDE connection to {self.config.ip}")
         reasons = safety_stop_reasons(self._receive.getSafetyStatusBits())
         if self._receive.isProtectiveStopped() or self._receive.isEmergencyStopped() or reasons:
-            raise ProtectiveStop(f"UR5 is stopped by its safety system: {', '.join(reasons) or 'protective/emergency stop'}")
+            raise ProtectiveStop(
+                f"UR5 is stopped by its safety system: {', '.join(reasons) or 'protective/emergency stop'}"
+            )
 
     def _motion(self, speed_mm_s: float | None, accel_mm_s2: float | None) -> tuple[float, float]:
         """Tool speed (m/s) and acceleration (m/s^2) for a move, clamped to the safety caps."""

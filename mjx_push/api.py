@@ -51,8 +51,9 @@ def make_scenario(**fields) -> Scenario:
         raise ScenarioError(validation.describe(e, model=Scenario, root="scenario")) from None
 
 
-def run(scenario: Scenario, gains=None, options: RunOptions | None = None, trial_overrides: dict | None = None
-        ) -> engine.Results:
+def run(
+    scenario: Scenario, gains=None, options: RunOptions | None = None, trial_overrides: dict | None = None
+) -> engine.Results:
     """Every trial of ``scenario`` through the engine.
 
     ``gains``: a controller to run instead of the scenario's ``gains`` (a ``control.Gains`` or a

@@ -31,8 +31,10 @@ def kind_of(path) -> str:
         return "scenario"
     if keys & GAINS_KEYS:
         return "gains"
-    raise validation.InputError(f"top level: cannot tell the kind from the keys {validation.show(sorted(keys))}; "
-                                f"pass --kind ({'|'.join(KINDS)})")
+    raise validation.InputError(
+        f"top level: cannot tell the kind from the keys {validation.show(sorted(keys))}; "
+        f"pass --kind ({'|'.join(KINDS)})"
+    )
 
 
 def check_file(path, kind: str | None = None) -> None:
@@ -54,13 +56,16 @@ def _message(e: Exception, path: str) -> str:
     msg = str(e).replace("\n", " ")
     for prefix in (f"{path}: ", f"scenario file {path}: ", f"gains file {path}: ", f"spec file {path}: "):
         if msg.startswith(prefix):
-            msg = msg[len(prefix):]
+            msg = msg[len(prefix) :]
     return validation.show(msg) if len(msg) > 500 else msg
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="mjx-push check", description="validate scenario, gains and tuning spec "
-                                "files without simulating: one line per file, exit 2 if any is invalid")
+    p = argparse.ArgumentParser(
+        prog="mjx-push check",
+        description="validate scenario, gains and tuning spec "
+        "files without simulating: one line per file, exit 2 if any is invalid",
+    )
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--kind", choices=KINDS, default=None, help="the files' kind (default: told from the keys)")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)

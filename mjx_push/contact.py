@@ -17,7 +17,7 @@ normal is not observable). When the sensor is level, F's x axis is vertical.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -54,7 +54,7 @@ def prism_set(parts: Sequence, max_verts: int | None = None, max_parts: int | No
             raise ValueError(f"max_parts={max_parts} is smaller than the object's {len(parts)} parts")
         parts += [parts[-1]] * (max_parts - len(parts))
     radii = [float(getattr(p, "radius_mm", 0.0) or 0.0) for p in parts]
-    polys = [np.asarray(p.vertices_mm, np.float32)[: 3 if r else None] for p, r in zip(parts, radii)]
+    polys = [np.asarray(p.vertices_mm, np.float32)[: 3 if r else None] for p, r in zip(parts, radii, strict=True)]
     n = [len(v) for v in polys]
     V = max(n) if max_verts is None else max_verts
     if V < max(n):
@@ -64,7 +64,9 @@ def prism_set(parts: Sequence, max_verts: int | None = None, max_parts: int | No
         verts[i, : len(v)] = v
         verts[i, len(v) :] = v[-1]
     z = np.array([[p.z_min_mm, p.z_max_mm] for p in parts], np.float32)
-    circ = np.array([[*p.centre_mm, r] if r else [0.0, 0.0, 0.0] for p, r in zip(parts, radii)], np.float32)
+    circ = np.array(
+        [[*p.centre_mm, r] if r else [0.0, 0.0, 0.0] for p, r in zip(parts, radii, strict=True)], np.float32
+    )
     return PrismSet(jnp.asarray(verts), jnp.asarray(n, jnp.int32), jnp.asarray(z), jnp.asarray(circ))
 
 
@@ -135,7 +137,8 @@ def sdf(prisms: PrismSet, p_obj_mm):
 
     def one(q):
         d, n = jax.vmap(_prism_sdf, in_axes=(0, 0, 0, 0, None))(
-            prisms.verts_mm, prisms.nverts, prisms.z_range_mm, prisms.circle_mm, q)
+            prisms.verts_mm, prisms.nverts, prisms.z_range_mm, prisms.circle_mm, q
+        )
         k = jnp.argmin(d)
         return d[k], n[k]
 

@@ -43,8 +43,7 @@ from mjx_push import geometry, paper, validation
 from mjx_push.validation import F32, Strict, Vec6
 
 VECTOR_FIELDS = ("kp", "ki", "kd", "int_clip", "reference_contact")
-SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius",
-                 "align_int_band")
+SCALAR_FIELDS = ("align_kp", "align_ki", "align_kd", "align_clip", "approach_radius", "stop_radius", "align_int_band")
 #: Fields of earlier controllers, each with why it went: a gains file naming one is refused with this.
 REMOVED_FIELDS = {
     "hold_kp": "the bearing hold inside the approach zone reached fewer targets on the convex surface",
@@ -88,7 +87,8 @@ def check_gains_mapping(d: dict, where: str = "gains") -> GainsModel:
         if k in REMOVED_FIELDS:
             raise validation.InputError(
                 f"{where}.{k}: this field was removed from the controller ({REMOVED_FIELDS[k]}); delete it: "
-                "the kept extensions are align_int_band and gain schedules")
+                "the kept extensions are align_int_band and gain schedules"
+            )
     return validation.validate(GainsModel, d, where)
 
 
@@ -116,16 +116,20 @@ class Gains:
     align_int_band: jax.Array
 
     @classmethod
-    def paper(cls, dtype=jnp.float32) -> "Gains":
+    def paper(cls, dtype=jnp.float32) -> Gains:
         """Table 1 of the paper, with its 60 mm approach zone, 20 mm stop radius and 2 mm reference depth."""
         return cls.from_dict(dict(paper.TABLE1_GAINS), dtype=dtype)
 
     @classmethod
-    def from_dict(cls, d: dict, dtype=jnp.float32, where: str = "gains") -> "Gains":
+    def from_dict(cls, d: dict, dtype=jnp.float32, where: str = "gains") -> Gains:
         """Build from a mapping of field -> number or 6-list (validated: :func:`check_gains_mapping`)."""
         m = check_gains_mapping(d, where)
-        return cls(**{f: jnp.asarray(np.asarray(getattr(m, f), np.float64), dtype=dtype)
-                      for f in VECTOR_FIELDS + SCALAR_FIELDS})
+        return cls(
+            **{
+                f: jnp.asarray(np.asarray(getattr(m, f), np.float64), dtype=dtype)
+                for f in VECTOR_FIELDS + SCALAR_FIELDS
+            }
+        )
 
     def to_dict(self) -> dict:
         """Plain-Python mapping (lists and floats) for JSON/YAML gains files."""
@@ -144,8 +148,7 @@ def load_gains(path, dtype=jnp.float32) -> Gains:
     """Read a gains file written by :func:`save_gains` (JSON or YAML) or by hand."""
     d = validation.read_yaml(path, validation.InputError, "gains file")
     if isinstance(d, dict) and ("schedule" in d or "near" in d or "far" in d):
-        raise validation.InputError(f"{path}: a gain schedule, not one gain set; read it with "
-                                    "schedule.load_controller")
+        raise validation.InputError(f"{path}: a gain schedule, not one gain set; read it with schedule.load_controller")
     if isinstance(d, dict) and isinstance(d.get("gains"), dict):
         d = d["gains"]
     return Gains.from_dict(d, dtype=dtype, where=f"{path}: gains")

@@ -37,7 +37,9 @@ def requested() -> bool:
         return True
     if v in _OFF:
         return False
-    raise validation.InputError(f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)")
+    raise validation.InputError(
+        f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)"
+    )
 
 
 def active() -> bool:
@@ -51,8 +53,10 @@ def enable() -> None:
     if active():
         return
     if _backend_started():
-        raise DeterminismError("mjx_push.determinism.enable() must run before jax creates its backend "
-                           "(set MJX_PUSH_DETERMINISTIC=1 or XLA_FLAGS=--xla_gpu_deterministic_ops=true instead)")
+        raise DeterminismError(
+            "mjx_push.determinism.enable() must run before jax creates its backend "
+            "(set MJX_PUSH_DETERMINISTIC=1 or XLA_FLAGS=--xla_gpu_deterministic_ops=true instead)"
+        )
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + FLAG).strip()
 
 

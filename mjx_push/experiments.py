@@ -67,8 +67,7 @@ def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> l
     return [Batch("exp1", "blue_square", tuple(specs), tuple(cells))]
 
 
-def exp2(trials: int = 10, objects=catalog.PRISM_OBJECTS, surfaces=SURFACES,
-         starts=tuple(STARTS_W)) -> list[Batch]:
+def exp2(trials: int = 10, objects=catalog.PRISM_OBJECTS, surfaces=SURFACES, starts=tuple(STARTS_W)) -> list[Batch]:
     out = []
     for name in objects:
         specs, cells = [], []
@@ -91,14 +90,16 @@ def exp3(trials: int = 10, seed: int = 3, objects=catalog.IRREGULAR_OBJECTS) -> 
     out = []
     for name in objects:
         yaws = yaws_of[name]
-        specs = tuple(randomize.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
-                      for y in yaws)
+        specs = tuple(
+            randomize.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y))) for y in yaws
+        )
         out.append(Batch("exp3", name, specs, tuple({"yaw_deg": float(y)} for y in yaws)))
     return out
 
 
-def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_square", surface: str = "planar",
-                   start: str = "start1") -> list[Batch]:
+def robustness_map(
+    n_offsets: int = 41, n_angles: int = 41, object: str = "blue_square", surface: str = "planar", start: str = "start1"
+) -> list[Batch]:
     """Experiment 1's push over an ``n_offsets x n_angles`` grid of contact offsets and angles, one trial a point."""
     offsets = np.linspace(*MAP_OFFSET_RANGE_MM, n_offsets) if n_offsets > 1 else np.zeros(1)
     angles = np.linspace(*MAP_ANGLE_RANGE_DEG, n_angles) if n_angles > 1 else np.zeros(1)

@@ -78,8 +78,14 @@ RECORDED_DIGESTS = {
     "forward.step": "5b6ec3ee467d40ddd18a1af2a56e7fabbf21222e49d5af00bf9950d82b95ac36",
 }
 
-_MODULES = {"solver": _mjx_solver, "math": _mjx_math, "constraint": _mjx_constraint, "forward": _mjx_forward,
-            "collision_convex": _mjx_convex, "collision_driver": _mjx_collision}
+_MODULES = {
+    "solver": _mjx_solver,
+    "math": _mjx_math,
+    "constraint": _mjx_constraint,
+    "forward": _mjx_forward,
+    "collision_convex": _mjx_convex,
+    "collision_driver": _mjx_collision,
+}
 #: The collision functions (MJX's sphere-convex collider: sphere-box and sphere-mesh pairs, e.g. the TacTip and a
 #: prism) that report a separated pair's distance to contacts from distance instead of MJX's "no contact" 1.0.
 _SMOOTHED_PAIRS = ((GeomType.SPHERE, GeomType.BOX), (GeomType.SPHERE, GeomType.MESH))
@@ -119,28 +125,45 @@ class _Edit:
 
 _SQRT_EDITS = (
     _Edit("      t = jp.sqrt(tsqr)  # tangential force\n", "      t = _mjx_push_sqrt(tsqr)  # tangential force\n", 1),
-    _Edit("  dmag = 2.0 * jp.sqrt(rows_0 * rows_2) + jp.abs(quad_gauss[1])\n",
-          "  dmag = 2.0 * _mjx_push_sqrt(rows_0 * rows_2) + jp.abs(quad_gauss[1])\n", 1),
+    _Edit(
+        "  dmag = 2.0 * jp.sqrt(rows_0 * rows_2) + jp.abs(quad_gauss[1])\n",
+        "  dmag = 2.0 * _mjx_push_sqrt(rows_0 * rows_2) + jp.abs(quad_gauss[1])\n",
+        1,
+    ),
 )
 _LOOP_EDITS = (
-    _Edit("    ctx = jax.lax.while_loop(cond, body, ctx)\n",
-          "    ctx = _mjx_push_fixed_loop(cond, body, ctx, m.opt.iterations)\n", 1),
+    _Edit(
+        "    ctx = jax.lax.while_loop(cond, body, ctx)\n",
+        "    ctx = _mjx_push_fixed_loop(cond, body, ctx, m.opt.iterations)\n",
+        1,
+    ),
 )
 _GAP_EDITS = (
-    _Edit("  dist = jp.where(has_separating_axis, 1.0, d - sphere.size[0])\n",
-          "  dist = _mjx_push_gap(has_separating_axis, d - sphere.size[0])\n", 1),
+    _Edit(
+        "  dist = jp.where(has_separating_axis, 1.0, d - sphere.size[0])\n",
+        "  dist = _mjx_push_gap(has_separating_axis, d - sphere.size[0])\n",
+        1,
+    ),
 )
 _ROW_ARGS = "        {aref} * active,\n        {imp},\n        invweight,\n        {ref},\n        {solimp},\n"
 # every contact row function (frictionless, pyramidal, elliptic) takes its activity, reference distance,
 # impedance distance and solimp from _mjx_push_cfd
 _CFD_EDITS = (
-    _Edit("    pos = c.dist - c.includemargin\n    active = pos < 0\n",
-          "    pos = c.dist - c.includemargin\n    active, pos, pos_imp, solimp_row = _mjx_push_cfd(pos, c.solimp)\n",
-          3),
-    _Edit(_ROW_ARGS.format(aref="pos", imp="pos", ref="c.solref", solimp="c.solimp"),
-          _ROW_ARGS.format(aref="pos", imp="pos_imp", ref="c.solref", solimp="solimp_row"), 2),
-    _Edit(_ROW_ARGS.format(aref="pos_aref", imp="pos", ref="solref", solimp="c.solimp"),
-          _ROW_ARGS.format(aref="pos_aref", imp="pos_imp", ref="solref", solimp="solimp_row"), 1),
+    _Edit(
+        "    pos = c.dist - c.includemargin\n    active = pos < 0\n",
+        "    pos = c.dist - c.includemargin\n    active, pos, pos_imp, solimp_row = _mjx_push_cfd(pos, c.solimp)\n",
+        3,
+    ),
+    _Edit(
+        _ROW_ARGS.format(aref="pos", imp="pos", ref="c.solref", solimp="c.solimp"),
+        _ROW_ARGS.format(aref="pos", imp="pos_imp", ref="c.solref", solimp="solimp_row"),
+        2,
+    ),
+    _Edit(
+        _ROW_ARGS.format(aref="pos_aref", imp="pos", ref="solref", solimp="c.solimp"),
+        _ROW_ARGS.format(aref="pos_aref", imp="pos_imp", ref="solref", solimp="solimp_row"),
+        1,
+    ),
 )
 
 
@@ -154,8 +177,10 @@ def check_versions() -> None:
     bad = {k: v for k, v in got.items() if v != EXPECTED_VERSIONS[k]}
     if bad:
         desc = ", ".join(f"{k} {v} is installed, {EXPECTED_VERSIONS[k]} expected" for k, v in bad.items())
-        raise MJXVersionError(f"mjx_adapter: {desc}; its edits of MJX's private solver were written for "
-                              f"mujoco-mjx {EXPECTED_VERSIONS['mujoco-mjx']} only (pin it, or re-derive the edits)")
+        raise MJXVersionError(
+            f"mjx_adapter: {desc}; its edits of MJX's private solver were written for "
+            f"mujoco-mjx {EXPECTED_VERSIONS['mujoco-mjx']} only (pin it, or re-derive the edits)"
+        )
 
 
 def supported() -> bool:
@@ -207,8 +232,12 @@ def _cfd_rows(s: ContactSmoothing | None):
     def rows(pos, solimp):
         virtual = (pos >= 0) & (pos < w)
         virt_imp = jnp.asarray([mujoco.mjMINIMP, s.strength, w, 0.5, 2.0], solimp.dtype)
-        return ((pos < 0) | virtual, jnp.where(virtual, pos - w, pos), jnp.where(virtual, w - pos, pos),
-                jnp.where(virtual, virt_imp, solimp))
+        return (
+            (pos < 0) | virtual,
+            jnp.where(virtual, pos - w, pos),
+            jnp.where(virtual, w - pos, pos),
+            jnp.where(virtual, virt_imp, solimp),
+        )
 
     return rows
 
@@ -226,8 +255,10 @@ def _patched(module, edits, extra: dict) -> types.ModuleType:
     for e in edits:
         n = src.count(e.old)
         if n != e.count:
-            raise MJXVersionError(f"mjx_adapter: {module.__name__} has {n} copies of the code an edit replaces "
-                                  f"({e.count} expected): {e.old.strip()[:60]!r}")
+            raise MJXVersionError(
+                f"mjx_adapter: {module.__name__} has {n} copies of the code an edit replaces "
+                f"({e.count} expected): {e.old.strip()[:60]!r}"
+            )
         src = src.replace(e.old, e.new)
     mod = types.ModuleType(f"mjx_push_patched_{module.__name__.rsplit('.', 1)[-1]}")
     # the upstream name, so that dataclasses (which look classes' modules up in sys.modules) find one
@@ -241,22 +272,24 @@ def _check_digests() -> None:
     got = upstream_digests()
     bad = sorted(k for k, v in got.items() if v != RECORDED_DIGESTS[k])
     if bad:
-        raise MJXVersionError(f"mjx_adapter: MJX's source differs from {EXPECTED_VERSIONS['mujoco-mjx']}'s in "
-                              f"{', '.join(bad)}; the edits are not safe on it")
+        raise MJXVersionError(
+            f"mjx_adapter: MJX's source differs from {EXPECTED_VERSIONS['mujoco-mjx']}'s in "
+            f"{', '.join(bad)}; the edits are not safe on it"
+        )
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _solver(fixed_iterations: bool) -> types.ModuleType:
     edits = _SQRT_EDITS + (_LOOP_EDITS if fixed_iterations else ())
     return _patched(_mjx_solver, edits, {"_mjx_push_sqrt": safe_sqrt, "_mjx_push_fixed_loop": fixed_trip_loop})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _constraint(smoothing: ContactSmoothing | None) -> types.ModuleType:
     return _patched(_mjx_constraint, _CFD_EDITS, {"_mjx_push_cfd": _cfd_rows(smoothing)})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _convex(smoothing: ContactSmoothing) -> types.ModuleType:
     return _patched(_mjx_convex, _GAP_EDITS, {"_mjx_push_gap": _gap(smoothing)})
 
@@ -312,8 +345,9 @@ def _smoothed_step(smoothing: ContactSmoothing, plain_step):
 
 
 @contextlib.contextmanager
-def differentiable_solver(fixed_iterations: bool = False, checkpoint_steps: bool = False,
-                          smoothing: ContactSmoothing | None = None):
+def differentiable_solver(
+    fixed_iterations: bool = False, checkpoint_steps: bool = False, smoothing: ContactSmoothing | None = None
+):
     """Trace MJX with zero-safe square roots (and, on request, a fixed-trip solver loop and contact smoothing).
 
     Only tracing inside the ``with`` block is affected; a function jitted and traced before it keeps its

@@ -29,7 +29,7 @@ class OracleNoise:
     sd: jax.Array
 
     @classmethod
-    def paper(cls, scale=1.0) -> "OracleNoise":
+    def paper(cls, scale=1.0) -> OracleNoise:
         return cls(jnp.asarray(CNN_MAE, jnp.float32) * MAE_TO_SD * scale)
 
 

@@ -97,8 +97,14 @@ def _tilt_to(n):
     s, c = np.linalg.norm(axis, axis=-1), n[..., 2]
     k = axis / np.where(s < 1e-12, 1.0, s)[..., None]
     zero = np.zeros_like(s)
-    K = np.stack([np.stack([zero, -k[..., 2], k[..., 1]], -1), np.stack([k[..., 2], zero, -k[..., 0]], -1),
-                  np.stack([-k[..., 1], k[..., 0], zero], -1)], -2)
+    K = np.stack(
+        [
+            np.stack([zero, -k[..., 2], k[..., 1]], -1),
+            np.stack([k[..., 2], zero, -k[..., 0]], -1),
+            np.stack([-k[..., 1], k[..., 0], zero], -1),
+        ],
+        -2,
+    )
     R = np.eye(3) + s[..., None, None] * K + (1 - c)[..., None, None] * (K @ K)
     return np.where((s < 1e-12)[..., None, None], np.eye(3), R)
 
@@ -148,12 +154,15 @@ def matrix_to_quat_f32(R) -> np.ndarray:
     m00, m11, m22 = R[0, 0], R[1, 1], R[2, 2]
     tr = m00 + m11 + m22
     one = np.float32(1)
-    cands = np.array([
-        [one + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
-        [R[2, 1] - R[1, 2], one + m00 - m11 - m22, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
-        [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], one - m00 + m11 - m22, R[1, 2] + R[2, 1]],
-        [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], one - m00 - m11 + m22],
-    ], np.float32)
+    cands = np.array(
+        [
+            [one + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
+            [R[2, 1] - R[1, 2], one + m00 - m11 - m22, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
+            [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], one - m00 + m11 - m22, R[1, 2] + R[2, 1]],
+            [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], one - m00 - m11 + m22],
+        ],
+        np.float32,
+    )
     q = cands[int(np.argmax(np.array([tr, m00, m11, m22], np.float32)))]
     qq = q * q
     n2 = ((qq[0] + qq[1]) + qq[2]) + qq[3]
@@ -213,7 +222,9 @@ def place_objects(T_BS_mm, spec, surfaces, placements, prisms: contact.PrismSet 
     if not (len(surfaces) == len(placements) == n):
         raise ValueError(f"placement: {n} sensor poses, {len(surfaces)} surfaces and {len(placements)} placements")
     prisms = prisms if prisms is not None else contact.prism_set(spec.parts)
-    a, R2, base_xy = (np.stack(x) for x in zip(*(_facing(T, spec, p) for T, p in zip(T_BS, placements))))
+    a, R2, base_xy = (
+        np.stack(x) for x in zip(*(_facing(T, spec, p) for T, p in zip(T_BS, placements, strict=True)), strict=True)
+    )
     Rz = np.zeros((n, 3, 3))
     Rz[:, :2, :2], Rz[:, 2, 2] = R2, 1.0
     tip = T_BS[:, :3, 3]
@@ -239,8 +250,9 @@ def place_objects(T_BS_mm, spec, surfaces, placements, prisms: contact.PrismSet 
         def dist(rows, s):
             """Object distance of tip ``rows`` (broadcast with ``s``) at slides ``s``."""
             rows = np.broadcast_to(rows, np.shape(s))
-            v = np.concatenate([tip[rows, :2] - (base_xy[rows] + s[..., None] * a[rows, :2]),
-                                (tip[rows, 2] - h[rows])[..., None]], -1)
+            v = np.concatenate(
+                [tip[rows, :2] - (base_xy[rows] + s[..., None] * a[rows, :2]), (tip[rows, 2] - h[rows])[..., None]], -1
+            )
             Rr = R[rows]
             p = v[..., 0, None] * Rr[..., 0, :] + v[..., 1, None] * Rr[..., 1, :] + v[..., 2, None] * Rr[..., 2, :]
             return contact.distance_np(prisms, p)

@@ -63,7 +63,8 @@ def trajectory_figure(path, rec: dict, obj, target_yz, status, y_targ, title: st
     for i in range(min(n, max_trials)):
         draw_trial(ax, rec, i, obj, target_yz, colour=STATUS_COLOURS.get(int(status[i]), "grey"), outlines=(i == 0))
     ok = np.asarray(status) == 1
-    stats = f"y_targ {np.mean(y_targ[ok]):.2f} ± {np.std(y_targ[ok], ddof=1) if ok.sum() > 1 else 0:.2f} mm, {ok.sum()}/{n} reached" if ok.any() else f"0/{n} reached"
+    sd = np.std(y_targ[ok], ddof=1) if ok.sum() > 1 else 0.0
+    stats = f"y_targ {np.mean(y_targ[ok]):.2f} ± {sd:.2f} mm, {ok.sum()}/{n} reached" if ok.any() else f"0/{n} reached"
     finish_axes(ax, target_yz, title=f"{title}\n{stats}")
     fig.tight_layout()
     fig.savefig(path)

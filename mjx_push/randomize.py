@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -49,7 +50,9 @@ class TrialSpec:
 
 
 def batch_gains(gains, n: int):
-    """One gain set (or ``ScheduledGains``) repeated for ``n`` trials (the leading batch axis of :class:`trial.TrialParams`)."""
+    """One gain set (or ``ScheduledGains``) repeated for ``n`` trials.
+
+    The repeat is the leading batch axis of :class:`trial.TrialParams`."""
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), gains)
 
 
@@ -75,11 +78,13 @@ def draw_params(
     # Trials share few starts, targets and surfaces: each distinct one is converted once (the same values).
     fields = {}
     for s in specs:
-        placements.append(dataclasses.replace(
-            s.placement,
-            offset_mm=s.placement.offset_mm + jitter(rng, rand.offset_jitter_mm),
-            angle_deg=s.placement.angle_deg + jitter(rng, rand.angle_jitter_deg),
-        ))
+        placements.append(
+            dataclasses.replace(
+                s.placement,
+                offset_mm=s.placement.offset_mm + jitter(rng, rand.offset_jitter_mm),
+                angle_deg=s.placement.angle_deg + jitter(rng, rand.angle_jitter_deg),
+            )
+        )
         surface = scene_surfaces.resolve(s.surface, surfaces)
         resolved.append(surface)
         T_start.append(_start_matrix_cached(tuple(s.start_w), surface))

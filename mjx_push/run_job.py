@@ -51,13 +51,22 @@ def run_scenario(sc: Scenario, out_dir, options: RunOptions = RunOptions(), cfg_
             "replay": trial_record.scene_record(sc),
         }
         results.write_json(tmp / "results.json", doc)
-        results.write_npz(tmp / "trajectories.npz", **{f"result_{k}": v for k, v in run.results.items()},
-                          **{f"move_{k}": v for k, v in run.records.items()},
-                          contact_offset_mm=np.array([c[0] for c in cells]),
-                          contact_angle_deg=np.array([c[1] for c in cells]))
-        plots.trajectory_figure(tmp / "trajectories.png", run.records, sc.object, (sc.target[1], sc.target[2]),
-                                run.results["status"], run.results["y_targ_mm"],
-                                title=f"{sc.name}: {sc.object.name} on {sc.surface}")
+        results.write_npz(
+            tmp / "trajectories.npz",
+            **{f"result_{k}": v for k, v in run.results.items()},
+            **{f"move_{k}": v for k, v in run.records.items()},
+            contact_offset_mm=np.array([c[0] for c in cells]),
+            contact_angle_deg=np.array([c[1] for c in cells]),
+        )
+        plots.trajectory_figure(
+            tmp / "trajectories.png",
+            run.records,
+            sc.object,
+            (sc.target[1], sc.target[2]),
+            run.results["status"],
+            run.results["y_targ_mm"],
+            title=f"{sc.name}: {sc.object.name} on {sc.surface}",
+        )
         report_html.write_run_html(tmp, doc)
     return summary
 

@@ -79,7 +79,7 @@ class Randomization(Strict):
     perception_noise_scale: F32 = Field(1.0, ge=0.0, le=100.0)
     tip_friction_scale: F32 = Field(1.0, gt=0.0, le=10.0)
 
-    def replace(self, **changes) -> "Randomization":
+    def replace(self, **changes) -> Randomization:
         return Randomization.model_validate({**dict(self), **changes})
 
 
@@ -126,8 +126,10 @@ def off_foam(pose, field: str) -> str | None:
     if bool(ext.contains(pose[1], pose[2])):
         return None
     (y0, y1), (z0, z1) = ext.y_range_w_mm, ext.z_range_w_mm
-    return (f"{field}: work (y, z) = ({pose[1]:g}, {pose[2]:g}) mm is off the foam surface, which spans "
-            f"y in [{y0:g}, {y1:g}] and z in [{z0:g}, {z1:g}] mm")
+    return (
+        f"{field}: work (y, z) = ({pose[1]:g}, {pose[2]:g}) mm is off the foam surface, which spans "
+        f"y in [{y0:g}, {y1:g}] and z in [{z0:g}, {z1:g}] mm"
+    )
 
 
 def _numbers(v: Any) -> Any:
@@ -213,7 +215,7 @@ class Scenario(Strict):
         check_runs(self)
         return self
 
-    def replace(self, **changes) -> "Scenario":
+    def replace(self, **changes) -> Scenario:
         """A copy with ``changes``, validated like the original."""
         return Scenario.model_validate({**dict(self), **changes})
 
@@ -236,8 +238,9 @@ class Scenario(Strict):
     def trial_specs(self) -> list[randomize.TrialSpec]:
         """Every trial before randomisation, in trial order."""
         surface = self.surface_spec
-        return [randomize.TrialSpec(surface, self.start, self.target, self.placement_for(o, a))
-                for o, a in self.cells()]
+        return [
+            randomize.TrialSpec(surface, self.start, self.target, self.placement_for(o, a)) for o, a in self.cells()
+        ]
 
     def controller(self):
         """The scenario's controller: ``Gains.paper()``, its gains file, or its schedule file (``ScheduledGains``)."""
@@ -262,14 +265,20 @@ def check_runs(sc: Scenario) -> None:
     """What the run would reject, rejected now: cells, start-target distance, support and every placement."""
     cells = len(sc.contact_offset_mm) * len(sc.contact_angle_deg)
     if cells > MAX_CELLS or sc.n_trials > MAX_TRIALS:
-        raise ValueError(f"trials: {cells} cells x {sc.trials} trials = {sc.n_trials}, more than {MAX_TRIALS} "
-                         f"(or {cells} cells, more than {MAX_CELLS})")
+        raise ValueError(
+            f"trials: {cells} cells x {sc.trials} trials = {sc.n_trials}, more than {MAX_TRIALS} "
+            f"(or {cells} cells, more than {MAX_CELLS})"
+        )
     if _push_distance_mm(sc) < MIN_START_TARGET_MM:
-        raise ValueError(f"target: {_push_distance_mm(sc):.1f} mm from the start; it must be at least "
-                         f"{MIN_START_TARGET_MM:g} mm away (twice the {paper.STOP_RADIUS_MM:g} mm stop radius)")
+        raise ValueError(
+            f"target: {_push_distance_mm(sc):.1f} mm from the start; it must be at least "
+            f"{MIN_START_TARGET_MM:g} mm away (twice the {paper.STOP_RADIUS_MM:g} mm stop radius)"
+        )
     if sc.physics.support == "mesh" and scene_objects.has_cylinder(sc.object):
-        raise ValueError(f"physics.support: 'mesh' cannot carry {sc.object.name!r}, which has a cylinder part (MJX "
-                         "has no cylinder-heightfield collider); use 'feet'")
+        raise ValueError(
+            f"physics.support: 'mesh' cannot carry {sc.object.name!r}, which has a cylinder part (MJX "
+            "has no cylinder-heightfield collider); use 'feet'"
+        )
     if sc.physics.support == "feet":
         try:
             footprint.support_points_mm(sc.object, sc.physics.support_points)
@@ -284,14 +293,20 @@ def check_placements(sc: Scenario) -> None:
     do, da = JITTER_SDS * r.offset_jitter_mm, JITTER_SDS * r.angle_jitter_deg
     surface = sc.surface_spec
     T = randomize.start_matrix(sc.start, surface)
-    rows = [(i, j, o + so * do, a + sa * da) for i, o in enumerate(sc.contact_offset_mm)
-            for j, a in enumerate(sc.contact_angle_deg) for so, sa in ((0, 0), (-1, -1), (1, 1), (-1, 1), (1, -1))]
+    rows = [
+        (i, j, o + so * do, a + sa * da)
+        for i, o in enumerate(sc.contact_offset_mm)
+        for j, a in enumerate(sc.contact_angle_deg)
+        for so, sa in ((0, 0), (-1, -1), (1, 1), (-1, 1), (1, -1))
+    ]
     for i, j, o, a in rows:
         try:
             placement.place_object(T, sc.object, surface, sc.placement_for(o, a))
         except ValueError as e:
-            raise ValueError(f"contact_offset_mm[{i}] / contact_angle_deg[{j}]: the object cannot be placed at "
-                             f"offset {o:g} mm, angle {a:g} deg (the cell +-{JITTER_SDS:g} jitter sds): {e}") from None
+            raise ValueError(
+                f"contact_offset_mm[{i}] / contact_angle_deg[{j}]: the object cannot be placed at "
+                f"offset {o:g} mm, angle {a:g} deg (the cell +-{JITTER_SDS:g} jitter sds): {e}"
+            ) from None
 
 
 def parse_scenario(d: dict, base_dir: Path | None = None) -> Scenario:

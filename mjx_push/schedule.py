@@ -79,7 +79,7 @@ class ScheduledGains:
         return self.near.stop_radius
 
     @classmethod
-    def constant(cls, g: control.Gains, blend_radius=60.0, blend_width=10.0) -> "ScheduledGains":
+    def constant(cls, g: control.Gains, blend_radius=60.0, blend_width=10.0) -> ScheduledGains:
         """``g`` everywhere (``near == far``): behaves exactly like ``control.step`` with ``g``."""
         dt = g.kp.dtype
         return cls(g, g, jnp.asarray(blend_radius, dt), jnp.asarray(blend_width, dt))
@@ -93,7 +93,7 @@ class ScheduledGains:
         }
 
     @classmethod
-    def from_dict(cls, d: dict, dtype=jnp.float32, where: str = "schedule") -> "ScheduledGains":
+    def from_dict(cls, d: dict, dtype=jnp.float32, where: str = "schedule") -> ScheduledGains:
         """Build from :meth:`to_dict`'s mapping, validated (:class:`ScheduleModel`; ``InputError`` names the field)."""
         m = validation.validate(ScheduleModel, d, where)
         return cls(

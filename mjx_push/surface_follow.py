@@ -9,10 +9,11 @@ under the tip, so a 400 mm push took the tip centre ~16 mm closer to the foam an
 it (the scenes carry no tip-foam contact); on the concave surface it rose.
 
 :func:`holder` realises the assumption: each commanded pose keeps the height above the surface
-that the trial started with (:func:`clearance_mm` of the start pose), its orientation and its position along the surface left
-as the controller made them. The surface is the trial's heightfield (``hfield_data``), read the way
-MuJoCo lays it out; the functions take ``xp`` (``numpy`` or ``jax.numpy``) so that the MJX trial, the C
-MuJoCo twin and the NumPy baseline share them (this module imports only NumPy). Base frame, mm.
+that the trial started with (:func:`clearance_mm` of the start pose), its orientation and its position
+along the surface left as the controller made them. The surface is the trial's heightfield
+(``hfield_data``), read the way MuJoCo lays it out; the functions take ``xp`` (``numpy`` or
+``jax.numpy``) so that the MJX trial, the C MuJoCo twin and the NumPy baseline share them (this
+module imports only NumPy). Base frame, mm.
 """
 
 from __future__ import annotations
@@ -47,8 +48,9 @@ def surface_height_b_mm(xp, hfield_data, x_b, y_b, bounds_mm, level_mm, relief_m
 def height_fn(xp, hfield_data, static):
     """``(x_b, y_b) -> height`` for a trial's surface; ``static``: a ``trial.SceneStatic`` or its dict."""
     get = static.get if isinstance(static, dict) else lambda k: getattr(static, k)
-    bounds, level, relief, shape = (get(k) for k in ("surface_bounds_mm", "surface_level_mm", "surface_relief_mm",
-                                                     "hfield_shape"))
+    bounds, level, relief, shape = (
+        get(k) for k in ("surface_bounds_mm", "surface_level_mm", "surface_relief_mm", "hfield_shape")
+    )
     return lambda x_b, y_b: surface_height_b_mm(xp, hfield_data, x_b, y_b, bounds, level, relief, shape)
 
 

@@ -23,8 +23,10 @@ MAX_SYMMETRY = 12
 #: this share of its area (a 128-gon circle passes; a 2 % off-square rectangle does not).
 SYMMETRY_AREA_RTOL = 1e-3
 #: Push-T's success thresholds on coverage, by benchmark.
-SUCCESS_COVERAGE = {"diffusion_policy_95": pose_metrics.DIFFUSION_POLICY_COVERAGE,
-                    "maniskill3_90": pose_metrics.MANISKILL_COVERAGE}
+SUCCESS_COVERAGE = {
+    "diffusion_policy_95": pose_metrics.DIFFUSION_POLICY_COVERAGE,
+    "maniskill3_90": pose_metrics.MANISKILL_COVERAGE,
+}
 
 
 def rotational_symmetry(spec) -> int:
@@ -63,9 +65,13 @@ def trial_metrics(spec, T_object_w, goal, symmetry: int) -> list[dict]:
         if not np.all(np.isfinite(T[i])):
             rows.append({"yaw_error_deg": None, "object_goal_mm": None, "coverage": None})
             continue
-        rows.append({"yaw_error_deg": round(float(yaw[i]), 4),
-                     "object_goal_mm": round(float(np.hypot(*(p[:2] - goal[:2]))), 4),
-                     "coverage": round(pose_metrics.coverage(spec, p, goal), 6)})
+        rows.append(
+            {
+                "yaw_error_deg": round(float(yaw[i]), 4),
+                "object_goal_mm": round(float(np.hypot(*(p[:2] - goal[:2]))), 4),
+                "coverage": round(pose_metrics.coverage(spec, p, goal), 6),
+            }
+        )
     return rows
 
 
@@ -88,9 +94,12 @@ def summarize(rows: list[dict], status, goal, symmetry: int) -> dict:
     return {
         "goal_yz_heading": [round(float(v), 4) for v in goal],
         "symmetry": symmetry,
-        "yaw_error_abs_mean_deg": ym, "yaw_error_abs_sd_deg": ys,
-        "object_goal_mean_mm": dm, "object_goal_sd_mm": ds,
-        "coverage_mean": cm, "coverage_sd": cs,
+        "yaw_error_abs_mean_deg": ym,
+        "yaw_error_abs_sd_deg": ys,
+        "object_goal_mean_mm": dm,
+        "object_goal_sd_mm": ds,
+        "coverage_mean": cm,
+        "coverage_sd": cs,
         "success_rate": {k: float(np.mean(cov_all > v)) if len(rows) else None for k, v in SUCCESS_COVERAGE.items()},
     }
 
@@ -118,6 +127,8 @@ def format_scores(entry: dict) -> str:
     """One line of the summary's ``target_pose`` entry, for the command's output."""
     yaw, cov = entry["yaw_error_abs_mean_deg"], entry["coverage_mean"]
     rates = entry["success_rate"]
-    return (f"|yaw error| {'n/a' if yaw is None else f'{yaw:.1f} deg'}, coverage "
-            f"{'n/a' if cov is None else f'{cov * 100:.1f} %'} over reached trials; Push-T success "
-            f"{rates['diffusion_policy_95'] * 100:.0f} % (> 95 %), {rates['maniskill3_90'] * 100:.0f} % (> 90 %)")
+    return (
+        f"|yaw error| {'n/a' if yaw is None else f'{yaw:.1f} deg'}, coverage "
+        f"{'n/a' if cov is None else f'{cov * 100:.1f} %'} over reached trials; Push-T success "
+        f"{rates['diffusion_policy_95'] * 100:.0f} % (> 95 %), {rates['maniskill3_90'] * 100:.0f} % (> 90 %)"
+    )

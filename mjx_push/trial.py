@@ -61,10 +61,12 @@ def with_variant(model: mjx.Model, b: int, v: ObjectVariant | None) -> mjx.Model
     rows = {f: getattr(model, f).at[b].set(getattr(v, f).astype(dt)) for f in OBJECT_BODY_FIELDS}
     # mesh k of a union model is mesh slot k (mjx_push.scenes.union); MJX's sphere-mesh collider reads its hull
     n = v.mesh_face.shape[-4]
-    model = mjx_adapter.with_mesh_hulls(model, [v.mesh_face[k].astype(dt) for k in range(n)],
-                                        [v.mesh_face_normal[k].astype(dt) for k in range(n)])
-    return model.replace(geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt),
-                         geom_size=v.geom_size.astype(dt), **rows)
+    model = mjx_adapter.with_mesh_hulls(
+        model, [v.mesh_face[k].astype(dt) for k in range(n)], [v.mesh_face_normal[k].astype(dt) for k in range(n)]
+    )
+    return model.replace(
+        geom_pos=v.geom_pos.astype(dt), geom_quat=v.geom_quat.astype(dt), geom_size=v.geom_size.astype(dt), **rows
+    )
 
 
 def trial_prisms(prisms: contact.PrismSet, p: TrialParams) -> contact.PrismSet:
@@ -154,8 +156,19 @@ def _tap(model, scene: SceneStatic, cfg: TrialConfig, c: TrialState, dtype):
     return data, T_fwd, T_back, q_obs
 
 
-def _status(scene: SceneStatic, cfg: TrialConfig, p: TrialParams, c: TrialState, data, out, c_true, c_seen, T_BO,
-            T_back, distance):
+def _status(
+    scene: SceneStatic,
+    cfg: TrialConfig,
+    p: TrialParams,
+    c: TrialState,
+    data,
+    out,
+    c_true,
+    c_seen,
+    T_BO,
+    T_back,
+    distance,
+):
     """The termination tests, in order of precedence: ``(status, lost-contact count, moves)``."""
     T_BW = frames.work_frame_matrix().astype(p.T_start.dtype)
     x_w = T_BW[:3, 0]  # work x (surface normal, up) in base coordinates
@@ -283,8 +296,7 @@ def run_trial(
     def one_move(c: TrialState, _):
         return move(model, scene, prisms, p, cfg, perceive, c)
 
-    final, records = jax.lax.scan(jax.checkpoint(one_move) if remat else one_move, carry0, None,
-                                  length=cfg.max_moves)
+    final, records = jax.lax.scan(jax.checkpoint(one_move) if remat else one_move, carry0, None, length=cfg.max_moves)
     return trial_result(final, scene), records
 
 

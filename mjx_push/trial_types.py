@@ -4,7 +4,7 @@ results and state that batch over trials (``jax.Array`` leaves). :mod:`mjx_push.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -61,9 +61,14 @@ def for_timestep(cfg: TrialConfig, timestep_s: float) -> TrialConfig:
     """``cfg`` with each motion phase's substeps rescaled so that it lasts as long at ``timestep_s`` as at
     :data:`BASE_TIMESTEP_S` (a 10 ms step: half the physics steps a move, the same motion)."""
     f = lambda n: max(1, int(round(n * BASE_TIMESTEP_S / timestep_s)))  # noqa: E731
-    return dataclasses.replace(cfg, move_substeps=f(cfg.move_substeps), tap_substeps=f(cfg.tap_substeps),
-                               settle_substeps=f(cfg.settle_substeps), back_substeps=f(cfg.back_substeps),
-                               initial_settle_substeps=f(cfg.initial_settle_substeps))
+    return dataclasses.replace(
+        cfg,
+        move_substeps=f(cfg.move_substeps),
+        tap_substeps=f(cfg.tap_substeps),
+        settle_substeps=f(cfg.settle_substeps),
+        back_substeps=f(cfg.back_substeps),
+        initial_settle_substeps=f(cfg.initial_settle_substeps),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,7 +159,7 @@ class MoveRecord:
     object_quat_w: jax.Array  # (4,) object orientation (w, x, y, z), work frame: with object_pos_w, its full pose
 
     @classmethod
-    def zeros(cls, lead: tuple[int, ...], dtype) -> "MoveRecord":
+    def zeros(cls, lead: tuple[int, ...], dtype) -> MoveRecord:
         """Records of shape ``lead`` (e.g. trials x moves), zero and inactive."""
         z = lambda *s: jnp.zeros(lead + s, dtype)  # noqa: E731
         return cls(z(3), z(3), z(3), z(), z(3), z(3), z(), z(), jnp.zeros(lead, bool), z(4), z(4))
@@ -170,11 +175,17 @@ class TrialResult:
     T_object_w: jax.Array  # (4, 4) final object pose, work frame (mm)
 
     @classmethod
-    def zeros(cls, lead: tuple[int, ...], dtype) -> "TrialResult":
+    def zeros(cls, lead: tuple[int, ...], dtype) -> TrialResult:
         """Results of shape ``lead``, zero (status ``running``)."""
         i = jnp.zeros(lead, jnp.int32)
-        return cls(i, i, jnp.zeros(lead, dtype), jnp.zeros(lead, dtype), jnp.zeros(lead + (4, 4), dtype),
-                   jnp.zeros(lead + (4, 4), dtype))
+        return cls(
+            i,
+            i,
+            jnp.zeros(lead, dtype),
+            jnp.zeros(lead, dtype),
+            jnp.zeros(lead + (4, 4), dtype),
+            jnp.zeros(lead + (4, 4), dtype),
+        )
 
 
 @struct.dataclass

@@ -21,7 +21,9 @@ from mjx_push.motion import free_body_matrix_mm, waypoints
 class PushTwin:
     """A single push scene in C MuJoCo driven like the robot: ``reset``, ``move_to``, ``tap``."""
 
-    def __init__(self, mj_model: mujoco.MjModel, static: trial.SceneStatic, cfg: trial.TrialConfig = trial.TrialConfig()):
+    def __init__(
+        self, mj_model: mujoco.MjModel, static: trial.SceneStatic, cfg: trial.TrialConfig = trial.TrialConfig()
+    ):
         self.model = mj_model
         self.data = mujoco.MjData(mj_model)
         self.static = static
@@ -44,7 +46,7 @@ class PushTwin:
     def _follow(self, T0, T1, n) -> None:
         pos, quat = waypoints(T0, T1, n)
         m = self.static.mocap_id
-        for p, q in zip(pos, quat):
+        for p, q in zip(pos, quat, strict=True):
             self.data.mocap_pos[m] = p
             self.data.mocap_quat[m] = q
             mujoco.mj_step(self.model, self.data)
@@ -95,7 +97,7 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
     ``(status, moves, y_targ_mm, distance_mm)`` with ``trial`` status codes.
     """
     step_fn = step_fn or jax.jit(control.step)
-    contact_fn = contact_fn or jax.jit(lambda T, O, pr: contact.contact_pose(T, O, pr)[0])
+    contact_fn = contact_fn or jax.jit(lambda T, T_obj, pr: contact.contact_pose(T, T_obj, pr)[0])
     noise_fn = noise_fn or jax.jit(perception.oracle)
     m, st = tw.model, tw.static
     m.pair_friction[list(st.tip_object_pair_ids), :2] = float(p.tip_friction)
@@ -115,7 +117,9 @@ def run_closed_loop(tw: PushTwin, p, prisms, step_fn=None, contact_fn=None, nois
             tw.move_to(T_cmd)
             T_fwd = tw.tap()
             c = contact_fn(jnp.asarray(T_fwd, jnp.float32), jnp.asarray(tw.object_matrix(), jnp.float32), prisms)
-            seen = noise_fn(c, perception.OracleNoise(jnp.asarray(p.noise.sd)), jax.random.fold_in(jnp.asarray(p.key), k))
+            seen = noise_fn(
+                c, perception.OracleNoise(jnp.asarray(p.noise.sd)), jax.random.fold_in(jnp.asarray(p.key), k)
+            )
             T_back = tw.finish_tap()
             dist, y = control.target_offset(jnp.asarray(T_back, jnp.float32), T_target)
             if not np.all(np.isfinite(tw.data.qpos)) or tw.object_speed_m_s() > tw.cfg.diverged_speed_m_s:

@@ -69,8 +69,7 @@ def seq(item) -> Any:
 class Strict(BaseModel):
     """Base of every config model: exact types, finite numbers, no unknown keys, immutable and hashable."""
 
-    model_config = ConfigDict(strict=True, frozen=True, extra="forbid", allow_inf_nan=False,
-                              hide_input_in_errors=True)
+    model_config = ConfigDict(strict=True, frozen=True, extra="forbid", allow_inf_nan=False, hide_input_in_errors=True)
 
 
 _WRAPPERS = ("function-after", "function-before", "function-wrap")
@@ -112,8 +111,12 @@ def _bounds(field) -> tuple:
     lo = hi = None
     lo_open = hi_open = False
     for m in getattr(field, "metadata", ()):
-        for name, attr, is_lo, is_open in (("Ge", "ge", True, False), ("Gt", "gt", True, True),
-                                           ("Le", "le", False, False), ("Lt", "lt", False, True)):
+        for name, attr, is_lo, is_open in (
+            ("Ge", "ge", True, False),
+            ("Gt", "gt", True, True),
+            ("Le", "le", False, False),
+            ("Lt", "lt", False, True),
+        ):
             if type(m).__name__ == name:
                 if is_lo:
                     lo, lo_open = getattr(m, attr), is_open
@@ -185,8 +188,9 @@ def describe(e: ValidationError, prefix: str = "", model=None, root: str = "inpu
     loc = _clean_loc(err["loc"])
     if err["type"] == "extra_forbidden":
         parent = loc[:-1]
-        extra = sorted(str(x["loc"][-1]) for x in errors if x["type"] == "extra_forbidden"
-                       and _clean_loc(x["loc"])[:-1] == parent)
+        extra = sorted(
+            str(x["loc"][-1]) for x in errors if x["type"] == "extra_forbidden" and _clean_loc(x["loc"])[:-1] == parent
+        )
         sub, _ = _submodel(model, parent) if parent else (model, None)
         allowed = f"; allowed: {sorted(sub.model_fields)}" if sub is not None and hasattr(sub, "model_fields") else ""
         return f"{_where(prefix, parent) if parent or prefix else root}: unknown key(s) {extra}{allowed}"
@@ -304,9 +308,13 @@ class _Loader(yaml.SafeLoader):
 
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-    |\.[0-9_]+(?:[eE][-+][0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?|[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+][0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 def parse_yaml(text: str):

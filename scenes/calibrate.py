@@ -107,7 +107,9 @@ def _summarise_push(speed, depth_m, vel_m_s, n_settle, n_push) -> PushResult:
     )
 
 
-def push_c(obj="blue_square", surface="planar", speed_mm_s=75.0, options=Physics(), settle_s=0.5, push_s=2.0) -> PushResult:
+def push_c(
+    obj="blue_square", surface="planar", speed_mm_s=75.0, options=Physics(), settle_s=0.5, push_s=2.0
+) -> PushResult:
     """Tip indentation while pushing at constant speed, in C MuJoCo."""
     m, idx = builder.build_model(obj, surface, options)
     d = mujoco.MjData(m)
@@ -146,8 +148,9 @@ def friction_lever_mm(obj="blue_square", n: int = 200) -> float:
     return float(np.linalg.norm(pts - pts.mean(0), axis=1).mean())
 
 
-def turn_c(obj="blue_square", offset_mm=10.0, options=Physics(), speed_mm_s=67.0, push_s=0.6, settle_s=0.5,
-           surface="planar") -> TurnResult:
+def turn_c(
+    obj="blue_square", offset_mm=10.0, options=Physics(), speed_mm_s=67.0, push_s=0.6, settle_s=0.5, surface="planar"
+) -> TurnResult:
     """How fast a pushed object turns when pushed ``offset_mm`` beside its centre, in C MuJoCo.
 
     The tip pushes straight along its axis from the work origin with the object
@@ -200,7 +203,9 @@ def _mjx_rollout():
             v = jax.lax.dynamic_slice(d.qvel, (qvel_adr,), (3,))
             rec = jnp.concatenate(
                 [
-                    jnp.stack([jnp.max(jnp.where(tip, -c.dist, 0.0)), jnp.max(jnp.where(surf, -c.dist, 0.0)), v @ axis]),
+                    jnp.stack(
+                        [jnp.max(jnp.where(tip, -c.dist, 0.0)), jnp.max(jnp.where(surf, -c.dist, 0.0)), v @ axis]
+                    ),
                     d.qpos[:3],
                 ]
             )
@@ -214,7 +219,9 @@ def _mjx_rollout():
     return jax.jit(batched, static_argnums=(4, 5, 6, 7, 8, 9, 11))
 
 
-def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics(), settle_s=1.0, push_s=2.0, hold_s=1.0):
+def push_mjx(
+    obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics(), settle_s=1.0, push_s=2.0, hold_s=1.0
+):
     """The rest and push protocols through ``jax.jit(jax.vmap(...mjx.step...))``.
 
     Returns ``(pushes on planar, {surface: RestResult})``; the three surfaces
@@ -235,9 +242,18 @@ def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics
         speeds = (0.0,) + (tuple(speeds_mm_s) if surf == "planar" else ())
         recs = np.asarray(
             roll(
-                mx, jnp.asarray(start, jnp.float32), jnp.asarray(axis, jnp.float32), jnp.asarray(speeds, jnp.float32),
-                n_settle, n_total, dt, idx.mocap_id, idx.tip_geom_id, idx.surface_geom_id,
-                jnp.asarray(idx.object_geom_ids), idx.object_qvel_adr,
+                mx,
+                jnp.asarray(start, jnp.float32),
+                jnp.asarray(axis, jnp.float32),
+                jnp.asarray(speeds, jnp.float32),
+                n_settle,
+                n_total,
+                dt,
+                idx.mocap_id,
+                idx.tip_geom_id,
+                idx.surface_geom_id,
+                jnp.asarray(idx.object_geom_ids),
+                idx.object_qvel_adr,
             )
         )
         n_hold = int(round(hold_s / dt))
@@ -246,7 +262,10 @@ def push_mjx(obj="blue_square", speeds_mm_s=(50.0, 75.0, 100.0), options=Physics
         rests[surf] = RestResult(float(r0[n_settle - 1, 1] * 1000), drift, 4)
         if surf == "planar":
             n_push = int(round(push_s / dt))
-            pushes = [_summarise_push(v, r[:, 0], r[:, 2], n_settle, n_push) for v, r in zip(speeds[1:], recs[1:])]
+            pushes = [
+                _summarise_push(v, r[:, 0], r[:, 2], n_settle, n_push)
+                for v, r in zip(speeds[1:], recs[1:], strict=True)
+            ]
     return pushes, rests
 
 
@@ -269,10 +288,14 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     speeds = tuple(float(s) for s in args.speeds.split(","))
     opts = Physics(cone=args.cone)
-    print(f"# scenes calibration, {datetime.date.today().isoformat()}, {platform.machine()} CPU, "
-          f"mujoco {mujoco.__version__}, object {args.object}")
-    print(f"tip solref {opts.tip_solref} solimp {opts.tip_solimp}; timestep {opts.timestep_s} s, {opts.solver}, "
-          f"{opts.iterations}/{opts.ls_iterations} iterations, {opts.cone} cone")
+    print(
+        f"# scenes calibration, {datetime.date.today().isoformat()}, {platform.machine()} CPU, "
+        f"mujoco {mujoco.__version__}, object {args.object}"
+    )
+    print(
+        f"tip solref {opts.tip_solref} solimp {opts.tip_solimp}; timestep {opts.timestep_s} s, {opts.solver}, "
+        f"{opts.iterations}/{opts.ls_iterations} iterations, {opts.cone} cone"
+    )
     print()
     print("| surface | backend | sink (mm) | drift over 1 s (mm) | surface contacts |")
     print("|---|---|---|---|---|")
@@ -280,7 +303,9 @@ def main(argv=None) -> None:
         r = rest_c(args.object, surf, opts)
         print(f"| {surf} | C | {r.sink_mm:.3f} | {r.drift_mm:.3f} | {r.n_contacts} |")
     print()
-    print("| backend | push speed (mm/s) | tip depth mean (mm) | sd (mm) | peak incl. impact (mm) | object speed (mm/s) |")
+    print(
+        "| backend | push speed (mm/s) | tip depth mean (mm) | sd (mm) | peak incl. impact (mm) | object speed (mm/s) |"
+    )
     print("|---|---|---|---|---|---|")
     rows = [push_c(args.object, "planar", v, opts) for v in speeds]
     for line in _fmt_push(rows, "C"):
@@ -293,7 +318,10 @@ def main(argv=None) -> None:
         print("| surface | backend | sink (mm) | drift over 1 s (mm) | surface contacts |")
         print("|---|---|---|---|---|")
         for surf, r in rests.items():
-            print(f"| {surf} | MJX | {r.sink_mm:.3f} | {r.drift_mm:.3f} | {r.n_contacts} (MJX keeps at most 4 per pair) |")
+            print(
+                f"| {surf} | MJX | {r.sink_mm:.3f} | {r.drift_mm:.3f} | {r.n_contacts} (MJX keeps at most 4 per pair) |"
+            )
+
 
 if __name__ == "__main__":
     main()

@@ -46,7 +46,8 @@ def _prism_object(name, vertices, rgba, source) -> ObjectSpec:
 
 _PRISM_NOTE = (
     "paper: prism-shaped plastic object of Experiments 1-2 (Figure 6, no dimensions given); "
-    "assumed: {dims}, 50 mm tall, mass from 0.5 g/cm^3 (3D-printed plastic), foam friction 0.5, skin friction 1.0 " + CALIBRATED_NOTE
+    "assumed: {dims}, 50 mm tall, mass from 0.5 g/cm^3 (3D-printed plastic), foam friction 0.5, skin friction 1.0 "
+    + CALIBRATED_NOTE
 )
 
 
@@ -97,7 +98,8 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         skin_friction(0.9),
         (0.95, 0.8, 0.05, 1.0),
         "paper: plastic mustard bottle (Fig. 7a); assumed YCB 006-like: 95 x 58 mm rounded-rectangle body "
-        "150 mm tall + 34 mm cap to 190 mm, YCB mass 0.603 kg, uniform density; foam friction 0.45, skin 0.9 " + CALIBRATED_NOTE,
+        "150 mm tall + 34 mm cap to 190 mm, YCB mass 0.603 kg, uniform density; foam friction 0.45, skin 0.9 "
+        + CALIBRATED_NOTE,
     )
     spray = (
         Cylinder((0.0, 0.0), 36.0, 0.0, 170.0),
@@ -111,7 +113,8 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         skin_friction(0.8),
         (0.75, 0.85, 0.95, 0.6),
         "paper: transparent spray bottle (Fig. 7b); assumed: 72 mm round body (a cylinder) 170 mm tall, "
-        "60 x 30 mm trigger head to 230 mm pointing +x, 0.25 kg (part-filled), PET on foam 0.4, skin 0.8 " + CALIBRATED_NOTE,
+        "60 x 30 mm trigger head to 230 mm pointing +x, 0.25 kg (part-filled), PET on foam 0.4, skin 0.8 "
+        + CALIBRATED_NOTE,
     )
     mug = (
         Cylinder((0.0, 0.0), 41.0, 0.0, 95.0),
@@ -129,7 +132,11 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         "foam friction 0.55, skin 0.9 " + CALIBRATED_NOTE + "; solid (not hollow) inertia",
     )
     toy = (
-        Prism(tuple((45.0 * math.cos(2 * math.pi * k / 12), 35.0 * math.sin(2 * math.pi * k / 12)) for k in range(12)), 0.0, 60.0),
+        Prism(
+            tuple((45.0 * math.cos(2 * math.pi * k / 12), 35.0 * math.sin(2 * math.pi * k / 12)) for k in range(12)),
+            0.0,
+            60.0,
+        ),
         Cylinder((0.0, 0.0), 30.0, 60.0, 110.0),
     )
     objs["soft_toy"] = ObjectSpec(
@@ -140,7 +147,8 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         skin_friction(1.2),
         (0.85, 0.55, 0.3, 1.0),
         "paper: foam soft toy (Fig. 7d); assumed: 90 x 70 mm elliptical body (12-gon) 60 mm tall + 60 mm head "
-        "(a 60 mm cylinder) to 110 mm, 0.06 kg; rigid here (its compliance is not modelled), foam friction 0.6, skin 1.2 " + CALIBRATED_NOTE,
+        "(a 60 mm cylinder) to 110 mm, 0.06 kg; rigid here (its compliance is not modelled), foam friction 0.6, "
+        "skin 1.2 " + CALIBRATED_NOTE,
     )
     objs["rubiks_cube"] = ObjectSpec(
         "rubiks_cube",
@@ -149,7 +157,8 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         0.45,
         skin_friction(0.9),
         (0.9, 0.9, 0.9, 1.0),
-        "paper: Rubik's cube (Fig. 7e); assumed: standard 57 mm cube, 0.1 kg, ABS on foam 0.45, skin 0.9 " + CALIBRATED_NOTE,
+        "paper: Rubik's cube (Fig. 7e); assumed: standard 57 mm cube, 0.1 kg, ABS on foam 0.45, skin 0.9 "
+        + CALIBRATED_NOTE,
     )
     return objs
 

@@ -18,7 +18,7 @@ prisms' assumed 0.5 g/cm^3); the centre of mass is ``com_mm`` if given, else the
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import shapely
@@ -57,8 +57,11 @@ def size_mm(v, field: str) -> float:
 
 def numbers(v, field: str, lengths: Sequence[int]) -> tuple[float, ...]:
     """``v`` as a tuple of finite floats of one of ``lengths``, or ``ValueError`` naming ``field``."""
-    ok = isinstance(v, (list, tuple)) and len(v) in lengths and all(
-        not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) for x in v)
+    ok = (
+        isinstance(v, (list, tuple))
+        and len(v) in lengths
+        and all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) for x in v)
+    )
     if not ok:
         raise ValueError(f"{field}: must be {' or '.join(map(str, lengths))} finite numbers, got {v!r}")
     return tuple(float(x) for x in v)
@@ -110,8 +113,10 @@ def check_no_overlap(parts: Sequence, owner: Sequence[int], field: str) -> None:
                 continue
             shared = shapely.intersection(shapes[i], shapes[j]).area * dz
             if shared > OVERLAP_TOL * min(a.volume_mm3, b.volume_mm3):
-                raise ValueError(f"{field}: entries {owner[i]} and {owner[j]} overlap by {shared:.4g} mm^3; parts "
-                                 "must not overlap (their mass would count twice)")
+                raise ValueError(
+                    f"{field}: entries {owner[i]} and {owner[j]} overlap by {shared:.4g} mm^3; parts "
+                    "must not overlap (their mass would count twice)"
+                )
 
 
 def object_mass_kg(parts, mass_kg=None, density_g_cm3=None, volume_mm3=None) -> tuple[float, str]:
@@ -127,9 +132,18 @@ def object_mass_kg(parts, mass_kg=None, density_g_cm3=None, volume_mm3=None) -> 
     return round(volume * rho * 1e-6, 6), f"mass from {rho:g} g/cm^3{note}"
 
 
-def compound_object(name: str, parts, friction: float, mass_kg=None, density_g_cm3=None, com_mm=None,
-                    tip_friction: float = objects.SKIN_ON_PLASTIC_FRICTION, rgba=(0.6, 0.6, 0.6, 1.0),
-                    source: str = "custom object (scenario file)", volume_mm3=None) -> objects.ObjectSpec:
+def compound_object(
+    name: str,
+    parts,
+    friction: float,
+    mass_kg=None,
+    density_g_cm3=None,
+    com_mm=None,
+    tip_friction: float = objects.SKIN_ON_PLASTIC_FRICTION,
+    rgba=(0.6, 0.6, 0.6, 1.0),
+    source: str = "custom object (scenario file)",
+    volume_mm3=None,
+) -> objects.ObjectSpec:
     """An :class:`objects.ObjectSpec` of ``parts`` (Prisms and Cylinders in one frame), recentred on its
     footprint's centroid; ``com_mm`` (that frame, mm) moves with the parts. ``volume_mm3``: the true volume
     where the parts approximate a shape (a mesh's), for a mass from a density."""
@@ -144,8 +158,16 @@ def compound_object(name: str, parts, friction: float, mass_kg=None, density_g_c
     if com_mm is not None:
         c = numbers(com_mm, "com_mm", (3,))
         com = (c[0] - shift[0], c[1] - shift[1], c[2])
-    return objects.ObjectSpec(name, objects.recentre_parts(parts, shift), mass, positive(friction, "friction"),
-                              positive(tip_friction, "tip_friction"), tuple(rgba), f"{source}; {how}", com)
+    return objects.ObjectSpec(
+        name,
+        objects.recentre_parts(parts, shift),
+        mass,
+        positive(friction, "friction"),
+        positive(tip_friction, "tip_friction"),
+        tuple(rgba),
+        f"{source}; {how}",
+        com,
+    )
 
 
 def polygon_object(name: str, vertices_mm, height_mm: float, friction: float, **kw) -> objects.ObjectSpec:

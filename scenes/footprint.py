@@ -22,7 +22,7 @@ from mjx_push.scenes.objects import (
 def _x_axis_exit(poly) -> float | None:
     """The farthest ``t > 0`` at which the object's +x axis crosses the boundary of polygon ``poly``, or None."""
     best = None
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         # Solve a + s (b - a) = (t, 0), s in [0, 1], t > 0.
         dy = b[1] - a[1]
         if abs(dy) < 1e-12:

@@ -87,11 +87,15 @@ def load_mesh(path, scale: float = 1.0) -> trimesh.Trimesh:
     mesh.apply_scale(float(scale))
     ext = mesh.extents
     if ext.min() < MIN_EXTENT_MM:
-        raise MeshError(f"{p}: degenerate: extents {_mm(ext)} mm at scale {scale:g}, the smallest below "
-                        f"{MIN_EXTENT_MM:g} mm (flat, or in metres: then set scale: 1000)")
+        raise MeshError(
+            f"{p}: degenerate: extents {_mm(ext)} mm at scale {scale:g}, the smallest below "
+            f"{MIN_EXTENT_MM:g} mm (flat, or in metres: then set scale: 1000)"
+        )
     if ext.max() > MAX_EXTENT_MM:
-        raise MeshError(f"{p}: too large: extents {_mm(ext)} mm at scale {scale:g}, the largest above "
-                        f"{MAX_EXTENT_MM:g} mm (the foam is 800 mm across; check scale)")
+        raise MeshError(
+            f"{p}: too large: extents {_mm(ext)} mm at scale {scale:g}, the largest above "
+            f"{MAX_EXTENT_MM:g} mm (the foam is 800 mm across; check scale)"
+        )
     if not mesh.is_watertight:
         open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
         raise MeshError(f"{p}: not watertight ({open_edges} open edges); close its holes so it has a volume")
@@ -191,8 +195,9 @@ def _boundary(heights: np.ndarray, i: int, dz: float) -> float:
     return float(near[np.argmin(np.abs(near - i * dz))]) if len(near) else i * dz
 
 
-def mesh_parts(mesh: trimesh.Trimesh, path, tolerance_mm: float = DEFAULT_TOLERANCE_MM,
-               levels: int = DEFAULT_LEVELS) -> tuple[tuple, MeshFit]:
+def mesh_parts(
+    mesh: trimesh.Trimesh, path, tolerance_mm: float = DEFAULT_TOLERANCE_MM, levels: int = DEFAULT_LEVELS
+) -> tuple[tuple, MeshFit]:
     """The 2.5D parts of a mesh from :func:`load_mesh` (its frame, mm) and how well they fit it."""
     height = float(mesh.bounds[1, 2])
     dz = height / levels
@@ -202,24 +207,31 @@ def mesh_parts(mesh: trimesh.Trimesh, path, tolerance_mm: float = DEFAULT_TOLERA
     heights = np.unique(mesh.vertices[:, 2])
     for k, (i, j) in enumerate(bands):
         z0, z1 = _boundary(heights, i, dz), _boundary(heights, j + 1, dz)
-        footprint = shapely.union_all(cuts[i:j + 1])
+        footprint = shapely.union_all(cuts[i : j + 1])
         got, n = _band_parts(footprint, z0, z1, tolerance_mm, f"{path}: band {k} (z {z0:.4g}-{z1:.4g} mm)")
         parts += got
         dropped += n
         band_shapes += [shapely.union_all([polygons.part_polygon(p) for p in got])] * (j - i + 1)
     if len(parts) > compound.MAX_PARTS:
-        raise MeshError(f"{path}: decomposes into {len(parts)} convex parts in {len(bands)} height bands, more "
-                        f"than {compound.MAX_PARTS}; raise tolerance_mm (now {tolerance_mm:g}) or lower levels")
+        raise MeshError(
+            f"{path}: decomposes into {len(parts)} convex parts in {len(bands)} height bands, more "
+            f"than {compound.MAX_PARTS}; raise tolerance_mm (now {tolerance_mm:g}) or lower levels"
+        )
     if not parts:
         raise MeshError(f"{path}: no cross-section of at least {polygons.MIN_AREA_MM2:g} mm^2")
     top = shapely.union_all([polygons.part_polygon(p) for p in parts])
     parts_volume = sum(p.volume_mm3 for p in parts)
     fit = MeshFit(
-        path=str(path), mesh_volume_mm3=float(mesh.volume), parts_volume_mm3=float(parts_volume),
+        path=str(path),
+        mesh_volume_mm3=float(mesh.volume),
+        parts_volume_mm3=float(parts_volume),
         volume_rel_error=float(parts_volume / mesh.volume - 1.0),
         footprint_hausdorff_mm=_hausdorff(silhouette(mesh), top),
-        section_hausdorff_mm=max(_hausdorff(c, s) for c, s in zip(cuts, band_shapes)),
-        bands=len(bands), parts=len(parts), dropped=dropped)
+        section_hausdorff_mm=max(_hausdorff(c, s) for c, s in zip(cuts, band_shapes, strict=True)),
+        bands=len(bands),
+        parts=len(parts),
+        dropped=dropped,
+    )
     return tuple(parts), fit
 
 
@@ -230,14 +242,27 @@ def silhouette(mesh: trimesh.Trimesh):
     area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
     keep = area > 1e-9 * float(mesh.extents[:2].max()) ** 2
     u = shapely.union_all(shapely.polygons(tri[keep]))
-    return shapely.union_all([Polygon(g.exterior, [r for r in g.interiors if Polygon(r).area >= polygons.MIN_AREA_MM2])
-                              for g in getattr(u, "geoms", [u])])
+    return shapely.union_all(
+        [
+            Polygon(g.exterior, [r for r in g.interiors if Polygon(r).area >= polygons.MIN_AREA_MM2])
+            for g in getattr(u, "geoms", [u])
+        ]
+    )
 
 
-def mesh_object(path, name: str, friction: float, scale: float = 1.0, tolerance_mm: float = DEFAULT_TOLERANCE_MM,
-                levels: int = DEFAULT_LEVELS, mass_kg=None, density_g_cm3=None, com_mm=None,
-                tip_friction: float = objects.SKIN_ON_PLASTIC_FRICTION,
-                rgba=(0.6, 0.6, 0.6, 1.0)) -> tuple[objects.ObjectSpec, MeshFit]:
+def mesh_object(
+    path,
+    name: str,
+    friction: float,
+    scale: float = 1.0,
+    tolerance_mm: float = DEFAULT_TOLERANCE_MM,
+    levels: int = DEFAULT_LEVELS,
+    mass_kg=None,
+    density_g_cm3=None,
+    com_mm=None,
+    tip_friction: float = objects.SKIN_ON_PLASTIC_FRICTION,
+    rgba=(0.6, 0.6, 0.6, 1.0),
+) -> tuple[objects.ObjectSpec, MeshFit]:
     """An object from a mesh file (its parts: :func:`mesh_parts`) and its :class:`MeshFit`.
 
     Mass: ``mass_kg``, or the mesh's volume at ``density_g_cm3``; centre of mass: ``com_mm`` (the mesh's frame
@@ -248,8 +273,11 @@ def mesh_object(path, name: str, friction: float, scale: float = 1.0, tolerance_
     mesh = load_mesh(path, compound.positive(scale, "scale"))
     parts, fit = mesh_parts(mesh, path, tol, levels)
     com = tuple(map(float, mesh.center_mass)) if com_mm is None else com_mm
-    source = (f"mesh {Path(path).name} at scale {scale:g}: {fit.parts} convex parts in {fit.bands} height bands "
-              f"(volume {fit.volume_rel_error:+.1%}, top-view Hausdorff {fit.footprint_hausdorff_mm:.2f} mm)")
-    spec = compound.compound_object(name, parts, friction, mass_kg, density_g_cm3, com, tip_friction, rgba, source,
-                                    volume_mm3=fit.mesh_volume_mm3)
+    source = (
+        f"mesh {Path(path).name} at scale {scale:g}: {fit.parts} convex parts in {fit.bands} height bands "
+        f"(volume {fit.volume_rel_error:+.1%}, top-view Hausdorff {fit.footprint_hausdorff_mm:.2f} mm)"
+    )
+    spec = compound.compound_object(
+        name, parts, friction, mass_kg, density_g_cm3, com, tip_friction, rgba, source, volume_mm3=fit.mesh_volume_mm3
+    )
     return spec, fit

@@ -29,8 +29,12 @@ from mjx_push.validation import read_yaml
 
 SHAPE_KEYS = ("vertices_mm", "radius_mm", "parts", "mesh")
 COMMON_KEYS = ("name", "friction", "tip_friction", "mass_kg", "density_g_cm3", "com_mm", "rgba")
-SHAPE_EXTRA_KEYS = {"vertices_mm": ("height_mm",), "radius_mm": ("height_mm",), "parts": (),
-                    "mesh": ("scale", "tolerance_mm", "levels")}
+SHAPE_EXTRA_KEYS = {
+    "vertices_mm": ("height_mm",),
+    "radius_mm": ("height_mm",),
+    "parts": (),
+    "mesh": ("scale", "tolerance_mm", "levels"),
+}
 BUILTIN_OVERRIDES = ("name", "friction", "tip_friction", "mass_kg", "rgba")
 OBJECT_FILE_SUFFIXES = (".yaml", ".yml")
 
@@ -41,8 +45,10 @@ class ObjectError(ValueError):
 
 def _builtin(name: str, field: str) -> objects.ObjectSpec:
     if name not in catalog.BUILTIN_OBJECTS:
-        raise ObjectError(f"{field}: unknown built-in {name!r}; allowed: {sorted(catalog.BUILTIN_OBJECTS)}, a path "
-                          f"to an object file ({'/'.join(OBJECT_FILE_SUFFIXES)}) or a mapping")
+        raise ObjectError(
+            f"{field}: unknown built-in {name!r}; allowed: {sorted(catalog.BUILTIN_OBJECTS)}, a path "
+            f"to an object file ({'/'.join(OBJECT_FILE_SUFFIXES)}) or a mapping"
+        )
     return catalog.BUILTIN_OBJECTS[name]
 
 
@@ -67,8 +73,10 @@ def _object_file(value: str, field: str, base_dir) -> objects.ObjectSpec:
 def _with_overrides(d: dict, field: str) -> objects.ObjectSpec:
     unknown = sorted(set(d) - set(BUILTIN_OVERRIDES))
     if unknown:
-        raise ObjectError(f"{field}: unknown key(s) {unknown} for a built-in; allowed: {list(BUILTIN_OVERRIDES)}, "
-                          f"or one of {list(SHAPE_KEYS)} for an object of your own")
+        raise ObjectError(
+            f"{field}: unknown key(s) {unknown} for a built-in; allowed: {list(BUILTIN_OVERRIDES)}, "
+            f"or one of {list(SHAPE_KEYS)} for an object of your own"
+        )
     spec = _builtin(d["name"], f"{field}.name")
     changes = {k: d[k] for k in BUILTIN_OVERRIDES[1:] if k in d}
     for k in ("friction", "tip_friction", "mass_kg"):
@@ -108,8 +116,10 @@ def _from_mapping(d: dict, field: str, base_dir) -> objects.ObjectSpec:
     if not shapes and "name" not in d:
         raise ObjectError(f"{field}: needs a built-in name or exactly one of {list(SHAPE_KEYS)}")
     if len(shapes) > 1:
-        raise ObjectError(f"{field}: needs exactly one of vertices_mm (a prism of any simple polygon), radius_mm "
-                          f"(a cylinder), parts (several parts) or mesh (a mesh file); got {shapes}")
+        raise ObjectError(
+            f"{field}: needs exactly one of vertices_mm (a prism of any simple polygon), radius_mm "
+            f"(a cylinder), parts (several parts) or mesh (a mesh file); got {shapes}"
+        )
     try:
         return _custom(d, shapes[0], field, base_dir) if shapes else _with_overrides(d, field)
     except ObjectError:

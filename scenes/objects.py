@@ -2,8 +2,8 @@
 
 Every object is a rigid body built from one or more *parts*; each part is a
 convex polygon in the object frame's xy-plane extruded along the object's z
-axis (:class:`Prism`), or a vertical circular cylinder (:class:`Cylinder`). The object frame has z up (the supporting surface's normal), and its
-origin sits on the supporting surface at the area centroid of the object's
+axis (:class:`Prism`), or a vertical circular cylinder (:class:`Cylinder`). The object frame has z up
+(the supporting surface's normal), and its origin sits on the supporting surface at the area centroid of the object's
 footprint (the parts that reach ``z = 0``). With uniform pressure that is the
 centre of friction (CoF) the paper's controller steers through.
 
@@ -139,7 +139,8 @@ def _check_convex_ccw(verts: np.ndarray, where: str) -> np.ndarray:
             raise ValueError(f"{where}: repeated vertex at index {i}")
         if _cross_z(o, a, b) <= _CONVEX_TOL * scale:
             raise ValueError(
-                f"{where}: polygon must be strictly convex (no reflex or collinear vertex); fails at vertex {i} {tuple(a)}"
+                f"{where}: polygon must be strictly convex (no reflex or collinear vertex); "
+                f"fails at vertex {i} {tuple(a)}"
             )
     # A strictly-left-turning closed chain can still wind twice (a pentagram):
     # convex iff the turning adds up to one revolution, i.e. the hull has all n vertices.
@@ -208,7 +209,7 @@ class Prism(_Extrusion):
     def centroid_mm(self) -> np.ndarray:
         return polygon_centroid_mm(self.vertices_mm)
 
-    def shifted(self, dx_mm: float, dy_mm: float) -> "Prism":
+    def shifted(self, dx_mm: float, dy_mm: float) -> Prism:
         return Prism(tuple((x + dx_mm, y + dy_mm) for x, y in self.vertices_mm), self.z_min_mm, self.z_max_mm)
 
 
@@ -220,7 +221,9 @@ CYLINDER_OUTLINE_VERTICES = MAX_VERTICES_PER_PART
 
 @dataclass(frozen=True)
 class Cylinder(_Extrusion):
-    """A vertical circular cylinder: radius ``radius_mm`` about ``centre_mm`` (object xy), over ``[z_min_mm, z_max_mm]``."""
+    """A vertical circular cylinder: radius ``radius_mm`` about ``centre_mm`` (object xy).
+
+    It spans ``[z_min_mm, z_max_mm]``."""
 
     centre_mm: tuple[float, float]
     radius_mm: float
@@ -252,8 +255,10 @@ class Cylinder(_Extrusion):
         cx, cy = self.centre_mm
         return tuple((cx + x, cy + y) for x, y in regular_polygon(CYLINDER_OUTLINE_VERTICES, self.radius_mm))
 
-    def shifted(self, dx_mm: float, dy_mm: float) -> "Cylinder":
-        return Cylinder((self.centre_mm[0] + dx_mm, self.centre_mm[1] + dy_mm), self.radius_mm, self.z_min_mm, self.z_max_mm)
+    def shifted(self, dx_mm: float, dy_mm: float) -> Cylinder:
+        return Cylinder(
+            (self.centre_mm[0] + dx_mm, self.centre_mm[1] + dy_mm), self.radius_mm, self.z_min_mm, self.z_max_mm
+        )
 
 
 #: The part types an object is made of.
@@ -348,8 +353,10 @@ def _check_com(spec: ObjectSpec, who: str) -> None:
     z0 = min(p.z_min_mm for p in spec.parts)
     base = convex_hull_mm(np.concatenate([np.asarray(p.vertices_mm) for p in spec.parts if p.z_min_mm == z0]))
     if not inside_convex(base, com[None, :2])[0]:
-        raise ValueError(f"{who}: com_mm: (x, y) = ({com[0]:g}, {com[1]:g}) mm is outside the base's support "
-                         "polygon; the object would topple")
+        raise ValueError(
+            f"{who}: com_mm: (x, y) = ({com[0]:g}, {com[1]:g}) mm is outside the base's support "
+            "polygon; the object would topple"
+        )
 
 
 # --- derived geometry ----------------------------------------------------------

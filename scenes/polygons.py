@@ -35,10 +35,15 @@ COLLINEAR_TOL = 1e-7
 
 def _as_points(vertices_mm, field: str) -> np.ndarray:
     """``vertices_mm`` as a finite ``(N, 2)`` float array, or ``ValueError`` naming ``field`` (holes refused)."""
-    if isinstance(vertices_mm, (list, tuple)) and vertices_mm and all(
-            isinstance(r, (list, tuple)) and r and isinstance(r[0], (list, tuple)) for r in vertices_mm):
-        raise ValueError(f"{field}: holes are not supported: give one outline, a list of [x, y] points "
-                         f"(got {len(vertices_mm)} rings); split a holed object into parts instead")
+    if (
+        isinstance(vertices_mm, (list, tuple))
+        and vertices_mm
+        and all(isinstance(r, (list, tuple)) and r and isinstance(r[0], (list, tuple)) for r in vertices_mm)
+    ):
+        raise ValueError(
+            f"{field}: holes are not supported: give one outline, a list of [x, y] points "
+            f"(got {len(vertices_mm)} rings); split a holed object into parts instead"
+        )
     try:
         v = np.asarray(vertices_mm, dtype=np.float64)
     except (TypeError, ValueError):
@@ -77,7 +82,8 @@ def _segments_meet(p, q, r, s, tol: float) -> np.ndarray:
     d1, d2 = _cross(r, s, p), _cross(r, s, q)
     d3, d4 = _cross(p, q, r), _cross(p, q, s)
     proper = (((d1 > tol) & (d2 < -tol)) | ((d1 < -tol) & (d2 > tol))) & (
-        ((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol)))
+        ((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol))
+    )
 
     def on(a, b, c, d):  # c collinear with a-b and within its box
         lo, hi = np.minimum(a, b) - 1e-12, np.maximum(a, b) + 1e-12
@@ -117,17 +123,23 @@ def validate_polygon(vertices_mm, field: str = "vertices_mm", min_area_mm2: floa
     rep = _first_repeat(v)
     if rep is not None:
         j, i = rep
-        raise ValueError(f"{field}: vertex {j} {_pt(v[j])} repeats vertex {i} {_pt(v[i])}; every point must "
-                         f"be distinct (do not close the outline by repeating the first point)")
+        raise ValueError(
+            f"{field}: vertex {j} {_pt(v[j])} repeats vertex {i} {_pt(v[i])}; every point must "
+            f"be distinct (do not close the outline by repeating the first point)"
+        )
     cross = _first_crossing(v)
     if cross is not None:
         k, j = cross
         n = len(v)
         if j == k:
-            raise ValueError(f"{field}: the outline doubles back on itself at vertex {(k + 1) % n} "
-                             f"{_pt(v[(k + 1) % n])}; the polygon must be simple")
-        raise ValueError(f"{field}: the outline crosses itself: edge {k}-{(k + 1) % n} meets edge {j}-{j + 1}; "
-                         f"first offending vertex {(k + 1) % n} {_pt(v[(k + 1) % n])}; the polygon must be simple")
+            raise ValueError(
+                f"{field}: the outline doubles back on itself at vertex {(k + 1) % n} "
+                f"{_pt(v[(k + 1) % n])}; the polygon must be simple"
+            )
+        raise ValueError(
+            f"{field}: the outline crosses itself: edge {k}-{(k + 1) % n} meets edge {j}-{j + 1}; "
+            f"first offending vertex {(k + 1) % n} {_pt(v[(k + 1) % n])}; the polygon must be simple"
+        )
     area = objects.polygon_area_mm2(v)
     if abs(area) < min_area_mm2:
         raise ValueError(f"{field}: area {abs(area):.4g} mm^2 is below the minimum {min_area_mm2:g} mm^2")
@@ -159,8 +171,9 @@ def triangles(v: np.ndarray) -> list[list[int]]:
         try:
             ids = [index[(float(x), float(y))] for x, y in list(tri.exterior.coords)[:3]]
         except KeyError:
-            raise ValueError("vertices_mm: the triangulation added a point; the outline is too close to "
-                             "touching itself") from None
+            raise ValueError(
+                "vertices_mm: the triangulation added a point; the outline is too close to touching itself"
+            ) from None
         if _cross(v[ids[0]], v[ids[1]], v[ids[2]]) < 0:
             ids.reverse()
         out.append(ids)
@@ -181,7 +194,7 @@ def _merged(p: list[int], q: list[int], a: int, b: int) -> list[int]:
 
 
 def _edges(ids: list[int]):
-    return zip(ids, ids[1:] + ids[:1])
+    return zip(ids, ids[1:] + ids[:1], strict=True)
 
 
 def _split_to(ids: list[int], max_vertices: int) -> list[list[int]]:
@@ -192,7 +205,7 @@ def _split_to(ids: list[int], max_vertices: int) -> list[list[int]]:
         return [ids]
     k = -(-(m - 2) // (max_vertices - 2))
     s = round((m - 2) * (k // 2) / k) + 2
-    return _split_to(ids[:s], max_vertices) + _split_to(ids[s - 1:] + ids[:1], max_vertices)
+    return _split_to(ids[:s], max_vertices) + _split_to(ids[s - 1 :] + ids[:1], max_vertices)
 
 
 def convex_parts(vertices_ccw, max_vertices: int = objects.MAX_VERTICES_PER_PART) -> list[np.ndarray]:
@@ -224,8 +237,9 @@ def convex_parts(vertices_ccw, max_vertices: int = objects.MAX_VERTICES_PER_PART
     return [drop_collinear(v[part]) for ids in pieces.values() for part in _split_to(ids, max_vertices)]
 
 
-def footprint_prisms(vertices_mm, z_min_mm: float, z_max_mm: float, field: str = "vertices_mm",
-                     min_area_mm2: float = MIN_AREA_MM2) -> tuple[objects.Prism, ...]:
+def footprint_prisms(
+    vertices_mm, z_min_mm: float, z_max_mm: float, field: str = "vertices_mm", min_area_mm2: float = MIN_AREA_MM2
+) -> tuple[objects.Prism, ...]:
     """The convex prisms over ``[z_min_mm, z_max_mm]`` whose union is the validated footprint ``vertices_mm``."""
     v = validate_polygon(vertices_mm, field, min_area_mm2)
     return tuple(objects.Prism(tuple(map(tuple, p)), z_min_mm, z_max_mm) for p in convex_parts(v))

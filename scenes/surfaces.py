@@ -133,29 +133,38 @@ HFIELD_Z_PITCH_MM = (HFIELD_Z_RANGE_W_MM[1] - HFIELD_Z_RANGE_W_MM[0]) / (HFIELD_
 DEFAULT_SHEET_LENGTH_MM = 2.0 * DEFAULT_HALF_SPAN_MM
 
 
-def bent_surfaces(sheet_length_mm: float = DEFAULT_SHEET_LENGTH_MM,
-                  rise_mm: float = PAPER_SAGITTA_MM) -> dict[str, SurfaceSpec]:
+def bent_surfaces(
+    sheet_length_mm: float = DEFAULT_SHEET_LENGTH_MM, rise_mm: float = PAPER_SAGITTA_MM
+) -> dict[str, SurfaceSpec]:
     """``{kind: SurfaceSpec}`` for the three surfaces with a foam sheet of this length (mm, along work z) bent
     to this rise (mm): a user's own former. The defaults give :data:`BUILTIN_SURFACES`; the planar surface
     ignores both. Raises ``ValueError`` naming ``sheet_length_mm`` or ``rise_mm`` when out of range."""
     if not (0 < rise_mm <= HFIELD_ELEVATION_RANGE_MM):
-        raise ValueError(f"rise_mm: must be in (0, {HFIELD_ELEVATION_RANGE_MM:g}] mm (the heightfield's elevation "
-                         f"range), got {rise_mm!r}")
+        raise ValueError(
+            f"rise_mm: must be in (0, {HFIELD_ELEVATION_RANGE_MM:g}] mm (the heightfield's elevation "
+            f"range), got {rise_mm!r}"
+        )
     if not (sheet_length_mm > 2 * rise_mm):
-        raise ValueError(f"sheet_length_mm: must exceed twice rise_mm ({2 * rise_mm:g} mm) for a circular arc, "
-                         f"got {sheet_length_mm!r}")
-    out = {k: SurfaceSpec(kind=k, sagitta_mm=float(rise_mm), half_span_mm=float(sheet_length_mm) / 2.0)
-           for k in SURFACE_KINDS}
+        raise ValueError(
+            f"sheet_length_mm: must exceed twice rise_mm ({2 * rise_mm:g} mm) for a circular arc, "
+            f"got {sheet_length_mm!r}"
+        )
+    out = {
+        k: SurfaceSpec(kind=k, sagitta_mm=float(rise_mm), half_span_mm=float(sheet_length_mm) / 2.0)
+        for k in SURFACE_KINDS
+    }
     end_slope = float(np.abs(slope_deg(out["convex"], WORK_AREA_CENTRE_YZ_MM[1] + out["convex"].half_span_mm - 1e-6)))
     if end_slope > MAX_SHEET_END_SLOPE_DEG:
         shortest = 2 * rise_mm * (1 + np.sqrt(2))
-        raise ValueError(f"sheet_length_mm: a {sheet_length_mm:g} mm sheet rising {rise_mm:g} mm ends {end_slope:.1f} deg "
-                         f"steep; the tip-follows-the-surface model and the heightfield's {HFIELD_Z_PITCH_MM:g} mm pitch "
-                         f"hold to {MAX_SHEET_END_SLOPE_DEG:g} deg (a sheet of at least {shortest:.0f} mm at this rise)")
+        raise ValueError(
+            f"sheet_length_mm: a {sheet_length_mm:g} mm sheet rising {rise_mm:g} mm ends {end_slope:.1f} deg "
+            f"steep; the tip-follows-the-surface model and the heightfield's {HFIELD_Z_PITCH_MM:g} mm pitch "
+            f"hold to {MAX_SHEET_END_SLOPE_DEG:g} deg (a sheet of at least {shortest:.0f} mm at this rise)"
+        )
     return out
 
 
-def resolve(surface, surfaces: "dict[str, SurfaceSpec] | None" = None) -> SurfaceSpec:
+def resolve(surface, surfaces: dict[str, SurfaceSpec] | None = None) -> SurfaceSpec:
     """The :class:`SurfaceSpec` a trial's ``surface`` (a spec or a kind name) stands for; a kind name is looked up
     in ``surfaces`` (e.g. :func:`bent_surfaces`' mapping) when given, else it is the built-in surface."""
     if surfaces is not None and isinstance(surface, str) and surface in surfaces:
@@ -227,7 +236,9 @@ def tip_clearance_mm(surface, x_w, y_w, z_w, radius_mm: float = 20.0):
     trial code checks for the tip touching the foam with this instead.
     """
     s = surface_spec(surface)
-    return _clearance(np, s, np.asarray(x_w, np.float64), np.asarray(y_w, np.float64), np.asarray(z_w, np.float64), radius_mm)
+    return _clearance(
+        np, s, np.asarray(x_w, np.float64), np.asarray(y_w, np.float64), np.asarray(z_w, np.float64), radius_mm
+    )
 
 
 def tip_clearance_mm_jnp(surface, x_w, y_w, z_w, radius_mm: float = 20.0):
@@ -237,7 +248,9 @@ def tip_clearance_mm_jnp(surface, x_w, y_w, z_w, radius_mm: float = 20.0):
     z_w = jnp.asarray(z_w)
     if not jnp.issubdtype(z_w.dtype, jnp.floating):
         z_w = z_w.astype(jnp.float32)
-    return _clearance(jnp, surface_spec(surface), jnp.asarray(x_w, z_w.dtype), jnp.asarray(y_w, z_w.dtype), z_w, radius_mm)
+    return _clearance(
+        jnp, surface_spec(surface), jnp.asarray(x_w, z_w.dtype), jnp.asarray(y_w, z_w.dtype), z_w, radius_mm
+    )
 
 
 def surface_x_w_mm(surface, y_w, z_w):

@@ -29,7 +29,7 @@ object's own scene, and steps MJX's union with the variant against both).
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -82,9 +82,9 @@ def _templates(specs) -> tuple[list, list]:
     meshes, cylinders = [], []
     for spec in specs:
         ps, cs = _split(spec)
-        for _, p in ps[len(meshes):]:
+        for _, p in ps[len(meshes) :]:
             meshes.append(objects_mod.Prism(p.vertices_mm, 0.0, p.height_mm))
-        for _, c in cs[len(cylinders):]:
+        for _, c in cs[len(cylinders) :]:
             cylinders.append(objects_mod.Cylinder(c.centre_mm, c.radius_mm, 0.0, c.height_mm))
     return meshes, cylinders
 
@@ -103,14 +103,16 @@ def _slot_parts(spec, n_meshes: int, n_cylinders: int) -> list:
 def _filled(spec, meshes: list, cylinders: list) -> list:
     """The slot parts with ``spec``'s own prisms and cylinders in place of the stand-ins it fills."""
     stand_ins = meshes + cylinders
-    return [stand_ins[k] if i is None else spec.parts[i]
-            for k, i in enumerate(_slot_parts(spec, len(meshes), len(cylinders)))]
+    return [
+        stand_ins[k] if i is None else spec.parts[i]
+        for k, i in enumerate(_slot_parts(spec, len(meshes), len(cylinders)))
+    ]
 
 
 def _compute_every_frame(model: mujoco.MjModel, b: int) -> None:
     """C MuJoCo skips geom_pos / body_ipos where the compiler found a frame equal to the body's or its inertia's;
     the variants move those frames, so every one on body ``b`` is computed (MJX always does)."""
-    model.geom_sameframe[model.body_geomadr[b]:model.body_geomadr[b] + model.body_geomnum[b]] = 0
+    model.geom_sameframe[model.body_geomadr[b] : model.body_geomadr[b] + model.body_geomnum[b]] = 0
     model.body_sameframe[b] = 0
 
 
@@ -144,8 +146,10 @@ def build_union(objects: Sequence, physics: Physics = Physics()) -> UnionModel:
     if len(set(names)) != len(names):
         raise ValueError(f"objects: each object once, got {names}")
     if physics.support != "feet":
-        raise ValueError(f"physics.support: a union scene needs 'feet' (each object's feet are moved into "
-                         f"place), got {physics.support!r}; allowed here: ['feet']")
+        raise ValueError(
+            f"physics.support: a union scene needs 'feet' (each object's feet are moved into "
+            f"place), got {physics.support!r}; allowed here: ['feet']"
+        )
     meshes, cylinders = _templates(specs)
     model, index = builder.build_model(_slot_spec(specs, meshes + cylinders), "planar", physics, visuals=False)
     if model.nmesh != len(meshes):
@@ -164,13 +168,13 @@ def build_union(objects: Sequence, physics: Physics = Physics()) -> UnionModel:
     every = [h for hs in hulls.values() for h in hs]
     n_faces = max([f.shape[0] for f, _ in every], default=1)
     n_points = max([f.shape[1] for f, _ in every], default=3)
-    stand_in = [pad_hull(f, n, n_faces, n_points) for f, n in _hulls(model, slot_geoms[:len(meshes)])]
+    stand_in = [pad_hull(f, n, n_faces, n_points) for f, n in _hulls(model, slot_geoms[: len(meshes)])]
     rows = {}
     for spec in specs:
         own, ob = own_models[spec.name]
         n_prisms = len(_split(spec)[0])
         pos, quat, size = model.geom_pos.copy(), model.geom_quat.copy(), model.geom_size.copy()
-        for g, part in zip(slot_geoms, _slot_parts(spec, len(meshes), len(cylinders))):
+        for g, part in zip(slot_geoms, _slot_parts(spec, len(meshes), len(cylinders)), strict=True):
             if part is None:  # a slot this object leaves empty
                 pos[g] = model.geom_pos[g] + park
                 continue
@@ -183,12 +187,16 @@ def build_union(objects: Sequence, physics: Physics = Physics()) -> UnionModel:
                 pos[g], quat[g] = own.geom_pos[k], own.geom_quat[k]
         faces = [pad_hull(f, n, n_faces, n_points) for f, n in hulls[spec.name]] + stand_in[n_prisms:]
         rows[spec.name] = {
-            "geom_pos": pos, "geom_quat": quat, "geom_size": size,
+            "geom_pos": pos,
+            "geom_quat": quat,
+            "geom_size": size,
             "mesh_face": np.stack([f for f, _ in faces]) if faces else np.zeros((0, n_faces, n_points, 3)),
             "mesh_face_normal": np.stack([n for _, n in faces]) if faces else np.zeros((0, n_faces, 3)),
-            **{f: np.array(getattr(own, f)[ob]) for f in OBJECT_BODY_FIELDS}}
-    return UnionModel(model, index, tuple(specs), rows, max(len(s.parts) for s in specs), len(meshes),
-                      len(cylinders), physics)
+            **{f: np.array(getattr(own, f)[ob]) for f in OBJECT_BODY_FIELDS},
+        }
+    return UnionModel(
+        model, index, tuple(specs), rows, max(len(s.parts) for s in specs), len(meshes), len(cylinders), physics
+    )
 
 
 def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjModel, builder.SceneIndex]:
@@ -198,8 +206,9 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
     if name not in specs:
         raise ValueError(f"object: {name!r} is not in this union scene; its objects: {list(specs)}")
     meshes, cylinders = _templates(u.objects)
-    model, index = builder.build_model(_slot_spec(u.objects, _filled(specs[name], meshes, cylinders)), surface,
-                                       u.physics, visuals=False)
+    model, index = builder.build_model(
+        _slot_spec(u.objects, _filled(specs[name], meshes, cylinders)), surface, u.physics, visuals=False
+    )
     b = index.object_body_id
     _compute_every_frame(model, b)
     rows = u.rows[name]
@@ -222,8 +231,10 @@ def slot_misfit(u: UnionModel, obj) -> str | None:
     spec = obj if isinstance(obj, objects_mod.ObjectSpec) else catalog.get_object(obj)
     ps, cs = _split(spec)
     if len(ps) > u.mesh_slots or len(cs) > u.cylinder_slots:
-        return (f"{len(ps)} prisms and {len(cs)} cylinders; the union has {u.mesh_slots} mesh and "
-                f"{u.cylinder_slots} cylinder slots")
+        return (
+            f"{len(ps)} prisms and {len(cs)} cylinders; the union has {u.mesh_slots} mesh and "
+            f"{u.cylinder_slots} cylinder slots"
+        )
     if len(spec.parts) > u.max_parts:
         return f"{len(spec.parts)} parts; the union's contact geometry has {u.max_parts}"
     most = max(_most_vertices(s) for s in u.objects)

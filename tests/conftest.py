@@ -38,14 +38,21 @@ def blue_scene():
 def no_randomization():
     from mjx_push.scenario import Randomization
 
-    return Randomization(friction_rel_sd=0, mass_rel_sd=0, com_offset_sd_mm=0, offset_jitter_mm=0,
-                         angle_jitter_deg=0, perception_noise_scale=0)
+    return Randomization(
+        friction_rel_sd=0,
+        mass_rel_sd=0,
+        com_offset_sd_mm=0,
+        offset_jitter_mm=0,
+        angle_jitter_deg=0,
+        perception_noise_scale=0,
+    )
 
 
 def run_batch(scene, params, cfg, chunk=None, perception="oracle"):
     """``params`` through the engine as fixed batches (of ``chunk``): NumPy ``(results, records)``."""
     from mjx_push import engine
 
-    out = engine.run_trials(scene, params, cfg, engine.RunOptions(layout="batch", chunk=chunk, progress=False,
-                                                                  perception=perception))
+    out = engine.run_trials(
+        scene, params, cfg, engine.RunOptions(layout="batch", chunk=chunk, progress=False, perception=perception)
+    )
     return out.results, out.records

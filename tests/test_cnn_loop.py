@@ -12,8 +12,15 @@ ANGLE_TOL_DEG = 3.0
 
 
 def test_cnn_perception_in_the_loop(tmp_path):
-    sc = {"name": "cnn_loop", "object": "blue_square", "trials": 1, "max_moves": 3, "perception": "cnn",
-          "contact_offset_mm": 0.0, "seed": 5}
+    sc = {
+        "name": "cnn_loop",
+        "object": "blue_square",
+        "trials": 1,
+        "max_moves": 3,
+        "perception": "cnn",
+        "contact_offset_mm": 0.0,
+        "seed": 5,
+    }
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(sc))
     assert cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     z = np.load(tmp_path / "out" / "trajectories.npz")

@@ -102,7 +102,9 @@ def test_matches_independent_implementation(seed):
     step = jax.jit(control.step)
     inside = outside = 0
     for T, c in seq:
-        st, out = step(gains, st, jnp.asarray(T, jnp.float32), jnp.asarray(c, jnp.float32), jnp.asarray(T_BT, jnp.float32))
+        st, out = step(
+            gains, st, jnp.asarray(T, jnp.float32), jnp.asarray(c, jnp.float32), jnp.asarray(T_BT, jnp.float32)
+        )
         T_ref, theta, r = ref.step(T, c, T_BT)
         np.testing.assert_allclose(np.asarray(out.matrix)[:3, 3], T_ref[:3, 3], atol=MM_TOL)
         np.testing.assert_allclose(np.asarray(out.matrix)[:3, :3], T_ref[:3, :3], atol=ROT_TOL)
@@ -122,8 +124,13 @@ def test_pose_and_matrix_inputs_agree():
     gains = control.Gains.paper()
     T, c = seq[0]
     _, a = control.step(gains, control.init_state(), jnp.asarray(T, jnp.float32), c, T_BT)
-    _, b = control.step(gains, control.init_state(), g.matrix_to_pose(jnp.asarray(T, jnp.float32)), c,
-                        g.matrix_to_pose(jnp.asarray(T_BT, jnp.float32)))
+    _, b = control.step(
+        gains,
+        control.init_state(),
+        g.matrix_to_pose(jnp.asarray(T, jnp.float32)),
+        c,
+        g.matrix_to_pose(jnp.asarray(T_BT, jnp.float32)),
+    )
     np.testing.assert_allclose(np.asarray(a.matrix), np.asarray(b.matrix), atol=MM_TOL)
 
 
@@ -220,7 +227,7 @@ def test_gains_validation_and_file_round_trip(tmp_path):
     p = tmp_path / "g.json"
     control.save_gains(control.Gains.paper(), p)
     back = control.load_gains(p)
-    for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(control.Gains.paper())):
+    for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(control.Gains.paper()), strict=True):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
@@ -229,16 +236,22 @@ def test_gains_files_naming_a_removed_extension_are_refused(field, tmp_path):
     """The extensions that measured no better are gone; an old file naming one says so and what is kept."""
     p = tmp_path / "old.yaml"
     p.write_text(yaml.safe_dump({"gains": {**control.Gains.paper().to_dict(), field: 0.0}}))
-    with pytest.raises(ValueError, match=rf"gains.{field}: this field was removed .* align_int_band and gain schedules"):
+    with pytest.raises(
+        ValueError, match=rf"gains.{field}: this field was removed .* align_int_band and gain schedules"
+    ):
         control.load_gains(p)
 
 
 def test_gains_are_checked_in_float32_and_strictly():
     d = control.Gains.paper().to_dict()
-    for field, value, words in (("align_kp", 1e39, "float32"), ("align_kp", "1.5", "expected a number"),
-                                ("align_kp", True, "expected a number"), ("kp", [0, 0, 0.9, 0.9, "x", 0], r"kp\[4\]"),
-                                ("int_clip", [5, 5, -5, 25, 25, 25], "int_clip: every channel must be >= 0"),
-                                ("align_int_band", 190.0, r"must be in \[0, 180\]")):
+    for field, value, words in (
+        ("align_kp", 1e39, "float32"),
+        ("align_kp", "1.5", "expected a number"),
+        ("align_kp", True, "expected a number"),
+        ("kp", [0, 0, 0.9, 0.9, "x", 0], r"kp\[4\]"),
+        ("int_clip", [5, 5, -5, 25, 25, 25], "int_clip: every channel must be >= 0"),
+        ("align_int_band", 190.0, r"must be in \[0, 180\]"),
+    ):
         with pytest.raises(ValueError, match=words):
             control.Gains.from_dict({**d, field: value})
 
@@ -248,8 +261,8 @@ def test_alignment_integral_only_inside_its_band():
     W = frames.work_frame_matrix()
     T = W @ g.pose_to_matrix(jnp.array([0, 0, 0, 0, 0, 0.0]))
     contact = jnp.array([0, 0, 2, 0, 0, 0.0])
-    near_axis = W @ g.pose_to_matrix(jnp.array([0, 20, 300, 0, 0, 0.0]))   # ~4 deg off the axis
-    behind = W @ g.pose_to_matrix(jnp.array([0, 100, -300, 0, 0, 0.0]))   # ~160 deg off
+    near_axis = W @ g.pose_to_matrix(jnp.array([0, 20, 300, 0, 0, 0.0]))  # ~4 deg off the axis
+    behind = W @ g.pose_to_matrix(jnp.array([0, 100, -300, 0, 0, 0.0]))  # ~160 deg off
     d = control.Gains.paper().to_dict()
     d.pop("align_int_band")  # files from before the field load as the paper's PID
     assert float(control.Gains.from_dict(d).align_int_band) == 180.0

@@ -17,8 +17,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import speed_tuning  # noqa: E402
 
 
-@pytest.mark.parametrize("value, want", [("1", True), ("true", True), ("ON", True), ("0", False), ("off", False),
-                                         ("", False)])
+@pytest.mark.parametrize(
+    "value, want", [("1", True), ("true", True), ("ON", True), ("0", False), ("off", False), ("", False)]
+)
 def test_requested_reads_the_variable(monkeypatch, value, want):
     monkeypatch.setenv(determinism.ENV, value)
     assert determinism.requested() is want
@@ -30,10 +31,15 @@ def test_requested_refuses_other_values_naming_the_variable(monkeypatch):
         determinism.requested()
 
 
-@pytest.mark.parametrize("flags, want", [("", False), ("--xla_gpu_deterministic_ops=true", True),
-                                         ("--a=1 --xla_gpu_deterministic_ops=true --xla_gpu_deterministic_ops=false",
-                                          False), ("--xla_gpu_deterministic_ops=false --xla_gpu_deterministic_ops=1",
-                                                   True)])
+@pytest.mark.parametrize(
+    "flags, want",
+    [
+        ("", False),
+        ("--xla_gpu_deterministic_ops=true", True),
+        ("--a=1 --xla_gpu_deterministic_ops=true --xla_gpu_deterministic_ops=false", False),
+        ("--xla_gpu_deterministic_ops=false --xla_gpu_deterministic_ops=1", True),
+    ],
+)
 def test_active_takes_the_last_word(monkeypatch, flags, want):
     monkeypatch.setenv("XLA_FLAGS", flags)
     assert determinism.active() is want
@@ -110,7 +116,13 @@ def test_cli_flag_is_taken_before_the_subcommand():
     """``mjx-push --deterministic tune --help``: the flag is consumed and the subcommand's own parser runs."""
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     env.pop(determinism.ENV, None)
-    r = subprocess.run([sys.executable, "-m", "mjx_push.cli", "--deterministic", "tune", "--help"], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "mjx_push.cli", "--deterministic", "tune", "--help"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "usage: mjx-push tune" in r.stdout

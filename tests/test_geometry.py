@@ -71,15 +71,21 @@ def test_work_frame_exact_lock_round_trip_float32():
     np.testing.assert_allclose(np.asarray(T[:3, :3]), [[0, 0, 1], [0, -1, 0], [1, 0, 0]], atol=ROT_TOL_F32)
 
 
-@pytest.mark.parametrize("p", [np.zeros(6), np.array([1.0, 2, 3, 0, 90, 0]), np.array([1.0, 2, 3, 0, -90, 0]),
-                               np.array(frames.WORK_FRAME_POSE)])
+@pytest.mark.parametrize(
+    "p",
+    [np.zeros(6), np.array([1.0, 2, 3, 0, 90, 0]), np.array([1.0, 2, 3, 0, -90, 0]), np.array(frames.WORK_FRAME_POSE)],
+)
 def test_gradients_finite_at_identity_and_lock(p):
     def f(q):
-        return jnp.sum(g.matrix_to_pose(g.pose_to_matrix(q)) ** 2) + jnp.sum(g.matrix_to_quat(g.pose_to_matrix(q)[:3, :3]))
+        return jnp.sum(g.matrix_to_pose(g.pose_to_matrix(q)) ** 2) + jnp.sum(
+            g.matrix_to_quat(g.pose_to_matrix(q)[:3, :3])
+        )
 
     gr = jax.grad(f)(jnp.asarray(p, jnp.float32))
     assert np.all(np.isfinite(np.asarray(gr)))
-    _, tangent = jax.jvp(lambda q: g.matrix_to_pose(g.pose_to_matrix(q)), (jnp.asarray(p, jnp.float32),), (jnp.ones(6),))
+    _, tangent = jax.jvp(
+        lambda q: g.matrix_to_pose(g.pose_to_matrix(q)), (jnp.asarray(p, jnp.float32),), (jnp.ones(6),)
+    )
     assert np.all(np.isfinite(np.asarray(tangent)))
 
 
@@ -97,20 +103,29 @@ def test_inverse_compose_batched_and_vmapped():
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(lambda v: np.linalg.norm(v) > 1e-3),
-       st.floats(0, np.pi))
+@given(
+    st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(lambda v: np.linalg.norm(v) > 1e-3),
+    st.floats(0, np.pi),
+)
 def test_rotvec_against_axangle(axis, theta):
     axis = np.array(axis) / np.linalg.norm(axis)
     R = t3a.axangle2mat(axis, theta)
     with jax.enable_x64(True):
         np.testing.assert_allclose(np.asarray(g.rotvec_to_matrix(jnp.asarray(axis * theta))), R, atol=1e-10)
         rv = np.asarray(g.matrix_to_rotvec(jnp.asarray(R)))
-    np.testing.assert_allclose(t3a.axangle2mat(rv, np.linalg.norm(rv)) if np.linalg.norm(rv) > 0 else np.eye(3), R, atol=1e-7)
+    np.testing.assert_allclose(
+        t3a.axangle2mat(rv, np.linalg.norm(rv)) if np.linalg.norm(rv) > 0 else np.eye(3), R, atol=1e-7
+    )
     assert np.linalg.norm(rv) <= np.pi + 1e-9
 
 
 def test_quaternion_round_trip_including_half_turns():
-    for R in [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1]),
-              t3e.euler2mat(0.3, -1.2, 2.9, "sxyz")]:
+    for R in [
+        np.eye(3),
+        np.diag([1.0, -1, -1]),
+        np.diag([-1.0, 1, -1]),
+        np.diag([-1.0, -1, 1]),
+        t3e.euler2mat(0.3, -1.2, 2.9, "sxyz"),
+    ]:
         q = g.matrix_to_quat(jnp.asarray(R, jnp.float32))
         np.testing.assert_allclose(np.asarray(g.quat_to_matrix(q)), R, atol=ROT_TOL_F32)

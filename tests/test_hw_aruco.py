@@ -115,7 +115,7 @@ def test_edge_refinement_beats_aruco_corners(camera, image):
 
 def test_depth_refines_position(camera, image):
     depth = np.full(image.shape[:2], np.nan)
-    for i, T in TRUE.items():
+    for T in TRUE.values():
         corners, _ = cv2.projectPoints(marker_object_points(L), cv2.Rodrigues(T[:3, :3])[0], T[:3, 3], K, np.zeros(5))
         u, v = np.round(marker_centre_pixel(corners.reshape(4, 2))).astype(int)
         depth[v - 3 : v + 4, u - 3 : u + 4] = T[2, 3]  # depth of the marker centre

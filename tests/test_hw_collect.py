@@ -18,8 +18,21 @@ from mjx_push.tactile import preprocess as pre
 @pytest.fixture(scope="module")
 def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("collect") / "data"
-    argv = ["--robot", "sim", "--out", str(out), "--n-train", "16", "--n-val", "8", "--n-test", "8", "--size", "64",
-            "--quiet"]
+    argv = [
+        "--robot",
+        "sim",
+        "--out",
+        str(out),
+        "--n-train",
+        "16",
+        "--n-val",
+        "8",
+        "--n-test",
+        "8",
+        "--size",
+        "64",
+        "--quiet",
+    ]
     assert collect_cli.main(argv) == 0
     return out
 
@@ -40,13 +53,47 @@ def test_sim_collection_is_a_train_tactile_data_set(data_dir):
 def test_train_tactile_reads_it_and_records_its_preprocessing(data_dir, tmp_path):
     from mjx_push.tactile import train
 
-    meta = train.main(["--data", str(data_dir), "--out", str(tmp_path / "cnn"), "--config", "small", "--n-train", "16",
-                       "--n-val", "8", "--n-test", "8", "--epochs", "1", "--no-progress", "--no-orbax"])
+    meta = train.main(
+        [
+            "--data",
+            str(data_dir),
+            "--out",
+            str(tmp_path / "cnn"),
+            "--config",
+            "small",
+            "--n-train",
+            "16",
+            "--n-val",
+            "8",
+            "--n-test",
+            "8",
+            "--epochs",
+            "1",
+            "--no-progress",
+            "--no-orbax",
+        ]
+    )
     assert meta["preprocess"] == ds.load_split(str(data_dir / "train.npz"))["meta"]["preprocess"]
     assert (tmp_path / "cnn" / "weights.npz").is_file()
     with pytest.raises(SystemExit, match="preprocessed to 64 px, but --config default takes 128 px"):
-        train.main(["--data", str(data_dir), "--out", str(tmp_path / "x"), "--n-train", "16", "--n-val", "8",
-                    "--n-test", "8", "--epochs", "1", "--no-progress", "--no-orbax"])
+        train.main(
+            [
+                "--data",
+                str(data_dir),
+                "--out",
+                str(tmp_path / "x"),
+                "--n-train",
+                "16",
+                "--n-val",
+                "8",
+                "--n-test",
+                "8",
+                "--epochs",
+                "1",
+                "--no-progress",
+                "--no-orbax",
+            ]
+        )
 
 
 def test_the_slide_ends_at_the_labelled_contact_pose():
@@ -74,16 +121,29 @@ def test_collection_refuses_to_press_deeper_than_the_box():
     camera.warm_up()
     labels = np.array([[2.0, 0, 0], [4.5, 0, 0]], np.float32)
     with pytest.raises(SafetyViolation, match="workspace"):
-        collect.collect_split(safe, camera, F, labels, np.zeros((2, 2)), pre.PreprocessParams(size=64),
-                              collect.CollectConfig(settle_s=0.0))
+        collect.collect_split(
+            safe,
+            camera,
+            F,
+            labels,
+            np.zeros((2, 2)),
+            pre.PreprocessParams(size=64),
+            collect.CollectConfig(settle_s=0.0),
+        )
     assert rig.depth_mm(rig.T) < 3.0 + 1e-9
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--robot", "10.0.0.9", "--out", "X"], "--robot IP needs --config (vertical mount), --surface-pose and --camera"),
-    (["--robot", "sim", "--out", "X", "--n-val", "0"], "--n-val: expected an integer >= 1"),
-    (["--robot", "sim", "--out", "X", "--surface-pose", "1,2"], "--surface-pose: expected 6 finite numbers"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["--robot", "10.0.0.9", "--out", "X"],
+            "--robot IP needs --config (vertical mount), --surface-pose and --camera",
+        ),
+        (["--robot", "sim", "--out", "X", "--n-val", "0"], "--n-val: expected an integer >= 1"),
+        (["--robot", "sim", "--out", "X", "--surface-pose", "1,2"], "--surface-pose: expected 6 finite numbers"),
+    ],
+)
 def test_cli_usage_errors(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert collect_cli.main(argv) == 2

@@ -41,7 +41,9 @@ def test_shipped_files_load():
 
 
 def test_round_trip(tmp_path):
-    cfg = robot_config_from_dict({"ip": "10.0.0.2", "linear_speed_mm_s": 30, "safety": {"max_rotation_per_move_deg": 10}})
+    cfg = robot_config_from_dict(
+        {"ip": "10.0.0.2", "linear_speed_mm_s": 30, "safety": {"max_rotation_per_move_deg": 10}}
+    )
     save_robot_config(cfg, tmp_path / "r.yaml")
     assert load_robot_config(tmp_path / "r.yaml") == cfg
     cal = CameraCalibration(device="clip.avi", exposure=50, preprocess_extra={"block_size": 11})
@@ -61,7 +63,10 @@ def test_round_trip(tmp_path):
         ({"tcp_offset_pose": [0, 0, 1]}, ["robot.tcp_offset_pose", "6 finite numbers"]),
         ({"work_frame_pose": [0, 0, 0, 0, 0, "x"]}, ["robot.work_frame_pose[5]"]),
         ({"ip": ""}, ["robot.ip"]),
-        ({"safety": {"workspace_min_mm": [0, 0, 0], "workspace_max_mm": [10, 0, 10]}}, ["workspace", "y min 0 must be < max 0"]),
+        (
+            {"safety": {"workspace_min_mm": [0, 0, 0], "workspace_max_mm": [10, 0, 10]}},
+            ["workspace", "y min 0 must be < max 0"],
+        ),
         ({"safety": {"max_rotation_per_move_deg": 270}}, ["safety.max_rotation_per_move_deg", "<= 180"]),
         ({"safety": {"max_translation_per_move_mm": True}}, ["safety.max_translation_per_move_mm"]),
         ([1, 2], ["robot", "mapping"]),

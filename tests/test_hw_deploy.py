@@ -54,8 +54,18 @@ def obj_dist(rec):
 def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, tmp_path):
     robot, cam = sim
     log = RunLog(tmp_path / "run")
-    res = deploy.run_deploy(robot, cam, control.Gains.paper(), cnn, START, TARGET, CFG.safety, log,
-                            deploy_config.DeployConfig(max_moves=10, **LENIENT), W)
+    res = deploy.run_deploy(
+        robot,
+        cam,
+        control.Gains.paper(),
+        cnn,
+        START,
+        TARGET,
+        CFG.safety,
+        log,
+        deploy_config.DeployConfig(max_moves=10, **LENIENT),
+        W,
+    )
     assert (res.status, res.exit_code, res.moves) == ("max_moves", 1, 10), res.message
     run = read_run(tmp_path / "run")
     assert len(run.moves) == 10 and run.summary["status"] == "max_moves"
@@ -73,7 +83,9 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
         assert abs(r["prediction"][0] - true_z) < 0.5 and 0.5 < true_z < 6.0  # in contact, seen by the CNN
         # every command keeps the start's height above the planar surface (DeployConfig.hold_height)
         height_w = (np.linalg.inv(W) @ np.asarray(r["command"]))[0, 3]
-        assert height_w == pytest.approx((np.linalg.inv(W) @ np.asarray(run.meta["T_base_start"]))[0, 3], abs=POSE_TOL_MM)
+        assert height_w == pytest.approx(
+            (np.linalg.inv(W) @ np.asarray(run.meta["T_base_start"]))[0, 3], abs=POSE_TOL_MM
+        )
         # every command is at most one safe step from where the robot was
         assert np.linalg.norm(np.asarray(r["command"])[:3, 3] - np.asarray(r["sensor"])[:3, 3]) < 25.0
     assert run.frame(0).shape == (480, 640)
@@ -82,9 +94,18 @@ def test_deploy_pushes_the_blue_square_toward_the_target_with_the_cnn(sim, cnn, 
 def test_deploy_reaches_a_near_target_with_the_oracle(sim, tmp_path):
     robot, cam = sim
     target = (0.0, 0.0, 100.0, 0.0, 0.0, 0.0)  # 100 mm straight ahead: ~20 moves
-    res = deploy.run_deploy(robot, cam, control.Gains.paper(), perceivers.OraclePerception(cam), START, target,
-                            CFG.safety, RunLog(tmp_path / "run"), deploy_config.DeployConfig(max_moves=40, **LENIENT),
-                            W)
+    res = deploy.run_deploy(
+        robot,
+        cam,
+        control.Gains.paper(),
+        perceivers.OraclePerception(cam),
+        START,
+        target,
+        CFG.safety,
+        RunLog(tmp_path / "run"),
+        deploy_config.DeployConfig(max_moves=40, **LENIENT),
+        W,
+    )
     assert (res.status, res.exit_code) == ("reached", 0), res.message
     assert res.distance_mm < 20.0 and 10 < res.moves < 40
     run = read_run(tmp_path / "run")
@@ -167,8 +188,18 @@ def start_pose():
 def run_fake(tmp_path, robot=None, camera=None, perception=None, gains=None, config=FAST, limits=CFG.safety):
     robot = robot or KinematicRobot(start_pose())
     log = RunLog(tmp_path / "run")
-    res = deploy.run_deploy(robot, camera or FakeCamera(), gains or control.Gains.paper(),
-                            perception or FakePerception(), START, TARGET, limits, log, config, W)
+    res = deploy.run_deploy(
+        robot,
+        camera or FakeCamera(),
+        gains or control.Gains.paper(),
+        perception or FakePerception(),
+        START,
+        TARGET,
+        limits,
+        log,
+        config,
+        W,
+    )
     return res, robot, read_run(tmp_path / "run")
 
 
@@ -198,9 +229,10 @@ def test_camera_timeout_stops_the_robot(tmp_path, camera, what):
 
 
 def test_protective_stop_and_disconnection(tmp_path):
-    for err, status, code in ((ProtectiveStop("UR5 is stopped by its safety system: protective stop"),
-                               "protective_stop", 6),
-                              (RobotDisconnected("lost the RTDE connection to 192.168.1.10"), "disconnected", 7)):
+    for err, status, code in (
+        (ProtectiveStop("UR5 is stopped by its safety system: protective stop"), "protective_stop", 6),
+        (RobotDisconnected("lost the RTDE connection to 192.168.1.10"), "disconnected", 7),
+    ):
         robot = KinematicRobot(start_pose(), fail=lambda name, n, err=err: err if n == 8 else None)
         res, robot, run = run_fake(tmp_path / status, robot=robot)
         assert (res.status, res.exit_code) == (status, code), res.message
@@ -217,7 +249,7 @@ def test_refused_command_never_reaches_the_robot(tmp_path):
     refused = np.asarray(run.moves[-1]["command"])
     moves = robot.moves()
     assert not any(np.allclose(T, refused) for T in moves)
-    steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip([start_pose()] + moves, moves)]
+    steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip([start_pose()] + moves, moves, strict=False)]
     assert max(steps) <= CFG.safety.max_translation_per_move_mm
     assert robot.names()[-1] == "stop"
 
@@ -278,8 +310,18 @@ def test_ctrl_c_and_protective_stop_through_the_ur5_driver(tmp_path):
 def test_dry_run_moves_nothing(capsys):
     robot = KinematicRobot(push_control.lifted(start_pose(), 80.0, W))
     lines = []
-    res = deploy.dry_run(robot, FakeCamera(), control.Gains.paper(), FakePerception(), START, TARGET, CFG.safety,
-                         FAST, W, say=lines.append)
+    res = deploy.dry_run(
+        robot,
+        FakeCamera(),
+        control.Gains.paper(),
+        FakePerception(),
+        START,
+        TARGET,
+        CFG.safety,
+        FAST,
+        W,
+        say=lines.append,
+    )
     assert (res.status, res.exit_code) == ("dry_run", 0)
     assert robot.calls == []  # no move_to, tap or stop
     text = "\n".join(lines)
@@ -292,8 +334,9 @@ def test_dry_run_reports_a_refused_plan():
     far[:3, 3] = W[:3, 3]
     robot = KinematicRobot(far)
     box = SafetyLimits(workspace_min_mm=(-10, 50, -100), workspace_max_mm=(60, 350, 500))  # start (y 0) outside
-    res = deploy.dry_run(robot, FakeCamera(), control.Gains.paper(), FakePerception(), START, TARGET, box, FAST, W,
-                         say=lambda m: None)
+    res = deploy.dry_run(
+        robot, FakeCamera(), control.Gains.paper(), FakePerception(), START, TARGET, box, FAST, W, say=lambda m: None
+    )
     assert (res.status, res.exit_code) == ("safety_refusal", 3) and "workspace" in res.message
     assert robot.calls == []
 
@@ -308,13 +351,16 @@ def test_deploy_config_errors_name_the_field():
         deploy_config.DeployConfig(min_depth_mm=7.0, max_depth_mm=6.0)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--robot", "sim", "--log", "L", "--start", "1,2,3"], "--start: expected 6 finite numbers"),
-    (["--robot", "10.0.0.9", "--log", "L"], "--camera is required with --robot IP"),
-    (["--robot", "sim", "--start", "0,0,0,0,0,0"], "--log RUNDIR is required"),
-    (["--robot", "10.0.0.9", "--camera", "0", "--perception", "oracle", "--log", "L"], "needs --camera sim"),
-    (["--robot", "sim", "--camera", "0", "--log", "L"], "--robot sim renders its own TacTip frames"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--robot", "sim", "--log", "L", "--start", "1,2,3"], "--start: expected 6 finite numbers"),
+        (["--robot", "10.0.0.9", "--log", "L"], "--camera is required with --robot IP"),
+        (["--robot", "sim", "--start", "0,0,0,0,0,0"], "--log RUNDIR is required"),
+        (["--robot", "10.0.0.9", "--camera", "0", "--perception", "oracle", "--log", "L"], "needs --camera sim"),
+        (["--robot", "sim", "--camera", "0", "--log", "L"], "--robot sim renders its own TacTip frames"),
+    ],
+)
 def test_cli_usage_errors(argv, message, capsys):
     assert deploy_cli.main(argv) == 2
     assert message in capsys.readouterr().err
@@ -329,8 +375,23 @@ def test_cli_refuses_a_used_log_directory(tmp_path, capsys):
 
 def test_cli_sim_oracle_run_and_dry_run(tmp_path, capsys):
     log = tmp_path / "run"
-    code = deploy_cli.main(["--robot", "sim", "--perception", "oracle", "--max-moves", "3", "--log", str(log),
-                            "--quiet", "--frame-timeout-s", "10", "--max-frame-age-s", "5"])
+    code = deploy_cli.main(
+        [
+            "--robot",
+            "sim",
+            "--perception",
+            "oracle",
+            "--max-moves",
+            "3",
+            "--log",
+            str(log),
+            "--quiet",
+            "--frame-timeout-s",
+            "10",
+            "--max-frame-age-s",
+            "5",
+        ]
+    )
     out = capsys.readouterr()
     assert code == 1 and "stopped after 3 moves" in out.err
     meta = json.loads((log / "meta.json").read_text())

@@ -23,10 +23,18 @@ def record(path, scene, perception_kind, moves):
     cam.warm_up()
     perception = perceivers.CNNPerception() if perception_kind == "cnn" else perceivers.OraclePerception(cam)
     perception.warm_up()
-    res = deploy.run_deploy(SimRobot(tw), cam, control.Gains.paper(), perception, deploy_config.DEFAULT_START,
-                            deploy_config.DEFAULT_TARGET, CFG.safety, RunLog(path),
-                            deploy_config.DeployConfig(max_moves=moves, frame_timeout_s=10.0, max_frame_age_s=5.0),
-                            CFG.work_frame)
+    res = deploy.run_deploy(
+        SimRobot(tw),
+        cam,
+        control.Gains.paper(),
+        perception,
+        deploy_config.DEFAULT_START,
+        deploy_config.DEFAULT_TARGET,
+        CFG.safety,
+        RunLog(path),
+        deploy_config.DeployConfig(max_moves=moves, frame_timeout_s=10.0, max_frame_age_s=5.0),
+        CFG.work_frame,
+    )
     assert res.moves == moves, res.message
     return path
 
@@ -65,6 +73,7 @@ def test_replay_detects_a_tampered_command(cnn_run, tmp_path, capsys):
 
     def nudge(rec):
         rec["command"][1][3] += 0.01  # 10 micrometres in base y: above the 1 micrometre tolerance
+
     edit_move(run, 2, nudge)
     rep = replay.replay_run(run)
     assert len(rep.mismatches) == 1 and rep.mismatches[0].startswith("move 2: command differs from the log by 0.01")
@@ -115,8 +124,11 @@ def test_run_log_round_trip(tmp_path):
     log = RunLog(tmp_path / "r")
     log.start({"gains": control.Gains.paper().to_dict(), "x": np.float32(1.5)})
     frame = (np.arange(480 * 640) % 251).astype(np.uint8).reshape(480, 640)
-    log.move({"move": 0, "prediction": np.array([2.0, 0.5, -0.5]), "sensor": np.eye(4)}, frame,
-             np.full((128, 128), 0.25, np.float32))
+    log.move(
+        {"move": 0, "prediction": np.array([2.0, 0.5, -0.5]), "sensor": np.eye(4)},
+        frame,
+        np.full((128, 128), 0.25, np.float32),
+    )
     log.finish({"status": "max_moves", "moves": 1})
     run = read_run(tmp_path / "r")
     assert run.meta["x"] == 1.5 and run.meta["format"] == "mjx_push.deploy_run/1"

@@ -36,8 +36,12 @@ RIGID_TOL = 1e-4
 #: How far inside every limit a command must be to count as clearly safe (mm, deg, mm/s).
 SAFE_MARGIN = 0.5
 #: Each property test stays under ~20 s on one CPU core.
-SETTINGS = settings(max_examples=1500, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+SETTINGS = settings(
+    max_examples=1500,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 # ----- the independent oracle ----------------------------------------------------
@@ -46,8 +50,11 @@ def rigid(T) -> bool:
     if not isinstance(T, np.ndarray) or T.dtype != np.float64 or T.shape != (4, 4) or not np.all(np.isfinite(T)):
         return False
     R = T[:3, :3]
-    return bool(np.allclose(T[3], [0, 0, 0, 1], atol=RIGID_TOL) and np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOL)
-                and abs(np.linalg.det(R) - 1.0) < RIGID_TOL)
+    return bool(
+        np.allclose(T[3], [0, 0, 0, 1], atol=RIGID_TOL)
+        and np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOL)
+        and abs(np.linalg.det(R) - 1.0) < RIGID_TOL
+    )
 
 
 def work_position(T) -> np.ndarray:
@@ -65,8 +72,10 @@ def turn_deg(A, B) -> float:
 
 
 def step_within(A, B, margin: float) -> bool:
-    return (np.linalg.norm(B[:3, 3] - A[:3, 3]) <= LIM.max_translation_per_move_mm - margin
-            and turn_deg(A, B) <= LIM.max_rotation_per_move_deg - margin)
+    return (
+        np.linalg.norm(B[:3, 3] - A[:3, 3]) <= LIM.max_translation_per_move_mm - margin
+        and turn_deg(A, B) <= LIM.max_rotation_per_move_deg - margin
+    )
 
 
 def motion_within(value, cap: float, margin: float = -ORACLE_TOL) -> bool:
@@ -109,8 +118,14 @@ def corrupted(kind: str, T: np.ndarray):
         bad = T.copy()
         bad[:3, 3] += 1e6 if kind == "far" else 1e300
         return bad
-    return {"zeros": np.zeros((4, 4)), "none": None, "identity": np.eye(4), "shape": T[:3, :3].copy(),
-            "flat": T.ravel(), "near_base": np.eye(4) + np.pad([[1.0], [2.0], [3.0]], ((0, 1), (3, 0)))}[kind]
+    return {
+        "zeros": np.zeros((4, 4)),
+        "none": None,
+        "identity": np.eye(4),
+        "shape": T[:3, :3].copy(),
+        "flat": T.ravel(),
+        "near_base": np.eye(4) + np.pad([[1.0], [2.0], [3.0]], ((0, 1), (3, 0))),
+    }[kind]
 
 
 class RecordingRobot(Robot):
@@ -174,7 +189,7 @@ def _at(p_w, R_rel) -> np.ndarray:
 
 
 vectors = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3)
-inside = st.tuples(*(st.floats(lo + SAFE_MARGIN + 1.0, hi - SAFE_MARGIN - 1.0) for lo, hi in zip(LO, HI)))
+inside = st.tuples(*(st.floats(lo + SAFE_MARGIN + 1.0, hi - SAFE_MARGIN - 1.0) for lo, hi in zip(LO, HI, strict=True)))
 true_poses = st.builds(lambda p, ax, deg: _at(np.array(p), _rotation(ax, deg)), inside, vectors, st.floats(0, 30))
 
 #: A target relative to the true pose: (kind, translation mm, axis, angle deg, malformation).
@@ -222,29 +237,55 @@ def build_target(T0, spec):
 #: Speeds/accelerations: about three in four within the caps (or None), the rest anything at all.
 good_motions = st.one_of(st.none(), st.floats(1.0, 99.0), st.integers(1, 99), st.floats(1.0, 99.0).map(np.float32))
 bad_motions = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True), st.floats(-600.0, 600.0), st.integers(-10**400, 10**400),
-    st.integers(-5, 600), st.booleans(), st.floats(0.0, 600.0).map(lambda x: np.array([x])),
-    st.floats(0.0, 600.0).map(np.array), st.text(max_size=3),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(-600.0, 600.0),
+    st.integers(-(10**400), 10**400),
+    st.integers(-5, 600),
+    st.booleans(),
+    st.floats(0.0, 600.0).map(lambda x: np.array([x])),
+    st.floats(0.0, 600.0).map(np.array),
+    st.text(max_size=3),
 )
 motions = st.sampled_from([good_motions] * 3 + [bad_motions]).flatmap(lambda strategy: strategy)
-bad_distances = st.one_of(st.floats(-5.0, 40.0), st.floats(allow_nan=True, allow_infinity=True), st.booleans(),
-                          st.integers(-3, 30), st.just(np.array([10.0])), st.none())
+bad_distances = st.one_of(
+    st.floats(-5.0, 40.0),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.booleans(),
+    st.integers(-3, 30),
+    st.just(np.array([10.0])),
+    st.none(),
+)
 distances = st.sampled_from([st.floats(0.0, 12.0)] * 3 + [bad_distances]).flatmap(lambda strategy: strategy)
-corruptions = st.tuples(st.sampled_from(["ok"] * 10 + ["nan", "inf", "zeros", "none", "identity", "shape", "flat",
-                                                       "near_base", "far", "very_far"]), st.integers(0, 3))
+corruptions = st.tuples(
+    st.sampled_from(
+        ["ok"] * 10 + ["nan", "inf", "zeros", "none", "identity", "shape", "flat", "near_base", "far", "very_far"]
+    ),
+    st.integers(0, 3),
+)
 
 
 def clearly_safe_motion(value, cap) -> bool:
     if value is None:
         return True
-    return (not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.floating))
-            and SAFE_MARGIN < value < cap - SAFE_MARGIN)
+    return (
+        not isinstance(value, (bool, np.bool_))
+        and isinstance(value, (int, float, np.floating))
+        and SAFE_MARGIN < value < cap - SAFE_MARGIN
+    )
 
 
 # ----- properties ------------------------------------------------------------------
 @SETTINGS
-@given(T0=true_poses, op=st.sampled_from(["move_to", "move_to", "tap", "approach"]), target=targets,
-       speed=motions, accel=motions, forward=distances, back=distances, corruption=corruptions)
+@given(
+    T0=true_poses,
+    op=st.sampled_from(["move_to", "move_to", "tap", "approach"]),
+    target=targets,
+    speed=motions,
+    accel=motions,
+    forward=distances,
+    back=distances,
+    corruption=corruptions,
+)
 def test_no_unsafe_command_reaches_the_robot(T0, op, target, speed, accel, forward, back, corruption):
     robot = RecordingRobot(T0, *corruption)
     robot.mode = op
@@ -270,22 +311,39 @@ def test_no_unsafe_command_reaches_the_robot(T0, op, target, speed, accel, forwa
         assert robot.stops == 1, "a refusal must stop the robot exactly once"
     else:
         assert robot.stops == 0
-    clear = (op == "move_to" and target[4] == "none" and target[0] in ("small", "step") and corruption[0] == "ok"
-             and np.all(work_position(T_cmd) > LO + SAFE_MARGIN) and np.all(work_position(T_cmd) < HI - SAFE_MARGIN)
-             and step_within(T0, T_cmd, SAFE_MARGIN)
-             and clearly_safe_motion(speed, LIM.max_linear_speed_mm_s)
-             and clearly_safe_motion(accel, LIM.max_linear_accel_mm_s2))
+    clear = (
+        op == "move_to"
+        and target[4] == "none"
+        and target[0] in ("small", "step")
+        and corruption[0] == "ok"
+        and np.all(work_position(T_cmd) > LO + SAFE_MARGIN)
+        and np.all(work_position(T_cmd) < HI - SAFE_MARGIN)
+        and step_within(T0, T_cmd, SAFE_MARGIN)
+        and clearly_safe_motion(speed, LIM.max_linear_speed_mm_s)
+        and clearly_safe_motion(accel, LIM.max_linear_accel_mm_s2)
+    )
     if clear:
         assert refused is None and len(robot.received) == 1, refused
 
 
-ur_poses = st.one_of(st.none(), st.just([float("nan")] * 6), st.just([0.0] * 6), st.just([0.1] * 5),
-                     st.just("pose"), st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=6, max_size=6))
+ur_poses = st.one_of(
+    st.none(),
+    st.just([float("nan")] * 6),
+    st.just([0.0] * 6),
+    st.just([0.1] * 5),
+    st.just("pose"),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=6, max_size=6),
+)
 
 
 @SETTINGS
-@given(T0=true_poses, target=targets, speed=motions, accel=motions,
-       corrupt=st.sampled_from([st.none()] * 3 + [ur_poses]).flatmap(lambda strategy: strategy))
+@given(
+    T0=true_poses,
+    target=targets,
+    speed=motions,
+    accel=motions,
+    corrupt=st.sampled_from([st.none()] * 3 + [ur_poses]).flatmap(lambda strategy: strategy),
+)
 def test_the_ur5_driver_under_the_safety_layer_sends_only_safe_movel(T0, target, speed, accel, corrupt):
     """End to end through the real UR5 driver: every ``moveL`` it sends has a finite pose in the box and
     0 < v, a <= the caps (m/s, m/s^2); every refusal sent ``stopL``."""
@@ -317,8 +375,15 @@ def test_the_ur5_driver_under_the_safety_layer_sends_only_safe_movel(T0, target,
 def test_the_reported_cases_are_refused_with_a_stop():
     """The seven commands and three measured poses that once got past the layer or raised without stop()."""
     T0 = _at(np.zeros(3), np.eye(3))
-    for kwargs in ({"accel_mm_s2": -100.0}, {"accel_mm_s2": 0.0}, {"accel_mm_s2": -1}, {"speed_mm_s": -20.0},
-                   {"speed_mm_s": 0}, {"speed_mm_s": True}, {"speed_mm_s": np.array([20.0])}):
+    for kwargs in (
+        {"accel_mm_s2": -100.0},
+        {"accel_mm_s2": 0.0},
+        {"accel_mm_s2": -1},
+        {"speed_mm_s": -20.0},
+        {"speed_mm_s": 0},
+        {"speed_mm_s": True},
+        {"speed_mm_s": np.array([20.0])},
+    ):
         robot = RecordingRobot(T0, "ok", 0)
         with pytest.raises(SafetyViolation, match="expected a finite number > 0"):
             SafeRobot(robot, LIM, W).move_to(T0, **kwargs)

@@ -128,22 +128,33 @@ def test_move_units_and_sequence():
     assert fake.names()[-2:] == ["isPoseWithinSafetyLimits", "moveL"]
     _, pose, v, a = fake.calls[-1]
     np.testing.assert_allclose(pose[:3], T[:3, 3] / 1000.0, atol=1e-9)
-    np.testing.assert_allclose(ax.axangle2mat(pose[3:] / np.linalg.norm(pose[3:]), np.linalg.norm(pose[3:])), T[:3, :3], atol=1e-5)
+    np.testing.assert_allclose(
+        ax.axangle2mat(pose[3:] / np.linalg.norm(pose[3:]), np.linalg.norm(pose[3:])), T[:3, :3], atol=1e-5
+    )
     assert v == pytest.approx(0.020) and a == pytest.approx(0.100)
     assert all(isinstance(x, float) for x in pose)
     np.testing.assert_allclose(robot.sensor_pose(), T, atol=1e-3)
 
 
 def test_speed_and_accel_caps():
-    robot, fake = make_ur5(robot_config_from_dict({"safety": {"max_linear_speed_mm_s": 50, "max_linear_accel_mm_s2": 200}}))
+    robot, fake = make_ur5(
+        robot_config_from_dict({"safety": {"max_linear_speed_mm_s": 50, "max_linear_accel_mm_s2": 200}})
+    )
     robot.move_to(start_matrix(), speed_mm_s=500.0, accel_mm_s2=5000.0)
     _, _, v, a = fake.moves()[-1]
     assert v == pytest.approx(0.050) and a == pytest.approx(0.200)
     robot.move_to(start_matrix(), speed_mm_s=10.0)
     assert fake.moves()[-1][2] == pytest.approx(0.010)
     n = len(fake.moves())
-    for bad in ({"speed_mm_s": 0.0}, {"speed_mm_s": -5.0}, {"speed_mm_s": True}, {"speed_mm_s": np.array([10.0])},
-                {"accel_mm_s2": 0.0}, {"accel_mm_s2": -1.0}, {"accel_mm_s2": float("nan")}):
+    for bad in (
+        {"speed_mm_s": 0.0},
+        {"speed_mm_s": -5.0},
+        {"speed_mm_s": True},
+        {"speed_mm_s": np.array([10.0])},
+        {"accel_mm_s2": 0.0},
+        {"accel_mm_s2": -1.0},
+        {"accel_mm_s2": float("nan")},
+    ):
         with pytest.raises(SafetyViolation):
             robot.move_to(start_matrix(), **bad)
         assert fake.names()[-1] == "stopL", bad

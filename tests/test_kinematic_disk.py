@@ -68,7 +68,7 @@ def test_paper_gains_push_disk_to_target(start):
     o = np.asarray(T[:3, 3] + T[:3, 2] * (TIP_R + DISK_R - 0.5))
     step = jax.jit(control.step)
     st = control.init_state()
-    for move in range(1, MAX_MOVES + 1):
+    for move in range(1, MAX_MOVES + 1):  # noqa: B007 (the count is reported after the loop)
         T_fwd, o = _push(T, o)
         contact = _contact(T_fwd, o)
         T_back = T_fwd.copy()

@@ -53,7 +53,7 @@ def _polygon_solid_volume(profile, sections):
     """Volume of the revolved profile as trimesh builds it: frusta of regular ``sections``-gons (exact)."""
     k = 0.5 * sections * np.sin(2 * np.pi / sections)  # area of the n-gon of circumradius 1
     vol = 0.0
-    for (r0, z0), (r1, z1) in zip(profile, profile[1:]):
+    for (r0, z0), (r1, z1) in zip(profile, profile[1:], strict=False):
         vol += k * (z1 - z0) * (r0 * r0 + r0 * r1 + r1 * r1) / 3
     return vol
 
@@ -117,6 +117,9 @@ def test_bad_meshes_name_the_file_and_the_problem(tmp_path):
     # a staircase (side view) of 18 steps: more height bands than an object may have parts
     profile = [(0, 0)] + [(100 - 5 * k, 4 * k + d) for k in range(18) for d in (0, 4)] + [(0, 72)]
     example_meshes.extrude_profile(profile, 40).export(tmp_path / "steps.stl")
-    with pytest.raises(meshes.MeshError, match=r"steps.stl: decomposes into 18 convex parts in 18 height bands, more "
-                                               r"than 16; raise tolerance_mm"):
+    with pytest.raises(
+        meshes.MeshError,
+        match=r"steps.stl: decomposes into 18 convex parts in 18 height bands, more "
+        r"than 16; raise tolerance_mm",
+    ):
         meshes.mesh_object(tmp_path / "steps.stl", "x", 0.5, levels=144)

@@ -84,8 +84,9 @@ def test_the_context_is_explicit_and_restores_mjx():
 
     before = (solver.solve, constraint.make_constraint, mjx.step)
     assert solver.solve.__code__.co_filename == solver.__file__  # importing the adapter changed nothing
-    with mjx_adapter.differentiable_solver(fixed_iterations=True, checkpoint_steps=True,
-                                           smoothing=mjx_adapter.ContactSmoothing(2.0)):
+    with mjx_adapter.differentiable_solver(
+        fixed_iterations=True, checkpoint_steps=True, smoothing=mjx_adapter.ContactSmoothing(2.0)
+    ):
         assert solver.solve is not before[0] and mjx.step is not before[2]
     assert (solver.solve, constraint.make_constraint, mjx.step) == before
 
@@ -118,15 +119,15 @@ def test_trials_traced_with_the_patch_are_bit_identical_to_unpatched_mjx(name, f
     scene = engine.build_scene(catalog.get_object(obj))
     params = randomize.draw_params(scene, specs, control.Gains.paper(), Randomization(), seed)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
-    one = mjx_adapter.traced_with(lambda m, pr, p: trial.run_trial(m, scene.static, pr, p, cfg)[0],
-                                  fixed_iterations=fixed)
+    one = mjx_adapter.traced_with(
+        lambda m, pr, p: trial.run_trial(m, scene.static, pr, p, cfg)[0], fixed_iterations=fixed
+    )
     r = jax.jit(jax.vmap(one, in_axes=(None, None, 0)))(scene.mjx_model, scene.prisms, params)
     want = json.loads((GOLDEN_DIR / "golden.json").read_text())["cases"][name]
     for k in ("status", "moves"):
         np.testing.assert_array_equal(np.asarray(getattr(r, k)), np.asarray(want[k]), err_msg=k)
     for k in ("y_targ_mm", "distance_mm", "T_sensor_w", "T_object_w"):
-        np.testing.assert_array_equal(np.asarray(getattr(r, k), np.float32), np.asarray(want[k], np.float32),
-                                      err_msg=k)
+        np.testing.assert_array_equal(np.asarray(getattr(r, k), np.float32), np.asarray(want[k], np.float32), err_msg=k)
 
 
 def test_elliptic_tangents_are_nan_in_mjx_and_finite_and_correct_through_the_adapter():

@@ -50,7 +50,7 @@ def _voxel_mass_properties(spec, com_mm):
     """Mass-normalised COM and inertia about ``com_mm`` from a 1 mm voxel grid over the parts (boxes here)."""
     lo = np.min([np.r_[np.min(p.vertices_mm, 0), p.z_min_mm] for p in spec.parts], 0)
     hi = np.max([np.r_[np.max(p.vertices_mm, 0), p.z_max_mm] for p in spec.parts], 0)
-    axes = [np.arange(a + 0.5, b, 1.0) for a, b in zip(lo, hi)]
+    axes = [np.arange(a + 0.5, b, 1.0) for a, b in zip(lo, hi, strict=True)]
     x, y, z = np.meshgrid(*axes, indexing="ij")
     inside = np.zeros(x.shape, bool)
     for p in spec.parts:
@@ -86,37 +86,71 @@ def test_which_objects_fit_the_union_slots():
     for name in ("t_block", "l_shape", "l_bracket"):
         assert union.slot_misfit(u, example(name)) is None, name
     assert "3 prisms" in union.slot_misfit(u, example("u_channel"))
-    big = object_from_mapping({"name": "g", "vertices_mm": objects.regular_polygon(16, 40), "height_mm": 40,
-                               "friction": 0.5})
+    big = object_from_mapping(
+        {"name": "g", "vertices_mm": objects.regular_polygon(16, 40), "height_mm": 40, "friction": 0.5}
+    )
     assert "vertices" in union.slot_misfit(u, big)
 
 
 BAD = [
     ("teapot", ObjectError, r"object: unknown built-in 'teapot'"),
     ({"vertices_mm": L_SHAPE, "height_mm": 50, "mass_kg": 0.1}, ObjectError, r"object.friction: required"),
-    ({"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "density": 3}, ObjectError,
-     r"object: unknown key\(s\) \['density'\]"),
-    ({"vertices_mm": [[0, 0], [40, 40], [40, 0], [0, 40]], "height_mm": 50, "friction": 0.5}, ObjectError,
-     r"object.vertices_mm: the outline crosses itself: .* first offending vertex 3"),
-    ({"vertices_mm": [[[0, 0], [40, 0], [0, 40]], [[1, 1], [5, 1], [1, 5]]], "height_mm": 50, "friction": 0.5},
-     ObjectError, r"object.vertices_mm: holes are not supported"),
+    (
+        {"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "density": 3},
+        ObjectError,
+        r"object: unknown key\(s\) \['density'\]",
+    ),
+    (
+        {"vertices_mm": [[0, 0], [40, 40], [40, 0], [0, 40]], "height_mm": 50, "friction": 0.5},
+        ObjectError,
+        r"object.vertices_mm: the outline crosses itself: .* first offending vertex 3",
+    ),
+    (
+        {"vertices_mm": [[[0, 0], [40, 0], [0, 40]], [[1, 1], [5, 1], [1, 5]]], "height_mm": 50, "friction": 0.5},
+        ObjectError,
+        r"object.vertices_mm: holes are not supported",
+    ),
     ({"vertices_mm": L_SHAPE, "radius_mm": 3, "height_mm": 50, "friction": 0.5}, ObjectError, r"exactly one of"),
-    ({"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "mass_kg": 1, "density_g_cm3": 1}, ObjectError,
-     r"object.mass_kg: give mass_kg or density_g_cm3, not both"),
-    ({"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "com_mm": [70, 90, 10]}, ObjectError,
-     r"object.com_mm: .* outside the base's support polygon"),
-    ({"radius_mm": -3, "height_mm": 50, "friction": 0.5}, ObjectError,
-     r"object.radius_mm: must be a finite number > 0"),
+    (
+        {"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "mass_kg": 1, "density_g_cm3": 1},
+        ObjectError,
+        r"object.mass_kg: give mass_kg or density_g_cm3, not both",
+    ),
+    (
+        {"vertices_mm": L_SHAPE, "height_mm": 50, "friction": 0.5, "com_mm": [70, 90, 10]},
+        ObjectError,
+        r"object.com_mm: .* outside the base's support polygon",
+    ),
+    (
+        {"radius_mm": -3, "height_mm": 50, "friction": 0.5},
+        ObjectError,
+        r"object.radius_mm: must be a finite number > 0",
+    ),
     ({"name": "two words", "radius_mm": 3, "height_mm": 50, "friction": 0.5}, ObjectError, r"object.name: must match"),
-    ({"parts": [{"radius_mm": 20, "height_mm": 10}, {"radius_mm": -1, "height_mm": 5}], "friction": 0.5},
-     ObjectError, r"object.parts\[1\].radius_mm: must be a finite number > 0, got -1"),
-    ({"parts": [{"radius_mm": 20, "height_mm": 10}, {"radius_mm": 20, "height_mm": 5, "offset_mm": [10, 0]}],
-      "friction": 0.5}, ObjectError, r"object.parts: entries 0 and 1 overlap by .* mm\^3"),
-    ({"parts": [{"radius_mm": 20, "height_mm": 10, "offset_mm": [0, 0, 5]}], "friction": 0.5}, ObjectError,
-     r"object.parts: at least one part must rest on the surface"),
+    (
+        {"parts": [{"radius_mm": 20, "height_mm": 10}, {"radius_mm": -1, "height_mm": 5}], "friction": 0.5},
+        ObjectError,
+        r"object.parts\[1\].radius_mm: must be a finite number > 0, got -1",
+    ),
+    (
+        {
+            "parts": [{"radius_mm": 20, "height_mm": 10}, {"radius_mm": 20, "height_mm": 5, "offset_mm": [10, 0]}],
+            "friction": 0.5,
+        },
+        ObjectError,
+        r"object.parts: entries 0 and 1 overlap by .* mm\^3",
+    ),
+    (
+        {"parts": [{"radius_mm": 20, "height_mm": 10, "offset_mm": [0, 0, 5]}], "friction": 0.5},
+        ObjectError,
+        r"object.parts: at least one part must rest on the surface",
+    ),
     ({"parts": [{"radius_mm": 20}], "friction": 0.5}, ObjectError, r"object.parts\[0\].height_mm: required"),
-    ({"parts": [{"radius_mm": 20, "height_mm": 5, "colour": 1}], "friction": 0.5}, ObjectError,
-     r"object.parts\[0\]: unknown key\(s\) \['colour'\]"),
+    (
+        {"parts": [{"radius_mm": 20, "height_mm": 5, "colour": 1}], "friction": 0.5},
+        ObjectError,
+        r"object.parts\[0\]: unknown key\(s\) \['colour'\]",
+    ),
     ({"mesh": "nowhere.stl", "friction": 0.5}, ObjectError, r"object.mesh: .*nowhere.stl: mesh file not found"),
     ("objects/nothing.yaml", ObjectError, r"object: object file not found: .*nothing.yaml"),
     ({"name": "mug", "height_mm": 3}, ObjectError, r"object: unknown key\(s\) \['height_mm'\] for a built-in"),

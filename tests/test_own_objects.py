@@ -34,7 +34,7 @@ def _outside_points(spec, rng, n=3000, margin=60.0):
 @pytest.mark.parametrize("name", ["t_block", "l_shape", "u_channel"])
 def test_decomposed_sdf_is_the_true_distance(name):
     spec = example(name)
-    (z0, z1), = {(p.z_min_mm, p.z_max_mm) for p in spec.parts}  # one prism height
+    ((z0, z1),) = {(p.z_min_mm, p.z_max_mm) for p in spec.parts}  # one prism height
     outline = shapely.Polygon(objects.object_outline_mm(spec))  # hull, to size the test region
     true = shapely.union_all([shapely.Polygon(p.vertices_mm) for p in spec.parts])
     p = _outside_points(spec, np.random.default_rng(0))
@@ -71,8 +71,12 @@ def test_trajectory_plot_draws_the_true_outline():
 
     spec = example("t_block")
     n = 6
-    rec = {"active": np.ones((1, n), bool), "sensor_pos_w": np.zeros((1, n, 3)),
-           "object_pos_w": np.zeros((1, n, 3)), "object_heading_deg": np.full((1, n), 90.0)}
+    rec = {
+        "active": np.ones((1, n), bool),
+        "sensor_pos_w": np.zeros((1, n, 3)),
+        "object_pos_w": np.zeros((1, n, 3)),
+        "object_heading_deg": np.full((1, n), 90.0),
+    }
     fig, ax = plt.subplots()
     plots.draw_trial(ax, rec, 0, spec, (200, 400), every=5)
     xy = ax.patches[0].get_xy()

@@ -99,8 +99,10 @@ def test_renderer_and_cnn_see_the_internal_corner():
     estimate = jax.jit(pipeline.make_estimator(graphdef, meta))
     back = float(np.asarray(spec.parts[0].vertices_mm)[:, 0].min())
     T_face = sensor_pose([back - 18.0, 0.0, 20.0], [1.0, 0.0])  # 2 mm into the bar's back, mid-height
-    got = [np.asarray(estimate(state, jnp.asarray(T, jnp.float32), prisms, jnp.zeros(2), jax.random.key(3)))
-           for T in (T_OS, T_face)]
+    got = [
+        np.asarray(estimate(state, jnp.asarray(T, jnp.float32), prisms, jnp.zeros(2), jax.random.key(3)))
+        for T in (T_OS, T_face)
+    ]
     assert np.all(np.isfinite(got))
     true_z = float(contact.contact_pose(jnp.asarray(T_face, jnp.float32), jnp.eye(4), prisms)[0][2])
     assert true_z == pytest.approx(2.0, abs=1e-3)
@@ -110,9 +112,27 @@ def test_renderer_and_cnn_see_the_internal_corner():
 def test_deploy_sim_pushes_an_object_file(tmp_path, capsys):
     log = tmp_path / "run"
     obj = str(EXAMPLES / "objects" / "t_block.yaml")
-    code = deploy_cli.main(["--robot", "sim", "--perception", "oracle", "--object", obj, "--target",
-                            "0,0,150,0,0,0", "--max-moves", "40", "--log", str(log), "--quiet",
-                            "--frame-timeout-s", "10", "--max-frame-age-s", "5"])
+    code = deploy_cli.main(
+        [
+            "--robot",
+            "sim",
+            "--perception",
+            "oracle",
+            "--object",
+            obj,
+            "--target",
+            "0,0,150,0,0,0",
+            "--max-moves",
+            "40",
+            "--log",
+            str(log),
+            "--quiet",
+            "--frame-timeout-s",
+            "10",
+            "--max-frame-age-s",
+            "5",
+        ]
+    )
     out = capsys.readouterr()
     assert code == 0, out.err  # reached: the sensor within 20 mm of a target 150 mm ahead
     meta = json.loads((log / "meta.json").read_text())
@@ -144,16 +164,26 @@ def test_video_overlay_draws_the_true_outline():
 
     spec = t_block()
     n, heading, pos = 3, 30.0, np.array([0.0, 100.0, 200.0])
-    moves = {"active": np.ones(n, bool), "sensor_pos_w": np.tile(pos, (n, 1)), "object_pos_w": np.tile(pos, (n, 1)),
-             "object_quat_w": np.tile(work_quat(heading), (n, 1))}
-    rt = record.RecordedTrial("t", "t", spec, Sheet().surfaces()["planar"], Physics(), np.zeros(6), "reached", 1.0,
-                              moves)
+    moves = {
+        "active": np.ones(n, bool),
+        "sensor_pos_w": np.tile(pos, (n, 1)),
+        "object_pos_w": np.tile(pos, (n, 1)),
+        "object_quat_w": np.tile(work_quat(heading), (n, 1)),
+    }
+    rt = record.RecordedTrial(
+        "t", "t", spec, Sheet().surfaces()["planar"], Physics(), np.zeros(6), "reached", 1.0, moves
+    )
     ov = scene_render.overlay(rt, outline_every=2)
     assert [k for k, _ in ov.outlines] == [0, 2] and all(len(loop) == 8 for _, loop in ov.outlines)  # a T, not its hull
     ring = polygons.top_view_outlines_mm(spec)[0]
     got = shapely.Polygon(scene_render.outline_yz(spec, pos, work_quat(heading), ring))
-    want = affinity.translate(affinity.rotate(shapely.union_all([shapely.Polygon(p.vertices_mm) for p in spec.parts]),
-                                              heading, origin=(0, 0)), pos[1], pos[2])
+    want = affinity.translate(
+        affinity.rotate(
+            shapely.union_all([shapely.Polygon(p.vertices_mm) for p in spec.parts]), heading, origin=(0, 0)
+        ),
+        pos[1],
+        pos[2],
+    )
     assert shapely.symmetric_difference(got, want).area < 1e-6 * want.area
 
 

@@ -24,7 +24,9 @@ def test_object_just_touches_tip(name, mode):
     T = _start()
     pl = placement.Placement(mode=mode, angle_deg=30.0 if mode == "yaw" else 0.0)
     _, T_BO = placement.place_object(T, spec, "planar", pl)
-    c, n = contact.contact_pose(jnp.asarray(T, jnp.float32), jnp.asarray(T_BO, jnp.float32), contact.prism_set(spec.parts))
+    c, n = contact.contact_pose(
+        jnp.asarray(T, jnp.float32), jnp.asarray(T_BO, jnp.float32), contact.prism_set(spec.parts)
+    )
     assert float(c[2]) == pytest.approx(-pl.gap_mm, abs=GAP_TOL_MM)
     # The object is in front of the tip: the contact normal opposes the sensor axis.
     assert float(np.asarray(n) @ T[:3, 2]) < -0.5
@@ -209,8 +211,9 @@ def _old_place_object(T_BS, spec, surface, pl, prisms):
         return T
 
     def dist(R, h, s):
-        return np.asarray(_sdf_jit(prisms, jnp.asarray(R.T @ (tip - np.array([*(base_xy + s * a[:2]), h])),
-                                                       jnp.float32)[None])[0])[0]
+        return np.asarray(
+            _sdf_jit(prisms, jnp.asarray(R.T @ (tip - np.array([*(base_xy + s * a[:2]), h])), jnp.float32)[None])[0]
+        )[0]
 
     def slide(T):
         R, h = T[:3, :3], T[2, 3]
@@ -255,8 +258,11 @@ def test_set_up_places_like_the_old_algorithm():
         got = np.asarray(randomize.draw_params(scene, specs, None, rand, seed).object_qpos, np.float64)
         rng = np.random.default_rng(seed)
         for k, s in enumerate(specs):
-            pl = dataclasses.replace(s.placement, offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
-                                     angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg))
+            pl = dataclasses.replace(
+                s.placement,
+                offset_mm=s.placement.offset_mm + rng.normal(0, rand.offset_jitter_mm),
+                angle_deg=s.placement.angle_deg + rng.normal(0, rand.angle_jitter_deg),
+            )
             if k not in (0, 1, len(specs) - 1):
                 continue
             surface = surfaces.resolve(s.surface, None)
@@ -279,9 +285,12 @@ def test_shard_placement_equals_one_trial_at_a_time():
     spec = catalog.BUILTIN_OBJECTS["mustard_bottle"]
     poses = [(0, 0, 0, 0, 0, 0), (0, -30, 40, 0, 0, 0), (0, 20, -30, 0, 0, 0)]
     surfaces = ["planar", "convex", "concave"]
-    pls = [placement.Placement("yaw", 0.0, 30.0), placement.Placement("corner", 5.0, -10.0),
-           placement.Placement("face", -5.0, 12.0)]
-    T = np.stack([_start(s, p) for s, p in zip(surfaces, poses)])
+    pls = [
+        placement.Placement("yaw", 0.0, 30.0),
+        placement.Placement("corner", 5.0, -10.0),
+        placement.Placement("face", -5.0, 12.0),
+    ]
+    T = np.stack([_start(s, p) for s, p in zip(surfaces, poses, strict=True)])
     q_all, T_all = placement.place_objects(T, spec, surfaces, pls)
     for k in range(3):
         q, T_BO = placement.place_object(T[k], spec, surfaces[k], pls[k])

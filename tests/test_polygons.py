@@ -82,20 +82,34 @@ def test_vertex_limit_splits_big_convex_pieces():
     assert len(polygons.convex_parts(v, max_vertices=8)) == 11  # ceil(62 / 6)
 
 
-@pytest.mark.parametrize("verts, match", [
-    ([(0, 0), (40, 40), (40, 0), (0, 40)], r"vertices_mm: the outline crosses itself: edge 2-3 meets edge 0-1; "
-                                           r"first offending vertex 3 \(0, 40\)"),
-    ([(50 * np.cos(np.pi / 2 + 4 * np.pi * k / 5), 50 * np.sin(np.pi / 2 + 4 * np.pi * k / 5)) for k in range(5)],
-     r"crosses itself: .* first offending vertex 3"),
-    ([(0, 0), (40, 0), (40, 40), (40, 0), (0, 40)], r"vertex 3 \(40, 0\) repeats vertex 1 \(40, 0\)"),
-    ([(0, 0), (40, 0), (40, 40), (0, 40), (0, 0)], r"vertex 4 \(0, 0\) repeats vertex 0 .*do not close the outline"),
-    ([(0, 0), (40, 0), (20, 0), (20, 40)], r"doubles back on itself at vertex 1 \(40, 0\)"),
-    ([[(0, 0), (40, 0), (0, 40)], [(5, 5), (10, 5), (5, 10)]], r"holes are not supported"),
-    ([(0, 0), (5, 0), (0, 5)], r"area 12.5 mm\^2 is below the minimum 100 mm\^2"),
-    ([(0, 0), (5, 0)], r"needs 3 to 256 vertices, got 2"),
-    ([(0, 0), (50, float("nan")), (0, 50)], r"vertex 1 is not finite"),
-    ("square", r"must be a list of \[x, y\] points"),
-])
+@pytest.mark.parametrize(
+    "verts, match",
+    [
+        (
+            [(0, 0), (40, 40), (40, 0), (0, 40)],
+            r"vertices_mm: the outline crosses itself: edge 2-3 meets edge 0-1; "
+            r"first offending vertex 3 \(0, 40\)",
+        ),
+        (
+            [
+                (50 * np.cos(np.pi / 2 + 4 * np.pi * k / 5), 50 * np.sin(np.pi / 2 + 4 * np.pi * k / 5))
+                for k in range(5)
+            ],
+            r"crosses itself: .* first offending vertex 3",
+        ),
+        ([(0, 0), (40, 0), (40, 40), (40, 0), (0, 40)], r"vertex 3 \(40, 0\) repeats vertex 1 \(40, 0\)"),
+        (
+            [(0, 0), (40, 0), (40, 40), (0, 40), (0, 0)],
+            r"vertex 4 \(0, 0\) repeats vertex 0 .*do not close the outline",
+        ),
+        ([(0, 0), (40, 0), (20, 0), (20, 40)], r"doubles back on itself at vertex 1 \(40, 0\)"),
+        ([[(0, 0), (40, 0), (0, 40)], [(5, 5), (10, 5), (5, 10)]], r"holes are not supported"),
+        ([(0, 0), (5, 0), (0, 5)], r"area 12.5 mm\^2 is below the minimum 100 mm\^2"),
+        ([(0, 0), (5, 0)], r"needs 3 to 256 vertices, got 2"),
+        ([(0, 0), (50, float("nan")), (0, 50)], r"vertex 1 is not finite"),
+        ("square", r"must be a list of \[x, y\] points"),
+    ],
+)
 def test_bad_polygons_name_the_vertex(verts, match):
     with pytest.raises(ValueError, match=match) as e:
         polygons.validate_polygon(verts)

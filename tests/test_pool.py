@@ -32,8 +32,10 @@ def runs(blue_scene):
     start = experiments.STARTS_W["start1"]
     # Trials 1 and 3 have their target at the start: they reach it on the first move, so their slots refill early.
     targets = [experiments.TARGET_W, start, experiments.TARGET_W, start, experiments.TARGET_W]
-    specs = [randomize.TrialSpec("planar", start, tuple(t), Placement("face", o, a))
-             for t, (o, a) in zip(targets, [(0, 0), (10, 0), (-20, 20), (0, -20), (30, -20)])]
+    specs = [
+        randomize.TrialSpec("planar", start, tuple(t), Placement("face", o, a))
+        for t, (o, a) in zip(targets, [(0, 0), (10, 0), (-20, 20), (0, -20), (30, -20)], strict=True)
+    ]
     params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), Randomization(), 3)
     cfg = dataclasses.replace(trial.TrialConfig(), max_moves=MAX_MOVES)
     res_b, rec_b = run_batch(blue_scene, params, cfg)
@@ -105,5 +107,3 @@ def test_cli_run_rejects_bad_schedules(tmp_path, capsys):
     assert cli.main([*base, "--pool-slots", "2", "--chunk", "4"]) == 2
     assert "--chunk: sets fixed batches and cannot go with --pool-slots 2" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
-
-

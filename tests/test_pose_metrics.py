@@ -53,7 +53,11 @@ def test_coverage_against_analytic_overlaps():
     bar, stem = (-b, -b + 50), (-b + 50, -b + 200)
     turned = {"bar": (b - 50, b), "stem": (b - 200, b - 50)}
     shared = lambda u, v: max(0.0, min(u[1], v[1]) - max(u[0], v[0]))  # noqa: E731
-    overlap = (shared(bar, turned["bar"]) * 200 + shared(bar, turned["stem"]) * 50
-               + shared(stem, turned["bar"]) * 50 + shared(stem, turned["stem"]) * 50)
+    overlap = (
+        shared(bar, turned["bar"]) * 200
+        + shared(bar, turned["stem"]) * 50
+        + shared(stem, turned["bar"]) * 50
+        + shared(stem, turned["stem"]) * 50
+    )
     want = overlap / (200 * 50 + 150 * 50)
     assert pose_metrics.coverage(t, (0, 0, 180), (0, 0, 0)) == pytest.approx(want, rel=AREA_RTOL)

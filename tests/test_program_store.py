@@ -166,8 +166,9 @@ def test_a_stored_pool_runs_its_trials_as_compiled(store, blue_scene):
         np.testing.assert_array_equal(res_l[k], res_c[k], err_msg=k)
     np.testing.assert_array_equal(rec_l["object_pos_w"], rec_c["object_pos_w"])
     timing = {"chunk_s"}
-    assert {k: v for k, v in stats_l.items() if k not in timing} == {k: v for k, v in stats_c.items()
-                                                                      if k not in timing}
+    assert {k: v for k, v in stats_l.items() if k not in timing} == {
+        k: v for k, v in stats_c.items() if k not in timing
+    }
     assert stats_c["trial_moves"] == int(res_c["moves"].sum())
 
 

@@ -27,35 +27,41 @@ R, MM, LC, LS, DV = trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT, trial.LE
 # --- options --------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--trials", "0"], "trials: must be in [1, 100000], got 0"),
-    (["--max-moves", "-5"], "max_moves: must be in [1, 100000]"),
-    (["--seed", "-1"], "seed: must be in [0,"),
-    (["--experiment", "2", "--objects", "mug"], "objects: none of the chosen objects is in Experiment 2"),
-    (["--objects", "teapot"], "objects: ['teapot'] not allowed; allowed: prisms"),
-    (["--map-grid", "3x"], "map_grid: expected N or NxM"),
-    (["--map-grid", "0"], "map_grid: each side must be in [1, 201]"),
-    (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
-    (["--surfaces", "convex", "wavy"], "exp2_surfaces[1]: 'wavy' is not one of ['planar', 'convex', 'concave']"),
-    (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
-    (["--chunk", "0"], "chunk: must be in [1,"),
-    (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
-    (["--pool-slots", "-1"], "pool_slots: must be in [0, 1000000], got -1"),
-    (["--pool-slots", "2", "--chunk", "4"], "chunk: sets fixed batches and cannot go with pool_slots=2"),
-    (["--time-limit", "0"], "time_limit_s: must be > 0"),
-    (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
-    (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
-    (["--report-only"], "report_only: no saved results in"),
-    (["--gains", "/nonexistent/g.json"], "gains: all: gains file not found: /nonexistent/g.json"),
-    (["--gains", "wavy=/nonexistent/g.json"], "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']"),
-    (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
-    (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
-    (["--timestep-ms", "50"], "timestep: must be between 0.5 and 20 ms, got 50 ms"),
-    (["--solver-iterations", "0", "6"], "--physics.iterations: must be in [1, 1000], got 0"),
-    (["--solver-iterations", "6", "2000"], "--physics.ls_iterations: must be in [1, 1000], got 2000"),
-    (["--physics", "cone=square"], "--physics.cone: 'square' is not one of ['elliptic', 'pyramidal']"),
-    (["--physics", "bogus=1"], "--physics: unknown key(s) ['bogus']"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--trials", "0"], "trials: must be in [1, 100000], got 0"),
+        (["--max-moves", "-5"], "max_moves: must be in [1, 100000]"),
+        (["--seed", "-1"], "seed: must be in [0,"),
+        (["--experiment", "2", "--objects", "mug"], "objects: none of the chosen objects is in Experiment 2"),
+        (["--objects", "teapot"], "objects: ['teapot'] not allowed; allowed: prisms"),
+        (["--map-grid", "3x"], "map_grid: expected N or NxM"),
+        (["--map-grid", "0"], "map_grid: each side must be in [1, 201]"),
+        (["--map-surface", "wavy"], "map_surface: 'wavy' is not one of ['planar', 'convex', 'concave']"),
+        (["--surfaces", "convex", "wavy"], "exp2_surfaces[1]: 'wavy' is not one of ['planar', 'convex', 'concave']"),
+        (["--offsets", "50"], "exp1_offsets: expected one or more numbers in [-35, 35]"),
+        (["--chunk", "0"], "chunk: must be in [1,"),
+        (["--compile-workers", "-1"], "compile_workers: must be in [0, 64]"),
+        (["--pool-slots", "-1"], "pool_slots: must be in [0, 1000000], got -1"),
+        (["--pool-slots", "2", "--chunk", "4"], "chunk: sets fixed batches and cannot go with pool_slots=2"),
+        (["--time-limit", "0"], "time_limit_s: must be > 0"),
+        (["--archive", "out.zip"], "archive: must end in .tar.gz or .tgz"),
+        (["--notes", "/nonexistent/notes.md"], "notes: file not found"),
+        (["--report-only"], "report_only: no saved results in"),
+        (["--gains", "/nonexistent/g.json"], "gains: all: gains file not found: /nonexistent/g.json"),
+        (
+            ["--gains", "wavy=/nonexistent/g.json"],
+            "gains: key 'wavy' is not one of ['all', 'planar', 'convex', 'concave']",
+        ),
+        (["--experiment", "4"], "argument --experiment: invalid choice: '4'"),
+        (["--perception", "camera"], "argument --perception: invalid choice: 'camera'"),
+        (["--timestep-ms", "50"], "timestep: must be between 0.5 and 20 ms, got 50 ms"),
+        (["--solver-iterations", "0", "6"], "--physics.iterations: must be in [1, 1000], got 0"),
+        (["--solver-iterations", "6", "2000"], "--physics.ls_iterations: must be in [1, 1000], got 2000"),
+        (["--physics", "cone=square"], "--physics.cone: 'square' is not one of ['elliptic', 'pyramidal']"),
+        (["--physics", "bogus=1"], "--physics: unknown key(s) ['bogus']"),
+    ],
+)
 def test_invalid_options_name_the_field(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as e:
         rcli.main(["--out", str(tmp_path / "out"), *argv])
@@ -86,8 +92,12 @@ def _config(tmp_path, *argv):
 def test_quick_and_full_plans(tmp_path):
     quick = rplan.plan_units(_config(tmp_path, "--quick"))
     sizes = {(u.experiment, u.object): len(u) for u in quick}
-    assert sizes == {("exp1", "blue_square"): 21, ("exp2", "blue_square"): 9, ("exp3", "rubiks_cube"): 3,
-                     ("map", "blue_square"): 25}
+    assert sizes == {
+        ("exp1", "blue_square"): 21,
+        ("exp2", "blue_square"): 9,
+        ("exp3", "rubiks_cube"): 3,
+        ("map", "blue_square"): 25,
+    }
     assert list(rplan.group_by_object(quick)) == ["blue_square", "rubiks_cube"], "two compiled programs"
     full = rplan.plan_units(_config(tmp_path))
     n = {e: sum(len(u) for u in full if u.experiment == e) for e in experiments.EXPERIMENTS}
@@ -103,8 +113,12 @@ def test_quick_and_full_plans(tmp_path):
 def test_seeds_per_shard_do_not_depend_on_anything_else():
     a = rplan.shard_seed(0, "exp1", "blue_square", 0)
     assert a == rplan.shard_seed(0, "exp1", "blue_square", 0)
-    others = [(1, "exp1", "blue_square", 0), (0, "exp2", "blue_square", 0), (0, "exp1", "red_square", 0),
-              (0, "exp1", "blue_square", 1)]
+    others = [
+        (1, "exp1", "blue_square", 0),
+        (0, "exp2", "blue_square", 0),
+        (0, "exp1", "red_square", 0),
+        (0, "exp1", "blue_square", 1),
+    ]
     assert len({a, *(rplan.shard_seed(*o) for o in others)}) == 5
     plan = rplan.plan_units(rconfig.make_config(out="x", experiments=("map",), map_grid=(10, 10)))[0]
     tasks = rplan.setup_tasks(plan, seed=3)
@@ -128,12 +142,26 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tmp_path / "all.json")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**planar.to_dict(), "align_clip": -1.0}))
-    with pytest.raises(rconfig.ReproduceError, match="gains: convex: gains file .*bad.json: gains.align_clip: must be >= 0"):
+    with pytest.raises(
+        rconfig.ReproduceError, match="gains: convex: gains file .*bad.json: gains.align_clip: must be >= 0"
+    ):
         _config(tmp_path, "--gains", f"convex={bad}")
     with pytest.raises(rconfig.ReproduceError, match="gains: 'planar' given twice"):
         _config(tmp_path, "--gains", f"planar={bad}", f"planar={bad}")
-    cfg = _config(tmp_path, "--experiment", "2", "3", "--objects", "blue_square", "mug", "--trials", "1",
-                  "--gains", str(tmp_path / "all.json"), f"planar={tmp_path / 'planar.json'}")
+    cfg = _config(
+        tmp_path,
+        "--experiment",
+        "2",
+        "3",
+        "--objects",
+        "blue_square",
+        "mug",
+        "--trials",
+        "1",
+        "--gains",
+        str(tmp_path / "all.json"),
+        f"planar={tmp_path / 'planar.json'}",
+    )
     exp2, exp3 = rplan.plan_units(cfg)
     (task,) = rplan.setup_tasks(exp2, cfg.seed, cfg)
     p = rplan.draw_task(task)
@@ -146,13 +174,17 @@ def test_gains_files_per_surface_reach_each_trial(tmp_path):
     np.testing.assert_allclose(p3.gains.kp[:, 4], 0.0, err_msg="Experiment 3 zeroes the beta servo on any gains")
     tuned = tmp_path / "tune_out"
     tuned.mkdir()
-    with pytest.raises(rconfig.ReproduceError, match="has no tuned_gains.json, tuned_schedule.json or their _<surface> forms"):
+    with pytest.raises(
+        rconfig.ReproduceError, match="has no tuned_gains.json, tuned_schedule.json or their _<surface> forms"
+    ):
         _config(tmp_path, "--gains", str(tuned))
     control.save_gains(planar, tuned / "tuned_gains_planar.json")
     control.save_gains(planar.replace(align_kp=planar.align_kp * 0 + 0.3), tuned / "tuned_gains_convex.json")
     from_folder = _config(tmp_path, "--gains", str(tuned))
-    assert dict(from_folder.gains) == {"planar": tuned / "tuned_gains_planar.json",
-                                       "convex": tuned / "tuned_gains_convex.json"}
+    assert dict(from_folder.gains) == {
+        "planar": tuned / "tuned_gains_planar.json",
+        "convex": tuned / "tuned_gains_convex.json",
+    }
     assert float(from_folder.gains_for("exp2", "concave").align_kp) == pytest.approx(0.2), "no file: Table 1's"
     with pytest.raises(rconfig.ReproduceError, match="is a folder; a folder gives every surface"):
         _config(tmp_path, "--gains", f"planar={tuned}")
@@ -165,10 +197,18 @@ def test_report_says_whose_gains_ran():
     import types
 
     paper1, paper3 = (experiments.gains_for(e).to_dict() for e in ("exp1", "exp3"))
-    unit = lambda e, g: types.SimpleNamespace(meta={"experiment": e, "object": "blue_square",  # noqa: E731
-                                                    "perception": "oracle", "gains": g})
-    assert "Table 1's (`Gains.paper()`) for every trial" in write.gains_note([unit("exp1", paper1),
-                                                                             unit("exp3", paper3)])[0]
+    unit = lambda e, g: types.SimpleNamespace(
+        meta={
+            "experiment": e,
+            "object": "blue_square",  # noqa: E731
+            "perception": "oracle",
+            "gains": g,
+        }
+    )
+    assert (
+        "Table 1's (`Gains.paper()`) for every trial"
+        in write.gains_note([unit("exp1", paper1), unit("exp3", paper3)])[0]
+    )
     assert write.gains_note([types.SimpleNamespace(meta={"experiment": "exp1"})]) == [], "no metadata: no claim"
     tuned = {**paper1, "align_kp": 0.1}
     lines = write.gains_note([unit("exp1", paper1), unit("exp2", {"planar": tuned, "convex": paper1})])
@@ -199,9 +239,16 @@ def test_success_thresholds_on_synthetic_trials():
 
 def _columns(status, y, dist, **extra):
     n = len(status)
-    t = {"status": np.asarray(status), "y_targ_mm": np.asarray(y, float), "distance_end_mm": np.asarray(dist, float),
-         "moves": np.arange(n) + 100, "toppled": np.zeros(n, bool), "min_distance_mm": np.asarray(dist, float),
-         "mean_depth_mm": np.full(n, 2.5), "alpha_flip_frac": np.full(n, 0.25)}
+    t = {
+        "status": np.asarray(status),
+        "y_targ_mm": np.asarray(y, float),
+        "distance_end_mm": np.asarray(dist, float),
+        "moves": np.arange(n) + 100,
+        "toppled": np.zeros(n, bool),
+        "min_distance_mm": np.asarray(dist, float),
+        "mean_depth_mm": np.full(n, 2.5),
+        "alpha_flip_frac": np.full(n, 0.25),
+    }
     t.update(extra)
     return t
 
@@ -232,10 +279,21 @@ def test_trial_diagnostics_from_records():
     contact[0, :, 1] = [5, -5, 5, 0.5, 9, -9]  # alpha: flips 5 -> -5 -> 5, then below 1 deg; inactive ignored
     contact[1, :, 1] = 3.0
     y = np.arange(n * m, dtype=float).reshape(n, m)
-    d = stats.trial_diagnostics({"status": np.array([R, MM]), "T_object_w": T, "y_targ_mm": np.array([10.0, 100.0]),
-                                  "distance_mm": np.array([20.0, 55.0])},
-                                 {"active": active, "distance_mm": dist, "contact_true": contact, "y_targ_mm": y,
-                                  "contact_perceived": contact + [0.1, -0.5, 0.0]})
+    d = stats.trial_diagnostics(
+        {
+            "status": np.array([R, MM]),
+            "T_object_w": T,
+            "y_targ_mm": np.array([10.0, 100.0]),
+            "distance_mm": np.array([20.0, 55.0]),
+        },
+        {
+            "active": active,
+            "distance_mm": dist,
+            "contact_true": contact,
+            "y_targ_mm": y,
+            "contact_perceived": contact + [0.1, -0.5, 0.0],
+        },
+    )
     np.testing.assert_allclose(d["min_distance_mm"], [19, 55])
     np.testing.assert_allclose(d["mean_depth_mm"], [1.5, 0.0])
     np.testing.assert_allclose(d["out_of_contact_frac"], [0.25, 1.0])
@@ -257,32 +315,51 @@ def _synthetic_unit(plan, seed, moves=24, perception="oracle"):
     act = np.zeros((n, moves), bool)
     used = rng.integers(5, moves, n)
     for i in range(n):
-        act[i, :used[i]] = True
+        act[i, : used[i]] = True
     frac = np.linspace(0, 1, moves)[None, :, None]
     sensor = frac * np.array([0, 200, 400.0]) + rng.normal(0, 3, (n, moves, 3))
     T = np.tile(np.eye(4), (n, 1, 1))
     T[:, :3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
     T[:, 1:3, 3] = [190, 430]
-    res = {"status": status, "y_targ_mm": rng.uniform(0, 10, n), "moves": used, "T_object_w": T, "T_sensor_w": T,
-           "distance_mm": np.where(status == R, 15.0, 45.0)}
+    res = {
+        "status": status,
+        "y_targ_mm": rng.uniform(0, 10, n),
+        "moves": used,
+        "T_object_w": T,
+        "T_sensor_w": T,
+        "distance_mm": np.where(status == R, 15.0, 45.0),
+    }
     contact = rng.normal(2, 1, (n, moves, 3))
-    rec = {"active": act, "sensor_pos_w": sensor, "object_pos_w": sensor + [0, 0, 45.0],
-           "contact_perceived": contact + rng.normal(0, 0.3, contact.shape),
-           "object_heading_deg": rng.normal(0, 10, (n, moves)), "contact_true": contact,
-           "distance_mm": np.linalg.norm(sensor[..., 1:] - [200, 400.0], axis=-1),
-           "y_targ_mm": rng.uniform(0, 9, (n, moves)),
-           "sensor_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1)),
-           "object_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1))}
-    meta = {"experiment": plan.experiment, "object": plan.object, "perception": perception, "seed": 0,
-            "trials_per_cell": 1, "max_moves": moves, "quick": True, "device": "synthetic",
-            "wall_s": {"setup": 1.0, "compile": 2.0, "run": 3.0}}
+    rec = {
+        "active": act,
+        "sensor_pos_w": sensor,
+        "object_pos_w": sensor + [0, 0, 45.0],
+        "contact_perceived": contact + rng.normal(0, 0.3, contact.shape),
+        "object_heading_deg": rng.normal(0, 10, (n, moves)),
+        "contact_true": contact,
+        "distance_mm": np.linalg.norm(sensor[..., 1:] - [200, 400.0], axis=-1),
+        "y_targ_mm": rng.uniform(0, 9, (n, moves)),
+        "sensor_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1)),
+        "object_quat_w": np.tile([1.0, 0, 0, 0], (n, moves, 1)),
+    }
+    meta = {
+        "experiment": plan.experiment,
+        "object": plan.object,
+        "perception": perception,
+        "seed": 0,
+        "trials_per_cell": 1,
+        "max_moves": moves,
+        "quick": True,
+        "device": "synthetic",
+        "wall_s": {"setup": 1.0, "compile": 2.0, "run": 3.0},
+    }
     cfg = rconfig.make_config(out="unused", perception=perception)
     return rsim.finished_unit(plan, cfg, res, rec, meta)
 
 
 def _agree(csv_rows, json_rows):
     assert len(csv_rows) == len(json_rows)
-    for c, j in zip(csv_rows, json_rows):
+    for c, j in zip(csv_rows, json_rows, strict=True):
         assert c.keys() == j.keys()
         for k in c:
             if isinstance(j[k], float):
@@ -292,8 +369,14 @@ def _agree(csv_rows, json_rows):
 
 
 def test_report_from_synthetic_units(tmp_path):
-    cfg = rconfig.make_config(out=tmp_path, trials=1, exp2_objects=("blue_square", "circle"),
-                                    exp3_objects=("mug", "rubiks_cube"), exp3_trials=2, map_grid=(4, 3))
+    cfg = rconfig.make_config(
+        out=tmp_path,
+        trials=1,
+        exp2_objects=("blue_square", "circle"),
+        exp3_objects=("mug", "rubiks_cube"),
+        exp3_trials=2,
+        map_grid=(4, 3),
+    )
     raw = tmp_path / "raw"
     raw.mkdir()
     for i, plan in enumerate(rplan.plan_units(cfg)):
@@ -308,8 +391,10 @@ def test_report_from_synthetic_units(tmp_path):
     _agree(tables.read_csv(tmp_path / "aggregates.csv"), doc["aggregates"])
     _agree(tables.read_csv(tmp_path / "trials.csv"), doc["trials"])
     assert len(doc["trials"]) == 21 + 18 + 4 + 12
-    cells = {(c["experiment"], c["object"], c["surface"], c["start"], c["offset_mm"], c["angle_deg"]): c
-             for c in doc["cells"]}
+    cells = {
+        (c["experiment"], c["object"], c["surface"], c["start"], c["offset_mm"], c["angle_deg"]): c
+        for c in doc["cells"]
+    }
     assert len([k for k in cells if k[0] == "exp2"]) == 18 and len([k for k in cells if k[0] == "map"]) == 12
     exp1 = next(a for a in doc["aggregates"] if a["experiment"] == "exp1")
     assert (exp1["paper_y_targ_mean_mm"], exp1["paper_y_targ_sd_mm"]) == paper.RESULTS_MM["exp1"]
@@ -326,8 +411,9 @@ def test_report_from_synthetic_units(tmp_path):
 
 def test_figures_drawn_in_other_processes_are_the_same_files(tmp_path, monkeypatch):
     """A large run draws its figures in processes started during the trials: the same bytes as drawn here."""
-    cfg = rconfig.make_config(out=tmp_path, trials=1, exp2_objects=("circle",), exp3_objects=("mug",),
-                                    exp3_trials=1, map_grid=(2, 2))
+    cfg = rconfig.make_config(
+        out=tmp_path, trials=1, exp2_objects=("circle",), exp3_objects=("mug",), exp3_trials=1, map_grid=(2, 2)
+    )
     units = [_synthetic_unit(plan, i) for i, plan in enumerate(rplan.plan_units(cfg))]
     here = write.write_report(tmp_path / "here", units, generated="t")
     monkeypatch.setattr(rrun, "FIGURE_PROCESSES", 2)
@@ -350,12 +436,42 @@ def test_figures_drawn_in_other_processes_are_the_same_files(tmp_path, monkeypat
 def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
     """Experiment 1 at one cell (2 trials) and a 1 x 2 map: one batch of 4 on the blue square."""
     out = tmp_path / "rep"
-    argv = ["--out", str(out), "--experiment", "1", "map", "--offsets", "0", "--angles", "0", "--trials", "2",
-            "--map-grid", "2x1", "--max-moves", str(SMALL_MAX_MOVES), "--chunk", str(SMALL_BATCH),
-            "--compile-workers", "0", "--no-progress", "--archive", str(tmp_path / "rep.tar.gz")]
+    argv = [
+        "--out",
+        str(out),
+        "--experiment",
+        "1",
+        "map",
+        "--offsets",
+        "0",
+        "--angles",
+        "0",
+        "--trials",
+        "2",
+        "--map-grid",
+        "2x1",
+        "--max-moves",
+        str(SMALL_MAX_MOVES),
+        "--chunk",
+        str(SMALL_BATCH),
+        "--compile-workers",
+        "0",
+        "--no-progress",
+        "--archive",
+        str(tmp_path / "rep.tar.gz"),
+    ]
     assert rcli.main(argv) == 0
-    for f in ("report.md", "results.json", "cells.csv", "aggregates.csv", "trials.csv", "fig9_exp1_oracle.png",
-              "map_oracle.png", "raw/oracle_exp1_blue_square.npz", "raw/oracle_map_blue_square.npz"):
+    for f in (
+        "report.md",
+        "results.json",
+        "cells.csv",
+        "aggregates.csv",
+        "trials.csv",
+        "fig9_exp1_oracle.png",
+        "map_oracle.png",
+        "raw/oracle_exp1_blue_square.npz",
+        "raw/oracle_map_blue_square.npz",
+    ):
         assert (out / f).is_file(), f
     doc = json.loads((out / "results.json").read_text())
     assert [t["experiment"] for t in doc["trials"]] == ["exp1", "exp1", "map", "map"]
@@ -375,8 +491,26 @@ def test_tiny_run_writes_report_json_csv_and_figures(tmp_path):
 def test_pooled_run_matches_the_plan_and_says_so(tmp_path):
     """The same kind of tiny run through a pool of 2 slots: every trial ends, the report names the schedule."""
     out = tmp_path / "rep"
-    argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
-            "--max-moves", "5", "--pool-slots", "2", "--compile-workers", "0", "--no-progress"]
+    argv = [
+        "--out",
+        str(out),
+        "--experiment",
+        "1",
+        "--offsets",
+        "0",
+        "10",
+        "--angles",
+        "0",
+        "--trials",
+        "2",
+        "--max-moves",
+        "5",
+        "--pool-slots",
+        "2",
+        "--compile-workers",
+        "0",
+        "--no-progress",
+    ]
     assert rcli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
     assert [t["offset_mm"] for t in doc["trials"]] == [0.0, 0.0, 10.0, 10.0]
@@ -407,8 +541,26 @@ def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatc
     monkeypatch.setattr(store, "load_or_compile", stale)
     monkeypatch.setattr(store, "store_dir", lambda backends=None: tmp_path / "programs")
     out = tmp_path / "rep"
-    argv = ["--out", str(out), "--experiment", "1", "--offsets", "0", "10", "--angles", "0", "--trials", "2",
-            "--max-moves", "5", "--pool-slots", "0", "--compile-workers", "1", "--no-progress"]
+    argv = [
+        "--out",
+        str(out),
+        "--experiment",
+        "1",
+        "--offsets",
+        "0",
+        "10",
+        "--angles",
+        "0",
+        "--trials",
+        "2",
+        "--max-moves",
+        "5",
+        "--pool-slots",
+        "0",
+        "--compile-workers",
+        "1",
+        "--no-progress",
+    ]
     assert rcli.main(argv) == 0
     log = capsys.readouterr().out
     assert calls == [True, False] and log.count("the stored program was stale: compiled again and rerun") == 1
@@ -417,22 +569,35 @@ def test_a_stale_stored_program_is_compiled_again_and_rerun(tmp_path, monkeypatc
 
 
 def test_trial_columns_name_starts_and_yaws():
-    plan = rplan.UnitPlan(experiments.Batch("exp3", "mug", (
-        randomize.TrialSpec("planar", experiments.STARTS_W["start2"], experiments.TARGET_W,
-                                     Placement("yaw", 0.0, 33.0)),), ({"yaw_deg": 33.0},)))
+    plan = rplan.UnitPlan(
+        experiments.Batch(
+            "exp3",
+            "mug",
+            (
+                randomize.TrialSpec(
+                    "planar", experiments.STARTS_W["start2"], experiments.TARGET_W, Placement("yaw", 0.0, 33.0)
+                ),
+            ),
+            ({"yaw_deg": 33.0},),
+        )
+    )
     cols = rplan.trial_columns(plan, "cnn")
     assert cols["start"].tolist() == ["start2"] and cols["yaw_deg"].tolist() == [33.0]
     assert cols["angle_deg"].tolist() == [0.0] and cols["perception"].tolist() == ["cnn"]
 
 
 def test_faceted_round_shapes_are_told_apart_and_compared():
-    sides = {o: explain.round_sides(catalog.BUILTIN_OBJECTS[o])
-             for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug", "soft_toy")}
+    sides = {
+        o: explain.round_sides(catalog.BUILTIN_OBJECTS[o])
+        for o in ("circle", "blue_square", "hexagon", "mustard_bottle", "mug", "soft_toy")
+    }
     # the circle and the mug's body are smooth cylinders; the soft toy's elliptical body is a 12-gon
     assert sides == {"circle": 0, "blue_square": 0, "hexagon": 0, "mustard_bottle": 0, "mug": 0, "soft_toy": 12}
-    t = {"object": np.array(["soft_toy", "soft_toy", "blue_square", "blue_square"]),
-         "status": np.array([R, MM, R, R]),
-         "alpha_flip_frac": np.array([0.5, 0.6, 0.1, 0.0])}
+    t = {
+        "object": np.array(["soft_toy", "soft_toy", "blue_square", "blue_square"]),
+        "status": np.array([R, MM, R, R]),
+        "alpha_flip_frac": np.array([0.5, 0.6, 0.1, 0.0]),
+    }
     ((head, details),) = explain.explain_facets(t)
     assert "soft_toy (12-gon)" in head and "zig-zag in 55 % of moves, 50 % reached" in head
     assert "(blue_square): 5 %, 100 % reached" in head and "gain_sweep.py" in details[0]
@@ -445,12 +610,22 @@ def test_faceted_round_shapes_are_told_apart_and_compared():
 def test_gap_line_places_the_error_by_the_targets_offset_not_its_bearing():
     """A straight push inside the zone keeps the offset while the bearing triples: that is 'held', not 'grew'."""
     t = {"status": np.full(4, trial.REACHED), "moves": np.full(4, 100)}
-    row = {"trials": 4, "reached": 4, "y_targ_sd_mm": 1.0, "mean_depth_mm": None, "zone_entry_y_targ_mean_mm": 8.6,
-           "zone_entry_bearing_mean_deg": 9.6, "final_bearing_mean_deg": 30.6}
+    row = {
+        "trials": 4,
+        "reached": 4,
+        "y_targ_sd_mm": 1.0,
+        "mean_depth_mm": None,
+        "zone_entry_y_targ_mean_mm": 8.6,
+        "zone_entry_bearing_mean_deg": 9.6,
+        "final_bearing_mean_deg": 30.6,
+    }
 
     def line(y_final):
-        return next(s for s in explain.explain(dict(row, y_targ_mean_mm=y_final), t, 300, "x")[1]
-                    if s.startswith("Target off the sensor axis"))
+        return next(
+            s
+            for s in explain.explain(dict(row, y_targ_mean_mm=y_final), t, 300, "x")[1]
+            if s.startswith("Target off the sensor axis")
+        )
 
     assert "the offset held inside the zone" in line(8.8)
     assert "8.60 mm of it was there before the zone" in line(10.6) and "2.00 mm grew inside it" in line(10.6)

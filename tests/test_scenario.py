@@ -32,8 +32,10 @@ def test_exp1_grid_is_210_trials():
         ({"object": "teapot"}, r"object: unknown built-in 'teapot'"),
         ({"start": [0, 0, 0]}, r"start: too few items"),
         ({"target": [0, 0, 0, 0, 0, "x"]}, r"target\[5\]: expected a number"),
-        ({"target": [0, 900, 400, 0, 0, 0]},
-         r"target: work \(y, z\) = \(900, 400\) mm is off the foam surface, which spans y in \[-300, 500\]"),
+        (
+            {"target": [0, 900, 400, 0, 0, 0]},
+            r"target: work \(y, z\) = \(900, 400\) mm is off the foam surface, which spans y in \[-300, 500\]",
+        ),
         ({"start": [0, 0, -250, 0, 0, 0]}, r"start: work \(y, z\) = \(0, -250\) mm is off the foam surface"),
         ({"placement": "edge"}, r"placement: 'edge' is not one of"),
         ({"perception": "lidar"}, r"perception: 'lidar' is not one of \['oracle', 'cnn'\]"),
@@ -46,19 +48,64 @@ def test_exp1_grid_is_210_trials():
         ({"randomization": {"tip_friction_scale": 0}}, r"randomization.tip_friction_scale: must be in \(0, 10\]"),
         ({"physics": {"timestep_s": 1.0}}, r"physics.timestep_s: must be in"),
         ({"physics": {"iterations": 0}}, r"physics.iterations: must be in \[1,"),
-        ({"object": {"vertices_mm": [[0, 0], [1, 0], [0, 1]], "height_mm": 50, "mass_kg": 0.1}},
-         r"object.friction: required"),
-        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": 0.1, "friction": 0.5,
-                     "density": 3}}, r"object: unknown key\(s\) \['density'\]"),
-        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40], [40, 40]], "height_mm": 50, "mass_kg": 0.1,
-                     "friction": 0.5}}, r"object.vertices_mm: the outline crosses itself"),
-        ({"object": {"vertices_mm": [[0, 100], [59, -81], [-95, 31], [95, 31], [-59, -81]], "height_mm": 50,
-                     "mass_kg": 0.1, "friction": 0.5}}, r"object.vertices_mm: the outline crosses itself"),
-        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": -1, "friction": 0.5}},
-         r"object.mass_kg: must be a finite number > 0"),
-        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "radius_mm": 30, "height_mm": 50, "mass_kg": 0.1,
-                     "friction": 0.5}}, r"object: .*exactly one of vertices_mm .*radius_mm"),
-        ({"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm: must be a finite number > 0"),
+        (
+            {"object": {"vertices_mm": [[0, 0], [1, 0], [0, 1]], "height_mm": 50, "mass_kg": 0.1}},
+            r"object.friction: required",
+        ),
+        (
+            {
+                "object": {
+                    "vertices_mm": [[0, 0], [40, 0], [0, 40]],
+                    "height_mm": 50,
+                    "mass_kg": 0.1,
+                    "friction": 0.5,
+                    "density": 3,
+                }
+            },
+            r"object: unknown key\(s\) \['density'\]",
+        ),
+        (
+            {
+                "object": {
+                    "vertices_mm": [[0, 0], [40, 0], [0, 40], [40, 40]],
+                    "height_mm": 50,
+                    "mass_kg": 0.1,
+                    "friction": 0.5,
+                }
+            },
+            r"object.vertices_mm: the outline crosses itself",
+        ),
+        (
+            {
+                "object": {
+                    "vertices_mm": [[0, 100], [59, -81], [-95, 31], [95, 31], [-59, -81]],
+                    "height_mm": 50,
+                    "mass_kg": 0.1,
+                    "friction": 0.5,
+                }
+            },
+            r"object.vertices_mm: the outline crosses itself",
+        ),
+        (
+            {"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": -1, "friction": 0.5}},
+            r"object.mass_kg: must be a finite number > 0",
+        ),
+        (
+            {
+                "object": {
+                    "vertices_mm": [[0, 0], [40, 0], [0, 40]],
+                    "radius_mm": 30,
+                    "height_mm": 50,
+                    "mass_kg": 0.1,
+                    "friction": 0.5,
+                }
+            },
+            r"object: .*exactly one of vertices_mm .*radius_mm",
+        ),
+        (
+            {"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}},
+            r"object.radius_mm: must be a finite number > 0",
+        ),
         ({"object": "circle", "physics": {"support": "mesh"}}, r"physics.support: 'mesh' cannot carry 'circle'"),
         ({"object": {"radius_mm": "big", "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm"),
     ],
@@ -96,7 +143,16 @@ def test_custom_cylinder_object():
 
 
 def test_custom_prism_object():
-    sc = parse_scenario({"object": {"name": "wedge", "vertices_mm": [[-30, -20], [30, -20], [0, 40]], "height_mm": 50,
-                                    "mass_kg": 0.15, "friction": 0.5}})
+    sc = parse_scenario(
+        {
+            "object": {
+                "name": "wedge",
+                "vertices_mm": [[-30, -20], [30, -20], [0, 40]],
+                "height_mm": 50,
+                "mass_kg": 0.15,
+                "friction": 0.5,
+            }
+        }
+    )
     assert sc.object.name == "wedge"
     assert len(sc.object.parts) == 1

@@ -54,8 +54,16 @@ N_REST, N_PUSH, PUSH_SPEED_MM_S, RETRACT_MM = 40, 40, 75.0, 2.0
 
 def test_builtin_object_names():
     assert set(BUILTIN_OBJECTS) == {
-        "blue_square", "red_square", "yellow_triangle", "circle", "hexagon",
-        "mustard_bottle", "spray_bottle", "mug", "soft_toy", "rubiks_cube",
+        "blue_square",
+        "red_square",
+        "yellow_triangle",
+        "circle",
+        "hexagon",
+        "mustard_bottle",
+        "spray_bottle",
+        "mug",
+        "soft_toy",
+        "rubiks_cube",
     }
     assert isinstance(BUILTIN_OBJECTS["circle"].parts[0], objects.Cylinder)
     assert len(BUILTIN_OBJECTS["mug"].parts) == 2
@@ -169,11 +177,12 @@ def test_mass_properties_match_mujoco(name):
     mp = footprint.object_mass_properties(spec)
     rho = spec.mass_kg / sum(p.volume_mm3 for p in spec.parts) * 1e9  # kg/m^3
     meshes = "".join(
-        f'<mesh name="p{i}" vertex="{builder.fmt_numbers(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
+        f'<mesh name="p{i}" vertex="{builder.fmt_numbers(builder.prism_mesh_vertices_m(p))}"/>'
+        for i, p in enumerate(spec.parts)
         if isinstance(p, objects.Prism)
     )
     geoms = "".join(f'<geom {builder.part_geom_attrs(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
-    xml = f'<mujoco><asset>{meshes}</asset><worldbody><body><freejoint/>{geoms}</body></worldbody></mujoco>'
+    xml = f"<mujoco><asset>{meshes}</asset><worldbody><body><freejoint/>{geoms}</body></worldbody></mujoco>"
     m = mujoco.MjModel.from_xml_string(xml)
     assert m.body_mass[1] == pytest.approx(spec.mass_kg, rel=1e-6)
     assert np.allclose(m.body_ipos[1] * 1000, mp.com_mm, atol=1e-4)
@@ -200,7 +209,7 @@ def test_surface_heights():
         h_np = surfaces.height_mm(kind, 10.0, z)
         h_j = np.asarray(surfaces.height_mm_jnp(kind, 10.0, jnp.asarray(z, jnp.float32)))
         assert np.allclose(h_np, h_j, atol=1e-3)
-        g = jax.grad(lambda zz: surfaces.height_mm_jnp(kind, 0.0, zz))(jnp.float32(123.0))
+        g = jax.grad(lambda zz, kind=kind: surfaces.height_mm_jnp(kind, 0.0, zz))(jnp.float32(123.0))
         assert np.isfinite(g)
         assert surfaces.max_hfield_chord_error_mm(kind) < HFIELD_HEIGHT_TOL_MM
 
@@ -215,7 +224,8 @@ def test_slope_deg_matches_the_arc_and_its_height():
             assert float(surfaces.slope_deg(spec, c + d)) == pytest.approx(want, abs=1e-9)
             h = surfaces.height_mm(spec, 0.0, np.array([c + d - 0.01, c + d + 0.01]))
             assert float(surfaces.slope_deg(spec, c + d)) == pytest.approx(
-                np.degrees(np.arctan((h[1] - h[0]) / 0.02)), abs=1e-3)
+                np.degrees(np.arctan((h[1] - h[0]) / 0.02)), abs=1e-3
+            )
         assert float(surfaces.slope_deg(spec, c + 400.0)) == 0.0  # beyond the sheet: flat
     assert np.all(surfaces.slope_deg("planar", [0.0, 400.0]) == 0.0)
 
@@ -266,7 +276,7 @@ def test_every_scene_builds_and_puts():
             assert len(idx.object_surface_pair_ids) == Physics().support_points
             assert m.body_mass[idx.object_body_id] == pytest.approx(spec.mass_kg)
             assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
-            for p, g in zip(idx.tip_object_pair_ids, idx.object_geom_ids):
+            for p, g in zip(idx.tip_object_pair_ids, idx.object_geom_ids, strict=True):
                 assert {m.pair_geom1[p], m.pair_geom2[p]} == {idx.tip_geom_id, g}
                 assert m.pair_friction[p, 0] == pytest.approx(spec.tip_friction)
             for p in idx.object_surface_pair_ids:

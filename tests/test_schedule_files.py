@@ -79,10 +79,17 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
 def test_report_names_a_schedules_changes():
     import types
 
-    
-    unit = types.SimpleNamespace(meta={"experiment": "exp2", "object": "circle", "perception": "oracle",
-                                       "gains": {"concave": late_alignment(0.47).to_dict(),
-                                                 "planar": schedule.ScheduledGains.constant(PAPER).to_dict()}})
+    unit = types.SimpleNamespace(
+        meta={
+            "experiment": "exp2",
+            "object": "circle",
+            "perception": "oracle",
+            "gains": {
+                "concave": late_alignment(0.47).to_dict(),
+                "planar": schedule.ScheduledGains.constant(PAPER).to_dict(),
+            },
+        }
+    )
     lines = write.gains_note([unit])
     assert len(lines) == 3, lines  # the header, the concave line, the blank line: the constant schedule is Table 1's
     assert "circle, concave: schedule (blend at 130 mm, width 15 mm); near.align_kp=0.47 (Table 1: 0.2)" in lines[1]
@@ -121,11 +128,31 @@ def test_cli_run_with_a_schedule_file(tmp_path):
     out = {}
     for name, gains in (("schedule", "s.json"), ("plain", "g.json"), ("paper", "paper")):
         # the shared small trial (conftest): the plain program is the one tests/test_trial.py compiles
-        sc = {"name": name, "object": "blue_square", "seed": 2, "trials": 1, "max_moves": SMALL_MAX_MOVES,
-              "target": [0, 0, 200, 0, 0, 0], "contact_offset_mm": [-20, -5, 5, 20][:SMALL_BATCH], "gains": gains}
+        sc = {
+            "name": name,
+            "object": "blue_square",
+            "seed": 2,
+            "trials": 1,
+            "max_moves": SMALL_MAX_MOVES,
+            "target": [0, 0, 200, 0, 0, 0],
+            "contact_offset_mm": [-20, -5, 5, 20][:SMALL_BATCH],
+            "gains": gains,
+        }
         (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(sc))
-        assert cli.main(["run", str(tmp_path / f"{name}.yaml"), "--out", str(tmp_path / name), "--no-progress",
-                         "--chunk", str(SMALL_BATCH)]) == 0
+        assert (
+            cli.main(
+                [
+                    "run",
+                    str(tmp_path / f"{name}.yaml"),
+                    "--out",
+                    str(tmp_path / name),
+                    "--no-progress",
+                    "--chunk",
+                    str(SMALL_BATCH),
+                ]
+            )
+            == 0
+        )
         out[name] = np.load(tmp_path / name / "trajectories.npz")["move_sensor_pos_w"]
     np.testing.assert_allclose(out["schedule"], out["plain"], rtol=STEP_RTOL, atol=STEP_ATOL_MM)
     assert np.abs(out["plain"] - out["paper"]).max() > 0.1, "the alignment gains must move the sensor"

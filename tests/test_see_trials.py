@@ -40,8 +40,9 @@ SMALL = video.VideoOptions(width=160, frames_per_move=1, fps=10, hold_s=0.0)
 #: The test's own subprocesses (ffmpeg, Chromium, the CLI) fork and at once exec; JAX's warning is for forks
 #: that go on running Python.
 pytestmark = pytest.mark.filterwarnings("ignore:os.fork")
-CHROMIUM = next((shutil.which(b) for b in ("chromium-headless-shell", "chromium", "chromium-browser")
-                 if shutil.which(b)), None)
+CHROMIUM = next(
+    (shutil.which(b) for b in ("chromium-headless-shell", "chromium", "chromium-browser") if shutil.which(b)), None
+)
 
 
 @pytest.fixture(scope="module")
@@ -49,12 +50,37 @@ def folders(tmp_path_factory):
     """A run folder and a reproduce folder, each of real 10-move trials (one compiled batch of 2 serves both)."""
     base = tmp_path_factory.mktemp("see")
     path = base / "tiny.yaml"
-    path.write_text(yaml.safe_dump({"name": "tiny", "object": "blue_square", "contact_offset_mm": [0, 10],
-                                    "trials": 2, "max_moves": MOVES}))
+    path.write_text(
+        yaml.safe_dump(
+            {"name": "tiny", "object": "blue_square", "contact_offset_mm": [0, 10], "trials": 2, "max_moves": MOVES}
+        )
+    )
     run_job.run_scenario(load_scenario(path), base / "run", RunOptions(chunk=2, progress=False))
     rep = base / "rep"
-    assert reproduce.main(["--out", str(rep), "--experiment", "1", "--offsets", "0", "--angles", "0", "--trials", "2",
-                           "--max-moves", str(MOVES), "--chunk", "2", "--compile-workers", "0", "--no-progress"]) == 0
+    assert (
+        reproduce.main(
+            [
+                "--out",
+                str(rep),
+                "--experiment",
+                "1",
+                "--offsets",
+                "0",
+                "--angles",
+                "0",
+                "--trials",
+                "2",
+                "--max-moves",
+                str(MOVES),
+                "--chunk",
+                "2",
+                "--compile-workers",
+                "0",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     return base / "run", rep
 
 
@@ -89,8 +115,9 @@ def test_bearing_agrees_with_the_controllers_offset(folders):
     """|sin(bearing)| x distance is the controller's y_targ, each move (both from the recorded sensor pose)."""
     rt = trial_record.load_folder(folders[0])[0].trial(1)
     b = video.bearing_deg(rt.moves, rt.target_w)
-    np.testing.assert_allclose(np.abs(np.sin(np.deg2rad(b))) * rt.moves["distance_mm"], rt.moves["y_targ_mm"],
-                               rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(
+        np.abs(np.sin(np.deg2rad(b))) * rt.moves["distance_mm"], rt.moves["y_targ_mm"], rtol=1e-4, atol=1e-3
+    )
 
 
 def test_slerp_matches_scipy():
@@ -98,16 +125,16 @@ def test_slerp_matches_scipy():
     ref = Slerp([0, 1], q)
     for s in (0.0, 0.3, 0.5, 1.0):
         w = scene_render.slerp(q[0].as_quat(scalar_first=True), q[1].as_quat(scalar_first=True), s)
-        np.testing.assert_allclose(Rotation.from_quat(w, scalar_first=True).as_matrix(), ref(s).as_matrix(),
-                                   atol=1e-12)
+        np.testing.assert_allclose(Rotation.from_quat(w, scalar_first=True).as_matrix(), ref(s).as_matrix(), atol=1e-12)
 
 
 def test_worst_and_median_against_a_sort():
     rng = np.random.default_rng(3)
     status = rng.choice([trial.REACHED, trial.MAX_MOVES, trial.LOST_CONTACT], 40, p=[0.7, 0.2, 0.1])
     y, d = rng.uniform(0, 5, 40), rng.uniform(5, 300, 40)
-    ref = sorted(range(40), key=lambda i: (status[i] == trial.REACHED, -(y[i] if status[i] == trial.REACHED
-                                                                         else d[i]), i))
+    ref = sorted(
+        range(40), key=lambda i: (status[i] == trial.REACHED, -(y[i] if status[i] == trial.REACHED else d[i]), i)
+    )
     assert trial_record.worst_order(status, y, d).tolist() == ref
     reached = sorted(np.flatnonzero(status == trial.REACHED), key=lambda i: (y[i], i))
     assert trial_record.median_index(status, y, d) == reached[(len(reached) - 1) // 2]
@@ -136,8 +163,22 @@ def _env(**extra):
 def test_video_command_renders_a_10_move_trial(folders):
     """`mjx-push video` in a fresh process, GL chosen by itself (OSMesa on a CPU machine): MP4 and GIF."""
     run = folders[0]
-    argv = [sys.executable, "-m", "mjx_push.cli", "video", str(run), "--trial", "1", "--width", "160",
-            "--frames-per-move", "1", "--fps", "10", "--gif"]
+    argv = [
+        sys.executable,
+        "-m",
+        "mjx_push.cli",
+        "video",
+        str(run),
+        "--trial",
+        "1",
+        "--width",
+        "160",
+        "--frames-per-move",
+        "1",
+        "--fps",
+        "10",
+        "--gif",
+    ]
     r = subprocess.run(argv, env=_env(), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     out = run / trial_record.VIDEO_DIR
@@ -155,8 +196,9 @@ def test_video_command_renders_a_10_move_trial(folders):
 def test_no_gl_names_the_package_and_leaves_nothing(folders, tmp_path):
     out = tmp_path / "v"
     argv = [sys.executable, "-m", "mjx_push.cli", "video", str(folders[0]), "--trial", "0", "--out", str(out)]
-    r = subprocess.run(argv, env=_env(MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="egl"), capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run(
+        argv, env=_env(MUJOCO_GL="osmesa", PYOPENGL_PLATFORM="egl"), capture_output=True, text=True, timeout=600
+    )
     assert r.returncode == 2
     err = [line for line in r.stderr.splitlines() if line.startswith("mjx-push video: error:")]
     assert len(err) == 1 and "apt-get install -y libosmesa6" in err[0] and "MUJOCO_GL=osmesa" in err[0]
@@ -174,12 +216,15 @@ def test_a_failed_encode_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--trial", "4"], "--trial 4: out of range; tiny has trials 0 to 3"),
-    (["--worst", "0"], "--worst 0: must be >= 1"),
-    (["--trial", "0", "--unit", "oracle_exp1_x"], "--unit oracle_exp1_x: not in"),
-    (["--trial", "0", "--width", "150"], "--width: must be a multiple of 16"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--trial", "4"], "--trial 4: out of range; tiny has trials 0 to 3"),
+        (["--worst", "0"], "--worst 0: must be >= 1"),
+        (["--trial", "0", "--unit", "oracle_exp1_x"], "--unit oracle_exp1_x: not in"),
+        (["--trial", "0", "--width", "150"], "--width: must be a multiple of 16"),
+    ],
+)
 def test_video_errors_are_one_line(folders, capsys, args, message):
     assert cli.main(["video", str(folders[0]), *args]) == 2
     err = capsys.readouterr().err.strip()
@@ -199,8 +244,10 @@ def test_reproduce_videos_are_the_median_and_the_worst(folders):
     status = np.array([trial.STATUS_NAMES.index(r["status"]) for r in t])
     y = np.array([np.nan if r["y_targ_mm"] is None else r["y_targ_mm"] for r in t])
     d = np.array([r["distance_end_mm"] for r in t])
-    want = {trial_record.video_stem("oracle_exp1_blue_square_", i) + ".mp4"
-            for i in (trial_record.median_index(status, y, d), trial_record.worst_order(status, y, d)[0])}
+    want = {
+        trial_record.video_stem("oracle_exp1_blue_square_", i) + ".mp4"
+        for i in (trial_record.median_index(status, y, d), trial_record.worst_order(status, y, d)[0])
+    }
     written = video.reproduce_videos(rep, SMALL)
     assert {p.name for p in written} == want
     assert {p.name for p in (rep / trial_record.VIDEO_DIR).iterdir()} == want
@@ -244,8 +291,12 @@ def _browse(page: Path, fragment: str = "", screenshot: Path | None = None) -> _
     url = page.resolve().as_uri() + fragment
     flags = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--virtual-time-budget=5000"]
     if screenshot is not None:
-        r = subprocess.run(flags + ["--window-size=1280,1600", f"--screenshot={screenshot}", url], capture_output=True,
-                           text=True, timeout=120)
+        r = subprocess.run(
+            flags + ["--window-size=1280,1600", f"--screenshot={screenshot}", url],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert screenshot.is_file(), r.stderr[-2000:]
     r = subprocess.run(flags + ["--dump-dom", url], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "<table" in r.stdout, r.stderr[-2000:]
@@ -291,8 +342,9 @@ def test_reproduce_page_in_chromium(folders, tmp_path):
     rep = folders[1]
     doc = json.loads((rep / "results.json").read_text())
     video.reproduce_videos(rep, SMALL)
-    page = report_html.write_reproduce_html(rep, doc["cells"], doc["aggregates"], doc["trials"], doc["figures"],
-                                            doc["generated"], doc["command"])
+    page = report_html.write_reproduce_html(
+        rep, doc["cells"], doc["aggregates"], doc["trials"], doc["figures"], doc["generated"], doc["command"]
+    )
     dom = _browse(page, "#sort=status", tmp_path / "reproduce_report.png")
     _check_page(page, dom, len(doc["trials"]))
     summary = dom.tables[0]["rows"]

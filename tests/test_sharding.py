@@ -115,9 +115,13 @@ _TWO_DEVICES = textwrap.dedent(
 
 
 def test_sharded_trials_identical_to_one_device():
-    env = dict(os.environ, JAX_PLATFORMS="cpu",
-               XLA_FLAGS="--xla_force_host_platform_device_count=2 --xla_cpu_multi_thread_eigen=false",
-               MJX_PUSH_CACHE_DIR="off")
-    r = subprocess.run([sys.executable, "-c", _TWO_DEVICES], cwd=ROOT, env=env, capture_output=True, text=True,
-                       timeout=900)
+    env = dict(
+        os.environ,
+        JAX_PLATFORMS="cpu",
+        XLA_FLAGS="--xla_force_host_platform_device_count=2 --xla_cpu_multi_thread_eigen=false",
+        MJX_PUSH_CACHE_DIR="off",
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", _TWO_DEVICES], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900
+    )
     assert r.returncode == 0 and "SHARDED_OK" in r.stdout, r.stdout[-2000:] + r.stderr[-4000:]

@@ -30,8 +30,10 @@ def object_pose_w(y, z, heading_deg):
 
 
 def test_rotational_symmetry_from_the_top_view():
-    got = {n: target_pose.rotational_symmetry(catalog.BUILTIN_OBJECTS[n])
-           for n in ("blue_square", "yellow_triangle", "hexagon", "mug")}
+    got = {
+        n: target_pose.rotational_symmetry(catalog.BUILTIN_OBJECTS[n])
+        for n in ("blue_square", "yellow_triangle", "hexagon", "mug")
+    }
     assert got == {"blue_square": 4, "yellow_triangle": 3, "hexagon": 6, "mug": 1}  # the mug's handle breaks it
     assert target_pose.rotational_symmetry(api.load("push_t_cell").object) == 1
 
@@ -49,12 +51,14 @@ def test_trial_metrics_against_hand_built_poses():
     square = catalog.BUILTIN_OBJECTS["blue_square"]  # 80 x 80 mm, 4-fold
     goal = np.array([100.0, 300.0, 30.0])
     h = math.radians(30.0)
-    poses = np.stack([
-        object_pose_w(100, 300, 30),  # on the goal
-        object_pose_w(100 + 20 * math.cos(h), 300 + 20 * math.sin(h), 120),  # 20 mm along a side, turned 90 deg
-        object_pose_w(100, 300, 41),  # turned 11 deg
-        np.full((4, 4), np.nan),  # diverged
-    ])
+    poses = np.stack(
+        [
+            object_pose_w(100, 300, 30),  # on the goal
+            object_pose_w(100 + 20 * math.cos(h), 300 + 20 * math.sin(h), 120),  # 20 mm along a side, turned 90 deg
+            object_pose_w(100, 300, 41),  # turned 11 deg
+            np.full((4, 4), np.nan),  # diverged
+        ]
+    )
     rows = target_pose.trial_metrics(square, poses, goal, 4)
     assert rows[3] == {"yaw_error_deg": None, "object_goal_mm": None, "coverage": None}
     assert [r["yaw_error_deg"] for r in rows[:3]] == pytest.approx([0.0, 0.0, 11.0], abs=1e-4)
@@ -67,10 +71,12 @@ def test_trial_metrics_against_hand_built_poses():
 
 
 def test_summary_rates_over_all_trials_means_over_reached():
-    rows = [{"yaw_error_deg": -3.0, "object_goal_mm": 4.0, "coverage": 0.97},
-            {"yaw_error_deg": 5.0, "object_goal_mm": 8.0, "coverage": 0.92},
-            {"yaw_error_deg": 40.0, "object_goal_mm": 90.0, "coverage": 0.96},
-            {"yaw_error_deg": None, "object_goal_mm": None, "coverage": None}]
+    rows = [
+        {"yaw_error_deg": -3.0, "object_goal_mm": 4.0, "coverage": 0.97},
+        {"yaw_error_deg": 5.0, "object_goal_mm": 8.0, "coverage": 0.92},
+        {"yaw_error_deg": 40.0, "object_goal_mm": 90.0, "coverage": 0.96},
+        {"yaw_error_deg": None, "object_goal_mm": None, "coverage": None},
+    ]
     status = [trial.REACHED, trial.REACHED, trial.MAX_MOVES, trial.DIVERGED]
     s = target_pose.summarize(rows, status, np.array([1.0, 2.0, 3.0]), 1)
     assert s["success_rate"] == {"diffusion_policy_95": 0.5, "maniskill3_90": 0.75}  # 0.97, 0.96; and 0.92

@@ -166,10 +166,19 @@ def test_cli_run_pushes_a_scenario_only_prism(tmp_path):
     from mjx_push import cli
 
     sc = {
-        "name": "wedge", "seed": 4, "trials": 1, "max_moves": SMALL_MAX_MOVES,
-        "object": {"name": "wedge", "vertices_mm": [[-35, -30], [35, -30], [35, 10], [0, 35], [-35, 10]],
-                   "height_mm": 50, "mass_kg": 0.15, "friction": 0.5},
-        "target": [0, 0, 200, 0, 0, 0], "contact_offset_mm": [-10, 0, 10, 5],
+        "name": "wedge",
+        "seed": 4,
+        "trials": 1,
+        "max_moves": SMALL_MAX_MOVES,
+        "object": {
+            "name": "wedge",
+            "vertices_mm": [[-35, -30], [35, -30], [35, 10], [0, 35], [-35, 10]],
+            "height_mm": 50,
+            "mass_kg": 0.15,
+            "friction": 0.5,
+        },
+        "target": [0, 0, 200, 0, 0, 0],
+        "contact_offset_mm": [-10, 0, 10, 5],
     }
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(sc))
     assert cli.main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "out"), "--no-progress"]) == 0

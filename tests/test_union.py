@@ -109,13 +109,14 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
                 np.testing.assert_allclose(rows["mesh_face"][k][:f, :p], face, rtol=0, atol=1e-7)
                 np.testing.assert_allclose(rows["mesh_face_normal"][k][:f], normal, rtol=0, atol=1e-7)
                 # the padding repeats real points and faces
-                assert (rows["mesh_face"][k][:f, p:] == rows["mesh_face"][k][:f, p - 1:p]).all()
+                assert (rows["mesh_face"][k][:f, p:] == rows["mesh_face"][k][:f, p - 1 : p]).all()
                 assert (rows["mesh_face"][k][f:] == rows["mesh_face"][k][f - 1]).all()
         for i in range(len(own.geom_pos)):
             gname = mujoco.mj_id2name(own, mujoco.mjtObj.mjOBJ_GEOM, i)
             if gname and gname.startswith("foot"):
-                np.testing.assert_array_equal(rows["geom_pos"][mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, gname)],
-                                              own.geom_pos[i])
+                np.testing.assert_array_equal(
+                    rows["geom_pos"][mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, gname)], own.geom_pos[i]
+                )
     assert seen_parked == {0, 1, 2}  # every slot is left empty by some object
     assert all_union.max_parts == max(len(o.parts) for o in catalog.BUILTIN_OBJECTS.values())
 
@@ -136,16 +137,17 @@ def test_mjx_step_in_the_union_equals_the_own_scene():
         d = mujoco.MjData(own)
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
-        assert idx.tip_geom_id in {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}  # pushing
+        assert idx.tip_geom_id in {int(g) for c in d.contact[: d.ncon] for g in (c.geom1, c.geom2)}  # pushing
         mu = trial.with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
         friction = _copy_frictions(own, scene.mj_model, np.asarray(mu.pair_friction).copy())
         mu = mu.replace(pair_friction=friction.astype(np.float32))
         mo = mjx.put_model(own)
 
-        def state(m):
+        def state(m, d=d):
             f32 = lambda x: np.asarray(x, np.float32)  # noqa: E731
-            return mjx.make_data(m).replace(qpos=f32(d.qpos), qvel=f32(d.qvel), mocap_pos=f32(d.mocap_pos),
-                                            mocap_quat=f32(d.mocap_quat))
+            return mjx.make_data(m).replace(
+                qpos=f32(d.qpos), qvel=f32(d.qvel), mocap_pos=f32(d.mocap_pos), mocap_quat=f32(d.mocap_quat)
+            )
 
         a, b = step(mo, state(mo)), step(mu, state(mu))
         assert float(np.abs(np.asarray(a.qvel)).max()) > 1e-3  # a state that moves
@@ -190,8 +192,13 @@ def test_with_variant_names_the_union_objects():
 def test_for_timestep_keeps_each_phase_duration():
     cfg = trial.TrialConfig()
     c10 = trial.for_timestep(cfg, 0.010)
-    assert (c10.move_substeps, c10.tap_substeps, c10.settle_substeps, c10.back_substeps,
-            c10.initial_settle_substeps) == (4, 15, 3, 4, 20)
+    assert (
+        c10.move_substeps,
+        c10.tap_substeps,
+        c10.settle_substeps,
+        c10.back_substeps,
+        c10.initial_settle_substeps,
+    ) == (4, 15, 3, 4, 20)
     assert trial.for_timestep(cfg, trial.BASE_TIMESTEP_S) == cfg
 
 
@@ -199,13 +206,32 @@ def test_one_program_run_saves_each_object_and_says_so(tmp_path):
     """Experiment 2 (blue square, planar) and 3 (mug, mustard bottle: every slot) in one compiled union program
     through a pool of 2 slots."""
     out = tmp_path / "rep"
-    argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_OBJECTS, "--surfaces", "planar",
-            "--trials", "1", "--max-moves", "3", "--pool-slots", "2", "--one-program", "--compile-workers", "0",
-            "--no-progress"]
+    argv = [
+        "--out",
+        str(out),
+        "--experiment",
+        "2",
+        "3",
+        "--objects",
+        *UNION_OBJECTS,
+        "--surfaces",
+        "planar",
+        "--trials",
+        "1",
+        "--max-moves",
+        "3",
+        "--pool-slots",
+        "2",
+        "--one-program",
+        "--compile-workers",
+        "0",
+        "--no-progress",
+    ]
     assert rcli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
-    assert [(t["experiment"], t["object"]) for t in doc["trials"]] == ([("exp2", "blue_square")] * 3
-                                                                         + [("exp3", "mustard_bottle"), ("exp3", "mug")])
+    assert [(t["experiment"], t["object"]) for t in doc["trials"]] == (
+        [("exp2", "blue_square")] * 3 + [("exp3", "mustard_bottle"), ("exp3", "mug")]
+    )
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 3 for t in doc["trials"])
     for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1), ("oracle_exp3_mustard_bottle", 1)):
         unit = units.load_unit(out / "raw" / f"{key}.npz")

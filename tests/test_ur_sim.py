@@ -34,7 +34,7 @@ ENVELOPE = f"--envelope=-0.9,-0.9,-0.05,0.9,0.9,{Z_MAX}"
 
 
 def max_error(a, b) -> float:
-    return max(abs(x - y) for x, y in zip(a, b))
+    return max(abs(x - y) for x, y in zip(a, b, strict=True))
 
 
 def position_error(a, b) -> float:
@@ -244,7 +244,9 @@ def test_io_interface_sets_outputs_without_starting_sync(receive, control):
     try:
         assert io.setStandardDigitalOut(2, True)
         assert io.setSpeedSlider(0.5)
-        assert wait_until(lambda: receive.getActualDigitalOutputBits() & 0b100 and receive.getTargetSpeedFraction() == 0.5)
+        assert wait_until(
+            lambda: receive.getActualDigitalOutputBits() & 0b100 and receive.getTargetSpeedFraction() == 0.5
+        )
         assert io.setStandardDigitalOut(2, False)
         assert io.setSpeedSlider(1.0)
         assert wait_until(lambda: receive.getActualDigitalOutputBits() == 0 and receive.getTargetSpeedFraction() == 1.0)

@@ -39,8 +39,12 @@ DEPLOY_TIMEOUT_S = 600
 
 def run_deploy(argv):
     """``mjx-push deploy ARGV`` in a child process: (exit code, stderr)."""
-    p = subprocess.run([sys.executable, "-m", "mjx_push.cli", "deploy", *argv], capture_output=True, text=True,
-                       timeout=DEPLOY_TIMEOUT_S)
+    p = subprocess.run(
+        [sys.executable, "-m", "mjx_push.cli", "deploy", *argv],
+        capture_output=True,
+        text=True,
+        timeout=DEPLOY_TIMEOUT_S,
+    )
     return p.returncode, p.stderr
 
 
@@ -68,8 +72,20 @@ def test_tactip_frame_server(twin_server):
 
 def test_deploy_over_ur_rtde_pushes_toward_the_target_and_replays(twin_server, tmp_path, capsys):
     log = tmp_path / "run"
-    argv = ["--robot", HOST, "--camera", "sim", "--config", CONFIG, "--max-moves", "6", "--log", str(log), "--quiet",
-            *LENIENT]
+    argv = [
+        "--robot",
+        HOST,
+        "--camera",
+        "sim",
+        "--config",
+        CONFIG,
+        "--max-moves",
+        "6",
+        "--log",
+        str(log),
+        "--quiet",
+        *LENIENT,
+    ]
     code, err = run_deploy(argv)
     assert code == 1 and "stopped after 6 moves" in err, err
     run = read_run(log)
@@ -87,8 +103,23 @@ def test_protective_stop_surfaces_as_the_deploy_safety_stop(twin_server, tmp_pat
     # A start pose 9.5 mm below start 1: the safety layer allows it (in the workspace box), but the tip
     # dips into the foam on the way down and the twin's controller raises a protective stop.
     log = tmp_path / "run"
-    argv = ["--robot", HOST, "--camera", "sim", "--config", CONFIG, "--perception", "oracle",
-            "--start=-9.5,0,0,0,0,0", "--max-moves", "3", "--log", str(log), "--quiet", *LENIENT]
+    argv = [
+        "--robot",
+        HOST,
+        "--camera",
+        "sim",
+        "--config",
+        CONFIG,
+        "--perception",
+        "oracle",
+        "--start=-9.5,0,0,0,0,0",
+        "--max-moves",
+        "3",
+        "--log",
+        str(log),
+        "--quiet",
+        *LENIENT,
+    ]
     code, err = run_deploy(argv)
     assert code == 6, err
     assert "SAFETY STOP: protective stop" in err

@@ -40,7 +40,8 @@ BURST_DEADLINE_S = 0.5
 BAD_SCRIPTS = {
     "overflowing integer": b"def bad_int():\n  write_output_integer_register(0, 1e309)\nend\n",
     "30,000-term expression": b"def bad_sum():\n  write_output_integer_register(0, "
-    + b"+".join([b"1"] * 30_000) + b")\nend\n",
+    + b"+".join([b"1"] * 30_000)
+    + b")\nend\n",
     "deep expression": b"def bad_deep():\n  write_output_float_register(1, " + b"-" * 3000 + b"1)\nend\n",
     "boolean register 4e9": b"def bad_bool():\n  write_output_boolean_register(4000000000, True)\nend\n",
     "negative register": b"def bad_index():\n  write_output_integer_register(-1, 3)\nend\n",
@@ -102,8 +103,12 @@ def move_and_check(server, dash: Dashboard) -> None:
     """A fresh program runs to its end and its movel lands exactly: ur_sim still serves."""
     target = list(server.arm.tcp_pose())
     target[0] += 0.01 if target[0] < 0.3 else -0.01
-    send_script(("def recover():\n  movel(p[%s], a=1.2, v=0.25)\nend\n" % ",".join(repr(v) for v in target)).encode())
-    assert wait_until(lambda: max(abs(a - b) for a, b in zip(server.arm.tcp_pose(), target)) < 1e-9, timeout=3.0)
+    send_script(
+        ("def recover():\n  movel(p[{}], a=1.2, v=0.25)\nend\n".format(",".join(repr(v) for v in target))).encode()
+    )
+    assert wait_until(
+        lambda: max(abs(a - b) for a, b in zip(server.arm.tcp_pose(), target, strict=True)) < 1e-9, timeout=3.0
+    )
     assert wait_until(lambda: dash.ask("programState") == "STOPPED recover")
 
 
@@ -117,7 +122,7 @@ def test_a_bad_script_ends_with_a_runtime_error_and_ur_sim_keeps_serving(server,
         assert wait_until(lambda: _latest_state(rtde) == (RUNTIME_PLAYING, 1 | PROGRAM_RUNNING_BIT))
         errors = ctrl.runtime_errors
         send_script(BAD_SCRIPTS[name])
-        assert wait_until(lambda: ctrl.runtime_errors == errors + 1)
+        assert wait_until(lambda errors=errors: ctrl.runtime_errors == errors + 1)
         program = BAD_SCRIPTS[name].split(b"(")[0][4:].decode()
         assert dash.ask("programState") == f"STOPPED {program}"
         assert dash.ask("running") == "Program running: false"
@@ -146,21 +151,26 @@ def test_runtime_error_messages_name_the_fault(server, dash):
     for name, message in expected.items():
         errors = server.controller.runtime_errors
         send_script(BAD_SCRIPTS[name])
-        assert wait_until(lambda: server.controller.runtime_errors == errors + 1)
+        assert wait_until(lambda errors=errors: server.controller.runtime_errors == errors + 1)
         assert message in dash.ask("get last runtime error"), name
 
 
 def test_register_ranges_are_the_e_series_ones(server, dash):
     ctrl = server.controller
-    send_script(b"def edges():\n  write_output_integer_register(47, -2147483648)\n"
-                b"  write_output_float_register(47, 2.5)\n  write_output_boolean_register(127, True)\nend\n")
+    send_script(
+        b"def edges():\n  write_output_integer_register(47, -2147483648)\n"
+        b"  write_output_float_register(47, 2.5)\n  write_output_boolean_register(127, True)\nend\n"
+    )
     assert wait_until(lambda: ctrl.output_bits == 1 << 127)
     assert ctrl.output_int[47] == -(2**31) and ctrl.output_double[47] == 2.5
-    for script in (b"write_output_integer_register(48, 1)\n", b"write_output_float_register(48, 1.0)\n",
-                   b"write_output_boolean_register(128, True)\n"):
+    for script in (
+        b"write_output_integer_register(48, 1)\n",
+        b"write_output_float_register(48, 1.0)\n",
+        b"write_output_boolean_register(128, True)\n",
+    ):
         errors = ctrl.runtime_errors
         send_script(script)
-        assert wait_until(lambda: ctrl.runtime_errors == errors + 1)
+        assert wait_until(lambda errors=errors: ctrl.runtime_errors == errors + 1)
         assert "is outside 0-" in dash.ask("get last runtime error")
     send_script(b"write_output_boolean_register(127, False)\n")
     assert wait_until(lambda: ctrl.output_bits == 0)
@@ -234,8 +244,10 @@ def test_nan_and_zero_motion_from_rtde_registers_end_the_control_script():
 def test_a_register_offset_out_of_range_does_not_compile():
     ctrl = UrController()
     parser = ScriptParser(ctrl)
-    parser.feed(b"def rtde_control():\n  global reg_offset_int = 40\n  def rtde_cmd():\n  end\n"
-                b"  def process_cmd(cmd):\n  end\nend\n")
+    parser.feed(
+        b"def rtde_control():\n  global reg_offset_int = 40\n  def rtde_cmd():\n  end\n"
+        b"  def process_cmd(cmd):\n  end\nend\n"
+    )
     assert ctrl.program is None
     assert ctrl.last_runtime_error == "rtde_control: compile error: reg_offset_int = 40 is outside 0-24"
 

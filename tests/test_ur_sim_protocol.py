@@ -55,7 +55,9 @@ def test_split_messages_keeps_incomplete_tail():
 
 
 def test_recipe_pack_matches_hand_written_bytes():
-    recipe = proto.Recipe(1, ("timestamp", "runtime_state", "robot_mode", "actual_q"), ("DOUBLE", "UINT32", "INT32", "VECTOR6D"))
+    recipe = proto.Recipe(
+        1, ("timestamp", "runtime_state", "robot_mode", "actual_q"), ("DOUBLE", "UINT32", "INT32", "VECTOR6D")
+    )
     payload = recipe.pack([1.5, 2, -1, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]])
     expected = (
         b"\x01"
@@ -70,8 +72,30 @@ def test_recipe_pack_matches_hand_written_bytes():
 
 
 def test_recipe_all_types_round_trip():
-    types = ("BOOL", "UINT8", "UINT32", "UINT64", "INT32", "DOUBLE", "VECTOR3D", "VECTOR6D", "VECTOR6INT32", "VECTOR6UINT32")
-    values = [True, 255, 4294967295, 2**64 - 1, -2**31, -0.25, [1.0, 2.0, 3.0], [0.5] * 6, [-1, 2, -3, 4, -5, 6], [1, 2, 3, 4, 5, 6]]
+    types = (
+        "BOOL",
+        "UINT8",
+        "UINT32",
+        "UINT64",
+        "INT32",
+        "DOUBLE",
+        "VECTOR3D",
+        "VECTOR6D",
+        "VECTOR6INT32",
+        "VECTOR6UINT32",
+    )
+    values = [
+        True,
+        255,
+        4294967295,
+        2**64 - 1,
+        -(2**31),
+        -0.25,
+        [1.0, 2.0, 3.0],
+        [0.5] * 6,
+        [-1, 2, -3, 4, -5, 6],
+        [1, 2, 3, 4, 5, 6],
+    ]
     recipe = proto.Recipe(7, tuple(f"f{i}" for i in range(len(types))), types)
     payload = recipe.pack(values)
     assert payload[0] == 7
@@ -103,7 +127,10 @@ def test_output_setup_decoding_drops_trailing_comma():
 
 
 def test_replies_and_text_messages_bytes():
-    assert proto.encode_controller_version(5, 11, 1, 108318) == b"\x00\x00\x00\x05\x00\x00\x00\x0b\x00\x00\x00\x01\x00\x01\xa7\x1e"
+    assert (
+        proto.encode_controller_version(5, 11, 1, 108318)
+        == b"\x00\x00\x00\x05\x00\x00\x00\x0b\x00\x00\x00\x01\x00\x01\xa7\x1e"
+    )
     assert proto.encode_setup_reply(1, ["DOUBLE", "VECTOR6D"]) == b"\x01DOUBLE,VECTOR6D"
     assert proto.encode_text_message("hi", "me", proto.WARNING_MESSAGE) == b"\x02hi\x02me\x02"
     assert proto.decode_text_message(b"\x02hi\x02me\x02") == ("hi", "me", 2)
@@ -312,11 +339,16 @@ def test_script_parser_starts_programs_and_runs_custom_functions():
 
 
 def test_move_path_injection_is_parsed():
-    text = "    def exec_move_path():\n        textmsg(\"x\")\n        # inject move path\n" \
-        "\tsignal_async_progress(0)\n\tmovel(p[0.1,0.2,0.3,0,3.14,0],a=1.2,v=0.25,r=0)\n" \
+    text = (
+        '    def exec_move_path():\n        textmsg("x")\n        # inject move path\n'
+        "\tsignal_async_progress(0)\n\tmovel(p[0.1,0.2,0.3,0,3.14,0],a=1.2,v=0.25,r=0)\n"
         "\tmovej([0,-1.57,1.57,-1.57,-1.57,0],a=1.4,v=1.05,r=0)\n    end\n"
+    )
     moves = parse_move_path(text)
-    assert [(m.kind, m.is_pose, m.accel, m.speed) for m in moves] == [("movel", True, 1.2, 0.25), ("movej", False, 1.4, 1.05)]
+    assert [(m.kind, m.is_pose, m.accel, m.speed) for m in moves] == [
+        ("movel", True, 1.2, 0.25),
+        ("movej", False, 1.4, 1.05),
+    ]
     assert moves[0].target == [0.1, 0.2, 0.3, 0, 3.14, 0]
 
 
@@ -390,7 +422,7 @@ class RawRtde:
         while time.monotonic() < deadline:
             try:
                 data = self.sock.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             if not data:
                 break
@@ -424,7 +456,10 @@ def test_rtde_handshake_and_streaming(raw_server):
         client.send(proto.GET_URCONTROL_VERSION)
         assert struct.unpack(">IIII", client.recv()[1]) == (5, 11, 1, 108318)
         assert client.setup_outputs(["timestamp", "no_such_field"]) == b"\x00DOUBLE,NOT_FOUND"
-        assert client.setup_outputs(["timestamp", "actual_TCP_pose", "runtime_state"], 100.0) == b"\x01DOUBLE,VECTOR6D,UINT32"
+        assert (
+            client.setup_outputs(["timestamp", "actual_TCP_pose", "runtime_state"], 100.0)
+            == b"\x01DOUBLE,VECTOR6D,UINT32"
+        )
         assert client.start() == b"\x01"
         _, payload = client.recv(proto.DATA_PACKAGE)
         recipe = proto.Recipe(1, ("t", "p", "r"), ("DOUBLE", "VECTOR6D", "UINT32"))

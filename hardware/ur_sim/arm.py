@@ -23,8 +23,9 @@ instead of a move that never ends.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Optional, Protocol, Sequence, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from . import kinematics as kin
 from .motion_profiles import PathMotion, step_towards
 
 Pose = Sequence[float]
-SafetyCheck = Callable[[list], Optional[str]]
+SafetyCheck = Callable[[list], str | None]
 
 
 @runtime_checkable
@@ -40,7 +41,7 @@ class SimArm(Protocol):
     """What the controller needs from an arm: state, motion commands, safety, time."""
 
     protective_stop: bool
-    protective_stop_reason: Optional[str]
+    protective_stop_reason: str | None
 
     def tcp_pose(self) -> list[float]: ...
     def flange_pose(self) -> list[float]: ...
@@ -63,7 +64,7 @@ class SimArm(Protocol):
     def clear_protective_stop(self) -> None: ...
     def within_limits(self, pose: Pose) -> bool: ...
     def forward_kinematics(self, q: Sequence[float] | None = None, tcp_offset: Pose | None = None) -> list[float]: ...
-    def inverse_kinematics(self, pose: Pose, q_near: Sequence[float] | None = None) -> Optional[list[float]]: ...
+    def inverse_kinematics(self, pose: Pose, q_near: Sequence[float] | None = None) -> list[float] | None: ...
     def update(self, dt: float) -> None: ...
 
 
@@ -74,20 +75,20 @@ class BoxEnvelope:
     lower: tuple[float, float, float] = (-0.9, -0.9, -0.05)
     upper: tuple[float, float, float] = (0.9, 0.9, 1.0)
 
-    def __call__(self, pose: Pose) -> Optional[str]:
-        for axis, value, lo, hi in zip("xyz", pose[:3], self.lower, self.upper):
+    def __call__(self, pose: Pose) -> str | None:
+        for axis, value, lo, hi in zip("xyz", pose[:3], self.lower, self.upper, strict=True):
             if not lo <= value <= hi:
                 return f"TCP {axis}={value:.4f} m outside workspace [{lo:.4f}, {hi:.4f}]"
         return None
 
     @classmethod
-    def parse(cls, text: str) -> "BoxEnvelope":
+    def parse(cls, text: str) -> BoxEnvelope:
         """From ``"xmin,ymin,zmin,xmax,ymax,zmax"`` (the CLI's --envelope)."""
         values = [float(v) for v in text.split(",")]
         if len(values) != 6:
             raise ValueError("an envelope needs six numbers: xmin,ymin,zmin,xmax,ymax,zmax")
         lower, upper = tuple(values[:3]), tuple(values[3:])
-        if any(lo >= hi for lo, hi in zip(lower, upper)):
+        if any(lo >= hi for lo, hi in zip(lower, upper, strict=True)):
             raise ValueError("each envelope minimum must be below its maximum")
         return cls(lower, upper)
 
@@ -115,23 +116,23 @@ class KinematicArm:
         self,
         initial_q: Sequence[float] = kin.UR5_HOME_Q,
         tcp_offset: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        envelope: Optional[SafetyCheck] = None,
-        safety_check: Optional[SafetyCheck] = None,
-        on_tcp_moved: Optional[Callable[[list], None]] = None,
-        force_fn: Optional[Callable[[list], Sequence[float]]] = None,
+        envelope: SafetyCheck | None = None,
+        safety_check: SafetyCheck | None = None,
+        on_tcp_moved: Callable[[list], None] | None = None,
+        force_fn: Callable[[list], Sequence[float]] | None = None,
     ):
         self.envelope = BoxEnvelope() if envelope is None else envelope
         self.safety_check = safety_check
         self.on_tcp_moved = on_tcp_moved
         self.force_fn = force_fn
         self.protective_stop = False
-        self.protective_stop_reason: Optional[str] = None
+        self.protective_stop_reason: str | None = None
         self._offset = np.array(tcp_offset, dtype=float)
         self._q = np.array(initial_q, dtype=float)
         self._tcp = kin.matrix_to_pose(kin.forward_kinematics(self._q, self._offset))
         self._qd = np.zeros(6)
         self._speed = np.zeros(6)
-        self._motion: Optional[tuple] = None
+        self._motion: tuple | None = None
 
     # ----- state -------------------------------------------------------------
     def tcp_pose(self) -> list[float]:
@@ -187,7 +188,7 @@ class KinematicArm:
         pose[3:] = kin.closest_rotvec(pose[3:], self._tcp[3:])
         return pose.tolist()
 
-    def inverse_kinematics(self, pose: Pose, q_near: Sequence[float] | None = None) -> Optional[list[float]]:
+    def inverse_kinematics(self, pose: Pose, q_near: Sequence[float] | None = None) -> list[float] | None:
         q0 = self._q if q_near is None else q_near
         q, ok = kin.inverse_kinematics(kin.pose_to_matrix(pose), q0, self._offset)
         return q.tolist() if ok else None
@@ -348,9 +349,7 @@ class KinematicArm:
         rel = kin.matrix_to_rotvec(r0.T @ kin.rotvec_to_matrix(target[3:]))
         return None, _interpolated_pose(start, target, r0, rel, f), False, False
 
-    def _commit(
-        self, new_q: Optional[np.ndarray], new_tcp: Optional[np.ndarray], dt: float, exact: bool
-    ) -> None:
+    def _commit(self, new_q: np.ndarray | None, new_tcp: np.ndarray | None, dt: float, exact: bool) -> None:
         """Vet a candidate state against the envelope and safety hook, then adopt it.
 
         ``exact`` keeps a commanded target pose as given instead of re-choosing its

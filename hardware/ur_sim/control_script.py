@@ -16,8 +16,8 @@ Any other program is run by ``urscript.ScriptProgram``.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 from .controller import UrController
 from .program import Program, ScriptRuntimeError, Waiter
@@ -95,7 +95,7 @@ class RtdeControlProgram(Program):
         self.path = parse_move_path(text)
         self.executing_cmd = False
         self.internal_cmd = 0
-        self._waiter: Optional[Waiter] = None
+        self._waiter: Waiter | None = None
         self._waiting_cmd = 0
         self._async_motion = False
         self._async_stop = False
@@ -208,7 +208,7 @@ class RtdeControlProgram(Program):
             self._async_path = []
             self._write_async_progress(ctrl, -1)
 
-    def start_motion(self, ctrl: UrController, start: Callable[[], None]) -> Optional[Waiter]:
+    def start_motion(self, ctrl: UrController, start: Callable[[], None]) -> Waiter | None:
         """Start a move; asynchronous (int register 1 == 1) returns at once, else wait for rest."""
         asynchronous = self.read_int(ctrl, 1) == 1
         self._stop_async_move(ctrl)
@@ -219,7 +219,7 @@ class RtdeControlProgram(Program):
             return None
         return lambda: not ctrl.arm.is_moving()
 
-    def stop_motion(self, ctrl: UrController) -> Optional[Waiter]:
+    def stop_motion(self, ctrl: UrController) -> Waiter | None:
         """stopL / stopJ: decelerate at float register 0, asynchronously when int register 1 is 1."""
         decel = self.read_float(ctrl, 0)
         asynchronous = self.read_int(ctrl, 1) == 1
@@ -248,7 +248,7 @@ class RtdeControlProgram(Program):
             pose = move.target if move.is_pose else ctrl.arm.forward_kinematics(move.target)
             ctrl.arm.move_linear(pose, move.speed, move.accel)
 
-    def move_path(self, ctrl: UrController) -> Optional[Waiter]:
+    def move_path(self, ctrl: UrController) -> Waiter | None:
         """The injected ``exec_move_path`` waypoints one after another, asynchronously when int register 1 is 1."""
         if not self.path:
             return None

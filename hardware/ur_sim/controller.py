@@ -20,7 +20,7 @@ import logging
 import math
 import threading
 import time
-from typing import Callable, Optional, Sequence
+from collections.abc import Callable, Sequence
 
 from . import rtde_protocol as proto
 from .arm import KinematicArm, SimArm
@@ -56,7 +56,7 @@ class UrController:
 
     def __init__(
         self,
-        arm: Optional[SimArm] = None,
+        arm: SimArm | None = None,
         frequency: float = 500.0,
         version: tuple[int, int, int, int] = (5, 11, 1, 108318),
         serial_number: str = "20185500001",
@@ -90,21 +90,21 @@ class UrController:
         self.payload_inertia = [0.0] * 6
         self.robot_mode = ROBOT_MODE_RUNNING
         self.safety_mode = SAFETY_NORMAL
-        self.protective_stop_time: Optional[float] = None
+        self.protective_stop_time: float | None = None
         self.runtime_state = RUNTIME_STOPPED
-        self.program: Optional[Program] = None
+        self.program: Program | None = None
         self.loaded_program_name = "<unnamed>"
-        self.watchdog: Optional[tuple[str, float]] = None
+        self.watchdog: tuple[str, float] | None = None
         self._watchdog_last = 0.0
         self.joint_history: collections.deque = collections.deque(maxlen=JOINT_HISTORY_LENGTH)
         self.messages: collections.deque = collections.deque(maxlen=256)
-        self.last_runtime_error: Optional[str] = None
+        self.last_runtime_error: str | None = None
         self.runtime_errors = 0
         self._fault_log_time = -math.inf
         self._faults_suppressed = 0
         self._listeners: list[Callable[[float], None]] = []
         self._settle_hooks: list[Callable[[], None]] = []
-        self._thread: Optional[threading.Thread] = None
+        self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._getters = build_output_getters(self)
 
@@ -367,7 +367,7 @@ class UrController:
     def write_inputs(self, names: Sequence[str], values: Sequence) -> None:
         """Apply one RTDE input data package (:func:`~.rtde_inputs.apply_inputs`); it feeds the watchdog."""
         with self.lock:
-            fields = dict(zip(names, values))
+            fields = dict(zip(names, values, strict=False))
             apply_inputs(self, fields)
             if self.watchdog is not None and self.watchdog[0] in fields:
                 self._watchdog_last = self.time
@@ -379,5 +379,4 @@ class UrController:
 
     def tcp_force(self) -> list[float]:
         raw = self.external_force_torque if self.external_ft_enabled else self.arm.tcp_force()
-        return [f - z for f, z in zip(raw, self.ft_zero)]
-
+        return [f - z for f, z in zip(raw, self.ft_zero, strict=True)]

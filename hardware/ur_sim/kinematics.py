@@ -10,7 +10,7 @@ moves; damped least squares covers the wrist singularity.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -239,7 +239,7 @@ def analytic_ik_solutions(flange: np.ndarray) -> list[tuple[float, ...]]:
 def _unwrap_near(q: Sequence[float], reference: Sequence[float]) -> list[float]:
     """Shift each joint by multiples of 2*pi to lie closest to ``reference``."""
     two_pi = 2.0 * math.pi
-    return [r + (v - r + math.pi) % two_pi - math.pi for v, r in zip(q, reference)]
+    return [r + (v - r + math.pi) % two_pi - math.pi for v, r in zip(q, reference, strict=True)]
 
 
 def inverse_kinematics(
@@ -260,7 +260,7 @@ def inverse_kinematics(
     flange = target if tcp_offset is None else target @ np.linalg.inv(pose_to_matrix(tcp_offset))
     candidates = [_unwrap_near(q, ref) for q in analytic_ik_solutions(flange)]
     if candidates:
-        best = min(candidates, key=lambda q: sum((a - b) ** 2 for a, b in zip(q, ref)))
+        best = min(candidates, key=lambda q: sum((a - b) ** 2 for a, b in zip(q, ref, strict=True)))
         return np.array(best), True
     q = np.array(ref)
     lam2 = damping * damping

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import socket
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +54,7 @@ class TcpService:
         while not self._stop.is_set():
             try:
                 conn, _ = self._listener.accept()
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError as exc:  # closed by stop(), or e.g. out of file descriptors: wait, then accept again
                 if self._stop.is_set():
@@ -64,8 +64,9 @@ class TcpService:
                 continue
             try:
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                thread = threading.Thread(target=self._serve, args=(conn,), name=f"ur_sim-{self.name}-conn",
-                                          daemon=True)
+                thread = threading.Thread(
+                    target=self._serve, args=(conn,), name=f"ur_sim-{self.name}-conn", daemon=True
+                )
                 with self._lock:
                     self._connections[conn] = thread
                 thread.start()
@@ -119,7 +120,7 @@ def recv_chunks(conn: socket.socket, stop: threading.Event, timeout_s: float = P
     while not stop.is_set():
         try:
             data = conn.recv(65536)
-        except socket.timeout:
+        except TimeoutError:
             continue
         if not data:
             return

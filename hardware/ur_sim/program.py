@@ -8,7 +8,8 @@ URScript runtime error does.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .controller import UrController
@@ -37,8 +38,8 @@ class Program:
 
     name = "<unnamed>"
 
-    def start(self, ctrl: "UrController") -> None:
+    def start(self, ctrl: UrController) -> None:
         """Called once, under the lock, when the program starts playing."""
 
-    def step(self, ctrl: "UrController", dt: float) -> bool:
+    def step(self, ctrl: UrController, dt: float) -> bool:
         raise NotImplementedError

@@ -9,7 +9,7 @@ kinematics solution: a script error).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,28 +19,28 @@ from .urscript import DEFAULT_STOP_DECELERATION
 
 def movej(prog, ctrl):
     q = prog.read_floats(ctrl, 0)
-    return prog.start_motion(
-        ctrl, lambda: ctrl.arm.move_joint(q, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
+    return prog.start_motion(ctrl, lambda: ctrl.arm.move_joint(q, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
 
 
 def movej_ik(prog, ctrl):
     q = ctrl.arm.inverse_kinematics(prog.read_floats(ctrl, 0))
     if q is None:
         return False
-    return prog.start_motion(
-        ctrl, lambda: ctrl.arm.move_joint(q, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
+    return prog.start_motion(ctrl, lambda: ctrl.arm.move_joint(q, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
 
 
 def movel(prog, ctrl):
     pose = prog.read_floats(ctrl, 0)
     return prog.start_motion(
-        ctrl, lambda: ctrl.arm.move_linear(pose, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
+        ctrl, lambda: ctrl.arm.move_linear(pose, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7))
+    )
 
 
 def movel_fk(prog, ctrl):
     pose = ctrl.arm.forward_kinematics(prog.read_floats(ctrl, 0))
     return prog.start_motion(
-        ctrl, lambda: ctrl.arm.move_linear(pose, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7)))
+        ctrl, lambda: ctrl.arm.move_linear(pose, prog.read_float(ctrl, 6), prog.read_float(ctrl, 7))
+    )
 
 
 def force_mode(prog, ctrl):

@@ -8,7 +8,8 @@ plausible values of the RTDE guide's type.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from . import rtde_protocol as proto
 from .states import JOINT_RUNNING_MODE, ROBOT_MODE_IDLE, SAFETY_NORMAL
@@ -17,7 +18,7 @@ if TYPE_CHECKING:
     from .controller import UrController
 
 
-def build_output_getters(ctrl: "UrController") -> dict[str, Callable[[], object]]:
+def build_output_getters(ctrl: UrController) -> dict[str, Callable[[], object]]:
     """``{field name: () -> value}`` for every name in ``rtde_protocol.OUTPUT_FIELDS``."""
     g = {**_motion_getters(ctrl), **_status_getters(ctrl)}
     for i in range(proto.N_INT_REGISTERS):
@@ -40,7 +41,7 @@ def build_output_getters(ctrl: "UrController") -> dict[str, Callable[[], object]
     return g
 
 
-def _motion_getters(ctrl: "UrController") -> dict[str, Callable[[], object]]:
+def _motion_getters(ctrl: UrController) -> dict[str, Callable[[], object]]:
     """The arm's joints, TCP and forces (modelled or fixed)."""
     arm = ctrl.arm
     zeros6 = [0.0] * 6
@@ -69,7 +70,7 @@ def _motion_getters(ctrl: "UrController") -> dict[str, Callable[[], object]]:
     }
 
 
-def _status_getters(ctrl: "UrController") -> dict[str, Callable[[], object]]:
+def _status_getters(ctrl: UrController) -> dict[str, Callable[[], object]]:
     """Modes, status bits, electrical values, payload and I/O."""
     return {
         "actual_digital_input_bits": lambda: ctrl.digital_inputs,

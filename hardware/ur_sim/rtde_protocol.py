@@ -11,8 +11,8 @@ mismatch here would shift every later field of a data package on the client side
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 HEADER = struct.Struct(">HB")
 HEADER_SIZE = HEADER.size
@@ -272,8 +272,7 @@ class Recipe:
         """Values of a data package payload that starts with this recipe's id."""
         if len(payload) != self.payload_size:
             raise ProtocolError(
-                f"data package for recipe {self.recipe_id} has {len(payload)} bytes, "
-                f"expected {self.payload_size}"
+                f"data package for recipe {self.recipe_id} has {len(payload)} bytes, expected {self.payload_size}"
             )
         if payload[0] != self.recipe_id:
             raise ProtocolError(f"recipe id {payload[0]} does not match {self.recipe_id}")

@@ -105,7 +105,7 @@ class RtdeServer:
     # ----- connection --------------------------------------------------------
     def _serve(self, conn: socket.socket, stop: threading.Event) -> None:
         conn.settimeout(SEND_TIMEOUT_S)
-        client = RtdeClient(conn, "%s:%d" % conn.getpeername())
+        client = RtdeClient(conn, "{}:{}".format(*conn.getpeername()[:2]))
         with self._clients_lock:
             self._clients.append(client)
         buffer = bytearray()
@@ -113,7 +113,7 @@ class RtdeServer:
             while not stop.is_set() and client.alive:
                 try:
                     data = conn.recv(65536)
-                except socket.timeout:
+                except TimeoutError:
                     continue
                 if not data:
                     break
@@ -206,8 +206,12 @@ class RtdeServer:
         if not ok and client.started:
             self._text(client, "output setup refused while synchronisation runs", proto.ERROR_MESSAGE)
         if not fits:
-            self._text(client, f"output setup refused: a data package of {len(names)} fields would exceed "
-                               f"{proto.MAX_MESSAGE_SIZE} bytes", proto.ERROR_MESSAGE)
+            self._text(
+                client,
+                f"output setup refused: a data package of {len(names)} fields would exceed "
+                f"{proto.MAX_MESSAGE_SIZE} bytes",
+                proto.ERROR_MESSAGE,
+            )
         recipe_id = 0
         if ok:
             recipe_id = len(client.outputs) + 1
@@ -287,7 +291,7 @@ class RtdeServer:
         try:
             if client.started:
                 client.sock.sendall(frames)
-        except socket.timeout:
+        except TimeoutError:
             log.warning("rtde: client %s stopped reading, dropping it", client.peer)
             _drop(client)
         except OSError:

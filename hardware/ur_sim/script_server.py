@@ -80,8 +80,10 @@ class ScriptParser:
             return
         if self._pending_chars + len(piece) > MAX_LINE_CHARS:
             self._pending, self._pending_chars, self._discard_line = [], 0, True
-            self._compile_error(self._name if self._block is not None else "<unnamed>",
-                                f"script line longer than {MAX_LINE_CHARS} characters")
+            self._compile_error(
+                self._name if self._block is not None else "<unnamed>",
+                f"script line longer than {MAX_LINE_CHARS} characters",
+            )
             return
         self._pending.append(piece)
         self._pending_chars += len(piece)
@@ -118,8 +120,9 @@ class ScriptParser:
         self._block.append(line)
         self._block_chars += len(line) + 1
         if self._block_chars > MAX_PROGRAM_CHARS or len(self._block) > MAX_PROGRAM_LINES:
-            self._compile_error(self._name, f"program longer than {MAX_PROGRAM_CHARS} characters "
-                                            f"or {MAX_PROGRAM_LINES} lines")
+            self._compile_error(
+                self._name, f"program longer than {MAX_PROGRAM_CHARS} characters or {MAX_PROGRAM_LINES} lines"
+            )
 
     def _play(self, program) -> None:
         self.ctrl.settle_inputs()

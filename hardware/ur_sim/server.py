@@ -18,7 +18,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 from .arm import BoxEnvelope, KinematicArm, SimArm
 from .controller import UrController
@@ -38,17 +38,15 @@ class UrSimServer:
     def __init__(
         self,
         host: str = "127.0.0.1",
-        arm: Optional[SimArm] = None,
+        arm: SimArm | None = None,
         frequency: float = 500.0,
-        ports: Optional[dict] = None,
+        ports: dict | None = None,
         unlock_delay_s: float = 5.0,
         version: tuple[int, int, int, int] = (5, 11, 1, 108318),
     ):
         ports = {**DEFAULT_PORTS, **(ports or {})}
         self.host = host
-        self.controller = UrController(
-            arm=arm, frequency=frequency, version=version, unlock_delay_s=unlock_delay_s
-        )
+        self.controller = UrController(arm=arm, frequency=frequency, version=version, unlock_delay_s=unlock_delay_s)
         self.dashboard = DashboardServer(self.controller, host, ports["dashboard"])
         self.script = ScriptServer(self.controller, host, ports["script"])
         self.rtde = RtdeServer(self.controller, host, ports["rtde"])
@@ -58,7 +56,7 @@ class UrSimServer:
     def arm(self) -> SimArm:
         return self.controller.arm
 
-    def start(self) -> "UrSimServer":
+    def start(self) -> UrSimServer:
         """Start the control loop, then RTDE, script and dashboard (last: it answering means all are up)."""
         if self._running:
             return self
@@ -85,7 +83,7 @@ class UrSimServer:
         self.dashboard.stop()
         self.controller.stop()
 
-    def __enter__(self) -> "UrSimServer":
+    def __enter__(self) -> UrSimServer:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -123,32 +121,61 @@ def build_parser() -> argparse.ArgumentParser:
         "back the arm with the C MuJoCo push scene: the TacTip on the tool pushes OBJECT on planar foam, and the "
         "simulated TacTip's frames are served on --tactip-port (see hardware/README.md)",
     )
-    twin.add_argument("--twin", default=None, metavar="OBJECT",
-                      help="object to push: a built-in name (blue_square) or an object file "
-                           "(scenes/examples/objects/t_block.yaml; docs/objects.md)")
-    twin.add_argument("--twin-start", default="0,0,0,0,0,0", metavar="POSE",
-                      help="work-frame start pose the object is placed in front of (mm, deg; default start 1). "
-                           "Pass the same --start to mjx-push deploy")
-    twin.add_argument("--twin-placement", default="face", choices=("face", "corner", "yaw"),
-                      help="which side of the object faces the tip (default face)")
+    twin.add_argument(
+        "--twin",
+        default=None,
+        metavar="OBJECT",
+        help="object to push: a built-in name (blue_square) or an object file "
+        "(scenes/examples/objects/t_block.yaml; docs/objects.md)",
+    )
+    twin.add_argument(
+        "--twin-start",
+        default="0,0,0,0,0,0",
+        metavar="POSE",
+        help="work-frame start pose the object is placed in front of (mm, deg; default start 1). "
+        "Pass the same --start to mjx-push deploy",
+    )
+    twin.add_argument(
+        "--twin-placement",
+        default="face",
+        choices=("face", "corner", "yaw"),
+        help="which side of the object faces the tip (default face)",
+    )
     twin.add_argument("--twin-offset-mm", type=float, default=0.0, help="contact offset along the face (mm)")
     twin.add_argument("--twin-angle-deg", type=float, default=0.0, help="contact angle (deg)")
-    twin.add_argument("--twin-lift-mm", type=float, default=40.0,
-                      help="the arm starts with the sensor this far above the start pose (mm, default 40)")
-    twin.add_argument("--twin-mount-pose", default=None, metavar="POSE",
-                      help="physical sensor mount ^F p_S (mm, deg); default the robot config's assumed "
-                           "right-angle mount 0,-80,50,90,90,0")
-    twin.add_argument("--twin-max-force-n", type=float, default=40.0,
-                      help="tip-object force (N) that raises a protective stop (default 40)")
-    twin.add_argument("--twin-max-indent-mm", type=float, default=3.0,
-                      help="how far the tip may dip into the foam before a protective stop (mm, default 3)")
-    twin.add_argument("--tactip-port", type=int, default=None,
-                      help="port of the simulated TacTip frame server (default 30100)")
+    twin.add_argument(
+        "--twin-lift-mm",
+        type=float,
+        default=40.0,
+        help="the arm starts with the sensor this far above the start pose (mm, default 40)",
+    )
+    twin.add_argument(
+        "--twin-mount-pose",
+        default=None,
+        metavar="POSE",
+        help="physical sensor mount ^F p_S (mm, deg); default the robot config's assumed "
+        "right-angle mount 0,-80,50,90,90,0",
+    )
+    twin.add_argument(
+        "--twin-max-force-n",
+        type=float,
+        default=40.0,
+        help="tip-object force (N) that raises a protective stop (default 40)",
+    )
+    twin.add_argument(
+        "--twin-max-indent-mm",
+        type=float,
+        default=3.0,
+        help="how far the tip may dip into the foam before a protective stop (mm, default 3)",
+    )
+    twin.add_argument(
+        "--tactip-port", type=int, default=None, help="port of the simulated TacTip frame server (default 30100)"
+    )
     twin.add_argument("--seed", type=int, default=0, help="seed of the rendered frames' nuisance (default 0)")
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the simulator until interrupted (``mjx-push ur-sim`` / ``python -m mjx_push.hardware.ur_sim``)."""
     _die_with_parent()
     parser = build_parser()
@@ -161,8 +188,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         parser.error("--tactip-port needs --twin OBJECT")
     if args.arm is not None:
         if args.envelope is not None:
-            parser.error("--envelope applies to the default kinematic arm and the twin only; "
-                         "configure your arm's own envelope")
+            parser.error(
+                "--envelope applies to the default kinematic arm and the twin only; configure your arm's own envelope"
+            )
         arm = load_arm_factory(args.arm)()
     elif args.twin is not None:
         # the twin's MuJoCo, MJX and JAX load only with --twin: the kinematic ur-sim starts in a fraction of a second
@@ -216,9 +244,9 @@ class SubprocessServer:
         self.host = host
         self.args = list(args)
         self.startup_timeout = startup_timeout
-        self.process: Optional[subprocess.Popen] = None
+        self.process: subprocess.Popen | None = None
 
-    def start(self) -> "SubprocessServer":
+    def start(self) -> SubprocessServer:
         cmd = [sys.executable, "-m", "mjx_push.hardware.ur_sim", "--host", self.host, *self.args]
         # No preexec_fn: running Python in a forked child of a multithreaded parent (JAX, ur_rtde) can
         # deadlock; the child arms its own parent-death signal instead (see _die_with_parent).
@@ -245,7 +273,7 @@ class SubprocessServer:
             self.process.wait(5.0)
         self.process = None
 
-    def __enter__(self) -> "SubprocessServer":
+    def __enter__(self) -> SubprocessServer:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -33,7 +33,6 @@ import socket
 import struct
 import threading
 import time
-from typing import Optional
 
 import numpy as np
 
@@ -81,7 +80,7 @@ class TacTipServer:
         self.renderer.frame(T_BS, T_BO, 0)
         self.renderer.true_contact(T_BS, T_BO)
 
-    def start(self) -> "TacTipServer":
+    def start(self) -> TacTipServer:
         self.service.start()
         return self
 
@@ -138,20 +137,21 @@ class UrSimTacTip:
         self.port = int(port)
         self.connect_timeout_s = connect_timeout_s
         self.source = f"ur-sim TacTip at {host}:{port}"
-        self._sock: Optional[socket.socket] = None
-        self.last_info: Optional[dict] = None
+        self._sock: socket.socket | None = None
+        self.last_info: dict | None = None
 
     def _connect(self) -> socket.socket:
         if self._sock is None:
             try:
                 self._sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout_s)
             except OSError as e:
-                raise CameraError(f"cannot reach the {self.source} "
-                                  f"(is `mjx-push ur-sim --twin ...` running?): {e}") from e
+                raise CameraError(
+                    f"cannot reach the {self.source} (is `mjx-push ur-sim --twin ...` running?): {e}"
+                ) from e
             self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         return self._sock
 
-    def request(self, what: str, timeout_s: float = 2.0) -> tuple[dict, Optional[np.ndarray]]:
+    def request(self, what: str, timeout_s: float = 2.0) -> tuple[dict, np.ndarray | None]:
         """Send ``FRAME`` or ``STATE``; returns ``(header, image or None)``."""
         sock = self._connect()
         sock.settimeout(timeout_s)
@@ -162,7 +162,7 @@ class UrSimTacTip:
                 raise CameraError(f"{self.source}: bad reply {head!r}")
             header = json.loads(_recv_exact(sock, struct.unpack(">I", head[4:])[0]))
             payload = _recv_exact(sock, int(header.get("nbytes", 0)))
-        except socket.timeout:
+        except TimeoutError:
             self.close()
             raise FrameTimeout(f"no frame from the {self.source} within {timeout_s:.3f} s") from None
         except (ConnectionError, OSError) as e:

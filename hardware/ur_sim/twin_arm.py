@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Optional
 
 import mujoco
 import numpy as np
@@ -82,7 +81,7 @@ class TwinArm(KinematicArm):
         tw: twin_mod.PushTwin,
         mount: np.ndarray,
         initial_q,
-        envelope: Optional[BoxEnvelope] = None,
+        envelope: BoxEnvelope | None = None,
         limits: TwinLimits = TwinLimits(),
         surface: str = "planar",
     ):
@@ -120,16 +119,17 @@ class TwinArm(KinematicArm):
         return total
 
     # ----- safety ---------------------------------------------------------------
-    def _check_candidate(self, tcp_pose) -> Optional[str]:
+    def _check_candidate(self, tcp_pose) -> str | None:
         """Refuse a candidate TCP pose whose tip would dip into the foam."""
         flange = kin.pose_to_matrix(tcp_pose) @ np.linalg.inv(kin.pose_to_matrix(self._offset))
         flange[:3, 3] *= 1000.0
         p_w = frames.base_point_to_work_np((flange @ self.mount)[:3, 3])
-        gap = float(surfaces.tip_clearance_mm(self.surface, p_w[0], p_w[1], p_w[2],
-                                              self.tw.static.tip_radius_mm))
+        gap = float(surfaces.tip_clearance_mm(self.surface, p_w[0], p_w[1], p_w[2], self.tw.static.tip_radius_mm))
         if gap < -self.limits.max_surface_indent_mm:
-            return (f"TacTip pressed {-gap:.1f} mm into the foam (limit {self.limits.max_surface_indent_mm:g} mm): "
-                    "tool collision")
+            return (
+                f"TacTip pressed {-gap:.1f} mm into the foam (limit {self.limits.max_surface_indent_mm:g} mm): "
+                "tool collision"
+            )
         return None
 
     # ----- time -------------------------------------------------------------------
@@ -154,7 +154,8 @@ class TwinArm(KinematicArm):
             force = self.tip_force_n()
         if force > self.limits.max_tip_force_n and not self.protective_stop:
             self.trigger_protective_stop(
-                f"TacTip contact force {force:.1f} N above the limit {self.limits.max_tip_force_n:g} N")
+                f"TacTip contact force {force:.1f} N above the limit {self.limits.max_tip_force_n:g} N"
+            )
 
 
 def build_twin_arm(
@@ -163,7 +164,7 @@ def build_twin_arm(
     placement=None,
     home_lift_mm: float = 40.0,
     mount_pose=None,
-    envelope: Optional[BoxEnvelope] = None,
+    envelope: BoxEnvelope | None = None,
     limits: TwinLimits = TwinLimits(),
 ):
     """``(arm, scene)``: the push twin with ``object_name`` in front of ``start_w`` (work frame, mm / deg).
@@ -178,8 +179,9 @@ def build_twin_arm(
     flange[:3, 3] /= 1000.0
     q0, ok = kin.inverse_kinematics(flange, kin.UR5_HOME_Q)
     if not ok:
-        raise ValueError(f"twin: the UR5 cannot reach the home pose above start {list(start_w)} "
-                         f"with mount {mount_pose}")
+        raise ValueError(
+            f"twin: the UR5 cannot reach the home pose above start {list(start_w)} with mount {mount_pose}"
+        )
     arm = TwinArm(tw, mount, q0, envelope=envelope, limits=limits)
     tw.T = arm.sensor_matrix()
     return arm, scene
@@ -196,7 +198,11 @@ def build_twin(args):
         envelope=args.envelope,
         limits=TwinLimits(args.twin_max_force_n, args.twin_max_indent_mm),
     )
-    server = TacTipServer(arm, TacTipRenderer(scene.prisms, seed=args.seed), args.host,
-                          TACTIP_PORT if args.tactip_port is None else args.tactip_port)
+    server = TacTipServer(
+        arm,
+        TacTipRenderer(scene.prisms, seed=args.seed),
+        args.host,
+        TACTIP_PORT if args.tactip_port is None else args.tactip_port,
+    )
     server.warm_up()
     return arm, server

@@ -15,7 +15,8 @@ import ast
 import math
 import operator
 import re
-from typing import Callable, NamedTuple, Optional
+from collections.abc import Callable
+from typing import NamedTuple
 
 from .controller import UrController
 from .program import Program, ScriptRuntimeError, Waiter
@@ -174,7 +175,7 @@ class ScriptProgram(Program):
         self.name = name
         self.statements = _top_level_statements(body)
         self._index = 0
-        self._waiter: Optional[Waiter] = None
+        self._waiter: Waiter | None = None
 
     def step(self, ctrl: UrController, dt: float) -> bool:
         """Run statements until one blocks; a :class:`ScriptRuntimeError` ends the program (controller)."""
@@ -213,7 +214,7 @@ def _top_level_statements(body: list[str]) -> list[str]:
     return statements
 
 
-def execute_statement(ctrl: UrController, statement: str, dt: float = 0.0) -> Optional[Waiter]:
+def execute_statement(ctrl: UrController, statement: str, dt: float = 0.0) -> Waiter | None:
     """Run one URScript statement on the controller; returns a waiter for blocking ones.
 
     Raises :class:`UnsupportedStatement` for what the subset does not emulate and
@@ -240,7 +241,7 @@ class _Call(NamedTuple):
     kwargs: dict[str, str]
     evaluate: _Evaluator
 
-    def arg(self, i: int, keyword: str = "", default: Optional[str] = None):
+    def arg(self, i: int, keyword: str = "", default: str | None = None):
         """The value of positional argument ``i`` (or ``keyword=``, or ``default``); missing: runtime error."""
         if keyword in self.kwargs:
             return self.evaluate(self.kwargs[keyword])

@@ -54,11 +54,14 @@ def make_renderer(model, height: int, width: int):
     backend = os.environ.get("MUJOCO_GL", "glfw").lower()
     if not hasattr(mujoco, "Renderer"):  # the back end's GL library failed to load when mujoco was imported
         platform = os.environ.get("PYOPENGL_PLATFORM", "unset")
-        raise GLUnavailable(f"no OpenGL for MuJoCo's renderer (MUJOCO_GL={backend}, PYOPENGL_PLATFORM={platform}: "
-                            f"its library did not load); {_fix(backend)}")
+        raise GLUnavailable(
+            f"no OpenGL for MuJoCo's renderer (MUJOCO_GL={backend}, PYOPENGL_PLATFORM={platform}: "
+            f"its library did not load); {_fix(backend)}"
+        )
     try:
         return mujoco.Renderer(model, height, width)
     except Exception as e:  # noqa: BLE001  (GLFW, EGL and OSMesa each fail in their own way)
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise GLUnavailable(f"no OpenGL context for MuJoCo's renderer (MUJOCO_GL={backend}: {first}); "
-                            f"{_fix(backend)}") from None
+        raise GLUnavailable(
+            f"no OpenGL context for MuJoCo's renderer (MUJOCO_GL={backend}: {first}); {_fix(backend)}"
+        ) from None

@@ -36,28 +36,42 @@ class Column:
 
 
 REPRODUCE_COLUMNS = (
-    Column("trial", "trial"), Column("status", "status", text=True), Column("y_targ_mm", "y_targ mm", 2),
-    Column("distance_end_mm", "final distance mm", 1), Column("moves", "moves"),
-    Column("min_distance_mm", "closest mm", 1), Column("mean_depth_mm", "mean depth mm", 2),
-    Column("final_bearing_deg", "final bearing deg", 1), Column("object_target_mm", "object to target mm", 1),
+    Column("trial", "trial"),
+    Column("status", "status", text=True),
+    Column("y_targ_mm", "y_targ mm", 2),
+    Column("distance_end_mm", "final distance mm", 1),
+    Column("moves", "moves"),
+    Column("min_distance_mm", "closest mm", 1),
+    Column("mean_depth_mm", "mean depth mm", 2),
+    Column("final_bearing_deg", "final bearing deg", 1),
+    Column("object_target_mm", "object to target mm", 1),
 )
 YAW_COLUMN = Column("yaw_deg", "yaw deg", 1)
 RUN_COLUMNS = (
-    Column("trial", "trial"), Column("status", "status", text=True), Column("y_targ_mm", "y_targ mm", 2),
-    Column("distance_mm", "final distance mm", 1), Column("moves", "moves"),
-    Column("contact_offset_mm", "offset mm", 1), Column("contact_angle_deg", "angle deg", 1),
+    Column("trial", "trial"),
+    Column("status", "status", text=True),
+    Column("y_targ_mm", "y_targ mm", 2),
+    Column("distance_mm", "final distance mm", 1),
+    Column("moves", "moves"),
+    Column("contact_offset_mm", "offset mm", 1),
+    Column("contact_angle_deg", "angle deg", 1),
 )
 #: A run's trial columns when its scenario has a target heading (``mjx_push.target_pose``).
 TARGET_POSE_COLUMNS = (
-    Column("yaw_error_deg", "yaw error deg", 1), Column("object_goal_mm", "object to goal mm", 1),
+    Column("yaw_error_deg", "yaw error deg", 1),
+    Column("object_goal_mm", "object to goal mm", 1),
     Column("coverage", "coverage", 3),
 )
 
 
 def environment() -> jinja2.Environment:
-    return jinja2.Environment(loader=jinja2.PackageLoader("mjx_push.viz", "templates"),
-                              autoescape=jinja2.select_autoescape(["html", "j2"]), undefined=jinja2.StrictUndefined,
-                              trim_blocks=True, lstrip_blocks=True)
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("mjx_push.viz", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
 
 
 def _finite(v) -> bool:
@@ -86,8 +100,11 @@ def _summary_text(row: dict) -> str:
 
 
 def _videos(folder: Path) -> list[dict]:
-    return [{"src": f"{trial_record.VIDEO_DIR}/{p.name}", "caption": p.stem}
-            for p in sorted((folder / trial_record.VIDEO_DIR).glob("*.mp4")) if not p.name.startswith(".")]
+    return [
+        {"src": f"{trial_record.VIDEO_DIR}/{p.name}", "caption": p.stem}
+        for p in sorted((folder / trial_record.VIDEO_DIR).glob("*.mp4"))
+        if not p.name.startswith(".")
+    ]
 
 
 def render(context: dict) -> str:
@@ -145,20 +162,47 @@ def reproduce_context(folder, cells, aggregates, trials, figures: dict, generate
             continue
         columns = REPRODUCE_COLUMNS + ((YAW_COLUMN,) if e == "exp3" else ())
         prefix = units.unit_key(p, e, c["object"]) + "_"
-        entries = [_trial_entry(t, columns, _video(folder, trial_record.video_stem(prefix, t["trial"])))
-                   for t in by_cell.get(_cell_key(c), [])]
+        entries = [
+            _trial_entry(t, columns, _video(folder, trial_record.video_stem(prefix, t["trial"])))
+            for t in by_cell.get(_cell_key(c), [])
+        ]
         sec = sections.setdefault((p, e), {"title": f"{experiments.TITLES.get(e, e)} ({p})", "cells": []})
-        sec["cells"].append({"title": _cell_title(c), "summary": _summary_text(c), "columns": columns,
-                             "trials": entries, "open": any(t["video"] for t in entries)})
+        sec["cells"].append(
+            {
+                "title": _cell_title(c),
+                "summary": _summary_text(c),
+                "columns": columns,
+                "trials": entries,
+                "open": any(t["video"] for t in entries),
+            }
+        )
     return {
-        "title": "Lloyd & Lepora's pushing experiments, reproduced in MJX", "generated": generated,
-        "command": command, "notes": ["y_targ: the target's distance from the sensor's axis at the end, over "
-                                      "reached trials (report.md: Definitions)."],
-        "summary": {"title": "Summary beside the paper", "text_columns": 3, "rows": summary_rows,
-                    "columns": ["perception", "experiment", "group", "reached", "y_targ mm (ours)",
-                                "y_targ mm (paper)", "success 20 / 40 / 50 mm", "moves", "other outcomes"]},
+        "title": "Lloyd & Lepora's pushing experiments, reproduced in MJX",
+        "generated": generated,
+        "command": command,
+        "notes": [
+            "y_targ: the target's distance from the sensor's axis at the end, over "
+            "reached trials (report.md: Definitions)."
+        ],
+        "summary": {
+            "title": "Summary beside the paper",
+            "text_columns": 3,
+            "rows": summary_rows,
+            "columns": [
+                "perception",
+                "experiment",
+                "group",
+                "reached",
+                "y_targ mm (ours)",
+                "y_targ mm (paper)",
+                "success 20 / 40 / 50 mm",
+                "moves",
+                "other outcomes",
+            ],
+        },
         "figures": [{"src": f, "caption": k.replace("_", " ")} for k, f in figures.items()],
-        "videos": _videos(folder), "sections": list(sections.values()),
+        "videos": _videos(folder),
+        "sections": list(sections.values()),
     }
 
 
@@ -173,12 +217,14 @@ def write_reproduce_html(folder, cells, aggregates, trials, figures: dict, gener
 def _run_summary(rows: list[dict]) -> dict:
     """``stats.summarize`` of results.json trial rows (so that a run's cells read like reproduce's)."""
     index = {s: i for i, s in enumerate(trial.STATUS_NAMES)}
-    return stats.summarize({
-        "status": np.array([index[r["status"]] for r in rows], np.int64),
-        "y_targ_mm": np.array([np.nan if r["y_targ_mm"] is None else r["y_targ_mm"] for r in rows], np.float64),
-        "distance_end_mm": np.array([np.nan if r["distance_mm"] is None else r["distance_mm"] for r in rows]),
-        "moves": np.array([r["moves"] for r in rows], np.int64),
-    })
+    return stats.summarize(
+        {
+            "status": np.array([index[r["status"]] for r in rows], np.int64),
+            "y_targ_mm": np.array([np.nan if r["y_targ_mm"] is None else r["y_targ_mm"] for r in rows], np.float64),
+            "distance_end_mm": np.array([np.nan if r["distance_mm"] is None else r["distance_mm"] for r in rows]),
+            "moves": np.array([r["moves"] for r in rows], np.int64),
+        }
+    )
 
 
 def run_context(folder, doc: dict) -> dict:
@@ -193,19 +239,37 @@ def run_context(folder, doc: dict) -> dict:
     for (o, a), rs in cells.items():
         title = f"offset {o:g} mm, angle {a:g} deg" if o is not None else "all trials"
         trials = [_trial_entry(r, columns, _video(folder, trial_record.video_stem("", r["trial"]))) for r in rs]
-        entries.append({"title": title, "summary": _summary_text(_run_summary(rs)), "columns": columns,
-                        "trials": trials, "open": True})
+        entries.append(
+            {
+                "title": title,
+                "summary": _summary_text(_run_summary(rs)),
+                "columns": columns,
+                "trials": trials,
+                "open": True,
+            }
+        )
     s = tables.summary_cells(_run_summary(rows))
-    figs = [{"src": "trajectories.png", "caption": "sensor (solid) and object (dashed) paths from above"}] \
-        if (folder / "trajectories.png").is_file() else []
+    figs = (
+        [{"src": "trajectories.png", "caption": "sensor (solid) and object (dashed) paths from above"}]
+        if (folder / "trajectories.png").is_file()
+        else []
+    )
     return {
-        "title": f"mjx-push run: {doc.get('scenario', folder.name)}", "generated": None, "command": None,
-        "notes": [f"{doc.get('object')} on the {doc.get('surface')} surface, seed {doc.get('seed')}; device "
-                  f"{doc.get('summary', {}).get('device', '?')}."],
-        "summary": {"title": "Summary", "text_columns": 3, "rows": [[doc.get("scenario"), doc.get("object"),
-                                                                     doc.get("surface"), *s]],
-                    "columns": ["scenario", "object", "surface", *tables.SUMMARY_HEADER]},
-        "figures": figs, "videos": _videos(folder),
+        "title": f"mjx-push run: {doc.get('scenario', folder.name)}",
+        "generated": None,
+        "command": None,
+        "notes": [
+            f"{doc.get('object')} on the {doc.get('surface')} surface, seed {doc.get('seed')}; device "
+            f"{doc.get('summary', {}).get('device', '?')}."
+        ],
+        "summary": {
+            "title": "Summary",
+            "text_columns": 3,
+            "rows": [[doc.get("scenario"), doc.get("object"), doc.get("surface"), *s]],
+            "columns": ["scenario", "object", "surface", *tables.SUMMARY_HEADER],
+        },
+        "figures": figs,
+        "videos": _videos(folder),
         "sections": [{"title": "Trials by contact offset and angle", "cells": entries}],
     }
 

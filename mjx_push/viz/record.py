@@ -22,8 +22,17 @@ from mjx_push.scenes import catalog
 from mjx_push.scenes import objects as scene_objects
 
 #: The move-record fields a replay needs (``trial.MoveRecord``'s names).
-REPLAY_FIELDS = ("active", "sensor_pos_w", "sensor_quat_w", "object_pos_w", "object_quat_w", "contact_true",
-                 "contact_perceived", "distance_mm", "y_targ_mm")
+REPLAY_FIELDS = (
+    "active",
+    "sensor_pos_w",
+    "sensor_quat_w",
+    "object_pos_w",
+    "object_quat_w",
+    "contact_true",
+    "contact_perceived",
+    "distance_mm",
+    "y_targ_mm",
+)
 #: Where videos go inside a run or reproduce folder (the HTML report links there).
 VIDEO_DIR = "videos"
 
@@ -40,13 +49,35 @@ def object_to_dict(spec: scene_objects.ObjectSpec) -> dict:
     parts = []
     for p in spec.parts:
         if isinstance(p, scene_objects.Cylinder):
-            parts.append({"cylinder": {"centre_mm": list(p.centre_mm), "radius_mm": p.radius_mm,
-                                       "z_min_mm": p.z_min_mm, "z_max_mm": p.z_max_mm}})
+            parts.append(
+                {
+                    "cylinder": {
+                        "centre_mm": list(p.centre_mm),
+                        "radius_mm": p.radius_mm,
+                        "z_min_mm": p.z_min_mm,
+                        "z_max_mm": p.z_max_mm,
+                    }
+                }
+            )
         else:
-            parts.append({"prism": {"vertices_mm": [list(v) for v in p.vertices_mm], "z_min_mm": p.z_min_mm,
-                                    "z_max_mm": p.z_max_mm}})
-    return {"name": spec.name, "parts": parts, "mass_kg": spec.mass_kg, "friction": spec.friction,
-            "tip_friction": spec.tip_friction, "rgba": list(spec.rgba), "source": spec.source}
+            parts.append(
+                {
+                    "prism": {
+                        "vertices_mm": [list(v) for v in p.vertices_mm],
+                        "z_min_mm": p.z_min_mm,
+                        "z_max_mm": p.z_max_mm,
+                    }
+                }
+            )
+    return {
+        "name": spec.name,
+        "parts": parts,
+        "mass_kg": spec.mass_kg,
+        "friction": spec.friction,
+        "tip_friction": spec.tip_friction,
+        "rgba": list(spec.rgba),
+        "source": spec.source,
+    }
 
 
 def object_from_dict(d: dict) -> scene_objects.ObjectSpec:
@@ -58,14 +89,20 @@ def object_from_dict(d: dict) -> scene_objects.ObjectSpec:
         else:
             q = p["prism"]
             parts.append(scene_objects.Prism(tuple(map(tuple, q["vertices_mm"])), q["z_min_mm"], q["z_max_mm"]))
-    return scene_objects.ObjectSpec(d["name"], tuple(parts), d["mass_kg"], d["friction"], d["tip_friction"],
-                                    tuple(d["rgba"]), d.get("source", ""))
+    return scene_objects.ObjectSpec(
+        d["name"], tuple(parts), d["mass_kg"], d["friction"], d["tip_friction"], tuple(d["rgba"]), d.get("source", "")
+    )
 
 
 def scene_record(sc: Scenario) -> dict:
     """What a replay needs of a scenario besides the move records (results.json's ``replay`` entry)."""
-    return {"object": object_to_dict(sc.object), "surface": sc.surface, "sheet": sc.sheet.model_dump(),
-            "target_w": [float(v) for v in sc.target], "physics": sc.physics.to_dict()}
+    return {
+        "object": object_to_dict(sc.object),
+        "surface": sc.surface,
+        "sheet": sc.sheet.model_dump(),
+        "target_w": [float(v) for v in sc.target],
+        "physics": sc.physics.to_dict(),
+    }
 
 
 # --- trials ---------------------------------------------------------------------------------------------------
@@ -125,8 +162,17 @@ class TrialSet:
         moves = {k: np.asarray(self.records[k][i, :n]) for k in REPLAY_FIELDS}
         status = trial.STATUS_NAMES[int(self.status[i])]
         y = float(self.y_targ_mm[i]) if status == "reached" else None
-        return RecordedTrial(f"{self.name} trial {i}", video_stem(self.prefix, i), self.object, self.surfaces[i],
-                             self.physics, self.target_w, status, y, moves)
+        return RecordedTrial(
+            f"{self.name} trial {i}",
+            video_stem(self.prefix, i),
+            self.object,
+            self.surfaces[i],
+            self.physics,
+            self.target_w,
+            status,
+            y,
+            moves,
+        )
 
 
 def video_stem(prefix: str, i: int) -> str:
@@ -137,8 +183,10 @@ def video_stem(prefix: str, i: int) -> str:
 def _check_fields(records: dict, where: str) -> None:
     missing = [k for k in REPLAY_FIELDS if k not in records]
     if missing:
-        raise RecordError(f"{where}: no move records {missing} (written before they were recorded); re-run the "
-                          "simulation to record them")
+        raise RecordError(
+            f"{where}: no move records {missing} (written before they were recorded); re-run the "
+            "simulation to record them"
+        )
 
 
 def load_run(run_dir, scenario: Scenario | None = None) -> TrialSet:
@@ -146,13 +194,15 @@ def load_run(run_dir, scenario: Scenario | None = None) -> TrialSet:
     run_dir = Path(run_dir)
     traj, res_path = run_dir / "trajectories.npz", run_dir / "results.json"
     if not traj.is_file() or not res_path.is_file():
-        raise RecordError(f"{run_dir}: no trajectories.npz and results.json here; run "
-                          f"`mjx-push run SCENARIO --out {run_dir}` first")
+        raise RecordError(
+            f"{run_dir}: no trajectories.npz and results.json here; run `mjx-push run SCENARIO --out {run_dir}` first"
+        )
     doc = json.loads(res_path.read_text())
     scene = scene_record(scenario) if scenario is not None else doc.get("replay")
     if scene is None:
-        raise RecordError(f"{res_path}: no 'replay' entry (an older run); pass --scenario FILE (the run's scenario) "
-                          "or re-run it")
+        raise RecordError(
+            f"{res_path}: no 'replay' entry (an older run); pass --scenario FILE (the run's scenario) or re-run it"
+        )
     with np.load(traj, allow_pickle=False) as z:
         records = {k[5:]: z[k] for k in z.files if k.startswith("move_")}
         res = {k[7:]: z[k] for k in z.files if k.startswith("result_")}
@@ -166,9 +216,19 @@ def load_run(run_dir, scenario: Scenario | None = None) -> TrialSet:
     surface = sheet.surfaces()[scene["surface"]]
     n = len(res["status"])
     name = str(doc.get("scenario", run_dir.name))
-    return TrialSet(name, "", name, obj, physics, (surface,) * n,
-                    np.asarray(scene["target_w"], np.float64), np.asarray(res["status"]),
-                    np.asarray(res["y_targ_mm"], np.float64), np.asarray(res["distance_mm"], np.float64), records)
+    return TrialSet(
+        name,
+        "",
+        name,
+        obj,
+        physics,
+        (surface,) * n,
+        np.asarray(scene["target_w"], np.float64),
+        np.asarray(res["status"]),
+        np.asarray(res["y_targ_mm"], np.float64),
+        np.asarray(res["distance_mm"], np.float64),
+        records,
+    )
 
 
 def unit_set(unit: units.Unit) -> TrialSet:
@@ -178,12 +238,19 @@ def unit_set(unit: units.Unit) -> TrialSet:
     physics = Physics(**m["physics"]) if m.get("physics") else Physics()
     sheets = (Sheet(**m["sheet"]) if m.get("sheet") else Sheet()).surfaces()
     surfaces = tuple(sheets[str(s)] for s in unit.trials["surface"])
-    return TrialSet(f"{m['perception']} {m['experiment']} {m['object']}", f"{unit.key}_",
-                    f"{m['perception']}_{m['experiment']}",
-                    catalog.get_object(m["object"]), physics, surfaces,
-                    np.asarray(experiments.TARGET_W, np.float64), np.asarray(unit.trials["status"]),
-                    np.asarray(unit.trials["y_targ_mm"], np.float64),
-                    np.asarray(unit.trials["distance_end_mm"], np.float64), unit.records)
+    return TrialSet(
+        f"{m['perception']} {m['experiment']} {m['object']}",
+        f"{unit.key}_",
+        f"{m['perception']}_{m['experiment']}",
+        catalog.get_object(m["object"]),
+        physics,
+        surfaces,
+        np.asarray(experiments.TARGET_W, np.float64),
+        np.asarray(unit.trials["status"]),
+        np.asarray(unit.trials["y_targ_mm"], np.float64),
+        np.asarray(unit.trials["distance_end_mm"], np.float64),
+        unit.records,
+    )
 
 
 def load_reproduce(out_dir) -> list[TrialSet]:

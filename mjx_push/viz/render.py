@@ -35,8 +35,15 @@ def quat_mul(a, b) -> np.ndarray:
     """Hamilton products ``a * b`` of quaternions ``(..., 4)`` (w, x, y, z)."""
     aw, ax, ay, az = np.moveaxis(np.asarray(a, np.float64), -1, 0)
     bw, bx, by, bz = np.moveaxis(np.asarray(b, np.float64), -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
 
 
 def slerp(q0, q1, s) -> np.ndarray:
@@ -92,8 +99,11 @@ def overlay(rt: RecordedTrial, outline_every: int = 10, ring_points: int = 48) -
     mv = rt.moves
     every = sorted(set(range(0, rt.n_moves, outline_every)) | {rt.n_moves - 1})  # the final pose too
     rings = scene_polygons.top_view_outlines_mm(rt.object)  # the true outline: a T block as a T, not its hull
-    loops = tuple((k, on_foam_m(rt.surface, outline_yz(rt.object, mv["object_pos_w"][k], mv["object_quat_w"][k], r)))
-                  for k in every for r in rings)
+    loops = tuple(
+        (k, on_foam_m(rt.surface, outline_yz(rt.object, mv["object_pos_w"][k], mv["object_quat_w"][k], r)))
+        for k in every
+        for r in rings
+    )
     a = np.linspace(0, 2 * np.pi, ring_points + 1)
     ring = np.asarray(rt.target_w[1:3]) + TARGET_RADIUS_MM * np.column_stack([np.cos(a), np.sin(a)])
     sensor = on_foam_m(rt.surface, mv["sensor_pos_w"][:, 1:3]) + [0, 0, LIFT_MM / 1000]  # above the object's path
@@ -114,7 +124,7 @@ def _segment(scn, a, b, radius_m: float, rgba) -> None:
 
 
 def _polyline(scn, pts, radius_m, rgba) -> None:
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
         _segment(scn, a, b, radius_m, rgba)
 
 
@@ -168,7 +178,7 @@ class SceneViews:
         self.model = scene.mj_model
         hid = self.model.geom_dataid[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "surface")]
         adr, data = self.model.hfield_adr[hid], scene_surfaces.hfield_data(rt.surface)
-        self.model.hfield_data[adr:adr + data.size] = data  # before the renderer uploads the heightfield
+        self.model.hfield_data[adr : adr + data.size] = data  # before the renderer uploads the heightfield
         _lighting(self.model)
         self.data = mujoco.MjData(self.model)
         self.qadr, self.mocap = scene.static.object_qpos_adr, scene.static.mocap_id
@@ -187,7 +197,7 @@ class SceneViews:
     def set_state(self, k: int, s: float = 1.0) -> None:
         """The scene a fraction ``s`` of the way from move ``k - 1``'s recorded poses to move ``k``'s."""
         p, q = self._pose(self.object, k, s)
-        self.data.qpos[self.qadr:self.qadr + 3], self.data.qpos[self.qadr + 3:self.qadr + 7] = p, q
+        self.data.qpos[self.qadr : self.qadr + 3], self.data.qpos[self.qadr + 3 : self.qadr + 7] = p, q
         p, q = self._pose(self.sensor, k, s)
         self.data.mocap_pos[self.mocap], self.data.mocap_quat[self.mocap] = p, q
         mujoco.mj_kinematics(self.model, self.data)

@@ -76,7 +76,7 @@ class Layout:
     strip_h: int
 
     @classmethod
-    def for_width(cls, width: int) -> "Layout":
+    def for_width(cls, width: int) -> Layout:
         h = 16 * max(1, round(0.75 * width / 16))
         return cls(width, h, 16 * max(1, round(h / 32)))
 
@@ -141,11 +141,15 @@ def caption(rt: RecordedTrial, k: int, bearing: float) -> list[tuple[str, tuple]
     end = ""
     if k == rt.n_moves - 1:
         end = f"end: {rt.status}" + (f", y_targ {rt.y_targ_mm:.2f} mm" if rt.y_targ_mm is not None else "")
-    return [(rt.label, TEXT_RGB),
-            (f"move {k + 1}/{rt.n_moves}  distance {float(mv['distance_mm'][k]):.1f} mm", TEXT_RGB),
-            (f"bearing {bearing:+.1f} deg  y_targ {float(mv['y_targ_mm'][k]):.1f} mm", TEXT_RGB),
-            ("contact    depth       alpha   beta", TEXT_RGB),
-            (row("true", t), TRUE_RGB), (row("predicted", p), PREDICTED_RGB), (end, TEXT_RGB)]
+    return [
+        (rt.label, TEXT_RGB),
+        (f"move {k + 1}/{rt.n_moves}  distance {float(mv['distance_mm'][k]):.1f} mm", TEXT_RGB),
+        (f"bearing {bearing:+.1f} deg  y_targ {float(mv['y_targ_mm'][k]):.1f} mm", TEXT_RGB),
+        ("contact    depth       alpha   beta", TEXT_RGB),
+        (row("true", t), TRUE_RGB),
+        (row("predicted", p), PREDICTED_RGB),
+        (end, TEXT_RGB),
+    ]
 
 
 # --- frames ---------------------------------------------------------------------------------------------------
@@ -214,9 +218,18 @@ def write_video(frame_iter, mp4_path, fps: int, gif_path=None, gif_width: int = 
             # imageio starts ffmpeg as a child process at the first frame: subprocess forks and at once execs it,
             # which is safe where JAX has started threads (JAX warns of forks that go on running Python)
             warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)
-            w = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264", pixelformat="yuv420p",
-                                   macro_block_size=16, quality=7, ffmpeg_log_level="error",
-                                   output_params=["-movflags", "+faststart"])
+            w = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                pixelformat="yuv420p",
+                macro_block_size=16,
+                quality=7,
+                ffmpeg_log_level="error",
+                output_params=["-movflags", "+faststart"],
+            )
             try:
                 for i, f in enumerate(frame_iter):
                     w.append_data(f)
@@ -245,8 +258,9 @@ def trial_video(rt: RecordedTrial, out_dir, options: VideoOptions = VideoOptions
     """``out_dir/<stem>.mp4`` (and ``.gif``) of one recorded trial; returns the paths written."""
     out_dir = Path(out_dir)
     gif = out_dir / f"{rt.stem}.gif" if options.gif else None
-    return write_video(frames(rt, options), out_dir / f"{rt.stem}.mp4", options.fps, gif, options.gif_width,
-                       options.gif_every)
+    return write_video(
+        frames(rt, options), out_dir / f"{rt.stem}.mp4", options.fps, gif, options.gif_width, options.gif_every
+    )
 
 
 def reproduce_videos(out_dir, options: VideoOptions = VideoOptions()) -> list[Path]:

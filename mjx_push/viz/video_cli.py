@@ -10,28 +10,52 @@ from mjx_push.viz import gl
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mjx-push video", description="Replay recorded trials of an `mjx-push run` or "
-                                "`mjx-push reproduce` folder as MP4 videos (MuJoCo's renderer; headless: EGL on a "
-                                "GPU machine, OSMesa on a CPU one).")
+    p = argparse.ArgumentParser(
+        prog="mjx-push video",
+        description="Replay recorded trials of an `mjx-push run` or "
+        "`mjx-push reproduce` folder as MP4 videos (MuJoCo's renderer; headless: EGL on a "
+        "GPU machine, OSMesa on a CPU one).",
+    )
     p.add_argument("folder", help="an `mjx-push run --out` or `mjx-push reproduce --out` folder")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--trial", type=int, metavar="N", help="trial N (in a reproduce folder: of --unit)")
-    which.add_argument("--worst", type=int, metavar="K", help="the K worst trials (missed targets first, then the "
-                       "largest y_targ); in a reproduce folder, per perception and experiment unless --unit")
+    which.add_argument(
+        "--worst",
+        type=int,
+        metavar="K",
+        help="the K worst trials (missed targets first, then the "
+        "largest y_targ); in a reproduce folder, per perception and experiment unless --unit",
+    )
     which.add_argument("--median", action="store_true", help="the median trial by y_targ over the reached ones")
-    p.add_argument("--unit", metavar="KEY", help="in a reproduce folder: one result set, e.g. oracle_exp1_blue_square "
-                   "(the raw/KEY.npz file)")
-    p.add_argument("--scenario", metavar="FILE", help="the run's scenario, for a run folder written before "
-                   "results.json recorded its scene")
-    p.add_argument("--out", metavar="DIR", help="where the videos go (default: FOLDER/videos, where the HTML report "
-                   "links them)")
+    p.add_argument(
+        "--unit",
+        metavar="KEY",
+        help="in a reproduce folder: one result set, e.g. oracle_exp1_blue_square (the raw/KEY.npz file)",
+    )
+    p.add_argument(
+        "--scenario",
+        metavar="FILE",
+        help="the run's scenario, for a run folder written before results.json recorded its scene",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="where the videos go (default: FOLDER/videos, where the HTML report links them)"
+    )
     p.add_argument("--gif", action="store_true", help="also write a GIF of each video")
-    p.add_argument("--gif-width", type=int, default=480, help="the GIF's width in pixels (default 480; at most the "
-                   "video's)")
-    p.add_argument("--width", type=int, default=480, help="width of each scene view in pixels, a multiple of 16 "
-                   "(default 480: 960 x 528 frames)")
-    p.add_argument("--frames-per-move", type=int, default=2, help="frames from one move to the next, interpolated "
-                   "(default 2; 1: the recorded poses only)")
+    p.add_argument(
+        "--gif-width", type=int, default=480, help="the GIF's width in pixels (default 480; at most the video's)"
+    )
+    p.add_argument(
+        "--width",
+        type=int,
+        default=480,
+        help="width of each scene view in pixels, a multiple of 16 (default 480: 960 x 528 frames)",
+    )
+    p.add_argument(
+        "--frames-per-move",
+        type=int,
+        default=2,
+        help="frames from one move to the next, interpolated (default 2; 1: the recorded poses only)",
+    )
     p.add_argument("--fps", type=int, default=12, help="frames per second (default 12)")
     return p
 
@@ -49,8 +73,9 @@ def choose(sets, args) -> list:
     if args.trial is not None:
         if len(sets) > 1:
             keys = ", ".join(s.prefix[:-1] for s in sets)
-            raise trial_record.RecordError(f"--trial: {args.folder} holds {len(sets)} result sets; name one with "
-                                           f"--unit KEY ({keys})")
+            raise trial_record.RecordError(
+                f"--trial: {args.folder} holds {len(sets)} result sets; name one with --unit KEY ({keys})"
+            )
         sets[0].trial(args.trial)  # range check before anything renders
         return [(sets[0], args.trial)]
     if args.worst is not None and args.worst < 1:
@@ -70,8 +95,9 @@ def main(argv=None) -> int:
     from mjx_push.viz import video  # noqa: PLC0415
 
     try:
-        options = video.VideoOptions(width=args.width, frames_per_move=args.frames_per_move, fps=args.fps,
-                                     gif=args.gif, gif_width=args.gif_width)
+        options = video.VideoOptions(
+            width=args.width, frames_per_move=args.frames_per_move, fps=args.fps, gif=args.gif, gif_width=args.gif_width
+        )
     except ValueError as e:  # named as VideoOptions' fields, which are the options' names
         print(f"mjx-push video: error: --{str(e).replace('_', '-')}", file=sys.stderr)
         return 2

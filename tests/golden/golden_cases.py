@@ -16,10 +16,16 @@ _S = experiments.STARTS_W
 
 #: name -> (object, [(surface, start, placement mode, offset, angle)], seed)
 CASES = {
-    "blue_square_planar": ("blue_square", [("planar", "start1", "face", o, a) for o, a in
-                                           ((-20.0, 0.0), (0.0, 20.0), (15.0, -20.0))], 3),
-    "hexagon_convex": ("hexagon", [("convex", "start2", "corner", 0.0, 0.0), ("concave", "start3", "corner", 5.0, 0.0)],
-                       7),
+    "blue_square_planar": (
+        "blue_square",
+        [("planar", "start1", "face", o, a) for o, a in ((-20.0, 0.0), (0.0, 20.0), (15.0, -20.0))],
+        3,
+    ),
+    "hexagon_convex": (
+        "hexagon",
+        [("convex", "start2", "corner", 0.0, 0.0), ("concave", "start3", "corner", 5.0, 0.0)],
+        7,
+    ),
     "mustard_bottle_planar": ("mustard_bottle", [("planar", "start2", "yaw", 0.0, 40.0)], 11),
 }
 
