@@ -38,15 +38,24 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
-import json
 import sys
 import time
 from pathlib import Path
 
 import _common
-import matplotlib
-import matplotlib.pyplot as plt
+import gain_report
 import numpy as np
+
+# the report's functions, re-exported: callers and tests reach the sweep's tables and plots through this module
+from gain_report import (  # noqa: F401
+    grid_table,
+    grid_table_1d,
+    plot_grid,
+    plot_line,
+    plot_variants,
+    variant_table,
+    write_best,
+)
 
 from mjx_push import control, engine, experiments, randomize, results, schedule
 from mjx_push.engine import batch
@@ -56,8 +65,6 @@ from mjx_push.reproduce import stats
 from mjx_push.scenario import Randomization
 from mjx_push.scenes import catalog
 from mjx_push.scenes import surfaces as scene_surfaces
-
-matplotlib.use("Agg")  # PNG files only, whatever the display
 
 
 def _set(d: dict, name: str, key: str, value: str) -> None:
@@ -163,7 +170,8 @@ def parse_variant(text: str):
         raise SystemExit(f"--variant {name}: {e}") from None
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The sweep's flags (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--variant", action="append", default=[], help="NAME:field=value,... (Gains fields)")
@@ -210,12 +218,43 @@ def main(argv=None) -> int:
         help="with --merge: write DIR/best_<SURFACE>.json, the gains of the variant with the lowest mean "
         "y_targ there among those that reached every trial",
     )
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     if args.best and not args.merge:
         raise SystemExit("--best: only with --merge (it chooses among finished runs)")
     if args.merge:
-        return merge(args.merge, Path(args.out), best=args.best)
+        return gain_report.merge(args.merge, Path(args.out), best=args.best)
     grid = parse_grid(args.grid)
+    spans, runs_of = sweep_runs(args, grid)
+    batches = sweep_batches(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    info = _common.device_info()
+    _common.print_device(info)
+    cfg = _common.trial_cfg(args.max_moves)
+    header = {
+        **info,
+        "experiment": args.experiment,
+        "trials_per_cell": args.trials,
+        "max_moves": args.max_moves,
+        "seed": args.seed,
+        "together": args.together,
+        "grid": grid,
+    }
+    rows = []
+    for b in batches:
+        for new in sweep_object(b, spans, runs_of, cfg, args.seed, args.together):
+            rows.extend(new)
+            results.write_json(out / "gain_sweep.json", {**header, "rows": rows})
+    gain_report.plots(rows, grid, out)
+    return 0
+
+
+def sweep_runs(args: argparse.Namespace, grid: dict[str, list[str]]) -> tuple[list, list[tuple]]:
+    """The checked ``--half-spans`` and the runs: (variant name, gains, scales, half-span) a variant and span."""
     variants = [parse_full(v) for v in args.variant + grid_variants(grid)]
     if not variants:
         raise SystemExit("give at least one --variant or --grid")
@@ -231,6 +270,11 @@ def main(argv=None) -> int:
             except ValueError as e:
                 raise SystemExit(f"--half-spans: {e}") from None
     runs_of = [(f"{name}@{L:g}" if len(spans) > 1 else name, g, sc, L) for L in spans for name, g, sc in variants]
+    return spans, runs_of
+
+
+def sweep_batches(args: argparse.Namespace) -> list:
+    """The experiment's trial batches (one an object), cut to ``--surfaces`` and ``--objects``."""
     batches = (
         experiments.exp2(args.trials, surfaces=tuple(args.surfaces))
         if args.surfaces
@@ -243,145 +287,36 @@ def main(argv=None) -> int:
                 f"--objects: {unknown} not in {args.experiment}; its objects: {sorted({b.object for b in batches})}"
             )
         batches = [b for b in batches if b.object in args.objects]
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    info = _common.device_info()
-    _common.print_device(info)
-    cfg = _common.trial_cfg(args.max_moves)
-    rows = []
-    for b in batches:
-        scene = engine.build_scene(catalog.BUILTIN_OBJECTS[b.object], Physics())
-        surfaces = np.array([c.get("surface", "planar") for c in b.cells])
-        starts = np.array([str(c.get("start", "")) for c in b.cells])
-        # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
-        bases = {
-            L: randomize.draw_params(
-                scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(), args.seed
-            )
-            for L in spans
-        }
-        n = len(b.specs)
-        runs = [[v] for v in runs_of] if not args.together else [runs_of]
-        for run in runs:
-            t0 = time.perf_counter()
-            params = batch.concat_trees(
-                [scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n)) for _, g, sc, L in run]
-            )
-            # the engine picks the controller from the gains' type: one program for plain gains, one for schedules
-            ran = engine.run_trials(scene, params, cfg, RunOptions(progress=False))
-            res_all, rec_all = ran.results, ran.records
-            wall = time.perf_counter() - t0
-            for k, (name, gains, sc, L) in enumerate(run):
-                res = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in res_all.items()}
-                rec = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in rec_all.items()}
-                _rows(rows, name, gains, sc, b.object, surfaces, starts, res, rec, wall, half_span_mm=L)
-            results.write_json(
-                out / "gain_sweep.json",
-                {
-                    **info,
-                    "experiment": args.experiment,
-                    "trials_per_cell": args.trials,
-                    "max_moves": args.max_moves,
-                    "seed": args.seed,
-                    "together": args.together,
-                    "grid": grid,
-                    "rows": rows,
-                },
-            )
-    _plots(rows, grid, out)
-    return 0
+    return batches
 
 
-def _plots(rows: list[dict], grid: dict[str, list[str]], out: Path) -> None:
-    """Heat maps for a two-key grid, lines for a one-key grid (with the all-object means printed)."""
-    if len(grid) == 1:
-        ((key, values),) = grid.items()
-        for surface in dict.fromkeys(r["surface"] for r in rows):
-            mean = grid_table_1d([r for r in rows if r["surface"] == surface], key, values)
-            print(
-                f"mean y_targ (mm), {surface}, all objects: "
-                + ", ".join(f"{key}={v} {m:.2f}" for v, m in zip(values, mean, strict=True))
-            )
-        paths = plot_line(rows, grid, out)
-    elif len(grid) == 2:
-        paths = plot_grid(rows, grid, out)
-    else:
-        paths = []
-    if not grid and len({r["variant"] for r in rows}) > 1:
-        for surface, table in variant_table(rows).items():
-            print(
-                f"pooled over objects, {surface}: "
-                + ", ".join(
-                    f"{v} {t['reached']}/{t['trials']} {t['y_targ_mean_mm']:.2f} +- {t['y_targ_sd_mm']:.2f} mm"
-                    if t["reached"]
-                    else f"{v} 0/{t['trials']}"
-                    for v, t in table.items()
-                )
-            )
-        paths.append(plot_variants(rows, out))
-    for path in paths:
-        print(f"wrote {path}")
-
-
-def merge(paths: list[str], out: Path, best: str | None = None) -> int:
-    """Join the rows of several gain_sweep.json files of one grid into ``out``, with its heat maps (and, with
-    ``best``, that surface's best variant as ``out/best_<surface>.json``: :func:`write_best`)."""
-    runs = [json.loads(Path(p).read_text()) for p in paths]
-    grids = {json.dumps(r.get("grid", {})) for r in runs}
-    if len(grids) > 1:
-        raise SystemExit(f"--merge: the files have different grids: {sorted(grids)}")
-    keep = ("experiment", "trials_per_cell", "max_moves", "seed")
-    for k in keep:
-        if len({json.dumps(r.get(k)) for r in runs}) > 1:
-            raise SystemExit(f"--merge: the files differ in {k!r}: {[r.get(k) for r in runs]}")
-    rows = [row for r in runs for row in r["rows"]]
-    out.mkdir(parents=True, exist_ok=True)
-    grid = runs[0].get("grid", {})
-    results.write_json(
-        out / "gain_sweep.json",
-        {
-            **{k: runs[0].get(k) for k in keep},
-            "device": runs[0].get("device"),
-            "merged_from": list(paths),
-            "grid": grid,
-            "rows": rows,
-        },
-    )
-    if len(grid) == 2:
-        for surface in dict.fromkeys(r["surface"] for r in rows):
-            print(
-                f"mean y_targ (mm), {surface}, rows {list(grid)[0]}, columns {list(grid)[1]} {list(grid.values())[1]}"
-            )
-            for v, line in zip(list(grid.values())[0], grid_table(rows, grid, surface), strict=True):
-                print(f"  {v:>6s} " + " ".join(f"{x:6.2f}" for x in line))
-    _plots(rows, grid, out)
-    if best:
-        write_best(rows, best, out / f"best_{best}.json")
-    return 0
-
-
-def write_best(rows: list[dict], surface: str, path: Path) -> str:
-    """Write the gains of ``surface``'s best variant (lowest pooled mean y_targ among the variants that reached
-    every trial) to ``path`` as a gains (or schedule) file; returns its name."""
-    table = variant_table([r for r in rows if r["surface"] == surface]).get(surface)
-    if not table:
-        raise SystemExit(f"--best: no rows on the {surface} surface")
-    full = {v: t for v, t in table.items() if t["reached"] == t["trials"] and t["y_targ_mean_mm"] is not None}
-    if not full:
-        raise SystemExit(f"--best: no variant reached every {surface} trial")
-    name = min(full, key=lambda v: full[v]["y_targ_mean_mm"])
-    gains = next(r["gains"] for r in rows if r["variant"] == name)
-    if "near" in gains:  # a schedule's to_dict
-        results.write_json(path, schedule.ScheduledGains.from_dict(gains).to_dict())
-    else:
-        control.save_gains(control.Gains.from_dict(gains), path)
-    t = full[name]
-    print(
-        f"best on {surface}: {name}, {t['y_targ_mean_mm']:.2f} ± {t['y_targ_sd_mm']:.2f} mm over {t['trials']} "
-        f"trials -> {path}",
-        flush=True,
-    )
-    return name
+def sweep_object(b, spans: list, runs_of: list[tuple], cfg, seed: int, together: bool):
+    """Run every variant on one object's trials (all in one batch with ``together``); yields each batch's rows."""
+    scene = engine.build_scene(catalog.BUILTIN_OBJECTS[b.object], Physics())
+    surfaces = np.array([c.get("surface", "planar") for c in b.cells])
+    starts = np.array([str(c.get("start", "")) for c in b.cells])
+    # placements and physics draws do not depend on the gains: drawn once a sheet, shared by every variant
+    bases = {
+        L: randomize.draw_params(scene, with_half_span(b.specs, L), control.Gains.paper(), Randomization(), seed)
+        for L in spans
+    }
+    n = len(b.specs)
+    runs = [[v] for v in runs_of] if not together else [runs_of]
+    for run in runs:
+        t0 = time.perf_counter()
+        params = batch.concat_trees(
+            [scaled(bases[L], sc).replace(gains=randomize.batch_gains(g, n)) for _, g, sc, L in run]
+        )
+        # the engine picks the controller from the gains' type: one program for plain gains, one for schedules
+        ran = engine.run_trials(scene, params, cfg, RunOptions(progress=False))
+        res_all, rec_all = ran.results, ran.records
+        wall = time.perf_counter() - t0
+        rows = []
+        for k, (name, gains, sc, L) in enumerate(run):
+            res = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in res_all.items()}
+            rec = {key: np.asarray(v)[k * n : (k + 1) * n] for key, v in rec_all.items()}
+            _rows(rows, name, gains, sc, b.object, surfaces, starts, res, rec, wall, half_span_mm=L)
+        yield rows
 
 
 def with_half_span(specs: list, half_span_mm: float | None) -> list:
@@ -437,24 +372,7 @@ def _rows(
                 "wall_s": round(wall, 1),
             }
         )
-        mean, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
-        acc = f"{mean:6.2f} +- {sd:5.2f}" if mean is not None else "   n/a        "
-        bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-        print(
-            f"{name:12s} {obj:15s} {surface:8s} reached {s['reached']:3d}/{s['trials']:<3d} "
-            f"y_targ {acc} mm  zig-zag {zz * 100:4.1f} %  {bad}  ({wall:.0f} s)",
-            flush=True,
-        )
-        if len(by_start) > 1:
-            print(
-                "    by start: "
-                + ", ".join(
-                    f"{k} {v['reached']}/{v['trials']} "
-                    + ("n/a" if v["y_targ_mean_mm"] is None else f"{v['y_targ_mean_mm']:.2f} mm")
-                    for k, v in by_start.items()
-                ),
-                flush=True,
-            )
+        gain_report.print_row(rows[-1], wall)
 
 
 def parse_grid(items: list[str]) -> dict[str, list[str]]:
@@ -477,141 +395,9 @@ def grid_variants(grid: dict[str, list[str]]) -> list[str]:
     if not keys:
         return []
     return [
-        f"{_grid_name(keys, combo)}:{_grid_name(keys, combo)}" for combo in itertools.product(*(grid[k] for k in keys))
+        f"{gain_report.grid_name(keys, combo)}:{gain_report.grid_name(keys, combo)}"
+        for combo in itertools.product(*(grid[k] for k in keys))
     ]
-
-
-def _grid_name(keys, values) -> str:
-    """A grid cell's variant name (and its ``--variant`` body): ``field=v,field=v``."""
-    return ",".join(f"{k}={v}" for k, v in zip(keys, values, strict=True))
-
-
-def grid_table(rows: list[dict], grid: dict[str, list[str]], surface: str) -> np.ndarray:
-    """Mean y_targ (mm, reached trials of every object) per grid cell, ``[len(values 0), len(values 1)]``."""
-    (k0, v0), (k1, v1) = grid.items()
-    table = np.full((len(v0), len(v1)), np.nan)
-    for i, a in enumerate(v0):
-        for j, c in enumerate(v1):
-            name = _grid_name((k0, k1), (a, c))
-            sel = [r for r in rows if r["variant"] == name and r["surface"] == surface and r["reached"]]
-            if sel:
-                table[i, j] = sum(r["y_targ_mean_mm"] * r["reached"] for r in sel) / sum(r["reached"] for r in sel)
-    return table
-
-
-def plot_grid(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[Path]:
-    """One heat map a surface of :func:`grid_table`, each cell labelled with its value."""
-    (k0, v0), (k1, v1) = grid.items()
-    paths = []
-    for surface in dict.fromkeys(r["surface"] for r in rows):
-        table = grid_table(rows, grid, surface)
-        fig, ax = plt.subplots(figsize=(1.2 * len(v1) + 2, 0.9 * len(v0) + 1.5))
-        im = ax.imshow(table, cmap="viridis_r", origin="lower")
-        for (i, j), v in np.ndenumerate(table):
-            ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", color="w", fontsize=9)
-        ax.set_xticks(range(len(v1)), v1)
-        ax.set_yticks(range(len(v0)), v0)
-        ax.set_xlabel(k1)
-        ax.set_ylabel(k0)
-        ax.set_title(f"mean y_targ (mm), {surface}, all objects")
-        fig.colorbar(im, ax=ax, label="mm")
-        paths.append(_save(fig, out / f"gain_grid_{surface}.png"))
-    return paths
-
-
-def _save(fig, path: Path) -> Path:
-    """Lay out, write (80 dpi) and close ``fig``."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
-
-
-def plot_line(rows: list[dict], grid: dict[str, list[str]], out: Path) -> list[Path]:
-    """For a one-key grid: mean y_targ (reached trials) against the key's value, a line an object and
-    the all-object mean (weighted by reached trials), one plot a surface."""
-    ((key, values),) = grid.items()
-    x = [float(v) for v in values]
-    paths = []
-    for surface in dict.fromkeys(r["surface"] for r in rows):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        sel = [r for r in rows if r["surface"] == surface]
-        for obj in dict.fromkeys(r["object"] for r in sel):
-            ys = []
-            for v in values:
-                r = [r for r in sel if r["object"] == obj and r["variant"] == _grid_name((key,), (v,))]
-                ys.append(r[0]["y_targ_mean_mm"] if r and r[0]["y_targ_mean_mm"] is not None else np.nan)
-            ax.plot(x, ys, "o-", alpha=0.7, label=obj)
-        mean = grid_table_1d(sel, key, values)
-        ax.plot(x, mean, "ks-", lw=2.5, label="all objects")
-        ax.set_xlabel(key)
-        ax.set_ylabel("mean y_targ, reached trials (mm)")
-        ax.set_title(f"{surface}")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        paths.append(_save(fig, out / f"gain_line_{surface}.png"))
-    return paths
-
-
-def variant_table(rows: list[dict]) -> dict[str, dict[str, dict]]:
-    """surface -> variant -> pooled over objects: trials, reached, mean and sd of y_targ over reached trials (mm).
-
-    Rows hold each object's reached-trial mean and sample sd (``results.summarize``, ddof 1); they are pooled
-    exactly, so the sd is the sample sd over every reached trial of the surface, not the spread of the
-    per-object means.
-    """
-    out: dict[str, dict[str, dict]] = {}
-    for surface in dict.fromkeys(r["surface"] for r in rows):
-        out[surface] = {}
-        for v in dict.fromkeys(r["variant"] for r in rows):
-            sel = [r for r in rows if r["surface"] == surface and r["variant"] == v]
-            n = sum(r["reached"] for r in sel)
-            hit = [r for r in sel if r["reached"]]
-            m = sum(r["y_targ_mean_mm"] * r["reached"] for r in hit) / n if n else None
-            # sum of squares about the pooled mean: within-row (n_i - 1) sd_i^2 plus between-row n_i (m_i - m)^2
-            ss = (
-                sum(
-                    (r["reached"] - 1) * r["y_targ_sd_mm"] ** 2 + r["reached"] * (r["y_targ_mean_mm"] - m) ** 2
-                    for r in hit
-                )
-                if n
-                else None
-            )
-            out[surface][v] = {
-                "trials": sum(r["trials"] for r in sel),
-                "reached": n,
-                "y_targ_mean_mm": m,
-                "y_targ_sd_mm": None if not n else (ss / (n - 1)) ** 0.5 if n > 1 else 0.0,
-            }
-    return out
-
-
-def plot_variants(rows: list[dict], out: Path) -> Path:
-    """Named variants (no grid): DIR/gain_variants.png, the pooled mean y_targ +- sd a variant, a panel a surface."""
-    table = variant_table(rows)
-    fig, axes = plt.subplots(1, len(table), figsize=(4.5 * len(table), 4.5), squeeze=False)
-    for ax, (surface, t) in zip(axes[0], table.items(), strict=True):
-        names = list(t)
-        mean = [np.nan if t[v]["y_targ_mean_mm"] is None else t[v]["y_targ_mean_mm"] for v in names]
-        sd = [0.0 if t[v]["y_targ_sd_mm"] is None else t[v]["y_targ_sd_mm"] for v in names]
-        y = np.arange(len(names))
-        ax.barh(y, mean, xerr=sd, color="tab:blue", alpha=0.75, capsize=3)
-        ax.set_yticks(y, [f"{v} ({t[v]['reached']}/{t[v]['trials']})" for v in names], fontsize=8)
-        ax.invert_yaxis()
-        ax.set_xlabel("mean y_targ +- sd, reached trials (mm)")
-        ax.set_title(surface)
-        ax.grid(axis="x", alpha=0.3)
-    return _save(fig, out / "gain_variants.png")
-
-
-def grid_table_1d(rows: list[dict], key: str, values: list[str]) -> np.ndarray:
-    """Mean y_targ (mm, reached trials of every object in ``rows``) per value of a one-key grid."""
-    out = np.full(len(values), np.nan)
-    for i, v in enumerate(values):
-        sel = [r for r in rows if r["variant"] == _grid_name((key,), (v,)) and r["reached"]]
-        if sel:
-            out[i] = sum(r["y_targ_mean_mm"] * r["reached"] for r in sel) / sum(r["reached"] for r in sel)
-    return out
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import math
 import sys
 from pathlib import Path
 
-import gain_sweep
+import gain_report
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
@@ -38,7 +38,7 @@ CURVED = ("convex", "concave")
 
 def table(rows: list[dict]) -> dict:
     """``{variant: {surface: {half_span: pooled}}}`` over the curved rows, each variant's objects pooled exactly
-    (``gain_sweep.variant_table``) with the standard error of the pooled mean."""
+    (``gain_report.variant_table``) with the standard error of the pooled mean."""
     groups: dict = {}
     for r in rows:
         if r["surface"] in CURVED and r.get("half_span_mm") is not None:
@@ -46,7 +46,7 @@ def table(rows: list[dict]) -> dict:
             groups.setdefault((v, r["surface"], float(r["half_span_mm"])), []).append({**r, "variant": v})
     out: dict = {}
     for (v, s, L), rs in sorted(groups.items(), key=lambda kv: kv[0][2]):  # spans ascending, rows' order else
-        t = gain_sweep.variant_table(rs)[s][v]
+        t = gain_report.variant_table(rs)[s][v]
         n, sd = t["reached"], t["y_targ_sd_mm"]
         out.setdefault(v, {}).setdefault(s, {})[L] = {
             "reached": n,
