@@ -105,7 +105,8 @@ def run_one(scene, cfg, perception, base, B, reps):
     }
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (and the common ones of ``_common.base_args``)."""
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument(
         "--sizes",
@@ -129,6 +130,11 @@ def main(argv=None) -> int:
         help="check that this many local devices run (the engine splits every batch over all of them)",
     )
     ap.add_argument("--step-json", default=None, help="step_throughput.py output, for ceiling_fraction")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.quick:
         a.sizes, a.max_moves, a.reps, a.distinct = [2], 2, 1, 2
@@ -165,6 +171,14 @@ def main(argv=None) -> int:
         f"a {a.ref_moves}-move trial has {C.steps_per_trial(ref_cfg)}",
         flush=True,
     )
+    run_items(a, scene, cfg, ref_cfg, base, ceil, budget, out)
+    out["wall_s"] = budget.elapsed()
+    C.write_json(a.out, out)
+    return 0
+
+
+def run_items(a: argparse.Namespace, scene, cfg, ref_cfg, base, ceil: dict, budget: C.Budget, out: dict) -> None:
+    """Time each (perception, batch size) in turn into ``out`` (written after each), within the budget."""
     # Items round-robin over the perceptions, each in its --sizes order (the important ones first on a budget).
     lists = [
         [(perc, B) for B in (a.cnn_sizes if (perc == "cnn" and a.cnn_sizes) else a.sizes)] for perc in a.perception
@@ -198,25 +212,27 @@ def main(argv=None) -> int:
             C.write_json(a.out, out)
             failed.add(perception)
             continue
-        row["trials_per_s_ref"] = row["steps_per_s"] / C.steps_per_trial(ref_cfg)
-        if B in ceil and row["devices"] == 1:
-            row["ceiling_steps_per_s"] = ceil[B]
-            row["ceiling_fraction"] = row["steps_per_s"] / ceil[B]
-        out["rows"].append(row)
-        frac = f"  {100 * row['ceiling_fraction']:5.1f} % of raw step" if "ceiling_fraction" in row else ""
-        compiled = "on first run" if row["compile_s"] is None else f"{row['compile_s']:6.1f} s ({row['program']})"
-        print(
-            f"{perception} batch {B:6d} (chunks of {row['chunk']}) x{row['devices']}: compile {compiled}  "
-            f"first run {row['first_run_s']:7.3f} s  run {row['run_s']:7.3f} s  "
-            f"{row['moves_per_s']:10.4g} trial-moves/s  {row['steps_per_s']:10.4g} steps/s  "
-            f"{row['trials_per_s_ref']:8.4g} {a.ref_moves}-move trials/s{frac}",
-            flush=True,
-        )
+        add_row(out, row, perception, B, ceil, ref_cfg, a.ref_moves)
         C.write_json(a.out, out)
         est[perception] = (time.perf_counter() - t_item) + row["run_s"] * (a.reps + 1) * 3
-    out["wall_s"] = budget.elapsed()
-    C.write_json(a.out, out)
-    return 0
+
+
+def add_row(out: dict, row: dict, perception: str, B: int, ceil: dict, ref_cfg, ref_moves: int) -> None:
+    """Add the reference-length trial rate and the raw-step ceiling to ``row``; append and print it."""
+    row["trials_per_s_ref"] = row["steps_per_s"] / C.steps_per_trial(ref_cfg)
+    if B in ceil and row["devices"] == 1:
+        row["ceiling_steps_per_s"] = ceil[B]
+        row["ceiling_fraction"] = row["steps_per_s"] / ceil[B]
+    out["rows"].append(row)
+    frac = f"  {100 * row['ceiling_fraction']:5.1f} % of raw step" if "ceiling_fraction" in row else ""
+    compiled = "on first run" if row["compile_s"] is None else f"{row['compile_s']:6.1f} s ({row['program']})"
+    print(
+        f"{perception} batch {B:6d} (chunks of {row['chunk']}) x{row['devices']}: compile {compiled}  "
+        f"first run {row['first_run_s']:7.3f} s  run {row['run_s']:7.3f} s  "
+        f"{row['moves_per_s']:10.4g} trial-moves/s  {row['steps_per_s']:10.4g} steps/s  "
+        f"{row['trials_per_s_ref']:8.4g} {ref_moves}-move trials/s{frac}",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -96,7 +96,8 @@ def probe_cfg(moves: int) -> trial.TrialConfig:
     )
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (and the common ones of ``_common.base_args``)."""
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument("--sizes", type=int, nargs="+", default=[4096, 16384])
     ap.add_argument(
@@ -124,7 +125,11 @@ def main(argv=None) -> int:
         help="the same as fractions of the predicted largest probe batch (after --probe-sizes)",
     )
     ap.add_argument("--distinct", type=int, default=21)
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = build_parser().parse_args(argv)
     if a.quick:
         a.sizes, a.analysis_moves, a.bisect, a.distinct = [2], 2, False, 2
     budget = C.Budget(a.budget_s)
@@ -151,6 +156,23 @@ def main(argv=None) -> int:
         "skipped": [],
     }
     print(f"records: {rec_move} bytes a trial a move; device limit {stats0.get('bytes_limit')} bytes", flush=True)
+    analyse_sizes(a, scene, cfg, base, budget, out)
+    per, fixed = fit(out["analysis"])
+    limit = stats0.get("bytes_limit")
+    avail = (limit - stats0.get("bytes_in_use", 0)) if limit else None
+    if per:
+        out["model"] = memory_model(per, fixed, avail, rec_move, a.analysis_moves, a.max_moves)
+    C.write_json(a.out, out)
+    if a.bisect and per and avail:
+        per_probe = per - (a.analysis_moves - a.probe_moves) * rec_move
+        bisect(a, scene, base, per_probe, int((avail - max(fixed, 0.0)) // per_probe), budget, out)
+    out["wall_s"] = budget.elapsed()
+    C.write_json(a.out, out)
+    return 0
+
+
+def analyse_sizes(a: argparse.Namespace, scene, cfg, base, budget: C.Budget, out: dict) -> None:
+    """Compile the batch program at each ``--sizes`` batch and add its memory analysis to ``out["analysis"]``."""
     for B in a.sizes:
         if not budget.allows(0 if not out["analysis"] else out["analysis"][-1]["compile_s"] * 1.2):
             out["skipped"].append({"batch": B, "reason": "budget"})
@@ -174,95 +196,106 @@ def main(argv=None) -> int:
             )
         del program
         C.write_json(a.out, out)
-    per, fixed = fit(out["analysis"])
-    limit = stats0.get("bytes_limit")
-    avail = (limit - stats0.get("bytes_in_use", 0)) if limit else None
-    if per:
-        full = per + (a.max_moves - a.analysis_moves) * rec_move
-        model = {"bytes_per_trial": {a.analysis_moves: per, a.max_moves: full}, "fixed_bytes": fixed}
-        if avail:
-            model["predicted_max_batch"] = {
-                m: int((avail - max(fixed, 0.0)) // b) for m, b in model["bytes_per_trial"].items()
-            }
-        out["model"] = model
-        print(
-            f"per trial: {per / 1024:.1f} KiB at {a.analysis_moves} moves, "
-            f"{model['bytes_per_trial'][a.max_moves] / 1024:.1f} KiB at {a.max_moves} moves; "
-            f"fixed {fixed / 2**20:.1f} MiB; "
-            f"predicted largest batch {model.get('predicted_max_batch')}",
-            flush=True,
-        )
-    C.write_json(a.out, out)
 
-    if a.bisect and per and avail:
-        pcfg = probe_cfg(a.probe_moves)
-        per_probe = per - (a.analysis_moves - a.probe_moves) * rec_move
-        pred = int((avail - max(fixed, 0.0)) // per_probe)
-        bis = {"probe_moves": a.probe_moves, "predicted_max_batch": pred, "probes": []}
-        out["bisection"] = bis
-        lo, hi = 0, None
-        cands = list(a.probe_sizes or []) + [int(pred * f) for f in a.probe_fractions or []]
-        cands = cands or [int(pred * 0.9), int(pred * 1.1)]
-        est = max((r["compile_s"] for r in out["analysis"]), default=0.0) * 1.2  # a probe compiles a trial
-        while len(bis["probes"]) < a.max_probes:
-            if cands:
-                B = cands.pop(0)
-                if hi is not None and B >= hi or B <= lo:
-                    continue
-            elif hi is None:
-                B = lo * 2
-            elif lo == 0:
-                B = max(1, hi // 4)  # nothing has run yet: step down fast (a probe costs a compile), then bisect
-            else:
-                if hi - lo <= max(1, lo // 50):
-                    break
-                B = (lo + hi) // 2
-            if not budget.allows(est):
-                out["skipped"].append({"probe": B, "reason": f"budget ({budget.left():.0f} s left)"})
-                break
-            t = time.perf_counter()
-            probe = {"batch": B}
-            program = None
-            try:
-                p = sharding.tile(base, B)
-                program = engine.prepare(scene, pcfg, p, C.batch_options(B, keep_records=False), ahead=True)
-                probe["compile_s"] = program.compile_s
-                probe.update({k: v for k, v in analysis(program.compiled).items() if k == "total_bytes"})
-                t_run = time.perf_counter()
-                program.run(p)
-                probe["run_s"] = time.perf_counter() - t_run
-                probe["fits"] = True
-                lo = max(lo, B)
-            except Exception as e:  # noqa: BLE001
-                if not C.is_oom(e):
-                    raise
-                probe["fits"] = False
-                probe["error"] = str(e)[:200]
-                hi = B if hi is None else min(hi, B)
-            finally:
-                p = program = None
-                gc.collect()
-            probe["peak_bytes"] = mem_stats().get("peak_bytes_in_use")
-            probe["wall_s"] = time.perf_counter() - t
-            est = probe["wall_s"] * 1.5
-            bis["probes"].append(probe)
-            print(
-                f"probe batch {B:9d}: {'ran' if probe['fits'] else 'OUT OF MEMORY'} "
-                f"(compile {probe.get('compile_s') or 0:.1f} s, run {probe.get('run_s', 0):.2f} s, "
-                f"peak {probe['peak_bytes']})",
-                flush=True,
-            )
-            C.write_json(a.out, out)
-        bis["largest_ran"] = lo or None
-        bis["smallest_failed"] = hi
-        if lo:
-            bis["measured_over_predicted"] = lo / pred
-            # The same model scaled by the measured limit, for the full-length trial.
-            bis["implied_max_batch_full_trial"] = int(lo * per_probe / out["model"]["bytes_per_trial"][a.max_moves])
-        print(f"largest batch that ran: {lo} (failed: {hi}); predicted {pred}", flush=True)
-    out["wall_s"] = budget.elapsed()
-    C.write_json(a.out, out)
-    return 0
+
+def memory_model(per: float, fixed: float, avail, rec_move: int, analysis_moves: int, max_moves: int) -> dict:
+    """Bytes a trial at both lengths, the fixed bytes and (with the free device bytes) the largest batches."""
+    full = per + (max_moves - analysis_moves) * rec_move
+    model = {"bytes_per_trial": {analysis_moves: per, max_moves: full}, "fixed_bytes": fixed}
+    if avail:
+        model["predicted_max_batch"] = {
+            m: int((avail - max(fixed, 0.0)) // b) for m, b in model["bytes_per_trial"].items()
+        }
+    print(
+        f"per trial: {per / 1024:.1f} KiB at {analysis_moves} moves, "
+        f"{model['bytes_per_trial'][max_moves] / 1024:.1f} KiB at {max_moves} moves; "
+        f"fixed {fixed / 2**20:.1f} MiB; "
+        f"predicted largest batch {model.get('predicted_max_batch')}",
+        flush=True,
+    )
+    return model
+
+
+def bisect(a: argparse.Namespace, scene, base, per_probe: float, pred: int, budget: C.Budget, out: dict) -> None:
+    """Probe real batches of the probe program on the device for the largest that runs (``out["bisection"]``)."""
+    pcfg = probe_cfg(a.probe_moves)
+    bis = {"probe_moves": a.probe_moves, "predicted_max_batch": pred, "probes": []}
+    out["bisection"] = bis
+    lo, hi = 0, None
+    cands = list(a.probe_sizes or []) + [int(pred * f) for f in a.probe_fractions or []]
+    cands = cands or [int(pred * 0.9), int(pred * 1.1)]
+    est = max((r["compile_s"] for r in out["analysis"]), default=0.0) * 1.2  # a probe compiles a trial
+    while len(bis["probes"]) < a.max_probes:
+        B = next_probe(cands, lo, hi)
+        if B is None:
+            break
+        if not budget.allows(est):
+            out["skipped"].append({"probe": B, "reason": f"budget ({budget.left():.0f} s left)"})
+            break
+        probe = run_probe(scene, pcfg, base, B)
+        if probe["fits"]:
+            lo = max(lo, B)
+        else:
+            hi = B if hi is None else min(hi, B)
+        est = probe["wall_s"] * 1.5
+        bis["probes"].append(probe)
+        C.write_json(a.out, out)
+    bis["largest_ran"] = lo or None
+    bis["smallest_failed"] = hi
+    if lo:
+        bis["measured_over_predicted"] = lo / pred
+        # The same model scaled by the measured limit, for the full-length trial.
+        bis["implied_max_batch_full_trial"] = int(lo * per_probe / out["model"]["bytes_per_trial"][a.max_moves])
+    print(f"largest batch that ran: {lo} (failed: {hi}); predicted {pred}", flush=True)
+
+
+def next_probe(cands: list[int], lo: int, hi: int | None) -> int | None:
+    """The next batch to probe: the first given candidate inside (lo, hi), else doubling up from the largest
+    that ran, stepping down 4x while nothing has run, then bisection; ``None`` once (lo, hi) is within 2 %."""
+    while cands:
+        B = cands.pop(0)
+        if not (hi is not None and B >= hi or B <= lo):
+            return B
+    if hi is None:
+        return lo * 2
+    if lo == 0:
+        return max(1, hi // 4)  # nothing has run yet: step down fast (a probe costs a compile), then bisect
+    if hi - lo <= max(1, lo // 50):
+        return None
+    return (lo + hi) // 2
+
+
+def run_probe(scene, pcfg, base, B: int) -> dict:
+    """Compile and run the probe program on ``B`` trials: its row (``fits`` False on out-of-memory), printed."""
+    t = time.perf_counter()
+    probe = {"batch": B}
+    program = None
+    try:
+        p = sharding.tile(base, B)
+        program = engine.prepare(scene, pcfg, p, C.batch_options(B, keep_records=False), ahead=True)
+        probe["compile_s"] = program.compile_s
+        probe.update({k: v for k, v in analysis(program.compiled).items() if k == "total_bytes"})
+        t_run = time.perf_counter()
+        program.run(p)
+        probe["run_s"] = time.perf_counter() - t_run
+        probe["fits"] = True
+    except Exception as e:  # noqa: BLE001
+        if not C.is_oom(e):
+            raise
+        probe["fits"] = False
+        probe["error"] = str(e)[:200]
+    finally:
+        p = program = None
+        gc.collect()
+    probe["peak_bytes"] = mem_stats().get("peak_bytes_in_use")
+    probe["wall_s"] = time.perf_counter() - t
+    print(
+        f"probe batch {B:9d}: {'ran' if probe['fits'] else 'OUT OF MEMORY'} "
+        f"(compile {probe.get('compile_s') or 0:.1f} s, run {probe.get('run_s', 0):.2f} s, "
+        f"peak {probe['peak_bytes']})",
+        flush=True,
+    )
+    return probe
 
 
 if __name__ == "__main__":

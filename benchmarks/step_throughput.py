@@ -99,7 +99,8 @@ def make_rollout(static: trial.SceneStatic, cfg: trial.TrialConfig, n_moves: int
     return jax.jit(jax.vmap(one, in_axes=(None, 0)))
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (and the common ones of ``_common.base_args``)."""
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument(
         "--sizes",
@@ -119,7 +120,11 @@ def main(argv=None) -> int:
         default="own",
         help="the blue square's own scene, the union scene of every built-in object, or both",
     )
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = build_parser().parse_args(argv)
     if a.quick:
         a.sizes, a.moves, a.reps, a.distinct = [2, 8], 2, 1, 4
     budget = C.Budget(a.budget_s)
@@ -129,13 +134,7 @@ def main(argv=None) -> int:
     spm = C.steps_per_move(cfg)
     t = time.perf_counter()
     own = C.blue_scene()
-    base = C.draw(own, min(a.distinct, max(a.sizes)), a.seed)
-    scenes = {}
-    if a.scene in ("own", "both"):
-        scenes["own"] = (own, base)
-    if a.scene in ("union", "both"):
-        union = engine.build_union_scene(list(catalog.BUILTIN_OBJECTS), Physics())
-        scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
+    scenes = make_scenes(a.scene, own, C.draw(own, min(a.distinct, max(a.sizes)), a.seed))
     setup_s = time.perf_counter() - t
     steps = C.steps_per_trial(cfg)
     out = {
@@ -166,45 +165,70 @@ def main(argv=None) -> int:
                 print(f"batch {B} ({name}): skipped (budget)", flush=True)
                 continue
             t_item = time.perf_counter()
-            fn = make_rollout(scene.static, cfg, a.moves)
-            try:
-                p = jax.device_put(sharding.tile(scene_base, B))
-                compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, p)
-                first_s, best_s, _ = C.timed(compiled, scene.mjx_model, p, reps=a.reps)
-            except Exception as e:  # noqa: BLE001
-                if not C.is_oom(e):
-                    raise
-                out["rows"].append({"batch": B, "scene": name, "oom": True, "error": str(e)[:300]})
-                print(f"batch {B} ({name}): out of memory", flush=True)
-                continue
-            row = {
-                "batch": B,
-                "scene": name,
-                "lower_s": lower_s,
-                "compile_s": compile_s,
-                "first_run_s": first_s,
-                "run_s": best_s,
-                "steps_per_s": B * steps / best_s,
-                "step_latency_ms": 1e3 * best_s / steps,
-            }
+            row = time_batch(scene, scene_base, name, B, cfg, a.moves, a.reps)
             out["rows"].append(row)
-            print(
-                f"batch {B:6d} {name:5s}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run "
-                f"{first_s:7.3f} s  run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  "
-                f"({row['step_latency_ms']:.3f} ms a batched step)",
-                flush=True,
-            )
+            if row.get("oom"):
+                continue
             C.write_json(a.out, out)
-            est = (time.perf_counter() - t_item) * 1.3 + best_s * (a.reps + 1) * 3  # next size: bigger runs
-        got = {r["scene"]: r for r in out["rows"] if r["batch"] == B and not r.get("oom")}
-        if len(got) == 2:
-            ratio = got["union"]["run_s"] / got["own"]["run_s"]
-            out.setdefault("union_over_own", []).append({"batch": B, "run_s_ratio": ratio})
-            print(f"batch {B:6d}: the union scene's step takes {ratio:.2f}x the own scene's", flush=True)
+            est = (time.perf_counter() - t_item) * 1.3 + row["run_s"] * (a.reps + 1) * 3  # next size: bigger runs
+        union_ratio(out, B)
     out["rows"].sort(key=lambda r: (r["batch"], r["scene"]))
     out["wall_s"] = budget.elapsed()
     C.write_json(a.out, out)
     return 0
+
+
+def make_scenes(which: str, own, base) -> dict:
+    """``--scene``'s scenes by name, each with its drawn trials: the blue square's own, the union of every object."""
+    scenes = {}
+    if which in ("own", "both"):
+        scenes["own"] = (own, base)
+    if which in ("union", "both"):
+        union = engine.build_union_scene(list(catalog.BUILTIN_OBJECTS), Physics())
+        scenes["union"] = (union, engine.with_variant(base, union, "blue_square"))
+    return scenes
+
+
+def time_batch(scene, scene_base, name: str, B: int, cfg, moves: int, reps: int) -> dict:
+    """Compile and time the open-loop rollout of ``B`` trials in one scene; prints and returns its row (an
+    ``oom`` row where the device ran out of memory)."""
+    steps = C.steps_per_trial(cfg)
+    fn = make_rollout(scene.static, cfg, moves)
+    try:
+        p = jax.device_put(sharding.tile(scene_base, B))
+        compiled, lower_s, compile_s = C.compile_timed(fn, scene.mjx_model, p)
+        first_s, best_s, _ = C.timed(compiled, scene.mjx_model, p, reps=reps)
+    except Exception as e:  # noqa: BLE001
+        if not C.is_oom(e):
+            raise
+        print(f"batch {B} ({name}): out of memory", flush=True)
+        return {"batch": B, "scene": name, "oom": True, "error": str(e)[:300]}
+    row = {
+        "batch": B,
+        "scene": name,
+        "lower_s": lower_s,
+        "compile_s": compile_s,
+        "first_run_s": first_s,
+        "run_s": best_s,
+        "steps_per_s": B * steps / best_s,
+        "step_latency_ms": 1e3 * best_s / steps,
+    }
+    print(
+        f"batch {B:6d} {name:5s}: lower {lower_s:5.1f} s  compile {compile_s:6.1f} s  first run "
+        f"{first_s:7.3f} s  run {best_s:7.3f} s  {row['steps_per_s']:12.4g} steps/s  "
+        f"({row['step_latency_ms']:.3f} ms a batched step)",
+        flush=True,
+    )
+    return row
+
+
+def union_ratio(out: dict, B: int) -> None:
+    """Where both scenes ran batch ``B``: record and print the union scene's run time over the own scene's."""
+    got = {r["scene"]: r for r in out["rows"] if r["batch"] == B and not r.get("oom")}
+    if len(got) == 2:
+        ratio = got["union"]["run_s"] / got["own"]["run_s"]
+        out.setdefault("union_over_own", []).append({"batch": B, "run_s_ratio": ratio})
+        print(f"batch {B:6d}: the union scene's step takes {ratio:.2f}x the own scene's", flush=True)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,8 @@ def _mean(values):
     return float(np.mean(values)) if values else None
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The script's flags (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--objects", nargs="+", default=list(catalog.PRISM_OBJECTS), choices=catalog.PRISM_OBJECTS)
@@ -43,6 +44,11 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=2, help="trials per object, surface, span and start")
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     if args.trials < 1:
         ap.error(f"--trials: must be >= 1, got {args.trials}")
@@ -55,61 +61,8 @@ def main(argv=None) -> int:
     cfg = trial.TrialConfig(max_moves=args.max_moves)
     rows = []
     for name in args.objects:
-        specs, labels = [], []
-        for (kind, L), surf in specs_of.items():
-            for start in experiments.STARTS_W:
-                for _ in range(args.trials):
-                    specs.append(
-                        randomize.TrialSpec(
-                            surf, experiments.STARTS_W[start], experiments.TARGET_W, Placement("corner")
-                        )
-                    )
-                    labels.append((kind, L, start))
-        res, _, timing = C.run_timed(
-            catalog.get_object(name), specs, experiments.gains_for("exp2"), cfg, seed=args.seed
-        )
-        print(
-            f"{name}: {len(specs)} trials, compile {C.fmt_s(timing['compile_s'])}, run {timing['run_s']} s", flush=True
-        )
-        for i, (kind, L, start) in enumerate(labels):
-            rows.append(
-                {
-                    "object": name,
-                    "surface": kind,
-                    "half_span_mm": L,
-                    "start": start,
-                    "status": trial.STATUS_NAMES[int(res["status"][i])],
-                    "y_targ_mm": float(res["y_targ_mm"][i]),
-                    "moves": int(res["moves"][i]),
-                }
-            )
-
-    summary = []
-    for (kind, L), surf in specs_of.items():
-        sel = [r for r in rows if r["surface"] == kind and r["half_span_mm"] == L]
-        ok = [r["y_targ_mm"] for r in sel if r["status"] == "reached"]
-        by_start = {
-            s: _mean([r["y_targ_mm"] for r in sel if r["start"] == s and r["status"] == "reached"])
-            for s in experiments.STARTS_W
-        }
-        row = {
-            "surface": kind,
-            "half_span_mm": L,
-            "radius_mm": surf.radius_mm,
-            "slope_at_target_deg": experiments.slope_at_target_deg(surf),
-            "reached": len(ok),
-            "trials": len(sel),
-            "y_targ_mean_mm": _mean(ok),
-            "y_targ_sd_mm": float(np.std(ok, ddof=1)) if len(ok) > 1 else None,
-            "by_start": by_start,
-        }
-        summary.append(row)
-        mean = "n/a" if row["y_targ_mean_mm"] is None else f"{row['y_targ_mean_mm']:.2f}"
-        starts = ", ".join(f"{s} {'n/a' if v is None else f'{v:.2f}'}" for s, v in by_start.items())
-        print(
-            f"{kind:8s} half span {L:5.0f} mm (radius {surf.radius_mm:5.0f} mm, slope at the target "
-            f"{row['slope_at_target_deg']:4.1f} deg): reached {len(ok)}/{len(sel)}, y_targ {mean} mm ({starts})"
-        )
+        rows.extend(run_object(name, specs_of, args.trials, cfg, args.seed))
+    summary = [summarize_span(rows, kind, L, surf) for (kind, L), surf in specs_of.items()]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     C.write_json(
@@ -117,6 +70,60 @@ def main(argv=None) -> int:
         {**info, "argv": sys.argv[1:] if argv is None else list(argv), "summary": summary, "trials": rows},
     )
     return 0
+
+
+def run_object(name: str, specs_of: dict, trials: int, cfg, seed: int) -> list[dict]:
+    """One object's trials on every surface and span (``trials`` a start) in one batch: a row a trial."""
+    specs, labels = [], []
+    for (kind, L), surf in specs_of.items():
+        for start in experiments.STARTS_W:
+            for _ in range(trials):
+                specs.append(
+                    randomize.TrialSpec(surf, experiments.STARTS_W[start], experiments.TARGET_W, Placement("corner"))
+                )
+                labels.append((kind, L, start))
+    res, _, timing = C.run_timed(catalog.get_object(name), specs, experiments.gains_for("exp2"), cfg, seed=seed)
+    print(f"{name}: {len(specs)} trials, compile {C.fmt_s(timing['compile_s'])}, run {timing['run_s']} s", flush=True)
+    return [
+        {
+            "object": name,
+            "surface": kind,
+            "half_span_mm": L,
+            "start": start,
+            "status": trial.STATUS_NAMES[int(res["status"][i])],
+            "y_targ_mm": float(res["y_targ_mm"][i]),
+            "moves": int(res["moves"][i]),
+        }
+        for i, (kind, L, start) in enumerate(labels)
+    ]
+
+
+def summarize_span(rows: list[dict], kind: str, L: float, surf) -> dict:
+    """One surface and span over every object: reached count, mean and sd y_targ (and by start); printed."""
+    sel = [r for r in rows if r["surface"] == kind and r["half_span_mm"] == L]
+    ok = [r["y_targ_mm"] for r in sel if r["status"] == "reached"]
+    by_start = {
+        s: _mean([r["y_targ_mm"] for r in sel if r["start"] == s and r["status"] == "reached"])
+        for s in experiments.STARTS_W
+    }
+    row = {
+        "surface": kind,
+        "half_span_mm": L,
+        "radius_mm": surf.radius_mm,
+        "slope_at_target_deg": experiments.slope_at_target_deg(surf),
+        "reached": len(ok),
+        "trials": len(sel),
+        "y_targ_mean_mm": _mean(ok),
+        "y_targ_sd_mm": float(np.std(ok, ddof=1)) if len(ok) > 1 else None,
+        "by_start": by_start,
+    }
+    mean = "n/a" if row["y_targ_mean_mm"] is None else f"{row['y_targ_mean_mm']:.2f}"
+    starts = ", ".join(f"{s} {'n/a' if v is None else f'{v:.2f}'}" for s, v in by_start.items())
+    print(
+        f"{kind:8s} half span {L:5.0f} mm (radius {surf.radius_mm:5.0f} mm, slope at the target "
+        f"{row['slope_at_target_deg']:4.1f} deg): reached {len(ok)}/{len(sel)}, y_targ {mean} mm ({starts})"
+    )
+    return row
 
 
 if __name__ == "__main__":

@@ -51,6 +51,7 @@ def _lateral_in_object(tr, T_BS_mm) -> tuple[float, float]:
 
 
 def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, tip_solimp=None) -> dict:
+    """Play the trial to move ``moves[1]`` and split each move in ``moves`` into its phases' lateral slips."""
     physics = Physics() if cone is None else Physics(cone=cone)
     scene = C.blue_scene(physics)
     m = scene.mj_model
@@ -58,7 +59,33 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
         m.pair_solreffriction[list(scene.static.tip_object_pair_ids)] = tip_srf
     if tip_solimp is not None:
         m.pair_solimp[list(scene.static.tip_object_pair_ids)] = tip_solimp
-    n_moves = moves[1] + 1
+    tr, job, noise = _c_trial(scene, moves[1] + 1, seed)
+    res, after, commands = _run_traced(tr, job, noise)
+    rows = _move_rows(after, commands, moves, res["moves"], float(scene.static.tip_radius_mm))
+    a = {
+        key: float(np.mean([abs(r[key]) for r in rows]))
+        for key in ("v_cmd_mm", "lateral_move_mm", "lateral_contact_mm", "rolling_mm", "creep_mm")
+    }
+    signed = {
+        key: float(np.mean([r[key] for r in rows]))
+        for key in ("lateral_tap_mm", "lateral_settle_mm", "lateral_back_mm")
+    }
+    return {
+        "cone": physics.cone,
+        "tip_solreffriction": tip_srf,
+        "tip_solimp": tip_solimp,
+        "moves": list(moves),
+        "status": int(res["status"]),
+        "trial_moves": int(res["moves"]),
+        "y_targ_mm": float(res["y_targ_mm"]),
+        "mean_abs": a,
+        "mean_signed_by_phase": signed,
+        "rows": rows,
+    }
+
+
+def _c_trial(scene, n_moves: int, seed: int):
+    """The C MuJoCo trial of Experiment 1's first start (offset 0, angle 0, no randomisation): (trial, job, noise)."""
     cfg = C.trial_cfg(n_moves)
     quiet = Randomization(
         friction_rel_sd=0,
@@ -76,12 +103,18 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
     job = C.trial_job(jax.tree.map(np.asarray, params), 0)
     prisms = np_push.prism_arrays(scene.prisms)
     tr = np_push.CTrial(
-        m,
+        scene.mj_model,
         dataclasses.asdict(scene.static),
         dataclasses.asdict(cfg),
         np.asarray(frames.work_frame_matrix(), np.float64),
         prisms,
     )
+    return tr, job, noise
+
+
+def _run_traced(tr, job, noise):
+    """Run the trial recording the tip's (lateral mm, yaw deg) after each phase of each move and each move's
+    alignment command: (result, ``{(move, phase): (lateral, yaw)}``, commands)."""
     after = {}  # (move, phase) -> (lateral mm, yaw deg)
     commands = []
     calls = [0]
@@ -109,9 +142,13 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
         res = tr.run(job, noise[0])
     finally:
         np_push.control_step = step
+    return res, after, commands
+
+
+def _move_rows(after: dict, commands: list, moves, trial_moves: int, radius: float) -> list[dict]:
+    """A row a move in ``moves``: commanded and phase-by-phase lateral changes, rolling and creep (mm)."""
     rows = []
-    radius = float(scene.static.tip_radius_mm)
-    for k in range(moves[0], min(moves[1], res["moves"] - 1)):
+    for k in range(moves[0], min(moves[1], trial_moves - 1)):
         y_prev, yaw_prev = after[(k - 1, 3)]
         y_move, _ = after[(k, 0)]
         y_back, yaw_back = after[(k, 3)]
@@ -129,26 +166,7 @@ def probe(cone: str | None = None, tip_srf=None, moves=(20, 60), seed: int = 0, 
                 **{f"lateral_{p}_mm": after[(k, i)][0] - after[(k, i - 1)][0] for i, p in enumerate(PHASES) if i},
             }
         )
-    a = {
-        key: float(np.mean([abs(r[key]) for r in rows]))
-        for key in ("v_cmd_mm", "lateral_move_mm", "lateral_contact_mm", "rolling_mm", "creep_mm")
-    }
-    signed = {
-        key: float(np.mean([r[key] for r in rows]))
-        for key in ("lateral_tap_mm", "lateral_settle_mm", "lateral_back_mm")
-    }
-    return {
-        "cone": physics.cone,
-        "tip_solreffriction": tip_srf,
-        "tip_solimp": tip_solimp,
-        "moves": list(moves),
-        "status": int(res["status"]),
-        "trial_moves": int(res["moves"]),
-        "y_targ_mm": float(res["y_targ_mm"]),
-        "mean_abs": a,
-        "mean_signed_by_phase": signed,
-        "rows": rows,
-    }
+    return rows
 
 
 def main(argv=None) -> int:
