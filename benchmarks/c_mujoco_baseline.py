@@ -51,7 +51,8 @@ def summarize(status, y_targ, moves) -> dict:
     )
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=None)
     ap.add_argument("--quick", action="store_true")
@@ -74,6 +75,11 @@ def main(argv=None) -> int:
         default=None,
         help="friction cone of the scene, both sides (default: Physics()'s; see tip_creep.py)",
     )
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.cnn_checkpoint is not None and not os.path.isfile(os.path.join(a.cnn_checkpoint, "config.json")):
         ap.error(f"--cnn-checkpoint {a.cnn_checkpoint}: not a checkpoint folder (no config.json in it)")
@@ -87,7 +93,6 @@ def main(argv=None) -> int:
     import _common as C  # noqa: PLC0415 - see the comment above
     import jax  # noqa: PLC0415 - see the comment above
 
-    from mjx_push import engine, frames, trial  # noqa: PLC0415 - see the comment above
     from mjx_push.physics import Physics  # noqa: PLC0415 - see the comment above
 
     budget = C.Budget(a.budget_s)
@@ -116,8 +121,25 @@ def main(argv=None) -> int:
         "setup_s": setup_s,
         "scene": C.scene_info(scene),
     }
+    c_res, out["c_mujoco"] = run_c(scene, cfg, jobs, a.workers, a.perception == "cnn", a.cnn_checkpoint)
+    C.write_json(a.out, out)
+    if not a.no_mjx:
+        est = 60.0 if info["backend"] != "cpu" else 0.0
+        if budget.allows(est):
+            run_mjx(scene, cfg, params, a.perception, c_res, info, out)
+        else:
+            out["mjx"] = {"skipped": f"budget ({budget.left():.0f} s left)"}
+            print("MJX side skipped (budget)", flush=True)
+    out["wall_s"] = budget.elapsed()
+    C.write_json(a.out, out)
+    return 0
 
-    # --- C MuJoCo + NumPy on every core ---
+
+def run_c(scene, cfg, jobs: list, workers: int, cnn: bool, cnn_checkpoint) -> tuple[list[dict], dict]:
+    """The trials in C MuJoCo + NumPy in a pool of ``workers`` processes, one core each: (per-trial results,
+    the timing and summary row, printed)."""
+    from mjx_push import frames  # noqa: PLC0415 - imports JAX: kept out of the spawned workers (module comment)
+
     static = dataclasses.asdict(scene.static)
     cfg_d = dataclasses.asdict(cfg)
     prisms = np_push.prism_arrays(scene.prisms)
@@ -125,26 +147,30 @@ def main(argv=None) -> int:
     for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[k] = "1"  # one core a worker process
     ctx = mp.get_context("spawn")
-    cnn = a.perception == "cnn"
     t = time.perf_counter()
-    initargs = (scene.mj_model, static, cfg_d, T_BW, prisms, cnn, a.cnn_checkpoint, ctx.Barrier(a.workers))
-    with ctx.Pool(a.workers, initializer=np_push.worker_init, initargs=initargs) as pool:
+    initargs = (scene.mj_model, static, cfg_d, T_BW, prisms, cnn, cnn_checkpoint, ctx.Barrier(workers))
+    with ctx.Pool(workers, initializer=np_push.worker_init, initargs=initargs) as pool:
         # one warm-up a worker (the barrier makes it reach every worker): the CNN's jit happens here, untimed
         # (a timeout, not a hang, if a worker dies: a pool waits forever for a dead worker's task)
-        warm_s = pool.map_async(np_push.worker_warm, [jobs[0]] * a.workers, chunksize=1).get(timeout=600)
+        warm_s = pool.map_async(np_push.worker_warm, [jobs[0]] * workers, chunksize=1).get(timeout=600)
         start_s = time.perf_counter() - t
         t = time.perf_counter()
         c_res = []
         for r in pool.imap(_timed_run, jobs, chunksize=1):
             c_res.append(r)
         c_wall = time.perf_counter() - t
-    status = [r["status"] for r in c_res]
+    return c_res, c_row(c_res, workers, start_s, c_wall, warm_s, cnn)
+
+
+def c_row(c_res: list[dict], workers: int, start_s: float, c_wall: float, warm_s, cnn: bool) -> dict:
+    """The C side's rates, per-step costs (whole core, physics alone, the CNN's share) and summary; printed."""
+    n = len(c_res)
     moves = np.array([r["moves"] for r in c_res])
     steps = int(sum(r["physics_steps"] for r in c_res))
     core_s = float(sum(r["seconds"] for r in c_res))
     phys_s = float(sum(r["physics_s"] for r in c_res))
-    out["c_mujoco"] = {
-        "workers": a.workers,
+    cs = {
+        "workers": workers,
         "pool_start_s": start_s,
         "wall_s": c_wall,
         "trials_per_s": n / c_wall,
@@ -155,11 +181,10 @@ def main(argv=None) -> int:
         "us_per_step_physics_only": 1e6 * phys_s / steps,
         "physics_fraction_of_core_time": phys_s / core_s,
         "warm_up_s_max": float(max(warm_s)),
-        "summary": summarize(status, [r["y_targ_mm"] for r in c_res], moves),
+        "summary": summarize([r["status"] for r in c_res], [r["y_targ_mm"] for r in c_res], moves),
     }
-    cs = out["c_mujoco"]
     print(
-        f"C MuJoCo, {a.workers} processes: {n} trials in {c_wall:.2f} s = {cs['trials_per_s']:.3g} trials/s, "
+        f"C MuJoCo, {workers} processes: {n} trials in {c_wall:.2f} s = {cs['trials_per_s']:.3g} trials/s, "
         f"{cs['steps_per_s']:.4g} steps/s ({cs['us_per_step_one_core']:.1f} us a step on one core, "
         f"{cs['us_per_step_physics_only']:.1f} us of it in mj_step and mocap updates); "
         f"pool start {start_s:.1f} s",
@@ -175,58 +200,63 @@ def main(argv=None) -> int:
             f"{100 * cs['perceive_fraction_of_core_time']:.1f} % of the core time; jit {cs['warm_up_s_max']:.1f} s",
             flush=True,
         )
-    C.write_json(a.out, out)
+    return cs
 
-    # --- the same trials in MJX ---
-    if not a.no_mjx:
-        est = 60.0 if info["backend"] != "cpu" else 0.0
-        if budget.allows(est):
-            # one batch of the n trials (the CNN: chunks within the engine's memory cap for the device)
-            options = C.batch_options(None if cnn else n, a.perception, keep_records=False)
-            program = engine.prepare(scene, cfg, params, options, ahead=True)
-            compile_s = program.compile_s
-            t = time.perf_counter()
-            res = program.run(params).results
-            run_s = time.perf_counter() - t
-            out["mjx"] = {
-                "batch": n,
-                "chunk": program.layout.width,
-                "program": program.source,
-                "compile_s": compile_s,
-                "run_s": run_s,
-                "trials_per_s": n / run_s,
-                "steps_per_s": n * C.steps_per_trial(cfg) / run_s,
-                "summary": summarize(res["status"], res["y_targ_mm"], res["moves"]),
-            }
-            same = np.asarray(res["status"]) == np.asarray(status)
-            both = (np.asarray(res["status"]) == trial.REACHED) & (np.asarray(status) == trial.REACHED)
-            c_obj = np.array([r["T_object_w"][:3, 3] for r in c_res])
-            c_y = np.array([r["y_targ_mm"] for r in c_res])
-            obj_diff = np.linalg.norm(np.asarray(res["T_object_w"])[:, :3, 3] - c_obj, axis=-1)
-            out["agreement"] = {
-                "same_status_fraction": float(same.mean()),
-                "reached_both": int(both.sum()),
-                "mean_abs_y_targ_diff_mm_reached_both": float(
-                    np.mean(np.abs(np.asarray(res["y_targ_mm"])[both] - c_y[both]))
-                )
-                if both.any()
-                else None,
-                "mean_final_object_pos_diff_mm": float(np.mean(obj_diff)),
-            }
-            m = out["mjx"]
-            print(
-                f"MJX ({info['device']}), batch {n}: compile {C.fmt_s(compile_s)}, run {run_s:.2f} s "
-                f"= {m['trials_per_s']:.3g} trials/s at this batch",
-                flush=True,
-            )
-            print(f"  MJX:      {_fmt(m['summary'])}", flush=True)
-            print(f"  agreement: {out['agreement']}", flush=True)
-        else:
-            out["mjx"] = {"skipped": f"budget ({budget.left():.0f} s left)"}
-            print("MJX side skipped (budget)", flush=True)
-    out["wall_s"] = budget.elapsed()
-    C.write_json(a.out, out)
-    return 0
+
+def run_mjx(scene, cfg, params, perception: str, c_res: list[dict], info: dict, out: dict) -> None:
+    """The same trials as one MJX batch (compile and run timed apart) and their agreement with the C trials,
+    into ``out["mjx"]`` and ``out["agreement"]``; printed."""
+    import _common as C  # noqa: PLC0415 - imports JAX: kept out of the spawned workers (module comment)
+
+    from mjx_push import engine  # noqa: PLC0415 - see the line above
+
+    n = len(c_res)
+    # one batch of the n trials (the CNN: chunks within the engine's memory cap for the device)
+    options = C.batch_options(None if perception == "cnn" else n, perception, keep_records=False)
+    program = engine.prepare(scene, cfg, params, options, ahead=True)
+    compile_s = program.compile_s
+    t = time.perf_counter()
+    res = program.run(params).results
+    run_s = time.perf_counter() - t
+    out["mjx"] = {
+        "batch": n,
+        "chunk": program.layout.width,
+        "program": program.source,
+        "compile_s": compile_s,
+        "run_s": run_s,
+        "trials_per_s": n / run_s,
+        "steps_per_s": n * C.steps_per_trial(cfg) / run_s,
+        "summary": summarize(res["status"], res["y_targ_mm"], res["moves"]),
+    }
+    out["agreement"] = agreement(res, c_res)
+    m = out["mjx"]
+    print(
+        f"MJX ({info['device']}), batch {n}: compile {C.fmt_s(compile_s)}, run {run_s:.2f} s "
+        f"= {m['trials_per_s']:.3g} trials/s at this batch",
+        flush=True,
+    )
+    print(f"  MJX:      {_fmt(m['summary'])}", flush=True)
+    print(f"  agreement: {out['agreement']}", flush=True)
+
+
+def agreement(res: dict, c_res: list[dict]) -> dict:
+    """How far the MJX trials are from the C ones: same final status, y_targ where both reached, final object."""
+    from mjx_push import trial  # noqa: PLC0415 - imports JAX: kept out of the spawned workers (module comment)
+
+    status = [r["status"] for r in c_res]
+    same = np.asarray(res["status"]) == np.asarray(status)
+    both = (np.asarray(res["status"]) == trial.REACHED) & (np.asarray(status) == trial.REACHED)
+    c_obj = np.array([r["T_object_w"][:3, 3] for r in c_res])
+    c_y = np.array([r["y_targ_mm"] for r in c_res])
+    obj_diff = np.linalg.norm(np.asarray(res["T_object_w"])[:, :3, 3] - c_obj, axis=-1)
+    return {
+        "same_status_fraction": float(same.mean()),
+        "reached_both": int(both.sum()),
+        "mean_abs_y_targ_diff_mm_reached_both": float(np.mean(np.abs(np.asarray(res["y_targ_mm"])[both] - c_y[both])))
+        if both.any()
+        else None,
+        "mean_final_object_pos_diff_mm": float(np.mean(obj_diff)),
+    }
 
 
 def _timed_run(job):

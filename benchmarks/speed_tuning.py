@@ -199,7 +199,8 @@ def _print_repeat(name: str, r: dict) -> None:
     )
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (and the common ones of ``_common.base_args``)."""
     ap = C.base_args(argparse.ArgumentParser(description=__doc__.split("\n\n")[0]))
     ap.add_argument(
         "--settings", nargs="+", default=None, help=f"from {list(SETTINGS)}, run in this order (default: all)"
@@ -224,7 +225,11 @@ def main(argv=None) -> int:
         "--xla-flags=--xla_gpu_deterministic_ops=true)",
     )
     ap.add_argument("--save-raw", default=None, help=argparse.SUPPRESS)  # child mode: write res of one setting
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    a = build_parser().parse_args(argv)
     if a.quick:
         a.settings = a.settings or ["default", "newton_4_6"]
         a.n, a.max_moves, a.early_moves, a.distinct, a.reps = 2, 2, 2, 2, 1
@@ -245,8 +250,32 @@ def main(argv=None) -> int:
         "skipped": [],
     }
     ref_name = "reference" if "reference" in a.settings else a.settings[0]
-    order = [ref_name] + [s for s in a.settings if s != ref_name]
     out["reference"] = ref_name
+    ref, est = run_settings(a, [ref_name] + [s for s in a.settings if s != ref_name], budget, out)
+    rows = {r["name"]: r for r in out["rows"]}
+    if "default" in rows:
+        for r in out["rows"]:
+            r["speedup_vs_default"] = r["trials_per_s"] / rows["default"]["trials_per_s"]
+    for flags in a.xla_flags:
+        if ref is None or not budget.allows(est + 20):
+            out["skipped"].append({"name": f"default+XLA_FLAGS={flags}", "reason": "budget"})
+            continue
+        t = time.perf_counter()
+        row, res, rec = run_child(a, flags)
+        if res is None:  # the child failed: its error row
+            out["rows"].append(row)
+            continue
+        add_child_row(out, row, res, rec, flags, ref, a.early_moves, rows.get("default"), t)
+        est = time.perf_counter() - t
+        C.write_json(a.out, out)
+    out["wall_s"] = budget.elapsed()
+    C.write_json(a.out, out)
+    return 0
+
+
+def run_settings(a: argparse.Namespace, order: list[str], budget: C.Budget, out: dict):
+    """Run each setting in ``order`` (the reference first) into ``out``: (the reference's (res, rec), the next
+    item's time estimate)."""
     ref = None
     est = 0.0
     for name in order:
@@ -270,91 +299,96 @@ def main(argv=None) -> int:
         out["rows"].append(row)
         if a.save_raw:
             np.savez(a.save_raw, **{f"res_{k}": v for k, v in res.items()}, **{f"rec_{k}": v for k, v in rec.items()})
-        s, v = row["summary"], row["vs_reference"]
-        m = s["y_targ_mean_mm"]
-        sd = s["y_targ_sd_mm"]
-        print(
-            f"{name:16s} compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:7.2f} s  "
-            f"{row['trials_per_s']:8.3g} trials/s  "
-            f"y_targ {m if m is None else round(m, 2)} +- {sd if sd is None else round(sd, 2)} mm  "
-            f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: "
-            f"same status {100 * v['same_status_fraction']:.0f} %, "
-            f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, "
-            f"final {v['final_object_dev_mm_mean']:.1f} mm",
-            flush=True,
-        )
+        _print_setting(name, row, out["reference"])
         if "repeat" in row:
             _print_repeat(name, row["repeat"])
         est = (time.perf_counter() - t) * 1.2
         C.write_json(a.out, out)
-    rows = {r["name"]: r for r in out["rows"]}
-    if "default" in rows:
-        for r in out["rows"]:
-            r["speedup_vs_default"] = r["trials_per_s"] / rows["default"]["trials_per_s"]
+    return ref, est
 
-    for flags in a.xla_flags:
-        if ref is None or not budget.allows(est + 20):
-            out["skipped"].append({"name": f"default+XLA_FLAGS={flags}", "reason": "budget"})
-            continue
-        with tempfile.TemporaryDirectory() as td:
-            env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
-            cmd = [
-                sys.executable,
-                os.path.abspath(__file__),
-                "--settings",
-                "default",
-                "--n",
-                str(a.n),
-                "--max-moves",
-                str(a.max_moves),
-                "--seed",
-                str(a.seed),
-                "--early-moves",
-                str(a.early_moves),
-                "--reps",
-                str(a.reps),
-                "--out",
-                f"{td}/o.json",
-                "--save-raw",
-                f"{td}/raw.npz",
-            ]
-            if a.distinct:
-                cmd += ["--distinct", str(a.distinct)]
-            if a.quick:
-                cmd += ["--quick"]
-            if a.repeat_check:
-                cmd += ["--repeat-check"]
-            t = time.perf_counter()
-            r = subprocess.run(cmd, env=env, capture_output=True, text=True)
-            if r.returncode != 0:
-                out["rows"].append({"name": f"default+XLA_FLAGS={flags}", "error": r.stderr[-500:]})
-                print(f"XLA_FLAGS={flags}: failed\n{r.stderr[-1000:]}", flush=True)
-                continue
-            row = json.loads(open(f"{td}/o.json").read())["rows"][0]
-            z = np.load(f"{td}/raw.npz")
-            res = {k[4:]: z[k] for k in z.files if k.startswith("res_")}
-            rec = {k[4:]: z[k] for k in z.files if k.startswith("rec_")}
-        row["name"] = f"default+XLA_FLAGS={flags}"
-        row["xla_flags"] = flags
-        row["vs_reference"] = compare(row, res, rec, ref, a.early_moves)
-        row["final_object_dev_mm_mean"] = row["vs_reference"]["final_object_dev_mm_mean"]
-        if "default" in rows:
-            row["speedup_vs_default"] = row["trials_per_s"] / rows["default"]["trials_per_s"]
-        out["rows"].append(row)
-        if "repeat" in row:
-            _print_repeat(row["name"], row["repeat"])
-        print(
-            f"{row['name']}: compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:.2f} s  "
-            f"{row['trials_per_s']:.3g} trials/s  "
-            f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  "
-            f"(child wall {time.perf_counter() - t:.0f} s)",
-            flush=True,
-        )
-        est = time.perf_counter() - t
-        C.write_json(a.out, out)
-    out["wall_s"] = budget.elapsed()
-    C.write_json(a.out, out)
-    return 0
+
+def _print_setting(name: str, row: dict, ref_name: str) -> None:
+    """One setting's line: compile and run time, trials/s, y_targ, success and its distance from the reference."""
+    s, v = row["summary"], row["vs_reference"]
+    m = s["y_targ_mean_mm"]
+    sd = s["y_targ_sd_mm"]
+    print(
+        f"{name:16s} compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:7.2f} s  "
+        f"{row['trials_per_s']:8.3g} trials/s  "
+        f"y_targ {m if m is None else round(m, 2)} +- {sd if sd is None else round(sd, 2)} mm  "
+        f"success {100 * s['success_rate']:5.1f} %  vs {ref_name}: "
+        f"same status {100 * v['same_status_fraction']:.0f} %, "
+        f"object dev after {v['early_moves']} moves {v['object_dev_mm_early_mean']:.2f} mm, "
+        f"final {v['final_object_dev_mm_mean']:.1f} mm",
+        flush=True,
+    )
+
+
+def child_cmd(a: argparse.Namespace, td: str) -> list[str]:
+    """This script on ``default`` alone with the same trials, writing its JSON and raw results into ``td``."""
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--settings",
+        "default",
+        "--n",
+        str(a.n),
+        "--max-moves",
+        str(a.max_moves),
+        "--seed",
+        str(a.seed),
+        "--early-moves",
+        str(a.early_moves),
+        "--reps",
+        str(a.reps),
+        "--out",
+        f"{td}/o.json",
+        "--save-raw",
+        f"{td}/raw.npz",
+    ]
+    if a.distinct:
+        cmd += ["--distinct", str(a.distinct)]
+    if a.quick:
+        cmd += ["--quick"]
+    if a.repeat_check:
+        cmd += ["--repeat-check"]
+    return cmd
+
+
+def run_child(a: argparse.Namespace, flags: str):
+    """Run ``default`` in a child process under these XLA flags: (row, res, rec), or (an error row, None, None)
+    if it failed (printed)."""
+    with tempfile.TemporaryDirectory() as td:
+        env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
+        r = subprocess.run(child_cmd(a, td), env=env, capture_output=True, text=True)
+        if r.returncode != 0:
+            print(f"XLA_FLAGS={flags}: failed\n{r.stderr[-1000:]}", flush=True)
+            return {"name": f"default+XLA_FLAGS={flags}", "error": r.stderr[-500:]}, None, None
+        row = json.loads(open(f"{td}/o.json").read())["rows"][0]
+        z = np.load(f"{td}/raw.npz")
+        res = {k[4:]: z[k] for k in z.files if k.startswith("res_")}
+        rec = {k[4:]: z[k] for k in z.files if k.startswith("rec_")}
+    return row, res, rec
+
+
+def add_child_row(out: dict, row: dict, res, rec, flags: str, ref, early_moves: int, default, t: float) -> None:
+    """Compare a child's ``default`` run with the reference and ``default``; append and print its row."""
+    row["name"] = f"default+XLA_FLAGS={flags}"
+    row["xla_flags"] = flags
+    row["vs_reference"] = compare(row, res, rec, ref, early_moves)
+    row["final_object_dev_mm_mean"] = row["vs_reference"]["final_object_dev_mm_mean"]
+    if default is not None:
+        row["speedup_vs_default"] = row["trials_per_s"] / default["trials_per_s"]
+    out["rows"].append(row)
+    if "repeat" in row:
+        _print_repeat(row["name"], row["repeat"])
+    print(
+        f"{row['name']}: compile {C.fmt_s(row['compile_s'])}  run {row['run_s']:.2f} s  "
+        f"{row['trials_per_s']:.3g} trials/s  "
+        f"speed-up vs default {row.get('speedup_vs_default', float('nan')):.2f}  "
+        f"(child wall {time.perf_counter() - t:.0f} s)",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":
