@@ -25,7 +25,8 @@ from mjx_push.scenario import Randomization
 from mjx_push.scenes import catalog
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The script's flags (module docstring)."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", required=True)
     ap.add_argument("--experiments", nargs="+", default=["exp1", "exp2", "exp3"])
@@ -33,7 +34,11 @@ def main(argv=None) -> int:
     ap.add_argument("--max-moves", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--npz", nargs="*", default=["exp1"], help="experiments whose per-move records are saved")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}", flush=True)
@@ -59,22 +64,7 @@ def main(argv=None) -> int:
                 **{f"result_{k}": v for k, v in res.items()},
                 **{f"move_{k}": v for k, v in rec.items()},
             )
-        groups = collections.defaultdict(list)
-        for i, c in enumerate(b.cells):
-            key = tuple(sorted((k, v) for k, v in c.items() if k != "yaw_deg"))
-            groups[key].append(i)
-        for key, idx in groups.items():
-            sub = {k: np.asarray(v)[idx] for k, v in res.items()}
-            s = results.summarize(sub)
-            summary.append({"experiment": b.experiment, "object": b.object, **dict(key), **s})
-            m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
-            acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
-            bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
-            print(
-                f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  "
-                f"success {s['success_rate'] * 100:5.1f}%  {bad}",
-                flush=True,
-            )
+        summary += cell_rows(b, res)
         print(
             f"  batch {b.experiment}/{b.object}: {len(b.specs)} trials, setup {times['setup_s']} s, "
             f"compile {C.fmt_s(times['compile_s'])}, run {times['run_s']} s",
@@ -90,6 +80,28 @@ def main(argv=None) -> int:
             },
         )
     return 0
+
+
+def cell_rows(b, res: dict) -> list[dict]:
+    """One batch's summary a cell (its trials pooled over ``yaw_deg``), each printed."""
+    rows = []
+    groups = collections.defaultdict(list)
+    for i, c in enumerate(b.cells):
+        key = tuple(sorted((k, v) for k, v in c.items() if k != "yaw_deg"))
+        groups[key].append(i)
+    for key, idx in groups.items():
+        sub = {k: np.asarray(v)[idx] for k, v in res.items()}
+        s = results.summarize(sub)
+        rows.append({"experiment": b.experiment, "object": b.object, **dict(key), **s})
+        m, sd = s["y_targ_mean_mm"], s["y_targ_sd_mm"]
+        acc = f"{m:6.2f} +- {sd:5.2f}" if m is not None else "   n/a        "
+        bad = {k: v for k, v in s["status_counts"].items() if v and k != "reached"}
+        print(
+            f"{b.experiment} {b.object:16s} {str(dict(key)):48s} y_targ {acc} mm  "
+            f"success {s['success_rate'] * 100:5.1f}%  {bad}",
+            flush=True,
+        )
+    return rows
 
 
 if __name__ == "__main__":

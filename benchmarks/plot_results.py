@@ -54,36 +54,15 @@ def baselines(b: dict) -> dict:
 
 
 def derive(b: dict) -> dict:
+    """The headline ratios: closed loop and pool over the C baselines, and the closed loop's raw-step fraction."""
     out = {}
     cl = b.get("closed_loop", {}).get("rows", [])
     bases = baselines(b)
-    base = bases.get("oracle", {})
-    c_tps = base.get("trials_per_s")
     for perc in ("oracle", "cnn"):
-        rows = [r for r in cl if r.get("perception") == perc and r.get("trials_per_s_ref")]
-        if not rows:
-            continue
-        best = max(rows, key=lambda r: r["trials_per_s_ref"])
-        d = {
-            "best_batch": best["batch"],
-            "mjx_trials_per_s": best["trials_per_s_ref"],
-            "ref_moves": b["closed_loop"].get("ref_moves"),
-            "target": TARGETS[f"{perc}_vs_c"],
-        }
-        if c_tps:
-            d.update(c_trials_per_s=c_tps, c_workers=base.get("workers"), speedup=best["trials_per_s_ref"] / c_tps)
-            d["target_met"] = d["speedup"] >= d["target"]
-        same = bases.get(perc, {}) if perc != "oracle" else {}
-        if same.get("trials_per_s"):
-            # like for like: the C trials run the same CNN on the CPU; the target is judged on this one
-            d.update(
-                speedup_vs_c_oracle=d.get("speedup"),
-                c_same_perception_trials_per_s=same["trials_per_s"],
-                speedup=best["trials_per_s_ref"] / same["trials_per_s"],
-                baseline="C MuJoCo + CNN on CPU",
-            )
-            d["target_met"] = d["speedup"] >= d["target"]
-        out[f"{perc}_vs_c"] = d
+        d = _vs_c(b, cl, perc, bases)
+        if d is not None:
+            out[f"{perc}_vs_c"] = d
+    c_tps = bases.get("oracle", {}).get("trials_per_s")
     pool = b.get("pool_throughput", {}).get("pool", {})
     if pool.get("trials_per_s"):
         # real trials on both sides: a pool's trials, like C MuJoCo's, cost the moves they take
@@ -98,19 +77,7 @@ def derive(b: dict) -> dict:
             d.update(c_trials_per_s=c_tps, speedup=pool["trials_per_s"] / c_tps)
             d["target_met"] = d["speedup"] >= d["target"]
         out["oracle_pool_vs_c"] = d
-    st = b.get("step_throughput", {})
-    same_moves = st.get("moves") is not None and st.get("moves") == b.get("closed_loop", {}).get("max_moves")
-    steps = {r["batch"]: r["steps_per_s"] for r in st.get("rows", []) if r.get("steps_per_s")} if same_moves else {}
-    frac = [
-        {
-            "batch": r["batch"],
-            "closed_steps_per_s": r["steps_per_s"],
-            "raw_steps_per_s": steps[r["batch"]],
-            "fraction": r["steps_per_s"] / steps[r["batch"]],
-        }
-        for r in cl
-        if r.get("perception") == "oracle" and r.get("steps_per_s") and r["batch"] in steps and r.get("devices", 1) == 1
-    ]
+    frac = _ceiling_rows(b, cl)
     if frac:
         out["oracle_ceiling_fraction"] = {
             "rows": frac,
@@ -120,133 +87,205 @@ def derive(b: dict) -> dict:
     return out
 
 
+def _vs_c(b: dict, cl: list[dict], perc: str, bases: dict) -> dict | None:
+    """The best closed-loop batch of this perception over the C baseline (the same perception's where there
+    is one); ``None`` without closed-loop rows."""
+    base = bases.get("oracle", {})
+    c_tps = base.get("trials_per_s")
+    rows = [r for r in cl if r.get("perception") == perc and r.get("trials_per_s_ref")]
+    if not rows:
+        return None
+    best = max(rows, key=lambda r: r["trials_per_s_ref"])
+    d = {
+        "best_batch": best["batch"],
+        "mjx_trials_per_s": best["trials_per_s_ref"],
+        "ref_moves": b["closed_loop"].get("ref_moves"),
+        "target": TARGETS[f"{perc}_vs_c"],
+    }
+    if c_tps:
+        d.update(c_trials_per_s=c_tps, c_workers=base.get("workers"), speedup=best["trials_per_s_ref"] / c_tps)
+        d["target_met"] = d["speedup"] >= d["target"]
+    same = bases.get(perc, {}) if perc != "oracle" else {}
+    if same.get("trials_per_s"):
+        # like for like: the C trials run the same CNN on the CPU; the target is judged on this one
+        d.update(
+            speedup_vs_c_oracle=d.get("speedup"),
+            c_same_perception_trials_per_s=same["trials_per_s"],
+            speedup=best["trials_per_s_ref"] / same["trials_per_s"],
+            baseline="C MuJoCo + CNN on CPU",
+        )
+        d["target_met"] = d["speedup"] >= d["target"]
+    return d
+
+
+def _ceiling_rows(b: dict, cl: list[dict]) -> list[dict]:
+    """Closed-loop over raw-step steps/s at each one-device oracle batch both measured (same moves a rollout)."""
+    st = b.get("step_throughput", {})
+    same_moves = st.get("moves") is not None and st.get("moves") == b.get("closed_loop", {}).get("max_moves")
+    steps = {r["batch"]: r["steps_per_s"] for r in st.get("rows", []) if r.get("steps_per_s")} if same_moves else {}
+    return [
+        {
+            "batch": r["batch"],
+            "closed_steps_per_s": r["steps_per_s"],
+            "raw_steps_per_s": steps[r["batch"]],
+            "fraction": r["steps_per_s"] / steps[r["batch"]],
+        }
+        for r in cl
+        if r.get("perception") == "oracle" and r.get("steps_per_s") and r["batch"] in steps and r.get("devices", 1) == 1
+    ]
+
+
 def plot(b: dict, png_dir: Path) -> list[str]:
+    """Write the PNGs of the benchmarks present (module docstring) into ``png_dir``; returns their paths."""
     png_dir.mkdir(parents=True, exist_ok=True)
     written = []
     dev = next((v.get("info", {}).get("device") for v in b.values() if v.get("info")), "?")
+    for name, draw in (
+        ("throughput.png", plot_throughput),
+        ("trials.png", plot_trials),
+        ("memory.png", plot_memory),
+        ("speed_tuning.png", plot_speed_tuning),
+    ):
+        fig = draw(b, dev)
+        if fig is not None:
+            p = png_dir / name
+            fig.tight_layout()
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            written.append(str(p))
+    return written
 
-    def save(fig, name):
-        p = png_dir / name
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(str(p))
 
+def _one_device_rows(cl: list[dict], perc: str) -> list[dict]:
+    """The closed loop's one-device rows of this perception, by batch size."""
+    return sorted((r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"])
+
+
+def plot_throughput(b: dict, dev: str):
+    """Physics steps/s against batch: raw step, closed loop by perception, the C baseline (``None``: no data)."""
     st = [r for r in b.get("step_throughput", {}).get("rows", []) if r.get("steps_per_s")]
     cl = [r for r in b.get("closed_loop", {}).get("rows", []) if r.get("steps_per_s")]
-    if st or cl:
-        fig, ax = plt.subplots(figsize=(6.4, 4.4))
-        if st:
-            ax.plot([r["batch"] for r in st], [r["steps_per_s"] for r in st], "o-", label="raw mjx.step (ceiling)")
-        for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted(
-                (r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"]
-            )
-            if rows:
-                ax.plot([r["batch"] for r in rows], [r["steps_per_s"] for r in rows], mk, label=f"closed loop, {perc}")
-        cb = baselines(b).get("oracle", {})
-        if cb.get("steps_per_s"):
-            ax.axhline(
-                cb["steps_per_s"], color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores"
-            )
-        ax.set(
-            xscale="log",
-            yscale="log",
-            xlabel="batch size (trials)",
-            ylabel="physics steps / s",
-            title=f"Push scene on {dev}",
-        )
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        save(fig, "throughput.png")
-    if cl:
-        fig, ax = plt.subplots(figsize=(6.4, 4.4))
-        ref = b["closed_loop"].get("ref_moves")
-        for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
-            rows = sorted(
-                (r for r in cl if r["perception"] == perc and r.get("devices", 1) == 1), key=lambda r: r["batch"]
-            )
-            if rows:
-                ax.plot([r["batch"] for r in rows], [r["trials_per_s_ref"] for r in rows], mk, label=f"MJX, {perc}")
-        bases = baselines(b)
-        cb, cc = bases.get("oracle", {}), bases.get("cnn", {})
-        if cb.get("trials_per_s"):
-            c = cb["trials_per_s"]
-            ax.axhline(c, color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
-            ax.axhline(5 * c, color="C1", ls=":", lw=1, label="5x C (oracle target)")
-        if cc.get("trials_per_s"):
-            c = cc["trials_per_s"]
-            ax.axhline(c, color="0.4", ls="-.", lw=1, label=f"C MuJoCo + CNN on CPU, {cc.get('workers')} cores")
-            ax.axhline(20 * c, color="C2", ls=":", lw=1, label="20x C + CNN (CNN target)")
-        elif cb.get("trials_per_s"):
-            ax.axhline(20 * cb["trials_per_s"], color="C2", ls=":", lw=1, label="20x C (CNN target)")
-        ax.set(
-            xscale="log",
-            yscale="log",
-            xlabel="batch size (trials)",
-            ylabel=f"trials / s ({ref}-move trials)",
-            title=f"Closed-loop push trials on {dev}",
-        )
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        save(fig, "trials.png")
+    if not (st or cl):
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    if st:
+        ax.plot([r["batch"] for r in st], [r["steps_per_s"] for r in st], "o-", label="raw mjx.step (ceiling)")
+    for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
+        rows = _one_device_rows(cl, perc)
+        if rows:
+            ax.plot([r["batch"] for r in rows], [r["steps_per_s"] for r in rows], mk, label=f"closed loop, {perc}")
+    cb = baselines(b).get("oracle", {})
+    if cb.get("steps_per_s"):
+        ax.axhline(cb["steps_per_s"], color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="batch size (trials)",
+        ylabel="physics steps / s",
+        title=f"Push scene on {dev}",
+    )
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_trials(b: dict, dev: str):
+    """Reference-length trials/s against batch by perception, with the C baselines and the targets."""
+    cl = [r for r in b.get("closed_loop", {}).get("rows", []) if r.get("steps_per_s")]
+    if not cl:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ref = b["closed_loop"].get("ref_moves")
+    for perc, mk in (("oracle", "s-"), ("cnn", "^-")):
+        rows = _one_device_rows(cl, perc)
+        if rows:
+            ax.plot([r["batch"] for r in rows], [r["trials_per_s_ref"] for r in rows], mk, label=f"MJX, {perc}")
+    bases = baselines(b)
+    cb, cc = bases.get("oracle", {}), bases.get("cnn", {})
+    if cb.get("trials_per_s"):
+        c = cb["trials_per_s"]
+        ax.axhline(c, color="k", ls="--", lw=1, label=f"C MuJoCo + NumPy, {cb.get('workers')} cores")
+        ax.axhline(5 * c, color="C1", ls=":", lw=1, label="5x C (oracle target)")
+    if cc.get("trials_per_s"):
+        c = cc["trials_per_s"]
+        ax.axhline(c, color="0.4", ls="-.", lw=1, label=f"C MuJoCo + CNN on CPU, {cc.get('workers')} cores")
+        ax.axhline(20 * c, color="C2", ls=":", lw=1, label="20x C + CNN (CNN target)")
+    elif cb.get("trials_per_s"):
+        ax.axhline(20 * cb["trials_per_s"], color="C2", ls=":", lw=1, label="20x C (CNN target)")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="batch size (trials)",
+        ylabel=f"trials / s ({ref}-move trials)",
+        title=f"Closed-loop push trials on {dev}",
+    )
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_memory(b: dict, dev: str):
+    """Compiled bytes against batch, the bisection's probes, the memory model and the device limit."""
     mem = b.get("memory", {})
     mrows = [r for r in mem.get("analysis", []) if r.get("total_bytes")]
-    if mrows:
-        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    if not mrows:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    ax.plot(
+        [r["batch"] for r in mrows],
+        [r["total_bytes"] / 2**30 for r in mrows],
+        "o-",
+        label="compiled: args + out + temp",
+    )
+    probes = mem.get("bisection", {}).get("probes", [])
+    for ok, mk, lab in ((True, "g^", "ran"), (False, "rx", "out of memory")):
+        pts = [p for p in probes if p.get("fits") is ok]
+        if pts:
+            ax.plot([p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk, label=f"probe: {lab}")
+    model = mem.get("model", {})
+    per_full = model.get("bytes_per_trial", {}).get(str(mem.get("max_moves")))
+    if per_full:
+        bs = [r["batch"] for r in mrows]
         ax.plot(
-            [r["batch"] for r in mrows],
-            [r["total_bytes"] / 2**30 for r in mrows],
-            "o-",
-            label="compiled: args + out + temp",
+            bs,
+            [(per_full * b + max(model.get("fixed_bytes", 0), 0)) / 2**30 for b in bs],
+            "--",
+            label=f"model, {mem.get('max_moves')}-move trials",
         )
-        probes = mem.get("bisection", {}).get("probes", [])
-        for ok, mk, lab in ((True, "g^", "ran"), (False, "rx", "out of memory")):
-            pts = [p for p in probes if p.get("fits") is ok]
-            if pts:
-                ax.plot(
-                    [p["batch"] for p in pts], [p.get("peak_bytes", 0) / 2**30 for p in pts], mk, label=f"probe: {lab}"
-                )
-        model = mem.get("model", {})
-        per_full = model.get("bytes_per_trial", {}).get(str(mem.get("max_moves")))
-        if per_full:
-            bs = [r["batch"] for r in mrows]
-            ax.plot(
-                bs,
-                [(per_full * b + max(model.get("fixed_bytes", 0), 0)) / 2**30 for b in bs],
-                "--",
-                label=f"model, {mem.get('max_moves')}-move trials",
-            )
-        if mem.get("bytes_limit"):
-            ax.axhline(mem["bytes_limit"] / 2**30, color="k", ls="--", lw=1, label="device limit")
-        ax.set(
-            xscale="log",
-            yscale="log",
-            xlabel="batch size (trials)",
-            ylabel="GiB",
-            title=f"Closed-loop memory ({mem.get('analysis_moves')} moves compiled) on {dev}",
-        )
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        save(fig, "memory.png")
+    if mem.get("bytes_limit"):
+        ax.axhline(mem["bytes_limit"] / 2**30, color="k", ls="--", lw=1, label="device limit")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="batch size (trials)",
+        ylabel="GiB",
+        title=f"Closed-loop memory ({mem.get('analysis_moves')} moves compiled) on {dev}",
+    )
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_speed_tuning(b: dict, dev: str):
+    """Each speed setting's trials/s against its final object deviation from the reference."""
     tu = [r for r in b.get("speed_tuning", {}).get("rows", []) if r.get("trials_per_s")]
-    if tu:
-        fig, ax = plt.subplots(figsize=(6.4, 4.4))
-        for r in tu:
-            dev_mm = r.get("final_object_dev_mm_mean")
-            ax.plot(r["trials_per_s"], dev_mm if dev_mm is not None else 0.0, "o")
-            ax.annotate(
-                r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3), textcoords="offset points"
-            )
-        ax.set(
-            xscale="log",
-            xlabel="trials / s (this batch)",
-            ylabel="mean final object deviation vs reference (mm)",
-            title=f"MJX speed settings on {dev}",
+    if not tu:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for r in tu:
+        dev_mm = r.get("final_object_dev_mm_mean")
+        ax.plot(r["trials_per_s"], dev_mm if dev_mm is not None else 0.0, "o")
+        ax.annotate(
+            r["name"], (r["trials_per_s"], dev_mm or 0.0), fontsize=7, xytext=(3, 3), textcoords="offset points"
         )
-        ax.grid(True, alpha=0.3)
-        save(fig, "speed_tuning.png")
-    return written
+    ax.set(
+        xscale="log",
+        xlabel="trials / s (this batch)",
+        ylabel="mean final object deviation vs reference (mm)",
+        title=f"MJX speed settings on {dev}",
+    )
+    ax.grid(True, alpha=0.3)
+    return fig
 
 
 def main(argv=None) -> int:

@@ -80,7 +80,8 @@ def side(res, timing, n, steps_per_move, full=True):
     }
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (and the common ones of ``_common.base_args``)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     C.base_args(ap)
     ap.add_argument("--n", type=int, default=64, help="trials (default 64)")
@@ -99,6 +100,11 @@ def main(argv=None) -> int:
         default=None,
         help="time the fixed batch on this many moves and scale to --max-moves (default: run it in full)",
     )
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     budget = C.Budget(a.budget_s)
     if a.quick:
@@ -116,7 +122,6 @@ def main(argv=None) -> int:
         f"set-up: {min(a.n, a.distinct)} distinct trials tiled to {a.n} in {time.perf_counter() - t0:.1f} s", flush=True
     )
     cfg = C.trial_cfg(a.max_moves)
-    spm = C.steps_per_move(cfg)
     out = {
         "benchmark": "pool_throughput",
         "info": info,
@@ -128,15 +133,7 @@ def main(argv=None) -> int:
         "chunk_moves": a.chunk_moves,
         "seed": a.seed,
     }
-    full = a.batch_moves == a.max_moves
-    res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)
-    out["batch"] = side(res_b, t_b, a.n, spm, full)
-    scaled = "" if full else f" (scaled from {t_b['measured_run_s']:.2f} s for {a.batch_moves} moves)"
-    print(
-        f"batch: compile {C.fmt_s(t_b['compile_s'])}, run {t_b['run_s']:.1f} s{scaled}, "
-        f"{out['batch']['trials_per_s']:.3f} trials/s",
-        flush=True,
-    )
+    t_b = time_batch(a, scene, params, cfg, out)
     C.write_json(a.out, out)
     # the pool should take at most ~0.6 of the batch's run (Experiment 1 trials end near move 125 of 300)
     if not budget.allows(1.5 * (t_b["compile_s"] or 0.0) + 0.6 * t_b["run_s"]):
@@ -144,8 +141,29 @@ def main(argv=None) -> int:
         out["skipped"] = ["pool"]
         C.write_json(a.out, out)
         return 0
+    time_pool(a, scene, params, cfg, out)
+    C.write_json(a.out, out)
+    return 0
+
+
+def time_batch(a: argparse.Namespace, scene, params, cfg, out: dict) -> dict:
+    """The fixed batch side (``--batch-moves`` moves, scaled): ``out["batch"]``, printed; returns its timing."""
+    full = a.batch_moves == a.max_moves
+    res_b, t_b = run_batch(scene, params, cfg, a.width, a.batch_moves)
+    out["batch"] = side(res_b, t_b, a.n, C.steps_per_move(cfg), full)
+    scaled = "" if full else f" (scaled from {t_b['measured_run_s']:.2f} s for {a.batch_moves} moves)"
+    print(
+        f"batch: compile {C.fmt_s(t_b['compile_s'])}, run {t_b['run_s']:.1f} s{scaled}, "
+        f"{out['batch']['trials_per_s']:.3f} trials/s",
+        flush=True,
+    )
+    return t_b
+
+
+def time_pool(a: argparse.Namespace, scene, params, cfg, out: dict) -> None:
+    """The pool side: ``out["pool"]`` and its speed-up over the batch, printed with both sides' results."""
     res_p, t_p = run_pool(scene, params, cfg, a.width, a.chunk_moves)
-    out["pool"] = side(res_p, t_p, a.n, spm)
+    out["pool"] = side(res_p, t_p, a.n, C.steps_per_move(cfg))
     out["speedup"] = out["pool"]["trials_per_s"] / out["batch"]["trials_per_s"]
     print(
         f"pool: compile {C.fmt_s(t_p['compile_s'])}, run {t_p['run_s']:.1f} s, "
@@ -153,13 +171,11 @@ def main(argv=None) -> int:
         f"({t_p['iterations']} iterations x {a.width} slots)",
         flush=True,
     )
-    for k in ("batch", "pool") if full else ("pool",):
+    for k in ("batch", "pool") if a.batch_moves == a.max_moves else ("pool",):
         s = out[k]["summary"]
         ym = "n/a" if s["y_targ_mean_mm"] is None else f"{s['y_targ_mean_mm']:.2f} mm"
         print(f"  {k}: {s['reached']}/{s['trials']} reached, y_targ {ym}, {s['status_counts']}")
     print(f"pool / batch trials/s: {out['speedup']:.2f}x")
-    C.write_json(a.out, out)
-    return 0
 
 
 if __name__ == "__main__":

@@ -84,7 +84,8 @@ def _phase(a) -> dict:
     }
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The benchmark's flags (the hidden ones run one phase in a child process)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--perception", default="oracle", choices=["oracle", "cnn"])
     ap.add_argument("--slots", type=int, default=16, help="pool slots (default 16)")
@@ -93,6 +94,11 @@ def main(argv=None) -> int:
     ap.add_argument("--phase", choices=PHASES, help=argparse.SUPPRESS)
     ap.add_argument("--cache", help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     if a.slots < 1:
         ap.error(f"--slots: must be >= 1, got {a.slots}")
@@ -106,41 +112,12 @@ def main(argv=None) -> int:
         for phase in PHASES:
             if phase == "resave":
                 shutil.rmtree(cache / "programs", ignore_errors=True)
-            cmd = [
-                sys.executable,
-                __file__,
-                "--phase",
-                phase,
-                "--cache",
-                str(cache),
-                "--work",
-                str(work),
-                "--perception",
-                a.perception,
-                "--slots",
-                str(a.slots),
-            ] + (["--full"] if a.full else [])
-            t0 = time.perf_counter()
-            env = {**os.environ, "MJX_PUSH_CACHE_DIR": str(cache)}
-            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
-            wall = time.perf_counter() - t0
-            row = next((json.loads(line[4:]) for line in p.stdout.splitlines() if line.startswith("ROW ")), None)
-            if row is None:
-                row = {"phase": phase, "rc": p.returncode, "error": (p.stderr or p.stdout)[-2000:]}
-            row["wall_s"] = round(wall, 2)
+            row = run_phase(a, phase, cache, work)
             rows.append(row)
             print(json.dumps(row), flush=True)
             if "error" in row:
                 break
-        ref = np.load(work / "compile.npz") if (work / "compile.npz").exists() else None
-        for row in rows:
-            f = work / f"{row['phase']}.npz"
-            if ref is not None and f.exists():
-                got = np.load(f)
-                row["same_trials_as_compile"] = bool(
-                    np.array_equal(got["y"], ref["y"]) and np.array_equal(got["moves"], ref["moves"])
-                )
-                row["max_y_targ_diff_mm"] = float(np.max(np.abs(got["y"] - ref["y"])))
+        compare_to_compile(rows, work)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     for row in rows:
@@ -154,6 +131,46 @@ def main(argv=None) -> int:
         with open(a.out, "w") as f:
             json.dump({"perception": a.perception, "slots": a.slots, "full": a.full, "phases": rows}, f, indent=1)
     return 0 if all("error" not in r for r in rows) else 1
+
+
+def run_phase(a: argparse.Namespace, phase: str, cache: Path, work: Path) -> dict:
+    """Run one phase in a fresh process on the shared cache: its row (an ``error`` row if it printed none)."""
+    cmd = [
+        sys.executable,
+        __file__,
+        "--phase",
+        phase,
+        "--cache",
+        str(cache),
+        "--work",
+        str(work),
+        "--perception",
+        a.perception,
+        "--slots",
+        str(a.slots),
+    ] + (["--full"] if a.full else [])
+    t0 = time.perf_counter()
+    env = {**os.environ, "MJX_PUSH_CACHE_DIR": str(cache)}
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    row = next((json.loads(line[4:]) for line in p.stdout.splitlines() if line.startswith("ROW ")), None)
+    if row is None:
+        row = {"phase": phase, "rc": p.returncode, "error": (p.stderr or p.stdout)[-2000:]}
+    row["wall_s"] = round(wall, 2)
+    return row
+
+
+def compare_to_compile(rows: list[dict], work: Path) -> None:
+    """Mark each phase's row with whether its trials match the compiling phase's, bit for bit."""
+    ref = np.load(work / "compile.npz") if (work / "compile.npz").exists() else None
+    for row in rows:
+        f = work / f"{row['phase']}.npz"
+        if ref is not None and f.exists():
+            got = np.load(f)
+            row["same_trials_as_compile"] = bool(
+                np.array_equal(got["y"], ref["y"]) and np.array_equal(got["moves"], ref["moves"])
+            )
+            row["max_y_targ_diff_mm"] = float(np.max(np.abs(got["y"] - ref["y"])))
 
 
 if __name__ == "__main__":
