@@ -195,6 +195,51 @@ class _PushRun:
     def move(self, k: int, ctrl, T_cmd):
         """Push move ``k`` to ``T_cmd``, logged: the next ``(controller state, command)``, or the result."""
         t0 = time.monotonic()
+        rec, timings, shot, image = self.sense(k, T_cmd, t0)
+        pred, dist, y = rec["prediction"], rec["distance_mm"], rec["y_targ_mm"]
+
+        def write(event=None):
+            rec["event"] = event
+            rec["timings_s"] = dict(timings, total=time.monotonic() - t0)
+            if self.log is not None:
+                self.log.move(rec, shot["frame"], image)
+            self.moves = k + 1
+
+        if dist < self.stop_radius:
+            write("reached")
+            return self.finish(
+                "reached",
+                f"reached the target in {k + 1} moves: distance {dist:.1f} mm "
+                f"< stop radius {self.stop_radius:g} mm, y_targ {y:.2f} mm",
+            )
+        try:
+            self.monitor.update(pred[0])
+        except LostContact:
+            write("lost_contact")
+            raise
+        t5 = time.monotonic()
+        ctrl, out, T_cmd = controller_step(self.gains, ctrl, rec["sensor"], pred, self.T_target)
+        if self.config.hold_height:
+            T_cmd = hold_work_height(T_cmd, self.T_start, self.W)
+        timings["control"] = time.monotonic() - t5
+        rec.update(
+            command=T_cmd,
+            command_w=work_pose(T_cmd, self.W),
+            bearing_deg=float(out.bearing),
+            aligning=bool(out.aligning),
+            align_mm=float(out.align),
+            servo_error=np.asarray(out.error),
+        )
+        write()
+        self.say(
+            f"move {k + 1}: distance {dist:6.1f} mm, contact z {pred[0]:.2f} mm alpha {pred[1]:+.2f} "
+            f"beta {pred[2]:+.2f} deg, bearing {float(out.bearing):+.2f} deg ({time.monotonic() - t0:.2f} s)"
+        )
+        return ctrl, T_cmd
+
+    def sense(self, k: int, T_cmd, t0: float):
+        """Move ``k``'s motion (to ``T_cmd``, none for the first), tap and perception: (its log record so far,
+        the phase timings, the camera shot, the preprocessed image)."""
         if k > 0:
             self.safe.move_to(T_cmd)
         t1 = time.monotonic()
@@ -221,45 +266,7 @@ class _PushRun:
             "sim": _sim_info(shot["info"], self.T_target, self.W),
         }
         timings = {"move": t1 - t0, "tap": t2 - t1, "preprocess": t3 - t2, "perception": t4 - t3}
-
-        def write(event=None):
-            rec["event"] = event
-            rec["timings_s"] = dict(timings, total=time.monotonic() - t0)
-            if self.log is not None:
-                self.log.move(rec, shot["frame"], image)
-            self.moves = k + 1
-
-        if dist < self.stop_radius:
-            write("reached")
-            return self.finish(
-                "reached",
-                f"reached the target in {k + 1} moves: distance {dist:.1f} mm "
-                f"< stop radius {self.stop_radius:g} mm, y_targ {y:.2f} mm",
-            )
-        try:
-            self.monitor.update(pred[0])
-        except LostContact:
-            write("lost_contact")
-            raise
-        t5 = time.monotonic()
-        ctrl, out, T_cmd = controller_step(self.gains, ctrl, T_back, pred, self.T_target)
-        if self.config.hold_height:
-            T_cmd = hold_work_height(T_cmd, self.T_start, self.W)
-        timings["control"] = time.monotonic() - t5
-        rec.update(
-            command=T_cmd,
-            command_w=work_pose(T_cmd, self.W),
-            bearing_deg=float(out.bearing),
-            aligning=bool(out.aligning),
-            align_mm=float(out.align),
-            servo_error=np.asarray(out.error),
-        )
-        write()
-        self.say(
-            f"move {k + 1}: distance {dist:6.1f} mm, contact z {pred[0]:.2f} mm alpha {pred[1]:+.2f} "
-            f"beta {pred[2]:+.2f} deg, bearing {float(out.bearing):+.2f} deg ({time.monotonic() - t0:.2f} s)"
-        )
-        return ctrl, T_cmd
+        return rec, timings, shot, image
 
 
 def run_deploy(
@@ -353,26 +360,8 @@ def dry_run(
         T_now = robot.sensor_pose()
         say(f"dry run (nothing moves): sensor now at {work_pose(T_now, W)} (work frame, mm / deg)")
         _say_approach(safe, T_now, T_start, config, W, say)
-        frame, t = camera.latest(timeout_s=config.frame_timeout_s)
-        pred = perception(preprocess_cv(frame, perception.params))
-        say(
-            f"  camera frame {np.asarray(frame).shape}, perception ({perception.kind}) now: z {pred[0]:.2f} mm, "
-            f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)"
-        )
-        ref = np.asarray(schedule.reference_contact(gains), np.float64)[2:5]
-        _, out, T_cmd = controller_step(gains, control.init_state(), T_start, ref, T_target)
-        if config.hold_height:
-            T_cmd = hold_work_height(T_cmd, T_start, W)
-        check_command(T_start, T_cmd, limits, W)
-        dist, _ = target_offset(T_start, T_target)
-        say(
-            f"  first push move (contact at the reference pose): to {work_pose(T_cmd, W)}, "
-            f"bearing {float(out.bearing):+.2f} deg, target {dist:.1f} mm away: within the safety limits"
-        )
-        say(
-            f"  then up to {config.max_moves} moves of tap {config.tap_forward_mm:g} mm / back "
-            f"{config.tap_back_mm:g} mm until the target is within {float(np.asarray(gains.stop_radius)):g} mm"
-        )
+        _say_perception(camera, perception, config, say)
+        dist = _say_first_move(gains, T_start, T_target, limits, config, W, say)
         return DeployResult("dry_run", 0, "dry run: nothing was moved", 0, dist, None, time.monotonic() - t0)
     except SafetyViolation as e:
         return DeployResult(
@@ -386,3 +375,34 @@ def dry_run(
         return DeployResult(
             "camera", EXIT_CODES["camera"], f"dry run: camera frame timeout: {e}", 0, duration_s=time.monotonic() - t0
         )
+
+
+def _say_perception(camera, perception, config: DeployConfig, say) -> None:
+    """Read one camera frame and print what the perception makes of it (checking camera, preprocessing, CNN)."""
+    frame, t = camera.latest(timeout_s=config.frame_timeout_s)
+    pred = perception(preprocess_cv(frame, perception.params))
+    say(
+        f"  camera frame {np.asarray(frame).shape}, perception ({perception.kind}) now: z {pred[0]:.2f} mm, "
+        f"alpha {pred[1]:+.2f} deg, beta {pred[2]:+.2f} deg (the tip is not at the start yet)"
+    )
+
+
+def _say_first_move(gains, T_start, T_target, limits: SafetyLimits, config: DeployConfig, W, say) -> float:
+    """Check and print the first push command from the start pose with the contact at the gains' reference pose
+    (no tactile feedback exists before the first tap), and the moves that would follow; returns the distance to
+    the target (mm)."""
+    ref = np.asarray(schedule.reference_contact(gains), np.float64)[2:5]
+    _, out, T_cmd = controller_step(gains, control.init_state(), T_start, ref, T_target)
+    if config.hold_height:
+        T_cmd = hold_work_height(T_cmd, T_start, W)
+    check_command(T_start, T_cmd, limits, W)
+    dist, _ = target_offset(T_start, T_target)
+    say(
+        f"  first push move (contact at the reference pose): to {work_pose(T_cmd, W)}, "
+        f"bearing {float(out.bearing):+.2f} deg, target {dist:.1f} mm away: within the safety limits"
+    )
+    say(
+        f"  then up to {config.max_moves} moves of tap {config.tap_forward_mm:g} mm / back "
+        f"{config.tap_back_mm:g} mm until the target is within {float(np.asarray(gains.stop_radius)):g} mm"
+    )
+    return dist

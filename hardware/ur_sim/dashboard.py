@@ -38,90 +38,108 @@ class DashboardHandler:
     def __init__(self, ctrl: UrController):
         self.ctrl = ctrl
 
-    # PolyScope's dashboard commands with their verbatim replies, one branch each: a flat table, past 60 lines.
     def reply(self, line: str) -> str:
         """The reply line to one command line; ``quit`` replies ``Disconnected``."""
         ctrl = self.ctrl
         text = line.strip()
         cmd = text.lower()
         with ctrl.lock:
-            if cmd == "polyscopeversion":
-                return polyscope_version_line(ctrl.version)
-            if cmd == "version":
-                return ".".join(str(v) for v in ctrl.version)
-            if cmd == "get serial number":
-                return ctrl.serial_number
-            if cmd == "get robot model":
-                return ctrl.robot_model
-            if cmd == "is in remote control":
-                return "true"
-            if cmd == "robotmode":
-                return f"Robotmode: {ROBOT_MODE_NAMES.get(ctrl.robot_mode, 'RUNNING')}"
-            if cmd == "safetystatus":
-                return f"Safetystatus: {SAFETY_MODE_NAMES.get(ctrl.safety_mode, 'NORMAL')}"
-            if cmd == "safetymode":
-                return f"Safetymode: {SAFETY_MODE_NAMES.get(ctrl.safety_mode, 'NORMAL')}"
-            if cmd == "programstate":
-                return f"{RUNTIME_STATE_NAMES[ctrl.runtime_state]} {ctrl.loaded_program_name}"
-            if cmd == "running":
-                return f"Program running: {'true' if ctrl.runtime_state == RUNTIME_PLAYING else 'false'}"
-            if cmd == "get last runtime error":
-                error = ctrl.last_runtime_error
-                return "No runtime error" if error is None else f"Runtime error in {error}"
-            if cmd == "get loaded program":
-                if ctrl.program is None and ctrl.loaded_program_name == "<unnamed>":
-                    return "No program loaded"
-                return f"Loaded program: {ctrl.loaded_program_name}"
-            if cmd == "isprogramsaved":
-                return f"true {ctrl.loaded_program_name}"
-            if cmd.startswith("load "):
-                return f"File not found: {text[5:].strip()}"
-            if cmd == "play":
-                if ctrl.runtime_state == RUNTIME_PAUSED and ctrl.resume_program():
-                    return "Starting program"
-                if ctrl.runtime_state == RUNTIME_PLAYING:
-                    return "Starting program"
-                return "Failed to execute: play"
-            if cmd == "stop":
-                ctrl.stop_program()
-                return "Stopped"
-            if cmd == "pause":
-                return "Pausing program" if ctrl.pause_program() else "Failed to execute: pause"
-            if cmd == "power on":
-                ctrl.power_on()
-                return "Powering on"
-            if cmd == "power off":
-                ctrl.power_off()
-                return "Powering off"
-            if cmd == "brake release":
-                ctrl.brake_release()
-                return "Brake releasing"
-            if cmd == "unlock protective stop":
-                return ctrl.unlock_protective_stop()
-            if cmd == "close safety popup":
-                return "closing safety popup"
-            if cmd == "close popup":
-                return "closing popup"
-            if cmd.startswith("popup"):
-                return "showing popup"
-            if cmd == "restart safety":
-                return "Restarting safety"
-            if cmd.startswith("addtolog"):
-                ctrl.log(text[8:].strip())
-                return "Added log message"
-            if cmd.startswith("setuserrole"):
-                return f"Setting user role: {text[11:].strip()}"
-            if cmd == "get operational mode":
-                return "NONE"
-            if cmd.startswith("set operational mode"):
-                return f"Operational mode '{text[20:].strip()}' is set"
-            if cmd == "clear operational mode":
-                return "No longer controlling the operational mode. Current operational mode: 'MANUAL'."
-            if cmd == "shutdown":
-                return "Shutting down"
-            if cmd == "quit":
-                return "Disconnected"
+            for part in (_state_reply, _program_reply, _session_reply):
+                answer = part(ctrl, cmd, text)
+                if answer is not None:
+                    return answer
         return f"could not understand: '{text}'"
+
+
+def _state_reply(ctrl: UrController, cmd: str, text: str) -> str | None:
+    """PolyScope's verbatim replies to the robot and safety state queries (``None``: not one of them)."""
+    if cmd == "polyscopeversion":
+        return polyscope_version_line(ctrl.version)
+    if cmd == "version":
+        return ".".join(str(v) for v in ctrl.version)
+    if cmd == "get serial number":
+        return ctrl.serial_number
+    if cmd == "get robot model":
+        return ctrl.robot_model
+    if cmd == "is in remote control":
+        return "true"
+    if cmd == "robotmode":
+        return f"Robotmode: {ROBOT_MODE_NAMES.get(ctrl.robot_mode, 'RUNNING')}"
+    if cmd == "safetystatus":
+        return f"Safetystatus: {SAFETY_MODE_NAMES.get(ctrl.safety_mode, 'NORMAL')}"
+    if cmd == "safetymode":
+        return f"Safetymode: {SAFETY_MODE_NAMES.get(ctrl.safety_mode, 'NORMAL')}"
+    if cmd == "programstate":
+        return f"{RUNTIME_STATE_NAMES[ctrl.runtime_state]} {ctrl.loaded_program_name}"
+    if cmd == "running":
+        return f"Program running: {'true' if ctrl.runtime_state == RUNTIME_PLAYING else 'false'}"
+    if cmd == "get last runtime error":
+        error = ctrl.last_runtime_error
+        return "No runtime error" if error is None else f"Runtime error in {error}"
+    return None
+
+
+def _program_reply(ctrl: UrController, cmd: str, text: str) -> str | None:
+    """The program commands' replies: loaded program, load, play, stop, pause (``None``: not one of them)."""
+    if cmd == "get loaded program":
+        if ctrl.program is None and ctrl.loaded_program_name == "<unnamed>":
+            return "No program loaded"
+        return f"Loaded program: {ctrl.loaded_program_name}"
+    if cmd == "isprogramsaved":
+        return f"true {ctrl.loaded_program_name}"
+    if cmd.startswith("load "):
+        return f"File not found: {text[5:].strip()}"
+    if cmd == "play":
+        if ctrl.runtime_state == RUNTIME_PAUSED and ctrl.resume_program():
+            return "Starting program"
+        if ctrl.runtime_state == RUNTIME_PLAYING:
+            return "Starting program"
+        return "Failed to execute: play"
+    if cmd == "stop":
+        ctrl.stop_program()
+        return "Stopped"
+    if cmd == "pause":
+        return "Pausing program" if ctrl.pause_program() else "Failed to execute: pause"
+    return None
+
+
+def _session_reply(ctrl: UrController, cmd: str, text: str) -> str | None:
+    """Power, brakes, protective stop, popups, log, user role, operational mode, shutdown and quit."""
+    if cmd == "power on":
+        ctrl.power_on()
+        return "Powering on"
+    if cmd == "power off":
+        ctrl.power_off()
+        return "Powering off"
+    if cmd == "brake release":
+        ctrl.brake_release()
+        return "Brake releasing"
+    if cmd == "unlock protective stop":
+        return ctrl.unlock_protective_stop()
+    if cmd == "close safety popup":
+        return "closing safety popup"
+    if cmd == "close popup":
+        return "closing popup"
+    if cmd.startswith("popup"):
+        return "showing popup"
+    if cmd == "restart safety":
+        return "Restarting safety"
+    if cmd.startswith("addtolog"):
+        ctrl.log(text[8:].strip())
+        return "Added log message"
+    if cmd.startswith("setuserrole"):
+        return f"Setting user role: {text[11:].strip()}"
+    if cmd == "get operational mode":
+        return "NONE"
+    if cmd.startswith("set operational mode"):
+        return f"Operational mode '{text[20:].strip()}' is set"
+    if cmd == "clear operational mode":
+        return "No longer controlling the operational mode. Current operational mode: 'MANUAL'."
+    if cmd == "shutdown":
+        return "Shutting down"
+    if cmd == "quit":
+        return "Disconnected"
+    return None
 
 
 class DashboardServer:
