@@ -27,7 +27,7 @@ import collections
 import dataclasses
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -89,7 +89,9 @@ class Pool:
     def _slot_move(self, model, prisms, extra, p, c):
         mp = trial.trial_model(model, self.scene, p)
         prisms = trial.trial_prisms(prisms, p)
-        perceive = trial.default_perceive(p) if self.perceive_factory is None else self.perceive_factory(extra, p, prisms)
+        perceive = (
+            trial.default_perceive(p) if self.perceive_factory is None else self.perceive_factory(extra, p, prisms)
+        )
         return trial.move(mp, self.scene, prisms, p, self.cfg, perceive, c)
 
     def _settled(self, model, p, c):
@@ -135,8 +137,9 @@ class Pool:
         all_done = jnp.all(st.done)
 
         def moved(_):
-            return jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(model, prisms, extra, st.params,
-                                                                                st.carry)
+            return jax.vmap(self._slot_move, in_axes=(None, None, None, 0, 0))(
+                model, prisms, extra, st.params, st.carry
+            )
 
         def frozen(_):  # every trial is done: a move would change nothing (the host runs chunks ahead)
             return st.carry, trial.MoveRecord.zeros((self.slots,), st.params.T_start.dtype)
@@ -190,17 +193,19 @@ class Pool:
         """An upper bound on the iterations ``n_trials`` need (each slot plays at most ``max_moves`` per trial)."""
         return math.ceil(n_trials / self.slots) * self.cfg.max_moves + self.cfg.max_moves
 
-    def compile(self, model, prisms, params, extra=None, store: bool = True) -> "CompiledPool":
+    def compile(self, model, prisms, params, extra=None, store: bool = True) -> CompiledPool:
         """Ahead-of-time compile for ``params``' shapes (e.g. on a worker thread while another object runs).
 
         With ``store`` (and the compile cache on), both programs come from :mod:`mjx_push.engine.store` where a
         run before stored them, checked in the background: see :meth:`CompiledPool.confirmed`."""
         a_init = (model, prisms, params, extra)
-        init = program_store.load_or_compile("mjx_push.engine.pool.init", self, a_init,
-                                             lambda: self.init_fn.lower(*a_init), use_store=store)
+        init = program_store.load_or_compile(
+            "mjx_push.engine.pool.init", self, a_init, lambda: self.init_fn.lower(*a_init), use_store=store
+        )
         a_adv = (*a_init, init.compiled.out_info)
-        adv = program_store.load_or_compile("mjx_push.engine.pool.advance", self, a_adv,
-                                            lambda: self.advance_fn.lower(*a_adv), use_store=store)
+        adv = program_store.load_or_compile(
+            "mjx_push.engine.pool.advance", self, a_adv, lambda: self.advance_fn.lower(*a_adv), use_store=store
+        )
         return CompiledPool(self, init.compiled, adv.compiled, (init, adv))
 
 
@@ -252,8 +257,16 @@ def _progress(st: PoolState):
 RUN_AHEAD_CHUNKS = 2
 
 
-def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, extra=None, progress: bool = True,
-        desc: str = "trials", ahead: int = RUN_AHEAD_CHUNKS):
+def run(
+    pool: Pool | CompiledPool,
+    model,
+    prisms,
+    params: trial.TrialParams,
+    extra=None,
+    progress: bool = True,
+    desc: str = "trials",
+    ahead: int = RUN_AHEAD_CHUNKS,
+):
     """Run every trial of ``params`` through ``pool``; returns NumPy ``(results, records, stats)`` dicts.
 
     ``ahead`` (>= 1) chunks run ahead of the host's read of the trials' progress (:data:`RUN_AHEAD_CHUNKS`); the
@@ -272,9 +285,32 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
         raise ValueError(f"pool.run: ahead must be an integer >= 1 (chunks queued ahead of the host), got {ahead!r}")
     params = jax.device_put(params)  # once, not with every chunk's call
     base = pool.pool if isinstance(pool, CompiledPool) else pool
+    bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
+    try:
+        st, iterations, chunk_s = _play(pool, base, model, prisms, params, extra, ahead, n, bar)
+    finally:
+        bar.close()
+    results = dataclasses.asdict(jax.tree.map(np.asarray, st.results))
+    records = {} if st.records is None else dataclasses.asdict(jax.tree.map(np.asarray, st.records))
+    trial_moves = int(np.asarray(results["moves"]).sum())
+    slot_moves = iterations * base.slots
+    stats = {
+        "iterations": iterations,
+        "slots": base.slots,
+        "slot_moves": slot_moves,
+        "trial_moves": trial_moves,
+        "utilisation": trial_moves / max(1, slot_moves),
+        "chunk_moves": base.chunk_moves,
+        "chunk_s": chunk_s,
+    }
+    return results, records, stats
+
+
+def _play(pool: Pool | CompiledPool, base: Pool, model, prisms, params, extra, ahead: int, n: int, bar):
+    """Advance the pool chunk by chunk until all ``n`` trials have finished: (final state, iterations played,
+    seconds between the host's reads of successive chunks)."""
     st = pool.init_fn(model, prisms, params, extra)
     limit = base.max_iterations(n) + base.chunk_moves
-    bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     finished = 0
     iterations = 0
     # ``ahead`` chunks run ahead of the host's read of their progress. The chunks after the last trial ends are
@@ -300,16 +336,9 @@ def run(pool: Pool | CompiledPool, model, prisms, params: trial.TrialParams, ext
         bar.update(now - finished)
         finished = now
         if finished == n:
-            break
+            return st, iterations, chunk_s
         if iterations > limit:
-            bar.close()
-            raise RuntimeError(f"pool: {n - finished} of {n} trials unfinished after {iterations} iterations "
-                               f"(bound {limit}); a trial cannot run past max_moves, so this is a bug")
-    bar.close()
-    results = dataclasses.asdict(jax.tree.map(np.asarray, st.results))
-    records = {} if st.records is None else dataclasses.asdict(jax.tree.map(np.asarray, st.records))
-    trial_moves = int(np.asarray(results["moves"]).sum())
-    slot_moves = iterations * base.slots
-    stats = {"iterations": iterations, "slots": base.slots, "slot_moves": slot_moves, "trial_moves": trial_moves,
-             "utilisation": trial_moves / max(1, slot_moves), "chunk_moves": base.chunk_moves, "chunk_s": chunk_s}
-    return results, records, stats
+            raise RuntimeError(
+                f"pool: {n - finished} of {n} trials unfinished after {iterations} iterations "
+                f"(bound {limit}); a trial cannot run past max_moves, so this is a bug"
+            )
