@@ -145,13 +145,50 @@ def reproduce_context(folder, cells, aggregates, trials, figures: dict, generate
     """The page's context from ``stats.cell_rows`` / ``aggregate_rows`` / ``trial_rows`` and the figures
     (``{key: file name}`` in ``folder``, as ``write.write_report`` returns them under ``figures``)."""
     folder = Path(folder)
-    summary_rows = []
+    return {
+        "title": "Lloyd & Lepora's pushing experiments, reproduced in MJX",
+        "generated": generated,
+        "command": command,
+        "notes": [
+            "y_targ: the target's distance from the sensor's axis at the end, over "
+            "reached trials (report.md: Definitions)."
+        ],
+        "summary": {
+            "title": "Summary beside the paper",
+            "text_columns": 3,
+            "rows": _summary_rows(aggregates),
+            "columns": [
+                "perception",
+                "experiment",
+                "group",
+                "reached",
+                "y_targ mm (ours)",
+                "y_targ mm (paper)",
+                "success 20 / 40 / 50 mm",
+                "moves",
+                "other outcomes",
+            ],
+        },
+        "figures": [{"src": f, "caption": k.replace("_", " ")} for k, f in figures.items()],
+        "videos": _videos(folder),
+        "sections": _sections(folder, cells, trials),
+    }
+
+
+def _summary_rows(aggregates) -> list[list]:
+    """The summary table's rows: each aggregate (but the per-object-and-surface ones) beside the paper's value."""
+    rows = []
     for a in aggregates:
         if a["level"] == "object_surface":
             continue
         paper = tables.fmt_mm(a["paper_y_targ_mean_mm"], a["paper_y_targ_sd_mm"]) if a["paper_y_targ_mean_mm"] else "-"
         s = tables.summary_cells(a)
-        summary_rows.append([a["perception"], a["experiment"], a["group"], s[0], s[1], paper, *s[2:]])
+        rows.append([a["perception"], a["experiment"], a["group"], s[0], s[1], paper, *s[2:]])
+    return rows
+
+
+def _sections(folder: Path, cells, trials) -> list[dict]:
+    """A section an (perception, experiment), a foldable table a cell of its trials (with their videos)."""
     by_cell: dict[tuple, list] = {}
     for t in trials:
         by_cell.setdefault(_cell_key(t), []).append(t)
@@ -176,34 +213,7 @@ def reproduce_context(folder, cells, aggregates, trials, figures: dict, generate
                 "open": any(t["video"] for t in entries),
             }
         )
-    return {
-        "title": "Lloyd & Lepora's pushing experiments, reproduced in MJX",
-        "generated": generated,
-        "command": command,
-        "notes": [
-            "y_targ: the target's distance from the sensor's axis at the end, over "
-            "reached trials (report.md: Definitions)."
-        ],
-        "summary": {
-            "title": "Summary beside the paper",
-            "text_columns": 3,
-            "rows": summary_rows,
-            "columns": [
-                "perception",
-                "experiment",
-                "group",
-                "reached",
-                "y_targ mm (ours)",
-                "y_targ mm (paper)",
-                "success 20 / 40 / 50 mm",
-                "moves",
-                "other outcomes",
-            ],
-        },
-        "figures": [{"src": f, "caption": k.replace("_", " ")} for k, f in figures.items()],
-        "videos": _videos(folder),
-        "sections": list(sections.values()),
-    }
+    return list(sections.values())
 
 
 def write_reproduce_html(folder, cells, aggregates, trials, figures: dict, generated=None, command=None) -> Path:
