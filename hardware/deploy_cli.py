@@ -34,7 +34,6 @@ DRY_RUN_HELP = (
 )
 
 
-# A flat table of the command's flags (one add_argument each): it reads best in one piece, so it runs past 60 lines.
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mjx-push deploy",
@@ -43,6 +42,16 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="exit codes: 0 reached, 1 max moves without reaching, 2 usage/config, 3 safety refusal, "
         "4 lost contact, 5 camera, 6 protective stop, 7 robot disconnected/error, 130 Ctrl-C",
     )
+    _add_connection_args(p)
+    _add_push_args(p)
+    _add_sim_args(p)
+    _add_run_args(p)
+    _add_output_args(p)
+    return p
+
+
+def _add_connection_args(p: argparse.ArgumentParser) -> None:
+    """The robot and the TacTip camera: where they are and how to read them."""
     p.add_argument(
         "--robot",
         required=True,
@@ -64,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
         "threshold and size must equal the checkpoint's preprocessing",
     )
     p.add_argument("--tactip-port", type=int, default=None, help="ur-sim TacTip frame port (default 30100)")
+
+
+def _add_push_args(p: argparse.ArgumentParser) -> None:
+    """What to push with and where: gains, CNN checkpoint, perception, start and target, robot config."""
     p.add_argument(
         "--gains",
         default="paper",
@@ -103,6 +116,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="robot config (hardware/configs/ur5_tactip.yaml): frames, TCP, speeds, safety limits; "
         "--robot IP overrides its ip",
     )
+
+
+def _add_sim_args(p: argparse.ArgumentParser) -> None:
+    """``--robot sim``'s object and its placement."""
     p.add_argument(
         "--object",
         default="blue_square",
@@ -114,6 +131,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--offset-mm", type=float, default=0.0, help="--robot sim: contact offset (mm)")
     p.add_argument("--angle-deg", type=float, default=0.0, help="--robot sim: contact angle (deg)")
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    """The run's limits: moves, height hold, camera timing, contact depths, approach."""
     p.add_argument("--max-moves", type=int, default=DeployConfig.max_moves, help="push moves before giving up (250)")
     p.add_argument(
         "--no-hold-height",
@@ -158,6 +179,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=DeployConfig.approach_lift_mm,
         help="approach the start from this far above it (40 mm; 0 = straight)",
     )
+
+
+def _add_output_args(p: argparse.ArgumentParser) -> None:
+    """Dry run, run log, frames, seed and printing."""
     p.add_argument("--dry-run", action="store_true", help=DRY_RUN_HELP)
     p.add_argument("--log", default=None, metavar="RUNDIR", help="run log directory (required unless --dry-run)")
     p.add_argument(
@@ -169,7 +194,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="reuse a non-empty run log directory")
     p.add_argument("--seed", type=int, default=0, help="sim: frame nuisance and oracle noise seed")
     p.add_argument("--quiet", action="store_true", help="print only the outcome")
-    return p
 
 
 def _is_index(text: str) -> bool:

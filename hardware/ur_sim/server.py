@@ -95,6 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mjx-push ur-sim",
         description="Simulated UR5 controller: dashboard, script and RTDE servers for ur_rtde.",
     )
+    _add_controller_args(parser)
+    _add_twin_args(parser)
+    return parser
+
+
+def _add_controller_args(parser: argparse.ArgumentParser) -> None:
+    """The simulated controller: address, control rate, workspace box, arm, protective stop, logging."""
     parser.add_argument("--host", default="127.0.0.1", help="loopback address to serve on (default 127.0.0.1)")
     parser.add_argument(
         "--frequency", type=float, default=500.0, help="control cycle and maximum RTDE rate in Hz (default 500)"
@@ -116,6 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--unlock-delay", type=float, default=5.0, help="seconds before a protective stop may be unlocked (default 5)"
     )
     parser.add_argument("--verbose", action="store_true", help="log controller messages")
+
+
+def _add_twin_args(parser: argparse.ArgumentParser) -> None:
+    """The MuJoCo twin's group: the object, its placement, the mount, the protective-stop limits, frames."""
     twin = parser.add_argument_group(
         "MuJoCo twin (--twin OBJECT)",
         "back the arm with the C MuJoCo push scene: the TacTip on the tool pushes OBJECT on planar foam, and the "
@@ -172,7 +183,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--tactip-port", type=int, default=None, help="port of the simulated TacTip frame server (default 30100)"
     )
     twin.add_argument("--seed", type=int, default=0, help="seed of the rendered frames' nuisance (default 0)")
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
