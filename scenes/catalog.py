@@ -52,6 +52,12 @@ _PRISM_NOTE = (
 
 
 def _builtin_objects() -> dict[str, ObjectSpec]:
+    """Every built-in object by name: the prisms, then the everyday objects."""
+    return {**_prism_objects(), **_container_objects(), **_toy_objects()}
+
+
+def _prism_objects() -> dict[str, ObjectSpec]:
+    """The five plastic prisms of Experiments 1-2 (paper Figure 6)."""
     objs: dict[str, ObjectSpec] = {}
     objs["blue_square"] = _prism_object(
         "blue_square",
@@ -83,7 +89,12 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         (0.6, 0.35, 0.75, 1.0),
         _PRISM_NOTE.format(dims="regular hexagon, 80 mm across corners"),
     )
+    return objs
 
+
+def _container_objects() -> dict[str, ObjectSpec]:
+    """Experiment 3's mustard bottle, spray bottle and mug."""
+    objs: dict[str, ObjectSpec] = {}
     # Irregular everyday objects of Experiment 3 (paper Figure 7): shapes and
     # masses are assumed (YCB-like where a YCB counterpart exists).
     mustard = (
@@ -131,6 +142,12 @@ def _builtin_objects() -> dict[str, ObjectSpec]:
         "handle block (its convex hull) reaching 72 mm from the axis at z 15-80 mm on +x, 0.35 kg, "
         "foam friction 0.55, skin 0.9 " + CALIBRATED_NOTE + "; solid (not hollow) inertia",
     )
+    return objs
+
+
+def _toy_objects() -> dict[str, ObjectSpec]:
+    """Experiment 3's soft toy and Rubik's cube."""
+    objs: dict[str, ObjectSpec] = {}
     toy = (
         Prism(
             tuple((45.0 * math.cos(2 * math.pi * k / 12), 35.0 * math.sin(2 * math.pi * k / 12)) for k in range(12)),
