@@ -23,7 +23,8 @@ import jax  # noqa: E402
 import mujoco  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
-from mjx_push import run_job, video  # noqa: E402
+from mjx_push import run_job  # noqa: E402
+from mjx_push.viz import video  # noqa: E402
 from mjx_push.scenario import load_scenario  # noqa: E402
 from mjx_push.viz import record as trial_record
 
