@@ -23,7 +23,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import shapely
 
-from mjx_push.scenes import objects, polygons
+from mjx_push.scenes import catalog, objects, polygons
 
 #: Most convex parts an object may have: each is one more mesh geom and tip pair that every MJX step collides
 #: (the built-in objects have at most two).
@@ -31,7 +31,7 @@ MAX_PARTS = 16
 #: Parts overlapping by more than this share of the smaller one's volume are refused.
 OVERLAP_TOL = 1e-3
 #: Default density (g/cm^3) when neither ``mass_kg`` nor ``density_g_cm3`` is given: the built-in prisms'.
-DEFAULT_DENSITY_G_CM3 = objects.PRISM_DENSITY_KG_PER_MM3 * 1e6
+DEFAULT_DENSITY_G_CM3 = catalog.PRISM_DENSITY_KG_PER_MM3 * 1e6
 PART_KEYS = ("vertices_mm", "radius_mm", "height_mm", "offset_mm")
 
 
