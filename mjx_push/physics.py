@@ -29,6 +29,10 @@ class Physics(Strict):
     * ``support``, ``support_points``, ``foot_radius_mm``: how the object rests on the foam: ``feet``
       (equal-area support spheres, close to a flat base's uniform pressure) or ``mesh`` (MJX keeps only the
       footprint's 4 extreme corners).
+    * ``support_contacts``: how many of the feet's contacts MJX keeps (its ``max_contact_points`` cap a condim
+      group): ``deepest`` (each foot's deepest one or two, the fewest solver rows) or ``all`` (every candidate its
+      sphere-heightfield collider emits, as C MuJoCo, which has no cap, keeps them; its effect on the engines'
+      agreement: ``benchmarks/engine_agreement.py``, figures in ``benchmarks/RESULTS.md``).
     * ``tip_radius_mm``: the TacTip's hemispherical skin.
     """
 
@@ -49,6 +53,7 @@ class Physics(Strict):
     support: Literal["feet", "mesh"] = "feet"
     support_points: int = Field(9, ge=3, le=32)
     foot_radius_mm: F32 = Field(5.0, ge=0.5, le=50.0)
+    support_contacts: Literal["deepest", "all"] = "deepest"
 
     @model_validator(mode="after")
     def _consistent(self):

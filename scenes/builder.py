@@ -132,12 +132,16 @@ def _max_contact_points(o: Physics, n_parts: int) -> int:
     """MJX's cap on contacts per condim group, for a scene resting on feet.
 
     Each sphere-hfield pair emits 4 candidate contacts, nearly all duplicates;
-    the cap keeps the deepest. A foot has one contact on flat foam and rarely
-    two on a curve. When the tip pairs share the feet's condim they compete for
+    the cap keeps the deepest. A foot resting on flat foam has one contact, two
+    over a triangle edge of the heightfield, and more while it sinks in (C MuJoCo
+    keeps them all). When the tip pairs share the feet's condim they compete for
     the same slots, so the cap then leaves room for every foot twice plus one
-    contact per part (sphere-mesh: one each), so the tip is never cut.
+    contact per part (sphere-mesh: one each), so the tip is never cut. ``support_contacts="all"`` keeps every
+    candidate, as C MuJoCo does.
     """
     n = int(o.support_points)
+    if o.support_contacts == "all":  # MJX's sphere-heightfield collider emits 4 candidates a pair
+        return 4 * n + (n_parts if o.tip_condim == o.condim else 0)
     if o.tip_condim == o.condim:
         return 2 * n + n_parts + 3
     return max(n + 3, n_parts)
