@@ -50,7 +50,7 @@ def _cmd_run(args) -> int:
         sc = sc.replace(trials=args.trials)
     try:
         options = RunOptions(chunk=args.chunk, slots=args.pool_slots or None, progress=not args.no_progress,
-                             layout="batch" if args.pool_slots == 0 else "auto")
+                             layout="batch" if args.pool_slots == 0 else "auto", backend=args.backend)
     except validation.ValidationError as e:
         raise validation.InputError("--" + validation.describe(e, model=RunOptions)) from None
     summary = run_job.run_scenario(sc, args.out, options)
@@ -74,6 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
                         "batches; default: chosen for the device)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto",
+                   help="mjx (batched MJX), mujoco (C MuJoCo, a trial a core) or auto (the faster by a measured "
+                        "cost model; the default)")
     r.set_defaults(func=_cmd_run)
     for name, (_, text) in PASSTHROUGH.items():
         sub.add_parser(name, help=f"{text} (see: mjx-push {name} --help)", add_help=False)

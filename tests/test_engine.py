@@ -89,3 +89,29 @@ def test_a_program_refuses_params_of_another_size(blue_scene):
     program = engine.prepare(blue_scene, trial.TrialConfig(max_moves=2), params, RunOptions(layout="batch"))
     with pytest.raises(ValueError, match="prepared for 2"):
         program.run(randomize.draw_params(blue_scene, specs * 3, control.Gains.paper(), no_randomization(), 0))
+
+
+#: The two engines' final object positions agree within this on the short trials below (mm): their per-move
+#: paths part from the first tap (float32 MJX and float64 C MuJoCo solve the soft contacts differently, see
+#: benchmarks/RESULTS.md) while the closed loop brings both to the target.
+CROSS_ENGINE_OBJECT_MM = 10.0
+
+
+def test_mjx_and_c_mujoco_agree_on_short_trials(blue_scene):
+    """The same three trials (the batch/pool test's, so its MJX program is reused) in both engines: the same
+    statuses, the final object positions within CROSS_ENGINE_OBJECT_MM, the first tap's contact depth within
+    a millimetre."""
+    specs = [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], (0, 40, 160, 0, 0, 0),
+                                 Placement("face", o, 0.0)) for o in (-10.0, 0.0, 10.0)]
+    params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), no_randomization(), 4)
+    cfg = trial.TrialConfig(max_moves=40)
+    m = engine.run_trials(blue_scene, params, cfg, RunOptions(layout="batch", progress=False))
+    c = engine.run_trials(blue_scene, params, cfg, RunOptions(backend="mujoco", progress=False))
+    assert c.stats["backend"] == "mujoco" and m.stats["backend"] == "mjx" and c.stats["workers"] == 2
+    print("statuses", c.status_names, m.status_names, "moves", c.results["moves"], m.results["moves"])
+    d = np.linalg.norm(c.results["T_object_w"][:, :3, 3] - m.results["T_object_w"][:, :3, 3], axis=-1)
+    print("final object diff mm", d, "depth 1", c.records["contact_true"][:, 0, 0], m.records["contact_true"][:, 0, 0])
+    assert c.status_names == m.status_names
+    assert d.max() < CROSS_ENGINE_OBJECT_MM
+    np.testing.assert_allclose(c.records["contact_true"][:, 0, 0], m.records["contact_true"][:, 0, 0], atol=1.0)
+    assert {k: v.shape[:2] for k, v in c.records.items()} == {k: v.shape[:2] for k, v in m.records.items()}

@@ -10,6 +10,7 @@ from mjx_push.validation import Strict
 
 PERCEPTIONS = ("oracle", "cnn")
 LAYOUTS = ("auto", "batch", "pool")
+BACKENDS = ("auto", "mjx", "mujoco")
 
 
 class RunOptions(Strict):
@@ -24,6 +25,8 @@ class RunOptions(Strict):
     * ``chunk_moves``: pool moves between the host's progress checks.
     * ``keep_records``: return the per-move records (``trial.MoveRecord``) as well as the results.
     * ``store``: load and keep compiled programs in the program store (accelerators only).
+    * ``backend``: ``mjx`` (batched MJX, float32, differentiable), ``mujoco`` (C MuJoCo, float64, a trial a
+      core) or ``auto`` (the cheaper by a measured cost model: :mod:`mjx_push.engine.backend`).
     """
 
     perception: Literal["oracle", "cnn"] = "oracle"
@@ -35,6 +38,7 @@ class RunOptions(Strict):
     progress: bool = True
     desc: str = "trials"
     store: bool = True
+    backend: Literal["auto", "mjx", "mujoco"] = "mjx"
 
     @model_validator(mode="after")
     def _one_width(self):

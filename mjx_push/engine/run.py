@@ -10,39 +10,18 @@ trials rerun, so a stale store never changes a result.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 
 import jax
 import numpy as np
 
-from mjx_push import results as results_mod
 from mjx_push import trial
-from mjx_push.engine import batch, layout, programs, store
+from mjx_push.engine import backend as backend_mod
+from mjx_push.engine import batch, cbackend, layout, programs, store
 from mjx_push.engine import pool as pool_mod
 from mjx_push.engine.options import RunOptions
-
-
-@dataclasses.dataclass
-class Results:
-    """What a run gives: per-trial ``results`` (``trial.TrialResult`` fields), per-move ``records``
-    (``trial.MoveRecord`` fields, ``(trials, max_moves, ...)``; empty without ``keep_records``) and ``stats``
-    (the layout, where the program came from, seconds to compile and run, and a pool's statistics)."""
-
-    results: dict
-    records: dict
-    stats: dict
-
-    @property
-    def n(self) -> int:
-        return int(len(self.results["status"]))
-
-    @property
-    def status_names(self) -> list[str]:
-        return [trial.STATUS_NAMES[int(s)] for s in self.results["status"]]
-
-    def summary(self) -> dict:
-        """Mean and sd of y_targ over reached trials, success rate and counts by status."""
-        return results_mod.summarize(self.results)
+from mjx_push.engine.results import Results
 
 
 def _shapes(params, rows: int):
@@ -65,6 +44,7 @@ class Program:
     extra: object
     compile_s: float | None  # None: compiled on the first run (its time is in the run's)
     shard: bool = False
+    reason: str = ""  # why this backend ran (options.backend's choice)
 
     @property
     def source(self) -> str:
@@ -83,7 +63,8 @@ class Program:
             fresh = prepare(self.scene, self.cfg, params, self.options, ahead=True, use_store=False)
             self.compiled, self.entries, self.compile_s = fresh.compiled, (), fresh.compile_s
             res, rec, pool_stats = self._run_once(params, desc)
-        stats = {"layout": self.layout.kind, "width": self.layout.width, "program": self.source,
+        stats = {"backend": "mjx", "backend_reason": self.reason,
+                 "layout": self.layout.kind, "width": self.layout.width, "program": self.source,
                  "compile_s": None if self.compile_s is None else round(self.compile_s, 3), "run_s": round(time.perf_counter() - t0, 3),
                  "rerun_stale_program": rerun, "pool": pool_stats,
                  "check_s": sum(e.check_seconds or 0.0 for e in self.entries) or None}
@@ -115,8 +96,22 @@ def prepare(scene, cfg: trial.TrialConfig, params, options: RunOptions = RunOpti
 
     The program is compiled now where the program store is on (an accelerator) or with ``ahead`` (callers
     compile the next scene's program in a thread while another runs); else on its first run, through jit's own
-    cache, so that repeated runs of one shape in a process compile once.
+    cache, so that repeated runs of one shape in a process compile once. With ``options.backend`` ``mujoco``
+    (or ``auto``'s choice of it: :mod:`mjx_push.engine.backend`) the program is C MuJoCo's
+    (:class:`mjx_push.engine.cbackend.CProgram`), with nothing to compile.
     """
+    n = int(np.shape(params.T_start)[0])
+    choice = backend_mod.choose(n, cfg, options, params)
+    if options.backend != "mjx":  # a choice was made, or C MuJoCo asked for: say which engine runs
+        print(f"engine: backend {choice.backend} ({choice.reason})", file=sys.stderr, flush=True)
+    if choice.backend == "mujoco":
+        return cbackend.CProgram(scene, cfg, options, n, choice.reason)
+    program = _prepare_mjx(scene, cfg, params, options, ahead, use_store)
+    program.reason = choice.reason
+    return program
+
+
+def _prepare_mjx(scene, cfg, params, options, ahead, use_store) -> Program:
     t0 = time.perf_counter()
     n = int(np.shape(params.T_start)[0])
     lay = choose_layout(n, options)

@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also render videos of each experiment's median and worst trial (DIR/videos; needs GL: "
                         "EGL on a GPU, OSMesa on a CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto",
+                   help="mjx (batched MJX), mujoco (C MuJoCo, a trial a core) or auto (the faster by a measured "
+                        "cost model; the default)")
     return p
 
 
@@ -181,6 +184,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         notes=None if notes is None else Path(notes),
         progress=not args.no_progress,
         videos=bool(args.videos),
+        backend=args.backend,
         gains=parse_gains_args(args.gains),
         sheet=parse_sheet({"length_mm": args.sheet_length, "rise_mm": args.sheet_rise}, "sheet", ReproduceError),
     )

@@ -131,6 +131,8 @@ class ReproduceConfig(Strict):
     videos: bool = False
     gains: seq(Annotated[tuple[str, LaxPath], BeforeValidator(validation.as_tuple)]) = ()
     sheet: Sheet = Sheet()
+    #: Which engine runs the trials (``mjx_push.engine.options.RunOptions.backend``).
+    backend: Literal["auto", "mjx", "mujoco"] = "mjx"
 
     @field_validator("experiments", "exp2_surfaces")
     @classmethod

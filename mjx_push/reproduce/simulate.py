@@ -89,7 +89,7 @@ class Group:
 def run_options(cfg: ReproduceConfig) -> RunOptions:
     layout = "batch" if cfg.pool_slots == 0 else "auto"
     return RunOptions(perception=cfg.perception, chunk=cfg.chunk, slots=cfg.pool_slots or None, layout=layout,
-                      chunk_moves=POOL_CHUNK_MOVES, progress=cfg.progress)
+                      chunk_moves=POOL_CHUNK_MOVES, progress=cfg.progress, backend=cfg.backend)
 
 
 def plan_groups(cfg: ReproduceConfig, plans: list) -> list[Group]:
@@ -142,6 +142,8 @@ def save_group(cfg: ReproduceConfig, g: Group, out: engine.Results, meta: dict) 
 
 def describe_run(out: engine.Results) -> str:
     st = out.stats
+    if st.get("backend") == "mujoco":
+        return f"in C MuJoCo on {st['workers'] or 'this'} process(es), run {st['run_s']:.1f} s"
     if st["layout"] == "pool":
         p = st["pool"]
         how = (f"through a pool of {st['width']} slots ({p['iterations']} moves, {p['utilisation'] * 100:.0f} % of "

@@ -61,7 +61,9 @@ def schedule_text(meta: dict) -> str:
     """How a batch ran: fixed chunks, or a refilling pool and its use of the slot-moves; in one program for every
     object (``--one-program``); with speed settings other than the default physics."""
     eng = meta.get("engine") or {}
-    if eng.get("layout") == "pool":
+    if eng.get("backend") == "mujoco":
+        how = f"C MuJoCo, {eng.get('workers') or 1} process(es)"
+    elif eng.get("layout") == "pool":
         use = (eng.get("pool") or {}).get("utilisation")
         how = f"pool of {eng['width']}" + (f", {use * 100:.0f} % used" if use is not None else "")
     else:
