@@ -74,9 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
                         "batches; default: chosen for the device)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    r.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto",
-                   help="mjx (batched MJX), mujoco (C MuJoCo, a trial a core) or auto (the faster by a measured "
-                        "cost model; the default)")
+    r.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="mjx",
+                   help="mjx (batched MJX, the default: the calibration's engine), mujoco (C MuJoCo, a trial a "
+                        "core) or auto (the faster by a measured cost model)")
     r.set_defaults(func=_cmd_run)
     for name, (_, text) in PASSTHROUGH.items():
         sub.add_parser(name, help=f"{text} (see: mjx-push {name} --help)", add_help=False)

@@ -266,7 +266,8 @@ def test_the_mujoco_backend_refuses_gradients_and_oversized_cnn_runs_naming_mjx(
         RunOptions(backend="warp")
 
 
-def test_the_commands_take_a_backend_auto_by_default(tmp_path):
+def test_the_commands_take_a_backend_mjx_by_default(tmp_path):
+    """mjx stays the default (the calibration's engine); auto and mujoco are asked for, and reach the engine."""
     from mjx_push import cli
     from mjx_push.reproduce import cli as rcli
     from mjx_push.reproduce import simulate
@@ -274,9 +275,10 @@ def test_the_commands_take_a_backend_auto_by_default(tmp_path):
     def reproduce(*argv):
         return rcli.config_from_args(rcli.build_parser().parse_args(["--out", str(tmp_path), "--quick", *argv]))
 
-    assert simulate.run_options(reproduce()).backend == "auto"
+    assert simulate.run_options(reproduce()).backend == "mjx"
     assert simulate.run_options(reproduce("--backend", "mujoco")).backend == "mujoco"
+    assert simulate.run_options(reproduce("--backend", "auto")).backend == "auto"
     args = cli.build_parser().parse_args(["run", "x.yaml", "--out", str(tmp_path)])
-    assert args.backend == "auto"
+    assert args.backend == "mjx"
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["run", "x.yaml", "--out", str(tmp_path), "--backend", "warp"])

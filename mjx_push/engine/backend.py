@@ -43,13 +43,14 @@ class Costs:
     mjx_acc_cnn_iteration_s: float  # the CNN's share of an iteration, per 512 trials side by side
 
 
-#: This repository's measurements (``benchmarks/RESULTS.md``: CPU 2-core and H200/H100 rows).
+#: This repository's measurements (``benchmarks/RESULTS.md``, *Two engines*): the C MuJoCo and MJX CPU fields
+#: from the 2-core CPU; the CNN and accelerator fields are estimates until measured there.
 COSTS = Costs(
-    c_move_core_s=2.4e-3,
-    c_start_s=1.5,
+    c_move_core_s=1.9e-3,
+    c_start_s=2.0,
     c_cnn_frame_core_s=0.05,
-    mjx_cpu_start_s=12.0,
-    mjx_cpu_move_core_s=0.03,
+    mjx_cpu_start_s=54.0,
+    mjx_cpu_move_core_s=6.6e-3,
     mjx_cpu_cnn_frame_core_s=0.05,
     mjx_acc_start_s=20.0,
     mjx_acc_iteration_s=0.08,

@@ -99,9 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also render videos of each experiment's median and worst trial (DIR/videos; needs GL: "
                         "EGL on a GPU, OSMesa on a CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto",
-                   help="mjx (batched MJX), mujoco (C MuJoCo, a trial a core) or auto (the faster by a measured "
-                        "cost model; the default)")
+    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="mjx",
+                   help="mjx (batched MJX, the default: the calibration's engine), mujoco (C MuJoCo, a trial a "
+                        "core) or auto (the faster by a measured cost model)")
     return p
 
 
