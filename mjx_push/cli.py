@@ -42,15 +42,22 @@ def _cmd_run(args) -> int:
     if args.pool_slots is not None and args.pool_slots < 0:
         raise validation.InputError(f"--pool-slots: must be an integer >= 0 (0: fixed batches), got {args.pool_slots}")
     if args.pool_slots and args.chunk is not None:
-        raise validation.InputError(f"--chunk: sets fixed batches and cannot go with --pool-slots {args.pool_slots}; "
-                                    "give one of them (--pool-slots 0 for fixed batches)")
+        raise validation.InputError(
+            f"--chunk: sets fixed batches and cannot go with --pool-slots {args.pool_slots}; "
+            "give one of them (--pool-slots 0 for fixed batches)"
+        )
     if args.trials is not None:
         if args.trials < 1:
             raise validation.InputError(f"--trials: must be an integer >= 1, got {args.trials}")
         sc = sc.replace(trials=args.trials)
     try:
-        options = RunOptions(chunk=args.chunk, slots=args.pool_slots or None, progress=not args.no_progress,
-                             layout="batch" if args.pool_slots == 0 else "auto", backend=args.backend)
+        options = RunOptions(
+            chunk=args.chunk,
+            slots=args.pool_slots or None,
+            progress=not args.no_progress,
+            layout="batch" if args.pool_slots == 0 else "auto",
+            backend=args.backend,
+        )
     except validation.ValidationError as e:
         raise validation.InputError("--" + validation.describe(e, model=RunOptions)) from None
     summary = run_job.run_scenario(sc, args.out, options)
@@ -61,22 +68,34 @@ def _cmd_run(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mjx-push", description="MJX batch simulator of goal-driven tactile pushing")
-    p.add_argument("--deterministic", action="store_true",
-                   help="bit-for-bit reproducible runs on a GPU (XLA's deterministic ops; slower; also "
-                        "MJX_PUSH_DETERMINISTIC=1); the CPU is deterministic already")
+    p.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="bit-for-bit reproducible runs on a GPU (XLA's deterministic ops; slower; also "
+        "MJX_PUSH_DETERMINISTIC=1); the CPU is deterministic already",
+    )
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="simulate a scenario file's trials")
     r.add_argument("scenario", help="scenario YAML (see scenes/examples/)")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--trials", type=int, default=None, help="override the trials per cell")
     r.add_argument("--chunk", type=int, default=None, help="fixed batches of this many trials per call")
-    r.add_argument("--pool-slots", type=int, default=None, metavar="N",
-                   help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
-                        "batches; default: chosen for the device)")
+    r.add_argument(
+        "--pool-slots",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the trials through a pool of N slots that starts the next trial as one ends (0: fixed "
+        "batches; default: chosen for the device)",
+    )
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    r.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="mjx",
-                   help="mjx (batched MJX, the default: the calibration's engine), mujoco (C MuJoCo, a trial a "
-                        "core) or auto (the faster by a measured cost model)")
+    r.add_argument(
+        "--backend",
+        choices=("auto", "mjx", "mujoco"),
+        default="mjx",
+        help="mjx (batched MJX, the default: the calibration's engine), mujoco (C MuJoCo, a trial a "
+        "core) or auto (the faster by a measured cost model)",
+    )
     r.set_defaults(func=_cmd_run)
     for name, (_, text) in PASSTHROUGH.items():
         sub.add_parser(name, help=f"{text} (see: mjx-push {name} --help)", add_help=False)
@@ -109,8 +128,10 @@ def main(argv=None) -> int:
     except (validation.InputError, determinism.DeterminismError) as e:
         print(f"mjx-push {name}: error: {e}", file=sys.stderr)
     except OSError as e:
-        print(f"mjx-push {name}: error: {validation.show(e.filename) if e.filename else ''} "
-              f"{e.strerror or e}".strip(), file=sys.stderr)
+        print(
+            f"mjx-push {name}: error: {validation.show(e.filename) if e.filename else ''} {e.strerror or e}".strip(),
+            file=sys.stderr,
+        )
     except KeyboardInterrupt:
         print(f"mjx-push {name}: interrupted", file=sys.stderr)
         return 130

@@ -58,8 +58,9 @@ class Physics(Strict):
     @model_validator(mode="after")
     def _consistent(self):
         if not 2 * self.timestep_s <= self.tip_timeconst_s:
-            raise ValueError(f"tip_timeconst_s: must be >= 2 * timestep_s ({2 * self.timestep_s:g} s), "
-                             f"got {self.tip_timeconst_s:g}")
+            raise ValueError(
+                f"tip_timeconst_s: must be >= 2 * timestep_s ({2 * self.timestep_s:g} s), got {self.tip_timeconst_s:g}"
+            )
         if len(self.tip_solimp) != 5:
             raise ValueError(f"tip_solimp: needs MuJoCo's 5 solimp values, got {len(self.tip_solimp)}")
         return self
@@ -69,7 +70,7 @@ class Physics(Strict):
         """MuJoCo's solref of the tip-object pairs."""
         return (self.tip_timeconst_s, self.tip_dampratio)
 
-    def replace(self, **changes) -> "Physics":
+    def replace(self, **changes) -> Physics:
         """A copy with ``changes``, validated like the original."""
         return Physics.model_validate({**self.model_dump(), **changes})
 

@@ -106,7 +106,9 @@ def resting_pose_b(obj, surface, y_w_mm: float, z_w_mm: float, yaw_deg: float = 
     yaw = np.deg2rad(yaw_deg)
     Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
     R = Ry @ Rz
-    origin_w = np.array([surfaces_mod.SURFACE_LEVEL_W_MM + float(surfaces_mod.height_mm(s, y_w_mm, z_w_mm)), y_w_mm, z_w_mm])
+    origin_w = np.array(
+        [surfaces_mod.SURFACE_LEVEL_W_MM + float(surfaces_mod.height_mm(s, y_w_mm, z_w_mm)), y_w_mm, z_w_mm]
+    )
     origin_b = frames.work_point_to_base_np(origin_w)
     outline = objects_mod.object_outline_mm(spec)
     pts_b = origin_b + np.column_stack([outline, np.zeros(len(outline))]) @ R.T
@@ -168,7 +170,8 @@ def part_geom_attrs(name: str, part) -> str:
     """The geom attributes of one part: a mesh for a prism, a cylinder geom (metres) for a cylinder."""
     if isinstance(part, objects_mod.Cylinder):
         centre_m = np.array([*part.centre_mm, 0.5 * (part.z_min_mm + part.z_max_mm)]) / 1000.0
-        return f'type="cylinder" size="{fmt_numbers([part.radius_mm / 1000.0, part.height_mm / 2000.0])}" pos="{fmt_numbers(centre_m)}"'
+        size = fmt_numbers([part.radius_mm / 1000.0, part.height_mm / 2000.0])
+        return f'type="cylinder" size="{size}" pos="{fmt_numbers(centre_m)}"'
     return f'type="mesh" mesh="{name}"'
 
 
@@ -190,62 +193,89 @@ def _friction5(mu: float, rolling_m: float = 0.0001) -> str:
 def _head(spec, s: SurfaceSpec, o: Physics, union: bool, most_parts: int) -> list[str]:
     # The model name is static in mjx.Model: keep the surface kind out of it so that scenes differing only in
     # surface share one compiled step.
-    L = [f'<mujoco model="mjx_push_{"union" if union else spec.name}">',
-         f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->",
-         '  <compiler angle="radian" autolimits="true"/>',
-         f'  <option timestep="{o.timestep_s!r}" solver="{o.solver}" iterations="{int(o.iterations)}" '
-         f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio!r}" integrator="{o.integrator}"/>',
-         '  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>']
+    L = [
+        f'<mujoco model="mjx_push_{"union" if union else spec.name}">',
+        f"  <!-- mjx_push scene: object {spec.name}, {s.kind} surface (python -m mjx_push.scenes.export) -->",
+        '  <compiler angle="radian" autolimits="true"/>',
+        f'  <option timestep="{o.timestep_s!r}" solver="{o.solver}" iterations="{int(o.iterations)}" '
+        f'ls_iterations="{int(o.ls_iterations)}" cone="{o.cone}" impratio="{o.impratio!r}" '
+        f'integrator="{o.integrator}"/>',
+        '  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>',
+    ]
     if o.support == "feet":
         L.append(f'  <custom><numeric name="max_contact_points" data="{_max_contact_points(o, most_parts)}"/></custom>')
-    return L + ["  <default>", '    <geom contype="0" conaffinity="0"/>',
-                '    <default class="visual"><geom group="1" mass="0" density="0"/></default>', "  </default>"]
+    return L + [
+        "  <default>",
+        '    <geom contype="0" conaffinity="0"/>',
+        '    <default class="visual"><geom group="1" mass="0" density="0"/></default>',
+        "  </default>",
+    ]
 
 
 def _assets(s: SurfaceSpec, named) -> list[str]:
     ext = surfaces_mod.surface_extent()
-    L = ["  <asset>", f'    <hfield name="surface" nrow="{ext.nrow}" ncol="{ext.ncol}" size="{fmt_numbers(ext.size_m)}" '
-                      f'elevation="{_hfield_elevation_xml(s)}"/>']
-    L += [f'    <mesh name="{name}" vertex="{fmt_numbers(prism_mesh_vertices_m(part))}"/>' for name, part, _ in named
-          if not isinstance(part, objects_mod.Cylinder)]
+    L = [
+        "  <asset>",
+        f'    <hfield name="surface" nrow="{ext.nrow}" ncol="{ext.ncol}" size="{fmt_numbers(ext.size_m)}" '
+        f'elevation="{_hfield_elevation_xml(s)}"/>',
+    ]
+    L += [
+        f'    <mesh name="{name}" vertex="{fmt_numbers(prism_mesh_vertices_m(part))}"/>'
+        for name, part, _ in named
+        if not isinstance(part, objects_mod.Cylinder)
+    ]
     return L + ['    <material name="foam" rgba="0.78 0.8 0.82 1"/>', "  </asset>"]
 
 
 def _object_body(spec, s: SurfaceSpec, o: Physics, named, feet, visuals: bool) -> list[str]:
     mp = footprint.object_mass_properties(spec)
-    I = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
+    inertia = mp.inertia_com_kg_mm2 * 1e-6  # kg m^2
     obj_pos, obj_quat = default_object_pose_b(spec, s, o.tip_radius_mm)
-    L = [f'    <body name="object" pos="{fmt_numbers(obj_pos)}" quat="{fmt_numbers(obj_quat)}">', '      <freejoint name="object"/>',
-         f'      <inertial pos="{fmt_numbers(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
-         f'fullinertia="{fmt_numbers([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>']
-    L += [f'      <geom name="{name}" {part_geom_attrs(name, part)} rgba="{fmt_numbers(owner.rgba)}"/>'
-          for name, part, owner in named]
-    L += [f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
-          f'pos="{fmt_numbers(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>' for i, p in enumerate(feet)]
+    L = [
+        f'    <body name="object" pos="{fmt_numbers(obj_pos)}" quat="{fmt_numbers(obj_quat)}">',
+        '      <freejoint name="object"/>',
+        f'      <inertial pos="{fmt_numbers(mp.com_mm / 1000.0)}" mass="{mp.mass_kg:.7g}" '
+        f'fullinertia="{fmt_numbers([inertia[i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))])}"/>',
+    ]
+    L += [
+        f'      <geom name="{name}" {part_geom_attrs(name, part)} rgba="{fmt_numbers(owner.rgba)}"/>'
+        for name, part, owner in named
+    ]
+    L += [
+        f'      <geom name="foot{i}" type="sphere" group="3" size="{o.foot_radius_mm / 1000.0:.7g}" '
+        f'pos="{fmt_numbers(p)}" mass="0" rgba="0.9 0.2 0.2 0.5"/>'
+        for i, p in enumerate(feet)
+    ]
     if visuals:
         notch = footprint.object_notch_mm(spec) / 1000.0
         z_top = max(p.z_max_mm for p in spec.parts if p.z_min_mm == 0.0) / 1000.0
         mid = notch.mean(0)
         half = abs(notch[0, 0] - notch[1, 0]) / 2
-        L.append(f'      <geom name="notch" class="visual" type="box" pos="{fmt_numbers([mid[0], mid[1], z_top])}" '
-                 f'size="{fmt_numbers([half, 0.0015, 0.0005])}" rgba="0.05 0.05 0.05 1"/>')
+        L.append(
+            f'      <geom name="notch" class="visual" type="box" pos="{fmt_numbers([mid[0], mid[1], z_top])}" '
+            f'size="{fmt_numbers([half, 0.0015, 0.0005])}" rgba="0.05 0.05 0.05 1"/>'
+        )
     return L + ["    </body>"]
 
 
 def _sensor_body(s: SurfaceSpec, o: Physics, visuals: bool) -> list[str]:
     sensor_pos, sensor_quat = default_sensor_pose_b(s)
     r = o.tip_radius_mm / 1000.0
-    L = [f'    <body name="sensor" mocap="true" pos="{fmt_numbers(sensor_pos)}" quat="{fmt_numbers(sensor_quat)}">',
-         f'      <geom name="tip" type="sphere" size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>']
+    L = [
+        f'    <body name="sensor" mocap="true" pos="{fmt_numbers(sensor_pos)}" quat="{fmt_numbers(sensor_quat)}">',
+        f'      <geom name="tip" type="sphere" size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>',
+    ]
     if visuals:  # TacTip skin base, camera housing and the right-angle bracket up (+x_S) to the flange
-        L += [f'      <geom name="skin_base" class="visual" type="cylinder" fromto="0 0 0 0 0 {-r:.7g}" '
-              f'size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>',
-              f'      <geom name="housing" class="visual" type="cylinder" fromto="0 0 {-r:.7g} 0 0 {-r - 0.06:.7g}" '
-              'size="0.022" rgba="0.9 0.9 0.9 1"/>',
-              f'      <geom name="mount" class="visual" type="box" pos="0.06 0 {-r - 0.07:.7g}" size="0.06 0.022 0.008" '
-              'rgba="0.3 0.3 0.35 1"/>',
-              '      <geom name="flange" class="visual" type="cylinder" fromto="0.12 0 -0.09 0.14 0 -0.09" '
-              'size="0.032" rgba="0.6 0.6 0.65 1"/>']
+        L += [
+            f'      <geom name="skin_base" class="visual" type="cylinder" fromto="0 0 0 0 0 {-r:.7g}" '
+            f'size="{r:.7g}" rgba="0.1 0.1 0.1 1"/>',
+            f'      <geom name="housing" class="visual" type="cylinder" fromto="0 0 {-r:.7g} 0 0 {-r - 0.06:.7g}" '
+            'size="0.022" rgba="0.9 0.9 0.9 1"/>',
+            f'      <geom name="mount" class="visual" type="box" pos="0.06 0 {-r - 0.07:.7g}" size="0.06 0.022 0.008" '
+            'rgba="0.3 0.3 0.35 1"/>',
+            '      <geom name="flange" class="visual" type="cylinder" fromto="0.12 0 -0.09 0.14 0 -0.09" '
+            'size="0.032" rgba="0.6 0.6 0.65 1"/>',
+        ]
     return L + ["    </body>"]
 
 
@@ -253,13 +283,18 @@ def _pairs(spec, s: SurfaceSpec, o: Physics, named, feet) -> list[str]:
     common = f'condim="{o.condim}" margin="0" gap="0"'
     tip_common = f'condim="{o.tip_condim}" margin="0" gap="0"'
     L = ["  <contact>"]
-    L += [f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
-          f'friction="{_friction5(owner.tip_friction, o.tip_rolling_mm / 1000.0)}" '
-          f'solref="{fmt_numbers(o.tip_solref)}" solimp="{fmt_numbers(o.tip_solimp)}"/>' for name, _, owner in named]
+    L += [
+        f'    <pair name="tip_{name}" geom1="tip" geom2="{name}" {tip_common} '
+        f'friction="{_friction5(owner.tip_friction, o.tip_rolling_mm / 1000.0)}" '
+        f'solref="{fmt_numbers(o.tip_solref)}" solimp="{fmt_numbers(o.tip_solimp)}"/>'
+        for name, _, owner in named
+    ]
     support = [f"foot{i}" for i in range(len(feet))] if o.support == "feet" else [n for n, _, _ in named]
-    L += [f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} '
-          f'friction="{_friction5(spec.friction)}" solref="{fmt_numbers(s.solref)}" solimp="{fmt_numbers(s.solimp)}"/>'
-          for name in support]
+    L += [
+        f'    <pair name="{name}_surface" geom1="surface" geom2="{name}" {common} '
+        f'friction="{_friction5(spec.friction)}" solref="{fmt_numbers(s.solref)}" solimp="{fmt_numbers(s.solimp)}"/>'
+        for name in support
+    ]
     return L + ["  </contact>"]
 
 
@@ -278,21 +313,34 @@ def build_mjcf(obj, surface, physics: Physics = Physics(), also=(), visuals: boo
     others = [resolve_object(o) for o in also]
     s = surfaces_mod.surface_spec(surface)
     if physics.support != "feet" and objects_mod.has_cylinder(spec):
-        raise ValueError(f"physics.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
-                         f"collider; use support='feet'")
+        raise ValueError(
+            f"physics.support: {spec.name!r} has a cylinder part and MJX has no cylinder-heightfield "
+            f"collider; use support='feet'"
+        )
     owners = [spec] + [x for x in others if x.name != spec.name]
     named = [(f"{x.name}_part{i}", part, x) for x in owners for i, part in enumerate(x.parts)]
     feet = _feet(spec, physics)
     ext = surfaces_mod.surface_extent()
     world = ["  <worldbody>"]
     if visuals:
-        world += ['    <light name="top" pos="0.1 -0.43 1.2" dir="0 0 -1" directional="true"/>',
-                  '    <camera name="overview" pos="0.115 -0.43 1.1" xyaxes="0 -1 0 1 0 0"/>']
-    world.append(f'    <geom name="surface" type="hfield" hfield="surface" pos="{fmt_numbers(ext.geom_pos_b_m)}" '
-                 'material="foam"/>')
-    L = (_head(spec, s, physics, bool(others), max(len(x.parts) for x in owners)) + _assets(s, named) + world
-         + _object_body(spec, s, physics, named, feet, visuals) + _sensor_body(s, physics, visuals)
-         + ["  </worldbody>"] + _pairs(spec, s, physics, named, feet) + ["</mujoco>"])
+        world += [
+            '    <light name="top" pos="0.1 -0.43 1.2" dir="0 0 -1" directional="true"/>',
+            '    <camera name="overview" pos="0.115 -0.43 1.1" xyaxes="0 -1 0 1 0 0"/>',
+        ]
+    world.append(
+        f'    <geom name="surface" type="hfield" hfield="surface" pos="{fmt_numbers(ext.geom_pos_b_m)}" '
+        'material="foam"/>'
+    )
+    L = (
+        _head(spec, s, physics, bool(others), max(len(x.parts) for x in owners))
+        + _assets(s, named)
+        + world
+        + _object_body(spec, s, physics, named, feet, visuals)
+        + _sensor_body(s, physics, visuals)
+        + ["  </worldbody>"]
+        + _pairs(spec, s, physics, named, feet)
+        + ["</mujoco>"]
+    )
     return "\n".join(L) + "\n"
 
 
@@ -318,7 +366,10 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
     surface = nid(OBJ.mjOBJ_GEOM, "surface")
     # MuJoCo sorts pairs and may swap geom1/geom2, so match unordered and
     # list the pairs in part order.
-    pairs = {frozenset((int(g1), int(g2))): i for i, (g1, g2) in enumerate(zip(model.pair_geom1, model.pair_geom2))}
+    pairs = {
+        frozenset((int(g1), int(g2))): i
+        for i, (g1, g2) in enumerate(zip(model.pair_geom1, model.pair_geom2, strict=True))
+    }
     tip_obj = tuple(pairs[frozenset((tip, g))] for g in geoms if frozenset((tip, g)) in pairs)
     body_geoms = range(model.body_geomadr[body], model.body_geomadr[body] + model.body_geomnum[body])
     obj_surf = tuple(pairs[frozenset((surface, g))] for g in body_geoms if frozenset((surface, g)) in pairs)
@@ -337,8 +388,9 @@ def scene_index(model: mujoco.MjModel) -> SceneIndex:
     )
 
 
-def build_model(obj, surface, physics: Physics = Physics(), also=(), visuals: bool = True
-                ) -> tuple[mujoco.MjModel, SceneIndex]:
+def build_model(
+    obj, surface, physics: Physics = Physics(), also=(), visuals: bool = True
+) -> tuple[mujoco.MjModel, SceneIndex]:
     """Compile a scene in C MuJoCo, with the exact (unrescaled) surface elevation in ``hfield_data`` (``also``,
     ``visuals``: :func:`build_mjcf`'s)."""
     s = surfaces_mod.surface_spec(surface)

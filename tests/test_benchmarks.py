@@ -27,19 +27,58 @@ from mjx_push import control, randomize, trial  # noqa: E402
 def test_plot_results_writes_pngs(tmp_path):
     import plot_results
 
-    step = {"benchmark": "step_throughput", "info": {"device": "cpu"}, "moves": 3, "rows": [
-        {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1},
-        {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2}]}
-    closed = {"benchmark": "closed_loop", "info": {"device": "cpu"}, "ref_moves": 300, "max_moves": 3, "rows": [
-        {"perception": "oracle", "batch": 1, "steps_per_s": 5e2, "trials_per_s_ref": 0.03, "compile_s": 1, "run_s": 1},
-        {"perception": "oracle", "batch": 8, "steps_per_s": 2e3, "trials_per_s_ref": 0.13, "compile_s": 1, "run_s": 1},
-        {"perception": "cnn", "batch": 8, "steps_per_s": 1e3, "trials_per_s_ref": 0.06, "compile_s": 1, "run_s": 1}]}
-    cbase = {"benchmark": "c_mujoco_baseline", "info": {"device": "cpu"},
-             "c_mujoco": {"trials_per_s": 0.5, "workers": 2}}
-    cbase_cnn = {"benchmark": "c_mujoco_baseline", "perception": "cnn", "info": {"device": "cpu"},
-                 "c_mujoco": {"trials_per_s": 0.002, "workers": 2}}
-    pool = {"benchmark": "pool_throughput", "info": {"device": "cpu"}, "width": 8, "speedup": 2.0,
-            "pool": {"trials_per_s": 0.26, "utilisation": 0.9}}
+    step = {
+        "benchmark": "step_throughput",
+        "info": {"device": "cpu"},
+        "moves": 3,
+        "rows": [
+            {"batch": 1, "steps_per_s": 1e3, "compile_s": 1.0, "run_s": 0.1},
+            {"batch": 8, "steps_per_s": 5e3, "compile_s": 1, "run_s": 0.2},
+        ],
+    }
+    closed = {
+        "benchmark": "closed_loop",
+        "info": {"device": "cpu"},
+        "ref_moves": 300,
+        "max_moves": 3,
+        "rows": [
+            {
+                "perception": "oracle",
+                "batch": 1,
+                "steps_per_s": 5e2,
+                "trials_per_s_ref": 0.03,
+                "compile_s": 1,
+                "run_s": 1,
+            },
+            {
+                "perception": "oracle",
+                "batch": 8,
+                "steps_per_s": 2e3,
+                "trials_per_s_ref": 0.13,
+                "compile_s": 1,
+                "run_s": 1,
+            },
+            {"perception": "cnn", "batch": 8, "steps_per_s": 1e3, "trials_per_s_ref": 0.06, "compile_s": 1, "run_s": 1},
+        ],
+    }
+    cbase = {
+        "benchmark": "c_mujoco_baseline",
+        "info": {"device": "cpu"},
+        "c_mujoco": {"trials_per_s": 0.5, "workers": 2},
+    }
+    cbase_cnn = {
+        "benchmark": "c_mujoco_baseline",
+        "perception": "cnn",
+        "info": {"device": "cpu"},
+        "c_mujoco": {"trials_per_s": 0.002, "workers": 2},
+    }
+    pool = {
+        "benchmark": "pool_throughput",
+        "info": {"device": "cpu"},
+        "width": 8,
+        "speedup": 2.0,
+        "pool": {"trials_per_s": 0.26, "utilisation": 0.9},
+    }
     paths = []
     for name, d in (("step", step), ("closed", closed), ("cbase_cnn", cbase_cnn), ("cbase", cbase), ("pool", pool)):
         (tmp_path / f"{name}.json").write_text(json.dumps(d))
@@ -49,10 +88,16 @@ def test_plot_results_writes_pngs(tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "png").glob("*.png"))
     assert pngs and len(pngs) <= 4, pngs
     all_ = json.loads(combined.read_text())
-    assert set(all_["benchmarks"]) == {"step_throughput", "closed_loop", "c_mujoco_baseline",
-                                       "c_mujoco_baseline:cbase", "pool_throughput"}
-    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5), \
+    assert set(all_["benchmarks"]) == {
+        "step_throughput",
+        "closed_loop",
+        "c_mujoco_baseline",
+        "c_mujoco_baseline:cbase",
+        "pool_throughput",
+    }
+    assert all_["derived"]["oracle_vs_c"]["speedup"] == pytest.approx(0.13 / 0.5), (
         "the oracle baseline, whatever the order"
+    )
     cnn = all_["derived"]["cnn_vs_c"]
     assert cnn["speedup"] == pytest.approx(0.06 / 0.002) and cnn["target_met"], "judged against C MuJoCo + CNN"
     assert cnn["speedup_vs_c_oracle"] == pytest.approx(0.06 / 0.5)
@@ -65,9 +110,23 @@ def test_c_mujoco_baseline_quick_smoke(tmp_path, perception):
     """The C MuJoCo side of the baseline script end to end (worker processes included), without MJX."""
     out = tmp_path / "c.json"
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "c_mujoco_baseline.py"), "--quick", "--no-mjx",
-                        "--perception", perception, "--out", str(out)],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "c_mujoco_baseline.py"),
+            "--quick",
+            "--no-mjx",
+            "--perception",
+            perception,
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     d = json.loads(out.read_text())
     assert d["c_mujoco"]["trials_per_s"] > 0 and d["c_mujoco"]["summary"]["trials"] == 2
@@ -79,11 +138,23 @@ def test_c_mujoco_baseline_quick_smoke(tmp_path, perception):
 
 def test_pool_throughput_rejects_bad_sizes():
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--width", "0"], cwd=ROOT,
-                       env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--width", "0"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--width: must be >= 1, got 0" in r.stderr
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--distinct", "0"], cwd=ROOT,
-                       env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "pool_throughput.py"), "--distinct", "0"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--distinct: must be >= 1, got 0" in r.stderr
 
 
@@ -91,34 +162,73 @@ def test_step_throughput_in_the_union_scene(tmp_path):
     """The blue square's rollout in the union scene runs and says which scene each row is."""
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     out = tmp_path / "step.json"
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "step_throughput.py"), "--scene", "union",
-                        "--sizes", "1", "--moves", "1", "--reps", "0", "--distinct", "1", "--out", str(out)],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "step_throughput.py"),
+            "--scene",
+            "union",
+            "--sizes",
+            "1",
+            "--moves",
+            "1",
+            "--reps",
+            "0",
+            "--distinct",
+            "1",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     doc = json.loads(out.read_text())
     assert [(row["scene"], row["batch"]) for row in doc["rows"]] == [("union", 1)]
     assert doc["rows"][0]["steps_per_s"] > 0 and doc["union_scene"]["ngeom"] < doc["scene"]["ngeom"] + 8
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "step_throughput.py"), "--scene", "all"],
-                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "step_throughput.py"), "--scene", "all"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "invalid choice: 'all'" in r.stderr
 
 
 def test_program_store_benchmark_rejects_bad_slots():
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "program_store.py"), "--slots", "0"], cwd=ROOT,
-                       env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "program_store.py"), "--slots", "0"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--slots: must be >= 1, got 0" in r.stderr
 
 
 def test_setup_time_times_a_shard_and_rejects_bad_counts(tmp_path):
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     script = str(ROOT / "benchmarks" / "setup_time.py")
-    r = subprocess.run([sys.executable, script, "--shards", "0"], cwd=ROOT, env=env, capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [sys.executable, script, "--shards", "0"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 2 and "--shards: must be >= 1, got 0" in r.stderr
     out = tmp_path / "t.json"
-    r = subprocess.run([sys.executable, script, "--experiment", "exp3", "--object", "mug", "--shards", "1", "--out",
-                        str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, script, "--experiment", "exp3", "--object", "mug", "--shards", "1", "--out", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(out.read_text())
     assert d["object"] == "mug" and d["shards"][0]["trials"] == 10 and d["shards"][0]["ms_per_trial"] > 0
@@ -151,8 +261,14 @@ def test_gain_sweep_variants_override_the_paper_gains():
     for k in want:
         np.testing.assert_allclose(got[k], want[k], rtol=1e-6, err_msg=k)
     assert gain_sweep.parse_variant("paper:")[1].to_dict() == control.Gains.paper().to_dict()
-    for bad, msg in (("x:kp=1", "kp is a 6-vector"), ("x:kp.6=1", "kp is a 6-vector"), ("x:tau=1", "unknown gain"),
-                     ("x:align_kp.1=1", "is a scalar"), ("x:align_kp=fast", "is not a number"), (":kp.0=1", "NAME")):
+    for bad, msg in (
+        ("x:kp=1", "kp is a 6-vector"),
+        ("x:kp.6=1", "kp is a 6-vector"),
+        ("x:tau=1", "unknown gain"),
+        ("x:align_kp.1=1", "is a scalar"),
+        ("x:align_kp=fast", "is not a number"),
+        (":kp.0=1", "NAME"),
+    ):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_variant(bad)
 
@@ -171,9 +287,11 @@ def test_gain_sweep_grid_crosses_values_and_maps_the_mean(tmp_path):
             gain_sweep.parse_grid([bad])
     with pytest.raises(SystemExit, match="given twice"):
         gain_sweep.parse_grid(["align_kp=0.1", "align_kp=0.2"])
-    rows = [{"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 3, "y_targ_mean_mm": 2.0},
-            {"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 1, "y_targ_mean_mm": 6.0},
-            {"variant": "align_kp=0.3,kp.3=1.2", "surface": "planar", "reached": 0, "y_targ_mean_mm": None}]
+    rows = [
+        {"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 3, "y_targ_mean_mm": 2.0},
+        {"variant": "align_kp=0.1,kp.3=0.5", "surface": "planar", "reached": 1, "y_targ_mean_mm": 6.0},
+        {"variant": "align_kp=0.3,kp.3=1.2", "surface": "planar", "reached": 0, "y_targ_mean_mm": None},
+    ]
     table = gain_sweep.grid_table(rows, grid, "planar")
     assert table.shape == (2, 3)
     assert table[0, 0] == pytest.approx(3.0)  # weighted by reached trials: (3 * 2 + 1 * 6) / 4
@@ -189,8 +307,10 @@ def test_gain_sweep_half_spans_bend_only_the_curved_surfaces():
     from mjx_push.placement import Placement
     from mjx_push.scenes import surfaces
 
-    specs = [randomize.TrialSpec(k, experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("corner"))
-             for k in ("planar", "convex", "concave")]
+    specs = [
+        randomize.TrialSpec(k, experiments.STARTS_W["start1"], experiments.TARGET_W, Placement("corner"))
+        for k in ("planar", "convex", "concave")
+    ]
     assert gain_sweep.with_half_span(specs, None) == specs
     got = gain_sweep.with_half_span(specs, 370.0)
     assert got[0] == specs[0]
@@ -209,16 +329,56 @@ def test_gain_sweep_best_writes_the_lowest_mean_variant_that_reached_every_trial
 
     rows = [
         # pooled: a 3.0 mm (8/8), b 2.0 mm but one trial short, c 2.5 mm (8/8); planar rows must not count
-        {"variant": "a", "gains": g(0.1), "object": "x", "surface": "convex", "trials": 4, "reached": 4,
-         "y_targ_mean_mm": 2.0, "y_targ_sd_mm": 1.0},
-        {"variant": "a", "gains": g(0.1), "object": "y", "surface": "convex", "trials": 4, "reached": 4,
-         "y_targ_mean_mm": 4.0, "y_targ_sd_mm": 1.0},
-        {"variant": "b", "gains": g(0.2), "object": "x", "surface": "convex", "trials": 8, "reached": 7,
-         "y_targ_mean_mm": 2.0, "y_targ_sd_mm": 1.0},
-        {"variant": "c", "gains": g(0.3), "object": "x", "surface": "convex", "trials": 8, "reached": 8,
-         "y_targ_mean_mm": 2.5, "y_targ_sd_mm": 1.0},
-        {"variant": "a", "gains": g(0.1), "object": "x", "surface": "planar", "trials": 8, "reached": 8,
-         "y_targ_mean_mm": 0.5, "y_targ_sd_mm": 0.1},
+        {
+            "variant": "a",
+            "gains": g(0.1),
+            "object": "x",
+            "surface": "convex",
+            "trials": 4,
+            "reached": 4,
+            "y_targ_mean_mm": 2.0,
+            "y_targ_sd_mm": 1.0,
+        },
+        {
+            "variant": "a",
+            "gains": g(0.1),
+            "object": "y",
+            "surface": "convex",
+            "trials": 4,
+            "reached": 4,
+            "y_targ_mean_mm": 4.0,
+            "y_targ_sd_mm": 1.0,
+        },
+        {
+            "variant": "b",
+            "gains": g(0.2),
+            "object": "x",
+            "surface": "convex",
+            "trials": 8,
+            "reached": 7,
+            "y_targ_mean_mm": 2.0,
+            "y_targ_sd_mm": 1.0,
+        },
+        {
+            "variant": "c",
+            "gains": g(0.3),
+            "object": "x",
+            "surface": "convex",
+            "trials": 8,
+            "reached": 8,
+            "y_targ_mean_mm": 2.5,
+            "y_targ_sd_mm": 1.0,
+        },
+        {
+            "variant": "a",
+            "gains": g(0.1),
+            "object": "x",
+            "surface": "planar",
+            "trials": 8,
+            "reached": 8,
+            "y_targ_mean_mm": 0.5,
+            "y_targ_sd_mm": 0.1,
+        },
     ]
     path = tmp_path / "best.json"
     assert gain_sweep.write_best(rows, "convex", path) == "c"
@@ -249,11 +409,30 @@ def test_sheet_calibration_pools_like_the_raw_trials_and_finds_the_crossing(tmp_
             for obj in ("blue_square", "circle"):
                 y = rng.normal(mean, 0.05, 40 if obj == "circle" else 20)
                 raw.setdefault((surface, L), []).extend(y)
-                rows.append({"variant": f"paper@{L:g}", "surface": surface, "half_span_mm": L, "object": obj,
-                             "reached": len(y), "trials": len(y) + 1, "y_targ_mean_mm": float(y.mean()),
-                             "y_targ_sd_mm": float(y.std(ddof=1))})
-    rows.append({"variant": "paper", "surface": "planar", "half_span_mm": None, "object": "circle", "reached": 3,
-                 "trials": 3, "y_targ_mean_mm": 1.0, "y_targ_sd_mm": 0.5})
+                rows.append(
+                    {
+                        "variant": f"paper@{L:g}",
+                        "surface": surface,
+                        "half_span_mm": L,
+                        "object": obj,
+                        "reached": len(y),
+                        "trials": len(y) + 1,
+                        "y_targ_mean_mm": float(y.mean()),
+                        "y_targ_sd_mm": float(y.std(ddof=1)),
+                    }
+                )
+    rows.append(
+        {
+            "variant": "paper",
+            "surface": "planar",
+            "half_span_mm": None,
+            "object": "circle",
+            "reached": 3,
+            "trials": 3,
+            "y_targ_mean_mm": 1.0,
+            "y_targ_sd_mm": 0.5,
+        }
+    )
     tab = sc.table(rows)
     assert set(tab) == {"paper"} and set(tab["paper"]) == {"convex", "concave"}
     for (surface, L), y in raw.items():
@@ -280,12 +459,24 @@ def test_gain_sweep_variant_table_pools_objects_like_the_raw_trials(tmp_path):
     import gain_sweep
 
     rng = np.random.default_rng(0)
-    raw = {("a", "blue_square"): rng.gamma(2.0, 2.0, 7), ("a", "circle"): rng.gamma(2.0, 1.0, 3),
-           ("b", "blue_square"): rng.gamma(2.0, 1.0, 5), ("b", "circle"): np.array([])}
-    rows = [{"variant": v, "object": o, "surface": "convex", "trials": 8, "reached": len(y),
-             "y_targ_mean_mm": float(y.mean()) if len(y) else None,
-             "y_targ_sd_mm": float(y.std(ddof=1)) if len(y) else None}
-            for (v, o), y in raw.items()]
+    raw = {
+        ("a", "blue_square"): rng.gamma(2.0, 2.0, 7),
+        ("a", "circle"): rng.gamma(2.0, 1.0, 3),
+        ("b", "blue_square"): rng.gamma(2.0, 1.0, 5),
+        ("b", "circle"): np.array([]),
+    }
+    rows = [
+        {
+            "variant": v,
+            "object": o,
+            "surface": "convex",
+            "trials": 8,
+            "reached": len(y),
+            "y_targ_mean_mm": float(y.mean()) if len(y) else None,
+            "y_targ_sd_mm": float(y.std(ddof=1)) if len(y) else None,
+        }
+        for (v, o), y in raw.items()
+    ]
     table = gain_sweep.variant_table(rows)["convex"]
     pooled = np.concatenate([raw["a", "blue_square"], raw["a", "circle"]])
     assert table["a"]["reached"] == 10 and table["a"]["trials"] == 16
@@ -308,8 +499,12 @@ def test_gain_sweep_schedule_variants():
     np.testing.assert_allclose([near["align_kp"], far["align_kp"]], [0.05, 0.2], rtol=1e-6)
     np.testing.assert_allclose([near["kp"][3], far["kp"][3]], [0.5, 0.9], rtol=1e-6)
     np.testing.assert_allclose([float(sg.blend_radius), float(sg.blend_width)], [40.0, 10.0])
-    for bad, msg in (("x:near.tau=1", "unknown gain"), ("x:blend_width=0", "blend_width_mm"),
-                     ("x:blend_radius=far", "is not a number"), ("x:near.kp=1", "kp is a 6-vector")):
+    for bad, msg in (
+        ("x:near.tau=1", "unknown gain"),
+        ("x:blend_width=0", "blend_width_mm"),
+        ("x:blend_radius=far", "is not a number"),
+        ("x:near.kp=1", "kp is a 6-vector"),
+    ):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_variant(bad)
 
@@ -335,16 +530,22 @@ def test_gain_sweep_scale_keys_multiply_trial_inputs(tmp_path):
     p = gain_sweep.scaled(P(tip_friction=np.array([1.0, 0.8]), mass_scale=np.array([1.0, 1.1])), sc)
     np.testing.assert_allclose(p.tip_friction, [0.4, 0.32])
     np.testing.assert_allclose(p.mass_scale, [2.0, 2.2])
-    rows = [{"variant": "scale.tip_friction=0.5", "object": o, "surface": "planar", "reached": n, "y_targ_mean_mm": y}
-            for o, n, y in (("a", 3, 2.0), ("b", 1, 6.0))]
-    rows.append({"variant": "scale.tip_friction=1", "object": "a", "surface": "planar", "reached": 0,
-                 "y_targ_mean_mm": None})
+    rows = [
+        {"variant": "scale.tip_friction=0.5", "object": o, "surface": "planar", "reached": n, "y_targ_mean_mm": y}
+        for o, n, y in (("a", 3, 2.0), ("b", 1, 6.0))
+    ]
+    rows.append(
+        {"variant": "scale.tip_friction=1", "object": "a", "surface": "planar", "reached": 0, "y_targ_mean_mm": None}
+    )
     line = gain_sweep.grid_table_1d(rows, "scale.tip_friction", ["0.5", "1"])
     assert line[0] == pytest.approx(3.0) and np.isnan(line[1])  # weighted by reached trials
     (png,) = gain_sweep.plot_line(rows, {"scale.tip_friction": ["0.5", "1"]}, tmp_path)
     assert png.name == "gain_line_planar.png" and png.stat().st_size > 1000
-    for bad, msg in (("x:scale.gravity=2", "not a scalable trial input"),
-                     ("x:scale.tip_friction=rough", "not a number"), ("x:scale.tip_friction=0", "must be > 0")):
+    for bad, msg in (
+        ("x:scale.gravity=2", "not a scalable trial input"),
+        ("x:scale.tip_friction=rough", "not a number"),
+        ("x:scale.tip_friction=0", "must be > 0"),
+    ):
         with pytest.raises(SystemExit, match=msg):
             gain_sweep.parse_full(bad)
 
@@ -366,8 +567,12 @@ def test_cnn_perceiver_matches_the_mjx_trials_perception(blue_scene):
     T_BS = T_BO @ T_BS
     key = np.asarray(jax.random.PRNGKey(3), np.uint32)
     got = cp(T_BS, T_BO, key, 7)
-    want = np.asarray(jax.jit(perceive)(jnp.zeros(6), jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BO, jnp.float32),
-                                        jax.random.fold_in(key, 7)), np.float64)
+    want = np.asarray(
+        jax.jit(perceive)(
+            jnp.zeros(6), jnp.asarray(T_BS, jnp.float32), jnp.asarray(T_BO, jnp.float32), jax.random.fold_in(key, 7)
+        ),
+        np.float64,
+    )
     np.testing.assert_allclose(got, want, atol=1e-3)
     assert 1.0 < got[2] < 4.5, f"a contact of ~2.5 mm reads as one: {got}"
     assert cp.frames == 1 and cp.seconds > 0
@@ -384,10 +589,16 @@ def test_a_failed_cnn_warm_up_breaks_the_barrier(blue_scene, tmp_path, monkeypat
     monkeypatch.setattr(np_cnn, "configure_cpu", lambda: None)  # keep this process's XLA_FLAGS
 
     barrier = threading.Barrier(2)
-    np_push.worker_init(blue_scene.mj_model, dataclasses.asdict(blue_scene.static),
-                        dataclasses.asdict(trial.TrialConfig()), np.asarray(frames.work_frame_matrix()),
-                        np_push.prism_arrays(blue_scene.prisms), cnn=True, cnn_checkpoint=str(tmp_path / "none"),
-                        barrier=barrier)
+    np_push.worker_init(
+        blue_scene.mj_model,
+        dataclasses.asdict(blue_scene.static),
+        dataclasses.asdict(trial.TrialConfig()),
+        np.asarray(frames.work_frame_matrix()),
+        np_push.prism_arrays(blue_scene.prisms),
+        cnn=True,
+        cnn_checkpoint=str(tmp_path / "none"),
+        barrier=barrier,
+    )
     job = ({"key": np.zeros(2, np.uint32)}, None)
     with pytest.raises(FileNotFoundError, match="config.json"):
         np_push.worker_warm(job)
@@ -395,9 +606,22 @@ def test_a_failed_cnn_warm_up_breaks_the_barrier(blue_scene, tmp_path, monkeypat
 
 
 def test_c_mujoco_baseline_refuses_a_missing_checkpoint(tmp_path):
-    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "c_mujoco_baseline.py"), "--quick", "--no-mjx",
-                        "--perception", "cnn", "--cnn-checkpoint", str(tmp_path / "nope")],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "c_mujoco_baseline.py"),
+            "--quick",
+            "--no-mjx",
+            "--perception",
+            "cnn",
+            "--cnn-checkpoint",
+            str(tmp_path / "nope"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "--cnn-checkpoint" in r.stderr and "config.json" in r.stderr
 
 
@@ -414,11 +638,35 @@ def test_setup_time_plan_saves_and_compares_the_drawn_trials(tmp_path):
     env = dict(os.environ, MJX_PUSH_CACHE_DIR="off", JAX_PLATFORMS="cpu")
     script = str(ROOT / "benchmarks" / "setup_time.py")
     ref, out = tmp_path / "ref.npz", tmp_path / "t.json"
-    r = subprocess.run([sys.executable, script, "--plan", "--experiments", "exp3", "--workers", "1", "--save",
-                        str(ref)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, script, "--plan", "--experiments", "exp3", "--workers", "1", "--save", str(ref)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
-    r = subprocess.run([sys.executable, script, "--plan", "--experiments", "exp3", "--workers", "1", "--compare",
-                        str(ref), "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            script,
+            "--plan",
+            "--experiments",
+            "exp3",
+            "--workers",
+            "1",
+            "--compare",
+            str(ref),
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(out.read_text())
     assert d["runs"][0]["trials"] == 50 and d["runs"][0]["set_up_s"] > 0

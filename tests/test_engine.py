@@ -36,10 +36,17 @@ def test_the_shipped_cnn_config_is_what_the_width_is_computed_from():
     assert {k: meta["cnn_config"][k] for k in CNN_CONFIG} == CNN_CONFIG
 
 
-@pytest.mark.parametrize("n, backend, want", [
-    (210, "cpu", ("pool", 32)), (6, "cpu", ("pool", 2)), (1, "cpu", ("pool", 1)),
-    (300, "gpu", ("batch", 300)), (5000, "gpu", ("pool", 4096)), (9000, "gpu", ("pool", 4096)),
-])
+@pytest.mark.parametrize(
+    "n, backend, want",
+    [
+        (210, "cpu", ("pool", 32)),
+        (6, "cpu", ("pool", 2)),
+        (1, "cpu", ("pool", 1)),
+        (300, "gpu", ("batch", 300)),
+        (5000, "gpu", ("pool", 4096)),
+        (9000, "gpu", ("pool", 4096)),
+    ],
+)
 def test_auto_layout_by_backend_and_size(n, backend, want):
     cap = layout.CPU_WIDTH if backend == "cpu" else layout.ACCELERATOR_WIDTH
     got = layout.choose(n, RunOptions(), backend, cap)
@@ -56,11 +63,18 @@ def test_asked_for_layouts_and_balanced_chunks():
         layout.choose(0, RunOptions(), "cpu", 32)
 
 
-@pytest.mark.parametrize("kw, words", [
-    ({"chunk": 0}, "chunk"), ({"slots": -1}, "slots"), ({"chunk": 4, "slots": 4}, "give one of them"),
-    ({"layout": "pool", "chunk": 4}, "pool's width is slots"), ({"perception": "camera"}, "perception"),
-    ({"chunk": True}, "chunk"), ({"chunk_moves": 1.5}, "chunk_moves"),
-])
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"chunk": 0}, "chunk"),
+        ({"slots": -1}, "slots"),
+        ({"chunk": 4, "slots": 4}, "give one of them"),
+        ({"layout": "pool", "chunk": 4}, "pool's width is slots"),
+        ({"perception": "camera"}, "perception"),
+        ({"chunk": True}, "chunk"),
+        ({"chunk_moves": 1.5}, "chunk_moves"),
+    ],
+)
 def test_run_options_refuse_bad_values(kw, words):
     with pytest.raises(ValueError, match=words):
         RunOptions(**kw)
@@ -68,8 +82,10 @@ def test_run_options_refuse_bad_values(kw, words):
 
 def test_batch_and_pool_run_the_same_trials(blue_scene, small_cfg):
     """The engine's two layouts: equal statuses and moves, final poses to float32 summation order."""
-    specs = [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], (0, 40, 160, 0, 0, 0),
-                                 Placement("face", o, 0.0)) for o in (-10.0, 0.0, 10.0)]
+    specs = [
+        randomize.TrialSpec("planar", experiments.STARTS_W["start1"], (0, 40, 160, 0, 0, 0), Placement("face", o, 0.0))
+        for o in (-10.0, 0.0, 10.0)
+    ]
     params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), no_randomization(), 4)
     cfg = trial.TrialConfig(max_moves=40)
     b = engine.run_trials(blue_scene, params, cfg, RunOptions(layout="batch", progress=False))
@@ -101,8 +117,10 @@ def test_mjx_and_c_mujoco_agree_on_short_trials(blue_scene):
     """The same three trials (the batch/pool test's, so its MJX program is reused) in both engines: the same
     statuses, the final object positions within CROSS_ENGINE_OBJECT_MM, the first tap's contact depth within
     a millimetre."""
-    specs = [randomize.TrialSpec("planar", experiments.STARTS_W["start1"], (0, 40, 160, 0, 0, 0),
-                                 Placement("face", o, 0.0)) for o in (-10.0, 0.0, 10.0)]
+    specs = [
+        randomize.TrialSpec("planar", experiments.STARTS_W["start1"], (0, 40, 160, 0, 0, 0), Placement("face", o, 0.0))
+        for o in (-10.0, 0.0, 10.0)
+    ]
     params = randomize.draw_params(blue_scene, specs, control.Gains.paper(), no_randomization(), 4)
     cfg = trial.TrialConfig(max_moves=40)
     m = engine.run_trials(blue_scene, params, cfg, RunOptions(layout="batch", progress=False))

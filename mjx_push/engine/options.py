@@ -50,5 +50,5 @@ class RunOptions(Strict):
             raise ValueError("slots: a batch's width is chunk, not slots")
         return self
 
-    def replace(self, **changes) -> "RunOptions":
+    def replace(self, **changes) -> RunOptions:
         return RunOptions.model_validate({**self.model_dump(), **changes})

@@ -26,8 +26,12 @@ from mjx_push.engine.results import Results
 
 def _shapes(params, rows: int):
     """``params``' leaves as shapes of ``rows`` trials (what a program compiles for)."""
-    return jax.tree.map(lambda x: jax.ShapeDtypeStruct((rows,) + tuple(np.shape(x)[1:]), np.asarray(x).dtype
-                                                       if not hasattr(x, "dtype") else x.dtype), params)
+    return jax.tree.map(
+        lambda x: jax.ShapeDtypeStruct(
+            (rows,) + tuple(np.shape(x)[1:]), np.asarray(x).dtype if not hasattr(x, "dtype") else x.dtype
+        ),
+        params,
+    )
 
 
 @dataclasses.dataclass
@@ -63,22 +67,40 @@ class Program:
             fresh = prepare(self.scene, self.cfg, params, self.options, ahead=True, use_store=False)
             self.compiled, self.entries, self.compile_s = fresh.compiled, (), fresh.compile_s
             res, rec, pool_stats = self._run_once(params, desc)
-        stats = {"backend": "mjx", "backend_reason": self.reason,
-                 "layout": self.layout.kind, "width": self.layout.width, "program": self.source,
-                 "compile_s": None if self.compile_s is None else round(self.compile_s, 3), "run_s": round(time.perf_counter() - t0, 3),
-                 "rerun_stale_program": rerun, "pool": pool_stats,
-                 "check_s": sum(e.check_seconds or 0.0 for e in self.entries) or None}
+        stats = {
+            "backend": "mjx",
+            "backend_reason": self.reason,
+            "layout": self.layout.kind,
+            "width": self.layout.width,
+            "program": self.source,
+            "compile_s": None if self.compile_s is None else round(self.compile_s, 3),
+            "run_s": round(time.perf_counter() - t0, 3),
+            "rerun_stale_program": rerun,
+            "pool": pool_stats,
+            "check_s": sum(e.check_seconds or 0.0 for e in self.entries) or None,
+        }
         return Results(res, rec if self.options.keep_records else {}, stats)
 
     def _run_once(self, params, desc):
         o, s = self.options, self.scene
         label = desc or o.desc
         if self.layout.pooled:
-            res, rec, st = pool_mod.run(self.compiled, s.mjx_model, s.prisms, params, self.extra,
-                                        progress=o.progress, desc=label)
+            res, rec, st = pool_mod.run(
+                self.compiled, s.mjx_model, s.prisms, params, self.extra, progress=o.progress, desc=label
+            )
             return res, rec, st
-        res, rec = batch.run_chunks(self.compiled, s.mjx_model, s.prisms, batch.padded(params, self.layout.width),
-                                    self.layout.width, self.n, self.extra, o.progress, label, shard=self.shard)
+        res, rec = batch.run_chunks(
+            self.compiled,
+            s.mjx_model,
+            s.prisms,
+            batch.padded(params, self.layout.width),
+            self.layout.width,
+            self.n,
+            self.extra,
+            o.progress,
+            label,
+            shard=self.shard,
+        )
         return res, rec, None
 
 
@@ -90,8 +112,14 @@ def choose_layout(n: int, options: RunOptions) -> layout.Layout:
     return layout.choose(n, options, backend, cap, jax.local_device_count())
 
 
-def prepare(scene, cfg: trial.TrialConfig, params, options: RunOptions = RunOptions(), ahead: bool = False,
-            use_store: bool | None = None) -> Program:
+def prepare(
+    scene,
+    cfg: trial.TrialConfig,
+    params,
+    options: RunOptions = RunOptions(),
+    ahead: bool = False,
+    use_store: bool | None = None,
+) -> Program:
     """``scene``'s program for ``params``' shapes (a ``TrialParams`` of NumPy/JAX arrays or shapes).
 
     The program is compiled now where the program store is on (an accelerator) or with ``ahead`` (callers
@@ -119,8 +147,9 @@ def _prepare_mjx(scene, cfg, params, options, ahead, use_store) -> Program:
     use_store = options.store if use_store is None else use_store
     aot = ahead or (use_store and store.store_dir() is not None)
     if lay.pooled:
-        p = programs.trial_pool(scene.static, cfg, options.perception, lay.width, options.chunk_moves,
-                                options.keep_records)
+        p = programs.trial_pool(
+            scene.static, cfg, options.perception, lay.width, options.chunk_moves, options.keep_records
+        )
         if not aot:
             return Program(scene, cfg, options, lay, n, p, (), extra, None)
         compiled = p.compile(scene.mjx_model, scene.prisms, _shapes(params, n), extra, store=use_store)
@@ -136,8 +165,9 @@ def _prepare_mjx(scene, cfg, params, options, ahead, use_store) -> Program:
     return Program(scene, cfg, options, lay, n, entry.compiled, (entry,), extra, time.perf_counter() - t0)
 
 
-def run_trials(scene, params: trial.TrialParams, cfg: trial.TrialConfig | None = None,
-               options: RunOptions = RunOptions()) -> Results:
+def run_trials(
+    scene, params: trial.TrialParams, cfg: trial.TrialConfig | None = None, options: RunOptions = RunOptions()
+) -> Results:
     """Run every trial of ``params`` in ``scene``: the one entry point for running trials.
 
     ``scene``: :func:`mjx_push.engine.build_scene` or ``build_union_scene``; ``params``: the trials' inputs

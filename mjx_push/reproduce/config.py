@@ -16,15 +16,26 @@ from mjx_push.scenes import catalog
 from mjx_push.validation import F32, Seed, Strict, seq
 
 EXPERIMENT_ARGS = {"1": "exp1", "2": "exp2", "3": "exp3", "map": "map"}
-EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Experiment 3",
-                    "map": "the robustness map"}
+EXPERIMENT_NAMES = {"exp1": "Experiment 1", "exp2": "Experiment 2", "exp3": "Experiment 3", "map": "the robustness map"}
 #: What ``--quick`` changes (each still overridable by its own flag): a CPU-sized run that writes every table
 #: and figure. Experiment 2 on the blue square only and Experiment 3 on the Rubik's cube only keep it to two
 #: compiled programs (the blue square's is shared with Experiment 1 and the map).
-QUICK = {"trials": 1, "exp3_trials": 3, "max_moves": 200, "exp2_objects": ("blue_square",),
-         "exp3_objects": ("rubiks_cube",), "map_grid": (5, 5)}
-FULL = {"trials": 10, "exp3_trials": None, "max_moves": 300, "exp2_objects": catalog.PRISM_OBJECTS,
-        "exp3_objects": catalog.IRREGULAR_OBJECTS, "map_grid": (41, 41)}
+QUICK = {
+    "trials": 1,
+    "exp3_trials": 3,
+    "max_moves": 200,
+    "exp2_objects": ("blue_square",),
+    "exp3_objects": ("rubiks_cube",),
+    "map_grid": (5, 5),
+}
+FULL = {
+    "trials": 10,
+    "exp3_trials": None,
+    "max_moves": 300,
+    "exp2_objects": catalog.PRISM_OBJECTS,
+    "exp3_objects": catalog.IRREGULAR_OBJECTS,
+    "map_grid": (41, 41),
+}
 #: Limits of Experiment 1's placements: the blue square's face is 80 mm wide (the tip must meet it).
 EXP1_MAX_OFFSET_MM = 35.0
 EXP1_MAX_ANGLE_DEG = 45.0
@@ -51,12 +62,16 @@ def tuned_gains_in(folder: Path, key: str = "all") -> list[tuple[str, Path]]:
         files = [folder / f"tuned_{kind}{suffix}.json" for kind in ("gains", "schedule")]
         files = [f for f in files if f.is_file()]
         if len(files) > 1:
-            raise ReproduceError(f"gains: folder {folder} has both {files[0].name} and {files[1].name}; "
-                                 "pass the one to run as FILE or SURFACE=FILE")
+            raise ReproduceError(
+                f"gains: folder {folder} has both {files[0].name} and {files[1].name}; "
+                "pass the one to run as FILE or SURFACE=FILE"
+            )
         found += [(k, f) for f in files]
     if not found:
-        raise ReproduceError(f"gains: folder {folder} has no tuned_gains.json, tuned_schedule.json or their "
-                             f"_<surface> forms (surfaces {list(exps.SURFACES)})")
+        raise ReproduceError(
+            f"gains: folder {folder} has no tuned_gains.json, tuned_schedule.json or their "
+            f"_<surface> forms (surfaces {list(exps.SURFACES)})"
+        )
     return found
 
 
@@ -189,12 +204,15 @@ def check_config(cfg: ReproduceConfig) -> None:
         if e in cfg.experiments and not getattr(cfg, field):
             raise ValueError(f"objects: none of the chosen objects is in {EXPERIMENT_NAMES[e]}")
     if cfg.chunk is not None and cfg.pool_slots:
-        raise ValueError(f"chunk: sets fixed batches and cannot go with pool_slots={cfg.pool_slots}; give one of "
-                         "them (pool_slots 0 for fixed batches)")
+        raise ValueError(
+            f"chunk: sets fixed batches and cannot go with pool_slots={cfg.pool_slots}; give one of "
+            "them (pool_slots 0 for fixed batches)"
+        )
     lo, hi = TIMESTEP_RANGE_S
     if not lo <= cfg.physics.timestep_s <= hi:
-        raise ValueError(f"timestep: must be between {lo * 1000:g} and {hi * 1000:g} ms, got "
-                         f"{cfg.physics.timestep_s * 1000:g} ms")
+        raise ValueError(
+            f"timestep: must be between {lo * 1000:g} and {hi * 1000:g} ms, got {cfg.physics.timestep_s * 1000:g} ms"
+        )
     if cfg.archive is not None and not str(cfg.archive).endswith((".tar.gz", ".tgz")):
         raise ValueError(f"archive: must end in .tar.gz or .tgz, got {str(cfg.archive)!r}")
     if cfg.notes is not None and not Path(cfg.notes).is_file():

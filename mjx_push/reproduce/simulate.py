@@ -30,12 +30,12 @@ from mjx_push.scenes import catalog
 POOL_CHUNK_MOVES = 10
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def scene_of(name: str, physics: Physics = Physics()):
     return engine.build_scene(catalog.BUILTIN_OBJECTS[name], physics)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def union_scene_of(names: tuple[str, ...], physics: Physics = Physics()):
     return engine.build_union_scene([catalog.BUILTIN_OBJECTS[n] for n in names], physics)
 
@@ -54,21 +54,27 @@ def log(msg: str) -> None:
 
 def device_meta() -> dict:
     d = jax.devices()[0]
-    return {"device": str(d.device_kind), "backend": jax.default_backend(), "jax": jax.__version__,
-            "xla_deterministic_ops": determinism.active()}
+    return {
+        "device": str(d.device_kind),
+        "backend": jax.default_backend(),
+        "jax": jax.__version__,
+        "xla_deterministic_ops": determinism.active(),
+    }
 
 
 def finished_unit(plan: plan_mod.UnitPlan, cfg: ReproduceConfig, res: dict, rec: dict, meta: dict) -> units.Unit:
     """Per-trial columns, diagnostics and (except for the map) trimmed move records of one finished plan."""
     cols = plan_mod.trial_columns(plan, cfg.perception, cfg.sheet)
-    cols.update({
-        "status": np.asarray(res["status"], np.int64),
-        "y_targ_mm": np.asarray(res["y_targ_mm"], np.float64),
-        "distance_end_mm": np.asarray(res["distance_mm"], np.float64),
-        "moves": np.asarray(res["moves"], np.int64),
-        "T_sensor_w": np.asarray(res["T_sensor_w"], np.float32),
-        "T_object_w": np.asarray(res["T_object_w"], np.float32),
-    })
+    cols.update(
+        {
+            "status": np.asarray(res["status"], np.int64),
+            "y_targ_mm": np.asarray(res["y_targ_mm"], np.float64),
+            "distance_end_mm": np.asarray(res["distance_mm"], np.float64),
+            "moves": np.asarray(res["moves"], np.int64),
+            "T_sensor_w": np.asarray(res["T_sensor_w"], np.float32),
+            "T_object_w": np.asarray(res["T_object_w"], np.float32),
+        }
+    )
     cols.update(stats.trial_diagnostics(res, rec))
     records = {} if plan.experiment == "map" else {k: np.asarray(rec[k]) for k in units.RECORD_FIELDS}
     return units.Unit(meta, cols, records)
@@ -88,8 +94,15 @@ class Group:
 
 def run_options(cfg: ReproduceConfig) -> RunOptions:
     layout = "batch" if cfg.pool_slots == 0 else "auto"
-    return RunOptions(perception=cfg.perception, chunk=cfg.chunk, slots=cfg.pool_slots or None, layout=layout,
-                      chunk_moves=POOL_CHUNK_MOVES, progress=cfg.progress, backend=cfg.backend)
+    return RunOptions(
+        perception=cfg.perception,
+        chunk=cfg.chunk,
+        slots=cfg.pool_slots or None,
+        layout=layout,
+        chunk_moves=POOL_CHUNK_MOVES,
+        progress=cfg.progress,
+        backend=cfg.backend,
+    )
 
 
 def plan_groups(cfg: ReproduceConfig, plans: list) -> list[Group]:
@@ -107,7 +120,7 @@ def fill_params(cfg: ReproduceConfig, g: Group, params_of: dict) -> None:
     """Give ``g`` its drawn trials (with their object variants in a union scene)."""
     parts = [params_of[id(p)] for p in g.plans]
     if cfg.one_program:
-        parts = [engine.with_variant(x, g.scene, p.object) for x, p in zip(parts, g.plans)]
+        parts = [engine.with_variant(x, g.scene, p.object) for x, p in zip(parts, g.plans, strict=True)]
     g.params = batch.concat_trees(parts)
 
 
@@ -124,20 +137,29 @@ def save_group(cfg: ReproduceConfig, g: Group, out: engine.Results, meta: dict) 
         idx = np.arange(start, start + len(p))
         start += len(p)
         m = {
-            "experiment": p.experiment, "object": p.object, "perception": cfg.perception, "seed": cfg.seed,
+            "experiment": p.experiment,
+            "object": p.object,
+            "perception": cfg.perception,
+            "seed": cfg.seed,
             "trials_per_cell": {"map": 1, "exp3": cfg.exp3_trials or cfg.trials}.get(p.experiment, cfg.trials),
-            "max_moves": cfg.max_moves, "quick": cfg.quick, "n_trials": len(p), **meta,
+            "max_moves": cfg.max_moves,
+            "quick": cfg.quick,
+            "n_trials": len(p),
+            **meta,
             "gains": meta_gains(plan_mod.unit_gains(p, cfg)),
             "randomization": exps.randomization_for(p.experiment).model_dump(),
             "sheet": cfg.sheet.model_dump(),
             "map_grid": list(cfg.map_grid) if p.experiment == "map" else None,
-            "one_program": cfg.one_program, "physics": cfg.physics.to_dict(),
+            "one_program": cfg.one_program,
+            "physics": cfg.physics.to_dict(),
         }
         unit = finished_unit(p, cfg, batch.take(out.results, idx), batch.take(out.records, idx), m)
         units.save_unit(cfg.raw_dir / f"{unit.key}.npz", unit)
         row = stats.summarize(unit.trials)
-        log(f"    {p.experiment}: {row['reached']}/{row['trials']} reached, y_targ "
-            f"{tables.fmt_mm(row['y_targ_mean_mm'], row['y_targ_sd_mm'])} mm; {tables.status_text(row)}")
+        log(
+            f"    {p.experiment}: {row['reached']}/{row['trials']} reached, y_targ "
+            f"{tables.fmt_mm(row['y_targ_mean_mm'], row['y_targ_sd_mm'])} mm; {tables.status_text(row)}"
+        )
 
 
 def describe_run(out: engine.Results) -> str:
@@ -146,9 +168,12 @@ def describe_run(out: engine.Results) -> str:
         return f"in C MuJoCo on {st['workers'] or 'this'} process(es), run {st['run_s']:.1f} s"
     if st["layout"] == "pool":
         p = st["pool"]
-        how = (f"through a pool of {st['width']} slots ({p['iterations']} moves, {p['utilisation'] * 100:.0f} % of "
-               f"slot-moves used; s a chunk of {p['chunk_moves']} moves: " + " ".join(f"{c:.1f}" for c in p["chunk_s"])
-               + ")")
+        how = (
+            f"through a pool of {st['width']} slots ({p['iterations']} moves, {p['utilisation'] * 100:.0f} % of "
+            f"slot-moves used; s a chunk of {p['chunk_moves']} moves: "
+            + " ".join(f"{c:.1f}" for c in p["chunk_s"])
+            + ")"
+        )
     else:
         how = f"in chunks of {st['width']}"
     if st["compile_s"] is None:
@@ -164,8 +189,10 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
     plans = plan_mod.plan_units(cfg)
     n_total = sum(len(p) for p in plans)
     dev = device_meta()
-    log(f"device {dev['device']} ({dev['backend']}), jax {dev['jax']}; perception {cfg.perception}; seed "
-        f"{cfg.seed}; {'quick' if cfg.quick else 'full'} run: {cfg.trials} trial(s) per cell, max {cfg.max_moves} moves")
+    log(
+        f"device {dev['device']} ({dev['backend']}), jax {dev['jax']}; perception {cfg.perception}; seed "
+        f"{cfg.seed}; {'quick' if cfg.quick else 'full'} run: {cfg.trials} trial(s) per cell, max {cfg.max_moves} moves"
+    )
     for name, ps in plan_mod.group_by_object(plans).items():
         log(f"  {name}: " + ", ".join(f"{p.experiment} {len(p)}" for p in ps) + " trials")
     setup_thread = cf.ThreadPoolExecutor(1)
@@ -187,22 +214,33 @@ def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
             elapsed = time.perf_counter() - t_start
             if cfg.time_limit_s is not None and elapsed > cfg.time_limit_s:
                 skipped += [f"{cfg.perception} {p.experiment} {h.name}" for h in groups[k:] for p in h.plans]
-                log(f"time limit: {elapsed:.0f} s > {cfg.time_limit_s:.0f} s; skipping "
-                    + ", ".join(h.name for h in groups[k:]))
+                log(
+                    f"time limit: {elapsed:.0f} s > {cfg.time_limit_s:.0f} s; skipping "
+                    + ", ".join(h.name for h in groups[k:])
+                )
                 break
-            for h in groups[k:k + n_threads + 1] if compiler is not None else ():
+            for h in groups[k : k + n_threads + 1] if compiler is not None else ():
                 if h.name not in futures:  # a window of groups compiling, so few compiles outlive a time limit
                     futures[h.name] = compiler.submit(engine.prepare, h.scene, tcfg, h.params, options, True)
             label = f"[{k + 1}/{len(groups)}] {g.name}"
             t_w = time.perf_counter()
-            program = futures[g.name].result() if g.name in futures else engine.prepare(g.scene, tcfg, g.params,
-                                                                                         options)
+            program = (
+                futures[g.name].result() if g.name in futures else engine.prepare(g.scene, tcfg, g.params, options)
+            )
             wait = time.perf_counter() - t_w
             out = program.run(g.params, desc=label)
             log(f"{label}: {g.n} trials {describe_run(out)} (waited {wait:.1f} s for the program)")
-            meta = {**dev, "wall_s": {"setup": round(t_setup * g.n / n_total, 2), "compile": out.stats["compile_s"],
-                                      "run": out.stats["run_s"]},
-                    "batch_trials": g.n, "engine": out.stats, "trial_config": dataclasses.asdict(tcfg)}
+            meta = {
+                **dev,
+                "wall_s": {
+                    "setup": round(t_setup * g.n / n_total, 2),
+                    "compile": out.stats["compile_s"],
+                    "run": out.stats["run_s"],
+                },
+                "batch_trials": g.n,
+                "engine": out.stats,
+                "trial_config": dataclasses.asdict(tcfg),
+            }
             save_group(cfg, g, out, meta)
     finally:
         setup_thread.shutdown(wait=False, cancel_futures=True)

@@ -32,8 +32,10 @@ from mjx_push.reproduce.stats import (
 )
 from mjx_push.reproduce.tables import SUMMARY_HEADER, fmt_mm, md_table, summary_cells, write_csv
 
-PERCEPTION_TITLES = {"oracle": "oracle perception (true contact pose + the paper's CNN error)",
-                     "cnn": "CNN perception (rendered TacTip image -> shipped pose CNN)"}
+PERCEPTION_TITLES = {
+    "oracle": "oracle perception (true contact pose + the paper's CNN error)",
+    "cnn": "CNN perception (rendered TacTip image -> shipped pose CNN)",
+}
 
 
 FULL_RUN_HINT = "mjx-push reproduce --experiment all --out DIR"
@@ -44,13 +46,39 @@ def _runs_table(units) -> str:
     for u in units:
         m = u.meta
         w = m.get("wall_s", {})
-        rows.append([m["perception"], m["experiment"], m["object"], len(u), m.get("trials_per_cell", ""),
-                     m.get("max_moves", ""), m.get("seed", ""), m.get("device", ""),
-                     " / ".join(f"{w[k]:.0f}" if isinstance(w.get(k), (int, float)) else "-"
-                                for k in ("setup", "compile", "run")),
-                     "quick" if m.get("quick") else "full", schedule_text(m)])
-    return md_table(["perception", "experiment", "object", "trials", "per cell", "max moves", "seed", "device",
-                     "batch setup / compile / run (s)", "mode", "schedule"], rows)
+        rows.append(
+            [
+                m["perception"],
+                m["experiment"],
+                m["object"],
+                len(u),
+                m.get("trials_per_cell", ""),
+                m.get("max_moves", ""),
+                m.get("seed", ""),
+                m.get("device", ""),
+                " / ".join(
+                    f"{w[k]:.0f}" if isinstance(w.get(k), (int, float)) else "-" for k in ("setup", "compile", "run")
+                ),
+                "quick" if m.get("quick") else "full",
+                schedule_text(m),
+            ]
+        )
+    return md_table(
+        [
+            "perception",
+            "experiment",
+            "object",
+            "trials",
+            "per cell",
+            "max moves",
+            "seed",
+            "device",
+            "batch setup / compile / run (s)",
+            "mode",
+            "schedule",
+        ],
+        rows,
+    )
 
 
 #: The physics speed settings every documented figure used: a run with others says so.
@@ -83,13 +111,26 @@ def _summary_table(aggs) -> str:
             continue
         paper = fmt_mm(a["paper_y_targ_mean_mm"], a["paper_y_targ_sd_mm"]) if a["paper_y_targ_mean_mm"] else "-"
         rows.append([a["perception"], a["experiment"], a["group"], *summary_cells(a)[:2], paper, *summary_cells(a)[2:]])
-    return md_table(["perception", "experiment", "group", "reached", "y_targ mm (ours)", "y_targ mm (paper)",
-                     "success 20 / 40 / 50 mm", "moves", "other outcomes"], rows)
+    return md_table(
+        [
+            "perception",
+            "experiment",
+            "group",
+            "reached",
+            "y_targ mm (ours)",
+            "y_targ mm (paper)",
+            "success 20 / 40 / 50 mm",
+            "moves",
+            "other outcomes",
+        ],
+        rows,
+    )
 
 
 def _cell_table(cells, keys) -> str:
-    return md_table([*keys, *SUMMARY_HEADER], [[("-" if c[k] is None else c[k]) for k in keys] + summary_cells(c)
-                                                for c in cells])
+    return md_table(
+        [*keys, *SUMMARY_HEADER], [[("-" if c[k] is None else c[k]) for k in keys] + summary_cells(c) for c in cells]
+    )
 
 
 #: The files the report writes (besides the figures), removed before a run that renders them again.
@@ -99,7 +140,7 @@ REPORT_FILES = ("report.md", "report.html", "results.json", "cells.csv", "aggreg
 #: What results.json says its numbers mean.
 DEFINITIONS_JSON = {
     "y_targ_mm": "lateral distance of the target from the sensor's central axis in the pushing plane "
-                 "(|y| of the target in the sensor frame) at the end; statistics over reached trials",
+    "(|y| of the target in the sensor frame) at the end; statistics over reached trials",
     "distance_end_mm": "distance from the tip centre to the target in the pushing plane after the last move",
     "success_rmm": "fraction of trials ending reached or max_moves with distance_end_mm <= r",
     "thresholds_mm": list(THRESHOLDS_MM),
@@ -112,7 +153,7 @@ def draw_figures(out: Path, units: list, draw) -> dict[str, str]:
     ``{key: file name}``."""
     figs: dict[str, str] = {}
     for p in [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]:
-        sel = lambda e: [u for u in units if u.meta["perception"] == p and u.meta["experiment"] == e]  # noqa: E731
+        sel = lambda e, p=p: [u for u in units if u.meta["perception"] == p and u.meta["experiment"] == e]  # noqa: E731
         suffix = f" ({p})"
         for u in sel("exp1")[:1]:
             if u.records:
@@ -130,8 +171,15 @@ def draw_figures(out: Path, units: list, draw) -> dict[str, str]:
     return figs
 
 
-def write_report(out_dir, units: list, notes_text: str | None = None, command: str | None = None,
-                 skipped=(), generated: str | None = None, figure_executor=None) -> dict:
+def write_report(
+    out_dir,
+    units: list,
+    notes_text: str | None = None,
+    command: str | None = None,
+    skipped=(),
+    generated: str | None = None,
+    figure_executor=None,
+) -> dict:
     """Write results.json, the CSVs, the PNGs and report.md for ``units``; returns the results.json content.
 
     ``figure_executor``: a ``concurrent.futures`` executor (processes, already started) that draws the figures
@@ -149,17 +197,26 @@ def write_report(out_dir, units: list, notes_text: str | None = None, command: s
     t = concat_trials(units)
     cells, aggs, trows = cell_rows(t), aggregate_rows(t), trial_rows(t)
     figs = draw_figures(out, units, draw)
-    doc = {"generated": generated, "command": command, "definitions": DEFINITIONS_JSON,
-           "runs": [u.meta for u in units], "skipped": list(skipped), "aggregates": aggs, "cells": cells,
-           "trials": trows, "figures": figs}
+    doc = {
+        "generated": generated,
+        "command": command,
+        "definitions": DEFINITIONS_JSON,
+        "runs": [u.meta for u in units],
+        "skipped": list(skipped),
+        "aggregates": aggs,
+        "cells": cells,
+        "trials": trows,
+        "figures": figs,
+    }
     results.write_json(out / "results.json", doc)
     write_csv(out / "cells.csv", cells, CELL_COLUMNS)
     write_csv(out / "aggregates.csv", aggs, AGGREGATE_COLUMNS)
     write_csv(out / "trials.csv", trows, TRIAL_COLUMNS)
     for f in pending:  # every figure drawn (a failure raises here) before report.md points at them
         f.result()
-    (out / "report.md.tmp").write_text(render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped,
-                                                      generated))
+    (out / "report.md.tmp").write_text(
+        render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, generated)
+    )
     (out / "report.md.tmp").replace(out / "report.md")
     return doc
 
@@ -172,8 +229,11 @@ def _gain_changes(experiment: str, gains: dict) -> list[str]:
         far = [f"far.{c}" for c in _gain_changes(experiment, gains["far"])]
         if not near and not far:
             return []
-        return [f"schedule (blend at {gains['blend_radius_mm']:g} mm, width {gains['blend_width_mm']:g} mm)",
-                *near, *far]
+        return [
+            f"schedule (blend at {gains['blend_radius_mm']:g} mm, width {gains['blend_width_mm']:g} mm)",
+            *near,
+            *far,
+        ]
     ref = experiments.gains_for(experiment).to_dict()
     out = []
     for f, v in gains.items():
@@ -198,14 +258,22 @@ def gains_note(units) -> list[str]:
             if changes:
                 e = u.meta["experiment"]
                 label = f"Exp. {e[3:]}" if e.startswith("exp") else e
-                lines.append(f"> - {u.meta['perception']}, {label}, {u.meta['object']}, {surface}: " + "; ".join(changes))
+                lines.append(
+                    f"> - {u.meta['perception']}, {label}, {u.meta['object']}, {surface}: " + "; ".join(changes)
+                )
     if not known:
         return []
     if not lines:
-        return ["Gains: Table 1's (`Gains.paper()`) for every trial, Experiment 3's with the beta servo's kp and ki "
-                "zeroed as in the paper.", ""]
-    return ["> **Gains other than Table 1's** (`--gains`): the paper's figures beside ours came from its own gains.",
-            *lines, ""]
+        return [
+            "Gains: Table 1's (`Gains.paper()`) for every trial, Experiment 3's with the beta servo's kp and ki "
+            "zeroed as in the paper.",
+            "",
+        ]
+    return [
+        "> **Gains other than Table 1's** (`--gains`): the paper's figures beside ours came from its own gains.",
+        *lines,
+        "",
+    ]
 
 
 def _preamble(units, command, skipped, generated) -> list[str]:
@@ -214,9 +282,12 @@ def _preamble(units, command, skipped, generated) -> list[str]:
     L = ["# Lloyd & Lepora's pushing experiments, reproduced in MJX", ""]
     L += [f"Generated {generated}" + (f" by `{command}`" if command else "") + ".", ""]
     if quick:
-        L += ["> **Quick run.** Few trials per cell, a shorter move budget and a subset of the objects: every table "
-              "and figure is produced, but the statistics are not comparable to the paper's. The full run (on a GPU, "
-              f"docs/reproduce.md): `{FULL_RUN_HINT}`.", ""]
+        L += [
+            "> **Quick run.** Few trials per cell, a shorter move budget and a subset of the objects: every table "
+            "and figure is produced, but the statistics are not comparable to the paper's. The full run (on a GPU, "
+            f"docs/reproduce.md): `{FULL_RUN_HINT}`.",
+            "",
+        ]
     if len(modes) > 1:
         L += ["> **Mixed runs**: this folder holds quick and full results (see *Runs*); compare rows with care.", ""]
     if skipped:
@@ -234,13 +305,24 @@ def _experiment_section(e, sub, ecells, eaggs, max_moves, fig) -> tuple[list[str
         gaps += ["Experiment 1:", explain(eaggs[0], sub, max_moves, "Experiment 1")]
     elif e == "exp2":
         os_rows = [a for a in eaggs if a["level"] == "object_surface"]
-        L += ["Per object and surface (all starts):", "",
-              md_table(["object / surface", *SUMMARY_HEADER], [[a["group"], *summary_cells(a)] for a in os_rows]),
-              "", "<details><summary>Per object, surface and start</summary>", "",
-              _cell_table(ecells, ["object", "surface", "start"]), "", "</details>", ""]
+        L += [
+            "Per object and surface (all starts):",
+            "",
+            md_table(["object / surface", *SUMMARY_HEADER], [[a["group"], *summary_cells(a)] for a in os_rows]),
+            "",
+            "<details><summary>Per object, surface and start</summary>",
+            "",
+            _cell_table(ecells, ["object", "surface", "start"]),
+            "",
+            "</details>",
+            "",
+        ]
         gaps.append("Experiment 2, per surface:")
-        gaps += [explain(a, subset(sub, np.asarray(sub["surface"]) == a["group"]), max_moves,
-                         f"Experiment 2, {a['group']}") for a in eaggs if a["level"] == "surface"]
+        gaps += [
+            explain(a, subset(sub, np.asarray(sub["surface"]) == a["group"]), max_moves, f"Experiment 2, {a['group']}")
+            for a in eaggs
+            if a["level"] == "surface"
+        ]
         curved = explain_curved(sub)
         if curved:
             gaps += ["Curved surfaces against the planar one (Experiment 2):", *curved]
@@ -263,10 +345,14 @@ def _gap_lines(gaps) -> list[str]:
         else:
             L.append(f"- {g[0]}")
             L += [f"  - {d}" for d in g[1]]
-    return L + ["", "The paper's own explanations of its curved-surface gap (Section V): controller goals that "
-                "cannot all be met on a slope (worst for the circle), second-order curvature effects the first-order "
-                "derivative term cannot correct, and support forces that shift as an object turns (the blue square "
-                "rocking on two corners on the concave surface).", ""]
+    return L + [
+        "",
+        "The paper's own explanations of its curved-surface gap (Section V): controller goals that "
+        "cannot all be met on a slope (worst for the circle), second-order curvature effects the first-order "
+        "derivative term cannot correct, and support forces that shift as an object turns (the blue square "
+        "rocking on two corners on the concave surface).",
+        "",
+    ]
 
 
 def _results(p, units, t, cells, aggs, figs) -> list[str]:
@@ -279,8 +365,9 @@ def _results(p, units, t, cells, aggs, figs) -> list[str]:
             continue
         ecells = [c for c in cells if c["perception"] == p and c["experiment"] == e]
         eaggs = [a for a in aggs if a["perception"] == p and a["experiment"] == e]
-        max_moves = max(int(u.meta.get("max_moves", 0)) for u in units
-                        if u.meta["perception"] == p and u.meta["experiment"] == e)
+        max_moves = max(
+            int(u.meta.get("max_moves", 0)) for u in units if u.meta["perception"] == p and u.meta["experiment"] == e
+        )
         lines, g = _experiment_section(e, subset(t, m), ecells, eaggs, max_moves, figs.get(f"{p}_{e}"))
         L += lines
         gaps += g
@@ -289,18 +376,29 @@ def _results(p, units, t, cells, aggs, figs) -> list[str]:
 
 def render_markdown(units, t, cells, aggs, figs, notes_text, command, skipped, generated) -> str:
     L = _preamble(units, command, skipped, generated)
-    L += ["## Runs", "", "One row per (perception, experiment, object); each object's trials of all experiments ran as "
-          "one vmapped batch (compile and run times are the batch's), in fixed chunks or through a pool of slots that "
-          "starts the next trial as one ends (*schedule*; `mjx_push.engine.pool`).", "", _runs_table(units), ""]
+    L += [
+        "## Runs",
+        "",
+        "One row per (perception, experiment, object); each object's trials of all experiments ran as "
+        "one vmapped batch (compile and run times are the batch's), in fixed chunks or through a pool of slots that "
+        "starts the next trial as one ends (*schedule*; `mjx_push.engine.pool`).",
+        "",
+        _runs_table(units),
+        "",
+    ]
     L += ["## Summary beside the paper", "", _summary_table(aggs), ""]
     L += ["## Definitions", "", DEFINITIONS]
     for p in [p for p in ("oracle", "cnn") if any(u.meta["perception"] == p for u in units)]:
         L += _results(p, units, t, cells, aggs, figs)
     L += [notes_section(notes_text), ""]
-    L += ["## Files", "",
-          "- `results.json`: runs, definitions, `aggregates`, `cells`, `trials` (the CSVs hold the same rows)",
-          "- `aggregates.csv`, `cells.csv`, `trials.csv`",
-          "- " + (", ".join(f"`{f}`" for f in figs.values()) or "no figures"),
-          "- `raw/*.npz`: the finished trials and move records per (perception, experiment, object); "
-          "`mjx-push reproduce --report-only --out DIR` re-renders this report from them", ""]
+    L += [
+        "## Files",
+        "",
+        "- `results.json`: runs, definitions, `aggregates`, `cells`, `trials` (the CSVs hold the same rows)",
+        "- `aggregates.csv`, `cells.csv`, `trials.csv`",
+        "- " + (", ".join(f"`{f}`" for f in figs.values()) or "no figures"),
+        "- `raw/*.npz`: the finished trials and move records per (perception, experiment, object); "
+        "`mjx-push reproduce --report-only --out DIR` re-renders this report from them",
+        "",
+    ]
     return "\n".join(L)
