@@ -36,6 +36,7 @@ import np_push
 import numpy as np
 
 from mjx_push import control, experiments, frames, randomize
+from mjx_push.engine import np_ports
 from mjx_push.physics import Physics
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
@@ -129,7 +130,7 @@ def _run_traced(tr, job, noise):
             T[:3, 3] = tr.d.mocap_pos[tr.st["mocap_id"]] * 1000.0
             after[divmod(k, 4)] = _lateral_in_object(tr, T)
 
-    step = np_push.control_step
+    step = np_ports.controller_step  # the C trial's controller, looked up at each move
 
     def traced_step(g, state, T_BS, c, T_BT):
         state, out = step(g, state, T_BS, c, T_BT)
@@ -137,11 +138,11 @@ def _run_traced(tr, job, noise):
         return state, out
 
     tr.follow = traced_follow
-    np_push.control_step = traced_step
+    np_ports.controller_step = traced_step
     try:
         res = tr.run(job, noise[0])
     finally:
-        np_push.control_step = step
+        np_ports.controller_step = step
     return res, after, commands
 
 

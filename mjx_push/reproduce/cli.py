@@ -239,6 +239,13 @@ def _add_display_args(p: argparse.ArgumentParser) -> None:
         "EGL on a GPU, OSMesa on a CPU)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--backend",
+        choices=("auto", "mjx", "mujoco"),
+        default="mjx",
+        help="mjx (batched MJX, the default: the calibration's engine), mujoco (C MuJoCo, a trial a "
+        "core) or auto (the faster by a measured cost model)",
+    )
 
 
 def parse_map_grid(s: str) -> tuple[int, int]:
@@ -267,7 +274,9 @@ def physics_from_args(args: argparse.Namespace) -> Physics:
             raise ReproduceError(f"--physics: {key}: cannot read the value {value!r}") from None
     lo, hi = TIMESTEP_RANGE_S
     if not lo * 1000 <= args.timestep_ms <= hi * 1000:
-        raise ReproduceError(f"timestep: must be between {lo * 1000:g} and {hi * 1000:g} ms, got {args.timestep_ms:g} ms")
+        raise ReproduceError(
+            f"timestep: must be between {lo * 1000:g} and {hi * 1000:g} ms, got {args.timestep_ms:g} ms"
+        )
     fields.setdefault("timestep_s", args.timestep_ms / 1000.0)
     fields.setdefault("iterations", args.solver_iterations[0])
     fields.setdefault("ls_iterations", args.solver_iterations[1])
@@ -277,15 +286,20 @@ def physics_from_args(args: argparse.Namespace) -> Physics:
 def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
     """Resolve the defaults (full or ``--quick``) and validate."""
     base = QUICK if args.quick else FULL
-    chosen = list(exps.EXPERIMENTS) if "all" in args.experiment else \
-        [e for e in exps.EXPERIMENTS if e in {EXPERIMENT_ARGS[a] for a in args.experiment}]
+    chosen = (
+        list(exps.EXPERIMENTS)
+        if "all" in args.experiment
+        else [e for e in exps.EXPERIMENTS if e in {EXPERIMENT_ARGS[a] for a in args.experiment}]
+    )
     exp2_objects, exp3_objects = base["exp2_objects"], base["exp3_objects"]
     if args.objects is not None:
         known = set(catalog.PRISM_OBJECTS) | set(catalog.IRREGULAR_OBJECTS)
         bad = [o for o in args.objects if o not in known]
         if bad:
-            raise ReproduceError(f"objects: {bad} not allowed; allowed: prisms {list(catalog.PRISM_OBJECTS)}, "
-                                 f"irregular objects {list(catalog.IRREGULAR_OBJECTS)}")
+            raise ReproduceError(
+                f"objects: {bad} not allowed; allowed: prisms {list(catalog.PRISM_OBJECTS)}, "
+                f"irregular objects {list(catalog.IRREGULAR_OBJECTS)}"
+            )
         exp2_objects = tuple(o for o in args.objects if o in catalog.PRISM_OBJECTS)
         exp3_objects = tuple(o for o in args.objects if o in catalog.IRREGULAR_OBJECTS)
     notes = args.notes
@@ -320,6 +334,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         notes=None if notes is None else Path(notes),
         progress=not args.no_progress,
         videos=bool(args.videos),
+        backend=args.backend,
         gains=parse_gains_args(args.gains),
         sheet=parse_sheet({"length_mm": args.sheet_length, "rise_mm": args.sheet_rise}, "sheet", ReproduceError),
     )
