@@ -8,9 +8,10 @@ tip, x "up" when the sensor is level):
    parametrised by the azimuthal-equidistant map ``(u, v) -> X(u, v)``: the
    point at arc length ``rho = |(u, v)|`` from the pole along the azimuth
    ``atan2(v, u)``. A regular ``skin_grid x skin_grid`` grid in ``(u, v)``
-   carries the skin fields; the 127 markers sit on a hexagonal lattice in the
-   same ``(u, v)`` plane (6 rings: 1 + 6 + ... + 36), its six outer corners
-   at the polar angle ``marker_max_polar_deg``.
+   carries the skin fields; the markers sit in the same ``(u, v)`` plane
+   (:mod:`~mjx_push.tactile.layout`: the 127-pin hexagonal lattice by default,
+   or concentric rings), the outermost at the polar angle
+   ``marker_max_polar_deg``.
 2. **Indentation from the geometry.** Each skin grid point is moved into the
    object frame with ``T_OS`` and a ray is cast along the skin's inward normal
    by sphere tracing ``contact.sdf`` (``trace_iters`` fixed steps of the
@@ -30,13 +31,15 @@ tip, x "up" when the sensor is level):
    surface (sensor x, y) since the contact was made. Skin that sticks to the
    object lags behind: the contact markers move by
    ``-shear_limit_mm * tanh(|s| / shear_limit_mm) * s / |s|`` (stick, then
-   slip at the limit), weighted by a smoothed contact mask.
+   slip at the limit), weighted by a smoothed contact mask; a twist about the
+   axis turns the stuck skin the other way, saturating at ``twist_limit_deg``.
+   The skin's response can be passed traced (:class:`Skin`, per image).
 5. **Camera.** A pinhole inside the sensor at ``z = -camera_offset_mm`` looks
    along +z. Image columns run along +y_S and rows along -x_S (sensor "up" is
-   image up). Each pin tip is a disc of radius ``pin_radius_mm`` facing the
+   image up), turned by ``camera_roll_deg``. Each pin tip is a disc of radius ``pin_radius_mm`` facing the
    camera along the deformed normal; its projected ellipse is splatted into a
-   ``window_px`` square around its centre (127 x window^2 evaluations, not
-   640 x 480 x 127).
+   ``window_px`` square around its centre (markers x window^2 evaluations, not
+   640 x 480 x markers).
 6. **Nuisance** (from the PRNG key): per-marker size and brightness jitter,
    a random lighting gradient and vignetting, a global gain and Gaussian
    pixel noise, then rounding to uint8, so a threshold has real work to do.
@@ -54,161 +57,31 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
 
 from mjx_push import contact, geometry
-
-
-def _static(default):
-    return struct.field(pytree_node=False, default=default)
-
-
-@struct.dataclass
-class RenderConfig:
-    """Static parameters of the simulated TacTip (lengths in mm, image sizes in pixels).
-
-    Geometry: ``tip_radius_mm`` (skin radius), ``n_rings`` (hexagonal marker
-    rings: 6 gives the TacTip's 127 markers), ``marker_max_polar_deg`` (polar
-    angle of the outer ring's corner markers), ``pin_length_mm`` and
-    ``pin_radius_mm`` (pin from skin to its white tip, and tip radius).
-
-    Skin mechanics: ``skin_grid`` points per side of the ``(u, v)`` grid that
-    spans ``+-skin_half_extent_mm`` of arc, ``trace_iters`` sphere-tracing
-    steps, ``max_indent_mm`` (clip of the ray depth), ``conform_sigma_mm``
-    (sag around the contact), ``bulge_sigma_mm`` / ``bulge_gain_mm``
-    (sideways gel push), ``shear_limit_mm`` (stick-slip saturation of the
-    tangential skin shear), ``stick_sigma_mm`` (spread of the stuck region).
-
-    Camera: ``width_px`` x ``height_px`` frame, pinhole ``camera_offset_mm``
-    behind the tip centre with focal length ``focal_px`` and principal point
-    at the frame centre; ``window_px`` is the (odd) side of the splat window.
-
-    Look and nuisance (grey levels 0..255): ``marker_level``,
-    ``background_level``, ``halo_level`` (soft glow around each pin),
-    ``edge_px`` (blur of the pin's rim), ``noise_std``, ``gradient_max``
-    (largest relative lighting slope across the frame), ``vignetting``
-    (relative darkening at the frame corners), ``gain_range`` (global
-    brightness factor range), ``size_jitter`` and ``brightness_jitter``
-    (relative per-marker spreads).
-    """
-
-    tip_radius_mm: float = _static(20.0)
-    n_rings: int = _static(6)
-    marker_max_polar_deg: float = _static(64.0)
-    pin_length_mm: float = _static(2.5)
-    pin_radius_mm: float = _static(0.75)
-    skin_grid: int = _static(41)
-    skin_half_extent_mm: float = _static(26.0)
-    trace_iters: int = _static(6)
-    max_indent_mm: float = _static(10.0)
-    conform_sigma_mm: float = _static(1.5)
-    bulge_sigma_mm: float = _static(3.0)
-    bulge_gain_mm: float = _static(2.0)
-    shear_limit_mm: float = _static(1.0)
-    stick_sigma_mm: float = _static(2.0)
-    width_px: int = _static(640)
-    height_px: int = _static(480)
-    camera_offset_mm: float = _static(15.0)
-    focal_px: float = _static(235.0)
-    window_px: int = _static(25)
-    marker_level: float = _static(235.0)
-    background_level: float = _static(30.0)
-    halo_level: float = _static(25.0)
-    edge_px: float = _static(0.8)
-    noise_std: float = _static(6.0)
-    gradient_max: float = _static(0.25)
-    vignetting: float = _static(0.35)
-    gain_range: tuple[float, float] = _static((0.8, 1.05))
-    size_jitter: float = _static(0.08)
-    brightness_jitter: float = _static(0.08)
-
-    def __post_init__(self):
-        def need(ok, field, allowed):
-            if not ok:
-                raise ValueError(f"RenderConfig.{field}={getattr(self, field)!r}: must be {allowed}")
-
-        need(self.tip_radius_mm > 0, "tip_radius_mm", "> 0")
-        need(isinstance(self.n_rings, int) and self.n_rings >= 1, "n_rings", "an int >= 1")
-        need(0 < self.marker_max_polar_deg < 90, "marker_max_polar_deg", "in (0, 90) deg")
-        need(self.pin_length_mm >= 0, "pin_length_mm", ">= 0")
-        need(self.pin_radius_mm > 0, "pin_radius_mm", "> 0")
-        need(isinstance(self.skin_grid, int) and self.skin_grid >= 8, "skin_grid", "an int >= 8")
-        need(self.skin_half_extent_mm > 0, "skin_half_extent_mm", "> 0")
-        need(isinstance(self.trace_iters, int) and self.trace_iters >= 1, "trace_iters", "an int >= 1")
-        for f in ("max_indent_mm", "conform_sigma_mm", "bulge_sigma_mm", "shear_limit_mm", "stick_sigma_mm",
-                  "camera_offset_mm", "focal_px", "edge_px"):
-            need(getattr(self, f) > 0, f, "> 0")
-        need(isinstance(self.width_px, int) and self.width_px > 0, "width_px", "an int > 0")
-        need(isinstance(self.height_px, int) and self.height_px > 0, "height_px", "an int > 0")
-        need(isinstance(self.window_px, int) and self.window_px >= 3 and self.window_px % 2 == 1,
-             "window_px", "an odd int >= 3")
-        for f in ("noise_std", "gradient_max", "vignetting", "size_jitter", "brightness_jitter", "bulge_gain_mm",
-                  "halo_level"):
-            need(getattr(self, f) >= 0, f, ">= 0")
-        need(self.vignetting < 1, "vignetting", "in [0, 1)")
-        need(len(self.gain_range) == 2 and 0 < self.gain_range[0] <= self.gain_range[1], "gain_range",
-             "(lo, hi) with 0 < lo <= hi")
-
-    @property
-    def n_markers(self) -> int:
-        """``1 + 3 n (n + 1)`` markers for ``n`` rings (127 for 6)."""
-        return 1 + 3 * self.n_rings * (self.n_rings + 1)
-
-    @property
-    def marker_pitch_mm(self) -> float:
-        """Arc distance between neighbouring markers on the skin."""
-        return self.tip_radius_mm * math.radians(self.marker_max_polar_deg) / self.n_rings
+from mjx_push.tactile import layout
+from mjx_push.tactile.render_config import RenderConfig, Skin  # noqa: F401  (RenderConfig: rnd.RenderConfig)
 
 
 # --- constant skin geometry (NumPy, evaluated once per trace) ------------------------
 
 
-def hex_lattice(n_rings: int) -> np.ndarray:
-    """Points of a unit-pitch hexagonal lattice within ``n_rings`` rings, ``(1 + 3n(n+1), 2)``.
-
-    One lattice direction is along +x (sensor "up"), ring by ring from the centre.
-    """
-    pts = []
-    for ring in range(n_rings + 1):
-        for q in range(-n_rings, n_rings + 1):
-            for r in range(-n_rings, n_rings + 1):
-                if max(abs(q), abs(r), abs(q + r)) == ring:
-                    pts.append((q + 0.5 * r, r * math.sqrt(3.0) / 2.0))
-    return np.asarray(pts, np.float64)
-
-
-def _embed(uv: np.ndarray, R: float):
-    """Skin points ``X``, unit normals and tangents ``dX/du, dX/dv`` for arc coordinates ``uv (..., 2)``."""
-    u, v = uv[..., 0], uv[..., 1]
-    rho = np.hypot(u, v)
-    th = rho / R
-    phi = np.arctan2(v, u)
-    s = np.sinc(th / np.pi)  # sin(th) / th, = R sin(th) / rho
-    X = np.stack([u * s, v * s, R * np.cos(th)], -1)
-    n = X / R
-    e_th = np.stack([np.cos(th) * np.cos(phi), np.cos(th) * np.sin(phi), -np.sin(th)], -1)
-    e_ph = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], -1)
-    c, sn = np.cos(phi)[..., None], np.sin(phi)[..., None]
-    Tu = c * e_th - sn * s[..., None] * e_ph
-    Tv = sn * e_th + c * s[..., None] * e_ph
-    return X, n, Tu, Tv
-
-
 def marker_rest_uv(cfg: RenderConfig) -> np.ndarray:
-    """Marker rest positions in skin arc coordinates ``(n_markers, 2)`` (mm)."""
-    return hex_lattice(cfg.n_rings) * cfg.marker_pitch_mm
+    """Marker rest positions in skin arc coordinates ``(n_markers, 2)`` (mm), in the config's layout."""
+    return layout.rest_uv(cfg.marker_layout, cfg.n_rings, cfg.marker_max_polar_deg, cfg.tip_radius_mm,
+                          cfg.ring_phase_deg)
 
 
 def marker_rest_positions(cfg: RenderConfig) -> np.ndarray:
     """Marker (pin-tip) rest positions in the sensor frame ``(n_markers, 3)`` (mm)."""
-    X, n, _, _ = _embed(marker_rest_uv(cfg), cfg.tip_radius_mm)
+    X, n, _, _ = layout.embed(marker_rest_uv(cfg), cfg.tip_radius_mm)
     return X - cfg.pin_length_mm * n
 
 
 def _skin_grid(cfg: RenderConfig):
     g = np.linspace(-cfg.skin_half_extent_mm, cfg.skin_half_extent_mm, cfg.skin_grid)
     uv = np.stack(np.meshgrid(g, g, indexing="ij"), -1)  # [i, j] = (u_i, v_j)
-    X, n, _, _ = _embed(uv, cfg.tip_radius_mm)
+    X, n, _, _ = layout.embed(uv, cfg.tip_radius_mm)
     on_dome = np.hypot(uv[..., 0], uv[..., 1]) <= cfg.tip_radius_mm * math.pi / 2
     return g[1] - g[0], X, n, on_dome
 
@@ -267,46 +140,82 @@ def _saturate(shear_mm, limit):
     return jnp.where(mag2 > 0, limit * jnp.tanh(mag / limit) / mag, 1.0 / limit) * s
 
 
-def marker_positions(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm):
+def _twist(twist_deg, limit_deg, X):
+    """Tangential skin motion ``(M, 3)`` of a stuck skin under a tip twist about its axis (stick, then slip)."""
+    t = jnp.asarray(twist_deg, jnp.float32)
+    th = -jnp.radians(limit_deg * jnp.tanh(t / limit_deg))
+    c, s = jnp.cos(th), jnp.sin(th)
+    x, y = X[:, 0], X[:, 1]
+    return jnp.stack([c * x - s * y - x, s * x + c * y - y, jnp.zeros_like(x)], -1)
+
+
+def _gauss_matrix_jax(n: int, h: float, sigma):
+    """:func:`_gauss_matrix` with a traced ``sigma``."""
+    x = jnp.arange(n, dtype=jnp.float32) * h
+    K = jnp.exp(-0.5 * ((x[:, None] - x[None, :]) / sigma) ** 2)
+    return K / K.sum(1, keepdims=True)
+
+
+def _kernels(cfg: RenderConfig, skin: Skin | None, h: float):
+    """The conform, bulge and stick smoothing matrices (NumPy constants for the config's own skin)."""
+    if skin is None:
+        return tuple(jnp.asarray(_gauss_matrix(cfg.skin_grid, h, s))
+                     for s in (cfg.conform_sigma_mm, cfg.bulge_sigma_mm, cfg.stick_sigma_mm))
+    return tuple(_gauss_matrix_jax(cfg.skin_grid, h, s)
+                 for s in (skin.conform_sigma_mm, skin.bulge_sigma_mm, skin.stick_sigma_mm))
+
+
+def marker_positions(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0,
+                     skin: Skin | None = None):
     """Deformed pin tips ``(M, 3)`` and deformed skin normals ``(M, 3)`` in the sensor frame (mm).
 
-    ``shear_mm (2,)``: tangential tip motion over the surface in sensor (x, y) since contact.
+    ``shear_mm (2,)``: tangential tip motion over the surface in sensor (x, y) since contact;
+    ``twist_deg``: the tip's rotation about its axis since contact (the stuck skin turns the other way);
+    ``skin``: a traced skin response in place of the config's (:class:`Skin`).
     """
+    k = cfg if skin is None else skin
     h, _, _, _ = _skin_grid(cfg)
-    G = cfg.skin_grid
     delta = skin_indentation(cfg, T_OS_mm, prisms)
-    Kc = jnp.asarray(_gauss_matrix(G, h, cfg.conform_sigma_mm))
-    Kb = jnp.asarray(_gauss_matrix(G, h, cfg.bulge_sigma_mm))
-    Ks = jnp.asarray(_gauss_matrix(G, h, cfg.stick_sigma_mm))
+    Kc, Kb, Ks = _kernels(cfg, skin, h)
     w = jnp.maximum(delta, _smooth(Kc, delta))
     phi = _smooth(Kb, delta)
-    stick = jnp.clip(_smooth(Ks, (delta > 0).astype(jnp.float32)) * 2.0, 0.0, 1.0)
+    stick = jnp.clip(_smooth(Ks, (delta > 0).astype(jnp.float32)) * k.stick_gain, 0.0, 1.0)
     gw = jnp.stack(jnp.gradient(w, h), -1)
     gphi = jnp.stack(jnp.gradient(phi, h), -1)
     fields = jnp.concatenate([w[..., None], gw, gphi, stick[..., None]], -1)  # (G, G, 6)
 
     uv = marker_rest_uv(cfg)
-    X, n, Tu, Tv = (jnp.asarray(a, jnp.float32) for a in _embed(uv, cfg.tip_radius_mm))
+    X, n, Tu, Tv = (jnp.asarray(a, jnp.float32) for a in layout.embed(uv, cfg.tip_radius_mm))
     ij = jnp.asarray((uv + cfg.skin_half_extent_mm) / h, jnp.float32)
     f = _bilinear(fields, ij)
     w_m, gw_m, gphi_m, stick_m = f[:, 0], f[:, 1:3], f[:, 3:5], f[:, 5]
 
-    lateral = -cfg.bulge_gain_mm * (Tu * gphi_m[:, :1] + Tv * gphi_m[:, 1:2])
-    s = _saturate(shear_mm, cfg.shear_limit_mm)
+    lateral = -k.bulge_gain_mm * (Tu * gphi_m[:, :1] + Tv * gphi_m[:, 1:2])
+    s = _saturate(shear_mm, k.shear_limit_mm)
     s3 = jnp.concatenate([s, jnp.zeros(1, jnp.float32)])
     s_tan = s3 - jnp.sum(s3 * n, -1, keepdims=True) * n
-    skin = (cfg.tip_radius_mm - w_m)[:, None] * n + lateral - stick_m[:, None] * s_tan
+    stuck = _twist(twist_deg, k.twist_limit_deg, X) - s_tan
+    pos = (cfg.tip_radius_mm - w_m)[:, None] * n + lateral + stick_m[:, None] * stuck
+    if skin is not None or cfg.indent_axial:  # static: the config's default (along the normal) stays to the bit
+        pos = pos + k.indent_axial * w_m[:, None] * (n - jnp.array([0.0, 0.0, 1.0]))
     n_def = n + Tu * gw_m[:, :1] + Tv * gw_m[:, 1:2]
     n_def = n_def / jnp.linalg.norm(n_def, axis=-1, keepdims=True)
-    return skin - cfg.pin_length_mm * n_def, n_def
+    return pos - k.pin_length_mm * n_def, n_def
+
+
+def _image_axes(cfg: RenderConfig) -> np.ndarray:
+    """2x2 map from the camera's (y_S, -x_S) image offsets to (col, row): the camera roll."""
+    r = math.radians(cfg.camera_roll_deg)
+    return np.array([[math.cos(r), -math.sin(r)], [math.sin(r), math.cos(r)]], np.float32)
 
 
 def project(cfg: RenderConfig, p_S):
     """Pinhole projection of sensor-frame points ``(..., 3)`` to pixels ``(..., 2)`` = (col, row)."""
     depth = p_S[..., 2] + cfg.camera_offset_mm
-    col = 0.5 * cfg.width_px + cfg.focal_px * p_S[..., 1] / depth
-    row = 0.5 * cfg.height_px - cfg.focal_px * p_S[..., 0] / depth
-    return jnp.stack([col, row], -1)
+    off = jnp.stack([cfg.focal_px * p_S[..., 1] / depth, -cfg.focal_px * p_S[..., 0] / depth], -1)
+    centre = jnp.array([0.5 * cfg.width_px + cfg.principal_offset_px[0],
+                        0.5 * cfg.height_px + cfg.principal_offset_px[1]], jnp.float32)
+    return centre + off @ jnp.asarray(_image_axes(cfg)).T
 
 
 def marker_ellipses(cfg: RenderConfig, pins, normals, radius_mm):
@@ -316,7 +225,8 @@ def marker_ellipses(cfg: RenderConfig, pins, normals, radius_mm):
     f = cfg.focal_px / depth
     zeros = jnp.zeros_like(f)
     J = jnp.stack([jnp.stack([zeros, f, -f * pins[:, 1] / depth], -1),
-                   jnp.stack([-f, zeros, f * pins[:, 0] / depth], -1)], -2)  # d(col,row)/dp
+                   jnp.stack([-f, zeros, f * pins[:, 0] / depth], -1)], -2)  # d(offset)/dp
+    J = jnp.asarray(_image_axes(cfg)) @ J  # d(col,row)/dp
     ref = jnp.where(jnp.abs(normals[:, :1]) < 0.9, jnp.array([[1.0, 0.0, 0.0]]), jnp.array([[0.0, 1.0, 0.0]]))
     e1 = ref - jnp.sum(ref * normals, -1, keepdims=True) * normals
     e1 = e1 / jnp.linalg.norm(e1, axis=-1, keepdims=True)
@@ -325,23 +235,27 @@ def marker_ellipses(cfg: RenderConfig, pins, normals, radius_mm):
     return c, A
 
 
-def render_markers(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm):
+def render_markers(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0,
+                   skin: Skin | None = None):
     """Noise-free marker image centres ``(M, 2)`` (col, row px) and pin tips ``(M, 3)`` (mm, sensor frame)."""
-    pins, _ = marker_positions(cfg, T_OS_mm, prisms, shear_mm)
+    pins, _ = marker_positions(cfg, T_OS_mm, prisms, shear_mm, twist_deg, skin)
     return project(cfg, pins), pins
 
 
-def render(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, key):
+def render(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, key, twist_deg=0.0,
+           skin: Skin | None = None):
     """Simulated TacTip frame: **uint8 grayscale (height_px, width_px)**, white pins on a dark skin.
 
     ``T_OS_mm (4, 4)``: sensor pose in the object frame (mm); ``prisms``: the
     object; ``shear_mm (2,)``: tangential tip motion over the surface in
     sensor (x, y) since the contact was made; ``key``: PRNG key of the
-    nuisance (noise, lighting, marker jitter). Deterministic for a fixed key.
+    nuisance (noise, lighting, marker jitter); ``twist_deg``: the tip's turn
+    about its axis since contact; ``skin``: a traced skin response in place of
+    the config's (:class:`Skin`). Deterministic for a fixed key.
     """
     M, W, H, Wd = cfg.n_markers, cfg.window_px, cfg.height_px, cfg.width_px
     k_size, k_bright, k_gain, k_grad, k_vig, k_noise = jax.random.split(key, 6)
-    pins, normals = marker_positions(cfg, T_OS_mm, prisms, shear_mm)
+    pins, normals = marker_positions(cfg, T_OS_mm, prisms, shear_mm, twist_deg, skin)
     radius = cfg.pin_radius_mm * (1.0 + cfg.size_jitter * jax.random.normal(k_size, (M,)))
     radius = jnp.maximum(radius, 0.3 * cfg.pin_radius_mm)
     peak = cfg.marker_level * (1.0 + cfg.brightness_jitter * jax.random.normal(k_bright, (M,)))
@@ -381,8 +295,21 @@ def render(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, key):
     y = (jnp.arange(H, dtype=jnp.float32) + 0.5 - 0.5 * H) / (0.5 * Wd)
     r2 = x[None, :] ** 2 + y[:, None] ** 2
     light = gain * (1.0 + slope * (jnp.cos(ang) * x[None, :] + jnp.sin(ang) * y[:, None])) * (1.0 - vig * r2 / 1.5625)
-    frame = light * (cfg.background_level + img) + cfg.noise_std * jax.random.normal(k_noise, (H, Wd))
+    frame = light * (_background(cfg) + img) + cfg.noise_std * jax.random.normal(k_noise, (H, Wd))
     return jnp.clip(jnp.round(frame), 0, 255).astype(jnp.uint8)
+
+
+def _background(cfg: RenderConfig):
+    """The skin's grey level: uniform, or ``(H, W)`` darkening beyond ``background_radius_px``."""
+    if not cfg.background_radius_px:
+        return cfg.background_level
+    cx = 0.5 * cfg.width_px + cfg.principal_offset_px[0]
+    cy = 0.5 * cfg.height_px + cfg.principal_offset_px[1]
+    x = np.arange(cfg.width_px) + 0.5 - cx
+    y = np.arange(cfg.height_px) + 0.5 - cy
+    r = np.hypot(x[None, :], y[:, None])
+    fall = 1.0 / (1.0 + np.exp((r - cfg.background_radius_px) / cfg.background_edge_px))
+    return jnp.asarray(cfg.background_level * fall, jnp.float32)
 
 
 def flops_estimate(cfg: RenderConfig, n_prisms: int, n_verts: int) -> dict:
