@@ -37,6 +37,7 @@ PASSTHROUGH = {
     "reproduce": ("mjx_push.reproduce", "reproduce the paper's Experiments 1-3 and write a report with figures"),
     "tune": ("mjx_push.tuning.cli", "tune the controller gains by gradient on randomised scenarios"),
     "train-tactile": ("mjx_push.tactile.train", "render the flat-surface data sets and train the pose CNN"),
+    "eval-tactile": ("mjx_push.tactile.evaluate", "score a pose CNN checkpoint on real TacTip images (shear data)"),
     "deploy": ("mjx_push.hardware.deploy", "run the controller on a robot (a UR5 at an IP address, or sim)"),
     "replay": ("mjx_push.hardware.replay", "re-run a deploy run log through perception and controller offline"),
     "collect-tactile": ("mjx_push.hardware.collect", "collect a tactile data set on the robot for train-tactile"),
