@@ -35,6 +35,10 @@ def observe(render_cfg: rnd.RenderConfig, pre_params: pre.PreprocessParams, T_OS
 
 def configs_from_meta(meta: dict) -> tuple[rnd.RenderConfig, pre.PreprocessParams]:
     """The render config and preprocessing a checkpoint was trained with (from its ``config.json``)."""
+    if meta["preprocess"].get("kind") == "adaptive":
+        raise ValueError(f"checkpoint of sensor profile {meta.get('profile')!r}: its images are adaptive-thresholded "
+                         "and its labels the data set's; render with mjx_push.tactile.profiles, or replay real "
+                         "images (mjx_push.tactile.real.replay_factory)")
     r = {k: (tuple(v) if isinstance(v, list) else v) for k, v in meta["render"].items()}
     return rnd.RenderConfig(**r), pre.PreprocessParams.from_dict(meta["preprocess"])
 

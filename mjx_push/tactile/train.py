@@ -68,7 +68,8 @@ def regularization(model: cnn_mod.PoseCNN):
 
 
 def make_steps(graphdef, cfg: cnn_mod.CNNConfig, optimizer):
-    """Jitted ``train_epoch`` (a scan over shuffled batches) and ``eval_batch`` for one graph."""
+    """``train_epoch`` (shuffled batches: one jitted scan, or on a CPU a loop of jitted steps) and the jitted
+    ``eval_batch`` for one graph."""
 
     def scale(model):  # per-output factor of the loss: 1 (standardised) or the label std (mm, deg)
         return model.label_std[...] if cfg.loss_units == "physical" else jnp.ones(3, jnp.float32)
@@ -87,17 +88,33 @@ def make_steps(graphdef, cfg: cnn_mod.CNNConfig, optimizer):
         params = optax.apply_updates(params, updates)
         return (params, opt_state, rest), (loss, mse)
 
-    @jax.jit
-    def train_epoch(params, opt_state, rest, images_u8, labels_std, key):
-        n = images_u8.shape[0]
+    def batches(key, n):
         nb = n // cfg.batch_size
         k_perm, k_drop = jax.random.split(key)
         idx = jax.random.permutation(k_perm, n)[: nb * cfg.batch_size].reshape(nb, cfg.batch_size)
+        return idx, jax.random.split(k_drop, nb)
+
+    @jax.jit
+    def scan_epoch(params, opt_state, rest, images_u8, labels_std, key):
+        idx, keys = batches(key, images_u8.shape[0])
         x = images_u8[idx].astype(jnp.float32) / 255.0
-        y = labels_std[idx]
-        keys = jax.random.split(k_drop, nb)
-        (params, opt_state, rest), (loss, mse) = jax.lax.scan(step, (params, opt_state, rest), (x, y, keys))
+        (params, opt_state, rest), (loss, mse) = jax.lax.scan(step, (params, opt_state, rest),
+                                                              (x, labels_std[idx], keys))
         return params, opt_state, jnp.mean(loss), jnp.mean(mse)
+
+    one_step = jax.jit(lambda carry, x_u8, y, key: step(carry, (x_u8.astype(jnp.float32) / 255.0, y, key)))
+
+    def loop_epoch(params, opt_state, rest, images_u8, labels_std, key):
+        # XLA's CPU backend runs convolutions inside a scan several times slower than as their own programs.
+        idx, keys = batches(key, images_u8.shape[0])
+        carry, losses = (params, opt_state, rest), []
+        for b in range(idx.shape[0]):
+            carry, lm = one_step(carry, images_u8[idx[b]], labels_std[idx[b]], keys[b])
+            losses.append(lm)
+        loss, mse = jnp.mean(jnp.asarray(losses), 0)
+        return carry[0], carry[1], loss, mse
+
+    train_epoch = loop_epoch if jax.default_backend() == "cpu" else scan_epoch
 
     @jax.jit
     def eval_batch(params, rest, images_u8, labels_std, mask):
@@ -127,8 +144,9 @@ def _batched_eval(eval_batch, params, rest, images_u8, labels_std):
 
 
 def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patience: int = 10, seed: int = 0,
-        time_limit_s: float | None = None, progress: bool = True, log=print, monitor: str = "val_loss"):
-    """Train from a random initialisation; returns ``(graphdef, best_state, history)``.
+        time_limit_s: float | None = None, progress: bool = True, log=print, monitor: str = "val_loss", init=None):
+    """Train from a random initialisation (or from ``init = (graphdef, state)``, keeping its label
+    normalisation: fine-tuning); returns ``(graphdef, best_state, history)``.
 
     ``train`` / ``val``: dicts with ``images`` uint8 ``(N, S, S)`` and ``labels``
     ``(N, 3)``. The label mean/std of the training set go into the model.
@@ -146,10 +164,15 @@ def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patie
         raise ValueError(f"images are {S} x {S}, but CNNConfig.input_size={cfg.input_size}")
     if len(train["images"]) < cfg.batch_size:
         raise ValueError(f"{len(train['images'])} training images: fewer than CNNConfig.batch_size={cfg.batch_size}")
-    mean = np.asarray(train["labels"], np.float64).mean(0)
-    std = np.asarray(train["labels"], np.float64).std(0)
-    std = np.where(std > 0, std, 1.0)
-    model = cnn_mod.create(cfg, seed, label_mean=mean, label_std=std)
+    if init is None:
+        mean = np.asarray(train["labels"], np.float64).mean(0)
+        std = np.asarray(train["labels"], np.float64).std(0)
+        std = np.where(std > 0, std, 1.0)
+        model = cnn_mod.create(cfg, seed, label_mean=mean, label_std=std)
+    else:
+        model = nnx.merge(*init)
+        model.cfg = cfg  # the fine-tuning's hyperparameters (the architecture must match)
+        mean, std = np.asarray(model.label_mean[...]), np.asarray(model.label_std[...])
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
     optimizer = make_optimizer(cfg)
     opt_state = optimizer.init(params)
