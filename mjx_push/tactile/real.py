@@ -10,7 +10,8 @@ A split folder (``dexterousrobot/tactile_data_shear``'s ``data/<sensor>/surface_
 
 :func:`read_split` reads one into a :class:`RealSplit` (images area-resized to the network's input,
 stored as ``round(255 * x)`` uint8 as the rendered sets are), failing with the file and row at the
-first bad entry. :func:`in_range` counts labels outside a network's training range.
+first bad entry; :func:`read_labels` reads the labels alone. :func:`in_range` counts labels outside a
+network's training range.
 :func:`replay_factory` is a perception factory for the push trial that feeds the real image whose
 label is nearest the simulated contact's to a CNN, in place of a rendered frame.
 """
@@ -135,8 +136,9 @@ def load_image(folder: str, name: str, row: int, shape: tuple[int, int]) -> np.n
     if img is None:
         raise RealDataError(f"{where}: missing or not an image")
     if img.ndim != 2 or img.shape != tuple(shape):
-        raise RealDataError(f"{where}: {'x'.join(map(str, img.shape))}, expected {shape[0]}x{shape[1]} "
-                            "(the bbox of the params JSON)")
+        raise RealDataError(
+            f"{where}: {'x'.join(map(str, img.shape))}, expected {shape[0]}x{shape[1]} (the bbox of the params JSON)"
+        )
     if img.dtype != np.uint8 or not np.isin(img, (0, 255)).all():
         raise RealDataError(f"{where}: not a binary image (uint8 0/255), as processed_images holds")
     return img
@@ -165,6 +167,13 @@ def read_split(path: str, split: str | None = None, size: int = 128, cache_dir: 
             np.savez(cache + ".tmp.npz", images=images)
             os.replace(cache + ".tmp.npz", cache)
     return RealSplit(folder, names, labels, shear, images, params)
+
+
+def read_labels(path: str, split: str | None = None) -> RealSplit:
+    """A split's labels and params without its images (``images`` empty; load them with :func:`load_image`)."""
+    folder = split_folder(path, split)
+    names, labels, shear = read_targets(folder)
+    return RealSplit(folder, names, labels, shear, np.zeros((0,), np.uint8), read_params(folder))
 
 
 def _cache_path(cache_dir: str, folder: str, size: int) -> str:
