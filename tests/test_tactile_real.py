@@ -12,8 +12,21 @@ from mjx_push.tactile import cnn, evaluate, real, train
 
 H, W = 32, 48  # the synthetic images (bbox 48 x 32 px)
 SIZE = 16  # network input: W / 3 x H / 2 is not square, so the resize is INTER_AREA's fractional case
-COLUMNS = ["sensor_image", "pose_x", "pose_y", "pose_z", "pose_Rx", "pose_Ry", "pose_Rz", "shear_x", "shear_y",
-           "shear_z", "shear_Rx", "shear_Ry", "shear_Rz"]
+COLUMNS = [
+    "sensor_image",
+    "pose_x",
+    "pose_y",
+    "pose_z",
+    "pose_Rx",
+    "pose_Ry",
+    "pose_Rz",
+    "shear_x",
+    "shear_y",
+    "shear_z",
+    "shear_Rx",
+    "shear_Ry",
+    "shear_Rz",
+]
 
 
 def _write_folder(path, n=4, seed=0, shape=(H, W), params_name="processed_image_params.json"):
@@ -33,8 +46,13 @@ def _write_folder(path, n=4, seed=0, shape=(H, W), params_name="processed_image_
         sx, sy, rz = shear[i]
         rows.append(f"image_{i + 1}.png,0,0,{z},{rx},{ry},0,{sx},{sy},0,0,0,{rz}")
     (path / "targets.csv").write_text("\n".join(rows) + "\n")
-    params = {"type": "standard", "gray": True, "thresh": [61, 5], "circle_mask_radius": 20,
-              "bbox": [10, 5, 10 + W, 5 + H]}
+    params = {
+        "type": "standard",
+        "gray": True,
+        "thresh": [61, 5],
+        "circle_mask_radius": 20,
+        "bbox": [10, 5, 10 + W, 5 + H],
+    }
     (path / params_name).write_text(json.dumps(params))
     return np.stack(images), labels, shear
 
@@ -42,8 +60,9 @@ def _write_folder(path, n=4, seed=0, shape=(H, W), params_name="processed_image_
 def test_reader_matches_opencv_area_resize_and_the_csv(tmp_path):
     images, labels, shear = _write_folder(tmp_path / "train")
     split = real.read_split(str(tmp_path), "train", size=SIZE)
-    expect = np.stack([cv2.resize(im.astype(np.float32) / 255.0, (SIZE, SIZE), interpolation=cv2.INTER_AREA)
-                       for im in images])
+    expect = np.stack(
+        [cv2.resize(im.astype(np.float32) / 255.0, (SIZE, SIZE), interpolation=cv2.INTER_AREA) for im in images]
+    )
     np.testing.assert_array_equal(split.images, np.round(expect * 255).astype(np.uint8))
     np.testing.assert_allclose(split.labels, labels, rtol=1e-12)
     np.testing.assert_allclose(split.shear, shear, rtol=1e-12)
@@ -126,8 +145,21 @@ def test_eval_tactile_scores_only_in_range_labels(tmp_path, capsys):
     rng["z_mm"] = [float(np.sort(labels[:, 0])[1]), 6.0]  # the shallowest image is outside
     train.save_checkpoint(str(tmp_path / "ckpt"), state, {"cnn_config": cfg.to_dict(), "label_range": rng}, orbax=False)
     png = tmp_path / "scatter.png"
-    assert evaluate.main(["--checkpoint", str(tmp_path / "ckpt"), "--real-data", str(tmp_path), "--split", "test",
-                          "--plot", str(png)]) == 0
+    assert (
+        evaluate.main(
+            [
+                "--checkpoint",
+                str(tmp_path / "ckpt"),
+                "--real-data",
+                str(tmp_path),
+                "--split",
+                "test",
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     lines = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
     assert [d["output"] for d in lines] == list(cnn.OUTPUT_NAMES)
     split = real.read_split(str(tmp_path), "test", size=SIZE)
@@ -137,6 +169,6 @@ def test_eval_tactile_scores_only_in_range_labels(tmp_path, capsys):
         err = pred[keep, j] - labels[keep, j]
         assert d["count"] == 5 and d["total"] == 6
         assert d["mae"] == pytest.approx(np.abs(err).mean(), rel=1e-5)
-        assert d["rmse"] == pytest.approx(np.sqrt((err ** 2).mean()), rel=1e-5)
+        assert d["rmse"] == pytest.approx(np.sqrt((err**2).mean()), rel=1e-5)
     assert lines[0]["outside"] == 1 and png.exists() and png.stat().st_size > 10_000
     assert evaluate.main(["--checkpoint", str(tmp_path / "ckpt"), "--real-data", str(tmp_path / "nowhere")]) == 2

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from mjx_push.tactile import cnn as cnn_mod
-from mjx_push.tactile import real
+from mjx_push.tactile import real, train
 
 UNITS = {"z_mm": "mm", "alpha_deg": "deg", "beta_deg": "deg"}
 #: Data set column names beside the network's outputs, for the plot.
@@ -52,8 +52,6 @@ def scores(pred: np.ndarray, labels: np.ndarray, inside: np.ndarray) -> dict:
 
 def evaluate(graphdef, state, meta: dict, split: real.RealSplit) -> dict:
     """Predictions, the in-range mask, out-of-range counts and the scores of a checkpoint on a split."""
-    from mjx_push.tactile import train
-
     pred = train.evaluate(graphdef, state, split.as_training_set())["pred"]
     inside, outside = real.in_range(split.labels, label_range(meta))
     return {"pred": pred, "inside": inside, "outside": outside, "scores": scores(pred, split.labels, inside)}
@@ -61,13 +59,13 @@ def evaluate(graphdef, state, meta: dict, split: real.RealSplit) -> dict:
 
 def plot(path: str, labels: np.ndarray, pred: np.ndarray, inside: np.ndarray, title: str) -> None:
     """Predicted against true, one panel per output; out-of-range images grey."""
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 - matplotlib loads only for the plot
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 - after choosing the Agg backend
 
     fig, axs = plt.subplots(1, 3, figsize=(12, 4.2))
-    for j, (ax, name) in enumerate(zip(axs, cnn_mod.OUTPUT_NAMES)):
+    for j, (ax, name) in enumerate(zip(axs, cnn_mod.OUTPUT_NAMES, strict=True)):
         t, p = labels[:, j], pred[:, j]
         ax.scatter(t[~inside], p[~inside], s=3, c="0.7", label="outside training range")
         ax.scatter(t[inside], p[inside], s=3, c="C0", alpha=0.6, label="scored")
@@ -89,8 +87,12 @@ def _parser():
     p = argparse.ArgumentParser(prog="mjx-push eval-tactile", description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", required=True, help="checkpoint folder (config.json + state/ or weights.npz)")
     p.add_argument("--real-data", required=True, help="sensor folder with split folders, or one split folder")
-    p.add_argument("--split", default="test", choices=[*real.SPLIT_DIRS, "none"],
-                   help="split folder under --real-data (none: --real-data is the split folder)")
+    p.add_argument(
+        "--split",
+        default="test",
+        choices=[*real.SPLIT_DIRS, "none"],
+        help="split folder under --real-data (none: --real-data is the split folder)",
+    )
     p.add_argument("--plot", default=None, help="scatter plot PNG (default: eval_<sensor>_<split>.png here)")
     p.add_argument("--cache-dir", default=None, help="keep the resized images here as .npz for the next call")
     return p
@@ -98,8 +100,6 @@ def _parser():
 
 def main(argv=None) -> int:
     """The ``mjx-push eval-tactile`` command; returns the exit status."""
-    from mjx_push.tactile import train
-
     args = _parser().parse_args(argv)
     try:
         graphdef, state, meta = train.load_checkpoint(args.checkpoint)
@@ -110,15 +110,32 @@ def main(argv=None) -> int:
         print(f"mjx-push eval-tactile: error: {e}", file=sys.stderr)
         return 2
     for name, s in res["scores"].items():
-        print(json.dumps({"output": name, "column": COLUMN[name], "unit": UNITS[name], **s,
-                          "outside": res["outside"][name], "total": len(split.labels), "data": split.folder,
-                          "checkpoint": os.path.abspath(args.checkpoint)}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "output": name,
+                    "column": COLUMN[name],
+                    "unit": UNITS[name],
+                    **s,
+                    "outside": res["outside"][name],
+                    "total": len(split.labels),
+                    "data": split.folder,
+                    "checkpoint": os.path.abspath(args.checkpoint),
+                }
+            ),
+            flush=True,
+        )
     if "tilt_deg" in res["outside"]:
         print(json.dumps({"outside_tilt": res["outside"]["tilt_deg"], "total": len(split.labels)}), flush=True)
     parts = split.folder.rstrip(os.sep).split(os.sep)
     path = args.plot or f"eval_{parts[-3] if len(parts) >= 3 else 'data'}_{parts[-1]}.png"
-    plot(path, split.labels, res["pred"], res["inside"],
-         f"{os.path.basename(os.path.abspath(args.checkpoint))} on {os.sep.join(parts[-3:])}")
+    plot(
+        path,
+        split.labels,
+        res["pred"],
+        res["inside"],
+        f"{os.path.basename(os.path.abspath(args.checkpoint))} on {os.sep.join(parts[-3:])}",
+    )
     print(f"wrote {path}", file=sys.stderr)
     return 0
 
