@@ -10,13 +10,18 @@ camera would deliver from the twin's actual contact geometry.
 from __future__ import annotations
 
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_push import geometry, twin
+from mjx_push import contact, engine, frames, geometry, trial, twin
+from mjx_push import placement as placement_mod
 from mjx_push.hardware.robot import Robot, RobotDisconnected
+from mjx_push.scenes import object_files
+from mjx_push.scenes import objects as scene_objects
+from mjx_push.tactile import render
 
 
 class SimRobot(Robot):
@@ -60,15 +65,11 @@ class SimRobot(Robot):
 @functools.lru_cache(maxsize=8)
 def _render_fn(cfg):
     """Jitted ``render(cfg, T_OS, prisms, 0 shear, key)``, one per render config (prisms are an argument)."""
-    from mjx_push.tactile import render
-
     return jax.jit(lambda T_OS, prisms, key: render.render(cfg, T_OS, prisms, jnp.zeros(2, jnp.float32), key))
 
 
 @functools.lru_cache(maxsize=1)
 def _contact_fn():
-    from mjx_push import contact
-
     return jax.jit(lambda T_BS, T_BO, prisms: contact.contact_pose(T_BS, T_BO, prisms)[0])
 
 
@@ -84,8 +85,6 @@ class TacTipRenderer:
     """
 
     def __init__(self, prisms, render_cfg=None, seed: int = 0):
-        from mjx_push.tactile import render
-
         self.prisms = prisms
         self.cfg = render_cfg or render.RenderConfig()
         self._render = _render_fn(self.cfg)
@@ -133,8 +132,6 @@ class SimTacTip:
         The simulated rig stands still while it renders, so the frame shows the world as it is at the stamp;
         the render's own time (over 0.5 s on a loaded 2-core CPU) is simulation overhead, not frame age.
         """
-        import time
-
         T_BS, T_BO = self.tw.T.copy(), self.tw.object_matrix()
         img = self.frame()
         self.last_info = {"T_base_sensor": T_BS.tolist(), "T_base_object": T_BO.tolist(),
@@ -153,35 +150,38 @@ class SimTacTip:
 
 def lifted(T_base_sensor, lift_mm: float, work_frame=None) -> np.ndarray:
     """``T_base_sensor`` moved ``lift_mm`` up the work frame's x axis (the surface normal), orientation kept."""
-    from mjx_push import frames
-
     W = np.asarray(frames.work_frame_matrix() if work_frame is None else work_frame, np.float64)
     T = np.asarray(T_base_sensor, np.float64).copy()
     T[:3, 3] += float(lift_mm) * W[:3, 0]
     return T
 
 
-def build_push_twin(object_name: str = "blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
+def push_object(obj) -> scene_objects.ObjectSpec:
+    """The object a sim robot pushes: an ``ObjectSpec``, a built-in name or an object file (``.yaml``, relative
+    to the working folder; ``scenes/examples/objects/t_block.yaml``), as a scenario's ``object:`` names it."""
+    if isinstance(obj, scene_objects.ObjectSpec):
+        return obj
+    return object_files.object_from_mapping(obj)
+
+
+def build_push_twin(object_name="blue_square", start_w=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), placement=None,
                     home_lift_mm: float = 40.0, trial_cfg=None, scene=None):
-    """The planar push scene in C MuJoCo with ``object_name`` placed in front of the tip at ``start_w``.
+    """The planar push scene in C MuJoCo with ``object_name`` (:func:`push_object`: a built-in name, an object
+    file or an ``ObjectSpec``) placed in front of the tip at ``start_w``.
 
     ``start_w``: the sensor's start pose in the paper's work frame (mm, deg);
     ``placement``: a :class:`mjx_push.placement.Placement` (default: a face
     centred on the tip). The tip itself is left ``home_lift_mm`` above the
     start pose (a "home" from which the deploy loop approaches, as on the
-    robot). ``scene``: a ``runner.build_scene`` result of that object to reuse
+    robot). ``scene``: a ``engine.build_scene`` result of that object to reuse
     (default: built here). Returns ``(tw, scene, T_start, T_home)`` (4x4, mm,
     base frame).
     """
-    from mjx_push import frames, runner, trial
-    from mjx_push import placement as placement_mod
-    from mjx_push.scenes import objects
-
-    spec = objects.get_object(object_name)
+    spec = push_object(object_name)
     if scene is None:
-        scene = runner.build_scene(spec)
+        scene = engine.build_scene(spec)
     elif scene.object.name != spec.name:
-        raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {object_name!r}")
+        raise ValueError(f"build_push_twin: scene is for {scene.object.name!r}, not {spec.name!r}")
     T_start = np.asarray(frames.work_pose_to_base_matrix(jnp.asarray(start_w, jnp.float32)), np.float64)
     qpos, _ = placement_mod.place_object(T_start, spec, "planar", placement or placement_mod.Placement("face"),
                                          scene.prisms)

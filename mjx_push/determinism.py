@@ -3,10 +3,8 @@
 On the CPU a seed gives the same trials bit for bit. On a GPU, XLA's
 scatter-adds and reductions sum in no fixed order, and a contact-rich push
 amplifies the last-bit differences: two runs of one command part by
-millimetres trial by trial (256 trials on an H100 moved their final object
-poses by 1.7 mm on average, ``benchmarks/RESULTS.md``). XLA's
-``--xla_gpu_deterministic_ops=true`` fixes the order; on that H100 it made
-the repeat bit for bit and the batch 1.8x slower.
+millimetres trial by trial. XLA's ``--xla_gpu_deterministic_ops=true`` fixes
+the order, at a price in speed (``benchmarks/RESULTS.md`` has both figures).
 
 Turn it on with ``mjx-push --deterministic COMMAND ...`` or
 ``MJX_PUSH_DETERMINISTIC=1``; call :func:`enable` before jax creates its
@@ -19,10 +17,16 @@ from __future__ import annotations
 import os
 import sys
 
+from mjx_push import validation
+
 ENV = "MJX_PUSH_DETERMINISTIC"
 FLAG = "--xla_gpu_deterministic_ops=true"
 _ON = {"1", "true", "yes", "on"}
 _OFF = {"0", "false", "no", "off", ""}
+
+
+class DeterminismError(RuntimeError):
+    """The deterministic mode was asked for after JAX created its backend."""
 
 
 def requested() -> bool:
@@ -33,7 +37,7 @@ def requested() -> bool:
         return True
     if v in _OFF:
         return False
-    raise ValueError(f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)")
+    raise validation.InputError(f"{ENV}={os.environ[ENV]!r}: allowed values are {sorted(_ON)} (on) or {sorted(_OFF - {''})} (off)")
 
 
 def active() -> bool:
@@ -47,11 +51,14 @@ def enable() -> None:
     if active():
         return
     if _backend_started():
-        raise RuntimeError("mjx_push.determinism.enable() must run before jax creates its backend "
+        raise DeterminismError("mjx_push.determinism.enable() must run before jax creates its backend "
                            "(set MJX_PUSH_DETERMINISTIC=1 or XLA_FLAGS=--xla_gpu_deterministic_ops=true instead)")
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + FLAG).strip()
 
 
 def _backend_started() -> bool:
-    xb = sys.modules.get("jax._src.xla_bridge")
-    return bool(xb is not None and xb.backends_are_initialized())
+    if "jax" not in sys.modules:  # no backend without jax, and nothing here imports it
+        return False
+    from mjx_push import mjx_adapter  # noqa: PLC0415 - only where jax is imported already
+
+    return mjx_adapter.backends_started()

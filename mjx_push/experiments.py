@@ -15,30 +15,17 @@ import dataclasses
 
 import numpy as np
 
-from mjx_push import control, runner, schedule
+from mjx_push import control, paper, randomize, schedule
 from mjx_push.placement import Placement
 from mjx_push.scenario import Randomization
-from mjx_push.scenes import objects as scene_objects
+from mjx_push.scenes import catalog
 from mjx_push.scenes import surfaces as scene_surfaces
 
-TARGET_W = (0.0, 200.0, 400.0, 0.0, 0.0, 0.0)
-STARTS_W = {
-    "start1": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    "start2": (0.0, 0.0, 200.0, -150.0, 0.0, 0.0),
-    "start3": (0.0, 200.0, 150.0, 45.0, 0.0, 0.0),
-}
-EXP1_OFFSETS_MM = (-30.0, -20.0, -10.0, 0.0, 10.0, 20.0, 30.0)
-EXP1_ANGLES_DEG = (-20.0, 0.0, 20.0)
+TARGET_W = paper.TARGET_W
+STARTS_W = paper.STARTS_W
+EXP1_OFFSETS_MM = paper.EXP1_OFFSETS_MM
+EXP1_ANGLES_DEG = paper.EXP1_ANGLES_DEG
 SURFACES = ("planar", "convex", "concave")
-
-#: The paper's own figures: mean +- sd of y_targ (mm).
-PAPER = {
-    "exp1": (1.27, 0.51),
-    "exp2_planar": (1.18, 1.10),
-    "exp2_convex": (5.54, 4.17),
-    "exp2_concave": (4.78, 3.35),
-    "exp3": (3.05, 3.36),
-}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,10 +34,17 @@ class Batch:
 
     experiment: str
     object: str
-    specs: tuple[runner.TrialSpec, ...]
+    specs: tuple[randomize.TrialSpec, ...]
     cells: tuple[dict, ...]
 
 
+#: Each experiment's title in reports.
+TITLES = {
+    "exp1": "Experiment 1: contact offset and angle, blue square, planar",
+    "exp2": "Experiment 2: five prisms x three starts x three surfaces",
+    "exp3": "Experiment 3: irregular everyday objects, start 2, planar",
+    "map": "Robustness map: y_targ over contact offset x angle",
+}
 #: The robustness map's grid spans Experiment 1's offsets and angles.
 MAP_OFFSET_RANGE_MM = (EXP1_OFFSETS_MM[0], EXP1_OFFSETS_MM[-1])
 MAP_ANGLE_RANGE_DEG = (EXP1_ANGLES_DEG[0], EXP1_ANGLES_DEG[-1])
@@ -68,12 +62,12 @@ def exp1(trials: int = 10, offsets=EXP1_OFFSETS_MM, angles=EXP1_ANGLES_DEG) -> l
     for off in offsets:
         for ang in angles:
             for _ in range(trials):
-                specs.append(runner.TrialSpec("planar", STARTS_W["start1"], TARGET_W, Placement("face", off, ang)))
+                specs.append(randomize.TrialSpec("planar", STARTS_W["start1"], TARGET_W, Placement("face", off, ang)))
                 cells.append({"offset_mm": off, "angle_deg": ang})
     return [Batch("exp1", "blue_square", tuple(specs), tuple(cells))]
 
 
-def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACES,
+def exp2(trials: int = 10, objects=catalog.PRISM_OBJECTS, surfaces=SURFACES,
          starts=tuple(STARTS_W)) -> list[Batch]:
     out = []
     for name in objects:
@@ -82,22 +76,22 @@ def exp2(trials: int = 10, objects=scene_objects.PRISM_OBJECTS, surfaces=SURFACE
             for start in starts:
                 pose = STARTS_W[start]
                 for _ in range(trials):
-                    specs.append(runner.TrialSpec(surface, pose, TARGET_W, Placement("corner")))
+                    specs.append(randomize.TrialSpec(surface, pose, TARGET_W, Placement("corner")))
                     cells.append({"surface": surface, "start": start})
         out.append(Batch("exp2", name, tuple(specs), tuple(cells)))
     return out
 
 
-def exp3(trials: int = 10, seed: int = 3, objects=scene_objects.IRREGULAR_OBJECTS) -> list[Batch]:
+def exp3(trials: int = 10, seed: int = 3, objects=catalog.IRREGULAR_OBJECTS) -> list[Batch]:
     # Orientations are drawn for the built-in objects in their fixed order (then any others), so a run of a
     # subset (e.g. one process per object) gets the same orientations for each object as the full run.
     rng = np.random.default_rng(seed)
-    order = list(scene_objects.IRREGULAR_OBJECTS) + [n for n in objects if n not in scene_objects.IRREGULAR_OBJECTS]
+    order = list(catalog.IRREGULAR_OBJECTS) + [n for n in objects if n not in catalog.IRREGULAR_OBJECTS]
     yaws_of = {name: rng.uniform(-180.0, 180.0, trials) for name in order}
     out = []
     for name in objects:
         yaws = yaws_of[name]
-        specs = tuple(runner.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
+        specs = tuple(randomize.TrialSpec("planar", STARTS_W["start2"], TARGET_W, Placement("yaw", 0.0, float(y)))
                       for y in yaws)
         out.append(Batch("exp3", name, specs, tuple({"yaw_deg": float(y)} for y in yaws)))
     return out
@@ -112,7 +106,7 @@ def robustness_map(n_offsets: int = 41, n_angles: int = 41, object: str = "blue_
     for off in offsets:
         for ang in angles:
             place = Placement("face", float(off), float(ang))
-            specs.append(runner.TrialSpec(surface, STARTS_W[start], TARGET_W, place))
+            specs.append(randomize.TrialSpec(surface, STARTS_W[start], TARGET_W, place))
             cells.append({"offset_mm": float(off), "angle_deg": float(ang)})
     return [Batch("map", object, tuple(specs), tuple(cells))]
 
@@ -135,5 +129,5 @@ def gains_for(experiment: str, base: control.Gains | schedule.ScheduledGains | N
 def randomization_for(experiment: str) -> Randomization:
     """Default domain randomisation; the robustness map drops the offset/angle jitter (the grid is the variable)."""
     if experiment == "map":
-        return dataclasses.replace(Randomization(), offset_jitter_mm=0.0, angle_jitter_deg=0.0)
+        return Randomization().replace(offset_jitter_mm=0.0, angle_jitter_deg=0.0)
     return Randomization()

@@ -34,7 +34,9 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from mjx_push.scenes import builder
+from mjx_push import mjx_adapter
+from mjx_push.physics import Physics
+from mjx_push.scenes import builder, catalog
 from mjx_push.scenes import objects as objects_mod
 from mjx_push.trial import OBJECT_BODY_FIELDS
 
@@ -60,7 +62,7 @@ class UnionModel:
     max_parts: int
     mesh_slots: int  # prisms of the object with the most; mesh ``k`` of the model is mesh slot ``k``
     cylinder_slots: int
-    options: builder.SceneOptions = builder.SceneOptions()
+    physics: Physics = Physics()
 
 
 def _geom_id(model, name: str) -> int:
@@ -114,12 +116,10 @@ def _compute_every_frame(model: mujoco.MjModel, b: int) -> None:
 
 def _hulls(own: mujoco.MjModel, geoms: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
     """``(faces, face normals)`` of the convex hull MJX builds for each mesh geom (``mjx.put_model``'s)."""
-    from mujoco.mjx._src import mesh as mjx_mesh
-
     out = []
     for g in geoms:
-        c = mjx_mesh.convex(own, int(own.geom_dataid[g]))
-        out.append((np.asarray(c.face, np.float64), np.asarray(c.face_normal, np.float64)))
+        face, normal = mjx_adapter.mesh_hull(own, int(own.geom_dataid[g]))
+        out.append((np.asarray(face, np.float64), np.asarray(normal, np.float64)))
     return out
 
 
@@ -135,20 +135,19 @@ def pad_hull(face: np.ndarray, normal: np.ndarray, n_faces: int, n_points: int) 
     return face, normal
 
 
-def build_union(objects: Sequence, options: builder.SceneOptions = builder.SceneOptions()) -> UnionModel:
+def build_union(objects: Sequence, physics: Physics = Physics()) -> UnionModel:
     """The union scene of ``objects`` (names or ``ObjectSpec``s, at least one, no repeats), planar surface."""
-    specs = [builder._object(o) for o in objects]
+    specs = [builder.resolve_object(o) for o in objects]
     names = [s.name for s in specs]
     if not specs:
         raise ValueError("objects: need at least one object for a union scene")
     if len(set(names)) != len(names):
         raise ValueError(f"objects: each object once, got {names}")
-    if options.support != "feet":
-        raise ValueError(f"SceneOptions.support: a union scene needs 'feet' (each object's feet are moved into "
-                         f"place), got {options.support!r}; allowed here: ['feet']")
-    options = dataclasses.replace(options, include_visuals=False)
+    if physics.support != "feet":
+        raise ValueError(f"physics.support: a union scene needs 'feet' (each object's feet are moved into "
+                         f"place), got {physics.support!r}; allowed here: ['feet']")
     meshes, cylinders = _templates(specs)
-    model, index = builder.build_model(_slot_spec(specs, meshes + cylinders), "planar", options)
+    model, index = builder.build_model(_slot_spec(specs, meshes + cylinders), "planar", physics, visuals=False)
     if model.nmesh != len(meshes):
         raise AssertionError(f"union: {model.nmesh} meshes for {len(meshes)} mesh slots")
     b = index.object_body_id
@@ -158,7 +157,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
     park = np.asarray(PARK_OFFSET_M, np.float64)
     own_models, hulls = {}, {}
     for spec in specs:
-        own, own_index = builder.build_model(spec, "planar", options)
+        own, own_index = builder.build_model(spec, "planar", physics, visuals=False)
         ps, _ = _split(spec)
         own_models[spec.name] = own, own_index.object_body_id
         hulls[spec.name] = _hulls(own, [_geom_id(own, f"{spec.name}_part{i}") for i, _ in ps])
@@ -189,7 +188,7 @@ def build_union(objects: Sequence, options: builder.SceneOptions = builder.Scene
             "mesh_face_normal": np.stack([n for _, n in faces]) if faces else np.zeros((0, n_faces, 3)),
             **{f: np.array(getattr(own, f)[ob]) for f in OBJECT_BODY_FIELDS}}
     return UnionModel(model, index, tuple(specs), rows, max(len(s.parts) for s in specs), len(meshes),
-                      len(cylinders), options)
+                      len(cylinders), physics)
 
 
 def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjModel, builder.SceneIndex]:
@@ -200,7 +199,7 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
         raise ValueError(f"object: {name!r} is not in this union scene; its objects: {list(specs)}")
     meshes, cylinders = _templates(u.objects)
     model, index = builder.build_model(_slot_spec(u.objects, _filled(specs[name], meshes, cylinders)), surface,
-                                       u.options)
+                                       u.physics, visuals=False)
     b = index.object_body_id
     _compute_every_frame(model, b)
     rows = u.rows[name]
@@ -210,3 +209,29 @@ def object_model(u: UnionModel, name: str, surface="planar") -> tuple[mujoco.MjM
     for f in OBJECT_BODY_FIELDS:
         getattr(model, f)[b] = rows[f]
     return model, index
+
+
+def _most_vertices(spec) -> int:
+    """The largest polygon of ``spec``'s contact geometry (``contact.prism_set`` counts a cylinder as 3)."""
+    return max(3 if isinstance(p, objects_mod.Cylinder) else len(p.vertices_mm) for p in spec.parts)
+
+
+def slot_misfit(u: UnionModel, obj) -> str | None:
+    """Why object ``obj`` (a name or ``ObjectSpec``) cannot be a variant of ``u``'s compiled program without
+    changing its shapes (slots, padded hulls, padded contact geometry), or None if it fits."""
+    spec = obj if isinstance(obj, objects_mod.ObjectSpec) else catalog.get_object(obj)
+    ps, cs = _split(spec)
+    if len(ps) > u.mesh_slots or len(cs) > u.cylinder_slots:
+        return (f"{len(ps)} prisms and {len(cs)} cylinders; the union has {u.mesh_slots} mesh and "
+                f"{u.cylinder_slots} cylinder slots")
+    if len(spec.parts) > u.max_parts:
+        return f"{len(spec.parts)} parts; the union's contact geometry has {u.max_parts}"
+    most = max(_most_vertices(s) for s in u.objects)
+    if _most_vertices(spec) > most:
+        return f"a part of {_most_vertices(spec)} vertices; the union's largest has {most}"
+    _, n_faces, n_points, _ = next(iter(u.rows.values()))["mesh_face"].shape
+    own, _ = builder.build_model(spec, "planar", u.physics, visuals=False)
+    for f, _ in _hulls(own, [_geom_id(own, f"{spec.name}_part{i}") for i, _ in ps]):
+        if f.shape[0] > n_faces or f.shape[1] > n_points:
+            return f"a hull of {f.shape[0]} faces x {f.shape[1]} points; the union pads hulls to {n_faces} x {n_points}"
+    return None

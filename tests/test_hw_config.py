@@ -1,12 +1,12 @@
 """Robot and camera configuration files: defaults, round trips, errors naming the field."""
 
-import sys
-import types
 from pathlib import Path
 
 import pytest
 
 from mjx_push import frames
+from mjx_push.hardware import camera
+from mjx_push.hardware.aruco import load_tracking_camera
 from mjx_push.hardware.camera import (
     CameraCalibration,
     camera_calibration_from_dict,
@@ -21,7 +21,6 @@ from mjx_push.hardware.config import (
     robot_config_from_dict,
     save_robot_config,
 )
-from mjx_push.hardware.aruco import load_tracking_camera
 
 CONFIGS = Path(__file__).resolve().parents[1] / "hardware" / "configs"
 
@@ -107,15 +106,13 @@ def test_camera_calibration_errors(data, words):
 
 
 def test_camera_calibration_builds_preprocess_params(monkeypatch):
-    """PreprocessParams is built by keyword, from a lazily imported module."""
+    """PreprocessParams is built by keyword."""
 
     class PreprocessParams:
         def __init__(self, **kw):
             self.kw = kw
 
-    fake = types.ModuleType("mjx_push.tactile.preprocess")
-    fake.PreprocessParams = PreprocessParams
-    monkeypatch.setitem(sys.modules, "mjx_push.tactile.preprocess", fake)
+    monkeypatch.setattr(camera, "PreprocessParams", PreprocessParams)
     cal = CameraCalibration(crop=(0, 0, 480, 480), threshold=90, size=64, preprocess_extra={"adaptive": True})
     assert cal.to_preprocess_params().kw == {
         "crop": (0, 0, 480, 480),

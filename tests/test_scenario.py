@@ -1,11 +1,12 @@
 """Scenario files fail before any simulation, with errors that name the field."""
 
+from pathlib import Path
+
 import pytest
 import yaml
 
 from mjx_push.scenario import ScenarioError, load_scenario, parse_scenario
 from mjx_push.scenes import objects
-from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenes" / "examples"
 
@@ -29,7 +30,7 @@ def test_exp1_grid_is_210_trials():
         ({"colour": "red"}, r"scenario: unknown key\(s\) \['colour'\]"),
         ({"surface": "wavy"}, r"surface: 'wavy' is not one of \['planar', 'convex', 'concave'\]"),
         ({"object": "teapot"}, r"object: unknown built-in 'teapot'"),
-        ({"start": [0, 0, 0]}, r"start: expected a pose"),
+        ({"start": [0, 0, 0]}, r"start: too few items"),
         ({"target": [0, 0, 0, 0, 0, "x"]}, r"target\[5\]: expected a number"),
         ({"target": [0, 900, 400, 0, 0, 0]},
          r"target: work \(y, z\) = \(900, 400\) mm is off the foam surface, which spans y in \[-300, 500\]"),
@@ -39,23 +40,25 @@ def test_exp1_grid_is_210_trials():
         ({"trials": 0}, r"trials: must be in \[1,"),
         ({"trials": 2.5}, r"trials: expected an integer"),
         ({"contact_offset_mm": []}, r"contact_offset_mm: must not be empty"),
-        ({"gains": "no/such/gains.yaml"}, r"gains: file not found"),
+        ({"gains": "no/such/gains.yaml"}, r"gains: gains file not found"),
         ({"randomization": {"mass_sd": 1}}, r"randomization: unknown key\(s\) \['mass_sd'\]"),
-        ({"randomization": {"mass_rel_sd": -1}}, r"randomization.mass_rel_sd: must be >= 0"),
-        ({"randomization": {"tip_friction_scale": 0}}, r"randomization.tip_friction_scale: must be > 0"),
+        ({"randomization": {"mass_rel_sd": -1}}, r"randomization.mass_rel_sd: must be in \[0, 0.5\]"),
+        ({"randomization": {"tip_friction_scale": 0}}, r"randomization.tip_friction_scale: must be in \(0, 10\]"),
         ({"physics": {"timestep_s": 1.0}}, r"physics.timestep_s: must be in"),
         ({"physics": {"iterations": 0}}, r"physics.iterations: must be in \[1,"),
         ({"object": {"vertices_mm": [[0, 0], [1, 0], [0, 1]], "height_mm": 50, "mass_kg": 0.1}},
          r"object.friction: required"),
         ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": 0.1, "friction": 0.5,
                      "density": 3}}, r"object: unknown key\(s\) \['density'\]"),
-        ({"object": {"vertices_mm": [[0, 0], [40, 0], [10, 10], [0, 40]], "height_mm": 50, "mass_kg": 0.1,
-                     "friction": 0.5}}, r"object: .*convex"),
+        ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40], [40, 40]], "height_mm": 50, "mass_kg": 0.1,
+                     "friction": 0.5}}, r"object.vertices_mm: the outline crosses itself"),
+        ({"object": {"vertices_mm": [[0, 100], [59, -81], [-95, 31], [95, 31], [-59, -81]], "height_mm": 50,
+                     "mass_kg": 0.1, "friction": 0.5}}, r"object.vertices_mm: the outline crosses itself"),
         ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "height_mm": 50, "mass_kg": -1, "friction": 0.5}},
-         r"object: .*mass"),
+         r"object.mass_kg: must be a finite number > 0"),
         ({"object": {"vertices_mm": [[0, 0], [40, 0], [0, 40]], "radius_mm": 30, "height_mm": 50, "mass_kg": 0.1,
-                     "friction": 0.5}}, r"object: .*exactly one of vertices_mm .* or radius_mm"),
-        ({"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object: radius_mm"),
+                     "friction": 0.5}}, r"object: .*exactly one of vertices_mm .*radius_mm"),
+        ({"object": {"radius_mm": -3, "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm: must be a finite number > 0"),
         ({"object": "circle", "physics": {"support": "mesh"}}, r"physics.support: 'mesh' cannot carry 'circle'"),
         ({"object": {"radius_mm": "big", "height_mm": 50, "mass_kg": 0.1, "friction": 0.5}}, r"object.radius_mm"),
     ],

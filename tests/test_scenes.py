@@ -8,7 +8,6 @@ compile.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import jax
@@ -18,9 +17,11 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import frames
-from mjx_push.scenes import builder, export, objects, surfaces
-from mjx_push.scenes.objects import BUILTIN_OBJECTS, ObjectSpec, Prism
+from mjx_push import frames, mjx_adapter
+from mjx_push.physics import Physics
+from mjx_push.scenes import builder, catalog, export, footprint, objects, surfaces
+from mjx_push.scenes.catalog import BUILTIN_OBJECTS
+from mjx_push.scenes.objects import ObjectSpec, Prism
 
 # --- tolerances ------------------------------------------------------------------
 
@@ -58,7 +59,7 @@ def test_builtin_object_names():
     }
     assert isinstance(BUILTIN_OBJECTS["circle"].parts[0], objects.Cylinder)
     assert len(BUILTIN_OBJECTS["mug"].parts) == 2
-    for name in objects.PRISM_OBJECTS:
+    for name in catalog.PRISM_OBJECTS:
         spec = BUILTIN_OBJECTS[name]
         assert np.ptp(objects.object_outline_mm(spec), axis=0).max() <= 80.0 + 1e-9, name
 
@@ -116,10 +117,10 @@ def test_cylinder_geometry_and_recentring():
     off = objects.recentre_parts((c, Prism(((40.0, -5.0), (60.0, -5.0), (60.0, 5.0), (40.0, 5.0)), 0.0, 20.0)))
     assert np.allclose(objects.footprint_centroid_mm(off), 0.0, atol=1e-9)
     assert isinstance(off[0], objects.Cylinder) and off[0].radius_mm == 30.0
-    pts = objects.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
+    pts = footprint.footprint_samples_mm(ObjectSpec("disc", (objects.Cylinder((0.0, 0.0), 30.0, 0.0, 20.0),), 0.1, 0.5))
     assert np.linalg.norm(pts, axis=1).max() < 30.0 and len(pts) == pytest.approx(4000, rel=0.05)
     with pytest.raises(ValueError, match="support"):
-        builder.build_mjcf("circle", "planar", builder.SceneOptions(support="mesh"))
+        builder.build_mjcf("circle", "planar", Physics(support="mesh"))
 
 
 @pytest.mark.parametrize(
@@ -154,7 +155,7 @@ def test_outline_and_notch():
     sq = BUILTIN_OBJECTS["blue_square"]
     outline = objects.object_outline_mm(sq)
     assert outline.shape == (4, 2) and objects.polygon_area_mm2(outline) == pytest.approx(6400.0)
-    notch = objects.object_notch_mm(sq)
+    notch = footprint.object_notch_mm(sq)
     assert notch.shape == (2, 2)
     assert notch[0] == pytest.approx([40.0, 0.0]) and notch[1, 0] < 40.0
     mug_outline = objects.object_outline_mm(BUILTIN_OBJECTS["mug"])
@@ -165,13 +166,13 @@ def test_outline_and_notch():
 def test_mass_properties_match_mujoco(name):
     """Explicit inertial == what MuJoCo computes from the same meshes and cylinder geoms at uniform density."""
     spec = BUILTIN_OBJECTS[name]
-    mp = objects.object_mass_properties(spec)
+    mp = footprint.object_mass_properties(spec)
     rho = spec.mass_kg / sum(p.volume_mm3 for p in spec.parts) * 1e9  # kg/m^3
     meshes = "".join(
-        f'<mesh name="p{i}" vertex="{builder._f(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
+        f'<mesh name="p{i}" vertex="{builder.fmt_numbers(builder.prism_mesh_vertices_m(p))}"/>' for i, p in enumerate(spec.parts)
         if isinstance(p, objects.Prism)
     )
-    geoms = "".join(f'<geom {builder._part_geom(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
+    geoms = "".join(f'<geom {builder.part_geom_attrs(f"p{i}", p)} density="{rho}"/>' for i, p in enumerate(spec.parts))
     xml = f'<mujoco><asset>{meshes}</asset><worldbody><body><freejoint/>{geoms}</body></worldbody></mujoco>'
     m = mujoco.MjModel.from_xml_string(xml)
     assert m.body_mass[1] == pytest.approx(spec.mass_kg, rel=1e-6)
@@ -262,8 +263,7 @@ def test_every_scene_builds_and_puts():
             spec = BUILTIN_OBJECTS[name]
             assert len(idx.object_geom_ids) == len(spec.parts)
             assert len(idx.tip_object_pair_ids) == len(spec.parts)
-            assert len(idx.object_surface_pair_ids) == builder.SceneOptions().support_points
-            assert idx.tip_surface_pair_id == -1
+            assert len(idx.object_surface_pair_ids) == Physics().support_points
             assert m.body_mass[idx.object_body_id] == pytest.approx(spec.mass_kg)
             assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
             for p, g in zip(idx.tip_object_pair_ids, idx.object_geom_ids):
@@ -280,9 +280,8 @@ def test_every_scene_builds_and_puts():
             mjx.put_model(m)
 
 
-def test_sensor_frame_and_tip_surface_option():
-    m, idx = builder.build_model("blue_square", "planar", builder.SceneOptions(include_tip_surface_contact=True))
-    assert idx.tip_surface_pair_id >= 0
+def test_sensor_frame():
+    m, idx = builder.build_model("blue_square", "planar")
     R = np.zeros(9)
     mujoco.mju_quat2Mat(R, m.body_quat[idx.sensor_body_id])
     R = R.reshape(3, 3)
@@ -290,7 +289,7 @@ def test_sensor_frame_and_tip_surface_option():
     assert np.allclose(R[:, 0], [0, 0, 1], atol=1e-6)  # S +x = work +x = up
     assert np.allclose(m.body_pos[idx.sensor_body_id] * 1000, [-85.0, -330.0, 70.0], atol=1e-4)
     with pytest.raises(ValueError, match="solver"):
-        builder.SceneOptions(solver="PGS")
+        Physics(solver="PGS")
 
 
 def test_export_matches_builder(tmp_path):
@@ -358,7 +357,7 @@ def _run_mjx(mx, d0, traj, tip_geom, obj_geoms):
     def body(d, p):
         d = d.replace(mocap_pos=d.mocap_pos.at[0].set(p))
         d = mjx.step(mx, d)
-        c = d._impl.contact
+        c = mjx_adapter.contacts(d)
         tip = (c.geom == tip_geom).any(1) & jnp.isin(c.geom, obj_geoms).any(1)
         return d, (d.qpos, jnp.max(jnp.where(tip, -c.dist, 0.0)))
 
@@ -388,11 +387,16 @@ COMPARE_CASES = [
 ]
 
 
+#: The settings the tip's softness was calibrated at (scenes/README.md: 1.5-3 mm at 50-100 mm/s pushes), which
+#: this push's depth bounds assume; the simulator's default physics has a softer, condim-4 tip.
+CALIBRATION = Physics(iterations=4, ls_iterations=6, tip_condim=3, tip_timeconst_s=0.015)
+
+
 @pytest.fixture(scope="module")
 def runs():
     out = {}
     for name, kind in COMPARE_CASES:
-        m, idx = builder.build_model(name, kind)
+        m, idx = builder.build_model(name, kind, CALIBRATION)
         traj = _mocap_trajectory(m, idx)
         out[(name, kind)] = (m, idx, traj, _run_c(m, idx, traj), _mjx_traj(m, idx, traj))
     return out
@@ -430,7 +434,7 @@ def test_mjx_matches_c(runs, case):
 def test_hfield_swap_equals_built_surface(runs):
     """Planar-built model + convex hfield_data == convex-built model, with no recompile."""
     m_conv, idx, traj, _, (q_conv, dep_conv) = runs[("blue_square", "convex")]
-    m_plan, _ = builder.build_model("blue_square", "planar")
+    m_plan, _ = builder.build_model("blue_square", "planar", CALIBRATION)
     n_compiled = _run_mjx._cache_size()
     q_swap, dep_swap = _mjx_traj(m_plan, idx, traj, hfield="convex", qpos0=m_conv.qpos0)
     assert _run_mjx._cache_size() == n_compiled
@@ -445,11 +449,10 @@ TURN_RATE_RATIO = (0.6, 1.2)
 
 @pytest.mark.parametrize("obj", ["blue_square", "red_square"])
 def test_pushed_object_turns_like_a_uniform_pressure_base(obj):
-    from mjx_push import runner
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import calibrate
 
-    feet = runner.scene_options(Physics())
+    feet = Physics()
     for off in (10.0, 20.0):
         r = calibrate.turn_c(obj, off, feet)
         assert r.yaw_deg > 0 and r.advance_mm > 15
@@ -458,10 +461,27 @@ def test_pushed_object_turns_like_a_uniform_pressure_base(obj):
 
 def test_corner_support_turns_the_large_square_too_slowly():
     """The 80 mm square on MJX's 4 hfield-mesh corner contacts turns ~half as fast: why feet are the default."""
-    from mjx_push import runner
-    from mjx_push.scenario import Physics
+    from mjx_push.physics import Physics
     from mjx_push.scenes import calibrate
 
-    feet = runner.scene_options(Physics())
-    mesh = calibrate.turn_c("blue_square", 10.0, dataclasses.replace(feet, support="mesh"))
+    feet = Physics()
+    mesh = calibrate.turn_c("blue_square", 10.0, feet.replace(support="mesh"))
     assert mesh.rate_deg_per_mm < 0.7 * calibrate.turn_c("blue_square", 10.0, feet).rate_deg_per_mm
+
+
+@pytest.mark.parametrize("name", ["blue_square", "mustard_bottle", "mug"])
+@pytest.mark.parametrize("kind", surfaces.SURFACE_KINDS)
+def test_shipped_mjcf_is_the_physics_the_simulator_runs(name, kind):
+    """Each exported scene (scenes/mjcf, what a user opens in mujoco.viewer) has the runtime model's options and
+    contact pairs: the default physics config, built the way the engine builds it."""
+    from mjx_push.physics import Physics
+
+    shipped = mujoco.MjModel.from_xml_path(str(export.DEFAULT_OUT / f"{name}_{kind}.xml"))
+    runtime, _ = builder.build_model(name, kind, Physics())
+    for f in ("timestep", "iterations", "ls_iterations", "cone", "impratio", "integrator", "solver", "tolerance"):
+        assert getattr(shipped.opt, f) == getattr(runtime.opt, f), f
+    assert shipped.npair == runtime.npair
+    for f in ("pair_dim", "pair_friction", "pair_solref", "pair_solimp", "pair_margin", "pair_gap"):
+        np.testing.assert_allclose(getattr(shipped, f), getattr(runtime, f), rtol=1e-6, err_msg=f)
+    np.testing.assert_allclose(shipped.body_mass, runtime.body_mass, rtol=1e-6)
+    assert shipped.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and shipped.pair_dim.max() == Physics().tip_condim

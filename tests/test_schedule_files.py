@@ -9,8 +9,11 @@ import pytest
 import yaml
 from conftest import SMALL_BATCH, SMALL_MAX_MOVES
 
-from mjx_push import control, experiments, reproduce
-from mjx_push import schedule
+from mjx_push import control, experiments, schedule
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import config as rconfig
+from mjx_push.reproduce import plan as rplan
+from mjx_push.reproduce import write
 
 #: The controller step is float32 and deterministic: the same gains through either step agree to the last bit but
 #: for the blend's ``lam * 0`` (exactly 0), so the tolerance is float32 rounding of a few composed transforms.
@@ -36,7 +39,7 @@ def test_load_controller_reads_both_file_kinds(tmp_path):
     assert schedule.is_scheduled(schedule.controller_from_dict(sg.to_dict()))
     assert not schedule.is_scheduled(schedule.controller_from_dict(PAPER.to_dict()))
     (tmp_path / "bad.json").write_text(json.dumps({"schedule": {"near": PAPER.to_dict()}}))
-    with pytest.raises(ValueError, match="missing .*'blend_radius_mm'"):
+    with pytest.raises(ValueError, match=r"bad.json: gains.schedule.far: required"):
         schedule.load_controller(tmp_path / "bad.json")
 
 
@@ -49,7 +52,7 @@ def test_exp3_zeroes_the_beta_servo_in_both_sets():
 
 
 def _config(tmp_path, *argv):
-    return reproduce.config_from_args(reproduce.build_parser().parse_args(["--out", str(tmp_path / "r"), *argv]))
+    return rcli.config_from_args(rcli.build_parser().parse_args(["--out", str(tmp_path / "r"), *argv]))
 
 
 def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
@@ -58,31 +61,29 @@ def test_reproduce_runs_a_tune_folder_schedule_per_surface(tmp_path):
     schedule.save_scheduled_gains(late_alignment(0.47), tuned / "tuned_schedule_concave.json")
     cfg = _config(tmp_path, "--experiment", "2", "--objects", "blue_square", "--trials", "1", "--gains", str(tuned))
     assert dict(cfg.gains) == {"concave": tuned / "tuned_schedule_concave.json"} and cfg.scheduled
-    assert cfg.step_fn() is schedule.scheduled_step
-    (plan,) = reproduce.plan_units(cfg)
-    (task,) = reproduce.setup_tasks(plan, cfg.seed, cfg)
-    p = reproduce.draw_task(task)
+    (plan,) = rplan.plan_units(cfg)
+    (task,) = rplan.setup_tasks(plan, cfg.seed, cfg)
+    p = rplan.draw_task(task)
     assert schedule.is_scheduled(p.gains), "one program for the object: every surface runs as a schedule"
     surfaces = [s.surface for s in plan.batch.specs]
     want_near = [0.47 if s == "concave" else float(PAPER.align_kp) for s in surfaces]
     np.testing.assert_allclose(p.gains.near.align_kp, want_near, rtol=1e-6)
     np.testing.assert_allclose(p.gains.far.align_kp, float(PAPER.align_kp), rtol=1e-6)
     control.save_gains(PAPER, tuned / "tuned_gains_concave.json")
-    with pytest.raises(reproduce.ReproduceError, match="has both tuned_gains_concave.json and tuned_schedule_concave"):
+    with pytest.raises(rconfig.ReproduceError, match="has both tuned_gains_concave.json and tuned_schedule_concave"):
         _config(tmp_path, "--gains", str(tuned))
     plain = _config(tmp_path, "--gains", str(tuned / "tuned_gains_concave.json"))
-    assert not plain.scheduled and plain.step_fn() is control.step
+    assert not plain.scheduled and not schedule.is_scheduled(plain.gains_for("exp2", "concave"))
 
 
 def test_report_names_a_schedules_changes():
     import types
 
-    from mjx_push import report
-
+    
     unit = types.SimpleNamespace(meta={"experiment": "exp2", "object": "circle", "perception": "oracle",
                                        "gains": {"concave": late_alignment(0.47).to_dict(),
                                                  "planar": schedule.ScheduledGains.constant(PAPER).to_dict()}})
-    lines = report.gains_note([unit])
+    lines = write.gains_note([unit])
     assert len(lines) == 3, lines  # the header, the concave line, the blank line: the constant schedule is Table 1's
     assert "circle, concave: schedule (blend at 130 mm, width 15 mm); near.align_kp=0.47 (Table 1: 0.2)" in lines[1]
 
@@ -90,7 +91,7 @@ def test_report_names_a_schedules_changes():
 def test_deploy_step_blends_the_gains_at_the_distance():
     """The robot's controller step with a schedule equals ``control.step`` with the hand-blended gains."""
     from mjx_push import geometry
-    from mjx_push.hardware import deploy
+    from mjx_push.hardware import push_control
 
     sg = late_alignment(0.6)
     T_target = np.asarray(geometry.pose_to_matrix(np.array([0, 0, 400, 0, 0, 0], np.float32)), np.float64)
@@ -99,14 +100,14 @@ def test_deploy_step_blends_the_gains_at_the_distance():
         lam = 1.0 / (1.0 + np.exp(-(z_mm - 130.0) / 15.0))
         want = PAPER.replace(align_kp=np.float32(0.6 + lam * (float(PAPER.align_kp) - 0.6)))
         contact = np.asarray(PAPER.reference_contact)[2:5] + np.array([0.5, 2.0, -1.0])
-        _, out, T_cmd = deploy.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
-        _, ref, T_ref = deploy.controller_step(want, control.init_state(), T_sensor, contact, T_target)
+        _, out, T_cmd = push_control.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
+        _, ref, T_ref = push_control.controller_step(want, control.init_state(), T_sensor, contact, T_target)
         np.testing.assert_allclose(T_cmd, T_ref, rtol=STEP_RTOL, atol=STEP_ATOL_MM)
         assert float(out.align) == pytest.approx(float(ref.align), rel=1e-5)
-    _, far_out, _ = deploy.controller_step(PAPER, control.init_state(), T_sensor, contact, T_target)
-    _, near_out, _ = deploy.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
+    _, far_out, _ = push_control.controller_step(PAPER, control.init_state(), T_sensor, contact, T_target)
+    _, near_out, _ = push_control.controller_step(sg, control.init_state(), T_sensor, contact, T_target)
     assert abs(float(near_out.align) - float(far_out.align)) < 0.05, "300 mm away the schedule runs the far set"
-    deploy.warm_up_controller(sg)
+    push_control.warm_up_controller(sg)
 
 
 def test_cli_run_with_a_schedule_file(tmp_path):

@@ -14,8 +14,11 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_push import contact, reproduce, runner, trial
-from mjx_push.scenes import builder, objects, union
+from mjx_push import contact, engine, mjx_adapter, trial
+from mjx_push.physics import Physics
+from mjx_push.reproduce import cli as rcli
+from mjx_push.reproduce import units
+from mjx_push.scenes import builder, catalog, objects, union
 
 #: C MuJoCo (float64): the union and the own model take the same contacts in the same order, so a push of 300
 #: steps ends equal to rounding.
@@ -32,7 +35,7 @@ UNION_OBJECTS = ("blue_square", "mug", "mustard_bottle")
 
 @pytest.fixture(scope="module")
 def all_union():
-    return union.build_union(list(objects.BUILTIN_OBJECTS))
+    return union.build_union(list(catalog.BUILTIN_OBJECTS))
 
 
 def _pair_ids(m):
@@ -60,7 +63,7 @@ def _copy_frictions(own, union_model, friction):
     return friction
 
 
-@pytest.mark.parametrize("name", list(objects.BUILTIN_OBJECTS))
+@pytest.mark.parametrize("name", list(catalog.BUILTIN_OBJECTS))
 def test_c_mujoco_union_push_equals_the_objects_own_scene(all_union, name):
     own, idx = builder.build_model(name, "convex")
     um, _ = union.object_model(all_union, name, "convex")
@@ -83,12 +86,12 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
     assert (all_union.mesh_slots, all_union.cylinder_slots) == (2, 1) and m.nmesh == 2  # mustard bottle: 2 prisms
     slots = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"union_part{k}") for k in range(3)]
     seen_parked = set()
-    for name, spec in objects.BUILTIN_OBJECTS.items():
+    for name, spec in catalog.BUILTIN_OBJECTS.items():
         own, _ = builder.build_model(name, "planar")
         rows = all_union.rows[name]
         prisms = [i for i, p in enumerate(spec.parts) if not isinstance(p, objects.Cylinder)]
         cyls = [i for i, p in enumerate(spec.parts) if isinstance(p, objects.Cylinder)]
-        hulls = mjx.put_model(own)._impl.mesh_convex
+        hulls = mjx_adapter.mesh_convex(mjx.put_model(own))
         for k, g in enumerate(slots):
             part = (prisms + [None] * (2 - len(prisms)))[k] if k < 2 else (cyls + [None])[0]
             if part is None:
@@ -114,7 +117,7 @@ def test_slots_hold_each_objects_parts_and_park_the_rest(all_union):
                 np.testing.assert_array_equal(rows["geom_pos"][mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, gname)],
                                               own.geom_pos[i])
     assert seen_parked == {0, 1, 2}  # every slot is left empty by some object
-    assert all_union.max_parts == max(len(o.parts) for o in objects.BUILTIN_OBJECTS.values())
+    assert all_union.max_parts == max(len(o.parts) for o in catalog.BUILTIN_OBJECTS.values())
 
 
 def test_pad_hull_rejects_a_hull_too_big():
@@ -126,15 +129,15 @@ def test_pad_hull_rejects_a_hull_too_big():
 
 def test_mjx_step_in_the_union_equals_the_own_scene():
     """One MJX step from a mid-push C MuJoCo state (tip in contact), in each object's own scene and the union."""
-    scene = runner.build_union_scene(list(UNION_OBJECTS))
+    scene = engine.build_union_scene(list(UNION_OBJECTS))
     step = jax.jit(mjx.step)
     for name in UNION_OBJECTS[1:]:  # a cylinder + mesh object, and two meshes (the C test covers every object)
-        own, idx = builder.build_model(name, "planar", runner.scene_options(runner.Physics()))
+        own, idx = builder.build_model(name, "planar", Physics(), visuals=False)
         d = mujoco.MjData(own)
         d.qpos[:] = own.qpos0
         _push(own, d, (own.body_pos[idx.sensor_body_id], own.body_quat[idx.sensor_body_id]), 200)
         assert idx.tip_geom_id in {int(g) for c in d.contact[:d.ncon] for g in (c.geom1, c.geom2)}  # pushing
-        mu = trial._with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
+        mu = trial.with_variant(scene.mjx_model, scene.static.object_body_id, scene.variants[name])
         friction = _copy_frictions(own, scene.mj_model, np.asarray(mu.pair_friction).copy())
         mu = mu.replace(pair_friction=friction.astype(np.float32))
         mo = mjx.put_model(own)
@@ -156,13 +159,13 @@ def test_padded_prisms_have_the_same_signed_distance():
     pts[:, 2] = rng.uniform(-10, 120, 64)
     sdf = jax.jit(contact.sdf)
     for name in ("blue_square", "mug", "yellow_triangle"):
-        parts = objects.BUILTIN_OBJECTS[name].parts
+        parts = catalog.BUILTIN_OBJECTS[name].parts
         d0, n0 = sdf(contact.prism_set(parts), pts)
         d1, n1 = sdf(contact.prism_set(parts, max_verts=12, max_parts=3), pts)
         np.testing.assert_allclose(np.asarray(d1), np.asarray(d0), rtol=0, atol=SDF_TOL_MM)
         np.testing.assert_allclose(np.asarray(n1), np.asarray(n0), rtol=0, atol=SDF_TOL_MM)
     with pytest.raises(ValueError, match="max_parts=1 is smaller than the object's 2 parts"):
-        contact.prism_set(objects.BUILTIN_OBJECTS["mug"].parts, max_parts=1)
+        contact.prism_set(catalog.BUILTIN_OBJECTS["mug"].parts, max_parts=1)
 
 
 def test_union_inputs_are_checked():
@@ -170,18 +173,18 @@ def test_union_inputs_are_checked():
         union.build_union(["mug", "mug"])
     with pytest.raises(ValueError, match="objects: need at least one object"):
         union.build_union([])
-    with pytest.raises(ValueError, match="SceneOptions.support: a union scene needs 'feet'"):
-        union.build_union(["blue_square"], builder.SceneOptions(support="mesh"))
+    with pytest.raises(ValueError, match="physics.support: a union scene needs 'feet'"):
+        union.build_union(["blue_square"], Physics(support="mesh"))
 
 
 def test_with_variant_names_the_union_objects():
-    scene = runner.build_union_scene(list(UNION_OBJECTS))
+    scene = engine.build_union_scene(list(UNION_OBJECTS))
     fake = trial.TrialParams(*([np.zeros((3, 4, 4), np.float32)] * 11))  # only the batch size matters here
-    v = runner.with_variant(fake, scene, "mug")
+    v = engine.with_variant(fake, scene, "mug")
     assert v.variant.geom_pos.shape == (3,) + scene.mjx_model.geom_pos.shape
     assert v.variant.prisms.verts_mm.shape[0] == 3
     with pytest.raises(ValueError, match=r"object: 'circle' is not in this union scene; its objects: \['blue_square'"):
-        runner.with_variant(fake, scene, "circle")
+        engine.with_variant(fake, scene, "circle")
 
 
 def test_for_timestep_keeps_each_phase_duration():
@@ -199,13 +202,13 @@ def test_one_program_run_saves_each_object_and_says_so(tmp_path):
     argv = ["--out", str(out), "--experiment", "2", "3", "--objects", *UNION_OBJECTS, "--surfaces", "planar",
             "--trials", "1", "--max-moves", "3", "--pool-slots", "2", "--one-program", "--compile-workers", "0",
             "--no-progress"]
-    assert reproduce.main(argv) == 0
+    assert rcli.main(argv) == 0
     doc = json.loads((out / "results.json").read_text())
     assert [(t["experiment"], t["object"]) for t in doc["trials"]] == ([("exp2", "blue_square")] * 3
                                                                          + [("exp3", "mustard_bottle"), ("exp3", "mug")])
     assert all(t["status"] in trial.STATUS_NAMES[1:] and 1 <= t["moves"] <= 3 for t in doc["trials"])
     for key, n in (("oracle_exp2_blue_square", 3), ("oracle_exp3_mug", 1), ("oracle_exp3_mustard_bottle", 1)):
-        unit = reproduce.report.load_unit(out / "raw" / f"{key}.npz")
+        unit = units.load_unit(out / "raw" / f"{key}.npz")
         assert unit.meta["one_program"] is True and unit.meta["n_trials"] == n
         assert unit.meta["physics"]["timestep_s"] == pytest.approx(0.005)
     text = (out / "report.md").read_text()

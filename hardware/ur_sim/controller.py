@@ -6,6 +6,11 @@ of simulated time, latch protective stops, step the running program (the
 emulated ur_rtde control script or a small URScript subset), check the RTDE
 watchdog, then hand the cycle to listeners (the RTDE server streams outputs).
 Every state change from any thread happens under ``lock``.
+
+Faults never stop the control loop.  An exception from the running program is
+a URScript runtime error: that program ends (the arm decelerates, runtime state
+STOPPED) and the error stays readable in ``last_runtime_error``; an exception
+from the arm model is an arm fault and latches a protective stop.
 """
 
 from __future__ import annotations
@@ -19,60 +24,31 @@ from typing import Callable, Optional, Sequence
 
 from . import rtde_protocol as proto
 from .arm import KinematicArm, SimArm
+from .program import MAX_ERROR_CHARS, Program, describe_error
+from .rtde_inputs import apply_inputs
+from .rtde_outputs import build_output_getters
+from .states import (
+    ROBOT_MODE_IDLE,
+    ROBOT_MODE_POWER_OFF,
+    ROBOT_MODE_RUNNING,
+    ROBOT_STATUS_POWER_ON,
+    ROBOT_STATUS_PROGRAM_RUNNING,
+    RUNTIME_PAUSED,
+    RUNTIME_PLAYING,
+    RUNTIME_STOPPED,
+    SAFETY_BIT_NORMAL,
+    SAFETY_BIT_PROTECTIVE_STOPPED,
+    SAFETY_BIT_STOPPED_DUE_TO_SAFETY,
+    SAFETY_NORMAL,
+    SAFETY_PROTECTIVE_STOP,
+)
 
 log = logging.getLogger(__name__)
 
-# Enumerations as ur_rtde and the RTDE guide number them.
-RUNTIME_STOPPING, RUNTIME_STOPPED, RUNTIME_PLAYING, RUNTIME_PAUSING, RUNTIME_PAUSED, RUNTIME_RESUMING = range(6)
-ROBOT_MODE_POWER_OFF = 3
-ROBOT_MODE_IDLE = 5
-ROBOT_MODE_RUNNING = 7
-ROBOT_MODE_NAMES = {
-    -1: "NO_CONTROLLER",
-    0: "DISCONNECTED",
-    1: "CONFIRM_SAFETY",
-    2: "BOOTING",
-    3: "POWER_OFF",
-    4: "POWER_ON",
-    5: "IDLE",
-    6: "BACKDRIVE",
-    7: "RUNNING",
-}
-SAFETY_NORMAL = 1
-SAFETY_PROTECTIVE_STOP = 3
-SAFETY_MODE_NAMES = {
-    1: "NORMAL",
-    2: "REDUCED",
-    3: "PROTECTIVE_STOP",
-    4: "RECOVERY",
-    5: "SAFEGUARD_STOP",
-    6: "SYSTEM_EMERGENCY_STOP",
-    7: "ROBOT_EMERGENCY_STOP",
-    8: "VIOLATION",
-    9: "FAULT",
-}
-SAFETY_BIT_NORMAL = 0
-SAFETY_BIT_PROTECTIVE_STOPPED = 2
-SAFETY_BIT_STOPPED_DUE_TO_SAFETY = 10
-ROBOT_STATUS_POWER_ON = 0
-ROBOT_STATUS_PROGRAM_RUNNING = 1
-JOINT_RUNNING_MODE = 253
-RUNTIME_STATE_NAMES = {0: "STOPPING", 1: "STOPPED", 2: "PLAYING", 3: "PAUSING", 4: "PAUSED", 5: "RESUMING"}
-
 PROGRAM_STOP_DECELERATION = 10.0
 JOINT_HISTORY_LENGTH = 1024
-
-
-class Program:
-    """A running URScript program; ``step`` returns False once the program has ended."""
-
-    name = "<unnamed>"
-
-    def start(self, ctrl: "UrController") -> None:
-        """Called once, under the lock, when the program starts playing."""
-
-    def step(self, ctrl: "UrController", dt: float) -> bool:
-        raise NotImplementedError
+#: A fault that recurs every cycle is logged at most this often (s).
+FAULT_LOG_INTERVAL_S = 1.0
 
 
 class UrController:
@@ -122,11 +98,15 @@ class UrController:
         self._watchdog_last = 0.0
         self.joint_history: collections.deque = collections.deque(maxlen=JOINT_HISTORY_LENGTH)
         self.messages: collections.deque = collections.deque(maxlen=256)
+        self.last_runtime_error: Optional[str] = None
+        self.runtime_errors = 0
+        self._fault_log_time = -math.inf
+        self._faults_suppressed = 0
         self._listeners: list[Callable[[float], None]] = []
         self._settle_hooks: list[Callable[[], None]] = []
         self._thread: Optional[threading.Thread] = None
         self._stop = threading.Event()
-        self._getters = self._build_getters()
+        self._getters = build_output_getters(self)
 
     # ----- lifecycle ---------------------------------------------------------
     def add_listener(self, fn: Callable[[float], None]) -> None:
@@ -164,13 +144,16 @@ class UrController:
     def _run(self) -> None:
         next_tick = time.monotonic()
         while not self._stop.is_set():
-            self.step(self.period)
+            try:
+                self.step(self.period)
+            except Exception as exc:  # the control loop outlives any fault
+                self._log_fault(f"control cycle failed: {describe_error(exc)}")
             now = time.monotonic()
             for listener in self._listeners:
                 try:
                     listener(now)
-                except Exception:  # a broken listener must not stop the controller
-                    log.exception("controller listener failed")
+                except Exception as exc:  # a broken listener must not stop the controller
+                    self._log_fault(f"controller listener failed: {describe_error(exc)}")
             next_tick += self.period
             delay = next_tick - time.monotonic()
             if delay > 0:
@@ -184,23 +167,66 @@ class UrController:
         with self.lock:
             self.time += dt
             if self.robot_mode == ROBOT_MODE_RUNNING:
-                self.arm.update(dt)
+                try:
+                    self.arm.update(dt)
+                except Exception as exc:
+                    self._arm_fault(exc)
             self.joint_history.appendleft(self.arm.q())
             if self.arm.protective_stop and self.safety_mode != SAFETY_PROTECTIVE_STOP:
                 self._enter_protective_stop(self.arm.protective_stop_reason or "protective stop")
             if self.program is not None and self.runtime_state == RUNTIME_PLAYING:
-                if not self.program.step(self, dt):
-                    self._end_program()
+                self._step_program(dt)
             if self.watchdog is not None and self.runtime_state == RUNTIME_PLAYING:
                 name, min_frequency = self.watchdog
                 if self.time - self._watchdog_last > 1.0 / min_frequency:
                     self.log(f"RTDE watchdog on {name} expired: stopping program")
                     self.stop_program()
 
+    def _step_program(self, dt: float) -> None:
+        program = self.program
+        try:
+            running = program.step(self, dt)
+        except Exception as exc:  # what URScript calls a runtime error
+            self.fail_program(describe_error(exc))
+            return
+        if not running and self.program is program:
+            self._end_program()
+
     def log(self, text: str) -> None:
         """Record a controller message (what textmsg and the log tab would show)."""
         self.messages.append(text)
         log.info("ur_sim: %s", text)
+
+    def _log_fault(self, text: str) -> None:
+        """Log a fault, at most once per :data:`FAULT_LOG_INTERVAL_S` (one that recurs every cycle)."""
+        now = time.monotonic()
+        if now - self._fault_log_time < FAULT_LOG_INTERVAL_S:
+            self._faults_suppressed += 1
+            return
+        suppressed = f" ({self._faults_suppressed} more since the last report)" if self._faults_suppressed else ""
+        self._fault_log_time, self._faults_suppressed = now, 0
+        self.messages.append(text)
+        log.error("ur_sim: %s%s", text, suppressed)
+
+    def _arm_fault(self, exc: BaseException) -> None:
+        """The arm model raised: halt it with a latched protective stop, as a real arm's fault would."""
+        reason = f"arm fault: {describe_error(exc)}"
+        self._log_fault(reason)
+        try:
+            self.arm.trigger_protective_stop(reason)
+        except Exception:  # the stop below still pauses the program and refuses motion
+            pass
+        if self.safety_mode != SAFETY_PROTECTIVE_STOP:
+            self._enter_protective_stop(reason)
+
+    def record_runtime_error(self, program_name: str, reason: str) -> None:
+        """Remember (``last_runtime_error``) and log a program's runtime or compile error."""
+        text = f"{program_name}: {reason}"[:MAX_ERROR_CHARS]
+        with self.lock:
+            self.last_runtime_error = text
+            self.runtime_errors += 1
+            self.messages.append(f"runtime error in {text}")
+        log.warning("ur_sim: runtime error in %s", text)
 
     # ----- programs ----------------------------------------------------------
     def play_program(self, program: Program) -> bool:
@@ -215,13 +241,28 @@ class UrController:
             self.program = program
             self.runtime_state = RUNTIME_PLAYING
             self.watchdog = None
-            program.start(self)
+            try:
+                program.start(self)
+            except Exception as exc:
+                self.fail_program(describe_error(exc))
+                return False
             return True
+
+    def fail_program(self, reason: str) -> None:
+        """End the running program with a runtime error, as a URScript runtime exception does.
+
+        The arm decelerates, the runtime state goes to STOPPED (RTDE ``runtime_state``,
+        dashboard ``programState``) and ``reason`` stays in ``last_runtime_error``.
+        """
+        with self.lock:
+            name = self.program.name if self.program is not None else self.loaded_program_name
+            self.record_runtime_error(name, reason)
+            self.stop_program()
 
     def stop_program(self) -> None:
         with self.lock:
             if self.program is not None:
-                self.arm.stop(PROGRAM_STOP_DECELERATION)
+                self._stop_arm()
             self.program = None
             self.watchdog = None
             self.runtime_state = RUNTIME_STOPPED
@@ -230,7 +271,7 @@ class UrController:
         with self.lock:
             if self.program is None:
                 return False
-            self.arm.stop(PROGRAM_STOP_DECELERATION)
+            self._stop_arm()
             self.runtime_state = RUNTIME_PAUSED
             return True
 
@@ -242,6 +283,12 @@ class UrController:
                 return False
             self.runtime_state = RUNTIME_PLAYING
             return True
+
+    def _stop_arm(self) -> None:
+        try:
+            self.arm.stop(PROGRAM_STOP_DECELERATION)
+        except Exception as exc:
+            self._arm_fault(exc)
 
     def _end_program(self) -> None:
         self.log(f"program {self.program.name if self.program else ''} finished")
@@ -318,37 +365,10 @@ class UrController:
                 self.watchdog = None
 
     def write_inputs(self, names: Sequence[str], values: Sequence) -> None:
-        """Apply one RTDE input data package."""
+        """Apply one RTDE input data package (:func:`~.rtde_inputs.apply_inputs`); it feeds the watchdog."""
         with self.lock:
             fields = dict(zip(names, values))
-            for name, value in fields.items():
-                if name.startswith("input_int_register_"):
-                    self.input_int[int(name.rsplit("_", 1)[1])] = int(value)
-                elif name.startswith("input_double_register_"):
-                    self.input_double[int(name.rsplit("_", 1)[1])] = float(value)
-                elif name.startswith("input_bit_register_"):
-                    self.input_bits = _set_bit(self.input_bits, int(name.rsplit("_", 1)[1]), bool(value))
-                elif name == "input_bit_registers0_to_31":
-                    self.input_bits = (self.input_bits & ~0xFFFFFFFF) | int(value)
-                elif name == "input_bit_registers32_to_63":
-                    self.input_bits = (self.input_bits & ~(0xFFFFFFFF << 32)) | (int(value) << 32)
-                elif name == "external_force_torque":
-                    self.external_force_torque = [float(v) for v in value]
-            if fields.get("speed_slider_mask", 0) and "speed_slider_fraction" in fields:
-                self.speed_fraction = min(max(float(fields["speed_slider_fraction"]), 0.0), 1.0)
-            for mask_name, value_name, shift in (
-                ("standard_digital_output_mask", "standard_digital_output", 0),
-                ("configurable_digital_output_mask", "configurable_digital_output", 8),
-                ("tool_digital_output_mask", "tool_digital_output", 16),
-            ):
-                mask = int(fields.get(mask_name, 0)) << shift
-                if mask and value_name in fields:
-                    self.digital_outputs = (self.digital_outputs & ~mask) | ((int(fields[value_name]) << shift) & mask)
-            mask = int(fields.get("standard_analog_output_mask", 0))
-            for i in range(2):
-                key = f"standard_analog_output_{i}"
-                if mask & (1 << i) and key in fields:
-                    self.analog_outputs[i] = float(fields[key])
+            apply_inputs(self, fields)
             if self.watchdog is not None and self.watchdog[0] in fields:
                 self._watchdog_last = self.time
 
@@ -361,81 +381,3 @@ class UrController:
         raw = self.external_force_torque if self.external_ft_enabled else self.arm.tcp_force()
         return [f - z for f, z in zip(raw, self.ft_zero)]
 
-    def _build_getters(self) -> dict[str, Callable[[], object]]:
-        arm = self.arm
-        zeros6 = [0.0] * 6
-        g: dict[str, Callable[[], object]] = {
-            "timestamp": lambda: self.time,
-            "target_q": arm.q,
-            "target_qd": arm.qd,
-            "target_qdd": lambda: zeros6,
-            "target_current": lambda: zeros6,
-            "target_moment": lambda: zeros6,
-            "actual_q": arm.q,
-            "actual_qd": arm.qd,
-            "actual_qdd": lambda: zeros6,
-            "actual_current": lambda: zeros6,
-            "actual_moment": lambda: zeros6,
-            "joint_control_output": lambda: zeros6,
-            "actual_TCP_pose": arm.tcp_pose,
-            "actual_TCP_speed": arm.tcp_speed,
-            "actual_TCP_force": self.tcp_force,
-            "target_TCP_pose": arm.tcp_pose,
-            "target_TCP_speed": arm.tcp_speed,
-            "actual_digital_input_bits": lambda: self.digital_inputs,
-            "joint_temperatures": lambda: [30.0] * 6,
-            "actual_execution_time": lambda: 0.1,
-            "robot_mode": lambda: self.robot_mode,
-            "joint_mode": lambda: [JOINT_RUNNING_MODE] * 6,
-            "safety_mode": lambda: self.safety_mode,
-            "safety_status": lambda: self.safety_mode,
-            "actual_tool_accelerometer": lambda: [0.0, 0.0, 9.81],
-            "speed_scaling": lambda: 0.0 if self.safety_mode != SAFETY_NORMAL else 1.0,
-            "target_speed_fraction": lambda: self.speed_fraction,
-            "actual_momentum": lambda: 0.0,
-            "actual_main_voltage": lambda: 48.0,
-            "actual_robot_voltage": lambda: 48.0 if self.robot_mode >= ROBOT_MODE_IDLE else 0.0,
-            "actual_robot_current": lambda: 0.5 if self.robot_mode >= ROBOT_MODE_IDLE else 0.0,
-            "actual_joint_voltage": lambda: [48.0] * 6,
-            "actual_digital_output_bits": lambda: self.digital_outputs,
-            "runtime_state": lambda: self.runtime_state,
-            "elbow_position": arm.elbow_position,
-            "elbow_velocity": lambda: [0.0, 0.0, 0.0],
-            "robot_status_bits": self.robot_status_bits,
-            "safety_status_bits": self.safety_status_bits,
-            "standard_analog_output0": lambda: self.analog_outputs[0],
-            "standard_analog_output1": lambda: self.analog_outputs[1],
-            "tcp_force_scalar": lambda: math.sqrt(sum(f * f for f in self.tcp_force()[:3])),
-            "payload": lambda: self.payload_mass,
-            "payload_cog": lambda: self.payload_cog,
-            "payload_inertia": lambda: self.payload_inertia,
-            "ft_raw_wrench": self.tcp_force,
-            "tool_output_voltage": lambda: 0,
-            "tool_temperature": lambda: 30.0,
-            "output_bit_registers0_to_31": lambda: self.output_bits & 0xFFFFFFFF,
-            "output_bit_registers32_to_63": lambda: (self.output_bits >> 32) & 0xFFFFFFFF,
-            "input_bit_registers0_to_31": lambda: self.input_bits & 0xFFFFFFFF,
-            "input_bit_registers32_to_63": lambda: (self.input_bits >> 32) & 0xFFFFFFFF,
-        }
-        for i in range(proto.N_INT_REGISTERS):
-            g[f"output_int_register_{i}"] = lambda i=i: self.output_int[i]
-            g[f"input_int_register_{i}"] = lambda i=i: self.input_int[i]
-        for i in range(proto.N_DOUBLE_REGISTERS):
-            g[f"output_double_register_{i}"] = lambda i=i: self.output_double[i]
-            g[f"input_double_register_{i}"] = lambda i=i: self.input_double[i]
-        for i in range(64, proto.N_BIT_REGISTERS):
-            g[f"output_bit_register_{i}"] = lambda i=i: bool(self.output_bits >> i & 1)
-            g[f"input_bit_register_{i}"] = lambda i=i: bool(self.input_bits >> i & 1)
-        defaults = {"DOUBLE": 0.0, "UINT8": 0, "UINT32": 0, "UINT64": 0, "INT32": 0, "BOOL": False}
-        for name, rtde_type in proto.OUTPUT_FIELDS.items():
-            if name not in g:
-                if rtde_type in proto.VECTOR_LENGTHS:
-                    value = [0.0 if rtde_type.endswith("D") else 0] * proto.VECTOR_LENGTHS[rtde_type]
-                else:
-                    value = defaults[rtde_type]
-                g[name] = lambda value=value: value
-        return g
-
-
-def _set_bit(bits: int, index: int, value: bool) -> int:
-    return bits | (1 << index) if value else bits & ~(1 << index)

@@ -28,6 +28,7 @@ request gets ``{"error": ...}`` and no image.
 from __future__ import annotations
 
 import json
+import logging
 import socket
 import struct
 import threading
@@ -35,6 +36,13 @@ import time
 from typing import Optional
 
 import numpy as np
+
+from mjx_push.hardware.camera import CameraError
+from mjx_push.hardware.safety import FrameTimeout
+
+from .netutil import TcpService, recv_lines
+
+log = logging.getLogger(__name__)
 
 #: Port of the simulated TacTip's frame server (next to the UR ports on the same address).
 TACTIP_PORT = 30100
@@ -61,8 +69,6 @@ class TacTipServer:
     """Serves frames of ``arm`` (a :class:`~.twin_arm.TwinArm`) rendered by ``renderer`` (a ``TacTipRenderer``)."""
 
     def __init__(self, arm, renderer, host: str = "127.0.0.1", port: int = TACTIP_PORT):
-        from .netutil import TcpService
-
         self.arm = arm
         self.renderer = renderer
         self.index = 0
@@ -104,12 +110,16 @@ class TacTipServer:
         return encode_reply(dict(header, index=index, shape=list(img.shape), dtype="uint8"), img.tobytes())
 
     def _handle(self, conn: socket.socket, stop: threading.Event) -> None:
-        from .netutil import recv_lines
-
-        for line in recv_lines(conn, stop):
-            if not line.strip():
-                continue
-            conn.sendall(self.reply(line))
+        for line in recv_lines(conn, stop, 1024):
+            if line is None:
+                conn.sendall(encode_reply({"error": "request longer than 1024 bytes; allowed: FRAME, STATE"}))
+            elif line.strip():
+                try:
+                    reply = self.reply(line)
+                except Exception as exc:  # a failed render answers an error; the connection serves on
+                    log.exception("ur_sim tactip: request %r failed", line[:100])
+                    reply = encode_reply({"error": f"{type(exc).__name__}: {str(exc)[:200]}"})
+                conn.sendall(reply)
 
 
 class UrSimTacTip:
@@ -132,8 +142,6 @@ class UrSimTacTip:
         self.last_info: Optional[dict] = None
 
     def _connect(self) -> socket.socket:
-        from mjx_push.hardware.camera import CameraError
-
         if self._sock is None:
             try:
                 self._sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout_s)
@@ -145,9 +153,6 @@ class UrSimTacTip:
 
     def request(self, what: str, timeout_s: float = 2.0) -> tuple[dict, Optional[np.ndarray]]:
         """Send ``FRAME`` or ``STATE``; returns ``(header, image or None)``."""
-        from mjx_push.hardware.camera import CameraError
-        from mjx_push.hardware.safety import FrameTimeout
-
         sock = self._connect()
         sock.settimeout(timeout_s)
         try:
