@@ -22,11 +22,7 @@ preprocessing, render config, label normalisation, training metadata),
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import os
-import platform
-import sys
 import time
 
 import jax
@@ -34,14 +30,20 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from flax import nnx
+from tqdm.auto import tqdm
 
 from mjx_push.tactile import cnn as cnn_mod
 from mjx_push.tactile import dataset as ds
 from mjx_push.tactile import preprocess as pre
 from mjx_push.tactile import render as rnd
+from mjx_push.tactile.checkpoint import load_checkpoint as load_checkpoint
+from mjx_push.tactile.checkpoint import npz_to_orbax as npz_to_orbax
+from mjx_push.tactile.checkpoint import save_checkpoint
+from mjx_push.tactile.train_report import PAPER_TEST_MAE as PAPER_TEST_MAE
+from mjx_push.tactile.train_report import best_val_mse as best_val_mse
+from mjx_push.tactile.train_report import cfg_dict, plot_curves, run_meta, write_report
+from mjx_push.tactile.train_report import finalize as finalize
 
-#: The paper's held-back test MAE (z mm, alpha deg, beta deg).
-PAPER_TEST_MAE = (0.1, 0.39, 0.34)
 EVAL_BATCH = 100
 MONITORS = ("val_loss", "val_mse")
 
@@ -98,8 +100,9 @@ def make_steps(graphdef, cfg: cnn_mod.CNNConfig, optimizer):
     def scan_epoch(params, opt_state, rest, images_u8, labels_std, key):
         idx, keys = batches(key, images_u8.shape[0])
         x = images_u8[idx].astype(jnp.float32) / 255.0
-        (params, opt_state, rest), (loss, mse) = jax.lax.scan(step, (params, opt_state, rest),
-                                                              (x, labels_std[idx], keys))
+        (params, opt_state, rest), (loss, mse) = jax.lax.scan(
+            step, (params, opt_state, rest), (x, labels_std[idx], keys)
+        )
         return params, opt_state, jnp.mean(loss), jnp.mean(mse)
 
     one_step = jax.jit(lambda carry, x_u8, y, key: step(carry, (x_u8.astype(jnp.float32) / 255.0, y, key)))
@@ -134,8 +137,8 @@ def _batched_eval(eval_batch, params, rest, images_u8, labels_std):
     for i in range(0, n, b):
         j = min(i + b, n)
         pad = b - (j - i)
-        x = np.concatenate([images_u8[i:j], np.repeat(images_u8[j - 1:j], pad, 0)])
-        y = np.concatenate([labels_std[i:j], np.repeat(labels_std[j - 1:j], pad, 0)])
+        x = np.concatenate([images_u8[i:j], np.repeat(images_u8[j - 1 : j], pad, 0)])
+        y = np.concatenate([labels_std[i:j], np.repeat(labels_std[j - 1 : j], pad, 0)])
         m = np.r_[np.ones(j - i), np.zeros(pad)].astype(np.float32)
         s, reg, p = eval_batch(params, rest, jnp.asarray(x), jnp.asarray(y), jnp.asarray(m))
         se += float(s)
@@ -143,8 +146,19 @@ def _batched_eval(eval_batch, params, rest, images_u8, labels_std):
     return se / n, float(reg), np.concatenate(preds)
 
 
-def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patience: int = 10, seed: int = 0,
-        time_limit_s: float | None = None, progress: bool = True, log=print, monitor: str = "val_loss", init=None):
+def fit(
+    cfg: cnn_mod.CNNConfig,
+    train: dict,
+    val: dict,
+    epochs: int = 100,
+    patience: int = 10,
+    seed: int = 0,
+    time_limit_s: float | None = None,
+    progress: bool = True,
+    log=print,
+    monitor: str = "val_loss",
+    init=None,
+):
     """Train from a random initialisation (or from ``init = (graphdef, state)``, keeping its label
     normalisation: fine-tuning); returns ``(graphdef, best_state, history)``.
 
@@ -187,7 +201,6 @@ def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patie
     t_start = time.time()
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=epochs, desc="train", unit="epoch")
     for epoch in range(epochs):
         t0 = time.time()
@@ -195,8 +208,13 @@ def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patie
         params, opt_state, loss, mse = train_epoch(params, opt_state, rest, xs, ys, k)
         val_mse, reg, _ = _batched_eval(eval_batch, params, rest, val["images"], val_std)
         val_loss = val_mse + reg
-        for name, v in (("loss", loss), ("mse", mse), ("val_loss", val_loss), ("val_mse", val_mse),
-                        ("epoch_s", time.time() - t0)):
+        for name, v in (
+            ("loss", loss),
+            ("mse", mse),
+            ("val_loss", val_loss),
+            ("val_mse", val_mse),
+            ("epoch_s", time.time() - t0),
+        ):
             hist[name].append(float(v))
         watched = val_loss if monitor == "val_loss" else val_mse
         if watched < best_val:
@@ -217,8 +235,14 @@ def fit(cfg: cnn_mod.CNNConfig, train: dict, val: dict, epochs: int = 100, patie
             break
     if bar is not None:
         bar.close()
-    hist.update(best_epoch=best_epoch + 1, best_val_loss=float(best_val), monitor=monitor, epochs_run=len(hist["loss"]),
-                stopped=stopped, train_s=time.time() - t_start)
+    hist.update(
+        best_epoch=best_epoch + 1,
+        best_val_loss=float(best_val),
+        monitor=monitor,
+        epochs_run=len(hist["loss"]),
+        stopped=stopped,
+        train_s=time.time() - t_start,
+    )
     best_model = nnx.merge(graphdef, jax.tree_util.tree_map(jnp.asarray, best), rest)
     graphdef, state = nnx.split(best_model)
     return graphdef, state, hist
@@ -233,191 +257,16 @@ def evaluate(graphdef, state, data: dict, batch: int = EVAL_BATCH) -> dict:
     preds = []
     for i in range(0, n, b):
         j = min(i + b, n)
-        x = np.concatenate([imgs[i:j], np.repeat(imgs[j - 1:j], b - (j - i), 0)])
+        x = np.concatenate([imgs[i:j], np.repeat(imgs[j - 1 : j], b - (j - i), 0)])
         preds.append(np.asarray(fn(state, jnp.asarray(x)))[: j - i])
     pred = np.concatenate(preds)
     err = pred - np.asarray(data["labels"])
     mae = np.abs(err).mean(0)
-    return {"pred": pred, "mae": {k: float(v) for k, v in zip(cnn_mod.OUTPUT_NAMES, mae)},
-            "rmse": {k: float(v) for k, v in zip(cnn_mod.OUTPUT_NAMES, np.sqrt((err ** 2).mean(0)))}}
-
-
-# --- checkpoints --------------------------------------------------------------------
-
-
-def _flatten(d, prefix=""):
-    out = {}
-    for k, v in d.items():
-        name = f"{prefix}/{k}" if prefix else str(k)
-        if isinstance(v, dict):
-            out.update(_flatten(v, name))
-        else:
-            out[name] = np.asarray(v)
-    return out
-
-
-def _unflatten(flat):
-    out = {}
-    for name, v in flat.items():
-        node = out
-        parts = name.split("/")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = v
-    return out
-
-
-def _abstract_state(cfg: cnn_mod.CNNConfig):
-    model = nnx.eval_shape(lambda: cnn_mod.create(cfg, 0))
-    return nnx.split(model)
-
-
-def _orbax():
-    try:
-        import orbax.checkpoint as ocp
-    except ImportError:
-        return None
-    return ocp
-
-
-def save_checkpoint(directory: str, state, meta: dict, orbax: bool = True, npz: bool = False) -> list[str]:
-    """Write ``state`` (Orbax ``DIR/state/`` and/or ``DIR/weights.npz``) and ``DIR/config.json`` (= ``meta``).
-
-    ``meta`` must hold ``cnn_config`` (a :meth:`CNNConfig.to_dict`). Falls back
-    to ``weights.npz`` when Orbax is not installed. Returns the written paths.
-    """
-    if "cnn_config" not in meta:
-        raise ValueError("meta: must hold 'cnn_config' (CNNConfig.to_dict())")
-    directory = os.path.abspath(directory)
-    os.makedirs(directory, exist_ok=True)
-    pure = nnx.to_pure_dict(state)
-    written = []
-    ocp = _orbax() if orbax else None
-    if ocp is not None:
-        path = os.path.join(directory, "state")
-        ckptr = ocp.StandardCheckpointer()
-        ckptr.save(path, jax.tree_util.tree_map(np.asarray, pure), force=True)
-        ckptr.wait_until_finished()
-        written.append(path)
-    if npz or ocp is None:
-        path = os.path.join(directory, "weights.npz")
-        np.savez(path, **_flatten(pure))
-        written.append(path)
-    with open(os.path.join(directory, "config.json"), "w") as f:
-        json.dump(meta, f, indent=2)
-    written.append(os.path.join(directory, "config.json"))
-    return written
-
-
-def load_checkpoint(directory: str):
-    """``(graphdef, state, meta)`` from a directory written by :func:`save_checkpoint`.
-
-    Reads the Orbax checkpoint ``state/`` when present, else ``weights.npz``;
-    ``meta`` is ``config.json``. Ready for ``cnn.predict(graphdef, state, images)``.
-    """
-    directory = os.path.abspath(directory)
-    cfg_path = os.path.join(directory, "config.json")
-    if not os.path.exists(cfg_path):
-        raise FileNotFoundError(f"no config.json in checkpoint directory {directory}")
-    with open(cfg_path) as f:
-        meta = json.load(f)
-    cfg = cnn_mod.CNNConfig.from_dict(meta["cnn_config"])
-    graphdef, abstract = _abstract_state(cfg)
-    target = nnx.to_pure_dict(abstract)
-    orbax_path = os.path.join(directory, "state")
-    npz_path = os.path.join(directory, "weights.npz")
-    if os.path.isdir(orbax_path):
-        ocp = _orbax()
-        if ocp is None:
-            raise ImportError(f"{orbax_path} is an Orbax checkpoint but orbax.checkpoint is not installed")
-        abstract_target = jax.tree_util.tree_map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), target)
-        restored = ocp.StandardCheckpointer().restore(orbax_path, abstract_target)
-    elif os.path.exists(npz_path):
-        with np.load(npz_path) as z:
-            restored = _unflatten({k: z[k] for k in z.files})
-    else:
-        raise FileNotFoundError(f"no Orbax state/ or weights.npz in checkpoint directory {directory}")
-    restored = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float32), restored)
-    nnx.replace_by_pure_dict(abstract, restored)
-    return graphdef, abstract, meta
-
-
-def npz_to_orbax(directory: str) -> str:
-    """Rewrite ``DIR/weights.npz`` as an Orbax ``DIR/state/`` (e.g. weights trained where Orbax was missing)."""
-    graphdef, state, meta = load_checkpoint(directory)
-    save_checkpoint(directory, state, meta, orbax=True, npz=False)
-    return os.path.join(os.path.abspath(directory), "state")
-
-
-# --- report -------------------------------------------------------------------------
-
-
-def plot_curves(hist: dict, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ep = np.arange(1, len(hist["loss"]) + 1)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.semilogy(ep, hist["loss"], label="train loss (MSE + L1/L2)")
-    ax.semilogy(ep, hist["val_loss"], label="validation loss")
-    if "mse" in hist and "val_mse" in hist:
-        ax.semilogy(ep, hist["mse"], ls="--", color="C0", alpha=0.6, label="train MSE (dropout on)")
-        ax.semilogy(ep, hist["val_mse"], ls="--", color="C1", alpha=0.6, label="validation MSE")
-    ax.axvline(hist["best_epoch"], color="k", ls=":", lw=1, label=f"best epoch {hist['best_epoch']}")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("loss (CNNConfig.loss_units)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def write_report(path: str, meta: dict) -> None:
-    t = meta["training"]
-    mae = meta["test"]["mae"]
-    rmse = meta["test"]["rmse"]
-    lines = [
-        "# Tactile pose CNN: training report",
-        "",
-        f"- date: {t['date']}, machine: {t['machine']}, jax {t['jax']} ({t['backend']})",
-        f"- config: {t['config_name']} ({meta['n_params']} parameters), seed {t['seed']}",
-        f"- data: {t['n_train']} train / {t['n_val']} validation / {t['n_test']} held-back test images "
-        f"(simulated flat-surface contacts, render {t['render_s']:.1f} s)",
-        f"- epochs run: {t['epochs_run']} (best {t['best_epoch']}, stopped by {t['stopped']}), "
-        f"training {t['train_s']:.1f} s",
-        f"- best validation {t.get('monitor', 'val_loss')}: {t['best_val_loss']:.5f} "
-        f"(loss units: {meta['cnn_config'].get('loss_units', 'standardized')})",
-        f"- command: `{t['command']}`",
-        "",
-        "| output | test MAE | test RMSE | paper's test MAE |",
-        "|---|---|---|---|",
-    ]
-    units = {"z_mm": "mm", "alpha_deg": "deg", "beta_deg": "deg"}
-    for k, p in zip(cnn_mod.OUTPUT_NAMES, PAPER_TEST_MAE):
-        lines.append(f"| {k} | {mae[k]:.3f} {units[k]} | {rmse[k]:.3f} {units[k]} | {p} {units[k]} |")
-    lines += ["", "![training curves](curves.png)", ""]
-    with open(path, "w") as f:
-        f.write("\n".join(lines))
-
-
-def best_val_mse(meta: dict) -> float | None:
-    """Validation MSE at the best epoch of a checkpoint's ``config.json`` (``None`` before any epoch)."""
-    t = meta["training"]
-    return t["history"]["val_mse"][t["best_epoch"] - 1] if t["best_epoch"] >= 1 else None
-
-
-def finalize(directory: str) -> None:
-    """Complete a run directory written elsewhere: Orbax ``state/`` from ``weights.npz`` if missing, curves, report."""
-    with open(os.path.join(directory, "config.json")) as f:
-        meta = json.load(f)
-    if not os.path.isdir(os.path.join(directory, "state")):
-        npz_to_orbax(directory)
-    plot_curves(dict(meta["training"]["history"], best_epoch=meta["training"]["best_epoch"]),
-                os.path.join(directory, "curves.png"))
-    write_report(os.path.join(directory, "report.md"), meta)
+    return {
+        "pred": pred,
+        "mae": {k: float(v) for k, v in zip(cnn_mod.OUTPUT_NAMES, mae, strict=True)},
+        "rmse": {k: float(v) for k, v in zip(cnn_mod.OUTPUT_NAMES, np.sqrt((err**2).mean(0)), strict=True)},
+    }
 
 
 # --- CLI ----------------------------------------------------------------------------
@@ -426,18 +275,30 @@ def finalize(directory: str) -> None:
 def _parser():
     p = argparse.ArgumentParser(prog="mjx-push train-tactile", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="output directory (checkpoint, data, report)")
-    p.add_argument("--config", choices=("default", "small"), default="default",
-                   help="CNN: 'default' = the paper's Table 2 (128 x 128), 'small' = tiny CPU net (64 x 64)")
+    p.add_argument(
+        "--config",
+        choices=("default", "small"),
+        default="default",
+        help="CNN: 'default' = the paper's Table 2 (128 x 128), 'small' = tiny CPU net (64 x 64)",
+    )
     p.add_argument("--n-train", type=int, default=2000)
     p.add_argument("--n-val", type=int, default=2000)
     p.add_argument("--n-test", type=int, default=2000)
     p.add_argument("--epochs", type=int, default=100)
     p.add_argument("--patience", type=int, default=10)
     p.add_argument("--seed", type=int, default=0, help="seeds the Sobol scrambles, offsets, nuisance, init, dropout")
-    p.add_argument("--loss-units", choices=cnn_mod.LOSS_UNITS, default="standardized",
-                   help="MSE of standardised outputs (shipped checkpoint) or of the pose in mm / deg")
-    p.add_argument("--monitor", choices=MONITORS, default="val_loss",
-                   help="early stopping on Keras-style val_loss (MSE + L1/L2) or on the validation MSE alone")
+    p.add_argument(
+        "--loss-units",
+        choices=cnn_mod.LOSS_UNITS,
+        default="standardized",
+        help="MSE of standardised outputs (shipped checkpoint) or of the pose in mm / deg",
+    )
+    p.add_argument(
+        "--monitor",
+        choices=MONITORS,
+        default="val_loss",
+        help="early stopping on Keras-style val_loss (MSE + L1/L2) or on the validation MSE alone",
+    )
     p.add_argument("--data", default=None, help="directory with train/val/test.npz to reuse instead of rendering")
     p.add_argument("--samples", default=None, help=".npz of precomputed labels/shears (dataset.save_samples)")
     p.add_argument("--time-limit-s", type=float, default=None, help="stop training (keeping the best) after this")
@@ -472,41 +333,42 @@ def main(argv=None) -> dict:
             if "preprocess" in splits[split]["meta"]:  # e.g. collect-tactile's real images: record their preprocessing
                 pre_params = pre.PreprocessParams.from_dict(splits[split]["meta"]["preprocess"])
                 if pre_params.size != cfg.input_size:
-                    raise SystemExit(f"{path}: images preprocessed to {pre_params.size} px, but --config "
-                                     f"{args.config} takes {cfg.input_size} px")
+                    raise SystemExit(
+                        f"{path}: images preprocessed to {pre_params.size} px, but --config "
+                        f"{args.config} takes {cfg.input_size} px"
+                    )
             continue
         samples = ds.load_samples(args.samples, split) if args.samples else None
-        splits[split] = ds.make_split(n[split], args.seed, split, render_cfg, pre_params, data_cfg, samples,
-                                      progress=not args.no_progress)
+        splits[split] = ds.make_split(
+            n[split], args.seed, split, render_cfg, pre_params, data_cfg, samples, progress=not args.no_progress
+        )
         render_s += splits[split]["render_s"]
         print(f"rendered {split}: {n[split]} images in {splits[split]['render_s']:.1f} s", flush=True)
         if not args.no_save_data:
-            ds.save_split(path, splits[split], {"seed": args.seed, "split": split, "render": _cfg_dict(render_cfg),
-                                                "preprocess": pre_params.to_dict()})
-    graphdef, state, hist = fit(cfg, splits["train"], splits["val"], args.epochs, args.patience, args.seed,
-                                args.time_limit_s, progress=not args.no_progress, monitor=args.monitor)
+            ds.save_split(
+                path,
+                splits[split],
+                {
+                    "seed": args.seed,
+                    "split": split,
+                    "render": cfg_dict(render_cfg),
+                    "preprocess": pre_params.to_dict(),
+                },
+            )
+    graphdef, state, hist = fit(
+        cfg,
+        splits["train"],
+        splits["val"],
+        args.epochs,
+        args.patience,
+        args.seed,
+        args.time_limit_s,
+        progress=not args.no_progress,
+        monitor=args.monitor,
+    )
     test = evaluate(graphdef, state, splits["test"])
     model = nnx.merge(graphdef, state)
-    meta = {
-        "cnn_config": cfg.to_dict(),
-        "preprocess": pre_params.to_dict(),
-        "render": _cfg_dict(render_cfg),
-        "data": data_cfg.to_dict(),
-        "label_normalisation": {"names": list(cnn_mod.OUTPUT_NAMES), "mean": np.asarray(model.label_mean[...]).tolist(),
-                                "std": np.asarray(model.label_std[...]).tolist()},
-        "n_params": cnn_mod.n_params(nnx.state(model, nnx.Param)),
-        "test": {"mae": test["mae"], "rmse": test["rmse"], "paper_mae": dict(zip(cnn_mod.OUTPUT_NAMES, PAPER_TEST_MAE))},
-        "training": {
-            "config_name": args.config, "seed": args.seed, "n_train": args.n_train, "n_val": args.n_val,
-            "n_test": args.n_test, "max_epochs": args.epochs, "patience": args.patience,
-            "epochs_run": hist["epochs_run"], "best_epoch": hist["best_epoch"], "best_val_loss": hist["best_val_loss"],
-            "monitor": hist["monitor"], "stopped": hist["stopped"], "train_s": hist["train_s"], "render_s": render_s,
-            "history": {k: hist[k] for k in ("loss", "mse", "val_loss", "val_mse", "epoch_s")},
-            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": _machine(), "backend": jax.default_backend(), "jax": jax.__version__,
-            "command": "python -m mjx_push.tactile.train " + " ".join(sys.argv[1:] if argv is None else argv),
-        },
-    }
+    meta = run_meta(args, argv, cfg, pre_params, render_cfg, data_cfg, model, hist, test, render_s)
     save_checkpoint(args.out, state, meta, orbax=not args.no_orbax, npz=args.npz or args.no_orbax)
     try:
         plot_curves(hist, os.path.join(args.out, "curves.png"))
@@ -515,16 +377,6 @@ def main(argv=None) -> dict:
     write_report(os.path.join(args.out, "report.md"), meta)
     print("test MAE: " + ", ".join(f"{k} {v:.4f}" for k, v in test["mae"].items()), flush=True)
     return meta
-
-
-def _cfg_dict(c) -> dict:
-    return {f: (list(v) if isinstance(v, tuple) else v) for f in c.__dataclass_fields__ for v in [getattr(c, f)]}
-
-
-def _machine() -> str:
-    dev = jax.devices()[0]
-    kind = getattr(dev, "device_kind", str(dev))
-    return f"{kind} ({platform.node() or 'host'}, {os.cpu_count()} CPUs)"
 
 
 if __name__ == "__main__":
