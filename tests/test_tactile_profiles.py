@@ -8,7 +8,18 @@ import numpy as np
 import pytest
 
 from mjx_push import contact, geometry
-from mjx_push.tactile import adaptive, domain, fit_profile, layout, markers, profiles
+from mjx_push.tactile import (
+    adaptive,
+    cnn,
+    domain,
+    fit_profile,
+    layout,
+    markers,
+    profiles,
+    sim2real,
+    train,
+    train_report,
+)
 from mjx_push.tactile import dataset as ds
 from mjx_push.tactile import render as rnd
 
@@ -17,6 +28,8 @@ REST_TOL_PX = 1e-2  # the profile's rest markers on the fitted ring model (float
 LABEL_TOL_MM = 1e-3  # contact depth of a constructed pose (sphere tracing of a flat face, float32)
 SKIN_TOL_PX = 1e-3  # traced skin of the config's values vs the config's constants (float32)
 TRACK_TOL_PX = 0.5  # tracked blob centres vs the drawn ones (discs rasterised at integer pixels)
+# The shipped rendered-only network on fresh renders: its validation MAE is about 0.23 mm and 2 deg.
+SIM_NET_TOL = (0.8, 6.0, 6.0)
 
 
 def test_ring_layout_counts_and_spacing():
@@ -142,3 +155,17 @@ def test_label_sampler_draws_the_data_sets_discs():
     tilt, shear = np.hypot(lab[:, 1], lab[:, 2]), np.hypot(lab[:, 3], lab[:, 4])
     assert tilt.max() <= 25.2 and shear.max() <= 5.0 and np.abs(lab[:, 5]).max() <= 5.0
     assert abs(np.mean(tilt < 25.2 / 2) - 0.25) < 0.03  # uniform over the disc: a quarter inside half the radius
+
+
+def test_shipped_sim_network_matches_the_profile_and_reads_its_renders():
+    """franka_tactip_sim was trained on this profile's renders: same renderer and label convention, and it reads
+    fresh renders (other seed, no randomisation) about as well as its validation set."""
+    graphdef, state, meta = train.load_checkpoint(sim2real.SIM_CHECKPOINT)
+    assert meta["profile"] == "franka_tactip"
+    assert meta["render"] == train_report.cfg_dict(FRANKA.render)
+    assert meta["label_convention"] == {"pivot_mm": FRANKA.pivot_mm, "z_offset_mm": FRANKA.z_offset_mm}
+    labels6 = domain.LabelSampler().sample(16, 12345)
+    images = domain.render_set(FRANKA, labels6, 777, domain.NO_RANDOMISATION, batch=16)
+    pred = np.asarray(cnn.predict(graphdef, state, images.astype(np.float32) / 255.0))
+    mae = np.abs(pred - labels6[:, :3]).mean(0)
+    assert np.all(mae < SIM_NET_TOL), mae

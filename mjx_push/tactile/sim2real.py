@@ -43,6 +43,8 @@ CPU_NET = cnn_mod.CNNConfig(
     learning_rate=1e-3,
     lr_decay=5e-4,
 )
+#: The shipped network trained on rendered frames of the franka_tactip profile only (variant (a)).
+SIM_CHECKPOINT = os.path.join(os.path.dirname(__file__), "checkpoints", "franka_tactip_sim")
 #: Real-trained networks cover the training labels' range widened by this share of its span.
 RANGE_MARGIN = 0.02
 
