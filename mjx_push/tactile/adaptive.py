@@ -71,13 +71,13 @@ class AdaptiveParams:
                 "mask_radius": self.mask_radius, "size": self.size, "frame_size": list(self.frame_size)}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "AdaptiveParams":
+    def from_dict(cls, d: dict) -> AdaptiveParams:
         return cls(bbox=tuple(int(v) for v in d["bbox"]), block=int(d["block"]), offset=float(d["offset"]),
                    mask_radius=int(d["mask_radius"]), size=int(d["size"]),
                    frame_size=tuple(int(v) for v in d["frame_size"]))
 
     @classmethod
-    def from_dataset_json(cls, d: dict, size: int = 128, frame_size=(640, 480)) -> "AdaptiveParams":
+    def from_dataset_json(cls, d: dict, size: int = 128, frame_size=(640, 480)) -> AdaptiveParams:
         """From a data set's ``processed_image_params.json`` (``bbox``, ``thresh`` = [block, C], mask radius)."""
         for key in ("bbox", "thresh"):
             if key not in d:

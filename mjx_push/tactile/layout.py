@@ -47,7 +47,7 @@ def ring_lattice(n_rings: int, phase_deg: float = 0.0) -> np.ndarray:
     pts = [(0.0, 0.0)]
     for k in range(1, n_rings + 1):
         ang = math.radians(phase_deg) + 2.0 * math.pi * np.arange(6 * k) / (6 * k)
-        pts.extend(zip(k * np.cos(ang), k * np.sin(ang)))
+        pts.extend(zip(k * np.cos(ang), k * np.sin(ang), strict=True))
     return np.asarray(pts, np.float64)
 
 

@@ -62,7 +62,6 @@ from mjx_push import contact, geometry
 from mjx_push.tactile import layout
 from mjx_push.tactile.render_config import RenderConfig, Skin  # noqa: F401  (RenderConfig: rnd.RenderConfig)
 
-
 # --- constant skin geometry (NumPy, evaluated once per trace) ------------------------
 
 

@@ -159,11 +159,11 @@ class Skin:
     pin_length_mm: jax.Array
 
     @classmethod
-    def of(cls, cfg: RenderConfig) -> "Skin":
+    def of(cls, cfg: RenderConfig) -> Skin:
         """The config's own skin response as float32 arrays."""
         return cls(**{f: jnp.float32(getattr(cfg, f)) for f in cls.__dataclass_fields__})
 
-    def scaled(self, stiffness) -> "Skin":
+    def scaled(self, stiffness) -> Skin:
         """A skin ``stiffness`` times as stiff: the gel push, the stick-slip limits and the stick share shrink."""
         k = jnp.asarray(stiffness, jnp.float32)
         return self.replace(bulge_gain_mm=self.bulge_gain_mm / k, shear_limit_mm=self.shear_limit_mm / k,
