@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from mjx_push import mjx_adapter  # noqa: E402
 from mjx_push.tuning import estimators as est  # noqa: E402
+from mjx_push.tuning import mjx_problem  # noqa: E402
 from mjx_push.tuning import problem as problem_mod  # noqa: E402
 from mjx_push.tuning import spec as spec_mod  # noqa: E402
 
@@ -49,14 +50,30 @@ def build_spec(args, n_trials: int) -> spec_mod.TuneSpec:
     cells = len(OFFSETS_MM) * len(ANGLES_DEG)
     target = [0, 200, 400, 0, 0, 0]
     d = {
-        "name": "estimator_compare", "seed": args.seed, "max_moves": args.moves, "precision": args.precision,
-        "train": {"surfaces": [args.surface], "starts": ["start1"], "contact_offset_mm": OFFSETS_MM,
-                  "contact_angle_deg": ANGLES_DEG, "trials": math.ceil(n_trials / cells), "target": target},
+        "name": "estimator_compare",
+        "seed": args.seed,
+        "max_moves": args.moves,
+        "precision": args.precision,
+        "train": {
+            "surfaces": [args.surface],
+            "starts": ["start1"],
+            "contact_offset_mm": OFFSETS_MM,
+            "contact_angle_deg": ANGLES_DEG,
+            "trials": math.ceil(n_trials / cells),
+            "target": target,
+        },
         "heldout": {"surfaces": [args.surface], "starts": ["start2"], "target": target},
         "free": {f: True for f in args.free if "." not in f} | _vector_free(args.free),
-        "estimator": {"name": "pathwise", "sigma": args.sigma, "pairs": args.pairs, "mode": args.mode,
-                      "smoothing_mm": args.smoothing_mm, "smoothing_strength": args.smoothing_strength},
-        "chunk": args.chunk, "fast_compile": args.fast_compile,
+        "estimator": {
+            "name": "pathwise",
+            "sigma": args.sigma,
+            "pairs": args.pairs,
+            "mode": args.mode,
+            "smoothing_mm": args.smoothing_mm,
+            "smoothing_strength": args.smoothing_strength,
+        },
+        "chunk": args.chunk,
+        "fast_compile": args.fast_compile,
     }
     return spec_mod.parse_spec(d, source="estimator_compare")
 
@@ -82,16 +99,33 @@ def smoothed_fd_plan(problem, theta, rows, sigma: float, h: float, samples: int,
         L = ev.loss.reshape(B, samples, d, 2)
         ok = np.all(np.isfinite(L), (1, 2, 3))
         D = ((L[..., 0] - L[..., 1]) / (2 * h)).mean(1)  # (B, d)
-        return est.GradResult("fd_smoothed", float(np.mean(L[ok])), D[ok].mean(0),
-                              D[ok].std(0, ddof=1) / np.sqrt(max(ok.sum(), 1)), L.size, 0, int((~ok).sum()), D)
+        return est.GradResult(
+            "fd_smoothed",
+            float(np.mean(L[ok])),
+            D[ok].mean(0),
+            D[ok].std(0, ddof=1) / np.sqrt(max(ok.sum(), 1)),
+            L.size,
+            0,
+            int((~ok).sum()),
+            D,
+        )
 
     return problem_mod.Plan(thetas.reshape(-1, d), rows.repeat(samples * d * 2), None, finish, "fd_smoothed")
 
 
 def _plan(problem, name, theta, rows, args, rng):
     smoothing = mjx_adapter.ContactSmoothing(args.smoothing_mm, args.smoothing_strength)
-    return est.make_plan(problem, name, theta, rows, args.sigma, args.pairs, rng, args.mode == "reverse",
-                         smoothing if name == "smoothed_pathwise" else None)
+    return est.make_plan(
+        problem,
+        name,
+        theta,
+        rows,
+        args.sigma,
+        args.pairs,
+        rng,
+        args.mode == "reverse",
+        smoothing if name == "smoothed_pathwise" else None,
+    )
 
 
 def _timed_estimates(problem, name, theta, batches, args) -> tuple[list, list]:
@@ -110,23 +144,34 @@ def summarize(results: list, times: list, refs: dict) -> dict:
     K = len(G)
     mean = G.mean(0)
     var = G.var(0, ddof=1) if K > 1 else np.zeros(G.shape[1])
-    out = {"grad_mean": mean, "grad_sd_across_batches": np.sqrt(var), "variance_trace": float(var.sum()),
-           "bias_se": float(np.sqrt(var.sum() / K)), "n_bad": int(sum(r.n_bad for r in results)),
-           "wall_s_per_gradient": float(np.mean(times)), "rows_per_gradient": results[0].rows,
-           "jvp_rows_per_gradient": results[0].jvp_rows, "vjp_rows_per_gradient": results[0].vjp_rows}
+    out = {
+        "grad_mean": mean,
+        "grad_sd_across_batches": np.sqrt(var),
+        "variance_trace": float(var.sum()),
+        "bias_se": float(np.sqrt(var.sum() / K)),
+        "n_bad": int(sum(r.n_bad for r in results)),
+        "wall_s_per_gradient": float(np.mean(times)),
+        "rows_per_gradient": results[0].rows,
+        "jvp_rows_per_gradient": results[0].jvp_rows,
+        "vjp_rows_per_gradient": results[0].vjp_rows,
+    }
     for k, ref in refs.items():
         b = mean - ref.grad
-        out[f"vs_{k}"] = {"bias": b, "bias_norm": float(np.linalg.norm(b)), "bias_rel": est.rel_error(mean, ref.grad),
-                          "cosine_of_mean": est.cosine(mean, ref.grad),
-                          "mean_batch_cosine": float(np.mean([est.cosine(g, ref.grad) for g in G])),
-                          "variance_over_ref_norm2": float(var.sum() / max(np.sum(ref.grad ** 2), 1e-300))}
+        out[f"vs_{k}"] = {
+            "bias": b,
+            "bias_norm": float(np.linalg.norm(b)),
+            "bias_rel": est.rel_error(mean, ref.grad),
+            "cosine_of_mean": est.cosine(mean, ref.grad),
+            "mean_batch_cosine": float(np.mean([est.cosine(g, ref.grad) for g in G])),
+            "variance_over_ref_norm2": float(var.sum() / max(np.sum(ref.grad**2), 1e-300)),
+        }
     return out
 
 
 def run(args, write=lambda out: None) -> dict:
     """Every estimator at every batch size; ``write(partial results)`` after the references and each item."""
     K, Bmax = args.batches, max(args.batch)
-    problem = problem_mod.MJXProblem(build_spec(args, K * Bmax), log=lambda m: print(m, flush=True))
+    problem = mjx_problem.MJXProblem(build_spec(args, K * Bmax), log=lambda m: print(m, flush=True))
     ids = problem.train_ids[: K * Bmax]
     if len(ids) < K * Bmax:
         raise SystemExit(f"the pool has {len(ids)} training trials; {K} x {Bmax} needed")
@@ -134,17 +179,22 @@ def run(args, write=lambda out: None) -> dict:
     all_rows = problem.rows(ids)
     rng = np.random.default_rng([args.seed, 3])
     h = args.fd_step or args.sigma
-    plans = {"fd": lambda: est.fd_plan(problem, theta, all_rows, h),
-             "fd_smoothed": lambda: smoothed_fd_plan(problem, theta, all_rows, args.sigma, h, args.ref_samples, rng)}
+    plans = {
+        "fd": lambda: est.fd_plan(problem, theta, all_rows, h),
+        "fd_smoothed": lambda: smoothed_fd_plan(problem, theta, all_rows, args.sigma, h, args.ref_samples, rng),
+    }
     t = time.perf_counter()
-    refs = dict(zip(args.references, problem_mod.execute(problem, [plans[k]() for k in args.references])))
-    out = {"coordinates": problem.param.names(), "reference_s": time.perf_counter() - t,
-           "references": {k: {"grad": r.grad, "se": r.se, "rows": r.rows, "value": r.value} for k, r in refs.items()},
-           "estimators": {}}
+    refs = dict(zip(args.references, problem_mod.execute(problem, [plans[k]() for k in args.references]), strict=True))
+    out = {
+        "coordinates": problem.param.names(),
+        "reference_s": time.perf_counter() - t,
+        "references": {k: {"grad": r.grad, "se": r.se, "rows": r.rows, "value": r.value} for k, r in refs.items()},
+        "estimators": {},
+    }
     print(json.dumps({"references": out["references"]}, default=_jsonable), flush=True)
     write(out)
     for B in args.batch:
-        batches = [problem.rows(ids[k * B:(k + 1) * B]) for k in range(K)]
+        batches = [problem.rows(ids[k * B : (k + 1) * B]) for k in range(K)]
         for name in args.estimators:
             res, times = _timed_estimates(problem, name, theta, batches, args)
             out["estimators"].setdefault(str(B), {})[name] = s = summarize(res, times, refs)

@@ -1,6 +1,6 @@
 """Cost of one gradient of the batch-mean tuning loss w.r.t. n free gain entries: forward against reverse mode.
 
-Forward mode (``tuning.grad_engine.jvp_program``) takes one jvp pass of the batch per free entry, so a
+Forward mode (``tuning.programs.jvp_program``) takes one jvp pass of the batch per free entry, so a
 gradient is n calls; reverse mode (``vjp_program``: fixed-trip solver loop, each move rematerialised, with
 ``--checkpoint-steps`` each physics step too) gives every entry from one backward pass. For each n in
 ``--gains`` this times both on the same ``--batch`` Experiment 1 trials (blue square, default elliptic
@@ -30,12 +30,13 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjx_push import schedule, trial  # noqa: E402
-from mjx_push.tuning import grad_engine, loss  # noqa: E402
+from mjx_push.tuning import loss, programs  # noqa: E402
 from mjx_push.tuning import spec as spec_mod  # noqa: E402
 
 #: The free entries, in the order they are freed: the servo's PID and clip (6 channels each), then the alignment PID.
-ENTRIES = ([(f, c) for f in ("kp", "ki", "kd", "int_clip") for c in range(6)]
-           + [(f, None) for f in ("align_kp", "align_ki", "align_kd", "align_clip")])
+ENTRIES = [(f, c) for f in ("kp", "ki", "kd", "int_clip") for c in range(6)] + [
+    (f, None) for f in ("align_kp", "align_ki", "align_kd", "align_clip")
+]
 
 
 def _flat_index(field, channel) -> int:
@@ -77,9 +78,8 @@ def _setup(args):
 def measure(args) -> dict:
     scene, params, cfg, lp, w = _setup(args)
     dtype = scene.mjx_model.opt.timestep.dtype
-    gains = params.gains
-    fwd = jax.jit(grad_engine.jvp_program(scene.static, cfg, False))
-    rev = jax.jit(grad_engine.vjp_program(scene.static, cfg, False, checkpoint_steps=args.checkpoint_steps))
+    fwd = jax.jit(programs.jvp_program(scene.static, cfg, False))
+    rev = jax.jit(programs.vjp_program(scene.static, cfg, False, checkpoint_steps=args.checkpoint_steps))
 
     def tangent(j):
         e = jnp.zeros(schedule.FLAT_SIZE, dtype).at[_flat_index(*ENTRIES[j])].set(1.0)
@@ -89,8 +89,10 @@ def measure(args) -> dict:
     r_args = (scene.mjx_model, scene.prisms, params, lp, w)
     f_c, f_lower, f_compile = _common.compile_timed(fwd, *f_args)
     r_c, r_lower, r_compile = _common.compile_timed(rev, *r_args)
-    out = {"compile_s": {"forward": f_lower + f_compile, "reverse": r_lower + r_compile},
-           "memory_bytes": {"forward_call": _memory(f_c), "reverse_call": _memory(r_c)}}
+    out = {
+        "compile_s": {"forward": f_lower + f_compile, "reverse": r_lower + r_compile},
+        "memory_bytes": {"forward_call": _memory(f_c), "reverse_call": _memory(r_c)},
+    }
     t_rev, (comps, _, dg) = _median_time(lambda: r_c(*r_args), args.repeat)
     out["device_peak_bytes_after_reverse"] = _device_peak()
     g_rev = np.asarray(jax.vmap(schedule.gains_to_flat)(dg), np.float64).mean(0)
@@ -98,18 +100,27 @@ def measure(args) -> dict:
     t_entry, g_fwd_all = [], []
     for j in range(max(args.gains)):
         tj = tangent(j)
-        t, res = _median_time(lambda: f_c(scene.mjx_model, scene.prisms, params, tj, lp), args.repeat, warm=j == 0)
+        t, res = _median_time(
+            lambda tj=tj: f_c(scene.mjx_model, scene.prisms, params, tj, lp), args.repeat, warm=j == 0
+        )
         t_entry.append(t)
         g_fwd_all.append(float(np.mean(np.asarray(res[2], np.float64) @ np.asarray(w, np.float64))))
     rows = []
     for n in args.gains:
         t_fwd, g_fwd = float(np.sum(t_entry[:n])), np.asarray(g_fwd_all[:n])
         g_r = g_rev[[_flat_index(*ENTRIES[j]) for j in range(n)]]
-        rows.append({"free_gains": n, "forward_s": t_fwd, "reverse_s": t_rev, "forward_over_reverse": t_fwd / t_rev,
-                     "reverse_vs_forward_rel_error": float(np.linalg.norm(g_r - g_fwd) / max(np.linalg.norm(g_fwd),
-                                                                                              1e-300)),
-                     "reverse_vs_forward_cosine": float(g_r @ g_fwd / max(np.linalg.norm(g_r) * np.linalg.norm(g_fwd),
-                                                                          1e-300))})
+        rows.append(
+            {
+                "free_gains": n,
+                "forward_s": t_fwd,
+                "reverse_s": t_rev,
+                "forward_over_reverse": t_fwd / t_rev,
+                "reverse_vs_forward_rel_error": float(np.linalg.norm(g_r - g_fwd) / max(np.linalg.norm(g_fwd), 1e-300)),
+                "reverse_vs_forward_cosine": float(
+                    g_r @ g_fwd / max(np.linalg.norm(g_r) * np.linalg.norm(g_fwd), 1e-300)
+                ),
+            }
+        )
         print(json.dumps(rows[-1]), flush=True)
     out["device_peak_bytes_after_forward"] = _device_peak()
     out["rows"] = rows
@@ -134,8 +145,14 @@ def main(argv=None) -> dict:
     info = _common.device_info()
     _common.print_device(info)
     names = [f"{f}.{schedule.CHANNELS[c]}" if c is not None else f for f, c in ENTRIES]
-    config = {"batch": args.batch, "moves": args.moves, "repeat": args.repeat, "precision": args.precision,
-              "checkpoint_steps": args.checkpoint_steps, "entries": names}
+    config = {
+        "batch": args.batch,
+        "moves": args.moves,
+        "repeat": args.repeat,
+        "precision": args.precision,
+        "checkpoint_steps": args.checkpoint_steps,
+        "entries": names,
+    }
     with jax.enable_x64(args.precision == "float64"):
         res = {"device": info, "config": config, **measure(args)}
     print(json.dumps(res, indent=1, default=str))

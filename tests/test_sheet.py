@@ -51,25 +51,31 @@ def test_bent_surfaces_follow_the_arc(kind, length, rise):
     assert float(surfaces.height_mm(surfaces.bent_surfaces(length, rise)["planar"], 0.0, 300.0)) == 0.0
 
 
-@pytest.mark.parametrize("length, rise, match", [
-    (700, 0, r"rise_mm: must be in \(0, 45\]"),
-    (700, 46, r"rise_mm: must be in \(0, 45\]"),
-    (80, 45, r"sheet_length_mm: must exceed twice rise_mm \(90 mm\)"),
-    (200, 45, r"sheet_length_mm: a 200 mm sheet rising 45 mm ends 48\.5 deg steep.*at least 217 mm"),
-])
+@pytest.mark.parametrize(
+    "length, rise, match",
+    [
+        (700, 0, r"rise_mm: must be in \(0, 45\]"),
+        (700, 46, r"rise_mm: must be in \(0, 45\]"),
+        (80, 45, r"sheet_length_mm: must exceed twice rise_mm \(90 mm\)"),
+        (200, 45, r"sheet_length_mm: a 200 mm sheet rising 45 mm ends 48\.5 deg steep.*at least 217 mm"),
+    ],
+)
 def test_bent_surfaces_reject_bad_sheets(length, rise, match):
     with pytest.raises(ValueError, match=match):
         surfaces.bent_surfaces(length, rise)
 
 
-@pytest.mark.parametrize("sheet, match", [
-    ({"length_mm": 200}, r"sheet.length_mm: a 200 mm sheet rising 45 mm ends"),
-    ({"rise_mm": 60}, r"sheet.rise_mm: must be in \(0, 45\]"),
-    ({"length_mm": -1}, r"sheet.length_mm: must be in \(0, 10000\]"),
-    ({"length_mm": "long"}, r"sheet.length_mm: expected a number"),
-    ({"width_mm": 300}, r"sheet: unknown key\(s\) \['width_mm'\]; allowed: \['length_mm', 'rise_mm'\]"),
-    ([800], r"sheet: expected a mapping"),
-])
+@pytest.mark.parametrize(
+    "sheet, match",
+    [
+        ({"length_mm": 200}, r"sheet.length_mm: a 200 mm sheet rising 45 mm ends"),
+        ({"rise_mm": 60}, r"sheet.rise_mm: must be in \(0, 45\]"),
+        ({"length_mm": -1}, r"sheet.length_mm: must be in \(0, 10000\]"),
+        ({"length_mm": "long"}, r"sheet.length_mm: expected a number"),
+        ({"width_mm": 300}, r"sheet: unknown key\(s\) \['width_mm'\]; allowed: \['length_mm', 'rise_mm'\]"),
+        ([800], r"sheet: expected a mapping"),
+    ],
+)
 def test_scenario_sheet_errors_name_the_field(sheet, match):
     with pytest.raises(ScenarioError, match=match):
         parse_scenario({"object": "blue_square", "surface": "convex", "sheet": sheet})
@@ -78,8 +84,16 @@ def test_scenario_sheet_errors_name_the_field(sheet, match):
 @pytest.mark.parametrize("kind", ["convex", "concave"])
 def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
     start = [0.0, 0.0, 0.0, 0, 0, 0]
-    sc = parse_scenario({"object": "blue_square", "surface": kind, "start": start, "sheet": {"length_mm": 900},
-                         "contact_offset_mm": 0, "trials": 1})
+    sc = parse_scenario(
+        {
+            "object": "blue_square",
+            "surface": kind,
+            "start": start,
+            "sheet": {"length_mm": 900},
+            "contact_offset_mm": 0,
+            "trials": 1,
+        }
+    )
     assert sc.sheet == Sheet(length_mm=900.0) and sc.surface_spec.half_span_mm == 450.0
     default = parse_scenario({"object": "blue_square", "surface": kind, "start": start, "trials": 1})
     rand = no_randomization()
@@ -94,13 +108,15 @@ def test_scenario_sheet_sets_the_start_height_and_heightfield(blue_scene, kind):
 
 
 def test_draw_params_maps_kind_names_through_surfaces(blue_scene):
-    spec = randomize.TrialSpec("convex", (0.0, 0.0, 100.0, 0, 0, 0), (0, 200, 400, 0, 0, 0),
-                            Placement("face", 0.0, 0.0))
+    spec = randomize.TrialSpec(
+        "convex", (0.0, 0.0, 100.0, 0, 0, 0), (0, 200, 400, 0, 0, 0), Placement("face", 0.0, 0.0)
+    )
     rand = no_randomization()
     bent = surfaces.bent_surfaces(1000.0, 40.0)
     by_name = randomize.draw_params(blue_scene, [spec], control.Gains.paper(), rand, 0, surfaces=bent)
-    by_spec = randomize.draw_params(blue_scene, [dataclasses.replace(spec, surface=bent["convex"])],
-                                 control.Gains.paper(), rand, 0)
+    by_spec = randomize.draw_params(
+        blue_scene, [dataclasses.replace(spec, surface=bent["convex"])], control.Gains.paper(), rand, 0
+    )
     np.testing.assert_array_equal(by_name.T_start, by_spec.T_start)
     np.testing.assert_array_equal(by_name.object_qpos, by_spec.object_qpos)
 
@@ -124,19 +140,34 @@ def test_tuning_spec_sheet():
 
 
 def test_tuning_problem_draws_on_the_spec_sheet():
-    from mjx_push.tuning import problem
+    from mjx_push.tuning import mjx_problem
 
     s = tune_spec.parse_spec({**copy.deepcopy(TUNE), "sheet": {"length_mm": 800}})
-    pr = problem.MJXProblem(s, log=lambda m: None)
+    pr = mjx_problem.MJXProblem(s, log=lambda m: None)
     want = surfaces.hfield_data(surfaces.bent_surfaces(800.0)["convex"])
     hf = np.concatenate([np.asarray(p.hfield_data) for p in pr.pool if p is not None])
     np.testing.assert_allclose(hf, np.broadcast_to(want, hf.shape), atol=1e-7)
 
 
 def _repro_cfg(tmp_path, *argv):
-    return rcli.config_from_args(rcli.build_parser().parse_args(
-        ["--out", str(tmp_path / "out"), "--quick", "--experiment", "2", "--objects", "blue_square",
-         "--surfaces", "convex", "--trials", "1", *argv]))
+    return rcli.config_from_args(
+        rcli.build_parser().parse_args(
+            [
+                "--out",
+                str(tmp_path / "out"),
+                "--quick",
+                "--experiment",
+                "2",
+                "--objects",
+                "blue_square",
+                "--surfaces",
+                "convex",
+                "--trials",
+                "1",
+                *argv,
+            ]
+        )
+    )
 
 
 def test_reproduce_sheet_options(tmp_path, capsys):
@@ -160,13 +191,20 @@ def test_reproduce_refuses_to_mix_sheets_in_one_folder(tmp_path):
     (plan,) = rplan.plan_units(cfg)
     cols = rplan.trial_columns(plan, "oracle", cfg.sheet)
     cols.update(status=np.zeros(len(plan), np.int64), y_targ_mm=np.ones(len(plan)))
-    meta = {"experiment": plan.experiment, "object": plan.object, "perception": "oracle",
-            "sheet": cfg.sheet.model_dump()}
+    meta = {
+        "experiment": plan.experiment,
+        "object": plan.object,
+        "perception": "oracle",
+        "sheet": cfg.sheet.model_dump(),
+    }
     cfg.raw_dir.mkdir(parents=True)
     units.save_unit(cfg.raw_dir / "u.npz", units.Unit(meta, cols, {}))
     rrun.check_sheet(cfg)  # the same sheet: fine
-    with pytest.raises(rconfig.ReproduceError, match=r"sheet: .* holds results on a sheet of 800 mm rising 45 mm "
-                                                         r".*asks for 700 mm rising 45 mm; pass --fresh"):
+    with pytest.raises(
+        rconfig.ReproduceError,
+        match=r"sheet: .* holds results on a sheet of 800 mm rising 45 mm "
+        r".*asks for 700 mm rising 45 mm; pass --fresh",
+    ):
         rrun.check_sheet(_repro_cfg(tmp_path))
     t = stats.concat_trials(units.load_units(cfg.raw_dir))
     assert explain.surface_of(t, t["surface"] == "convex", "convex") == surfaces.bent_surfaces(800.0)["convex"]

@@ -1,21 +1,30 @@
 """Gradient estimators and the estimator check on a cheap analytic problem, and the smooth loss."""
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_push.tuning import check, estimators, loss, problem, spec
+from mjx_push.tuning import check, estimators, loss, spec
+from mjx_push.tuning.toy import ToyProblem
 
-SPEC = spec.parse_spec({
-    "train": {"starts": ["start1"]}, "heldout": {"starts": ["start2"]}, "free": {"align_kp": True},
-    "estimator": {"sigma": 0.05, "pairs": 64}, "check": {"settings": 3, "trials": 16, "pairs": 64, "radius": 0.3},
-})
+SPEC = spec.parse_spec(
+    {
+        "train": {"starts": ["start1"]},
+        "heldout": {"starts": ["start2"]},
+        "free": {"align_kp": True},
+        # auto tries pathwise first here (the order these checks were written for; a spec may name it)
+        "estimator": {"sigma": 0.05, "pairs": 64, "prefer": ["pathwise", "smoothed"]},
+        "check": {"settings": 3, "trials": 16, "pairs": 64, "radius": 0.3},
+    }
+)
 
 
 @pytest.mark.parametrize("n_sets", [1, 3])
 def test_estimators_agree_with_central_fd_on_a_smooth_problem(n_sets):
-    pr = problem.ToyProblem(d=3, n_sets=n_sets, wobble=0.2)
+    pr = ToyProblem(d=3, n_sets=n_sets, wobble=0.2)
     rows = pr.check_rows(24)
     theta = np.random.default_rng(0).normal(0, 0.3, pr.param.d)
     fd = estimators.estimate(pr, "fd", theta, rows, sigma=1e-2)
@@ -34,7 +43,7 @@ def test_estimators_agree_with_central_fd_on_a_smooth_problem(n_sets):
 
 
 def test_check_accepts_pathwise_on_a_smooth_problem():
-    c = check.run_check(problem.ToyProblem(d=3), SPEC, log=lambda m: None)
+    c = check.run_check(ToyProblem(d=3), SPEC, log=lambda m: None)
     assert c["chosen"] == "pathwise" and c["pathwise_passes"], check.format_check(c)
     assert len(c["settings"]) == 3
     for e in c["settings"]:
@@ -44,10 +53,27 @@ def test_check_accepts_pathwise_on_a_smooth_problem():
 
 def test_check_rejects_pathwise_where_the_objective_jumps():
     """Piecewise-constant jumps (a stand-in for contact events): pathwise misses their slope, FD sees it."""
-    c = check.run_check(problem.ToyProblem(d=3, jump=1.5, steps=40.0), SPEC, log=lambda m: None)
+    c = check.run_check(ToyProblem(d=3, jump=1.5, steps=40.0), SPEC, log=lambda m: None)
     assert c["chosen"] == "smoothed" and not c["pathwise_passes"], check.format_check(c)
     assert c["smoothed_passes"]
     assert min(e["smoothed"]["cosine"] for e in c["settings"]) > 0.9
+
+
+def test_auto_follows_the_measured_order(tmp_path):
+    """auto trains with the first estimator of the evidence's order that passes, not a fixed one."""
+    smooth = ToyProblem(d=3)
+    first_smoothed = SPEC.replace(estimator=SPEC.estimator.model_copy(update={"prefer": ("smoothed", "pathwise")}))
+    c = check.run_check(smooth, first_smoothed, log=lambda m: None)
+    assert c["chosen"] == "smoothed" and c["pathwise_passes"] and c["order"] == ["smoothed", "pathwise"]
+    f = tmp_path / "se.json"
+    f.write_text(json.dumps({"ranking": ["smoothed_pathwise", "smoothed"], "device": "cpu", "date": "2026-12-24"}))
+    from_file = SPEC.replace(estimator=SPEC.estimator.model_copy(update={"prefer": None, "evidence": str(f)}))
+    c = check.run_check(smooth, from_file, log=lambda m: None)
+    assert c["order"] == ["smoothed_pathwise", "smoothed", "pathwise"] and c["chosen"] == "smoothed_pathwise"
+    assert "smoothed_pathwise" in c["settings"][0] and "se.json, cpu, 2026-12-24" in c["order_source"]
+    jumps = check.run_check(ToyProblem(d=3, jump=1.5, steps=40.0), from_file, log=lambda m: None)
+    assert jumps["chosen"] == "smoothed" and "smoothed_pathwise failed" in jumps["reason"]
+    assert check.unchecked(from_file)["chosen"] == "smoothed_pathwise"
 
 
 def test_snr_and_cosine_ceiling():
@@ -62,7 +88,7 @@ def test_snr_and_cosine_ceiling():
 
 def test_check_says_when_its_reference_is_noise():
     """Where the batch-mean gradient is ~0 but trials disagree, FD's SNR is < 1 and the check says so."""
-    pr = problem.ToyProblem(d=3, wobble=0.0)
+    pr = ToyProblem(d=3, wobble=0.0)
     ids = pr.check_rows(16).trial
     pr.c = pr.c.at[ids].set(pr.c[ids] - pr.c[ids].mean(0))  # the check rows' mean gradient at theta = 0 is 0
     c = check.run_check(pr, SPEC, log=lambda m: None)
@@ -74,12 +100,16 @@ def test_check_says_when_its_reference_is_noise():
 
 
 def test_smoothed_estimate_is_unbiased_for_a_quadratic():
-    pr = problem.ToyProblem(d=2, wobble=0.0)
+    pr = ToyProblem(d=2, wobble=0.0)
     rows = pr.check_rows(8)
     theta = np.array([0.2, -0.1])
     exact = estimators.estimate(pr, "pathwise", theta, rows).grad
-    draws = np.stack([estimators.estimate(pr, "smoothed", theta, rows, sigma=0.3, pairs=16,
-                                          rng=np.random.default_rng(s)).grad for s in range(20)])
+    draws = np.stack(
+        [
+            estimators.estimate(pr, "smoothed", theta, rows, sigma=0.3, pairs=16, rng=np.random.default_rng(s)).grad
+            for s in range(20)
+        ]
+    )
     se = draws.std(0, ddof=1) / np.sqrt(len(draws))
     assert np.all(np.abs(draws.mean(0) - exact) < 4 * se + 1e-6), (draws.mean(0), exact, se)
 
@@ -88,8 +118,11 @@ LP = loss.LossParams(jnp.array(1.0), jnp.array(1.0), jnp.array(5.0))
 
 
 def _comps(d, y, active, r=20.0, M=10):
-    return np.asarray(loss.components(jnp.asarray(d, jnp.float32), jnp.asarray(y, jnp.float32),
-                                      jnp.asarray(active), jnp.asarray(r), M, LP))
+    return np.asarray(
+        loss.components(
+            jnp.asarray(d, jnp.float32), jnp.asarray(y, jnp.float32), jnp.asarray(active), jnp.asarray(r), M, LP
+        )
+    )
 
 
 def test_loss_reached_and_unreached():
@@ -123,13 +156,19 @@ def test_loss_is_continuous_at_the_stop_radius_and_masks_nan():
     assert abs(L_in - L_out) < 0.6, (L_in, L_out)  # a hard success indicator would jump by fail_weight = 10
     # A diverged trial: NaN after move 2 must not reach the loss or its tangent.
     d = jnp.array([40.0, 35.0, jnp.nan, jnp.nan, 0, 0, 0, 0, 0, 0])
-    f = lambda s: loss.components(d * s, jnp.full(10, 1.0) * s, jnp.array([True] * 4 + [False] * 6),  # noqa: E731
-                                  jnp.array(20.0), 10, LP)
+    f = lambda s: loss.components(
+        d * s,
+        jnp.full(10, 1.0) * s,
+        jnp.array([True] * 4 + [False] * 6),  # noqa: E731
+        jnp.array(20.0),
+        10,
+        LP,
+    )
     val, tan = jax.jvp(f, (jnp.array(1.0),), (jnp.array(1.0),))
     assert np.all(np.isfinite(np.asarray(val))) and np.all(np.isfinite(np.asarray(tan)))
 
 
-class _NaNRows(problem.ToyProblem):
+class _NaNRows(ToyProblem):
     """A toy whose first row's derivative (forward or reverse) is NaN, as a diverged trial's can be."""
 
     def evaluate_jvp(self, theta_rows, tangent_rows, rows, smoothing=None):
@@ -146,7 +185,7 @@ class _NaNRows(problem.ToyProblem):
 @pytest.mark.parametrize("reverse", [False, True])
 def test_non_finite_derivatives_are_masked_and_counted(reverse):
     """A trial with a NaN derivative drops out of the mean (counted in n_bad); the rest is the clean mean."""
-    pr, clean = _NaNRows(d=3), problem.ToyProblem(d=3)
+    pr, clean = _NaNRows(d=3), ToyProblem(d=3)
     rows = pr.check_rows(8)
     theta = np.full(3, 0.1)
     got = estimators.estimate(pr, "pathwise", theta, rows, reverse=reverse)

@@ -11,15 +11,21 @@ import jax
 import numpy as np
 import pytest
 
-from mjx_push.tuning import estimators, problem, spec
+from mjx_push.tuning import estimators, spec
+from mjx_push.tuning.mjx_problem import MJXProblem
 
 TARGET = [0, 30, 400, 0, 0, 0]
 SPEC = {
-    "name": "gradients", "seed": 1, "max_moves": 8, "precision": "float64",
+    "name": "gradients",
+    "seed": 1,
+    "max_moves": 8,
+    "precision": "float64",
     "train": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [-10, 10], "target": TARGET},
     "heldout": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [0], "target": TARGET},
     "free": {"align_kp": True, "align_kd": True, "kp": ["alpha"]},
-    "batch_size": 2, "chunk": 2, "fast_compile": True,
+    "batch_size": 2,
+    "chunk": 2,
+    "fast_compile": True,
 }
 FD_STEP = 1e-4
 MIN_COSINE = 0.95
@@ -28,7 +34,7 @@ MIN_COSINE = 0.95
 @pytest.fixture(scope="module")
 def x64_problem():
     with jax.enable_x64(True):
-        pr = problem.MJXProblem(spec.parse_spec(SPEC), log=lambda m: None)
+        pr = MJXProblem(spec.parse_spec(SPEC), log=lambda m: None)
         yield pr, pr.check_rows(2)
 
 

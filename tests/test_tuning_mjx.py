@@ -2,7 +2,7 @@
 
 Every test here uses the same trial configuration and ``fast_compile`` with
 ``primal_via_jvp``, so the session compiles the trial once (the cache in
-``tuning.problem.compiled_fns``), shared with the CLI run.
+``tuning.programs.compiled_fns``), shared with the CLI run.
 """
 
 import copy
@@ -13,18 +13,25 @@ import pytest
 import yaml
 
 from mjx_push import cli, control, scenario
-from mjx_push.tuning import estimators, problem, spec, tuner
+from mjx_push.tuning import estimators, spec, tuner
+from mjx_push.tuning.mjx_problem import MJXProblem
 
 TARGET = [0, 30, 400, 0, 0, 0]  # nearly straight ahead: the alignment PID does not saturate in 8 moves
 TINY = {
-    "name": "tiny", "seed": 1, "max_moves": 8,
+    "name": "tiny",
+    "seed": 1,
+    "max_moves": 8,
     "train": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [-10, 10], "target": TARGET},
     "heldout": {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [0, 5], "target": TARGET},
     "free": {"align_kp": True, "align_kd": True},
-    "estimator": {"name": "auto", "sigma": 0.1, "pairs": 1},
+    "estimator": {"name": "auto", "sigma": 0.1, "pairs": 1, "prefer": ["pathwise", "smoothed"]},
     "check": {"settings": 2, "trials": 1, "pairs": 2},
     "optimizer": {"learning_rate": 0.1, "schedule": "constant"},
-    "batch_size": 2, "steps": 2, "chunk": 4, "fast_compile": True, "primal_via_jvp": True,
+    "batch_size": 2,
+    "steps": 2,
+    "chunk": 4,
+    "fast_compile": True,
+    "primal_via_jvp": True,
     "physics": {"cone": "pyramidal"},  # the physics these tests were first written for
 }
 
@@ -42,8 +49,9 @@ def test_pathwise_matches_central_fd_through_mjx_when_the_servo_is_off(tmp_path)
     d = control.Gains.paper().to_dict()
     d.update(kp=[0] * 6, ki=[0] * 6)
     control.save_gains(control.Gains.from_dict(d), tmp_path / "servo_off.json")
-    pr = problem.MJXProblem(spec.parse_spec({**copy.deepcopy(TINY), "base_gains": str(tmp_path / "servo_off.json")}),
-                            log=lambda m: None)
+    pr = MJXProblem(
+        spec.parse_spec({**copy.deepcopy(TINY), "base_gains": str(tmp_path / "servo_off.json")}), log=lambda m: None
+    )
     rows = pr.check_rows(2)
     assert rows.n == 2
     theta = np.zeros(pr.param.d)
@@ -58,9 +66,9 @@ def test_both_cones_have_derivatives():
     """Derivatives trace through mjx_adapter, finite on the default elliptic cone too (test_tuning_gradients.py)."""
     d = copy.deepcopy(TINY)
     d.pop("physics")
-    pr = problem.MJXProblem(spec.parse_spec(d), log=lambda m: None)
+    pr = MJXProblem(spec.parse_spec(d), log=lambda m: None)
     assert pr.spec.physics.cone == "elliptic" and pr.has_jvp and pr.has_vjp
-    assert problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None).has_jvp
+    assert MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None).has_jvp
 
 
 def test_tuning_job_killed_mid_step_resumes_through_the_cli(tmp_path):
@@ -101,12 +109,15 @@ def test_tuning_job_killed_mid_step_resumes_through_the_cli(tmp_path):
 def test_scheduled_gains_run_through_the_trial():
     """A schedule with near = far = paper scores like the paper's gains; its blend radius has a finite tangent."""
     sp = spec.parse_spec({**copy.deepcopy(TINY), "schedule": {"blend_radius_mm": 300, "blend_width_mm": 20}})
-    pr = problem.MJXProblem(sp, log=lambda m: None)
+    pr = MJXProblem(sp, log=lambda m: None)
     assert pr.param.names()[-2:] == ["blend_radius_mm", "blend_width_mm"]
     rows = pr.rows(np.r_[pr.train_ids, pr.heldout_ids])
-    plain = problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
-    np.testing.assert_allclose(pr.evaluate_gains(control.Gains.paper(), rows).loss,
-                               plain.evaluate_gains(control.Gains.paper(), rows).loss, rtol=1e-5)
+    plain = MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
+    np.testing.assert_allclose(
+        pr.evaluate_gains(control.Gains.paper(), rows).loss,
+        plain.evaluate_gains(control.Gains.paper(), rows).loss,
+        rtol=1e-5,
+    )
     tan = np.zeros((rows.n, pr.param.d))
     tan[:, pr.param.names().index("blend_radius_mm")] = 1.0
     ev, dcomps = pr.evaluate_jvp(np.zeros((rows.n, pr.param.d)), tan, rows)
@@ -115,10 +126,10 @@ def test_scheduled_gains_run_through_the_trial():
 
 def test_pooled_plain_objective_matches_the_batch():
     """``pool_slots``: the held-out objective through a refilling pool gives the batch's outcomes and loss."""
-    base = problem.MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
+    base = MJXProblem(spec.parse_spec(copy.deepcopy(TINY)), log=lambda m: None)
     d = copy.deepcopy(TINY)
     d.update(primal_via_jvp=False, pool_slots=2)
-    pooled = problem.MJXProblem(spec.parse_spec(d), log=lambda m: None)
+    pooled = MJXProblem(spec.parse_spec(d), log=lambda m: None)
     rows = pooled.rows(pooled.heldout_ids)
     gains = control.Gains.paper()
     a, b = base.evaluate_gains(gains, rows), pooled.evaluate_gains(gains, rows)
@@ -128,11 +139,46 @@ def test_pooled_plain_objective_matches_the_batch():
     np.testing.assert_allclose(b.loss, a.loss, rtol=0.05, atol=0.05)
 
 
-@pytest.mark.parametrize("extra, message", [
-    ({"pool_slots": 2}, "pool_slots: plain objectives go either through the pool or through the jvp function"),
-    ({"pool_slots": 5, "primal_via_jvp": False}, "pool_slots: at most chunk (4) slots"),
-    ({"pool_slots": -1, "primal_via_jvp": False}, "pool_slots: must be in [0, 1000000], got -1"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ({"pool_slots": 2}, "pool_slots: plain objectives go either through the pool or through the jvp function"),
+        ({"pool_slots": 5, "primal_via_jvp": False}, "pool_slots: at most chunk (4) slots"),
+        ({"pool_slots": -1, "primal_via_jvp": False}, "pool_slots: must be in [0, 1000000], got -1"),
+    ],
+)
 def test_pool_slots_spec_errors(extra, message):
     with pytest.raises(spec.SpecError, match=message.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
         spec.parse_spec({**copy.deepcopy(TINY), **extra})
+
+
+def test_generated_objects_run_in_one_union_program_like_their_own_scenes():
+    """A sampled spec with generated prisms runs every object in one union scene (one program), where the
+    built-in's trials score as in its own scene (the program the tests above compiled)."""
+    group = {
+        "sample": 2,
+        "objects": ["blue_square"],
+        "generated": {"count": 1},
+        "surfaces": ["planar"],
+        "start_region": {"margin_mm": 150, "bearing_deg": [-10, 10]},
+        "target_region": {"margin_mm": 150, "distance_mm": [150, 200]},
+        "contact_offset_range_mm": [-5, 5],
+        "contact_angle_range_deg": [-5, 5],
+    }
+    d = {**copy.deepcopy(TINY), "train": group, "heldout": {**group, "objects": None}}
+    union = MJXProblem(spec.parse_spec(d), log=lambda m: None)
+    own = MJXProblem(spec.parse_spec({**d, "one_program": False}), log=lambda m: None)
+    assert union.union and len(union.scenes) == 1 and not own.union and len(own.scenes) == 3
+    assert [c.object.name for c in union.cells] == [c.object.name for c in own.cells]
+    assert {c.object.name for c in union.cells} == {"blue_square", "train0_gen0", "heldout0_gen0"}
+    everything = union.rows(np.arange(len(union.cells)))
+    ev = union.evaluate_gains(control.Gains.paper(), everything)
+    assert np.all(np.isfinite(ev.loss)) and np.all(ev.metrics["moves"] >= 1)
+    rows = union.rows([i for i, c in enumerate(union.cells) if c.object.name == "blue_square"])
+    a, b = ev.take(rows.trial), own.evaluate_gains(control.Gains.paper(), rows)
+    np.testing.assert_array_equal(a.metrics["status"], b.metrics["status"])
+    np.testing.assert_array_equal(a.metrics["moves"], b.metrics["moves"])
+    # the union's parked slots and padded hulls change MJX's order of sums (tests/test_union.py): not bit for bit
+    np.testing.assert_allclose(a.loss, b.loss, rtol=0.05, atol=0.05)
+    info = union.cell_info(everything.trial)
+    assert {i["object_group"] for i in info} == {"blue_square", "generated"}

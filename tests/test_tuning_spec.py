@@ -17,8 +17,13 @@ EXAMPLES = Path(spec.__file__).parent / "examples"
 
 BASE = {
     "name": "t",
-    "train": {"objects": ["blue_square"], "surfaces": ["planar", "convex"], "starts": ["start1"],
-              "contact_offset_mm": [-10, 10], "trials": 1},
+    "train": {
+        "objects": ["blue_square"],
+        "surfaces": ["planar", "convex"],
+        "starts": ["start1"],
+        "contact_offset_mm": [-10, 10],
+        "trials": 1,
+    },
     "heldout": {"objects": ["blue_square"], "surfaces": ["planar"], "starts": ["start2"], "trials": 1},
     "free": {"kp": ["z", "alpha"], "align_kd": True},
 }
@@ -44,34 +49,66 @@ def test_defaults_and_resolution():
     assert p.names() == ["kp.z", "kp.alpha", "align_kd"] and p.d == 3
 
 
-@pytest.mark.parametrize("d, match", [
-    ({**BASE, "bogus": 1}, r"spec: unknown key\(s\) \['bogus'\]; allowed"),
-    (_with("estimator", {"name": "adjoint"}), r"estimator.name: 'adjoint' is not one of \['auto', 'pathwise'"),
-    (_with("optimizer", {"learning_rate": -1}), r"optimizer.learning_rate: must be > 0.0"),
-    (_with("optimizer", {"schedule": "step"}), r"optimizer.schedule: 'step' is not one of \['constant'"),
-    (_with("check", {"min_cos": 0.5}), r"check: unknown key\(s\) \['min_cos'\]; allowed"),
-    (_with("train.surfaces", ["planar", "wavy"]), r"train.surfaces\[1\]: 'wavy' is not one of \['planar'"),
-    (_with("train.starts", ["start9"]), r"train.starts\[0\]: 'start9' is not one of \['start1'"),
-    (_with("train.starts", ["start1", [0, 600, 0, 0, 0, 0]]), r"train.starts\[1\]: work \(y, z\) = \(600, 0\) mm is off the foam"),
-    (_with("heldout.target", [0, 200, 700, 0, 0, 0]), r"heldout.target: work \(y, z\) = \(200, 700\) mm is off the foam"),
-    (_with("train.objects", ["teapot"]), r"train.objects\[0\]: object: unknown built-in 'teapot'"),
-    (_with("free", {"kp": ["z", "twist"]}), r"free.kp.channels\[1\]: 'twist' is not one of \['x', 'y', 'z'"),
-    (_with("free", {"kd": ["z"]}), r"free.kd: kd.z starts at 0; a log gain must start > 0"),
-    (_with("free", {"align_kp": {"transform": "bounded"}}), r"free.align_kp.bounds: required for transform"),
-    (_with("free", {"align_kp": {"transform": "cubic"}}), r"free.align_kp.transform: 'cubic' is not one of"),
-    (_with("free", {"stop_radius": True}), r"free.stop_radius: stop_radius defines reaching"),
-    (_with("free", {"align_kp": {"bounds": [1, 2]}}), r"free.align_kp: align_kp starts at 0.2, outside its bounds"),
-    (_with("free", {}), r"free: at least one gain must be free"),
-    (_with("estimator", {"name": "pathwise", "mode": "sideways"}),
-     r"estimator.mode: 'sideways' is not one of \['forward', 'reverse'\]"),
-    (_with("estimator", {"name": "smoothed_pathwise", "smoothing_mm": 0}), r"estimator.smoothing_mm: must be > 0"),
-    (_with("precision", "float16"), r"precision: 'float16' is not one of \['float32', 'float64'\]"),
-    (_with("heldout", {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [10]}),
-     r"heldout: must be disjoint from train, but these cells are in both: blue_square/planar/start1/face offset 10"),
-    (_with("heldout.seed", 0), r"heldout.seed: 0 is also a train group's seed"),
-    ({**_with("per_surface", True), "heldout": {"surfaces": ["concave"], "starts": ["start2"]}},
-     r"heldout.surfaces: 'concave' has no training trials"),
-])
+@pytest.mark.parametrize(
+    "d, match",
+    [
+        ({**BASE, "bogus": 1}, r"spec: unknown key\(s\) \['bogus'\]; allowed"),
+        (_with("estimator", {"name": "adjoint"}), r"estimator.name: 'adjoint' is not one of \['auto', 'pathwise'"),
+        (_with("optimizer", {"learning_rate": -1}), r"optimizer.learning_rate: must be in \(0, 10\], got -1"),
+        (_with("optimizer", {"schedule": "step"}), r"optimizer.schedule: 'step' is not one of \['constant'"),
+        (_with("check", {"min_cos": 0.5}), r"check: unknown key\(s\) \['min_cos'\]; allowed"),
+        (_with("train.surfaces", ["planar", "wavy"]), r"train.surfaces\[1\]: 'wavy' is not one of \['planar'"),
+        (_with("train.starts", ["start9"]), r"train.starts\[0\]: 'start9' is not one of \['start1'"),
+        (
+            _with("train.starts", ["start1", [0, 600, 0, 0, 0, 0]]),
+            r"train.starts\[1\]: work \(y, z\) = \(600, 0\) mm is off the foam",
+        ),
+        (
+            _with("heldout.target", [0, 200, 700, 0, 0, 0]),
+            r"heldout.target: work \(y, z\) = \(200, 700\) mm is off the foam",
+        ),
+        (_with("train.objects", ["teapot"]), r"train.objects\[0\]: object: unknown built-in 'teapot'"),
+        (_with("free", {"kp": ["z", "twist"]}), r"free.kp.channels\[1\]: 'twist' is not one of \['x', 'y', 'z'"),
+        (_with("free", {"kd": ["z"]}), r"free.kd: kd.z starts at 0; a log gain must start > 0"),
+        (_with("free", {"align_kp": {"transform": "bounded"}}), r"free.align_kp.bounds: required for transform"),
+        (_with("free", {"align_kp": {"transform": "cubic"}}), r"free.align_kp.transform: 'cubic' is not one of"),
+        (_with("free", {"stop_radius": True}), r"free.stop_radius: stop_radius defines reaching"),
+        (_with("free", {"align_kp": {"bounds": [1, 2]}}), r"free.align_kp: align_kp starts at 0.2, outside its bounds"),
+        (_with("free", {}), r"free: at least one gain must be free"),
+        (
+            _with("estimator", {"name": "pathwise", "mode": "sideways"}),
+            r"estimator.mode: 'sideways' is not one of \['forward', 'reverse'\]",
+        ),
+        (
+            _with("estimator", {"name": "smoothed_pathwise", "smoothing_mm": 0}),
+            r"estimator.smoothing_mm: must be in \(0, 100\]",
+        ),
+        (_with("precision", "float16"), r"precision: 'float16' is not one of \['float32', 'float64'\]"),
+        (
+            _with("heldout", {"surfaces": ["planar"], "starts": ["start1"], "contact_offset_mm": [10]}),
+            r"heldout: must be disjoint from train, but these cells are in both: "
+            r"blue_square/planar/start1/face offset 10",
+        ),
+        (_with("heldout.seed", 0), r"heldout.seed: 0 is also a train group's seed"),
+        (
+            {**_with("per_surface", True), "heldout": {"surfaces": ["concave"], "starts": ["start2"]}},
+            r"heldout.surfaces: 'concave' has no training trials",
+        ),
+        # gain overrides are gains: control.check_gains_mapping refuses removed fields and negative clips
+        (_with("schedule", {"near": {"align_int_keep": 5.0}}), r"schedule.near.align_int_keep: this field was removed"),
+        (_with("schedule", {"far": {"int_clip": [-1, 5, 5, 25, 25, 25]}}), r"schedule.far.int_clip: every channel"),
+        (_with("schedule", {"near": {"stop_radius": 0}}), r"schedule.near.stop_radius: must be > 0"),
+        (_with("schedule", {"near": {"kpp": 1}}), r"schedule.near: unknown gain field 'kpp'"),
+        (
+            _with("free", {"int_clip": {"channels": ["x"], "transform": "identity", "init": -1}}),
+            r"free \(the start gains\).int_clip: every channel must be >= 0",
+        ),
+        (_with("estimator", {"prefer": ["smoothed", "smoothed"]}), r"estimator.prefer: each estimator at most once"),
+        (_with("estimator", {"evidence": "missing.json"}), r"estimator.evidence: .*not found: missing.json"),
+        (_with("report", {"perception": ["cnn"]}), r"report.perception: \[oracle\] or \[oracle, cnn\]"),
+        (_with("select", "best"), r"select: 'best' is not one of \['last', 'best_heldout'\]"),
+    ],
+)
 def test_bad_specs_name_the_field(d, match):
     with pytest.raises(spec.SpecError, match=match):
         spec.parse_spec(d)
@@ -113,12 +150,15 @@ def test_example_gains_files_load_and_differ_from_the_paper():
 
 
 def test_transforms_start_at_base_and_respect_bounds():
-    d = _with("free", {
-        "kp": {"channels": ["z"], "transform": "log", "bounds": [0.5, 1.5]},
-        "ki": {"channels": ["alpha"], "transform": "softplus"},
-        "align_kp": {"transform": "bounded", "bounds": [0.0, 1.0]},
-        "kd": {"channels": ["beta"], "transform": "identity", "scale": 0.2, "bounds": [0.0, 2.0]},
-    })
+    d = _with(
+        "free",
+        {
+            "kp": {"channels": ["z"], "transform": "log", "bounds": [0.5, 1.5]},
+            "ki": {"channels": ["alpha"], "transform": "softplus"},
+            "align_kp": {"transform": "bounded", "bounds": [0.0, 1.0]},
+            "kd": {"channels": ["beta"], "transform": "identity", "scale": 0.2, "bounds": [0.0, 2.0]},
+        },
+    )
     p = params.Parametrization.from_spec(spec.parse_spec(d))
     paper = control.Gains.paper()
     g0 = p.gains_for_set(np.zeros(p.d), 0)
@@ -161,8 +201,13 @@ def test_scheduled_step_blends_and_reduces_to_control_step():
         s0 = control.init_state()
         _, ref = control.step(paper, s0, T_BS, contact, T_BT)
         _, same = schedule.scheduled_step(sg_same, s0, T_BS, contact, T_BT)
-        return (ref.matrix, same.matrix, schedule.blend_weight(sg, control.target_offset(T_BS, T_BT)[0]),
-                schedule.blended_gains(sg, 60.0).align_kp, schedule.blended_gains(sg, 0.0).align_kp)
+        return (
+            ref.matrix,
+            same.matrix,
+            schedule.blend_weight(sg, control.target_offset(T_BS, T_BT)[0]),
+            schedule.blended_gains(sg, 60.0).align_kp,
+            schedule.blended_gains(sg, 0.0).align_kp,
+        )
 
     sg = schedule.ScheduledGains(paper, far, jnp.array(60.0), jnp.array(5.0))
     ref, same, lam, mid, near = run(schedule.ScheduledGains.constant(paper), sg)
@@ -182,22 +227,25 @@ def test_tuned_gains_files_load(tmp_path):
     g = control.load_gains(tmp_path / files[1])
     assert float(g.kp[2]) == pytest.approx(0.9 * np.exp(th[3]), rel=1e-5)
     assert json.loads((tmp_path / files[1]).read_text())["tuning"]["surface"] == "convex"
-    sc = scenario.parse_scenario({"object": "blue_square", "surface": "convex", "gains": files[1]},
-                                 base_dir=tmp_path)
+    sc = scenario.parse_scenario({"object": "blue_square", "surface": "convex", "gains": files[1]}, base_dir=tmp_path)
     assert Path(sc.gains) == tmp_path / files[1]
 
 
 def test_schedule_file_round_trip(tmp_path):
-    sg = schedule.ScheduledGains(control.Gains.paper(), control.Gains.paper().replace(align_kp=jnp.array(0.3)),
-                                 jnp.array(55.0), jnp.array(8.0))
+    sg = schedule.ScheduledGains(
+        control.Gains.paper(), control.Gains.paper().replace(align_kp=jnp.array(0.3)), jnp.array(55.0), jnp.array(8.0)
+    )
     schedule.save_scheduled_gains(sg, tmp_path / "s.json", {"spec": "x"})
     back = schedule.load_controller(tmp_path / "s.json")
     assert schedule.is_scheduled(back)
     assert float(back.far.align_kp) == pytest.approx(0.3) and float(back.blend_radius) == 55.0
     with pytest.raises(ValueError, match=r"a gain schedule, not one gain set"):
         control.load_gains(tmp_path / "s.json")  # a schedule is not a plain gains file
-    with pytest.raises(spec.SpecError, match=r"base_gains: .*s.json is a gain schedule \(near and far sets\); "
-                                             r"base_gains takes one plain gains file"):
+    with pytest.raises(
+        spec.SpecError,
+        match=r"base_gains: .*s.json is a gain schedule \(near and far sets\); "
+        r"base_gains takes one plain gains file",
+    ):
         spec.parse_spec({**_with("free", {"align_kd": True}), "base_gains": str(tmp_path / "s.json")})
 
 
@@ -210,9 +258,16 @@ def test_extends_merges_mappings_and_replaces_lists(tmp_path):
     base = {**copy.deepcopy(BASE), "optimizer": {"learning_rate": 0.2, "clip_norm": 2.0}, "steps": 7}
     _write(tmp_path / "base.yaml", base)
     (tmp_path / "sub").mkdir()
-    child = _write(tmp_path / "sub" / "child.yaml", {
-        "extends": "../base.yaml", "name": "child", "optimizer": {"learning_rate": 0.05},
-        "free": {"align_kp": True, "kp": False}, "heldout": {**BASE["heldout"], "starts": ["start3"]}})
+    child = _write(
+        tmp_path / "sub" / "child.yaml",
+        {
+            "extends": "../base.yaml",
+            "name": "child",
+            "optimizer": {"learning_rate": 0.05},
+            "free": {"align_kp": True, "kp": False},
+            "heldout": {**BASE["heldout"], "starts": ["start3"]},
+        },
+    )
     s = spec.load_spec(child)
     assert s.name == "child" and s.steps == 7
     assert s.optimizer.learning_rate == 0.05 and s.optimizer.clip_norm == 2.0  # mapping merged key by key
@@ -253,11 +308,14 @@ def test_top_level_surfaces_replace_every_group(tmp_path):
         spec.parse_spec({**copy.deepcopy(BASE), "surfaces": ["bumpy"]})
 
 
-@pytest.mark.parametrize("files, match", [
-    ({"a.yaml": {"extends": "b.yaml"}, "b.yaml": {"extends": "a.yaml"}}, r"extends: a cycle"),
-    ({"a.yaml": {"extends": "missing.yaml"}}, r"a.yaml: extends: spec file not found: .*missing.yaml"),
-    ({"a.yaml": {"extends": 3}}, r"extends: expected the path of a spec file, got 3"),
-])
+@pytest.mark.parametrize(
+    "files, match",
+    [
+        ({"a.yaml": {"extends": "b.yaml"}, "b.yaml": {"extends": "a.yaml"}}, r"extends: a cycle"),
+        ({"a.yaml": {"extends": "missing.yaml"}}, r"a.yaml: extends: spec file not found: .*missing.yaml"),
+        ({"a.yaml": {"extends": 3}}, r"extends: expected the path of a spec file, got 3"),
+    ],
+)
 def test_bad_extends_name_the_file(tmp_path, files, match):
     for name, d in files.items():
         _write(tmp_path / name, d)

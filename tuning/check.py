@@ -1,29 +1,24 @@
 """The estimator check: are the gradient estimators right on *this* objective, before training trusts them?
 
-At several gain settings (``theta = 0`` and random points at distance
-``check.radius``), on a fixed batch of training trials with common random
-numbers, each estimator is compared with central finite differences of the
-batch-mean objective at step ``fd_step`` (the reference; by default the
-smoothing scale ``estimator.sigma``, the scale of an optimiser step): cosine
-similarity and relative error ``|g - g_fd| / |g_fd|``, plus each one's cost in
-trial evaluations and wall time. Each also gets its signal-to-noise ratio (``|g| / |se|``) and
-the cosine ceiling its noise and the reference's allow (:func:`estimators.cosine_ceiling`): with a
-reference whose SNR is below 1 a low cosine says little, and the check says so. FD at a smaller step
-``fd_step_small`` is compared with the reference too: when the two disagree the objective is not
-smooth at that scale (contact events, status changes), which is when pathwise
-derivatives cannot be trusted.
+At several gain settings (``theta = 0`` and random points at distance ``check.radius``), on a fixed batch of
+training trials with common random numbers, each estimator is compared with central finite differences of the
+batch-mean objective at step ``fd_step`` (the reference; by default the smoothing scale ``estimator.sigma``, the
+scale of an optimiser step): cosine similarity and relative error ``|g - g_fd| / |g_fd|``, each one's cost in
+trial evaluations and wall time, its signal-to-noise ratio (``|g| / |se|``) and the cosine ceiling its noise and
+the reference's allow (:func:`estimators.cosine_ceiling`). FD at a smaller step ``fd_step_small`` against the
+reference shows whether the objective is smooth at that scale (contact events and status changes are not).
 
-Decision (``estimator: auto``): pathwise if at *every* setting its cosine is
-``>= min_cosine`` and its relative error ``<= max_rel_error``; otherwise the
-smoothed estimator (whose target, the gradient of the Gaussian-smoothed
-objective, is well defined for any objective). The report flags the smoothed
-estimator when its cosine falls below ``smoothed_min_cosine``. Pathwise derivatives are taken in the spec's
-``estimator.mode`` (forward or reverse); a spec that trains with ``smoothed_pathwise`` has it checked too, by
-the pathwise criteria.
+A derivative estimator (``pathwise``, ``smoothed_pathwise``, in the spec's ``estimator.mode``) passes when at
+*every* setting its cosine is ``>= min_cosine`` and its relative error ``<= max_rel_error``; ``smoothed`` when
+its cosine is ``>= smoothed_min_cosine``. ``estimator: auto`` tries the candidates in the order the measured
+evidence gives (:mod:`mjx_push.tuning.evidence`) and trains with the first that passes; if none does, with the
+smoothed estimator, whose target (the gradient of the Gaussian-smoothed objective) is defined for any objective.
+Pathwise is always checked (where there are derivatives); ``smoothed_pathwise`` when it is tried or named.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -31,7 +26,25 @@ import numpy as np
 from mjx_push import trial
 
 from . import estimators as est
+from . import evidence
 from .problem import execute
+
+DERIVATIVES = ("pathwise", "smoothed_pathwise")
+
+
+@dataclasses.dataclass
+class Check:
+    """The check's fixed inputs and what it has measured so far."""
+
+    problem: object
+    spec: object
+    rows: object
+    settings: list
+    h: float
+    h_small: float
+    res: dict = dataclasses.field(default_factory=dict)
+    wall: dict = dataclasses.field(default_factory=dict)
+    trials: int = 0
 
 
 def _settings(problem, spec, rng):
@@ -43,110 +56,170 @@ def _settings(problem, spec, rng):
     return out
 
 
+def _references(c: Check, log) -> None:
+    """FD at both steps, the plain values and the smoothed estimator: the plain rows in one batched call."""
+    cs, es = c.spec.check, c.spec.estimator
+    rng = np.random.default_rng([c.spec.seed, 11])
+    fd_plans = [
+        p
+        for th in c.settings
+        for p in (
+            est.fd_plan(c.problem, th, c.rows, c.h),
+            est.fd_plan(c.problem, th, c.rows, c.h_small),
+            est.value_plan(th, c.rows),
+        )
+    ]
+    sm_plans = [est.smoothed_plan(c.problem, th, c.rows, es.sigma, cs.pairs, rng) for th in c.settings]
+    t0 = time.perf_counter()
+    out = execute(c.problem, fd_plans + sm_plans, c.spec.primal_via_jvp)
+    t_plain = time.perf_counter() - t0
+    c.res["fd"], c.res["smoothed"] = out[: len(fd_plans)], out[len(fd_plans) :]
+    n_fd, n_sm = sum(p.rows.n for p in fd_plans), sum(p.rows.n for p in sm_plans)
+    c.wall["fd"], c.wall["smoothed"] = t_plain * n_fd / (n_fd + n_sm), t_plain * n_sm / (n_fd + n_sm)
+    c.trials += n_fd + n_sm
+    log(f"check: FD and smoothed at {len(c.settings)} setting(s): {n_fd} + {n_sm} rows, {t_plain:.1f} s")
+
+
+def _derivative(c: Check, name: str, log) -> None:
+    """Pathwise or smoothed pathwise (forward or reverse mode, as ``estimator.mode``) at every setting."""
+    if name in c.res or not c.problem.has_jvp:
+        return
+    es = c.spec.estimator
+    rng = np.random.default_rng(0)
+    plans = [est.spec_plan(c.problem, es, name, th, c.rows, rng) for th in c.settings]
+    t0 = time.perf_counter()
+    c.res[name] = execute(c.problem, plans, c.spec.primal_via_jvp)
+    c.wall[name] = time.perf_counter() - t0
+    n = sum(p.rows.n for p in plans)
+    c.trials += n
+    kind = "reverse-mode" if es.mode == "reverse" else "forward-mode"
+    log(f"check: {name} at {len(c.settings)} setting(s): {n} {kind} rows, {c.wall[name]:.1f} s")
+
+
+def passes(c: Check, name: str) -> bool:
+    cs = c.spec.check
+    if name not in c.res:
+        return False
+    fd = [c.res["fd"][3 * k] for k in range(len(c.settings))]
+    g = c.res[name]
+    if name == "smoothed":
+        return all(est.cosine(g[k].grad, fd[k].grad) >= cs.smoothed_min_cosine for k in range(len(fd)))
+    return all(
+        est.cosine(g[k].grad, fd[k].grad) >= cs.min_cosine and est.rel_error(g[k].grad, fd[k].grad) <= cs.max_rel_error
+        for k in range(len(fd))
+    )
+
+
+def _setting(c: Check, k: int) -> dict:
+    fd, fd_s, value = c.res["fd"][3 * k], c.res["fd"][3 * k + 1], c.res["fd"][3 * k + 2]
+    entry = {
+        "theta": c.settings[k].tolist(),
+        "objective": float(np.mean(value.loss)),
+        "reached": float(np.mean(value.metrics["status"] == trial.REACHED)),
+        "fd_grad": fd.grad.tolist(),
+        "fd_se": fd.se.tolist(),
+        "fd_small_grad": fd_s.grad.tolist(),
+        "fd_small_cosine": est.cosine(fd_s.grad, fd.grad),
+        "fd_small_rel_error": est.rel_error(fd_s.grad, fd.grad),
+        "fd_snr": est.snr(fd),
+    }
+    for name in ("smoothed", *DERIVATIVES):
+        if name in c.res:
+            g = c.res[name][k]
+            entry[name] = {
+                "grad": g.grad.tolist(),
+                "se": g.se.tolist(),
+                "cosine": est.cosine(g.grad, fd.grad),
+                "rel_error": est.rel_error(g.grad, fd.grad),
+                "n_bad": g.n_bad,
+                "snr": est.snr(g),
+                "cosine_ceiling": est.cosine_ceiling(g, fd),
+            }
+    return entry
+
+
+def _cost(c: Check) -> dict:
+    n = len(c.settings)
+    cost = {
+        "fd": {"rows_per_gradient": c.res["fd"][0].rows, "wall_s_per_gradient": c.wall["fd"] / (2 * n)},
+        "smoothed": {"rows_per_gradient": c.res["smoothed"][0].rows, "wall_s_per_gradient": c.wall["smoothed"] / n},
+    }
+    for name in DERIVATIVES:
+        if name in c.res:
+            g0 = c.res[name][0]
+            cost[name] = {
+                "jvp_rows_per_gradient": g0.jvp_rows,
+                "vjp_rows_per_gradient": g0.vjp_rows,
+                "wall_s_per_gradient": c.wall[name] / n,
+            }
+    return cost
+
+
+def _choose(c: Check, order: list[str], log) -> tuple[str, str]:
+    """``(estimator, why)``: the first candidate of ``order`` that passes (``auto``), or the spec's."""
+    es = c.spec.estimator
+    if es.name != "auto":
+        if es.name in DERIVATIVES:
+            _derivative(c, es.name, log)
+        ok = es.name == "fd" or passes(c, es.name)
+        return es.name, f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
+    failed = []
+    for name in order:
+        if name in DERIVATIVES:
+            if not c.problem.has_jvp:
+                failed.append(f"{name} (no derivatives)")
+                continue
+            _derivative(c, name, log)
+        if passes(c, name):
+            tried = f"; before it {', '.join(failed)} failed" if failed else ""
+            return name, f"the first of the evidence's order {order} that passes its check{tried}"
+        failed.append(name)
+    return "smoothed", (
+        f"none of {order} passes its check; smoothed is used anyway (its target, the smoothed "
+        "objective's gradient, is well defined)"
+    )
+
+
 def run_check(problem, spec, log=print) -> dict:
     """Run the check; returns a JSON-ready dict with per-setting metrics, costs and the chosen estimator."""
     cs, es = spec.check, spec.estimator
     h = cs.fd_step or es.sigma
-    h_small = cs.fd_step_small or h / 4
-    rows = problem.check_rows(cs.trials)
-    rng = np.random.default_rng([spec.seed, 11])
-    settings = _settings(problem, spec, rng)
-    fd_plans = [p for th in settings for p in (est.fd_plan(problem, th, rows, h),
-                                               est.fd_plan(problem, th, rows, h_small), est.value_plan(th, rows))]
-    sm_plans = [est.smoothed_plan(problem, th, rows, es.sigma, cs.pairs, rng) for th in settings]
-    # The plain rows of FD and smoothed share one batched call; forward-mode rows another.
-    t0 = time.perf_counter()
-    out = execute(problem, fd_plans + sm_plans, spec.primal_via_jvp)
-    t_plain = time.perf_counter() - t0
-    res = {"fd": out[: len(fd_plans)], "smoothed": out[len(fd_plans):]}
-    n_fd, n_sm = sum(p.rows.n for p in fd_plans), sum(p.rows.n for p in sm_plans)
-    wall = {"fd": t_plain * n_fd / (n_fd + n_sm), "smoothed": t_plain * n_sm / (n_fd + n_sm)}
-    log(f"check: FD and smoothed at {len(settings)} setting(s): {n_fd} + {n_sm} rows, {t_plain:.1f} s")
-    if problem.has_jvp:
-        _derivative_checks(problem, es, settings, rows, spec.primal_via_jvp, res, wall, log)
-    per = []
-    for k, th in enumerate(settings):
-        fd, fd_s, value = res["fd"][3 * k], res["fd"][3 * k + 1], res["fd"][3 * k + 2]
-        entry = {
-            "theta": th.tolist(),
-            "objective": float(np.mean(value.loss)),
-            "reached": float(np.mean(value.metrics["status"] == trial.REACHED)),
-            "fd_grad": fd.grad.tolist(),
-            "fd_se": fd.se.tolist(),
-            "fd_small_grad": fd_s.grad.tolist(),
-            "fd_small_cosine": est.cosine(fd_s.grad, fd.grad),
-            "fd_small_rel_error": est.rel_error(fd_s.grad, fd.grad),
-            "fd_snr": est.snr(fd),
-        }
-        for name in ("smoothed", "pathwise", "smoothed_pathwise"):
-            if name not in res:
-                continue
-            g = res[name][k]
-            entry[name] = {"grad": g.grad.tolist(), "se": g.se.tolist(), "cosine": est.cosine(g.grad, fd.grad),
-                           "rel_error": est.rel_error(g.grad, fd.grad), "n_bad": g.n_bad,
-                           "snr": est.snr(g), "cosine_ceiling": est.cosine_ceiling(g, fd)}
-        per.append(entry)
-    n_set = len(settings)
-    cost = {
-        "fd": {"rows_per_gradient": res["fd"][0].rows, "wall_s_per_gradient": wall["fd"] / (2 * n_set)},
-        "smoothed": {"rows_per_gradient": res["smoothed"][0].rows, "wall_s_per_gradient": wall["smoothed"] / n_set},
-    }
-    for name in ("pathwise", "smoothed_pathwise"):
-        if name in res:
-            g0 = res[name][0]
-            cost[name] = {"jvp_rows_per_gradient": g0.jvp_rows, "vjp_rows_per_gradient": g0.vjp_rows,
-                          "wall_s_per_gradient": wall[name] / n_set}
-    passes = {name: name in res and all(e[name]["cosine"] >= cs.min_cosine and e[name]["rel_error"] <= cs.max_rel_error
-                                        for e in per) for name in ("pathwise", "smoothed_pathwise")}
-    pw_ok = passes["pathwise"]
-    sm_ok = all(e["smoothed"]["cosine"] >= cs.smoothed_min_cosine for e in per)
-    if es.name == "auto":
-        chosen = "pathwise" if pw_ok else "smoothed"
-        sm_note = "passes" if sm_ok else "is below smoothed_min_cosine (used anyway: its target is well defined)"
-        why = ("pathwise agrees with central differences at every setting" if pw_ok else
-               ("pathwise fails the check" if "pathwise" in res else "no forward mode") + f"; smoothed {sm_note}")
-    else:
-        chosen = es.name
-        ok = {**passes, "smoothed": sm_ok, "fd": True}[chosen]
-        why = f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
+    c = Check(problem, spec, problem.check_rows(cs.trials), [], h, cs.fd_step_small or h / 4)
+    c.settings = _settings(problem, spec, np.random.default_rng([spec.seed, 11]))
+    _references(c, log)
+    _derivative(c, "pathwise", log)
+    order, source = evidence.candidate_order(es) if es.name == "auto" else ([], "")
+    chosen, why = _choose(c, order, log)
+    per = [_setting(c, k) for k in range(len(c.settings))]
     noisy = [k for k, e in enumerate(per) if e["fd_snr"] < 1.0]
     if noisy:
-        why += (f"; the FD reference is mostly noise (SNR < 1) at setting(s) {noisy}: its cosines say little, "
-                "more check.trials would")
+        why += (
+            f"; the FD reference is mostly noise (SNR < 1) at setting(s) {noisy}: its cosines say little, "
+            "more check.trials would"
+        )
     out = {
-        "trials": rows.n,
+        "trials": c.rows.n,
         "fd_step": h,
-        "fd_step_small": h_small,
+        "fd_step_small": c.h_small,
         "sigma": es.sigma,
         "pairs": cs.pairs,
         "min_cosine": cs.min_cosine,
         "max_rel_error": cs.max_rel_error,
         "settings": per,
-        "cost": cost,
+        "cost": _cost(c),
         "noisy_reference_settings": noisy,
-        "pathwise_passes": bool(pw_ok),
-        "smoothed_pathwise_passes": bool(passes["smoothed_pathwise"]) if "smoothed_pathwise" in res else None,
-        "smoothed_passes": bool(sm_ok),
+        "pathwise_passes": passes(c, "pathwise"),
+        "smoothed_pathwise_passes": passes(c, "smoothed_pathwise") if "smoothed_pathwise" in c.res else None,
+        "smoothed_passes": passes(c, "smoothed"),
         "chosen": chosen,
         "reason": why,
+        "order": order,
+        "order_source": source,
+        "trials_simulated": c.trials,
         "coordinates": problem.param.names(),
     }
     log(f"check: {format_check(out)}")
     return out
-
-
-def _derivative_checks(problem, es, settings, rows, primal_via_jvp, res, wall, log):
-    """Pathwise (forward or reverse mode, as ``es.mode``) and, when the spec trains with it, smoothed pathwise."""
-    names = ["pathwise"] + (["smoothed_pathwise"] if es.name == "smoothed_pathwise" else [])
-    rng = np.random.default_rng(0)
-    for name in names:
-        plans = [est.spec_plan(problem, es, name, th, rows, rng) for th in settings]
-        t0 = time.perf_counter()
-        res[name] = execute(problem, plans, primal_via_jvp)
-        wall[name] = time.perf_counter() - t0
-        kind = "reverse-mode" if es.mode == "reverse" else "forward-mode"
-        log(f"check: {name} at {len(settings)} setting(s): {sum(p.rows.n for p in plans)} {kind} rows, "
-            f"{wall[name]:.1f} s")
 
 
 def format_check(c: dict) -> str:
@@ -162,7 +235,19 @@ def format_check(c: dict) -> str:
 
 
 def unchecked(spec) -> dict:
-    """The decision without a check (``check.enabled: false``): ``auto`` means smoothed."""
-    chosen = "smoothed" if spec.estimator.name == "auto" else spec.estimator.name
-    return {"settings": [], "chosen": chosen, "reason": "check disabled in the spec", "cost": {},
-            "pathwise_passes": None, "smoothed_passes": None, "coordinates": []}
+    """The decision without a check (``check.enabled: false``): ``auto`` takes the evidence's first candidate."""
+    es = spec.estimator
+    order, source = evidence.candidate_order(es) if es.name == "auto" else ([], "")
+    chosen = order[0] if es.name == "auto" else es.name
+    return {
+        "settings": [],
+        "chosen": chosen,
+        "reason": "check disabled in the spec" + (f"; auto takes the first of {order} ({source})" if order else ""),
+        "cost": {},
+        "pathwise_passes": None,
+        "smoothed_passes": None,
+        "coordinates": [],
+        "order": order,
+        "order_source": source,
+        "trials_simulated": 0,
+    }

@@ -55,9 +55,16 @@ class GradResult:
     vjp_rows: int = 0  # reverse-mode trial evaluations
 
     def summary(self) -> dict:
-        return {"name": self.name, "value": float(self.value), "grad": self.grad.tolist(),
-                "se": self.se.tolist(), "rows": self.rows, "jvp_rows": self.jvp_rows, "vjp_rows": self.vjp_rows,
-                "n_bad": self.n_bad}
+        return {
+            "name": self.name,
+            "value": float(self.value),
+            "grad": self.grad.tolist(),
+            "se": self.se.tolist(),
+            "rows": self.rows,
+            "jvp_rows": self.jvp_rows,
+            "vjp_rows": self.vjp_rows,
+            "n_bad": self.n_bad,
+        }
 
 
 def _tile(theta, n):
@@ -80,8 +87,9 @@ def _masked_mean(name, J, vals, ok, ev, rows=0, jvp_rows=0, vjp_rows=0) -> GradR
     return GradResult(name, val, grad, se, rows, jvp_rows, B - n, J, ev, vjp_rows)
 
 
-def pathwise_plan(problem, theta, rows: Rows, reverse: bool = False,
-                  smoothing: mjx_adapter.ContactSmoothing | None = None) -> Plan:
+def pathwise_plan(
+    problem, theta, rows: Rows, reverse: bool = False, smoothing: mjx_adapter.ContactSmoothing | None = None
+) -> Plan:
     """Exact derivatives of each trial's loss: forward-mode rows (trial ``i`` x coordinate ``j`` that ``i``
     depends on, tangent ``e_j``) or, with ``reverse``, one reverse-mode row per trial."""
     d = len(theta)
@@ -89,6 +97,7 @@ def pathwise_plan(problem, theta, rows: Rows, reverse: bool = False,
     B = rows.n
     name = "pathwise" if smoothing is None else "smoothed_pathwise"
     if reverse:
+
         def finish_rev(ev: Eval, dtheta):
             J = np.where(aff, dtheta, 0.0)
             ok = np.all(np.isfinite(J), 1) & np.isfinite(ev.loss)
@@ -157,8 +166,16 @@ def fd_plan(problem, theta, rows: Rows, h: float) -> Plan:
         D = np.zeros((B, d))
         D[ti[ok], tj[ok]] = (L[ok, 0] - L[ok, 1]) / (2 * h)
         val = float(np.mean(L[ok])) if ok.any() else float("nan")
-        return GradResult(f"fd(h={h:g})", val, D.mean(0), D.std(0, ddof=1) / np.sqrt(B) if B > 1 else np.zeros(d),
-                          2 * n, 0, int((~ok).sum()) * 2, D)
+        return GradResult(
+            f"fd(h={h:g})",
+            val,
+            D.mean(0),
+            D.std(0, ddof=1) / np.sqrt(B) if B > 1 else np.zeros(d),
+            2 * n,
+            0,
+            int((~ok).sum()) * 2,
+            D,
+        )
 
     return Plan(thetas, r, None, finish, f"fd(h={h:g})")
 
@@ -174,8 +191,17 @@ def spec_plan(problem, es, name: str, theta, rows: Rows, rng) -> Plan:
     return make_plan(problem, name, theta, rows, es.sigma, es.pairs, rng, es.mode == "reverse", smoothing)
 
 
-def make_plan(problem, name: str, theta, rows: Rows, sigma: float, pairs: int, rng, reverse: bool = False,
-              smoothing: mjx_adapter.ContactSmoothing | None = None) -> Plan:
+def make_plan(
+    problem,
+    name: str,
+    theta,
+    rows: Rows,
+    sigma: float,
+    pairs: int,
+    rng,
+    reverse: bool = False,
+    smoothing: mjx_adapter.ContactSmoothing | None = None,
+) -> Plan:
     """The training estimator ``name`` (one of :data:`ESTIMATOR_NAMES`, step ``sigma``) as a plan."""
     if name == "pathwise":
         return pathwise_plan(problem, theta, rows, reverse)
@@ -188,9 +214,18 @@ def make_plan(problem, name: str, theta, rows: Rows, sigma: float, pairs: int, r
     raise ValueError(f"estimator: {name!r} is not one of {list(ESTIMATOR_NAMES)}")
 
 
-def estimate(problem, name: str, theta, rows: Rows, sigma: float = 0.1, pairs: int = 2, rng=None,
-             primal_via_jvp: bool = False, reverse: bool = False,
-             smoothing: mjx_adapter.ContactSmoothing | None = None) -> GradResult:
+def estimate(
+    problem,
+    name: str,
+    theta,
+    rows: Rows,
+    sigma: float = 0.1,
+    pairs: int = 2,
+    rng=None,
+    primal_via_jvp: bool = False,
+    reverse: bool = False,
+    smoothing: mjx_adapter.ContactSmoothing | None = None,
+) -> GradResult:
     """One gradient estimate (a convenience around :func:`make_plan` and ``execute``)."""
     rng = rng if rng is not None else np.random.default_rng(0)
     plan = make_plan(problem, name, theta, rows, sigma, pairs, rng, reverse, smoothing)
@@ -217,10 +252,10 @@ def cosine_ceiling(a: GradResult, b: GradResult) -> float:
     ``|g_x|^2 - |se_x|^2`` (their geometric mean). A measured cosine near this ceiling is as good as
     the batch allows; far below it, the estimators disagree.
     """
-    na2, nb2 = float(np.sum(a.grad ** 2)), float(np.sum(b.grad ** 2))
+    na2, nb2 = float(np.sum(a.grad**2)), float(np.sum(b.grad**2))
     if na2 == 0 or nb2 == 0:
         return 1.0 if na2 == nb2 else 0.0
-    s2 = np.sqrt(max(na2 - float(np.sum(a.se ** 2)), 0.0) * max(nb2 - float(np.sum(b.se ** 2)), 0.0))
+    s2 = np.sqrt(max(na2 - float(np.sum(a.se**2)), 0.0) * max(nb2 - float(np.sum(b.se**2)), 0.0))
     return float(s2 / np.sqrt(na2 * nb2))
 
 

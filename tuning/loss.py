@@ -52,9 +52,10 @@ class LossParams:
     fail_scale_mm: jax.Array
 
     @classmethod
-    def from_spec(cls, ls, dtype=jnp.float32) -> "LossParams":
-        return cls(jnp.asarray(ls.softmin_mm, dtype), jnp.asarray(ls.soft_mm, dtype),
-                   jnp.asarray(ls.fail_scale_mm, dtype))
+    def from_spec(cls, ls, dtype=jnp.float32) -> LossParams:
+        return cls(
+            jnp.asarray(ls.softmin_mm, dtype), jnp.asarray(ls.soft_mm, dtype), jnp.asarray(ls.fail_scale_mm, dtype)
+        )
 
 
 def weights(ls) -> np.ndarray:

@@ -189,8 +189,10 @@ class Parametrization:
             if not scheduled:
                 return schedule_mod.flat_to_gains(flat)
             return schedule_mod.ScheduledGains(
-                schedule_mod.flat_to_gains(flat[:F]), schedule_mod.flat_to_gains(flat[F : 2 * F]),
-                flat[2 * F], flat[2 * F + 1],
+                schedule_mod.flat_to_gains(flat[:F]),
+                schedule_mod.flat_to_gains(flat[F : 2 * F]),
+                flat[2 * F],
+                flat[2 * F + 1],
             )
 
         return fn
@@ -218,7 +220,7 @@ class Parametrization:
     # --- construction -----------------------------------------------------------
 
     @classmethod
-    def from_spec(cls, spec) -> "Parametrization":
+    def from_spec(cls, spec) -> Parametrization:
         """Resolve a :class:`~mjx_push.tuning.spec.TuneSpec`'s free entries; ``ValueError`` names the field."""
         base = spec.load_base_gains(jnp.float32) if spec.base_gains != "paper" else control.Gains.paper()
         base_flat = np.asarray(schedule_mod.gains_to_flat(base), np.float64)
@@ -251,34 +253,54 @@ class Parametrization:
                     fo = schedule_mod.field_offset(fe.field) + (0 if ch is None else ch)
                     idx = base_off + fo
                     if fe.init is not None:
-                        flat[idx] = fe.init[j]
+                        flat[idx] = fe.inits()[j]
                     name = prefix + fe.field + ("" if ch is None else "." + schedule_mod.CHANNELS[ch])
-                    entries.append(_entry(name, idx, fe.transform, float(flat[idx]), fe.bounds, fe.scale,
-                                          f"free.{fe.field}"))
+                    entries.append(
+                        _entry(name, idx, fe.transform, float(flat[idx]), fe.bounds, fe.scale, f"free.{fe.field}")
+                    )
         if sch is not None and sch.free_blend:
             entries.append(_entry("blend_radius_mm", 2 * F, "log", float(flat[2 * F]), None, None, "schedule"))
             entries.append(_entry("blend_width_mm", 2 * F + 1, "log", float(flat[2 * F + 1]), None, None, "schedule"))
+        _check_start_gains(flat, sch is not None)
         names = [e.name for e in entries]
         if len(set(names)) != len(names):
             raise ValueError(f"free: an entry appears twice: {names}")
         tb = [_theta_bounds(e) for e in entries]
-        return cls(tuple(sets), tuple(entries), sch is not None, tuple(float(x) for x in flat),
-                   tuple(b[0] for b in tb), tuple(b[1] for b in tb))
+        return cls(
+            tuple(sets),
+            tuple(entries),
+            sch is not None,
+            tuple(float(x) for x in flat),
+            tuple(b[0] for b in tb),
+            tuple(b[1] for b in tb),
+        )
+
+
+def _check_start_gains(flat, scheduled: bool) -> None:
+    """The gains theta = 0 maps to must be valid gain sets (a negative ``int_clip`` start is refused)."""
+    sets = (("near", flat[:F]), ("far", flat[F : 2 * F])) if scheduled else (("", flat),)
+    for name, v in sets:
+        d = schedule_mod.flat_to_gains(np.asarray(v, np.float64)).to_dict()
+        control.check_gains_mapping(d, f"free (the start gains{' of the ' + name + ' set' if name else ''})")
 
 
 def _entry(name, idx, transform, g0, bounds, scale, field) -> Entry:
     lo, hi = bounds if bounds is not None else (-math.inf, math.inf)
     if transform in ("log", "softplus"):
         if not g0 > 0:
-            raise ValueError(f"{field}: {name} starts at {g0:.6g}; a {transform} gain must start > 0 "
-                             "(set init, or use transform identity/bounded)")
+            raise ValueError(
+                f"{field}: {name} starts at {g0:.6g}; a {transform} gain must start > 0 "
+                "(set init, or use transform identity/bounded)"
+            )
         lo = max(lo, 0.0)
     if transform == "bounded" and not lo < g0 < hi:
-        raise ValueError(f"{field}: {name} starts at {g0:.6g}, outside its bounds ({lo:g}, {hi:g}) "
-                         "(set init or bounds)")
+        raise ValueError(
+            f"{field}: {name} starts at {g0:.6g}, outside its bounds ({lo:g}, {hi:g}) (set init or bounds)"
+        )
     if transform != "bounded" and not lo <= g0 <= hi:
-        raise ValueError(f"{field}: {name} starts at {g0:.6g}, outside its bounds [{lo:g}, {hi:g}] "
-                         "(set init or bounds)")
+        raise ValueError(
+            f"{field}: {name} starts at {g0:.6g}, outside its bounds [{lo:g}, {hi:g}] (set init or bounds)"
+        )
     if scale is None:
         scale = abs(g0) if (transform == "identity" and g0 != 0) else (g0 if transform == "softplus" else 1.0)
     return Entry(name, int(idx), transform, float(g0), float(lo), float(hi), float(scale))
