@@ -18,7 +18,10 @@ CASES = {
     "no_free.yaml": ("train: {sample: 4}\nheldout: {sample: 2}\n", "free: required"),
     "estimator.yaml": (SAMPLED + "estimator: {name: adjoint}\n", "estimator.name: 'adjoint' is not one of ['auto'"),
     "surface.yaml": (SAMPLED.replace("[convex]}\nheld", "[wavy]}\nheld"), "train.surfaces[0]: 'wavy' is not one of"),
-    "sides.yaml": (SAMPLED + "report_heldout: {sample: 2, generated: {count: 2, sides: [2, 8]}}\n", "sides"),
+    "sides.yaml": (
+        SAMPLED + "report_heldout: {sample: 2, generated: {count: 2, sides: [2, 8]}}\n",
+        "report_heldout.generated.sides: expected [lo, hi] with 3 <= lo",
+    ),
     "distance.yaml": (
         SAMPLED.replace("sample: 4,", "sample: 4, target_region: {distance_mm: [-5, 100]},"),
         "train.target_region.distance_mm",
