@@ -115,3 +115,13 @@ def test_bad_evidence_files_name_the_file(tmp_path):
         evidence.read_ranking(f)
     shipped, _ = evidence.read_ranking(settings.DEFAULT_EVIDENCE)
     assert set(shipped) <= set(settings.AUTO_CANDIDATES) and shipped
+
+
+def test_an_order_no_benchmark_wrote_is_not_called_measured(tmp_path):
+    f = tmp_path / "order.json"
+    f.write_text('{"ranking": ["smoothed"], "note": "hand order"}')
+    order, where = evidence.candidate_order(settings.EstimatorSpec(evidence=str(f)))
+    assert order == ["smoothed", "pathwise", "smoothed_pathwise"] and where.startswith("not measured: ")
+    f.write_text('{"ranking": ["pathwise"], "command": "python benchmarks/sample_efficiency.py", "device": "cpu"}')
+    order, where = evidence.candidate_order(settings.EstimatorSpec(evidence=str(f)))
+    assert order[0] == "pathwise" and where.startswith("measured: ") and "cpu" in where

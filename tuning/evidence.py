@@ -42,7 +42,8 @@ def read_ranking(path) -> tuple[list[str], dict]:
         raise validation.InputError(
             f"sample-efficiency results file {path}: ranking: {unknown} not among {list(AUTO_CANDIDATES)}"
         )
-    summary = {k: d.get(k) for k in ("winner", "device", "date", "command", "target_loss", "trials_to_target")}
+    keys = ("winner", "device", "date", "command", "target_loss", "trials_to_target", "note")
+    summary = {k: d.get(k) for k in keys}
     return list(dict.fromkeys(ranking)), summary
 
 
@@ -58,6 +59,8 @@ def candidate_order(es) -> tuple[list[str], str]:
         )
     ranking, s = read_ranking(path)
     rest = [x for x in AUTO_CANDIDATES if x not in ranking]  # not measured there: after the measured ones
+    if not s.get("command"):  # a file no benchmark run wrote: an order, not evidence
+        return ranking + rest, f"not measured: {path}" + (f" ({s['note']})" if s.get("note") else "")
     where = (
         f"measured: {path}"
         + (f", {s['device']}" if s.get("device") else "")
