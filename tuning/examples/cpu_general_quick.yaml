@@ -1,5 +1,6 @@
-# gpu_general.yaml at a 2-core CPU's size (a few minutes, most of it compiling): the same distributions,
-# generated prisms and report set, a handful of trials and two steps. It shows the job; it tunes nothing.
+# gpu_general.yaml at a 2-core CPU's size: the same distributions, generated prisms and report set, a handful of
+# trials and two steps. It shows the job; it tunes nothing. Not quick on a shared 2-core CPU: the estimator
+# check's FD rows over 18 coordinates dominate (benchmarks/RESULTS.md, Gradients).
 #   mjx-push tune tuning/examples/cpu_general_quick.yaml --out out/general_quick
 extends: gpu_general.yaml
 name: cpu_general_quick
