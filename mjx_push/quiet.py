@@ -1,5 +1,6 @@
 """MJX's import-time prints (the optional Warp backend it cannot find) kept off stdout, so that commands whose
-stdout is their output (``mjx-push check``) stay clean."""
+stdout is their output (``mjx-push check``) stay clean. Importing this module imports MJX quietly, so a command
+imports it before any module that imports MJX."""
 
 from __future__ import annotations
 
@@ -12,3 +13,6 @@ def import_mjx() -> None:
     """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent)."""
     with contextlib.redirect_stdout(io.StringIO()):
         importlib.import_module("mujoco.mjx")
+
+
+import_mjx()

@@ -82,7 +82,7 @@ _TWO_DEVICES = textwrap.dedent(
     from mjx_push import control, engine, randomize, trial
     from mjx_push.engine import batch, programs, sharding
     from mjx_push.placement import Placement
-    from mjx_push.scenes import objects
+    from mjx_push.scenes import catalog
     from mjx_push.scenario import Randomization
 
     scene = engine.build_scene(catalog.BUILTIN_OBJECTS["blue_square"])

@@ -53,8 +53,9 @@ def test_keras_decay_schedule():
 
 def test_small_cnn_training_reduces_loss(tiny_data):
     cfg = SMALL.replace(learning_rate=1e-3)  # a few dozen steps only: a larger step than the paper's 1e-4
-    graphdef, state, hist = tr.fit(cfg, tiny_data["train"], tiny_data["val"], epochs=15, patience=100, seed=0,
-                                   progress=False, log=None)
+    graphdef, state, hist = tr.fit(
+        cfg, tiny_data["train"], tiny_data["val"], epochs=15, patience=100, seed=0, progress=False, log=None
+    )
     assert hist["epochs_run"] == 15
     assert np.mean(hist["loss"][-3:]) < 0.8 * hist["loss"][0], hist["loss"]
     assert min(hist["val_loss"]) < hist["val_loss"][0]
@@ -64,8 +65,26 @@ def test_small_cnn_training_reduces_loss(tiny_data):
 
 def test_train_cli_end_to_end_and_checkpoint_roundtrip(tmp_path):
     out = tmp_path / "run"
-    meta = tr.main(["--out", str(out), "--config", "small", "--n-train", "32", "--n-val", "16", "--n-test", "16",
-                    "--epochs", "2", "--seed", "3", "--npz", "--no-progress"])
+    meta = tr.main(
+        [
+            "--out",
+            str(out),
+            "--config",
+            "small",
+            "--n-train",
+            "32",
+            "--n-val",
+            "16",
+            "--n-test",
+            "16",
+            "--epochs",
+            "2",
+            "--seed",
+            "3",
+            "--npz",
+            "--no-progress",
+        ]
+    )
     for f in ("config.json", "report.md", "curves.png", "weights.npz", "train.npz", "val.npz", "test.npz"):
         assert (out / f).exists(), f
     assert (out / "state").is_dir()  # Orbax checkpoint
@@ -114,7 +133,7 @@ def test_predict_is_pure_in_params_under_jit_and_vmap():
     np.testing.assert_array_equal(np.asarray(f(graphdef, state, x)), np.asarray(y1))
     # gradients w.r.t. the weights exist (state is an input, not a constant)
     g = jax.grad(lambda s: jnp.sum(cnn.predict(graphdef, s, x)))(state)
-    assert any(float(jnp.abs(l).sum()) > 0 for l in jax.tree_util.tree_leaves(g))
+    assert any(float(jnp.abs(leaf).sum()) > 0 for leaf in jax.tree_util.tree_leaves(g))
 
 
 def test_estimator_pipeline_under_vmap():
@@ -162,8 +181,11 @@ def test_estimator_with_cnn_chunk_matches_unchunked():
     keys = jax.random.split(jax.random.key(0), 5)
     args = (state, T, ds.flat_surface(), jnp.zeros((5, 2)), keys)
     run = lambda est: np.asarray(jax.jit(jax.vmap(est, in_axes=(None, 0, None, 0, 0)))(*args))  # noqa: E731
-    np.testing.assert_allclose(run(pipeline.make_estimator(graphdef, pre_params=pp, cnn_chunk=2)),
-                               run(pipeline.make_estimator(graphdef, pre_params=pp)), atol=CHUNK_ATOL)
+    np.testing.assert_allclose(
+        run(pipeline.make_estimator(graphdef, pre_params=pp, cnn_chunk=2)),
+        run(pipeline.make_estimator(graphdef, pre_params=pp)),
+        atol=CHUNK_ATOL,
+    )
 
 
 # The shipped checkpoint must still read the current renderer's images: on a few

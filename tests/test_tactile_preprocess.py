@@ -72,15 +72,18 @@ def test_threshold_is_strict_floor():
     assert float(jit_pre(frame, pre.PreprocessParams(threshold=89.5)).min()) == 1.0
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"crop": (0, 0, 700, 480)}, "crop"),
-    ({"crop": (300, 0, 200, 480)}, "crop"),
-    ({"crop": (0, 0, 100)}, "crop"),
-    ({"threshold": 300.0}, "threshold"),
-    ({"size": 0}, "size"),
-    ({"size": 500}, "size"),
-    ({"frame_size": (640,)}, "frame_size"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"crop": (0, 0, 700, 480)}, "crop"),
+        ({"crop": (300, 0, 200, 480)}, "crop"),
+        ({"crop": (0, 0, 100)}, "crop"),
+        ({"threshold": 300.0}, "threshold"),
+        ({"size": 0}, "size"),
+        ({"size": 500}, "size"),
+        ({"frame_size": (640,)}, "frame_size"),
+    ],
+)
 def test_params_validation_names_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         pre.PreprocessParams(**kwargs)

@@ -47,7 +47,12 @@ def test_marker_layout():
     c, _ = markers_j(CFG, ds.flat_contact_transform(jnp.array([-5.0, 0, 0])), FLAT, jnp.zeros(2))
     c = np.asarray(c)
     x0, y0, x1, y1 = PP.crop
-    assert (c[:, 0] > x0 + 10).all() and (c[:, 0] < x1 - 10).all() and (c[:, 1] > y0 + 10).all() and (c[:, 1] < y1 - 10).all()
+    assert (
+        (c[:, 0] > x0 + 10).all()
+        and (c[:, 0] < x1 - 10).all()
+        and (c[:, 1] > y0 + 10).all()
+        and (c[:, 1] < y1 - 10).all()
+    )
     span = c.max(0) - c.min(0)
     assert 250 < span.min() and span.max() < 400  # the markers fill the central ~400 x 400 px
 

@@ -28,8 +28,18 @@ def padded(params, chunk: int):
     return take(params, np.minimum(np.arange(math.ceil(n / chunk) * chunk), n - 1))
 
 
-def run_chunks(fn, model, prisms, params, chunk: int, n: int, extra=None, progress: bool = True,
-               desc: str = "trials", shard: bool = False):
+def run_chunks(
+    fn,
+    model,
+    prisms,
+    params,
+    chunk: int,
+    n: int,
+    extra=None,
+    progress: bool = True,
+    desc: str = "trials",
+    shard: bool = False,
+):
     """The first ``n`` trials of ``params`` through ``fn`` in chunks of ``chunk``: NumPy ``(results, records)``.
 
     ``shard``: split each chunk over every local device (``fn`` must be jitted, not AOT-compiled).
@@ -40,10 +50,10 @@ def run_chunks(fn, model, prisms, params, chunk: int, n: int, extra=None, progre
     bar = tqdm(total=n, desc=desc, unit="trial", disable=not progress, leave=False)
     for i in range(math.ceil(n / chunk)):
         idx = np.minimum(np.arange(i * chunk, (i + 1) * chunk), int(np.shape(params.T_start)[0]) - 1)
-        r, rec = fn(model, prisms, jax.tree.map(lambda x: x[idx], params), extra)
+        r, rec = fn(model, prisms, jax.tree.map(lambda x, idx=idx: x[idx], params), extra)
         keep = min(chunk, n - i * chunk)
-        results.append(jax.tree.map(lambda x: np.asarray(x)[:keep], r))
-        records.append(jax.tree.map(lambda x: np.asarray(x)[:keep], rec))
+        results.append(jax.tree.map(lambda x, keep=keep: np.asarray(x)[:keep], r))
+        records.append(jax.tree.map(lambda x, keep=keep: np.asarray(x)[:keep], rec))
         bar.update(keep)
     bar.close()
     return dataclasses.asdict(concat_trees(results)), dataclasses.asdict(concat_trees(records))

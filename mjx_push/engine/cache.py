@@ -56,7 +56,9 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        warnings.warn(f"mjx_push.engine.cache: cannot create {d} ({e}); running without the compilation cache")
+        warnings.warn(
+            f"mjx_push.engine.cache: cannot create {d} ({e}); running without the compilation cache", stacklevel=2
+        )
         return None
     settings = {
         "jax_enable_compilation_cache": True,

@@ -51,8 +51,20 @@ def batch_fn(static: trial.SceneStatic, cfg: trial.TrialConfig, perception: str)
 
 
 @functools.lru_cache(maxsize=64)
-def trial_pool(static: trial.SceneStatic, cfg: trial.TrialConfig, perception: str, slots: int, chunk_moves: int,
-               keep_records: bool = True) -> pool_mod.Pool:
+def trial_pool(
+    static: trial.SceneStatic,
+    cfg: trial.TrialConfig,
+    perception: str,
+    slots: int,
+    chunk_moves: int,
+    keep_records: bool = True,
+) -> pool_mod.Pool:
     """The refilling pool of ``slots`` slots of a scene and config (its jitted programs are cached per pool)."""
-    return pool_mod.Pool(static, cfg, slots=slots, chunk_moves=chunk_moves, keep_records=keep_records,
-                         perceive_factory=perceive_factory(perception))
+    return pool_mod.Pool(
+        static,
+        cfg,
+        slots=slots,
+        chunk_moves=chunk_moves,
+        keep_records=keep_records,
+        perceive_factory=perceive_factory(perception),
+    )

@@ -9,7 +9,7 @@ mutable (the C twin writes its surface into it), and what costs time, compiling,
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -59,8 +59,10 @@ def scene_static(index: scene_builder.SceneIndex, physics: Physics) -> trial.Sce
         object_surface_pair_ids=tuple(index.object_surface_pair_ids),
         tip_radius_mm=float(physics.tip_radius_mm),
         surface_bounds_mm=(
-            float(corners_b[:, 0].min()), float(corners_b[:, 0].max()),
-            float(corners_b[:, 1].min()), float(corners_b[:, 1].max()),
+            float(corners_b[:, 0].min()),
+            float(corners_b[:, 0].max()),
+            float(corners_b[:, 1].min()),
+            float(corners_b[:, 1].max()),
         ),
         surface_level_mm=float(corners_b[0, 2]),
         surface_relief_mm=float(ext.elevation_range_mm),
@@ -72,8 +74,9 @@ def build_scene(obj, physics: Physics = Physics()) -> Scene:
     """One object's scene (an ``ObjectSpec`` or a built-in name), built and put on the device."""
     spec = scene_builder.resolve_object(obj)
     mj_model, index = scene_builder.build_model(spec, "planar", physics)
-    return Scene(mj_model, mjx.put_model(mj_model), scene_static(index, physics), contact.prism_set(spec.parts),
-                 spec, physics)
+    return Scene(
+        mj_model, mjx.put_model(mj_model), scene_static(index, physics), contact.prism_set(spec.parts), spec, physics
+    )
 
 
 def build_union_scene(objs: Sequence, physics: Physics = Physics()) -> UnionScene:
@@ -85,12 +88,14 @@ def build_union_scene(objs: Sequence, physics: Physics = Physics()) -> UnionScen
     for spec in u.objects:
         rows = {k: jnp.asarray(v, jnp.float32) for k, v in u.rows[spec.name].items()}
         variants[spec.name] = trial.ObjectVariant(
-            **rows, prisms=contact.prism_set(spec.parts, max_verts=max_verts, max_parts=u.max_parts))
+            **rows, prisms=contact.prism_set(spec.parts, max_verts=max_verts, max_parts=u.max_parts)
+        )
     first = u.objects[0]
     # the model's own mesh slots hold the first object's hulls (each trial's variant sets its own)
     mjx_model = trial.with_variant(mjx.put_model(u.mj_model), u.index.object_body_id, variants[first.name])
-    return UnionScene(u.mj_model, mjx_model, scene_static(u.index, physics), variants[first.name].prisms, first,
-                      physics, variants)
+    return UnionScene(
+        u.mj_model, mjx_model, scene_static(u.index, physics), variants[first.name].prisms, first, physics, variants
+    )
 
 
 def with_variant(params: trial.TrialParams, scene: UnionScene, name: str) -> trial.TrialParams:

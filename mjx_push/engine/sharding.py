@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -57,7 +57,9 @@ def padded_size(n: int, multiple: int) -> int:
 
 
 def pad(tree, multiple: int):
-    """Pad every leaf's leading axis to a multiple of ``multiple`` with repeats of the last row; returns ``(tree, n)``."""
+    """Pad every leaf's leading axis to a multiple of ``multiple`` with repeats of the last row.
+
+    Returns ``(tree, n)``, ``n`` the size before padding."""
     n = batch_size(tree)
     m = padded_size(n, multiple)
     if m == n:
@@ -139,7 +141,9 @@ def cached_sharded_batch_fn(batch_fn: Callable, devices: Sequence[jax.Device] | 
 
 
 def process_slice(n: int, index: int | None = None, count: int | None = None) -> slice:
-    """The trials ``[start, stop)`` of ``n`` that process ``index`` of ``count`` runs (multi-host; contiguous, balanced).
+    """The trials ``[start, stop)`` of ``n`` that process ``index`` of ``count`` runs.
+
+    Multi-host: contiguous, balanced slices.
 
     Defaults: ``jax.process_index()`` and ``jax.process_count()`` (1 process
     unless ``jax.distributed.initialize`` was called).

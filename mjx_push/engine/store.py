@@ -34,8 +34,8 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import jax
 import jaxlib
@@ -130,9 +130,20 @@ def source_digest() -> str:
 
 def _environment() -> str:
     d = jax.devices()[0]
-    return "|".join([jax.__version__, jaxlib.__version__, mujoco.__version__, d.platform, d.device_kind,
-                     str(getattr(d.client, "platform_version", "")), str(jax.device_count()),
-                     os.environ.get("XLA_FLAGS", ""), str(jax.config.jax_enable_x64), sys.version.split()[0]])
+    return "|".join(
+        [
+            jax.__version__,
+            jaxlib.__version__,
+            mujoco.__version__,
+            d.platform,
+            d.device_kind,
+            str(getattr(d.client, "platform_version", "")),
+            str(jax.device_count()),
+            os.environ.get("XLA_FLAGS", ""),
+            str(jax.config.jax_enable_x64),
+            sys.version.split()[0],
+        ]
+    )
 
 
 def program_key(name: str, static, args) -> str:
@@ -140,8 +151,15 @@ def program_key(name: str, static, args) -> str:
     ``jax.ShapeDtypeStruct``s)."""
     leaves, treedef = jax.tree.flatten(args)
     h = hashlib.sha256()
-    for part in (f"format {FORMAT}", name, stable_text(static), _tree_text(treedef), ";".join(map(_leaf_text, leaves)),
-                 source_digest(), _environment()):
+    for part in (
+        f"format {FORMAT}",
+        name,
+        stable_text(static),
+        _tree_text(treedef),
+        ";".join(map(_leaf_text, leaves)),
+        source_digest(),
+        _environment(),
+    ):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:40]
@@ -207,7 +225,7 @@ class Program:
         try:
             ok = self.check.result() == self.digest
         except Exception as e:  # noqa: BLE001 - a check that cannot trace rejects the program; the caller recompiles
-            warnings.warn(f"program_store: checking {self.path} failed ({e!r}); compiling it again")
+            warnings.warn(f"program_store: checking {self.path} failed ({e!r}); compiling it again", stacklevel=2)
             ok = False
         if not ok and self.path is not None:
             self.path.unlink(missing_ok=True)
@@ -234,7 +252,7 @@ def _load(path: Path):
         os.utime(path)  # recently used: pruned last
         return compiled, doc["digest"]
     except Exception as e:  # noqa: BLE001 - a damaged or incompatible entry is a miss, never an error
-        warnings.warn(f"program_store: cannot load {path} ({e!r}); compiling instead")
+        warnings.warn(f"program_store: cannot load {path} ({e!r}); compiling instead", stacklevel=2)
         path.unlink(missing_ok=True)
         return None
 
@@ -243,11 +261,19 @@ def _save(path: Path, compiled, digest: str, name: str) -> bool:
     """Store ``compiled`` atomically (a temporary file renamed into place); False where it cannot be serialized."""
     try:
         blob, in_tree, out_tree = serialize_executable.serialize(compiled)
-        doc = pickle.dumps({"format": FORMAT, "name": name, "digest": digest, "executable": blob,
-                            "in_tree": in_tree, "out_tree": out_tree,
-                            "saved": time.strftime("%Y-%m-%d %H:%M:%S")})
+        doc = pickle.dumps(
+            {
+                "format": FORMAT,
+                "name": name,
+                "digest": digest,
+                "executable": blob,
+                "in_tree": in_tree,
+                "out_tree": out_tree,
+                "saved": time.strftime("%Y-%m-%d %H:%M:%S"),
+            }
+        )
     except Exception as e:  # noqa: BLE001 - e.g. host callbacks or captured constants: run without the store
-        warnings.warn(f"program_store: {name} cannot be stored ({e!r}); it will be traced on every run")
+        warnings.warn(f"program_store: {name} cannot be stored ({e!r}); it will be traced on every run", stacklevel=2)
         return False
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
@@ -287,8 +313,9 @@ def prune(folder: Path, limit: int | None = None, keep: Path | None = None) -> l
     return removed
 
 
-def load_or_compile(name: str, static, args, lower: Callable[[], object], use_store: bool = True,
-                    backends=None) -> Program:
+def load_or_compile(
+    name: str, static, args, lower: Callable[[], object], use_store: bool = True, backends=None
+) -> Program:
     """Program ``name`` (static configuration ``static``) for ``args``: loaded from the store and checked in the
     background (:meth:`Program.start_check`), or traced, lowered (``lower()`` returns a ``jax.stages.Lowered``),
     compiled and stored.

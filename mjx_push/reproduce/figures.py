@@ -26,8 +26,13 @@ from mjx_push.scenes import surfaces as scene_surfaces  # noqa: E402
 TARGET_YZ = (experiments.TARGET_W[1], experiments.TARGET_W[2])
 START_COLOURS = {"start1": "tab:blue", "start2": "tab:orange", "start3": "tab:green"}
 #: Colours of the failed outcomes on the robustness map (reached points carry their y_targ colour).
-FAIL_COLOURS = {trial.MAX_MOVES: "0.55", trial.LOST_CONTACT: "tab:orange", trial.LEFT_SURFACE: "tab:red",
-                trial.DIVERGED: "black", trial.RUNNING: "white"}
+FAIL_COLOURS = {
+    trial.MAX_MOVES: "0.55",
+    trial.LOST_CONTACT: "tab:orange",
+    trial.LEFT_SURFACE: "tab:red",
+    trial.DIVERGED: "black",
+    trial.RUNNING: "white",
+}
 DPI = 110
 #: Object outlines every this many moves on Figure 10's example trials (every 5 crowds a 300-move path).
 OUTLINE_EVERY_FIG10 = 15
@@ -84,12 +89,14 @@ def fig9(path, unit: Unit, title_suffix: str = "") -> None:
         axes[0].plot(s[:, 1], s[:, 2], ls, color=c, lw=0.9 if ok else 0.6, alpha=0.85)
         axes[1].plot(o[:, 1], o[:, 2], ls, color=c, lw=0.9 if ok else 0.6, alpha=0.85)
         pts += [s[:, 1:3], o[:, 1:3]]
-    for ax, what in zip(axes, ("(c) sensor paths", "(d) object paths")):
+    for ax, what in zip(axes, ("(c) sensor paths", "(d) object paths"), strict=True):
         plots.finish_axes(ax, TARGET_YZ, title=what)
     _limits(axes[0], np.concatenate(pts) if pts else np.zeros((0, 2)))
     handles = [plt.Line2D([], [], color=colour[o], label=f"offset {o:+.0f} mm") for o in offsets]
-    handles += [plt.Line2D([], [], color="k", ls=style.get(a, "-"), label=f"angle {a:+.0f} deg")
-                for a in sorted(set(np.asarray(t["angle_deg"]).tolist()))]
+    handles += [
+        plt.Line2D([], [], color="k", ls=style.get(a, "-"), label=f"angle {a:+.0f} deg")
+        for a in sorted(set(np.asarray(t["angle_deg"]).tolist()))
+    ]
     handles.append(plt.Line2D([], [], color="0.6", label="not reached"))
     axes[1].legend(handles=handles, fontsize=7, loc="lower right")
     _suptitle(fig, f"Experiment 1{title_suffix}: y_targ {_stats(unit)}; {_paper_text('exp1')} (210 trials)")
@@ -134,16 +141,26 @@ def fig10(path, units: list[Unit], title_suffix: str = "") -> None:
                 lines.append(f"{st}: {_stats(sub)}")
             m, sd = paper.RESULTS_MM[f"exp2_{s}"]
             plots.finish_axes(ax, TARGET_YZ, title=f"{u.meta['object']} / {s}")
-            ax.text(0.02, 0.98, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=6,
-                    bbox=dict(facecolor="white", alpha=0.7, lw=0))
+            ax.text(
+                0.02,
+                0.98,
+                "\n".join(lines),
+                transform=ax.transAxes,
+                va="top",
+                fontsize=6,
+                bbox=dict(facecolor="white", alpha=0.7, lw=0),
+            )
             if c == 0:
                 ax.set_ylabel(f"{s} (paper {m:.2f} ± {sd:.2f} mm)\nwork z (mm)", fontsize=8)
     _limits(axes[0, 0], np.concatenate(pts) if pts else np.zeros((0, 2)))
     handles = [plt.Line2D([], [], color=col, label=st) for st, col in START_COLOURS.items()]
     axes[0, -1].legend(handles=handles, loc="lower right", fontsize=7)
-    _suptitle(fig, f"Experiment 2{title_suffix}: sensor (solid) and object (dashed) paths of every trial; outlines "
-                   f"every {OUTLINE_EVERY_FIG10} moves for one example per start (the first reached); "
-                   "y_targ mean ± sd (reached/trials) per start")
+    _suptitle(
+        fig,
+        f"Experiment 2{title_suffix}: sensor (solid) and object (dashed) paths of every trial; outlines "
+        f"every {OUTLINE_EVERY_FIG10} moves for one example per start (the first reached); "
+        "y_targ mean ± sd (reached/trials) per start",
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -152,8 +169,15 @@ def fig10(path, units: list[Unit], title_suffix: str = "") -> None:
 def fig11(path, units: list[Unit], per_object: int = 5, title_suffix: str = "") -> None:
     """Figure 11: per irregular object (rows), up to ``per_object`` trials with outlines and the orientation notch."""
     cols = max(1, min(per_object, max(len(u) for u in units)))
-    fig, axes = plt.subplots(len(units), cols, figsize=(max(7.0, 2.8 * cols + 0.6), 2.9 * len(units) + 1.2), dpi=DPI,
-                             squeeze=False, sharex=True, sharey=True)
+    fig, axes = plt.subplots(
+        len(units),
+        cols,
+        figsize=(max(7.0, 2.8 * cols + 0.6), 2.9 * len(units) + 1.2),
+        dpi=DPI,
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     pts = []
     for r, u in enumerate(units):
         spec = catalog.BUILTIN_OBJECTS[u.meta["object"]]
@@ -172,8 +196,11 @@ def fig11(path, units: list[Unit], per_object: int = 5, title_suffix: str = "") 
             ax.yaxis.label.set_size(7)
         axes[r, 0].set_ylabel(f"{u.meta['object']}\n{_stats(u)}\nwork z (mm)", fontsize=7)
     _limits(axes[0, 0], np.concatenate(pts) if pts else np.zeros((0, 2)))
-    _suptitle(fig, f"Experiment 3{title_suffix}: irregular objects from start 2, random orientations; outlines and "
-                   f"notch every 5 moves; {_paper_text('exp3')} over all objects")
+    _suptitle(
+        fig,
+        f"Experiment 3{title_suffix}: irregular objects from start 2, random orientations; outlines and "
+        f"notch every 5 moves; {_paper_text('exp3')} over all objects",
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -213,16 +240,18 @@ def robustness_map(path, unit: Unit, title_suffix: str = "") -> None:
     ax.pcolormesh(ex, ey, fail, shading="flat")
     fin = np.isfinite(y)
     vmax = float(np.nanmax(y)) if fin.any() else 1.0
-    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(y), cmap="viridis", vmin=0.0, vmax=max(vmax, 1e-3),
-                         shading="flat")
+    mesh = ax.pcolormesh(
+        ex, ey, np.ma.masked_invalid(y), cmap="viridis", vmin=0.0, vmax=max(vmax, 1e-3), shading="flat"
+    )
     fig.colorbar(mesh, ax=ax, label="y_targ (mm), reached trials")
     if len(offsets) * len(angles) <= 100:
         for a in range(len(angles)):
             for o in range(len(offsets)):
                 txt = f"{y[a, o]:.1f}" if np.isfinite(y[a, o]) else trial.STATUS_NAMES[st[a, o]].replace("_", "\n")
                 light = np.isfinite(y[a, o]) and y[a, o] < 0.6 * vmax
-                ax.text(offsets[o], angles[a], txt, ha="center", va="center", fontsize=6,
-                        color="white" if light else "k")
+                ax.text(
+                    offsets[o], angles[a], txt, ha="center", va="center", fontsize=6, color="white" if light else "k"
+                )
     present = sorted(set(st[~fin].tolist()))
     handles = [Patch(facecolor=FAIL_COLOURS[s], edgecolor="k", label=trial.STATUS_NAMES[s]) for s in present]
     if handles:
@@ -230,8 +259,11 @@ def robustness_map(path, unit: Unit, title_suffix: str = "") -> None:
     ax.set_xlabel("contact offset (mm)")
     ax.set_ylabel("contact angle (deg)")
     surf = ",".join(sorted(set(np.asarray(unit.trials["surface"]).tolist())))
-    ax.set_title(f"Robustness map{title_suffix}: {unit.meta['object']} on {surf}, start 1, "
-                 f"{len(offsets)} x {len(angles)} points\ny_targ {_stats(unit)} over reached points", fontsize=9)
+    ax.set_title(
+        f"Robustness map{title_suffix}: {unit.meta['object']} on {surf}, start 1, "
+        f"{len(offsets)} x {len(angles)} points\ny_targ {_stats(unit)} over reached points",
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

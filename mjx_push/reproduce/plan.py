@@ -97,8 +97,12 @@ def trial_columns(plan: UnitPlan, perception: str, sheet: Sheet = Sheet()) -> di
         "start": np.array([_start_name(s.start_w) for s in specs]),
         "placement": np.array([s.placement.mode for s in specs]),
         "offset_mm": np.array([s.placement.offset_mm for s in specs], np.float64),
-        "angle_deg": np.array([0.0 if y else s.placement.angle_deg for s, y in zip(specs, yaw)], np.float64),
-        "yaw_deg": np.array([s.placement.angle_deg if y else np.nan for s, y in zip(specs, yaw)], np.float64),
+        "angle_deg": np.array(
+            [0.0 if y else s.placement.angle_deg for s, y in zip(specs, yaw, strict=True)], np.float64
+        ),
+        "yaw_deg": np.array(
+            [s.placement.angle_deg if y else np.nan for s, y in zip(specs, yaw, strict=True)], np.float64
+        ),
         "trial": np.arange(len(specs)),
         "sheet_length_mm": np.full(n, sheet.length_mm, np.float64),
         "sheet_rise_mm": np.full(n, sheet.rise_mm, np.float64),
@@ -111,7 +115,7 @@ def shard_seed(seed: int, experiment: str, obj: str, shard: int) -> int:
     return int(ss.generate_state(1)[0])
 
 
-def unit_gains(plan: UnitPlan, cfg: "ReproduceConfig | None" = None) -> dict:
+def unit_gains(plan: UnitPlan, cfg: ReproduceConfig | None = None) -> dict:
     """``{surface: gains dict}`` for the surfaces of ``plan``'s trials (``cfg`` None: Table 1's gains)."""
     surfaces = sorted({s.surface for s in plan.batch.specs})
     if cfg is None:
@@ -119,18 +123,27 @@ def unit_gains(plan: UnitPlan, cfg: "ReproduceConfig | None" = None) -> dict:
     return {s: cfg.gains_for(plan.experiment, s).to_dict() for s in surfaces}
 
 
-def setup_tasks(plan: UnitPlan, seed: int, cfg: "ReproduceConfig | None" = None) -> list[tuple]:
+def setup_tasks(plan: UnitPlan, seed: int, cfg: ReproduceConfig | None = None) -> list[tuple]:
     """Picklable draw tasks ``(object, specs, {surface: gains dict}, randomization, seed, sheet)``, one per shard of
     ``plan``."""
     gains = unit_gains(plan, cfg)
     rand = exps.randomization_for(plan.experiment)
     specs = plan.batch.specs
     sheet = Sheet() if cfg is None else cfg.sheet
-    return [(plan.object, specs[k:k + SHARD_TRIALS], gains, rand, shard_seed(seed, plan.experiment, plan.object, i),
-             sheet) for i, k in enumerate(range(0, len(specs), SHARD_TRIALS))]
+    return [
+        (
+            plan.object,
+            specs[k : k + SHARD_TRIALS],
+            gains,
+            rand,
+            shard_seed(seed, plan.experiment, plan.object, i),
+            sheet,
+        )
+        for i, k in enumerate(range(0, len(specs), SHARD_TRIALS))
+    ]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _placement_scene(name: str):
     """What :func:`randomize.draw_params` needs of a scene (the object and its prism set): no MJCF, no device model."""
     obj = catalog.BUILTIN_OBJECTS[name]
@@ -142,8 +155,9 @@ def draw_task(task):
     name, specs, gains, rand, seed, sheet = task
     with _on_cpu():
         by_surface = {s: schedule.controller_from_dict(g) for s, g in gains.items()}
-        p = randomize.draw_params(_placement_scene(name), specs, by_surface[specs[0].surface], rand, seed,
-                                  surfaces=sheet.surfaces())
+        p = randomize.draw_params(
+            _placement_scene(name), specs, by_surface[specs[0].surface], rand, seed, surfaces=sheet.surfaces()
+        )
         first = next(iter(gains.values()))
         if any(g != first for g in gains.values()):  # the surfaces' gain sets differ: each trial's own row
             p = p.replace(gains=jax.tree.map(lambda *xs: jax.numpy.stack(xs), *[by_surface[s.surface] for s in specs]))
@@ -194,7 +208,7 @@ def draw_all(tasks: list, workers: int, progress: bool) -> list:
             bar.update(len(t[1]))
     else:
         with spawning_on_cpu(), mp.get_context("spawn").Pool(workers, initializer=worker_init) as pool:
-            for t, p in zip(tasks, pool.imap(draw_task, tasks)):
+            for t, p in zip(tasks, pool.imap(draw_task, tasks), strict=True):
                 out.append(p)
                 bar.update(len(t[1]))
     bar.close()
@@ -211,4 +225,6 @@ def set_up(cfg: ReproduceConfig, plans: list[UnitPlan], progress: bool):
             tasks.append(t)
             owners.append(p)
     shards = draw_all(tasks, workers, progress)
-    return {id(p): batch.concat_trees([s for s, o in zip(shards, owners) if o is p]) for p in plans}, workers
+    return {
+        id(p): batch.concat_trees([s for s, o in zip(shards, owners, strict=True) if o is p]) for p in plans
+    }, workers

@@ -35,8 +35,7 @@ def figure_processes(n_trials: int) -> cf.ProcessPoolExecutor | None:
     if n_trials < FIGURE_PROCESSES_MIN_TRIALS or (os.cpu_count() or 1) < FIGURE_PROCESSES_MIN_CPUS:
         return None
     with plan.spawning_on_cpu():
-        ex = cf.ProcessPoolExecutor(FIGURE_PROCESSES, mp_context=mp.get_context("spawn"),
-                                    initializer=plan.worker_init)
+        ex = cf.ProcessPoolExecutor(FIGURE_PROCESSES, mp_context=mp.get_context("spawn"), initializer=plan.worker_init)
         for _ in range(FIGURE_PROCESSES):  # spawns each process now and imports the figure code there
             ex.submit(figures.ready)
     return ex
@@ -49,10 +48,12 @@ def check_sheet(cfg: ReproduceConfig) -> None:
     for u in units.load_units(cfg.raw_dir):
         had = u.meta.get("sheet")
         if had is not None and had != want:
-            raise ReproduceError(f"sheet: {cfg.raw_dir} holds results on a sheet of {had['length_mm']:g} mm rising "
-                                 f"{had['rise_mm']:g} mm ({u.meta['experiment']} {u.meta['object']}), this run asks "
-                                 f"for {want['length_mm']:g} mm rising {want['rise_mm']:g} mm; pass --fresh or "
-                                 "another output folder")
+            raise ReproduceError(
+                f"sheet: {cfg.raw_dir} holds results on a sheet of {had['length_mm']:g} mm rising "
+                f"{had['rise_mm']:g} mm ({u.meta['experiment']} {u.meta['object']}), this run asks "
+                f"for {want['length_mm']:g} mm rising {want['rise_mm']:g} mm; pass --fresh or "
+                "another output folder"
+            )
 
 
 def prepare_out(cfg: ReproduceConfig) -> None:
@@ -82,24 +83,33 @@ def run(cfg: ReproduceConfig, command: str | None = None) -> dict:
         t_report = time.perf_counter()
         found = units.load_units(cfg.raw_dir)
         notes = Path(cfg.notes).read_text() if cfg.notes else None
-        doc = write.write_report(cfg.out, found, notes_text=notes, command=command, skipped=skipped,
-                                 figure_executor=figures)
+        doc = write.write_report(
+            cfg.out, found, notes_text=notes, command=command, skipped=skipped, figure_executor=figures
+        )
         if cfg.videos:
             log(f"videos: {len(video.reproduce_videos(cfg.out))} written to {cfg.out}/videos")
-        report_html.write_reproduce_html(cfg.out, doc["cells"], doc["aggregates"], doc["trials"], doc["figures"],
-                                         doc["generated"], command)
+        report_html.write_reproduce_html(
+            cfg.out, doc["cells"], doc["aggregates"], doc["trials"], doc["figures"], doc["generated"], command
+        )
     finally:
         if figures is not None:
             figures.shutdown(wait=True, cancel_futures=True)
-    log(f"wrote {cfg.out}/report.md, results.json, cells.csv, aggregates.csv, trials.csv, "
+    log(
+        f"wrote {cfg.out}/report.md, results.json, cells.csv, aggregates.csv, trials.csv, "
         f"{', '.join(doc['figures'].values()) or 'no figures'} ({len(found)} result sets, "
-        f"{time.perf_counter() - t_report:.1f} s)")
+        f"{time.perf_counter() - t_report:.1f} s)"
+    )
     for a in doc["aggregates"]:
         if a["level"] != "object_surface":
-            paper = f" (paper {tables.fmt_mm(a['paper_y_targ_mean_mm'], a['paper_y_targ_sd_mm'])})" \
-                if a["paper_y_targ_mean_mm"] else ""
-            log(f"  {a['perception']} {a['experiment']} {a['group']}: {a['reached']}/{a['trials']} reached, "
-                f"y_targ {tables.fmt_mm(a['y_targ_mean_mm'], a['y_targ_sd_mm'])} mm{paper}")
+            paper = (
+                f" (paper {tables.fmt_mm(a['paper_y_targ_mean_mm'], a['paper_y_targ_sd_mm'])})"
+                if a["paper_y_targ_mean_mm"]
+                else ""
+            )
+            log(
+                f"  {a['perception']} {a['experiment']} {a['group']}: {a['reached']}/{a['trials']} reached, "
+                f"y_targ {tables.fmt_mm(a['y_targ_mean_mm'], a['y_targ_sd_mm'])} mm{paper}"
+            )
     if cfg.archive is not None:
         write_archive(cfg.out, cfg.archive)
         log(f"packed {cfg.out} into {cfg.archive}")

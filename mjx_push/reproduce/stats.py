@@ -52,30 +52,72 @@ CELL_KEYS = {
 
 #: Columns of a trial row (results.json "trials", trials.csv), in order.
 TRIAL_COLUMNS = (
-    "experiment", "perception", "object", "surface", "start", "placement", "offset_mm", "angle_deg", "yaw_deg",
-    "trial", "status", "y_targ_mm", "distance_end_mm", "moves", "min_distance_mm", "mean_depth_mm",
-    "out_of_contact_frac", "alpha_flip_frac", "zone_entry_y_targ_mm", "zone_entry_bearing_deg", "final_bearing_deg",
-    "final_tilt_deg", "toppled", "object_target_mm", "depth_error_mm", "alpha_error_deg", "beta_error_deg",
-    "sheet_length_mm", "sheet_rise_mm",
+    "experiment",
+    "perception",
+    "object",
+    "surface",
+    "start",
+    "placement",
+    "offset_mm",
+    "angle_deg",
+    "yaw_deg",
+    "trial",
+    "status",
+    "y_targ_mm",
+    "distance_end_mm",
+    "moves",
+    "min_distance_mm",
+    "mean_depth_mm",
+    "out_of_contact_frac",
+    "alpha_flip_frac",
+    "zone_entry_y_targ_mm",
+    "zone_entry_bearing_deg",
+    "final_bearing_deg",
+    "final_tilt_deg",
+    "toppled",
+    "object_target_mm",
+    "depth_error_mm",
+    "alpha_error_deg",
+    "beta_error_deg",
+    "sheet_length_mm",
+    "sheet_rise_mm",
 )
 
 
 #: Columns of a cell / aggregate row (results.json "cells" and "aggregates", cells.csv, aggregates.csv).
 SUMMARY_COLUMNS = (
-    "trials", "reached", "y_targ_mean_mm", "y_targ_sd_mm",
+    "trials",
+    "reached",
+    "y_targ_mean_mm",
+    "y_targ_sd_mm",
     *(f"success_{int(r)}mm" for r in THRESHOLDS_MM),
-    "moves_mean", *(f"n_{s}" for s in OUTCOMES), "n_toppled",
-    "closest_approach_median_mm", "mean_depth_mm", "alpha_flip_frac", "zone_entry_y_targ_mean_mm",
-    "zone_entry_bearing_mean_deg", "final_bearing_mean_deg",
-    "depth_error_mm", "alpha_error_deg", "beta_error_deg",
+    "moves_mean",
+    *(f"n_{s}" for s in OUTCOMES),
+    "n_toppled",
+    "closest_approach_median_mm",
+    "mean_depth_mm",
+    "alpha_flip_frac",
+    "zone_entry_y_targ_mean_mm",
+    "zone_entry_bearing_mean_deg",
+    "final_bearing_mean_deg",
+    "depth_error_mm",
+    "alpha_error_deg",
+    "beta_error_deg",
 )
 
 
 CELL_COLUMNS = ("experiment", "perception", "object", "surface", "start", "offset_mm", "angle_deg", *SUMMARY_COLUMNS)
 
 
-AGGREGATE_COLUMNS = ("experiment", "perception", "level", "group", *SUMMARY_COLUMNS,
-                     "paper_y_targ_mean_mm", "paper_y_targ_sd_mm")
+AGGREGATE_COLUMNS = (
+    "experiment",
+    "perception",
+    "level",
+    "group",
+    *SUMMARY_COLUMNS,
+    "paper_y_targ_mean_mm",
+    "paper_y_targ_sd_mm",
+)
 
 
 PERCEPTION_ERRORS = ("depth_error_mm", "alpha_error_deg", "beta_error_deg")
@@ -97,8 +139,9 @@ def success_mask(status, distance_end_mm, threshold_mm: float) -> np.ndarray:
 def success_rates(status, distance_end_mm, thresholds=THRESHOLDS_MM) -> dict:
     """``{threshold_mm: fraction}`` of :func:`success_mask` (``nan`` for no trials)."""
     n = len(np.asarray(status))
-    return {float(r): (float(success_mask(status, distance_end_mm, r).mean()) if n else float("nan"))
-            for r in thresholds}
+    return {
+        float(r): (float(success_mask(status, distance_end_mm, r).mean()) if n else float("nan")) for r in thresholds
+    }
 
 
 def _masked_mean(x, mask):
@@ -176,8 +219,15 @@ def trial_diagnostics(res: dict, rec: dict | None, target_w=experiments.TARGET_W
                 err = np.abs(np.asarray(rec["contact_perceived"], np.float64) - rec["contact_true"])
                 for j, k in enumerate(PERCEPTION_ERRORS):
                     out[k] = _masked_mean(err[..., j], act)
-    for k in ("min_distance_mm", "mean_depth_mm", "out_of_contact_frac", "alpha_flip_frac", "zone_entry_y_targ_mm",
-              "zone_entry_bearing_deg", *PERCEPTION_ERRORS):
+    for k in (
+        "min_distance_mm",
+        "mean_depth_mm",
+        "out_of_contact_frac",
+        "alpha_flip_frac",
+        "zone_entry_y_targ_mm",
+        "zone_entry_bearing_deg",
+        *PERCEPTION_ERRORS,
+    ):
         if k not in out:
             out[k] = nan.copy()
     return out
@@ -241,6 +291,7 @@ def concat_trials(units) -> dict:
     units = list(units)
     if not units:
         return {c: np.array([]) for c in TRIAL_COLUMNS}
+
     def col(u, c):  # a column missing from an older raw file reads as nan
         return np.asarray(u.trials[c]) if c in u.trials else np.full(len(u), np.nan)
 
@@ -316,8 +367,15 @@ def aggregate_rows(t: dict) -> list[dict]:
                             groups.append(("object_surface", f"{o}/{s}", mm))
             for level, g, mm in groups:
                 pm, ps = _paper(e, g) if level != "object_surface" else (None, None)
-                row = {"experiment": e, "perception": p, "level": level, "group": g, **summarize(subset(t, mm)),
-                       "paper_y_targ_mean_mm": pm, "paper_y_targ_sd_mm": ps}
+                row = {
+                    "experiment": e,
+                    "perception": p,
+                    "level": level,
+                    "group": g,
+                    **summarize(subset(t, mm)),
+                    "paper_y_targ_mean_mm": pm,
+                    "paper_y_targ_sd_mm": ps,
+                }
                 rows.append({c: row[c] for c in AGGREGATE_COLUMNS})
     return rows
 

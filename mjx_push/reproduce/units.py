@@ -47,8 +47,12 @@ def load_unit(path) -> Unit:
         trials = {k[2:]: z[k] for k in z.files if k.startswith("t_")}
         records = {k[2:]: z[k] for k in z.files if k.startswith("m_")}
     if records and "T_object_w" in trials:
-        res = {"status": trials["status"], "T_object_w": trials["T_object_w"], "y_targ_mm": trials["y_targ_mm"],
-               "distance_mm": trials["distance_end_mm"]}
+        res = {
+            "status": trials["status"],
+            "T_object_w": trials["T_object_w"],
+            "y_targ_mm": trials["y_targ_mm"],
+            "distance_mm": trials["distance_end_mm"],
+        }
         trials.update(trial_diagnostics(res, records))
     return Unit(meta, trials, records)
 
@@ -59,10 +63,27 @@ def load_units(raw_dir) -> list[Unit]:
     order = {e: i for i, e in enumerate(experiments.EXPERIMENTS)}
     perc = {"oracle": 0, "cnn": 1}
     objs = {o: i for i, o in enumerate(catalog.BUILTIN_OBJECTS)}
-    return sorted(units, key=lambda u: (perc.get(u.meta["perception"], 9), order.get(u.meta["experiment"], 9),
-                                        objs.get(u.meta["object"], 99), u.meta["object"]))
+    return sorted(
+        units,
+        key=lambda u: (
+            perc.get(u.meta["perception"], 9),
+            order.get(u.meta["experiment"], 9),
+            objs.get(u.meta["object"], 99),
+            u.meta["object"],
+        ),
+    )
 
 
 #: Record fields kept in the raw files (enough for the figures and the diagnostics).
-RECORD_FIELDS = ("active", "sensor_pos_w", "object_pos_w", "object_heading_deg", "contact_true", "contact_perceived",
-                 "distance_mm", "y_targ_mm", "sensor_quat_w", "object_quat_w")
+RECORD_FIELDS = (
+    "active",
+    "sensor_pos_w",
+    "object_pos_w",
+    "object_heading_deg",
+    "contact_true",
+    "contact_perceived",
+    "distance_mm",
+    "y_targ_mm",
+    "sensor_quat_w",
+    "object_quat_w",
+)

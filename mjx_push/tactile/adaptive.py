@@ -50,15 +50,19 @@ class AdaptiveParams:
             raise ValueError(f"AdaptiveParams.bbox={self.bbox!r}: must be 4 ints (x0, y0, x1, y1)")
         x0, y0, x1, y1 = self.bbox
         if not (0 <= x0 < x1 <= W and 0 <= y0 < y1 <= H):
-            raise ValueError(f"AdaptiveParams.bbox={self.bbox!r}: must satisfy 0 <= x0 < x1 <= {W} and "
-                             f"0 <= y0 < y1 <= {H} (inside the frame_size={self.frame_size!r} frame)")
+            raise ValueError(
+                f"AdaptiveParams.bbox={self.bbox!r}: must satisfy 0 <= x0 < x1 <= {W} and "
+                f"0 <= y0 < y1 <= {H} (inside the frame_size={self.frame_size!r} frame)"
+            )
         if not (isinstance(self.block, int) and self.block >= 3 and self.block % 2 == 1):
             raise ValueError(f"AdaptiveParams.block={self.block!r}: must be an odd int >= 3")
         if not (isinstance(self.mask_radius, int) and self.mask_radius >= 0):
             raise ValueError(f"AdaptiveParams.mask_radius={self.mask_radius!r}: must be an int >= 0 (0: no mask)")
         if not (isinstance(self.size, int) and 1 <= self.size <= min(x1 - x0, y1 - y0)):
-            raise ValueError(f"AdaptiveParams.size={self.size!r}: must be an int in [1, {min(x1 - x0, y1 - y0)}] "
-                             "(area resize only shrinks)")
+            raise ValueError(
+                f"AdaptiveParams.size={self.size!r}: must be an int in [1, {min(x1 - x0, y1 - y0)}] "
+                "(area resize only shrinks)"
+            )
 
     @property
     def crop_shape(self) -> tuple[int, int]:
@@ -67,14 +71,25 @@ class AdaptiveParams:
         return y1 - y0, x1 - x0
 
     def to_dict(self) -> dict:
-        return {"bbox": list(self.bbox), "block": self.block, "offset": float(self.offset),
-                "mask_radius": self.mask_radius, "size": self.size, "frame_size": list(self.frame_size)}
+        return {
+            "bbox": list(self.bbox),
+            "block": self.block,
+            "offset": float(self.offset),
+            "mask_radius": self.mask_radius,
+            "size": self.size,
+            "frame_size": list(self.frame_size),
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> AdaptiveParams:
-        return cls(bbox=tuple(int(v) for v in d["bbox"]), block=int(d["block"]), offset=float(d["offset"]),
-                   mask_radius=int(d["mask_radius"]), size=int(d["size"]),
-                   frame_size=tuple(int(v) for v in d["frame_size"]))
+        return cls(
+            bbox=tuple(int(v) for v in d["bbox"]),
+            block=int(d["block"]),
+            offset=float(d["offset"]),
+            mask_radius=int(d["mask_radius"]),
+            size=int(d["size"]),
+            frame_size=tuple(int(v) for v in d["frame_size"]),
+        )
 
     @classmethod
     def from_dataset_json(cls, d: dict, size: int = 128, frame_size=(640, 480)) -> AdaptiveParams:
@@ -83,8 +98,14 @@ class AdaptiveParams:
             if key not in d:
                 raise ValueError(f"processed image params: no {key!r} (keys: {sorted(d)})")
         block, offset = d["thresh"]
-        return cls(bbox=tuple(int(v) for v in d["bbox"]), block=int(block), offset=float(offset),
-                   mask_radius=int(d.get("circle_mask_radius") or 0), size=size, frame_size=tuple(frame_size))
+        return cls(
+            bbox=tuple(int(v) for v in d["bbox"]),
+            block=int(block),
+            offset=float(offset),
+            mask_radius=int(d.get("circle_mask_radius") or 0),
+            size=size,
+            frame_size=tuple(frame_size),
+        )
 
 
 def circle_mask(shape: tuple[int, int], radius: int) -> np.ndarray:
@@ -107,8 +128,10 @@ def _gray_np(frame: np.ndarray) -> np.ndarray:
 def _check_frame(shape, p: AdaptiveParams):
     W, H = p.frame_size
     if len(shape) not in (2, 3) or tuple(shape[:2]) != (H, W) or (len(shape) == 3 and shape[2] != 3):
-        raise ValueError(f"frame shape {tuple(shape)}: must be ({H}, {W}) gray or ({H}, {W}, 3) BGR "
-                         f"(AdaptiveParams.frame_size={p.frame_size!r})")
+        raise ValueError(
+            f"frame shape {tuple(shape)}: must be ({H}, {W}) gray or ({H}, {W}, 3) BGR "
+            f"(AdaptiveParams.frame_size={p.frame_size!r})"
+        )
 
 
 def binary_cv(frame: np.ndarray, p: AdaptiveParams = AdaptiveParams()) -> np.ndarray:
@@ -149,7 +172,7 @@ def binary_jax(frame, p: AdaptiveParams = AdaptiveParams(), offset=None):
     S = jnp.pad(S, [(0, 0)] * lead + [(1, 0), (1, 0)])
     h, w = p.crop_shape
     b = p.block
-    box = S[..., b:b + h, b:b + w] - S[..., :h, b:b + w] - S[..., b:b + h, :w] + S[..., :h, :w]
+    box = S[..., b : b + h, b : b + w] - S[..., :h, b : b + w] - S[..., b : b + h, :w] + S[..., :h, :w]
     mean = jnp.round(box.astype(jnp.float32) / float(b * b)).astype(jnp.int32)
     off = p.offset if offset is None else offset
     keep = (crop - mean) > -jnp.ceil(jnp.asarray(off, jnp.float32)).astype(jnp.int32)
@@ -168,4 +191,3 @@ def resize_jax(binary, size: int):
 def process_jax(frame, p: AdaptiveParams = AdaptiveParams(), offset=None):
     """JAX: uint8 gray frame(s) -> network input(s) ``(..., size, size)`` float32 in [0, 1]."""
     return resize_jax(binary_jax(frame, p, offset), p.size)
-

@@ -71,10 +71,16 @@ class CNNConfig:
                 raise ValueError(f"CNNConfig.{field}={getattr(self, field)!r}: must be {allowed}")
 
         for f in ("input_size", "conv_layers", "filters", "dense_layers", "dense_units", "batch_size"):
-            need(isinstance(getattr(self, f), int) and getattr(self, f) >= (0 if f == "dense_layers" else 1), f,
-                 "an int >= 1" if f != "dense_layers" else "an int >= 0")
-        need(self.input_size >= 2 ** self.conv_layers, "input_size",
-             f">= 2**conv_layers = {2 ** self.conv_layers} (each max-pool halves it)")
+            need(
+                isinstance(getattr(self, f), int) and getattr(self, f) >= (0 if f == "dense_layers" else 1),
+                f,
+                "an int >= 1" if f != "dense_layers" else "an int >= 0",
+            )
+        need(
+            self.input_size >= 2**self.conv_layers,
+            "input_size",
+            f">= 2**conv_layers = {2**self.conv_layers} (each max-pool halves it)",
+        )
         need(0.0 <= self.dropout < 1.0, "dropout", "in [0, 1)")
         for f in ("l1", "l2", "lr_decay"):
             need(getattr(self, f) >= 0, f, ">= 0")
@@ -83,12 +89,12 @@ class CNNConfig:
         need(self.loss_units in LOSS_UNITS, "loss_units", f"one of {LOSS_UNITS}")
 
     @classmethod
-    def default(cls) -> "CNNConfig":
+    def default(cls) -> CNNConfig:
         """The paper's Table 2 network on 128 x 128 inputs."""
         return cls()
 
     @classmethod
-    def small(cls) -> "CNNConfig":
+    def small(cls) -> CNNConfig:
         """A tiny network for CPU tests: 64 x 64 input, 3 pairs of 8 filters, 2 x 32 dense."""
         return cls(input_size=64, conv_layers=3, filters=8, dense_layers=2, dense_units=32)
 
@@ -104,7 +110,7 @@ class CNNConfig:
         return {f: getattr(self, f) for f in self.__dataclass_fields__}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CNNConfig":
+    def from_dict(cls, d: dict) -> CNNConfig:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
@@ -120,10 +126,13 @@ class PoseCNN(nnx.Module):
         init = nnx.initializers.glorot_uniform()  # Keras' default, as in the paper's training code
         c_in = 1
         for i in range(cfg.conv_layers):
-            setattr(self, f"conv{i}", nnx.Conv(c_in, cfg.filters, (3, 3), strides=1, padding="SAME",
-                                                kernel_init=init, rngs=rngs))
+            setattr(
+                self,
+                f"conv{i}",
+                nnx.Conv(c_in, cfg.filters, (3, 3), strides=1, padding="SAME", kernel_init=init, rngs=rngs),
+            )
             c_in = cfg.filters
-        n_in = cfg.filters * cfg.feature_size ** 2
+        n_in = cfg.filters * cfg.feature_size**2
         for j in range(cfg.dense_layers):
             setattr(self, f"dense{j}", nnx.Linear(n_in, cfg.dense_units, kernel_init=init, rngs=rngs))
             n_in = cfg.dense_units

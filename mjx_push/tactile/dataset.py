@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from scipy.stats import qmc
+from tqdm import tqdm
 
 from mjx_push import contact, geometry
 from mjx_push.tactile import preprocess as pre
@@ -80,15 +82,14 @@ def flat_contact_transform(label, tip_radius_mm: float = 20.0, point_mm=(0.0, 0.
     label = jnp.asarray(label, jnp.float32)
     zero = jnp.zeros_like(label[..., 0])
     pose_FS = jnp.stack([zero, zero, label[..., 0], label[..., 1], label[..., 2], zero], -1)
-    T_OF = geometry.make_transform(geometry.rot_x(jnp.float32(jnp.pi)),
-                                   jnp.array([point_mm[0], point_mm[1], tip_radius_mm], jnp.float32))
+    T_OF = geometry.make_transform(
+        geometry.rot_x(jnp.float32(jnp.pi)), jnp.array([point_mm[0], point_mm[1], tip_radius_mm], jnp.float32)
+    )
     return geometry.compose(T_OF, geometry.pose_to_matrix(pose_FS))
 
 
 def sample_labels(n: int, seed: int, cfg: DataConfig = DataConfig()) -> np.ndarray:
     """``(n, 3)`` float32 labels (z mm, alpha deg, beta deg) from a scrambled Sobol sequence seeded by ``seed``."""
-    from scipy.stats import qmc
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # n need not be a power of two
         u = qmc.Sobol(d=3, scramble=True, seed=seed).random(n)
@@ -128,9 +129,15 @@ def _render_batch_fn(render_cfg: rnd.RenderConfig, pre_params: pre.PreprocessPar
     return jax.jit(jax.vmap(one))
 
 
-def render_images(labels, shear_mm, render_seed: int, render_cfg: rnd.RenderConfig = rnd.RenderConfig(),
-                  pre_params: pre.PreprocessParams = pre.PreprocessParams(), batch: int = 250,
-                  progress: bool = False) -> np.ndarray:
+def render_images(
+    labels,
+    shear_mm,
+    render_seed: int,
+    render_cfg: rnd.RenderConfig = rnd.RenderConfig(),
+    pre_params: pre.PreprocessParams = pre.PreprocessParams(),
+    batch: int = 250,
+    progress: bool = False,
+) -> np.ndarray:
     """Render + preprocess labelled flat contacts in jitted batches: uint8 ``(N, size, size)``."""
     labels = np.asarray(labels, np.float32)
     shear_mm = np.asarray(shear_mm, np.float32)
@@ -140,21 +147,27 @@ def render_images(labels, shear_mm, render_seed: int, render_cfg: rnd.RenderConf
     out = np.zeros((n, pre_params.size, pre_params.size), np.uint8)
     it = range(0, n, batch)
     if progress:
-        from tqdm import tqdm
         it = tqdm(it, desc="render", unit="batch", leave=False)
     for i in it:
         j = min(i + batch, n)
         pad = batch - (j - i)  # keep one compiled shape
-        lab = np.concatenate([labels[i:j], np.repeat(labels[j - 1:j], pad, 0)])
-        sh = np.concatenate([shear_mm[i:j], np.repeat(shear_mm[j - 1:j], pad, 0)])
-        k = jnp.concatenate([keys[i:j], jnp.repeat(keys[j - 1:j], pad, 0)])
+        lab = np.concatenate([labels[i:j], np.repeat(labels[j - 1 : j], pad, 0)])
+        sh = np.concatenate([shear_mm[i:j], np.repeat(shear_mm[j - 1 : j], pad, 0)])
+        k = jnp.concatenate([keys[i:j], jnp.repeat(keys[j - 1 : j], pad, 0)])
         out[i:j] = np.asarray(fn(jnp.asarray(lab), jnp.asarray(sh), k))[: j - i]
     return out
 
 
-def make_split(n: int, seed: int, split: str, render_cfg: rnd.RenderConfig = rnd.RenderConfig(),
-               pre_params: pre.PreprocessParams = pre.PreprocessParams(), cfg: DataConfig = DataConfig(),
-               samples: dict | None = None, progress: bool = False) -> dict:
+def make_split(
+    n: int,
+    seed: int,
+    split: str,
+    render_cfg: rnd.RenderConfig = rnd.RenderConfig(),
+    pre_params: pre.PreprocessParams = pre.PreprocessParams(),
+    cfg: DataConfig = DataConfig(),
+    samples: dict | None = None,
+    progress: bool = False,
+) -> dict:
     """One labelled split: ``images`` uint8 (n, S, S), ``labels`` (n, 3), ``shear_mm`` (n, 2), ``render_seed``.
 
     ``samples``: precomputed ``labels`` / ``shear_mm`` / ``render_seed`` (e.g.
@@ -166,8 +179,13 @@ def make_split(n: int, seed: int, split: str, render_cfg: rnd.RenderConfig = rnd
     labels, shear = np.asarray(s["labels"])[:n], np.asarray(s["shear_mm"])[:n]
     t0 = time.time()
     images = render_images(labels, shear, int(s["render_seed"]), render_cfg, pre_params, min(cfg.batch, n), progress)
-    return {"images": images, "labels": labels, "shear_mm": shear, "render_seed": int(s["render_seed"]),
-            "render_s": time.time() - t0}
+    return {
+        "images": images,
+        "labels": labels,
+        "shear_mm": shear,
+        "render_seed": int(s["render_seed"]),
+        "render_s": time.time() - t0,
+    }
 
 
 def save_samples(path: str, n: dict, seed: int, cfg: DataConfig = DataConfig()) -> None:
@@ -185,14 +203,23 @@ def save_samples(path: str, n: dict, seed: int, cfg: DataConfig = DataConfig()) 
 def load_samples(path: str, split: str) -> dict:
     """One split's precomputed samples from :func:`save_samples`."""
     z = np.load(path)
-    return {"labels": z[f"{split}_labels"], "shear_mm": z[f"{split}_shear_mm"],
-            "render_seed": int(z[f"{split}_render_seed"])}
+    return {
+        "labels": z[f"{split}_labels"],
+        "shear_mm": z[f"{split}_shear_mm"],
+        "render_seed": int(z[f"{split}_render_seed"]),
+    }
 
 
 def save_split(path: str, data: dict, meta: dict | None = None) -> None:
     """Save a split as compressed .npz (images uint8) with a JSON metadata string."""
-    np.savez_compressed(path, images=data["images"], labels=data["labels"], shear_mm=data["shear_mm"],
-                        render_seed=np.int64(data["render_seed"]), meta=json.dumps(meta or {}))
+    np.savez_compressed(
+        path,
+        images=data["images"],
+        labels=data["labels"],
+        shear_mm=data["shear_mm"],
+        render_seed=np.int64(data["render_seed"]),
+        meta=json.dumps(meta or {}),
+    )
 
 
 def load_split(path: str) -> dict:
@@ -200,5 +227,10 @@ def load_split(path: str) -> dict:
     if not os.path.exists(path):
         raise FileNotFoundError(f"no dataset split at {path}")
     z = np.load(path)
-    return {"images": z["images"], "labels": z["labels"], "shear_mm": z["shear_mm"],
-            "render_seed": int(z["render_seed"]), "meta": json.loads(str(z["meta"]))}
+    return {
+        "images": z["images"],
+        "labels": z["labels"],
+        "shear_mm": z["shear_mm"],
+        "render_seed": int(z["render_seed"]),
+        "meta": json.loads(str(z["meta"])),
+    }

@@ -8,7 +8,11 @@ from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
 
 from mjx_push import contact
 from mjx_push.tactile import dataset as ds
@@ -18,20 +22,19 @@ from mjx_push.tactile import render as rnd
 
 def example_objects():
     """Flat face, straight edge (object on the sensor's -x side) and corner, all touched at the same label."""
+
     def box(x0, x1, y0, y1):
         return SimpleNamespace(vertices_mm=[(x0, y0), (x1, y0), (x1, y1), (x0, y1)], z_min_mm=-50.0, z_max_mm=0.0)
 
-    return {"flat face": ds.flat_surface(), "edge": contact.prism_set([box(-150, 0, -150, 150)]),
-            "corner": contact.prism_set([box(-150, 0, -150, 0)])}
+    return {
+        "flat face": ds.flat_surface(),
+        "edge": contact.prism_set([box(-150, 0, -150, 150)]),
+        "corner": contact.prism_set([box(-150, 0, -150, 0)]),
+    }
 
 
 def examples_figure(path: str, label=(4.0, 5.0, -3.0), seed: int = 7) -> None:
     """Raw frames, marker displacements and preprocessed images for a flat face, an edge and a corner."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     cfg, pp = rnd.RenderConfig(), pre.PreprocessParams()
     T = ds.flat_contact_transform(jnp.asarray(label, jnp.float32))
     rest = np.asarray(rnd.project(cfg, jnp.asarray(rnd.marker_rest_positions(cfg), jnp.float32)))
@@ -51,8 +54,17 @@ def examples_figure(path: str, label=(4.0, 5.0, -3.0), seed: int = 7) -> None:
         ax.axis("off")
         ax = axes[1, j]
         ax.imshow(frame[y0:y1, x0:x1], cmap="gray", vmin=0, vmax=255, extent=(x0, x1, y1, y0))
-        ax.quiver(rest[:, 0], rest[:, 1], 3 * (c[:, 0] - rest[:, 0]), 3 * (c[:, 1] - rest[:, 1]), color="tab:red",
-                  angles="xy", scale_units="xy", scale=1, width=0.004)
+        ax.quiver(
+            rest[:, 0],
+            rest[:, 1],
+            3 * (c[:, 0] - rest[:, 0]),
+            3 * (c[:, 1] - rest[:, 1]),
+            color="tab:red",
+            angles="xy",
+            scale_units="xy",
+            scale=1,
+            width=0.004,
+        )
         ax.set_title("marker displacement from rest (x3)", fontsize=9)
         ax.axis("off")
         ax = axes[2, j]

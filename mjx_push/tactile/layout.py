@@ -51,8 +51,9 @@ def ring_lattice(n_rings: int, phase_deg: float = 0.0) -> np.ndarray:
     return np.asarray(pts, np.float64)
 
 
-def rest_uv(layout: str, n_rings: int, max_polar_deg: float, tip_radius_mm: float,
-            phase_deg: float = 0.0) -> np.ndarray:
+def rest_uv(
+    layout: str, n_rings: int, max_polar_deg: float, tip_radius_mm: float, phase_deg: float = 0.0
+) -> np.ndarray:
     """Marker rest positions in skin arc coordinates ``(n_markers, 2)`` (mm).
 
     ``max_polar_deg``: polar angle of the outermost markers (the hex layout's corners, the outer ring).

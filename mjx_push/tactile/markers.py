@@ -37,11 +37,19 @@ def detect(binary: np.ndarray, min_area: float = 30.0, max_area: float = 600.0, 
 
 def _gauss(a, b, beta):
     d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
-    return np.exp(-0.5 * d2 / beta ** 2)
+    return np.exp(-0.5 * d2 / beta**2)
 
 
-def register(rest: np.ndarray, points: np.ndarray, beta: float, lam: float = 2.0, outlier: float = 0.1,
-             iters: int = 100, tol: float = 1e-4, sigma0: float | None = None) -> np.ndarray:
+def register(
+    rest: np.ndarray,
+    points: np.ndarray,
+    beta: float,
+    lam: float = 2.0,
+    outlier: float = 0.1,
+    iters: int = 100,
+    tol: float = 1e-4,
+    sigma0: float | None = None,
+) -> np.ndarray:
     """Non-rigid coherent point drift: positions ``(M, 2)`` of the ``rest`` points moved onto ``points (N, 2)``.
 
     ``beta`` (px): width of the Gaussian that couples the motion of neighbouring markers; ``lam``:
@@ -68,7 +76,7 @@ def register(rest: np.ndarray, points: np.ndarray, beta: float, lam: float = 2.0
         PX = P @ X
         W = np.linalg.solve(P1[:, None] * G + lam * sigma2 * np.eye(M), PX - P1[:, None] * Y)
         T = Y + G @ W
-        new = (np.sum(P.sum(0) * (X ** 2).sum(1)) - 2 * np.sum(PX * T) + np.sum(P1 * (T ** 2).sum(1))) / (Np * D)
+        new = (np.sum(P.sum(0) * (X**2).sum(1)) - 2 * np.sum(PX * T) + np.sum(P1 * (T**2).sum(1))) / (Np * D)
         new = max(new, 1e-6)
         done = abs(sigma2 - new) < tol * sigma2
         sigma2 = new

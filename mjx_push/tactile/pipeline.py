@@ -22,13 +22,15 @@ from mjx_push import contact
 from mjx_push.tactile import cnn as cnn_mod
 from mjx_push.tactile import preprocess as pre
 from mjx_push.tactile import render as rnd
+from mjx_push.tactile.checkpoint import load_checkpoint
 
 #: The shipped checkpoint (package data), trained with ``mjx-push train-tactile --config default``.
 DEFAULT_CHECKPOINT = os.path.join(os.path.dirname(__file__), "checkpoints", "default")
 
 
-def observe(render_cfg: rnd.RenderConfig, pre_params: pre.PreprocessParams, T_OS_mm, prisms: contact.PrismSet,
-            shear_mm, key):
+def observe(
+    render_cfg: rnd.RenderConfig, pre_params: pre.PreprocessParams, T_OS_mm, prisms: contact.PrismSet, shear_mm, key
+):
     """Simulated, preprocessed tactile image ``(size, size)`` float32 in [0, 1] (what the CNN sees)."""
     return pre.preprocess_jax(rnd.render(render_cfg, T_OS_mm, prisms, shear_mm, key), pre_params)
 
@@ -36,9 +38,11 @@ def observe(render_cfg: rnd.RenderConfig, pre_params: pre.PreprocessParams, T_OS
 def configs_from_meta(meta: dict) -> tuple[rnd.RenderConfig, pre.PreprocessParams]:
     """The render config and preprocessing a checkpoint was trained with (from its ``config.json``)."""
     if meta["preprocess"].get("kind") == "adaptive":
-        raise ValueError(f"checkpoint of sensor profile {meta.get('profile')!r}: its images are adaptive-thresholded "
-                         "and its labels the data set's; render with mjx_push.tactile.profiles, or replay real "
-                         "images (mjx_push.tactile.real.replay_factory)")
+        raise ValueError(
+            f"checkpoint of sensor profile {meta.get('profile')!r}: its images are adaptive-thresholded "
+            "and its labels the data set's; render with mjx_push.tactile.profiles, or replay real "
+            "images (mjx_push.tactile.real.replay_factory)"
+        )
     r = {k: (tuple(v) if isinstance(v, list) else v) for k, v in meta["render"].items()}
     return rnd.RenderConfig(**r), pre.PreprocessParams.from_dict(meta["preprocess"])
 
@@ -81,12 +85,18 @@ def _all_false(tree) -> bool:
 
 def _broadcast(axis_size, in_batched, args):
     """Give every unbatched leaf of ``args`` a leading axis of ``axis_size``."""
-    return jax.tree_util.tree_map(lambda b, x: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)),
-                                  in_batched, args)
+    return jax.tree_util.tree_map(
+        lambda b, x: x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x)), in_batched, args
+    )
 
 
-def make_estimator(graphdef, meta: dict | None = None, render_cfg: rnd.RenderConfig | None = None,
-                   pre_params: pre.PreprocessParams | None = None, cnn_chunk: int | None = None):
+def make_estimator(
+    graphdef,
+    meta: dict | None = None,
+    render_cfg: rnd.RenderConfig | None = None,
+    pre_params: pre.PreprocessParams | None = None,
+    cnn_chunk: int | None = None,
+):
     """``estimate(state, T_OS_mm, prisms, shear_mm, key) -> (3,)`` (z mm, alpha deg, beta deg): render, preprocess, CNN.
 
     Configs come from ``meta`` (a checkpoint's config.json) unless given.
@@ -94,8 +104,11 @@ def make_estimator(graphdef, meta: dict | None = None, render_cfg: rnd.RenderCon
     when vmapped, run the CNN this many images at a time (:func:`chunked_predict`;
     ``None``: all at once).
     """
-    predict = (lambda state, img: cnn_mod.predict(graphdef, state, img)) if cnn_chunk is None \
+    predict = (
+        (lambda state, img: cnn_mod.predict(graphdef, state, img))
+        if cnn_chunk is None
         else chunked_predict(graphdef, cnn_chunk)
+    )
     if meta is not None:
         r, p = configs_from_meta(meta)
         render_cfg = render_cfg or r
@@ -112,10 +125,9 @@ def make_estimator(graphdef, meta: dict | None = None, render_cfg: rnd.RenderCon
 
 def load_default():
     """``(graphdef, state, meta)`` of the shipped checkpoint."""
-    from mjx_push.tactile.train import load_checkpoint
-
     if not os.path.exists(os.path.join(DEFAULT_CHECKPOINT, "config.json")):
-        raise FileNotFoundError(f"no shipped checkpoint at {DEFAULT_CHECKPOINT}: train one with "
-                                "`mjx-push train-tactile --config default --out DIR` and copy DIR there")
+        raise FileNotFoundError(
+            f"no shipped checkpoint at {DEFAULT_CHECKPOINT}: train one with "
+            "`mjx-push train-tactile --config default --out DIR` and copy DIR there"
+        )
     return load_checkpoint(DEFAULT_CHECKPOINT)
-

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
@@ -60,30 +61,43 @@ class PreprocessParams:
         if not (0 <= x0 < x1 <= W and 0 <= y0 < y1 <= H):
             raise ValueError(
                 f"PreprocessParams.crop={self.crop!r}: must satisfy 0 <= x0 < x1 <= {W} and 0 <= y0 < y1 <= {H} "
-                f"(inside the frame_size={self.frame_size!r} frame)")
+                f"(inside the frame_size={self.frame_size!r} frame)"
+            )
         if not (isinstance(self.size, int) and self.size >= 1):
             raise ValueError(f"PreprocessParams.size={self.size!r}: must be an int >= 1")
         if self.size > min(x1 - x0, y1 - y0):
-            raise ValueError(f"PreprocessParams.size={self.size}: must not exceed the crop's smaller side "
-                             f"{min(x1 - x0, y1 - y0)} (area resize only shrinks)")
+            raise ValueError(
+                f"PreprocessParams.size={self.size}: must not exceed the crop's smaller side "
+                f"{min(x1 - x0, y1 - y0)} (area resize only shrinks)"
+            )
         if not (0.0 <= float(self.threshold) <= 255.0):
             raise ValueError(f"PreprocessParams.threshold={self.threshold!r}: must be in [0, 255]")
 
     def to_dict(self) -> dict:
-        return {"crop": list(self.crop), "threshold": float(self.threshold), "size": self.size,
-                "frame_size": list(self.frame_size)}
+        return {
+            "crop": list(self.crop),
+            "threshold": float(self.threshold),
+            "size": self.size,
+            "frame_size": list(self.frame_size),
+        }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PreprocessParams":
-        return cls(crop=tuple(int(v) for v in d["crop"]), threshold=float(d["threshold"]), size=int(d["size"]),
-                   frame_size=tuple(int(v) for v in d["frame_size"]))
+    def from_dict(cls, d: dict) -> PreprocessParams:
+        return cls(
+            crop=tuple(int(v) for v in d["crop"]),
+            threshold=float(d["threshold"]),
+            size=int(d["size"]),
+            frame_size=tuple(int(v) for v in d["frame_size"]),
+        )
 
 
 def _check_frame(shape, params: PreprocessParams):
     W, H = params.frame_size
     if len(shape) not in (2, 3) or tuple(shape[:2]) != (H, W) or (len(shape) == 3 and shape[2] != 3):
-        raise ValueError(f"frame shape {tuple(shape)}: must be ({H}, {W}) gray or ({H}, {W}, 3) BGR "
-                         f"(PreprocessParams.frame_size={params.frame_size!r})")
+        raise ValueError(
+            f"frame shape {tuple(shape)}: must be ({H}, {W}) gray or ({H}, {W}, 3) BGR "
+            f"(PreprocessParams.frame_size={params.frame_size!r})"
+        )
 
 
 def area_weights(n_in: int, n_out: int) -> np.ndarray:
@@ -117,8 +131,6 @@ def bgr_to_gray_np(frame: np.ndarray) -> np.ndarray:
 
 def preprocess_cv(frame: np.ndarray, params: PreprocessParams = PreprocessParams()) -> np.ndarray:
     """OpenCV preprocessing of a camera frame (uint8 BGR or gray) to a ``(size, size)`` float32 image in [0, 1]."""
-    import cv2
-
     frame = np.asarray(frame)
     _check_frame(frame.shape, params)
     if frame.dtype != np.uint8:

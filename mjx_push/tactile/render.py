@@ -67,8 +67,9 @@ from mjx_push.tactile.render_config import RenderConfig, Skin  # noqa: F401  (Re
 
 def marker_rest_uv(cfg: RenderConfig) -> np.ndarray:
     """Marker rest positions in skin arc coordinates ``(n_markers, 2)`` (mm), in the config's layout."""
-    return layout.rest_uv(cfg.marker_layout, cfg.n_rings, cfg.marker_max_polar_deg, cfg.tip_radius_mm,
-                          cfg.ring_phase_deg)
+    return layout.rest_uv(
+        cfg.marker_layout, cfg.n_rings, cfg.marker_max_polar_deg, cfg.tip_radius_mm, cfg.ring_phase_deg
+    )
 
 
 def marker_rest_positions(cfg: RenderConfig) -> np.ndarray:
@@ -106,8 +107,12 @@ def _bilinear(field, ij):
     fi, fj = f[:, 0], f[:, 1]
     ex = (slice(None),) + (None,) * (field.ndim - 2)
     fi, fj = fi[ex], fj[ex]
-    return ((1 - fi) * (1 - fj) * field[i, j] + fi * (1 - fj) * field[i + 1, j]
-            + (1 - fi) * fj * field[i, j + 1] + fi * fj * field[i + 1, j + 1])
+    return (
+        (1 - fi) * (1 - fj) * field[i, j]
+        + fi * (1 - fj) * field[i + 1, j]
+        + (1 - fi) * fj * field[i, j + 1]
+        + fi * fj * field[i + 1, j + 1]
+    )
 
 
 # --- the model -----------------------------------------------------------------------
@@ -158,14 +163,19 @@ def _gauss_matrix_jax(n: int, h: float, sigma):
 def _kernels(cfg: RenderConfig, skin: Skin | None, h: float):
     """The conform, bulge and stick smoothing matrices (NumPy constants for the config's own skin)."""
     if skin is None:
-        return tuple(jnp.asarray(_gauss_matrix(cfg.skin_grid, h, s))
-                     for s in (cfg.conform_sigma_mm, cfg.bulge_sigma_mm, cfg.stick_sigma_mm))
-    return tuple(_gauss_matrix_jax(cfg.skin_grid, h, s)
-                 for s in (skin.conform_sigma_mm, skin.bulge_sigma_mm, skin.stick_sigma_mm))
+        return tuple(
+            jnp.asarray(_gauss_matrix(cfg.skin_grid, h, s))
+            for s in (cfg.conform_sigma_mm, cfg.bulge_sigma_mm, cfg.stick_sigma_mm)
+        )
+    return tuple(
+        _gauss_matrix_jax(cfg.skin_grid, h, s)
+        for s in (skin.conform_sigma_mm, skin.bulge_sigma_mm, skin.stick_sigma_mm)
+    )
 
 
-def marker_positions(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0,
-                     skin: Skin | None = None):
+def marker_positions(
+    cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0, skin: Skin | None = None
+):
     """Deformed pin tips ``(M, 3)`` and deformed skin normals ``(M, 3)`` in the sensor frame (mm).
 
     ``shear_mm (2,)``: tangential tip motion over the surface in sensor (x, y) since contact;
@@ -212,8 +222,9 @@ def project(cfg: RenderConfig, p_S):
     """Pinhole projection of sensor-frame points ``(..., 3)`` to pixels ``(..., 2)`` = (col, row)."""
     depth = p_S[..., 2] + cfg.camera_offset_mm
     off = jnp.stack([cfg.focal_px * p_S[..., 1] / depth, -cfg.focal_px * p_S[..., 0] / depth], -1)
-    centre = jnp.array([0.5 * cfg.width_px + cfg.principal_offset_px[0],
-                        0.5 * cfg.height_px + cfg.principal_offset_px[1]], jnp.float32)
+    centre = jnp.array(
+        [0.5 * cfg.width_px + cfg.principal_offset_px[0], 0.5 * cfg.height_px + cfg.principal_offset_px[1]], jnp.float32
+    )
     return centre + off @ jnp.asarray(_image_axes(cfg)).T
 
 
@@ -223,8 +234,9 @@ def marker_ellipses(cfg: RenderConfig, pins, normals, radius_mm):
     depth = pins[:, 2] + cfg.camera_offset_mm
     f = cfg.focal_px / depth
     zeros = jnp.zeros_like(f)
-    J = jnp.stack([jnp.stack([zeros, f, -f * pins[:, 1] / depth], -1),
-                   jnp.stack([-f, zeros, f * pins[:, 0] / depth], -1)], -2)  # d(offset)/dp
+    J = jnp.stack(
+        [jnp.stack([zeros, f, -f * pins[:, 1] / depth], -1), jnp.stack([-f, zeros, f * pins[:, 0] / depth], -1)], -2
+    )  # d(offset)/dp
     J = jnp.asarray(_image_axes(cfg)) @ J  # d(col,row)/dp
     ref = jnp.where(jnp.abs(normals[:, :1]) < 0.9, jnp.array([[1.0, 0.0, 0.0]]), jnp.array([[0.0, 1.0, 0.0]]))
     e1 = ref - jnp.sum(ref * normals, -1, keepdims=True) * normals
@@ -234,15 +246,17 @@ def marker_ellipses(cfg: RenderConfig, pins, normals, radius_mm):
     return c, A
 
 
-def render_markers(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0,
-                   skin: Skin | None = None):
+def render_markers(
+    cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, twist_deg=0.0, skin: Skin | None = None
+):
     """Noise-free marker image centres ``(M, 2)`` (col, row px) and pin tips ``(M, 3)`` (mm, sensor frame)."""
     pins, _ = marker_positions(cfg, T_OS_mm, prisms, shear_mm, twist_deg, skin)
     return project(cfg, pins), pins
 
 
-def render(cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, key, twist_deg=0.0,
-           skin: Skin | None = None):
+def render(
+    cfg: RenderConfig, T_OS_mm, prisms: contact.PrismSet, shear_mm, key, twist_deg=0.0, skin: Skin | None = None
+):
     """Simulated TacTip frame: **uint8 grayscale (height_px, width_px)**, white pins on a dark skin.
 
     ``T_OS_mm (4, 4)``: sensor pose in the object frame (mm); ``prisms``: the
@@ -318,8 +332,13 @@ def flops_estimate(cfg: RenderConfig, n_prisms: int, n_verts: int) -> dict:
     ``splat``: markers x window pixels (~40 flops each); ``frame``: full-frame
     lighting and noise (~20 flops per pixel, one normal draw each).
     """
-    sdf = cfg.skin_grid ** 2 * cfg.trace_iters * n_prisms * (n_verts * 30 + 20)
-    splat = cfg.n_markers * cfg.window_px ** 2 * 40
+    sdf = cfg.skin_grid**2 * cfg.trace_iters * n_prisms * (n_verts * 30 + 20)
+    splat = cfg.n_markers * cfg.window_px**2 * 40
     frame = cfg.width_px * cfg.height_px * 20
-    return {"sdf": sdf, "splat": splat, "frame": frame, "total": sdf + splat + frame,
-            "bytes_out": cfg.width_px * cfg.height_px}
+    return {
+        "sdf": sdf,
+        "splat": splat,
+        "frame": frame,
+        "total": sdf + splat + frame,
+        "bytes_out": cfg.width_px * cfg.height_px,
+    }

@@ -114,20 +114,45 @@ class RenderConfig:
         need(isinstance(self.skin_grid, int) and self.skin_grid >= 8, "skin_grid", "an int >= 8")
         need(self.skin_half_extent_mm > 0, "skin_half_extent_mm", "> 0")
         need(isinstance(self.trace_iters, int) and self.trace_iters >= 1, "trace_iters", "an int >= 1")
-        for f in ("max_indent_mm", "conform_sigma_mm", "bulge_sigma_mm", "shear_limit_mm", "twist_limit_deg",
-                  "stick_sigma_mm", "stick_gain", "camera_offset_mm", "focal_px", "edge_px", "background_edge_px"):
+        for f in (
+            "max_indent_mm",
+            "conform_sigma_mm",
+            "bulge_sigma_mm",
+            "shear_limit_mm",
+            "twist_limit_deg",
+            "stick_sigma_mm",
+            "stick_gain",
+            "camera_offset_mm",
+            "focal_px",
+            "edge_px",
+            "background_edge_px",
+        ):
             need(getattr(self, f) > 0, f, "> 0")
         need(isinstance(self.width_px, int) and self.width_px > 0, "width_px", "an int > 0")
         need(isinstance(self.height_px, int) and self.height_px > 0, "height_px", "an int > 0")
-        need(isinstance(self.window_px, int) and self.window_px >= 3 and self.window_px % 2 == 1,
-             "window_px", "an odd int >= 3")
-        for f in ("noise_std", "gradient_max", "vignetting", "size_jitter", "brightness_jitter", "bulge_gain_mm",
-                  "halo_level", "background_radius_px"):
+        need(
+            isinstance(self.window_px, int) and self.window_px >= 3 and self.window_px % 2 == 1,
+            "window_px",
+            "an odd int >= 3",
+        )
+        for f in (
+            "noise_std",
+            "gradient_max",
+            "vignetting",
+            "size_jitter",
+            "brightness_jitter",
+            "bulge_gain_mm",
+            "halo_level",
+            "background_radius_px",
+        ):
             need(getattr(self, f) >= 0, f, ">= 0")
         need(self.vignetting < 1, "vignetting", "in [0, 1)")
         need(0 <= self.indent_axial <= 1, "indent_axial", "in [0, 1]")
-        need(len(self.gain_range) == 2 and 0 < self.gain_range[0] <= self.gain_range[1], "gain_range",
-             "(lo, hi) with 0 < lo <= hi")
+        need(
+            len(self.gain_range) == 2 and 0 < self.gain_range[0] <= self.gain_range[1],
+            "gain_range",
+            "(lo, hi) with 0 < lo <= hi",
+        )
 
     @property
     def n_markers(self) -> int:
@@ -166,5 +191,9 @@ class Skin:
     def scaled(self, stiffness) -> Skin:
         """A skin ``stiffness`` times as stiff: the gel push, the stick-slip limits and the stick share shrink."""
         k = jnp.asarray(stiffness, jnp.float32)
-        return self.replace(bulge_gain_mm=self.bulge_gain_mm / k, shear_limit_mm=self.shear_limit_mm / k,
-                            twist_limit_deg=self.twist_limit_deg / k, stick_gain=self.stick_gain / k)
+        return self.replace(
+            bulge_gain_mm=self.bulge_gain_mm / k,
+            shear_limit_mm=self.shear_limit_mm / k,
+            twist_limit_deg=self.twist_limit_deg / k,
+            stick_gain=self.stick_gain / k,
+        )
