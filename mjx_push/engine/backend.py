@@ -44,7 +44,8 @@ class Costs:
 
 
 #: This repository's measurements (``benchmarks/RESULTS.md``, *Two engines*): the C MuJoCo and MJX CPU fields
-#: from the 2-core CPU; the CNN and accelerator fields are estimates until measured there.
+#: from the 2-core CPU; the accelerator's oracle fields from a GPU host (the program store warm); the CNN
+#: fields are estimates until measured.
 COSTS = Costs(
     c_move_core_s=1.9e-3,
     c_start_s=2.0,
@@ -52,8 +53,8 @@ COSTS = Costs(
     mjx_cpu_start_s=54.0,
     mjx_cpu_move_core_s=6.6e-3,
     mjx_cpu_cnn_frame_core_s=0.05,
-    mjx_acc_start_s=20.0,
-    mjx_acc_iteration_s=0.08,
+    mjx_acc_start_s=2.5,
+    mjx_acc_iteration_s=0.13,
     mjx_acc_cnn_iteration_s=0.1,
 )
 
