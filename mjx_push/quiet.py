@@ -8,9 +8,13 @@ import contextlib
 import importlib
 import io
 
+from mjx_push.viz import gl
+
 
 def import_mjx() -> None:
-    """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent)."""
+    """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent); MuJoCo's GL back end
+    is chosen first, since MuJoCo reads it once, at its first import."""
+    gl.select_backend()
     with contextlib.redirect_stdout(io.StringIO()):
         importlib.import_module("mujoco.mjx")
 

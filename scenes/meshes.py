@@ -239,7 +239,8 @@ def silhouette(mesh: trimesh.Trimesh):
     """The mesh seen from above: the union of its triangles projected onto the xy-plane, without the sliver
     holes (below ``polygons.MIN_AREA_MM2``) that rounding leaves between projected triangles."""
     tri = mesh.vertices[mesh.faces][:, :, :2]
-    area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])  # 2-D cross product (NumPy 2 removes np.cross's)
     keep = area > 1e-9 * float(mesh.extents[:2].max()) ** 2
     u = shapely.union_all(shapely.polygons(tri[keep]))
     return shapely.union_all(

@@ -10,6 +10,9 @@ import trimesh
 
 from mjx_push.scenes import example_meshes, footprint, meshes, objects
 
+#: NumPy deprecations become errors here: a newer NumPy removes what they warn of (2-D np.cross did so).
+pytestmark = pytest.mark.filterwarnings("error::DeprecationWarning")
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "scenes" / "examples" / "objects" / "l_bracket.stl"
 #: A bottle of revolution: (radius, z) profile, mm; 48 sections around.
 BOTTLE_PROFILE = [[0, 0], [35, 0], [35, 120], [25, 150], [12, 165], [12, 190], [0, 190]]

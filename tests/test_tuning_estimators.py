@@ -66,11 +66,18 @@ def test_auto_follows_the_measured_order(tmp_path):
     c = check.run_check(smooth, first_smoothed, log=lambda m: None)
     assert c["chosen"] == "smoothed" and c["pathwise_passes"] and c["order"] == ["smoothed", "pathwise"]
     f = tmp_path / "se.json"
-    f.write_text(json.dumps({"ranking": ["smoothed_pathwise", "smoothed"], "device": "cpu", "date": "2026-12-24"}))
+    measured = {"ranking": ["smoothed_pathwise", "smoothed"], "device": "cpu", "date": "2026-12-24"}
+    f.write_text(json.dumps({**measured, "command": "python benchmarks/sample_efficiency.py --tiny"}))
     from_file = SPEC.replace(estimator=SPEC.estimator.model_copy(update={"prefer": None, "evidence": str(f)}))
     c = check.run_check(smooth, from_file, log=lambda m: None)
     assert c["order"] == ["smoothed_pathwise", "smoothed", "pathwise"] and c["chosen"] == "smoothed_pathwise"
     assert "smoothed_pathwise" in c["settings"][0] and "se.json, cpu, 2026-12-24" in c["order_source"]
+    assert c["order_source"].startswith("measured: ")
+    unmeasured = tmp_path / "order.json"  # an order no benchmark wrote is followed, and not called a measurement
+    unmeasured.write_text(json.dumps(measured))
+    spec = SPEC.replace(estimator=SPEC.estimator.model_copy(update={"prefer": None, "evidence": str(unmeasured)}))
+    assert check.unchecked(spec)["chosen"] == "smoothed_pathwise"
+    assert check.run_check(smooth, spec, log=lambda m: None)["order_source"].startswith("not measured: ")
     jumps = check.run_check(ToyProblem(d=3, jump=1.5, steps=40.0), from_file, log=lambda m: None)
     assert jumps["chosen"] == "smoothed" and "smoothed_pathwise failed" in jumps["reason"]
     assert check.unchecked(from_file)["chosen"] == "smoothed_pathwise"

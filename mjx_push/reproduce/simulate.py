@@ -184,17 +184,22 @@ def describe_run(out: engine.Results) -> str:
     return f"{how}, {src} {st['compile_s']:.1f} s, run {st['run_s']:.1f} s{checked}{rerun}"
 
 
-def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
-    """Set up, compile and run every group, saving each as it finishes; returns the units skipped (time limit)."""
-    plans = plan_mod.plan_units(cfg)
-    n_total = sum(len(p) for p in plans)
-    dev = device_meta()
+def _log_start(cfg: ReproduceConfig, plans, dev: dict) -> None:
+    """The run's first log lines: the device, the perception and the trials per object."""
     log(
         f"device {dev['device']} ({dev['backend']}), jax {dev['jax']}; perception {cfg.perception}; seed "
         f"{cfg.seed}; {'quick' if cfg.quick else 'full'} run: {cfg.trials} trial(s) per cell, max {cfg.max_moves} moves"
     )
     for name, ps in plan_mod.group_by_object(plans).items():
         log(f"  {name}: " + ", ".join(f"{p.experiment} {len(p)}" for p in ps) + " trials")
+
+
+def simulate(cfg: ReproduceConfig, t_start: float) -> list[str]:
+    """Set up, compile and run every group, saving each as it finishes; returns the units skipped (time limit)."""
+    plans = plan_mod.plan_units(cfg)
+    n_total = sum(len(p) for p in plans)
+    dev = device_meta()
+    _log_start(cfg, plans, dev)
     setup_thread = cf.ThreadPoolExecutor(1)
     t0 = time.perf_counter()
     drawn = setup_thread.submit(lambda: (*plan_mod.set_up(cfg, plans, cfg.progress), time.perf_counter() - t0))

@@ -165,6 +165,35 @@ def _bearing(y_targ_mm, distance_mm):
         return np.rad2deg(np.arcsin(np.clip(r, 0.0, 1.0)))
 
 
+def _record_diagnostics(rec: dict, n: int) -> dict:
+    """The per-move records' part of :func:`trial_diagnostics`."""
+    out = {}
+    act = np.asarray(rec["active"], bool)
+    dist = np.asarray(rec["distance_mm"], np.float64)
+    depth = np.asarray(rec["contact_true"], np.float64)[..., 0]
+    alpha = np.asarray(rec["contact_true"], np.float64)[..., 1]
+    with np.errstate(invalid="ignore"):
+        out["min_distance_mm"] = np.where(act, dist, np.inf).min(1) if act.shape[1] else np.full(n, np.nan)
+        out["min_distance_mm"] = np.where(np.isfinite(out["min_distance_mm"]), out["min_distance_mm"], np.nan)
+        out["mean_depth_mm"] = _masked_mean(depth, act)
+        out["out_of_contact_frac"] = _masked_mean((depth <= 0).astype(np.float64), act)
+        pair = act[:, 1:] & act[:, :-1]
+        big = (np.abs(alpha[:, 1:]) > ALPHA_FLIP_MIN_DEG) & (np.abs(alpha[:, :-1]) > ALPHA_FLIP_MIN_DEG)
+        flip = (np.sign(alpha[:, 1:]) != np.sign(alpha[:, :-1])) & big
+        out["alpha_flip_frac"] = _masked_mean(flip.astype(np.float64), pair)
+        inside = act & (dist < paper.APPROACH_RADIUS_MM)
+        first = np.argmax(inside, axis=1)
+        y = np.asarray(rec["y_targ_mm"], np.float64) if "y_targ_mm" in rec else np.full(act.shape, np.nan)
+        out["zone_entry_y_targ_mm"] = np.where(inside.any(1), y[np.arange(n), first], np.nan)
+        d_entry = np.where(inside.any(1), dist[np.arange(n), first], np.nan)
+        out["zone_entry_bearing_deg"] = _bearing(out["zone_entry_y_targ_mm"], d_entry)
+        if "contact_perceived" in rec:
+            err = np.abs(np.asarray(rec["contact_perceived"], np.float64) - rec["contact_true"])
+            for j, k in enumerate(PERCEPTION_ERRORS):
+                out[k] = _masked_mean(err[..., j], act)
+    return out
+
+
 def trial_diagnostics(res: dict, rec: dict | None, target_w=experiments.TARGET_W) -> dict:
     """Per-trial numbers that explain outcomes (all ``(n,)``; ``nan`` where a record is missing).
 
@@ -196,29 +225,7 @@ def trial_diagnostics(res: dict, rec: dict | None, target_w=experiments.TARGET_W
         "object_target_mm": obj_target,
     }
     if rec and "active" in rec:
-        act = np.asarray(rec["active"], bool)
-        dist = np.asarray(rec["distance_mm"], np.float64)
-        depth = np.asarray(rec["contact_true"], np.float64)[..., 0]
-        alpha = np.asarray(rec["contact_true"], np.float64)[..., 1]
-        with np.errstate(invalid="ignore"):
-            out["min_distance_mm"] = np.where(act, dist, np.inf).min(1) if act.shape[1] else np.full(n, np.nan)
-            out["min_distance_mm"] = np.where(np.isfinite(out["min_distance_mm"]), out["min_distance_mm"], np.nan)
-            out["mean_depth_mm"] = _masked_mean(depth, act)
-            out["out_of_contact_frac"] = _masked_mean((depth <= 0).astype(np.float64), act)
-            pair = act[:, 1:] & act[:, :-1]
-            big = (np.abs(alpha[:, 1:]) > ALPHA_FLIP_MIN_DEG) & (np.abs(alpha[:, :-1]) > ALPHA_FLIP_MIN_DEG)
-            flip = (np.sign(alpha[:, 1:]) != np.sign(alpha[:, :-1])) & big
-            out["alpha_flip_frac"] = _masked_mean(flip.astype(np.float64), pair)
-            inside = act & (dist < paper.APPROACH_RADIUS_MM)
-            first = np.argmax(inside, axis=1)
-            y = np.asarray(rec["y_targ_mm"], np.float64) if "y_targ_mm" in rec else np.full(act.shape, np.nan)
-            out["zone_entry_y_targ_mm"] = np.where(inside.any(1), y[np.arange(n), first], np.nan)
-            d_entry = np.where(inside.any(1), dist[np.arange(n), first], np.nan)
-            out["zone_entry_bearing_deg"] = _bearing(out["zone_entry_y_targ_mm"], d_entry)
-            if "contact_perceived" in rec:
-                err = np.abs(np.asarray(rec["contact_perceived"], np.float64) - rec["contact_true"])
-                for j, k in enumerate(PERCEPTION_ERRORS):
-                    out[k] = _masked_mean(err[..., j], act)
+        out.update(_record_diagnostics(rec, n))
     for k in (
         "min_distance_mm",
         "mean_depth_mm",

@@ -211,6 +211,20 @@ def _parser():
     return p
 
 
+def _tracked(args, split, rest, pitch_px):
+    """``(rows, marker positions)`` of ``--n`` images drawn with ``--seed``, tracked once and cached in ``--out``."""
+    rows = np.sort(np.random.default_rng(args.seed).choice(len(split.names), min(args.n, len(split.names)), False))
+    cache = os.path.join(args.out, f"tracked_{len(rows)}_{args.seed}.npz")
+    if os.path.exists(cache):
+        pos = np.load(cache)["pos"]
+    else:
+        t0 = time.time()
+        pos = track_split(split, rest, rows, pitch_px)
+        np.savez(cache, pos=pos, rest=rest, rows=rows)
+        print(f"tracked {len(rows)} images in {time.time() - t0:.0f} s", flush=True)
+    return rows, pos
+
+
 def main(argv=None) -> dict:
     args = _parser().parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -230,15 +244,7 @@ def main(argv=None) -> dict:
         )
     )
     pitch_px = float(np.hypot(*(rest[1] - rest[0])))  # centre to the first ring
-    rows = np.sort(np.random.default_rng(args.seed).choice(len(split.names), min(args.n, len(split.names)), False))
-    cache = os.path.join(args.out, f"tracked_{len(rows)}_{args.seed}.npz")
-    if os.path.exists(cache):
-        pos = np.load(cache)["pos"]
-    else:
-        t0 = time.time()
-        pos = track_split(split, rest, rows, pitch_px)
-        np.savez(cache, pos=pos, rest=rest, rows=rows)
-        print(f"tracked {len(rows)} images in {time.time() - t0:.0f} s", flush=True)
+    rows, pos = _tracked(args, split, rest, pitch_px)
     labels6 = np.c_[split.labels[rows], split.shear[rows]]
     disp = pos - rest
     start = {

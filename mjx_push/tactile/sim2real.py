@@ -140,12 +140,8 @@ def _parser():
     return p
 
 
-def _train_cmd(args) -> dict:
-    init_meta = None
-    init = None
-    if args.init:
-        graphdef, state, init_meta = train.load_checkpoint(args.init)
-        init = (graphdef, state)
+def _training_data(args, init_meta):
+    """``(train, val, profile name, data source, label range)`` from ``--sim`` renders or ``--real-data``."""
     if args.sim:
         with open(os.path.join(args.sim, "meta.json")) as f:
             sim_meta = json.load(f)
@@ -168,6 +164,16 @@ def _train_cmd(args) -> dict:
                 )
                 for k in rng
             }
+    return tr, va, profile, source, rng
+
+
+def _train_cmd(args) -> dict:
+    init_meta = None
+    init = None
+    if args.init:
+        graphdef, state, init_meta = train.load_checkpoint(args.init)
+        init = (graphdef, state)
+    tr, va, profile, source, rng = _training_data(args, init_meta)
     t0 = time.time()
     graphdef, state, hist = train_network(tr, va, args.epochs, args.patience, args.seed, init, args.lr)
     val = train.evaluate(graphdef, state, va)

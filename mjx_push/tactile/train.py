@@ -146,6 +146,69 @@ def _batched_eval(eval_batch, params, rest, images_u8, labels_std):
     return se / n, float(reg), np.concatenate(preds)
 
 
+def _check_fit_inputs(cfg: cnn_mod.CNNConfig, train: dict, monitor: str) -> None:
+    if monitor not in MONITORS:
+        raise ValueError(f"monitor={monitor!r}: must be one of {MONITORS}")
+    S = train["images"].shape[-1]
+    if S != cfg.input_size:
+        raise ValueError(f"images are {S} x {S}, but CNNConfig.input_size={cfg.input_size}")
+    if len(train["images"]) < cfg.batch_size:
+        raise ValueError(f"{len(train['images'])} training images: fewer than CNNConfig.batch_size={cfg.batch_size}")
+
+
+def _initial_model(cfg: cnn_mod.CNNConfig, train: dict, seed: int, init):
+    """``(model, label mean, label std)``: a new network normalised to ``train``'s labels, or ``init``'s."""
+    if init is None:
+        mean = np.asarray(train["labels"], np.float64).mean(0)
+        std = np.asarray(train["labels"], np.float64).std(0)
+        std = np.where(std > 0, std, 1.0)
+        return cnn_mod.create(cfg, seed, label_mean=mean, label_std=std), mean, std
+    model = nnx.merge(*init)
+    model.cfg = cfg  # the fine-tuning's hyperparameters (the architecture must match)
+    return model, np.asarray(model.label_mean[...]), np.asarray(model.label_std[...])
+
+
+def _epochs(steps, params, opt_state, rest, data, seed, epochs, patience, time_limit_s, progress, log, monitor):
+    """The epoch loop with early stopping; returns ``(history, best params, best value, best epoch, stopped)``."""
+    train_epoch, eval_batch = steps
+    xs, ys, val_images, val_std = data
+    key = jax.random.key(seed + 1)
+    hist = {"loss": [], "mse": [], "val_loss": [], "val_mse": [], "epoch_s": []}
+    best, best_val, best_epoch, wait, stopped = None, np.inf, -1, 0, "epochs"
+    t_start = time.time()
+    bar = tqdm(total=epochs, desc="train", unit="epoch") if progress else None
+    for epoch in range(epochs):
+        t0 = time.time()
+        key, k = jax.random.split(key)
+        params, opt_state, loss, mse = train_epoch(params, opt_state, rest, xs, ys, k)
+        val_mse, reg, _ = _batched_eval(eval_batch, params, rest, val_images, val_std)
+        val_loss = val_mse + reg
+        for name, v in (("loss", loss), ("mse", mse), ("val_loss", val_loss), ("val_mse", val_mse)):
+            hist[name].append(float(v))
+        hist["epoch_s"].append(time.time() - t0)
+        watched = val_loss if monitor == "val_loss" else val_mse
+        if watched < best_val:
+            best_val, best_epoch, wait = watched, epoch, 0
+            best = jax.tree_util.tree_map(lambda a: np.asarray(a), params)
+        else:
+            wait += 1
+        if bar is not None:
+            bar.set_postfix(loss=f"{float(loss):.4f}", val=f"{val_loss:.4f}", best=f"{best_val:.4f}@{best_epoch + 1}")
+            bar.update(1)
+        elif log is not None:
+            log(f"epoch {epoch + 1}: loss {float(loss):.4f} val {val_loss:.4f} ({time.time() - t0:.1f} s)")
+        if wait >= patience:
+            stopped = "patience"
+            break
+        if time_limit_s is not None and time.time() - t_start > time_limit_s and epoch < epochs - 1:
+            stopped = "time_limit"
+            break
+    if bar is not None:
+        bar.close()
+    hist["train_s"] = time.time() - t_start
+    return hist, best, best_val, best_epoch, stopped
+
+
 def fit(
     cfg: cnn_mod.CNNConfig,
     train: dict,
@@ -171,77 +234,29 @@ def fit(
     ``"val_loss"`` (MSE + penalty, Keras' ``val_loss``) or ``"val_mse"``.
     Losses are in ``cfg.loss_units``.
     """
-    if monitor not in MONITORS:
-        raise ValueError(f"monitor={monitor!r}: must be one of {MONITORS}")
-    S = train["images"].shape[-1]
-    if S != cfg.input_size:
-        raise ValueError(f"images are {S} x {S}, but CNNConfig.input_size={cfg.input_size}")
-    if len(train["images"]) < cfg.batch_size:
-        raise ValueError(f"{len(train['images'])} training images: fewer than CNNConfig.batch_size={cfg.batch_size}")
-    if init is None:
-        mean = np.asarray(train["labels"], np.float64).mean(0)
-        std = np.asarray(train["labels"], np.float64).std(0)
-        std = np.where(std > 0, std, 1.0)
-        model = cnn_mod.create(cfg, seed, label_mean=mean, label_std=std)
-    else:
-        model = nnx.merge(*init)
-        model.cfg = cfg  # the fine-tuning's hyperparameters (the architecture must match)
-        mean, std = np.asarray(model.label_mean[...]), np.asarray(model.label_std[...])
+    _check_fit_inputs(cfg, train, monitor)
+    model, mean, std = _initial_model(cfg, train, seed, init)
     graphdef, params, rest = nnx.split(model, nnx.Param, ...)
     optimizer = make_optimizer(cfg)
     opt_state = optimizer.init(params)
-    train_epoch, eval_batch = make_steps(graphdef, cfg, optimizer)
-
-    xs = jnp.asarray(train["images"])
-    ys = jnp.asarray(((train["labels"] - mean) / std).astype(np.float32))
-    val_std = ((val["labels"] - mean) / std).astype(np.float32)
-    key = jax.random.key(seed + 1)
-    hist = {"loss": [], "mse": [], "val_loss": [], "val_mse": [], "epoch_s": []}
-    best, best_val, best_epoch, wait, stopped = None, np.inf, -1, 0, "epochs"
-    t_start = time.time()
-    bar = None
-    if progress:
-        bar = tqdm(total=epochs, desc="train", unit="epoch")
-    for epoch in range(epochs):
-        t0 = time.time()
-        key, k = jax.random.split(key)
-        params, opt_state, loss, mse = train_epoch(params, opt_state, rest, xs, ys, k)
-        val_mse, reg, _ = _batched_eval(eval_batch, params, rest, val["images"], val_std)
-        val_loss = val_mse + reg
-        for name, v in (
-            ("loss", loss),
-            ("mse", mse),
-            ("val_loss", val_loss),
-            ("val_mse", val_mse),
-            ("epoch_s", time.time() - t0),
-        ):
-            hist[name].append(float(v))
-        watched = val_loss if monitor == "val_loss" else val_mse
-        if watched < best_val:
-            best_val, best_epoch, wait = watched, epoch, 0
-            best = jax.tree_util.tree_map(lambda a: np.asarray(a), params)
-        else:
-            wait += 1
-        if bar is not None:
-            bar.set_postfix(loss=f"{float(loss):.4f}", val=f"{val_loss:.4f}", best=f"{best_val:.4f}@{best_epoch + 1}")
-            bar.update(1)
-        elif log is not None:
-            log(f"epoch {epoch + 1}: loss {float(loss):.4f} val {val_loss:.4f} ({time.time() - t0:.1f} s)")
-        if wait >= patience:
-            stopped = "patience"
-            break
-        if time_limit_s is not None and time.time() - t_start > time_limit_s and epoch < epochs - 1:
-            stopped = "time_limit"
-            break
-    if bar is not None:
-        bar.close()
+    steps = make_steps(graphdef, cfg, optimizer)
+    data = (
+        jnp.asarray(train["images"]),
+        jnp.asarray(((train["labels"] - mean) / std).astype(np.float32)),
+        val["images"],
+        ((val["labels"] - mean) / std).astype(np.float32),
+    )
+    hist, best, best_val, best_epoch, stopped = _epochs(
+        steps, params, opt_state, rest, data, seed, epochs, patience, time_limit_s, progress, log, monitor
+    )
+    train_s = hist.pop("train_s")
     hist.update(
         best_epoch=best_epoch + 1,
         best_val_loss=float(best_val),
         monitor=monitor,
         epochs_run=len(hist["loss"]),
         stopped=stopped,
-        train_s=time.time() - t_start,
+        train_s=train_s,
     )
     best_model = nnx.merge(graphdef, jax.tree_util.tree_map(jnp.asarray, best), rest)
     graphdef, state = nnx.split(best_model)
@@ -309,18 +324,9 @@ def _parser():
     return p
 
 
-def main(argv=None) -> dict:
-    """``mjx-push train-tactile``: render the three splits, train, test, checkpoint, report. Returns ``meta``."""
-    args = _parser().parse_args(argv)
-    for name in ("n_train", "n_val", "n_test", "epochs", "patience"):
-        if getattr(args, name) < 1:
-            raise SystemExit(f"--{name.replace('_', '-')}={getattr(args, name)}: must be >= 1")
-    cfg = cnn_mod.CNNConfig.small() if args.config == "small" else cnn_mod.CNNConfig.default()
-    cfg = cfg.replace(loss_units=args.loss_units)
-    render_cfg = rnd.RenderConfig()
-    pre_params = pre.PreprocessParams(size=cfg.input_size)
-    data_cfg = ds.DataConfig()
-    os.makedirs(args.out, exist_ok=True)
+def _splits(args, cfg, render_cfg, pre_params, data_cfg):
+    """The train/val/test splits, read from ``--data`` or rendered (and saved); returns ``(splits, render seconds,
+    the preprocessing they had)``."""
     n = {"train": args.n_train, "val": args.n_val, "test": args.n_test}
     splits, render_s = {}, 0.0
     for split in ds.SPLITS:
@@ -355,6 +361,22 @@ def main(argv=None) -> dict:
                     "preprocess": pre_params.to_dict(),
                 },
             )
+    return splits, render_s, pre_params
+
+
+def main(argv=None) -> dict:
+    """``mjx-push train-tactile``: render the three splits, train, test, checkpoint, report. Returns ``meta``."""
+    args = _parser().parse_args(argv)
+    for name in ("n_train", "n_val", "n_test", "epochs", "patience"):
+        if getattr(args, name) < 1:
+            raise SystemExit(f"--{name.replace('_', '-')}={getattr(args, name)}: must be >= 1")
+    cfg = cnn_mod.CNNConfig.small() if args.config == "small" else cnn_mod.CNNConfig.default()
+    cfg = cfg.replace(loss_units=args.loss_units)
+    render_cfg = rnd.RenderConfig()
+    pre_params = pre.PreprocessParams(size=cfg.input_size)
+    data_cfg = ds.DataConfig()
+    os.makedirs(args.out, exist_ok=True)
+    splits, render_s, pre_params = _splits(args, cfg, render_cfg, pre_params, data_cfg)
     graphdef, state, hist = fit(
         cfg,
         splits["train"],
