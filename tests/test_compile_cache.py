@@ -37,6 +37,13 @@ def test_enable_sets_the_jax_config(monkeypatch, tmp_path):
         assert jax.config.jax_compilation_cache_dir == str(d)
         assert jax.config.jax_persistent_cache_min_compile_time_secs == pytest.approx(0.5)
         assert jax.config.jax_enable_compilation_cache
+        # the size bound that turns on JAX's file lock, and the lock itself: concurrent processes never read a
+        # half-written entry (an unlocked cache crashed a test run deserializing one)
+        assert jax.config.jax_compilation_cache_max_size == compile_cache.MAX_SIZE_BYTES > 0
+        from jax._src import lru_cache  # noqa: PLC0415 - the test looks at the class JAX's cache uses
+
+        assert lru_cache.filelock is not None
+        assert lru_cache.LRUCache(str(d), max_size=compile_cache.MAX_SIZE_BYTES).eviction_enabled
     finally:
         compile_cache.disable()
         jax.config.update("jax_compilation_cache_dir", before)

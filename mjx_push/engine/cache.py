@@ -17,6 +17,8 @@ import sys
 import warnings
 from pathlib import Path
 
+#: The cache's size bound: JAX evicts the least recently used programs beyond it.
+MAX_SIZE_BYTES = 8 * 1024**3
 ENV = "MJX_PUSH_CACHE_DIR"
 DEFAULT_DIR = Path("~/.cache/mjx_push/jax")
 OFF_WORDS = frozenset({"off", "0", "false", "no", "none", ""})
@@ -65,6 +67,8 @@ def enable(path=None, min_compile_time_s: float = 1.0) -> Path | None:
         "jax_compilation_cache_dir": str(d),
         "jax_persistent_cache_min_compile_time_secs": float(min_compile_time_s),
         "jax_persistent_cache_min_entry_size_bytes": 0,
+        # A size bound turns on JAX's file lock, so that concurrent processes never read a half-written entry.
+        "jax_compilation_cache_max_size": MAX_SIZE_BYTES,
     }
     if "jax" not in sys.modules:
         for k, v in settings.items():
