@@ -4,10 +4,6 @@ import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# Each xdist worker keeps its own compile cache (its subprocesses share it, one at a time): two workers reading
-# and writing one cache crashed a run deserializing an executable the other was writing.
-if os.environ.get("PYTEST_XDIST_WORKER") and "MJX_PUSH_CACHE_DIR" not in os.environ:
-    os.environ["MJX_PUSH_CACHE_DIR"] = os.path.expanduser(f"~/.cache/mjx_push/jax-{os.environ['PYTEST_XDIST_WORKER']}")
 from mjx_push.scenes import catalog
 from mjx_push.viz import gl  # noqa: E402
 
