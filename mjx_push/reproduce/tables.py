@@ -66,6 +66,20 @@ def md_table(header, rows) -> str:
     return "\n".join(out)
 
 
+#: The summary table's columns beside the paper, in report.md and report.html alike.
+SUMMARY_BESIDE_PAPER = (
+    "perception",
+    "experiment",
+    "group",
+    "reached",
+    "y_targ mm (ours)",
+    "y_targ mm (paper)",
+    "success 20 / 40 / 50 mm",
+    "moves",
+    "other outcomes",
+)
+
+
 def summary_cells(row: dict) -> list[str]:
     return [
         f"{row['reached']}/{row['trials']}",

@@ -30,7 +30,7 @@ from mjx_push.reproduce.stats import (
     subset,
     trial_rows,
 )
-from mjx_push.reproduce.tables import SUMMARY_HEADER, fmt_mm, md_table, summary_cells, write_csv
+from mjx_push.reproduce.tables import SUMMARY_BESIDE_PAPER, SUMMARY_HEADER, fmt_mm, md_table, summary_cells, write_csv
 
 PERCEPTION_TITLES = {
     "oracle": "oracle perception (true contact pose + the paper's CNN error)",
@@ -112,17 +112,7 @@ def _summary_table(aggs) -> str:
         paper = fmt_mm(a["paper_y_targ_mean_mm"], a["paper_y_targ_sd_mm"]) if a["paper_y_targ_mean_mm"] else "-"
         rows.append([a["perception"], a["experiment"], a["group"], *summary_cells(a)[:2], paper, *summary_cells(a)[2:]])
     return md_table(
-        [
-            "perception",
-            "experiment",
-            "group",
-            "reached",
-            "y_targ mm (ours)",
-            "y_targ mm (paper)",
-            "success 20 / 40 / 50 mm",
-            "moves",
-            "other outcomes",
-        ],
+        list(SUMMARY_BESIDE_PAPER),
         rows,
     )
 
