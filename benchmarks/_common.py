@@ -24,7 +24,7 @@ import numpy as np
 
 from mjx_push import control, engine, experiments, randomize, trial
 from mjx_push.engine import cache as compile_cache
-from mjx_push.engine import sharding
+from mjx_push.engine import cbackend, sharding
 from mjx_push.engine.options import RunOptions
 from mjx_push.physics import Physics
 from mjx_push.placement import Placement
@@ -173,21 +173,7 @@ def steps_per_move(cfg) -> int:
 
 def trial_job(params_np, i: int) -> dict:
     """Trial ``i`` of host (NumPy) TrialParams as the plain dict ``np_push.CTrial.run`` takes."""
-    p = jax.tree.map(lambda x: x[i], params_np)
-    return {
-        "key": np.asarray(p.key, np.uint32),
-        "gains": {
-            f: np.asarray(getattr(p.gains, f), np.float64) for f in control.VECTOR_FIELDS + control.SCALAR_FIELDS
-        },
-        "T_start": p.T_start,
-        "T_target": p.T_target,
-        "object_qpos": p.object_qpos,
-        "tip_friction": float(p.tip_friction),
-        "surface_friction": float(p.surface_friction),
-        "mass_scale": float(p.mass_scale),
-        "com_offset_mm": p.com_offset_mm,
-        "hfield_data": p.hfield_data,
-    }
+    return cbackend.trial_job(params_np, i)
 
 
 def oracle_noise(params, max_moves: int) -> np.ndarray:

@@ -94,24 +94,28 @@ def noise_draws(params, max_moves: int, dtype) -> np.ndarray:
     return np.asarray(_draws(keys, sd, max_moves, jnp.dtype(dtype)), np.float64)
 
 
+def trial_job(params, i: int) -> dict:
+    """Trial ``i`` of a batch of TrialParams as the plain dict the C MuJoCo trial's ``run`` takes."""
+    p = jax.tree.map(lambda x: x[i], params)
+    return {
+        "key": np.asarray(p.key, np.uint32),
+        "gains": np_ports.gains_from(p.gains),
+        "T_start": p.T_start,
+        "T_target": p.T_target,
+        "object_qpos": p.object_qpos,
+        "tip_friction": float(p.tip_friction),
+        "surface_friction": float(p.surface_friction),
+        "mass_scale": float(p.mass_scale),
+        "com_offset_mm": p.com_offset_mm,
+        "hfield_data": p.hfield_data,
+    }
+
+
 def trial_jobs(params, idx: np.ndarray, noise: np.ndarray, record: bool) -> list:
     """One ``cmujoco.worker_run`` job a trial of NumPy ``params``."""
     jobs = []
     for i in range(len(idx)):
-        p = jax.tree.map(lambda x, i=i: x[i], params)
-        d = {
-            "key": np.asarray(p.key, np.uint32),
-            "gains": np_ports.gains_from(p.gains),
-            "T_start": p.T_start,
-            "T_target": p.T_target,
-            "object_qpos": p.object_qpos,
-            "tip_friction": float(p.tip_friction),
-            "surface_friction": float(p.surface_friction),
-            "mass_scale": float(p.mass_scale),
-            "com_offset_mm": p.com_offset_mm,
-            "hfield_data": p.hfield_data,
-        }
-        jobs.append((int(idx[i]), d, noise[i], record))
+        jobs.append((int(idx[i]), trial_job(params, i), noise[i], record))
     return jobs
 
 
