@@ -10,34 +10,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.metadata
 import json
 import sys
 import time
 from pathlib import Path
 
-from mjx_push.viz import gl
+import jax
 
-gl.select_backend()  # before mujoco is imported (below, through mjx_push)
-
-import jax  # noqa: E402
-import mujoco  # noqa: E402
-from OpenGL import GL  # noqa: E402
-
-from mjx_push import run_job  # noqa: E402
-from mjx_push.scenario import load_scenario  # noqa: E402
-from mjx_push.viz import record as trial_record  # noqa: E402
-from mjx_push.viz import video  # noqa: E402
+from mjx_push import run_job
+from mjx_push.scenario import load_scenario
+from mjx_push.viz import record as trial_record
+from mjx_push.viz import render_process, video
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def gl_renderer_name(model) -> str:
-    """The OpenGL renderer string of the context MuJoCo renders in (e.g. the GPU's name, or llvmpipe)."""
-    r = gl.make_renderer(model, 16, 16)
-    try:
-        return GL.glGetString(GL.GL_RENDERER).decode()
-    finally:
-        r.close()
 
 
 def main(argv=None) -> int:
@@ -56,31 +42,24 @@ def main(argv=None) -> int:
     rt = s.trial(i)
     options = video.VideoOptions(width=args.width, frames_per_move=args.frames_per_move, gif=True)
     t1 = time.perf_counter()
-    n = 0
-
-    def counted():
-        nonlocal n
-        for f in video.frames(rt, options):
-            n += 1
-            yield f
-
-    paths = video.write_video(counted(), out / "bench.mp4", options.fps, out / "bench.gif", options.gif_width)
+    rep = render_process.run([video.job(rt, out)], options)  # the rendering child, as `mjx-push video` runs it
     t_video = time.perf_counter() - t1
-    renderer = gl_renderer_name(mujoco.MjModel.from_xml_string("<mujoco/>"))
+    n, paths = rep["frames"], rep["paths"]
     print(
         json.dumps(
             {
                 "command": " ".join([sys.executable, *sys.argv]),
                 "jax_device": str(jax.devices()[0].device_kind),
-                "mujoco_gl": gl.select_backend(),
-                "gl_renderer": renderer,
-                "mujoco": mujoco.__version__,
+                "mujoco_gl": rep["mujoco_gl"],
+                "gl_renderer": rep["gl_renderer"],
+                "mujoco": importlib.metadata.version("mujoco"),
                 "trial_moves": rt.n_moves,
                 "frames": n,
                 "frame_width": 2 * options.width,
                 "run_s": round(t_run, 1),
-                "video_s": round(t_video, 1),
-                "frames_per_s": round(n / t_video, 2),
+                "video_s": round(t_video, 1),  # the child's start, its rendering and encoding, the TacTip images
+                "render_s": rep["render_s"],
+                "frames_per_s": round(n / rep["render_s"], 2),
                 "bytes": {p.name: p.stat().st_size for p in paths},
             },
             indent=2,

@@ -112,7 +112,7 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv=None) -> int:
-    gl.select_backend()  # headless GL for MuJoCo's renderer (videos), chosen before any command imports mujoco
+    gl.keep_out()  # no GL where JAX simulates (videos render in a child), before any command imports mujoco
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     logging.getLogger("absl").setLevel(logging.ERROR)
     argv = sys.argv[1:] if argv is None else list(argv)

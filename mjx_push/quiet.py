@@ -12,9 +12,9 @@ from mjx_push.viz import gl
 
 
 def import_mjx() -> None:
-    """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent); MuJoCo's GL back end
-    is chosen first, since MuJoCo reads it once, at its first import."""
-    gl.select_backend()
+    """Import ``mujoco.mjx`` with its prints swallowed (a later import is then silent); GL is kept out of the
+    process first (:func:`gl.keep_out`), since MuJoCo reads its back end once, at its first import."""
+    gl.keep_out()
     with contextlib.redirect_stdout(io.StringIO()):
         importlib.import_module("mujoco.mjx")
 

@@ -4,10 +4,11 @@ import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-from mjx_push.scenes import catalog
 from mjx_push.viz import gl  # noqa: E402
 
-gl.select_backend()  # headless GL for MuJoCo's renderer, chosen before any test imports mujoco
+gl.keep_out()  # no GL where JAX simulates (videos render in a child process), before any test imports mujoco
+from mjx_push.scenes import catalog  # noqa: E402
+
 logging.getLogger("absl").setLevel(logging.ERROR)
 
 import dataclasses  # noqa: E402

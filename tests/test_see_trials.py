@@ -28,10 +28,10 @@ from mjx_push.scenario import load_scenario
 from mjx_push.scenes import catalog
 from mjx_push.scenes import objects as scene_objects
 from mjx_push.tactile import preprocess as pre
+from mjx_push.viz import gl, video
 from mjx_push.viz import html as report_html
 from mjx_push.viz import record as trial_record
 from mjx_push.viz import render as scene_render
-from mjx_push.viz import video
 
 MOVES = 10
 #: Poses are recorded in float32 mm: their conversions agree to this (m) and this (rotation matrix entries).
@@ -251,6 +251,30 @@ def test_reproduce_videos_are_the_median_and_the_worst(folders):
     written = video.reproduce_videos(rep, SMALL)
     assert {p.name for p in written} == want
     assert {p.name for p in (rep / trial_record.VIDEO_DIR).iterdir()} == want
+    # the videos rendered in a child: no GL library (OSMesa brings its own LLVM) in this JAX process
+    loaded = Path("/proc/self/maps").read_text() if Path("/proc/self/maps").exists() else ""
+    assert not any(lib in loaded for lib in ("libOSMesa", "libLLVM", "libEGL")), "GL loaded beside XLA"
+
+
+def test_gl_is_kept_for_the_rendering_child_only(monkeypatch):
+    monkeypatch.delenv(gl.RENDER_GL_ENV, raising=False)
+    monkeypatch.delenv(gl.RENDER_CHILD_ENV, raising=False)
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    gl.keep_out()
+    assert os.environ["MUJOCO_GL"] == "disable" and os.environ[gl.RENDER_GL_ENV] == "osmesa"
+    env = gl.render_env()
+    assert env["MUJOCO_GL"] == "osmesa" and gl.RENDER_GL_ENV not in env and env[gl.RENDER_CHILD_ENV] == "1"
+    monkeypatch.setenv(gl.RENDER_CHILD_ENV, "1")  # in the child, keep_out leaves the choice alone
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    gl.keep_out()
+    assert os.environ["MUJOCO_GL"] == "egl"
+    monkeypatch.delenv(gl.RENDER_CHILD_ENV)
+    monkeypatch.delenv(gl.RENDER_GL_ENV)
+    monkeypatch.setenv("MUJOCO_GL", "glfw")  # a desktop back end loads nothing at import: left as it is
+    gl.keep_out()
+    assert os.environ["MUJOCO_GL"] == "glfw" and gl.render_env()["MUJOCO_GL"] == "glfw"
+    monkeypatch.setenv("MUJOCO_GL", "disable")  # turned off by us or the user: the child picks its default
+    assert "MUJOCO_GL" not in gl.render_env()
 
 
 # --- the HTML report in a browser -----------------------------------------------------------------------------

@@ -8,6 +8,7 @@ predicted. Between two recorded moves the poses are interpolated (``frames_per_m
 
 The MP4 is H.264 through imageio's ffmpeg plugin (imageio-ffmpeg ships the ffmpeg binary in its wheel), the
 GIF through imageio's Pillow plugin; each is written to a hidden temporary name and renamed when complete.
+MuJoCo's views render in a child process (:mod:`mjx_push.viz.render_process`): GL never loads where JAX runs.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import dataclasses
 import functools
 import json
 import os
+import time
 import warnings
 from pathlib import Path
 
@@ -30,6 +32,7 @@ import numpy as np
 from mjx_push.tactile import dataset, pipeline
 from mjx_push.tactile import preprocess as pre
 from mjx_push.tactile import render as tactile_render
+from mjx_push.viz import gl, render_process
 from mjx_push.viz import record as trial_record
 from mjx_push.viz import render as scene_render
 from mjx_push.viz.record import RecordedTrial
@@ -180,10 +183,11 @@ def compose(lay: Layout, oblique, top, tactile_frame, cnn_input, lines) -> np.nd
     return np.concatenate([views, np.concatenate([tact, cnn, text], 1)], 0)
 
 
-def frames(rt: RecordedTrial, options: VideoOptions = VideoOptions()):
-    """The video's frames, one at a time (a long trial never sits in memory as a whole)."""
+def frames(rt: RecordedTrial, options: VideoOptions = VideoOptions(), tactile=None):
+    """The video's frames, one at a time (a long trial never sits in memory as a whole); ``tactile``: the
+    trial's :func:`tactile_images` where the caller made them (the rendering child runs no JAX)."""
     lay = Layout.for_width(options.width)
-    tact, cnn = tactile_images(rt.moves["contact_true"])
+    tact, cnn = tactile_images(rt.moves["contact_true"]) if tactile is None else tactile
     bearing = bearing_deg(rt.moves, rt.target_w)
     views = scene_render.SceneViews(rt, lay.view_w, lay.view_h, options.outline_every)
     try:
@@ -254,25 +258,45 @@ def write_video(frame_iter, mp4_path, fps: int, gif_path=None, gif_width: int = 
     return out
 
 
+def job(rt: RecordedTrial, out_dir) -> render_process.Job:
+    """The rendering child's job for one trial's video: its TacTip images are made here, with JAX."""
+    return render_process.Job(rt, Path(out_dir), tactile_images(rt.moves["contact_true"]))
+
+
 def trial_video(rt: RecordedTrial, out_dir, options: VideoOptions = VideoOptions()) -> list[Path]:
     """``out_dir/<stem>.mp4`` (and ``.gif``) of one recorded trial; returns the paths written."""
-    out_dir = Path(out_dir)
-    gif = out_dir / f"{rt.stem}.gif" if options.gif else None
-    return write_video(
-        frames(rt, options), out_dir / f"{rt.stem}.mp4", options.fps, gif, options.gif_width, options.gif_every
-    )
+    return render_process.run([job(rt, out_dir)], options)["paths"]
 
 
 def reproduce_videos(out_dir, options: VideoOptions = VideoOptions()) -> list[Path]:
     """Videos of the median and the worst trial of each experiment (per perception) of a reproduce folder, in
     ``out_dir/videos/`` (named by :func:`trial_record.video_stem`, where the HTML report looks for them)."""
     sets = trial_record.load_reproduce(out_dir)
-    written = []
+    jobs = []
     for group in trial_record.by_experiment(sets).values():
         chosen = trial_record.pick(group, "median") + trial_record.pick(group, "worst")
-        for ts, i in _unique(chosen):
-            written += trial_video(ts.trial(i), Path(out_dir) / trial_record.VIDEO_DIR, options)
-    return written
+        jobs += [job(ts.trial(i), Path(out_dir) / trial_record.VIDEO_DIR) for ts, i in _unique(chosen)]
+    return render_process.run(jobs, options)["paths"]
+
+
+def render_jobs(jobs: list[render_process.Job], options: VideoOptions) -> dict:
+    """In the rendering child: each job's MP4 (and GIF); the paths, frames, seconds and the GL renderer."""
+    t0, n, paths = time.perf_counter(), 0, []
+
+    def counted(it):
+        nonlocal n
+        for f in it:
+            n += 1
+            yield f
+
+    for j in jobs:
+        gif = j.out_dir / f"{j.trial.stem}.gif" if options.gif else None
+        it = counted(frames(j.trial, options, j.tactile))
+        paths += write_video(
+            it, j.out_dir / f"{j.trial.stem}.mp4", options.fps, gif, options.gif_width, options.gif_every
+        )
+    renderer = gl.renderer_name(mujoco.MjModel.from_xml_string("<mujoco/>"))
+    return {"paths": paths, "frames": n, "render_s": round(time.perf_counter() - t0, 2), "gl_renderer": renderer}
 
 
 def _unique(pairs):

@@ -6,7 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from mjx_push.viz import gl
+from mjx_push.scenario import ScenarioError, load_scenario
+from mjx_push.viz import gl, video
+from mjx_push.viz import record as trial_record
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,8 +64,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def choose(sets, args) -> list:
     """``(TrialSet, trial)`` pairs that ``args`` asks for (``RecordError`` naming the option when it cannot)."""
-    from mjx_push.viz import record as trial_record  # noqa: PLC0415 - mujoco loads after gl.select_backend (main)
-
     if args.unit is not None:
         keep = [s for s in sets if s.prefix == f"{args.unit}_"]
         if not keep:
@@ -88,12 +88,6 @@ def choose(sets, args) -> list:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    gl.select_backend()  # before anything imports mujoco, which fixes its GL back end on import
-    # mujoco fixes its GL back end on import: these load after select_backend
-    from mjx_push.scenario import ScenarioError, load_scenario  # noqa: PLC0415
-    from mjx_push.viz import record as trial_record  # noqa: PLC0415
-    from mjx_push.viz import video  # noqa: PLC0415
-
     try:
         options = video.VideoOptions(
             width=args.width, frames_per_move=args.frames_per_move, fps=args.fps, gif=args.gif, gif_width=args.gif_width
