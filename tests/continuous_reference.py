@@ -1,8 +1,10 @@
 """An independent NumPy (float64) reference of SE(3) and of the discriminative filter, for the continuous tests.
 
-Exp is SciPy's matrix exponential of the 4x4 twist matrix, the right Jacobian comes from SciPy's Frechet
-derivative of that exponential, Log is the closed form through the rotation's axis and angle: none of
-these share code with ``mjx_push.continuous``.
+Two references of each map: SciPy's matrix exponential of the 4x4 twist matrix (:func:`expm`) and its
+Frechet derivative (:func:`right_jacobian_expm`), and the textbook closed forms (:func:`exp`, :func:`log`,
+and :func:`right_jacobian` from Barfoot's ``Q`` matrix), which the filter reference uses because they are
+fast; the tests check the closed forms against SciPy. None of it shares code with ``mjx_push.continuous``
+(whose Jacobian is a series in ``ad``).
 """
 
 import numpy as np
@@ -24,8 +26,29 @@ def vee(X):
     return np.array([X[0, 3], X[1, 3], X[2, 3], X[2, 1], X[0, 2], X[1, 0]])
 
 
-def exp(xi):
+def expm(xi):
     return sl.expm(hat(np.asarray(xi, np.float64)))
+
+
+def _so3_jl(phi):
+    th = np.linalg.norm(phi)
+    K = hat3(phi)
+    if th < 1e-5:
+        return np.eye(3) + 0.5 * K + K @ K / 6.0
+    return np.eye(3) + (1 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * K @ K
+
+
+def exp(xi):
+    """Rodrigues' rotation and ``J_l(phi) rho``."""
+    xi = np.asarray(xi, np.float64)
+    phi = xi[3:]
+    th = np.linalg.norm(phi)
+    K = hat3(phi)
+    R = np.eye(3) + (np.sin(th) / th if th > 1e-12 else 1.0) * K
+    R = R + ((1 - np.cos(th)) / th**2 if th > 1e-6 else 0.5) * K @ K
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, _so3_jl(phi) @ xi[:3]
+    return T
 
 
 def log(T):
@@ -35,12 +58,7 @@ def log(T):
     s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     th = np.arctan2(np.linalg.norm(s), 0.5 * (np.trace(R) - 1.0))
     phi = s * (th / np.sin(th) if th > 1e-9 else 1.0)
-    K = hat3(phi)
-    if th > 1e-6:
-        V = np.eye(3) + (1 - np.cos(th)) / th**2 * K + (th - np.sin(th)) / th**3 * K @ K
-    else:
-        V = np.eye(3) + 0.5 * K
-    return np.r_[np.linalg.solve(V, t), phi]
+    return np.r_[np.linalg.solve(_so3_jl(phi), t), phi]
 
 
 def adjoint(T):
@@ -53,6 +71,26 @@ def adjoint(T):
 
 
 def right_jacobian(xi):
+    """``J_r(xi) = J_l(-xi) = [[J, Q], [0, J]]`` with Barfoot's (2017, eq. 7.86) closed form of ``Q``."""
+    xi = -np.asarray(xi, np.float64)
+    rho, phi = hat3(xi[:3]), hat3(xi[3:])
+    th = np.linalg.norm(xi[3:])
+    if th < 1e-3:  # the coefficients' limits; the terms they multiply are O(th^2) and smaller
+        c1, c2, c3 = 1 / 6 - th**2 / 120, 1 / 24 - th**2 / 720, 1 / 120 - th**2 / 2520
+    else:
+        c1 = (th - np.sin(th)) / th**3
+        c2 = (th**2 + 2 * np.cos(th) - 2) / (2 * th**4)
+        c3 = (2 * th - 3 * np.sin(th) + th * np.cos(th)) / (2 * th**5)
+    Q = 0.5 * rho + c1 * (phi @ rho + rho @ phi + phi @ rho @ phi)
+    Q = Q + c2 * (phi @ phi @ rho + rho @ phi @ phi - 3 * phi @ rho @ phi)
+    Q = Q + c3 * (phi @ rho @ phi @ phi + phi @ phi @ rho @ phi)
+    J = np.zeros((6, 6))
+    J[:3, :3] = J[3:, 3:] = _so3_jl(xi[3:])
+    J[:3, 3:] = Q
+    return J
+
+
+def right_jacobian_expm(xi):
     """``J_r`` column by column: ``Exp(xi)^-1 dExp(xi + h e_k)/dh`` (SciPy's exact Frechet derivative)."""
     H = hat(np.asarray(xi, np.float64))
     E = sl.expm(H)

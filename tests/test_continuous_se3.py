@@ -39,7 +39,8 @@ def test_exp_matches_expm_and_log_inverts_it(seed):
     for x, t in zip(xis, T, strict=True):
         scale = 1.0 + np.linalg.norm(x[:3])
         np.testing.assert_allclose(t, sl.expm(ref.hat(x)), atol=EXP_TOL * scale)
-        np.testing.assert_allclose(ref.log(sl.expm(ref.hat(x))), x, atol=1e-9 * scale)  # the reference itself
+        np.testing.assert_allclose(ref.exp(x), sl.expm(ref.hat(x)), atol=1e-12 * scale)  # the references agree
+        np.testing.assert_allclose(ref.log(sl.expm(ref.hat(x))), x, atol=1e-9 * scale)
     back = np.asarray(log_b(jnp.asarray(T, jnp.float32)))
     for x, b in zip(xis, back, strict=True):
         np.testing.assert_allclose(b, x, atol=LOG_TOL * (1.0 + np.linalg.norm(x)))
@@ -53,10 +54,10 @@ def test_adjoint_moves_a_twist_between_frames():
     Ads = np.asarray(jax.vmap(se3.adjoint)(jnp.asarray(np.stack([ref.exp(a) for a in xis[:3]]), jnp.float32)))
     ads = np.asarray(jax.vmap(se3.ad)(jnp.asarray(xis[:3], jnp.float32)), np.float64)
     for a, b, Ad, ad in zip(xis[:3], xis[3:], Ads, ads, strict=True):
-        T = ref.exp(a)
-        lhs = T @ ref.exp(b) @ np.linalg.inv(T)
+        T = ref.expm(a)
+        lhs = T @ ref.expm(b) @ np.linalg.inv(T)
         np.testing.assert_allclose(Ad, ref.adjoint(T), atol=1e-5 * (1 + np.abs(T).max()))
-        np.testing.assert_allclose(ref.exp(ref.adjoint(T) @ b), lhs, atol=1e-8 * (1 + np.abs(lhs).max()))
+        np.testing.assert_allclose(ref.expm(ref.adjoint(T) @ b), lhs, atol=1e-8 * (1 + np.abs(lhs).max()))
         # ad(xi) is the matrix of the Lie bracket: hat(ad(a) b) = [hat a, hat b]
         bracket = ref.hat(a) @ ref.hat(b) - ref.hat(b) @ ref.hat(a)
         np.testing.assert_allclose(ad @ b, ref.vee(bracket), atol=1e-5 * np.abs(bracket).max())
@@ -67,8 +68,9 @@ def test_right_jacobian_matches_expm_frechet(seed):
     xis = _xis(8, seed)
     Jj = np.asarray(jr_b(jnp.asarray(xis, jnp.float32)))
     for x, J in zip(xis, Jj, strict=True):
-        Jr = ref.right_jacobian(x)
+        Jr = ref.right_jacobian_expm(x)
         np.testing.assert_allclose(J, Jr, atol=JAC_TOL * np.abs(Jr).max())
+        np.testing.assert_allclose(ref.right_jacobian(x), Jr, atol=1e-9 * np.abs(Jr).max())  # closed form
     np.testing.assert_allclose(np.asarray(jl_b(jnp.asarray(-xis, jnp.float32))), Jj, atol=1e-6)
 
 

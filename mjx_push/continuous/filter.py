@@ -105,7 +105,7 @@ def predict(params: FilterParams, state: Belief, twist, dt) -> Belief:
 
 
 def _is_pd(A):
-    ev = jnp.linalg.eigvalsh(_sym(A))
+    ev = jnp.linalg.eigvalsh(_sym(jax.lax.stop_gradient(A)))  # a branch test: no derivative through eigh
     return ev[0] > PD_TOL * jnp.max(jnp.abs(ev))
 
 

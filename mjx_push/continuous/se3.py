@@ -5,7 +5,7 @@ Tangent vectors are ``xi = (rho, phi)`` (6,): the translation part ``rho`` first
 elements are 4x4 homogeneous transforms in mm. Perturbations are on the right, ``X = Xbar Exp(xi)``: ``xi``
 lives in the body frame of ``Xbar``. Every function takes one element (``vmap`` for batches) and goes
 through ``jit``, ``jvp`` and ``grad`` without NaN at the identity (Taylor branches near zero angle); the
-SO(3) exp and log are :func:`mjx_push.geometry.rotvec_to_matrix` and ``matrix_to_rotvec`` (stable at pi).
+SO(3) exp is :func:`mjx_push.geometry.rotvec_to_matrix`, the log :func:`so3_log` (rotations up to ~3 rad).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ JACOBIAN_TERMS = 20
 #: Below this squared angle (rad^2) the closed forms switch to their Taylor series: no 0 / 0, and no float32
 #: cancellation in ``1 - cos``; the series' first dropped term is below 1e-8 relative there.
 SMALL_ANGLE2 = 0.04
+#: Below this squared sine the rotation log uses the series of ``asin(x) / x`` (dropped term < 1e-12).
+SMALL_SIN2 = 1e-4
 
 
 def skew(w):
@@ -77,10 +79,26 @@ def exp(xi):
     return geometry.make_transform(R, _so3_left_jacobian(xi[3:]) @ xi[:3])
 
 
+def so3_log(R):
+    """Rotation vector of ``R``: ``axis * angle`` from ``(R - R^T) / 2 = sin(angle) axis^``.
+
+    Accurate to rounding times ``1 / sin(angle)``, so for angles up to ~3 rad (contact poses turn far less;
+    :func:`mjx_push.geometry.matrix_to_rotvec` is the slower form that is exact at pi too).
+    """
+    s = 0.5 * jnp.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    n2 = jnp.sum(s * s)
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    small = (n2 < SMALL_SIN2) & (c > 0)
+    n2s = jnp.where(small, 1.0, n2)
+    n = jnp.sqrt(n2s)
+    factor = jnp.where(small, 1.0 + n2 / 6.0 + 0.075 * n2 * n2, jnp.arctan2(n, c) / n)  # angle / sin(angle)
+    return factor * s
+
+
 def log(T):
-    """``Log: SE(3) -> R^6``, the inverse of :func:`exp` for rotations below pi: ``(J_l(phi)^-1 t, phi)``."""
+    """``Log: SE(3) -> R^6``, the inverse of :func:`exp`: ``(J_l(phi)^-1 t, phi)``, ``phi = so3_log(R)``."""
     T = jnp.asarray(T)
-    phi = geometry.matrix_to_rotvec(T[:3, :3])
+    phi = so3_log(T[:3, :3])
     return jnp.concatenate([_so3_left_jacobian_inv(phi) @ T[:3, 3], phi])
 
 
