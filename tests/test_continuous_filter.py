@@ -198,7 +198,6 @@ def test_filtering_beats_the_raw_predictions_on_a_noisy_smooth_path():
         return np.linalg.norm(e[20:, :3], axis=1).mean(), np.degrees(np.linalg.norm(e[20:, 3:], axis=1)).mean()
 
     (raw_mm, raw_deg), (filt_mm, filt_deg) = errors(Zs), errors(means)
-    print(f"raw {raw_mm:.3f} mm {raw_deg:.3f} deg; filtered {filt_mm:.3f} mm {filt_deg:.3f} deg")
     assert filt_mm < FILTER_GAIN * raw_mm and filt_deg < FILTER_GAIN * raw_deg, (raw_mm, filt_mm, raw_deg, filt_deg)
 
 
