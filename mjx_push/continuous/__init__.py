@@ -5,9 +5,12 @@
   ``predict``, ``update``, ``step``, ``run``.
 - :mod:`~mjx_push.continuous.pose_shear`: pose-and-shear vectors <-> SE(3) (``to_matrix``, ``to_measurement``,
   ``from_belief``).
+- :mod:`~mjx_push.continuous.shear`: the post-contact shear ``Shear``, frames rendered with it (``render``,
+  ``observe``, ``marker_centres``) and the shear from MuJoCo poses (``Touch``, ``shear_from_contact``, ``follow``).
 """
 
-from mjx_push.continuous import filter, pose_shear, se3
+from mjx_push.continuous import filter, pose_shear, se3, shear
 from mjx_push.continuous.filter import Belief, FilterParams
+from mjx_push.continuous.shear import Shear, Touch, shear_from_contact
 
-__all__ = ["Belief", "FilterParams", "filter", "pose_shear", "se3"]
+__all__ = ["Belief", "FilterParams", "Shear", "Touch", "filter", "pose_shear", "se3", "shear", "shear_from_contact"]
