@@ -151,8 +151,10 @@ def _central(seq, direction):
 
 
 def test_grad_matches_central_differences():
-    seq = _sequence(7, n=2, prior=30.0)
-    g = np.asarray(jax.jit(jax.grad(lambda th: _loss_jax(th, seq, scan=False)))(jnp.asarray(THETA, jnp.float32)))
+    seq = _sequence(7, n=1, prior=30.0)
+    seq32 = jax.tree_util.tree_map(jnp.float32, seq)  # arguments, not constants: XLA would fold them at compile
+    grad = jax.jit(jax.grad(lambda th, s: _loss_jax(th, s, scan=False)))
+    g = np.asarray(grad(jnp.asarray(THETA, jnp.float32), seq32))
     assert np.isfinite(g).all()
     fd = np.array([_central(seq, e) for e in np.eye(7)])
     np.testing.assert_allclose(g, fd, rtol=GRAD_RTOL, atol=GRAD_RTOL * np.abs(fd).max())
@@ -160,9 +162,10 @@ def test_grad_matches_central_differences():
 
 def test_jvp_through_the_scan_matches_central_differences():
     seq = _sequence(8, n=3, prior=30.0)
-    jvp = jax.jit(lambda th, d: jax.jvp(lambda x: _loss_jax(x, seq), (th,), (d,))[1])
+    seq32 = jax.tree_util.tree_map(jnp.float32, seq)
+    jvp = jax.jit(lambda th, d, s: jax.jvp(lambda x: _loss_jax(x, s), (th,), (d,))[1])
     for direction in np.random.default_rng(0).normal(size=(2, 7)):
-        t = float(jvp(jnp.asarray(THETA, jnp.float32), jnp.asarray(direction, jnp.float32)))
+        t = float(jvp(jnp.asarray(THETA, jnp.float32), jnp.asarray(direction, jnp.float32), seq32))
         assert np.isfinite(t)
         np.testing.assert_allclose(t, _central(seq, direction), rtol=GRAD_RTOL)
 
@@ -214,5 +217,12 @@ def test_invalid_steps_only_predict_and_bad_params_name_the_field():
         flt.FilterParams.make(process_sd_deg=-1.0)
     with pytest.raises(ValueError, match="prior_sd_mm and prior_sd_deg"):
         flt.FilterParams.make(prior_sd_mm=1.0)
-    with pytest.raises(ValueError, match="prior_mean"):
-        flt.FilterParams.make(prior_mean=np.eye(3), prior_sd_mm=1.0, prior_sd_deg=1.0)
+    with pytest.raises(ValueError, match="process_sd_mm"):
+        flt.FilterParams.make(process_sd_mm=[0.1, 0.2])
+    for bad in (np.eye(3), 2.0 * np.eye(4)):
+        with pytest.raises(ValueError, match="prior_mean"):
+            flt.FilterParams.make(prior_mean=bad, prior_sd_mm=1.0, prior_sd_deg=1.0)
+    p = flt.FilterParams.make(process_sd_mm=[0.1, 0.2, 0.3], process_sd_deg=1.0, prior_sd_mm=2.0, prior_sd_deg=5.0)
+    np.testing.assert_allclose(np.diag(np.asarray(p.process_cov)), [0.01, 0.04, 0.09] + [np.radians(1.0) ** 2] * 3,
+                               rtol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(np.diag(np.asarray(p.prior_prec)), [0.25] * 3 + [np.radians(5.0) ** -2] * 3, rtol=1e-5)

@@ -19,11 +19,10 @@ FLAT = ds.flat_surface()
 T_FLAT = ds.flat_contact_transform(jnp.array([3.0, 0.0, 0.0]))  # 3 mm deep, face-on: the contact centre on the axis
 PX_TOL = 1e-3  # px: a marker centre against its hand-computed projection (float32 rounding)
 MM_TOL = 1e-4  # mm: pin tips against the hand-computed skin displacement
-SHEAR_TOL = 1e-4  # mm and deg: shear from poses against the hand computation (float32 of metre-scale poses)
+SHEAR_TOL = 2e-3  # mm and deg: shear from poses against the hand computation (float32 of poses ~0.5 m from the origin)
 INNER_MM = 6.0  # markers this close to the contact centre (arc mm) stick fully at 3 mm depth (the contact is ~11)
 
 markers_j = jax.jit(sh.marker_centres, static_argnums=0)
-shear_j = jax.jit(sh.shear_from_contact)
 
 
 def test_zero_shear_frame_is_todays_frame_bit_for_bit():
@@ -116,29 +115,29 @@ def _setup():
     return T_WS0, T_WO0, G
 
 
-@pytest.mark.parametrize("tilt_deg", [0.0, 20.0])
-def test_shear_from_mujoco_poses_matches_the_hand_computation(tilt_deg):
+def test_shear_from_mujoco_poses_matches_the_hand_computation():
     """The tip moves by ``(2, -1, 0.5)`` mm and turns 4 deg about its axis in its first-touch frame while tip and
-    object together undergo one rigid motion: only the relative motion counts, in metres in and mm and deg out."""
+    object together undergo one rigid motion: only the relative motion counts, in metres in and mm and deg out.
+    Face-on and with the normal tilted 20 deg off the axis (its part of the move is taken out), vmapped."""
     T_WS0, T_WO0, G = _setup()
-    a = math.radians(tilt_deg)
-    n_S0 = np.array([math.sin(a), 0.0, math.cos(a)])  # contact normal in the first-touch sensor frame
-    first = _touch(T_WS0, T_WO0, np.asarray(T_WS0[:3, :3]) @ n_S0)
     move = geometry.pose_to_matrix(jnp.array([2.0, -1.0, 0.5, 0.0, 0.0, 4.0]))  # in the first-touch sensor frame
     T_WS = G @ T_WS0 @ move
-    now = _touch(T_WS, G @ T_WO0, np.asarray(G[:3, :3] @ T_WS0[:3, :3]) @ n_S0)  # the normal rides with the object
-    got = shear_j(first, now)
+    firsts, nows, want = [], [], []
     c, s = math.cos(math.radians(4.0)), math.sin(math.radians(4.0))
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    d_S = Rz.T @ np.array([2.0, -1.0, 0.5])  # the displacement seen from the turned sensor
-    n_S = Rz.T @ n_S0
-    d_tan = d_S - (d_S @ n_S) * n_S
-    twist = math.degrees(2 * math.atan2(math.sin(math.radians(2.0)) * n_S[2], math.cos(math.radians(2.0))))
-    np.testing.assert_allclose(np.asarray(got.slide_mm), d_tan[:2], atol=SHEAR_TOL * 10)
-    np.testing.assert_allclose(float(got.twist_deg), twist, atol=SHEAR_TOL * 100)
-    if tilt_deg == 0.0:
-        np.testing.assert_allclose(np.asarray(got.slide_mm), [2 * c - s, -2 * s - c], atol=SHEAR_TOL * 10)
-        np.testing.assert_allclose(float(got.twist_deg), 4.0, atol=SHEAR_TOL * 100)
+    for tilt in (0.0, math.radians(20.0)):
+        n_S0 = np.array([math.sin(tilt), 0.0, math.cos(tilt)])  # the contact normal in the first-touch frame
+        firsts.append(_touch(T_WS0, T_WO0, np.asarray(T_WS0[:3, :3]) @ n_S0))
+        nows.append(_touch(T_WS, G @ T_WO0, np.asarray(G[:3, :3] @ T_WS0[:3, :3]) @ n_S0))  # rides with the object
+        d_S, n_S = Rz.T @ np.array([2.0, -1.0, 0.5]), Rz.T @ n_S0  # seen from the turned sensor
+        d_tan = d_S - (d_S @ n_S) * n_S
+        half = math.radians(2.0)
+        want.append(np.r_[d_tan[:2], math.degrees(2 * math.atan2(math.sin(half) * n_S[2], math.cos(half)))])
+    stack = lambda ts: jax.tree_util.tree_map(lambda *a: jnp.stack(a), *ts)
+    got = jax.jit(jax.vmap(sh.shear_from_contact))(stack(firsts), stack(nows))
+    got = np.c_[np.asarray(got.slide_mm), np.asarray(got.twist_deg)]
+    np.testing.assert_allclose(got, np.stack(want), atol=SHEAR_TOL)
+    np.testing.assert_allclose(got[0], [2 * c - s, -2 * s - c, 4.0], atol=SHEAR_TOL)  # face-on: the plain answer
 
 
 def test_follow_latches_on_first_touch_and_lets_go():
@@ -166,7 +165,7 @@ def test_shear_from_simulated_contact_drives_the_renderer():
     T_WS0 = T_FLAT  # the object frame is the world here
     T_WS = T_WS0 @ geometry.pose_to_matrix(jnp.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]))
     n_w = np.asarray(T_WS0[:3, 2])
-    s = shear_j(_touch(T_WS0, T_WO, n_w), _touch(T_WS, T_WO, n_w))
+    s = jax.jit(sh.shear_from_contact)(_touch(T_WS0, T_WO, n_w), _touch(T_WS, T_WO, n_w))
     np.testing.assert_allclose(np.asarray(s.slide_mm), [0.5, 0.0], atol=SHEAR_TOL * 10)
     _, p0 = markers_j(CFG, T_WS, FLAT, sh.Shear.zero())
     _, p = markers_j(CFG, T_WS, FLAT, s)

@@ -60,9 +60,7 @@ class FilterParams:
             if prior_sd_mm is None
             else np.linalg.inv(_diag_var("prior_sd_mm", prior_sd_mm, "prior_sd_deg", prior_sd_deg))
         )
-        mean = np.eye(4) if prior_mean is None else np.asarray(prior_mean, np.float64)
-        if mean.shape != (4, 4):
-            raise ValueError(f"FilterParams.make: prior_mean of shape {mean.shape}: must be a 4x4 transform (mm)")
+        mean = np.eye(4) if prior_mean is None else _check_transform("prior_mean", prior_mean)
         return cls(*(jnp.asarray(a, jnp.float32) for a in (proc, mean, prec)))
 
 
@@ -70,11 +68,20 @@ def _diag_var(name_mm, sd_mm, name_deg, sd_deg) -> np.ndarray:
     """``diag(sd_mm^2, radians(sd_deg)^2)`` (6, 6), each sd a positive scalar or 3-vector."""
     parts = []
     for name, sd, scale in ((name_mm, sd_mm, 1.0), (name_deg, sd_deg, np.pi / 180.0)):
-        a = np.broadcast_to(np.asarray(sd, np.float64), (3,)) if np.ndim(sd) <= 1 else None
-        if a is None or a.shape != (3,) or not np.all(np.isfinite(a)) or not np.all(a > 0):
-            raise ValueError(f"FilterParams.make: {name}={sd!r}: must be a positive number or three")
+        a = np.asarray(sd, np.float64).ravel()
+        a = np.repeat(a, 3) if a.size == 1 else a
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.all(a > 0):
+            raise ValueError(f"FilterParams.make: {name}={sd!r}: must be a positive number or three (x, y, z)")
         parts.append((a * scale) ** 2)
     return np.diag(np.concatenate(parts))
+
+
+def _check_transform(name, T) -> np.ndarray:
+    T = np.asarray(T, np.float64)
+    rigid = T.shape == (4, 4) and np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-5)
+    if not rigid or not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"FilterParams.make: {name} of shape {T.shape}: must be a 4x4 rigid transform (mm)")
+    return T
 
 
 @struct.dataclass
