@@ -10,7 +10,8 @@ fixed to the object (:mod:`.pose_shear` builds it from ``(z, alpha, beta, dx, dy
 - :func:`update`: the discriminative Kalman filter's fusion (Burkhart et al. 2020) in the tangent space of
   the predicted mean: a network prediction ``Z`` with covariance ``R`` (tangent space of ``Z``) gives the
   residual ``r = Log(mean^-1 Z)`` and precision ``L = J_r(r)^T R^-1 J_r(r)``; the prior ``N(prior_mean,
-  S)`` that the network's training labels were drawn from is divided out: ``P = (cov^-1 + L - S'^-1)^-1``,
+  S)`` that the network's training labels were drawn from (``r_p = Log(mean^-1 prior_mean)``, precision
+  ``S'^-1 = J_r(r_p)^T S^-1 J_r(r_p)``) is divided out: ``P = (cov^-1 + L - S'^-1)^-1``,
   ``d = P (L r - S'^-1 r_p)``, ``mean <- mean Exp(d)``, ``cov <- J_r(d) P J_r(d)^T``. Where ``L - S'^-1``
   is not positive definite, ``L`` becomes ``L + S'^-1`` (the reference code's fallback). ``S^-1 = 0``
   (the default) is plain precision-weighted fusion.
@@ -68,7 +69,10 @@ def _diag_var(name_mm, sd_mm, name_deg, sd_deg) -> np.ndarray:
     """``diag(sd_mm^2, radians(sd_deg)^2)`` (6, 6), each sd a positive scalar or 3-vector."""
     parts = []
     for name, sd, scale in ((name_mm, sd_mm, 1.0), (name_deg, sd_deg, np.pi / 180.0)):
-        a = np.asarray(sd, np.float64).ravel()
+        try:
+            a = np.asarray(sd, np.float64).ravel()
+        except (TypeError, ValueError):
+            a = np.array([np.nan])
         a = np.repeat(a, 3) if a.size == 1 else a
         if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.all(a > 0):
             raise ValueError(f"FilterParams.make: {name}={sd!r}: must be a positive number or three (x, y, z)")
