@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mjx_push import geometry
+from mjx_push.continuous import pose_shear
 from mjx_push.continuous import shear as sh
 from mjx_push.tactile import dataset as ds
 from mjx_push.tactile import render as rnd
@@ -170,3 +171,21 @@ def test_shear_from_simulated_contact_drives_the_renderer():
     _, p0 = markers_j(CFG, T_WS, FLAT, sh.Shear.zero())
     _, p = markers_j(CFG, T_WS, FLAT, s)
     np.testing.assert_allclose(np.asarray(p - p0)[0, :2], [-math.tanh(0.5), 0.0], atol=10 * MM_TOL)
+
+
+@pytest.mark.parametrize("label", [(3.0, 0.0, 0.0, 1.5, -0.8, 4.0), (2.0, 15.0, -10.0, -2.0, 1.0, -3.0)])
+def test_a_labels_shear_is_the_shear_from_contact_of_its_motion(label):
+    """A label's shear for the renderer (``pose_shear.to_shear``) is what ``shear_from_contact`` measures when
+    the sensor touches at the label's pose without shear and then slides and turns to the label, the object
+    still (its frame is the contact frame F here)."""
+    z, a, b, dx, dy, tw = label
+    T_first = pose_shear.to_matrix(jnp.array([z, a, b, 0.0, 0.0, 0.0]))
+    T_now = pose_shear.to_matrix(jnp.array(label))
+    n_w = np.array([0.0, 0.0, 1.0])  # F's z axis: the normal into the object
+    got = jax.jit(sh.shear_from_contact)(_touch(T_first, jnp.eye(4), n_w), _touch(T_now, jnp.eye(4), n_w))
+    want = jax.jit(pose_shear.to_shear)(jnp.array(label))
+    np.testing.assert_allclose(np.asarray(got.slide_mm), np.asarray(want.slide_mm), atol=SHEAR_TOL)
+    np.testing.assert_allclose(float(got.twist_deg), float(want.twist_deg), atol=SHEAR_TOL)
+    if a == 0.0 and b == 0.0:  # face-on: the slide turned back by the twist
+        c, s = math.cos(math.radians(tw)), math.sin(math.radians(tw))
+        np.testing.assert_allclose(np.asarray(got.slide_mm), [c * dx + s * dy, -s * dx + c * dy], atol=SHEAR_TOL)

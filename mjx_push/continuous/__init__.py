@@ -4,7 +4,7 @@
 - :mod:`~mjx_push.continuous.filter`: the discriminative SE(3) filter, ``FilterParams``, ``Belief``, ``init``,
   ``predict``, ``update``, ``step``, ``run``.
 - :mod:`~mjx_push.continuous.pose_shear`: pose-and-shear vectors <-> SE(3) (``to_matrix``, ``to_measurement``,
-  ``from_belief``).
+  ``from_belief``, ``to_shear``).
 - :mod:`~mjx_push.continuous.shear`: the post-contact shear ``Shear``, frames rendered with it (``render``,
   ``observe``, ``marker_centres``) and the shear from MuJoCo poses (``Touch``, ``shear_from_contact``, ``follow``).
 """

@@ -7,6 +7,11 @@ convention (:mod:`mjx_push.geometry`: mm, extrinsic-xyz degrees): the shear data
 ``(0, 0, z, Rx, Ry, 0)`` plus a shear ``(dx, dy, 0, 0, 0, dRz)``, read here as one pose (an assumption:
 the papers' own state definition was not retrieved). Covariances cross the boundary through the Jacobian
 of this map, so a diagonal network sd in mm and deg becomes a full tangent covariance in mm and rad.
+
+``F`` is fixed to the object where contact started, its z axis the contact normal into the object, so the
+shear part is the tip centre's slide in the contact plane and its turn about the normal: what
+:func:`.shear.shear_from_contact` measures, seen from the sensor. :func:`to_shear` gives the renderer that
+view of a label.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import jax.numpy as jnp
 from mjx_push import geometry
 from mjx_push.continuous import se3
 from mjx_push.continuous.filter import Belief
+from mjx_push.continuous.shear import Shear
 
 #: The components of a pose-and-shear vector, in order, with their units.
 NAMES = ("z_mm", "alpha_deg", "beta_deg", "dx_mm", "dy_mm", "twist_deg")
@@ -52,3 +58,13 @@ def from_belief(belief: Belief):
     """A filter belief -> pose-and-shear ``mean (6,)`` and its covariance ``(6, 6)`` (mm, deg)."""
     J = jax.jacfwd(lambda xi: from_matrix(belief.mean @ se3.exp(xi)))(jnp.zeros(6, belief.mean.dtype))
     return from_matrix(belief.mean), J @ belief.cov @ J.T
+
+
+def to_shear(ps) -> Shear:
+    """The renderer's shear of a pose-and-shear label: the slide ``(dx, dy, 0)`` of ``F`` seen from the sensor
+    (``R_FS^T``; its x and y), and the twist. Equals :func:`.shear.shear_from_contact` of the same motion when
+    the tilt is held since first touch, as the shear data set slides and turns the sensor."""
+    ps = jnp.asarray(ps, jnp.float32)
+    R_FS = to_matrix(ps)[:3, :3]
+    slide = R_FS.T @ jnp.stack([ps[3], ps[4], jnp.zeros((), ps.dtype)])
+    return Shear(slide[:2], ps[5])
