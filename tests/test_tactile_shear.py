@@ -21,6 +21,10 @@ T_FLAT = ds.flat_contact_transform(jnp.array([3.0, 0.0, 0.0]))  # 3 mm deep, fac
 PX_TOL = 1e-3  # px: a marker centre against its hand-computed projection (float32 rounding)
 MM_TOL = 1e-4  # mm: pin tips against the hand-computed skin displacement
 SHEAR_TOL = 2e-3  # mm and deg: shear from poses against the hand computation (float32 of poses ~0.5 m from the origin)
+ANTIPARALLEL_COS = -0.98  # every stuck marker's move against the slide: cosine below this
+RIGID_TURN_TOL = 1e-4  # rad: spread of the inner ring's turn in the image (one rigid turn)
+RADIUS_RTOL = 1e-3  # the inner ring's image radii kept under a twist
+MIN_SLIDE_SHIFT_PX = 3.0  # a 0.5 mm slide moves the contact markers by more than this down the image
 INNER_MM = 6.0  # markers this close to the contact centre (arc mm) stick fully at 3 mm depth (the contact is ~11)
 
 markers_j = jax.jit(sh.marker_centres, static_argnums=0)
@@ -61,9 +65,9 @@ def test_slide_moves_the_contact_markers_with_the_object(slide):
     inner = np.linalg.norm(rnd.marker_rest_uv(CFG), axis=1) < INNER_MM
     d = (p - p0)[inner, :2]
     cos = d @ s / (np.linalg.norm(d, axis=1) * np.linalg.norm(s))
-    assert (cos < -0.98).all()  # every stuck marker moves against the slide
+    assert (cos < ANTIPARALLEL_COS).all()  # every stuck marker moves against the slide
     if slide == (0.5, 0.0):
-        assert (c - c0)[0, 1] > 3.0  # tip "up" (+x_S): the contact markers move down the image by pixels
+        assert (c - c0)[0, 1] > MIN_SLIDE_SHIFT_PX  # tip "up" (+x_S): the contact markers move down the image by pixels
 
 
 def test_twist_turns_the_stuck_markers_about_the_contact_centre():
@@ -84,9 +88,9 @@ def test_twist_turns_the_stuck_markers_about_the_contact_centre():
     ring = inner & (np.linalg.norm(rnd.marker_rest_uv(CFG), axis=1) > 1.0)
     c0 = _project(p0)
     turn = np.arctan2(*(c - centre)[ring].T[::-1]) - np.arctan2(*(c0 - centre)[ring].T[::-1])
-    assert np.all(np.sign(turn) == np.sign(th)) and np.ptp(turn) < 1e-4  # one rigid turn, the skin's sense
+    assert np.all(np.sign(turn) == np.sign(th)) and np.ptp(turn) < RIGID_TURN_TOL  # one rigid turn, the skin's sense
     np.testing.assert_allclose(np.linalg.norm((c - centre)[ring], axis=1), np.linalg.norm((c0 - centre)[ring], axis=1),
-                               rtol=1e-3)  # fmt: skip
+                               rtol=RADIUS_RTOL)  # fmt: skip
 
 
 def test_no_shear_markers_are_todays_markers():
