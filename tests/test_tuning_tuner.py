@@ -221,3 +221,21 @@ def test_the_cli_prints_bad_input_and_os_errors_as_one_line(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("mjx-push tune: error:") and "afile" in err[0]
     assert cli.main([str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o")]) == 2
     assert "spec file not found" in capsys.readouterr().err
+
+
+def test_a_named_estimator_that_fails_its_check_stops_unless_the_spec_allows_a_fallback(tmp_path):
+    """Jumps the pathwise derivative cannot see (a stand-in for contact events): its check fails."""
+    jumpy = dict(d=3, wobble=0.1, jump=2.0, steps=4.0)
+    sp = _spec(estimator={"name": "pathwise"}, steps=2)
+    with pytest.raises(tuner.TuneError) as e:
+        tuner.tune(sp, tmp_path / "a", problem=ToyProblem(**jumpy), progress=False, echo=False)
+    msg = str(e.value)
+    assert msg.startswith("estimator pathwise: fails its check (cosine >= check.min_cosine 0.9") and "\n" not in msg
+    assert "setting 0: cos" in msg and "setting 1: cos" in msg and "check.fallback: true" in msg
+    chk = json.loads((tmp_path / "a" / "check.json").read_text())  # the figures are kept, no training began
+    assert chk["refused"] == msg and not chk["pathwise_passes"] and not (tmp_path / "a" / "history.json").exists()
+    sp = _spec(estimator={"name": "pathwise"}, check={**D["check"], "fallback": True}, steps=2)
+    final = tuner.tune(sp, tmp_path / "b", problem=ToyProblem(**jumpy), progress=False, echo=False)
+    chk = json.loads((tmp_path / "b" / "check.json").read_text())
+    assert chk["chosen"] == "smoothed" and chk["refused"] is None and "check.fallback" in chk["reason"]
+    assert final["estimator"] == "smoothed"

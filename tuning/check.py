@@ -14,6 +14,8 @@ its cosine is ``>= smoothed_min_cosine``. ``estimator: auto`` tries the candidat
 evidence gives (:mod:`mjx_push.tuning.evidence`) and trains with the first that passes; if none does, with the
 smoothed estimator, whose target (the gradient of the Gaussian-smoothed objective) is defined for any objective.
 Pathwise is always checked (where there are derivatives); ``smoothed_pathwise`` when it is tried or named.
+An estimator the spec names that fails its check is *refused* (the tuner stops, naming the check's figures)
+unless ``check.fallback`` lets the smoothed estimator train instead.
 """
 
 from __future__ import annotations
@@ -161,8 +163,11 @@ def _choose(c: Check, order: list[str], log) -> tuple[str, str]:
     if es.name != "auto":
         if es.name in DERIVATIVES:
             _derivative(c, es.name, log)
-        ok = es.name == "fd" or passes(c, es.name)
-        return es.name, f"set in the spec; the check {'supports' if ok else 'does NOT support'} it"
+        if es.name == "fd" or passes(c, es.name):
+            return es.name, "set in the spec; the check supports it"
+        if c.spec.check.fallback:
+            return "smoothed", f"{es.name}, set in the spec, fails its check; check.fallback: smoothed trains instead"
+        return es.name, "set in the spec; the check does NOT support it"
     failed = []
     for name in order:
         if name in DERIVATIVES:
@@ -213,13 +218,35 @@ def run_check(problem, spec, log=print) -> dict:
         "smoothed_passes": passes(c, "smoothed"),
         "chosen": chosen,
         "reason": why,
+        "refused": None,
         "order": order,
         "order_source": source,
         "trials_simulated": c.trials,
         "coordinates": problem.param.names(),
     }
+    if es.name not in ("auto", "fd") and chosen == es.name and not passes(c, es.name):
+        out["refused"] = refusal(out, es.name)
     log(f"check: {format_check(out)}")
     return out
+
+
+def refusal(chk: dict, name: str) -> str:
+    """The one-line reason a named estimator that failed its check does not train: the check's figures."""
+    if name == "smoothed":
+        bound = f"cosine >= check.smoothed_min_cosine {chk['smoothed_min_cosine']:g}"
+    else:
+        bound = f"cosine >= check.min_cosine {chk['min_cosine']:g} and rel error <= check.max_rel_error "
+        bound += f"{chk['max_rel_error']:g}"
+    got = ", ".join(
+        f"setting {k}: cos {e[name]['cosine']:.2f} rel {e[name]['rel_error']:.2f}"
+        for k, e in enumerate(chk["settings"])
+        if name in e
+    )
+    return (
+        f"estimator {name}: fails its check ({bound} at every setting, against central differences of "
+        f"{chk['trials']} trials; got {got}); see check.json, or set check.fallback: true to train with "
+        "smoothed, or estimator.name: auto"
+    )
 
 
 def format_check(c: dict) -> str:

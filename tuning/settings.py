@@ -88,7 +88,8 @@ class CheckSpec(Strict):
     ``estimator.sigma``) is the reference, FD at ``fd_step_small`` (default ``fd_step / 4``) shows whether the
     objective is smooth at that scale. A derivative estimator passes when at every setting its cosine with the
     reference is >= ``min_cosine`` and its relative error <= ``max_rel_error``; the smoothed one when its cosine
-    is >= ``smoothed_min_cosine``.
+    is >= ``smoothed_min_cosine``. An estimator named in the spec that fails stops the job with the figures,
+    unless ``fallback`` lets it train with the smoothed estimator instead.
     """
 
     enabled: bool = True
@@ -101,6 +102,7 @@ class CheckSpec(Strict):
     min_cosine: F32 = Field(0.9, ge=-1.0, le=1.0)
     max_rel_error: F32 = Field(0.5, gt=0.0)
     smoothed_min_cosine: F32 = Field(0.5, ge=-1.0, le=1.0)
+    fallback: bool = False
 
 
 class ReportSpec(Strict):

@@ -95,6 +95,8 @@ def _estimator_check(problem, spec, job: Job) -> dict:
     else:
         chk = check_mod.run_check(problem, spec, job.log) if spec.check.enabled else check_mod.unchecked(spec)
         write_json(job.out / "check.json", chk)
+    if chk.get("refused"):
+        raise TuneError(chk["refused"])
     if chk["chosen"] in ("pathwise", "smoothed_pathwise") and not problem.has_jvp:
         raise RuntimeError(f"estimator {chk['chosen']}: this problem has no derivatives (mjx_adapter refuses this MJX)")
     return chk
