@@ -1,9 +1,12 @@
-"""Shared test set-up: quiet MJX's optional-backend import warnings, cache compiles."""
+"""Shared test set-up: the CPU, no GL and no persistent compile cache in the test processes, shared fixtures."""
 
 import logging
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# No persistent compilation cache in the test processes or the commands they start (tests of the cache give it a
+# folder of their own): with it, workers crashed now and then serializing or reading executables (XLA CPU).
+os.environ.setdefault("MJX_PUSH_CACHE_DIR", "off")
 from mjx_push.viz import gl  # noqa: E402
 
 gl.keep_out()  # no GL where JAX simulates (videos render in a child process), before any test imports mujoco
