@@ -1,5 +1,5 @@
 """The SE(3) velocity servo against an independent NumPy reference of its law, its signs and limits, vmap, jvp,
-bad parameters, and a closed loop on a kinematic point-contact plant."""
+bad parameters, a closed loop on a kinematic point-contact plant, and the same loop through the filter."""
 
 import continuous_reference as ref
 import jax
@@ -16,8 +16,14 @@ VMAP_TOL = 1e-5  # vmapped batch against the loop, relative
 JVP_RTOL = 2e-3  # float32 jvp against central differences of the float32 step (the law is smooth there)
 LIMIT_TOL = 1e-4  # relative overshoot of a norm limit allowed by float32 rounding
 DECAY = 0.05  # the closed loop must shrink the contact error below this share of its start
+SETTLED_MM, SETTLED_DEG = 0.5, 1.0  # mean |true error| over the last 2 s with the filter in the loop (seen: 0.10, 0.37)
+JITTER_SHARE = 0.25  # the filtered loop's step-to-step command change against the raw one's (seen: 0.04-0.19)
+PRED_SD = np.r_[0.3, 1.5, 1.5, 0.6, 0.6, 1.3]  # mm, deg: noisy predictions at the notes' shear-network MAE level
 
 step_j = jax.jit(servo.step)
+to_measurement_j = jax.jit(pose_shear.to_measurement)
+from_matrix_j = jax.jit(pose_shear.from_matrix)
+filter_step_j = jax.jit(flt.step)
 
 
 def _rot(a, b, g):
@@ -225,3 +231,33 @@ def test_the_contact_error_decays_in_closed_loop_on_a_point_contact_plant():
     assert errs[-1] < DECAY * errs[0]
     assert max(errs[-25:]) < 2 * DECAY * errs[0]  # settled, not passing through zero
     np.testing.assert_allclose(twists[-1][2], push, rtol=0.05)  # the push goes on at the feed-forward speed
+
+
+def _noisy_loop(use_filter, seed=0, n=150):
+    """Servo over a still object from noisy predictions, raw or through the filter fed the servo's own twist:
+    ``(mean |true error| over the last 50 steps (6,), mean |command change| per step (6,))``."""
+    p, fp, dt = servo.ServoParams.make(push_speed=0.0), flt.FilterParams.make(), 1.0 / 25.0
+    rng = np.random.default_rng(seed)
+    T_ref = _ps_matrix(np.asarray(p.reference))
+    X = _ps_matrix(np.asarray(p.reference) + [-1.5, 8.0, -6.0, 1.2, -0.8, 4.0])
+    st, belief, V, errs, twists = servo.init_state(), None, np.zeros(6), [], []
+    for _ in range(n):
+        meas = np.asarray(from_matrix_j(jnp.asarray(X, jnp.float32))) + rng.normal(0, PRED_SD)
+        Z, R = to_measurement_j(jnp.asarray(meas, jnp.float32), jnp.asarray(PRED_SD, jnp.float32))
+        if belief is None:
+            belief = flt.init(Z, R)
+        else:
+            belief = filter_step_j(fp, belief, jnp.asarray(V, jnp.float32), dt, Z, R)
+        st, out = step_j(p, st, belief if use_filter else jnp.asarray(meas, jnp.float32), 0.0, 200.0)
+        errs.append(np.abs(ref.log(np.linalg.inv(X) @ T_ref) * np.r_[1, 1, 1, [180 / np.pi] * 3]))
+        twists.append(np.asarray(out.twist))
+        V = np.asarray(servo.filter_twist(out.twist), np.float64)
+        X = X @ ref.exp(V * dt)
+    return np.mean(errs[-50:], 0), np.mean(np.abs(np.diff(twists[-50:], axis=0)), 0)
+
+
+def test_with_the_filter_in_the_loop_the_contact_settles_and_the_command_is_smooth():
+    err, jitter = _noisy_loop(use_filter=True)
+    _, raw_jitter = _noisy_loop(use_filter=False)
+    assert np.all(err[:3] < SETTLED_MM) and np.all(err[3:] < SETTLED_DEG)
+    assert np.all(jitter < JITTER_SHARE * raw_jitter)
