@@ -13,7 +13,6 @@ import sys
 
 from mjx_push import determinism, quiet, validation
 from mjx_push.engine import cache as compile_cache
-from mjx_push.viz import gl
 
 #: Subcommands that never import JAX or MJX (the simulated robot controller starts in a fraction of a second).
 LIGHT_COMMANDS = ("ur-sim",)
@@ -112,7 +111,6 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv=None) -> int:
-    gl.keep_out()  # no GL where JAX simulates (videos render in a child), before any command imports mujoco
     compile_cache.enable()  # persistent JAX compilation cache ($MJX_PUSH_CACHE_DIR, "off" disables)
     logging.getLogger("absl").setLevel(logging.ERROR)
     argv = sys.argv[1:] if argv is None else list(argv)

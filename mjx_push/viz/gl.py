@@ -1,12 +1,12 @@
 """Headless OpenGL for MuJoCo's renderer: EGL on a GPU machine, OSMesa on a CPU one, in a process of its own.
 
 MuJoCo picks its GL back end (``MUJOCO_GL``) once, when ``mujoco`` is first imported. OSMesa's software
-rasteriser brings Mesa's own LLVM, which PyOpenGL loads into the process's global symbol scope; beside XLA's
-CPU compiler (LLVM too) that crashed simulating processes at random (segfaults and aborts in compiling and in
-serializing executables). So GL never loads where JAX simulates: :func:`keep_out` (run before ``mujoco`` is
-imported by every simulating entry point) turns a headless back end off for the process and keeps the
-choice for the rendering child, whose environment :func:`render_env` gives and which calls
-:func:`select_backend` first thing. An unusable back end is one :class:`GLUnavailable` line naming the package.
+rasteriser brings Mesa's own LLVM, which PyOpenGL loads into the process's global symbol scope beside XLA's
+CPU compiler (LLVM too), and no simulating process needs GL. So GL never loads where JAX simulates:
+:func:`keep_out` (run before ``mujoco`` is imported by every simulating entry point) turns a headless back
+end off for the process and keeps the choice for the rendering child, whose environment :func:`render_env`
+gives and which calls :func:`select_backend` first thing. An unusable back end is one :class:`GLUnavailable`
+line naming the package.
 """
 
 from __future__ import annotations

@@ -183,11 +183,11 @@ def compose(lay: Layout, oblique, top, tactile_frame, cnn_input, lines) -> np.nd
     return np.concatenate([views, np.concatenate([tact, cnn, text], 1)], 0)
 
 
-def frames(rt: RecordedTrial, options: VideoOptions = VideoOptions(), tactile=None):
+def frames(rt: RecordedTrial, options: VideoOptions, tactile):
     """The video's frames, one at a time (a long trial never sits in memory as a whole); ``tactile``: the
-    trial's :func:`tactile_images` where the caller made them (the rendering child runs no JAX)."""
+    trial's :func:`tactile_images`, made by the parent (the rendering child runs no JAX)."""
     lay = Layout.for_width(options.width)
-    tact, cnn = tactile_images(rt.moves["contact_true"]) if tactile is None else tactile
+    tact, cnn = tactile
     bearing = bearing_deg(rt.moves, rt.target_w)
     views = scene_render.SceneViews(rt, lay.view_w, lay.view_h, options.outline_every)
     try:
